@@ -1,0 +1,29 @@
+"""Install fes_sim in the layout `ros2 run` expects (ament_python)."""
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = 'fes_sim'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test', 'test.*']),
+    package_data={package_name: ['py.typed']},
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config', glob('config/*')),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='fes_sim developers',
+    maintainer_email='fes_sim@localhost',
+    description='FES co-simulation: DEMAR muscle model and Human 36 body, ROS 2 Jazzy.',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'fes-sim = fes_sim.cli:main',
+        ],
+    },
+)
