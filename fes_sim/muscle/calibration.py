@@ -53,7 +53,9 @@ def isometric_force(p: MuscleParams, frequency_hz: float, duration_s: float,
     muscles = MuscleSet(['m'], [p], eps=[eps])
     muscles.set_stimulation(['m'], [p.pw_max_s], [p.i_max_a], [frequency_hz])
     n_steps = int(round(duration_s / DT))
-    stop_step = None if n_pulses is None else int(np.ceil(n_pulses / frequency_hz / DT))
+    # Switch off half a period after the last wanted pulse.
+    stop_step = None if n_pulses is None else \
+        int(np.ceil((n_pulses - 0.5) / frequency_hz / DT))
     force = np.empty(n_steps)
     eps_arr = np.array([eps])
     zero = np.zeros(1)

@@ -43,10 +43,10 @@ class MuscleParams:
     #                             uses 20-50 Hz; 100 Hz leaves room for fused-tetanus tests]
     # Command u(t) (seed fig. 2 and 4). The seed publishes none of these values;
     # the defaults here are the NEW variant's, CALIBRATED holds both variants'.
-    u_p: float = 18.27          # 1/s, contraction rate U_p [calibrated: rise time, fusion]
-    u_m: float = -4.474         # 1/s, relaxation rate U_m < 0 [calibrated: as u_p]
-    t_c_s: float = 2.705e-3     # s, contraction phase after each pulse [calibrated: as u_p]
-    t_tr_s: float = 12.36e-3    # s, transition phase [calibrated: as u_p]
+    u_p: float = 18.43          # 1/s, contraction rate U_p [calibrated: rise time, fusion]
+    u_m: float = -4.476         # 1/s, relaxation rate U_m < 0 [calibrated: as u_p]
+    t_c_s: float = 3.774e-3     # s, contraction phase after each pulse [calibrated: as u_p]
+    t_tr_s: float = 11.32e-3    # s, transition phase [calibrated: as u_p]
     t_rise_s: float = 1e-3      # s, rise of the new command's bump [chosen, NEW only]
     # Eq. 6 recruitment constants (NEW only). The seed publishes none of these;
     # b, a_pw, a_i meet three threshold targets exactly at the chosen c.
@@ -87,8 +87,8 @@ class MuscleParams:
 # Calibrated command constants per variant (docs/calibration.md). The two
 # variants share Table 1 and the targets, but their commands differ in shape.
 CALIBRATED: dict[Variant, dict[str, float]] = {
-    Variant.ORIGINAL: {'u_p': 22.51, 'u_m': -8.171, 't_c_s': 5.902e-3, 't_tr_s': 19.18e-3},
-    Variant.NEW: {'u_p': 18.27, 'u_m': -4.474, 't_c_s': 2.705e-3, 't_tr_s': 12.36e-3},
+    Variant.ORIGINAL: {'u_p': 24.61, 'u_m': -8.044, 't_c_s': 5.885e-3, 't_tr_s': 19.25e-3},
+    Variant.NEW: {'u_p': 18.43, 'u_m': -4.476, 't_c_s': 3.774e-3, 't_tr_s': 11.32e-3},
 }
 
 # Table 1 differs between the two muscles only in L_c0.
