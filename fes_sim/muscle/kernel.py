@@ -44,17 +44,21 @@ ERROR_FIELDS = ('', 'pulse_width', 'intensity', 'frequency', 'eps', 'deps', 'tim
                 'state')
 _FIELD_SLOTS = 8
 ERROR_TIME = 6
+# Helpers that take array rows are inlined into the step: as separate
+# functions, every call would pay reference counting on its array arguments.
+_inline = njit(cache=True, nogil=True, inline='always')
+
 # Times closer than this are the same instant (s): well below any sub-step.
 TIME_TOL = 1e-12
 
 
-@njit(cache=True, nogil=True)
+@_inline
 def _u_at(t, s, p):
     return eq.command(int(p[P_VARIANT]), t - s[T_LAST], t - s[T_PREV], p[P_U_P], p[P_U_M],
                       p[P_T_C], p[P_T_TR], p[P_T_RISE])
 
 
-@njit(cache=True, nogil=True)
+@_inline
 def _next_edge(t, s, p):
     """Earliest command phase edge strictly after t (inf if none)."""
     best = math.inf
@@ -77,7 +81,7 @@ def _next_edge(t, s, p):
     return best
 
 
-@njit(cache=True, nogil=True)
+@_inline
 def _rk4(t, h, s, p, deps, u_segment):
     """One classical RK4 step of (k_c, F_c, eps_c) in place.
 
@@ -106,7 +110,7 @@ def _rk4(t, h, s, p, deps, u_segment):
     s[EPS_C] = e + h / 6.0 * (de1 + 2.0 * de2 + 2.0 * de3 + de4)
 
 
-@njit(cache=True, nogil=True)
+@_inline
 def _numerator(t, s, p, deps, u_segment):
     """Eq. 4 numerator at t for the current state (its sign is S)."""
     u = u_segment if not math.isnan(u_segment) else _u_at(t, s, p)
@@ -114,7 +118,7 @@ def _numerator(t, s, p, deps, u_segment):
     return eq.eps_c_numerator(deps, u, s[ALPHA], s[F_C], f0, p[P_K_S], p[P_L0])
 
 
-@njit(cache=True, nogil=True)
+@_inline
 def _integrate_piece(t, t_stop, s, p, deps, u_segment):
     """RK4 from t to t_stop over a piece with no command edge inside.
 
@@ -143,7 +147,7 @@ def _integrate_piece(t, t_stop, s, p, deps, u_segment):
         n_start = n_end
 
 
-@njit(cache=True, nogil=True)
+@_inline
 def _fire_due_pulses(t, s, p):
     """Deliver every pulse scheduled at or before t."""
     while s[T_NEXT] <= t + TIME_TOL:
@@ -154,7 +158,7 @@ def _fire_due_pulses(t, s, p):
         s[T_NEXT] = s[T_NEXT] + 1.0 / s[FREQ]
 
 
-@njit(cache=True, nogil=True)
+@_inline
 def _apply_setting(t0, s, pw, amp, freq):
     """Take a new stimulation setting at t0 and (re)schedule the pulse train."""
     was_on = s[FREQ] > 0.0 and s[PW] > 0.0 and s[AMP] > 0.0

@@ -1,0 +1,93 @@
+"""Cost of one 1 ms muscle exchange step for 4, 16 and 64 muscles.
+
+Prints medians over repeats (these machines are noisy) of the compiled step
+through MuscleSet.step (what the engine and the nodes call), the bare kernel,
+and, measured in the same run, the same code interpreted (NUMBA_DISABLE_JIT=1,
+in a subprocess), with the targets of issue 2: 4 muscles <= 10 us, 64 <= 40 us.
+
+    .venv/bin/python bench/bench_muscle.py [--json OUT.json]
+"""
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+TARGETS_US = {4: 10.0, 64: 40.0}
+
+
+def build(n: int):
+    from fes_sim.muscle import MuscleSet, muscle_params
+    params = [muscle_params('quadriceps' if k % 2 else 'hamstrings',
+                            'new' if k % 4 < 2 else 'original') for k in range(n)]
+    muscles = MuscleSet([f'm{k}' for k in range(n)], params)
+    # A realistic mix: trains of 20-40 Hz, muscles slowly stretching and shortening.
+    muscles.set_stimulation(muscles.names, [400e-6] * n, [0.08] * n,
+                            [20.0 + 5.0 * (k % 5) for k in range(n)])
+    return muscles
+
+
+def time_steps(n: int, steps: int, repeats: int) -> tuple[float, float]:
+    """Median us per step through MuscleSet.step and through the bare kernel."""
+    from fes_sim.muscle import kernel
+    muscles = build(n)
+    eps = np.zeros(n)
+    deps = np.full(n, 0.05)
+    k0 = 0
+    for k in range(200):                       # compile and warm up
+        muscles.step(k * 1e-3, 1e-3, eps, deps)
+    k0 = 200
+    wrapped, bare = [], []
+    m = muscles
+    for _ in range(repeats):
+        start = time.perf_counter()
+        for k in range(k0, k0 + steps):
+            m.step(k * 1e-3, 1e-3, eps, deps)
+        wrapped.append((time.perf_counter() - start) / steps * 1e6)
+        k0 += steps
+        start = time.perf_counter()
+        for k in range(k0, k0 + steps):
+            kernel.step(m.state, m.table, m.pulse_width, m.intensity, m.frequency, eps, deps,
+                        k * 1e-3, 1e-3, m.out)
+        bare.append((time.perf_counter() - start) / steps * 1e6)
+        k0 += steps
+    return float(np.median(wrapped)), float(np.median(bare))
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--json', help='write the figures to this JSON file')
+    parser.add_argument('--interpreted-only', action='store_true', help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    sizes = (4, 16, 64)
+    if args.interpreted_only:
+        print(json.dumps({n: time_steps(n, 20, 3)[0] for n in sizes}))
+        return 0
+    env = dict(os.environ, NUMBA_DISABLE_JIT='1')
+    interp = subprocess.run([sys.executable, __file__, '--interpreted-only'], env=env,
+                            capture_output=True, text=True, check=True)
+    interpreted = {int(k): v for k, v in json.loads(interp.stdout.strip().splitlines()[-1]).items()}
+    print('muscle exchange step (1 ms), median of 7 repeats of 2000 steps')
+    print(f'{"muscles":>8} {"step us":>9} {"kernel us":>10} {"interp. us":>11} '
+          f'{"speed-up":>9} {"target us":>10} {"ok":>4}')
+    figures = {}
+    for n in sizes:
+        wrapped, bare = time_steps(n, 2000, 7)
+        target = TARGETS_US.get(n)
+        ok = '' if target is None else ('yes' if wrapped <= target else 'NO')
+        print(f'{n:>8} {wrapped:>9.2f} {bare:>10.2f} {interpreted[n]:>11.0f} '
+              f'{interpreted[n] / wrapped:>8.0f}x {target or "-":>10} {ok:>4}')
+        figures[n] = {'step_us': wrapped, 'kernel_us': bare, 'interpreted_us': interpreted[n],
+                      'target_us': target}
+    if args.json:
+        with open(args.json, 'w') as out:
+            json.dump({'muscle_step': figures}, out, indent=2)
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
