@@ -56,7 +56,7 @@ class MuscleParams:
     rec_b: float = 1.79517      # 1 [calibrated: as rec_a_i]
     rec_c: float = 2.5          # 1 [chosen: flat sigmoid foot, slope sech^2(c) = 0.027]
     # Numerics.
-    h_max_s: float = 5e-4       # s, largest RK4 sub-step [chosen: state error < 2e-6
+    h_max_s: float = 5e-4       # s, largest RK4 sub-step [chosen: state error < 4e-6
     #                             relative against a 1e-12 tolerance scipy reference]
 
     def validated(self) -> 'MuscleParams':
