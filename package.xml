@@ -4,7 +4,7 @@
   <name>fes_sim</name>
   <version>0.1.0</version>
   <description>Co-simulation of human motion under Functional Electrical Stimulation (DEMAR muscle model, Human 36 body) for ROS 2 Jazzy.</description>
-  <maintainer email="fes_sim@localhost">fes_sim developers</maintainer>
+  <maintainer email="fes_sim@example.com">fes_sim developers</maintainer>
   <license>Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>

@@ -18,7 +18,7 @@ setup(
     install_requires=['setuptools'],
     zip_safe=True,
     maintainer='fes_sim developers',
-    maintainer_email='fes_sim@localhost',
+    maintainer_email='fes_sim@example.com',
     description='FES co-simulation: DEMAR muscle model and Human 36 body, ROS 2 Jazzy.',
     license='Apache-2.0',
     entry_points={

@@ -1,0 +1,51 @@
+# fes_sim developer entry points. `make setup` builds everything into .venv/
+# and is quick when nothing changed: each step leaves a stamp in
+# .venv/.stamps/ and runs again only when one of its inputs is newer.
+# The shell logic lives in scripts/.
+
+SHELL := /bin/bash
+.SHELLFLAGS := -euo pipefail -c
+.DELETE_ON_ERROR:
+
+PYTHON ?= python3.11
+VENV := .venv
+STAMPS := $(VENV)/.stamps
+MSG_BUILD_DIR := build/fes_sim_msgs
+PYTEST_ARGS ?=
+
+# Everything under msg_defs/, directories included, so that adding or
+# removing a message rebuilds the interface package.
+MSG_SOURCES := $(shell find msg_defs)
+# fes_sim itself is an editable install: code edits need no reinstall. What
+# does: its metadata and entry points, and the data files it lays out.
+FES_SIM_INPUTS := setup.py setup.cfg package.xml resource/fes_sim config $(wildcard config/*) \
+	scripts/install_fes_sim.sh scripts/link_ament_layout.py
+
+.PHONY: setup test demo bench clean
+
+setup: $(STAMPS)/fes_sim_msgs $(STAMPS)/fes_sim
+
+$(STAMPS)/deps: requirements.txt constraints.txt scripts/install_deps.sh scripts/fix_cmake_paths.sh
+	scripts/install_deps.sh $(PYTHON) $(VENV) requirements.txt constraints.txt
+	mkdir -p $(@D) && touch $@
+
+$(STAMPS)/fes_sim_msgs: $(STAMPS)/deps $(MSG_SOURCES) scripts/build_msgs.sh
+	scripts/build_msgs.sh $(VENV) msg_defs $(MSG_BUILD_DIR)
+	touch $@
+
+$(STAMPS)/fes_sim: $(STAMPS)/deps $(FES_SIM_INPUTS)
+	scripts/install_fes_sim.sh $(VENV)
+	touch $@
+
+test: setup
+	source scripts/env.sh && pytest test $(PYTEST_ARGS)
+
+demo: setup
+	@test -f fes_sim/cli.py || { echo 'make demo: fes_sim/cli.py does not exist yet, so `fes-sim demo` cannot run' >&2; exit 1; }
+	source scripts/env.sh && $(VENV)/bin/fes-sim demo --output out/
+
+bench: setup
+	scripts/run_benchmarks.sh
+
+clean:
+	rm -rf $(VENV) build out .pytest_cache

@@ -1,0 +1,23 @@
+#!/usr/bin/env bash
+# Create the virtual environment if it is missing and install the pinned
+# dependencies into it, then point the ROS wheels' CMake files at this
+# machine's Python (see fix_cmake_paths.sh).
+#
+# Running it on an existing environment installs what changed; it does not
+# remove packages that were dropped from requirements.txt (make clean does).
+#
+# Usage: scripts/install_deps.sh PYTHON VENV REQUIREMENTS CONSTRAINTS
+set -euo pipefail
+
+usage="usage: $0 PYTHON VENV REQUIREMENTS CONSTRAINTS"
+python=${1:?$usage}
+venv=${2:?$usage}
+requirements=${3:?$usage}
+constraints=${4:?$usage}
+
+if [[ ! -x $venv/bin/python ]]; then
+    "$python" -m venv "$venv"
+fi
+"$venv/bin/python" -m pip install --quiet --upgrade -c "$constraints" pip
+"$venv/bin/python" -m pip install --quiet -c "$constraints" -r "$requirements"
+"$(dirname "$0")/fix_cmake_paths.sh" "$venv"

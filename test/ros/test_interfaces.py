@@ -1,0 +1,175 @@
+"""fes_sim_msgs between two nodes in one process, over the loopback-only DDS set-up."""
+import json
+import os
+import pathlib
+import subprocess
+import sys
+import time
+from typing import Callable
+import xml.etree.ElementTree as ElementTree
+
+from ament_index_python.packages import get_package_share_directory
+from builtin_interfaces.msg import Time
+from fes_sim_msgs.msg import MuscleStates, Stimulation
+import pytest
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message, serialize_message
+from std_msgs.msg import Header
+
+REPO_ROOT = pathlib.Path(__file__).resolve().parents[2]
+FASTDDS_NAMESPACE = {'dds': 'http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles'}
+TIMEOUT_S = 10.0
+
+
+def wait_for(predicate: Callable[[], bool], timeout_s: float,
+             executor: SingleThreadedExecutor) -> bool:
+    """Spin `executor` until `predicate()` holds or `timeout_s` (s) pass; return it."""
+    deadline = time.monotonic() + timeout_s
+    while not predicate():
+        if time.monotonic() > deadline:
+            return False
+        executor.spin_once(timeout_sec=0.05)
+    return True
+
+
+@pytest.fixture
+def context():
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    yield context
+    rclpy.try_shutdown(context=context)
+
+
+@pytest.fixture
+def executor(context):
+    executor = SingleThreadedExecutor(context=context)
+    yield executor
+    executor.shutdown()
+
+
+def make_stimulation() -> Stimulation:
+    return Stimulation(
+        header=Header(stamp=Time(sec=1, nanosec=250_000_000), frame_id=''),
+        channel=['right_quadriceps', 'right_hamstrings'],
+        pulse_width=[3e-4, 0.0],
+        intensity=[0.05, 0.0],
+        frequency=[25.0, 0.0],
+    )
+
+
+def make_muscle_states() -> MuscleStates:
+    return MuscleStates(
+        header=Header(stamp=Time(sec=2, nanosec=5_000_000), frame_id=''),
+        name=['right_quadriceps', 'right_hamstrings'],
+        u=[100.0, -10.0],
+        alpha=[0.75, 0.0],
+        k_c=[7.5e3, 0.0],
+        f_c=[375.0, 1.5],
+        eps_c=[-0.02, 0.01],
+        eps=[-0.005, 0.004],
+        length=[0.4895, 0.4940],
+        force=[375.0, 1.5],
+    )
+
+
+def assert_fields_equal(received, sent) -> None:
+    for field in sent.get_fields_and_field_types():
+        assert getattr(received, field) == getattr(sent, field), field
+
+
+def exchange(context, executor, message_type, message):
+    """Publish `message` from one node to another; return what the other received."""
+    sender = rclpy.create_node('sender', context=context)
+    receiver = rclpy.create_node('receiver', context=context)
+    received = []
+    try:
+        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        publisher = sender.create_publisher(message_type, 'topic', qos)
+        receiver.create_subscription(message_type, 'topic', received.append, qos)
+        executor.add_node(sender)
+        executor.add_node(receiver)
+        assert wait_for(lambda: publisher.get_subscription_count() > 0, TIMEOUT_S, executor), \
+            'the subscription was never matched'
+        publisher.publish(message)
+        assert wait_for(lambda: len(received) > 0, TIMEOUT_S, executor), 'nothing received'
+    finally:
+        sender.destroy_node()
+        receiver.destroy_node()
+    assert len(received) == 1
+    return received[0]
+
+
+def test_stimulation_passes_between_nodes(context, executor):
+    sent = make_stimulation()
+    assert_fields_equal(exchange(context, executor, Stimulation, sent), sent)
+
+
+def test_muscle_states_pass_between_nodes(context, executor):
+    sent = make_muscle_states()
+    assert_fields_equal(exchange(context, executor, MuscleStates, sent), sent)
+
+
+@pytest.mark.parametrize('message', [make_stimulation(), make_muscle_states()],
+                         ids=['Stimulation', 'MuscleStates'])
+def test_serialization_round_trip(message):
+    data = serialize_message(message)
+    assert isinstance(data, bytes) and len(data) > 0
+    assert_fields_equal(deserialize_message(data, type(message)), message)
+
+
+@pytest.mark.parametrize('type_name', ['Stimulation', 'MuscleStates'])
+def test_type_hash_files_are_installed(type_name):
+    path = pathlib.Path(get_package_share_directory('fes_sim_msgs')) / 'msg' / f'{type_name}.json'
+    hashes = json.loads(path.read_text())['type_hashes']
+    own = [h for h in hashes if h['type_name'] == f'fes_sim_msgs/msg/{type_name}']
+    assert len(own) == 1 and own[0]['hash_string'].startswith('RIHS01_')
+
+
+def test_environment_is_loopback_only():
+    assert os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'LOCALHOST'
+    assert os.environ['RMW_IMPLEMENTATION'] == 'rmw_fastrtps_cpp'
+    assert 'ROS_STATIC_PEERS' not in os.environ
+    assert 100 <= int(os.environ['ROS_DOMAIN_ID']) <= 200
+    profile = pathlib.Path(os.environ['FASTRTPS_DEFAULT_PROFILES_FILE'])
+    assert profile == REPO_ROOT / 'config' / 'fastdds_localhost.xml'
+    assert profile.is_file()
+
+    root = ElementTree.parse(profile).getroot()
+    transports = {
+        descriptor.findtext('dds:transport_id', namespaces=FASTDDS_NAMESPACE): descriptor
+        for descriptor in root.iterfind('.//dds:transport_descriptor', FASTDDS_NAMESPACE)
+    }
+    defaults = [participant
+                for participant in root.iterfind('.//dds:participant', FASTDDS_NAMESPACE)
+                if participant.get('is_default_profile') == 'true']
+    assert len(defaults) == 1
+    rtps = defaults[0].find('dds:rtps', FASTDDS_NAMESPACE)
+    assert rtps.findtext('dds:useBuiltinTransports', namespaces=FASTDDS_NAMESPACE) == 'false'
+    used = [element.text
+            for element in rtps.iterfind('dds:userTransports/dds:transport_id', FASTDDS_NAMESPACE)]
+    kinds = sorted(transports[name].findtext('dds:type', namespaces=FASTDDS_NAMESPACE)
+                   for name in used)
+    assert kinds == ['SHM', 'UDPv4']
+    for name in used:
+        descriptor = transports[name]
+        if descriptor.findtext('dds:type', namespaces=FASTDDS_NAMESPACE) == 'UDPv4':
+            whitelist = [element.text for element in descriptor.iterfind(
+                'dds:interfaceWhiteList/*', FASTDDS_NAMESPACE)]
+            assert whitelist == ['127.0.0.1']
+
+
+def test_profile_loads_without_errors():
+    """A node in a fresh process (which reads the profile) prints no Fast DDS error."""
+    script = (
+        'import rclpy\n'
+        'rclpy.init()\n'
+        'node = rclpy.create_node("profile_check")\n'
+        'node.destroy_node()\n'
+        'rclpy.shutdown()\n'
+    )
+    result = subprocess.run([sys.executable, '-c', script], env=os.environ.copy(),
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 0, result.stderr
+    assert 'XMLPARSER' not in result.stderr and 'Error' not in result.stderr, result.stderr
