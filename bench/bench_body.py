@@ -1,0 +1,87 @@
+"""Cost of one body exchange step (1 ms) and of the muscle geometry, in microseconds.
+
+Prints the median over repeats of the mean cost per call and the matching
+real-time factor (simulated time / wall time) if the body step were all
+there is. Run from the repository root with fes_sim importable (installed,
+or PYTHONPATH=.): python bench/bench_body.py [--repeats N] [--steps N]
+"""
+
+import argparse
+from pathlib import Path
+import statistics
+import time
+
+import numpy as np
+
+from fes_sim.body.dynamics import Body, BodyConfig
+from fes_sim.body.geometry import MuscleGeometry
+
+CONFIG = Path(__file__).resolve().parents[1] / 'config' / 'muscles.yaml'
+
+
+def time_body(body: Body, steps: int, repeats: int) -> float:
+    q, v = body.initial_state()
+    tau = np.full(body.n_free, 1.0)
+    body.step(q, v, tau)   # compile / warm up
+    costs = []
+    for _ in range(repeats):
+        q, v = body.initial_state()
+        start = time.perf_counter()
+        for _ in range(steps):
+            q, v = body.step(q, v, tau)
+        costs.append((time.perf_counter() - start) / steps * 1e6)
+    return statistics.median(costs)
+
+
+def time_geometry(body: Body, geometry: MuscleGeometry, steps: int, repeats: int,
+                  bound: bool) -> float:
+    q, v = body.initial_state()
+    forces = np.full(len(geometry.muscle_names), 100.0)
+    on_body = geometry.for_body(body)
+    costs = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        if bound:
+            for _ in range(steps):
+                on_body.kinematics(q, v)
+                on_body.torques(forces)
+        else:
+            for _ in range(steps):
+                geometry.kinematics(body.joint_positions(q), body.joint_velocities(v))
+                geometry.joint_torques(forces)
+        costs.append((time.perf_counter() - start) / steps * 1e6)
+    return statistics.median(costs)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument('--repeats', type=int, default=7)
+    parser.add_argument('--steps', type=int, default=20000)
+    args = parser.parse_args()
+    cases = [
+        ('right knee, RK4 (seed swing up)', BodyConfig(), args.steps),
+        ('both knees, RK4', BodyConfig(free_joints=('right_knee', 'left_knee')), args.steps),
+        ('right knee, semi-implicit Euler',
+         BodyConfig(integrator='semi_implicit_euler'), args.steps),
+        ('right knee, RK4 via pinocchio.aba', BodyConfig(hinge_fast_path=False),
+         args.steps // 10),
+        ('right hip + knee, RK4 via pinocchio.aba',
+         BodyConfig(free_joints=('right_hip_flexion', 'right_knee')), args.steps // 10),
+        ('right knee, free-flyer base, RK4 via pinocchio.aba',
+         BodyConfig(free_flyer=True), args.steps // 10),
+    ]
+    print(f'{"case":55s} {"us/step":>9s} {"x real time":>12s}')
+    for label, config, steps in cases:
+        body = Body(config)
+        cost = time_body(body, steps, args.repeats)
+        print(f'{label:55s} {cost:9.2f} {1e3 / cost:12.1f}')
+    body = Body(BodyConfig())
+    geometry = MuscleGeometry.from_yaml(CONFIG)
+    for label, bound in (('geometry bound to the body (for_body)', True),
+                         ('geometry over all 36 joints', False)):
+        cost = time_geometry(body, geometry, args.steps, args.repeats, bound)
+        print(f'{label + ": eps, deps, torques":55s} {cost:9.2f} {1e3 / cost:12.1f}')
+
+
+if __name__ == '__main__':
+    main()
