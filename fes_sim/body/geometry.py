@@ -27,9 +27,42 @@ import math
 from pathlib import Path
 from typing import Any, Mapping, Protocol, Sequence
 
+from numba import njit
 import numpy as np
 
 from fes_sim.body.urdf import JOINT_NAMES
+
+
+@njit(cache=True, nogil=True)
+def _affine_kinematics(e0, a, q, v, base_q, base_v):
+    """eps = e0 + A q_free, deps/dt = A v_free (constant moment arms), compiled.
+
+    Tiny matrices: a compiled loop costs a fraction of two numpy matmul calls.
+    """
+    n_m, n_f = a.shape
+    eps = np.empty(n_m)
+    deps = np.empty(n_m)
+    for i in range(n_m):
+        e = e0[i]
+        d = 0.0
+        for j in range(n_f):
+            e += a[i, j] * q[base_q + j]
+            d += a[i, j] * v[base_v + j]
+        eps[i] = e
+        deps[i] = d
+    return eps, deps
+
+
+@njit(cache=True, nogil=True)
+def _matvec(m, x):
+    """m @ x for small matrices, compiled."""
+    out = np.zeros(m.shape[0])
+    for i in range(m.shape[0]):
+        acc = 0.0
+        for j in range(m.shape[1]):
+            acc += m[i, j] * x[j]
+        out[i] = acc
+    return out
 
 
 @dataclass(frozen=True)
@@ -293,12 +326,21 @@ class BodyGeometry:
         self._free = np.array(free, dtype=np.int64)
         self._held = np.array(held, dtype=np.int64)
 
+    def affine_terms(self) -> 'tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None':
+        """(e0, A, R_free^T, R_held^T) of the constant-moment-arm path, or None.
+
+        For compiled callers: eps = e0 + A q_free, deps/dt = A v_free,
+        tau_free = R_free^T F, tau_held = R_held^T F (the arithmetic of
+        :meth:`kinematics` and :meth:`torques`).
+        """
+        if not self._constant:
+            return None
+        return self._e0, self._a, self._r_free_t, self._r_held_t
+
     def kinematics(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(eps, deps/dt), each (n_muscles,), from the Body's q (nq,) and v (nv,)."""
         if self._constant:
-            if self._base_nq:
-                q, v = q[self._base_nq:], v[self._base_nv:]
-            return self._e0 + self._a @ q, self._a @ v
+            return _affine_kinematics(self._e0, self._a, q, v, self._base_nq, self._base_nv)
         return self.geometry.kinematics(self.body.joint_positions(q),
                                         self.body.joint_velocities(v))
 
@@ -309,7 +351,7 @@ class BodyGeometry:
         q (the Body's, nq) is needed only for angle-dependent moment arms.
         """
         if self._constant:
-            return self._r_free_t @ forces_n, self._r_held_t @ forces_n
+            return _matvec(self._r_free_t, forces_n), _matvec(self._r_held_t, forces_n)
         if q is None:
             raise ValueError('torques: q is needed for angle-dependent moment arms')
         tau = self.geometry.joint_torques(forces_n, self.body.joint_positions(q))

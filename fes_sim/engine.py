@@ -1,0 +1,310 @@
+"""The in-process engine: a whole scenario (stimulation + muscles + body), no ROS.
+
+It is the reference the co-simulation reproduces, and the fast path for sweeps
+and tests. It calls the very step functions the nodes call:
+:func:`muscle_exchange` (muscle node) and :func:`body_exchange` (body node).
+
+Coupling scheme (one exchange step k, from t_k to t_k+1 = t_k + dt), a
+parallel (Jacobi) co-simulation with zero-order hold; :class:`Coupling`
+holds what both sides share:
+
+1. stimulation settings due at t_k are applied (they hold until changed);
+2. the muscles advance with the joint state at t_k (eps, deps/dt from the
+   geometry, deps/dt held over the step) -> muscle states at t_k+1;
+3. the body advances with the muscle forces at t_k (torques held over the
+   step, plus its own passive moments) -> joint state at t_k+1.
+
+Steps 2 and 3 read only data stamped t_k, so the nodes can run them in
+parallel processes, in any message order, and get the same numbers.
+"""
+
+from dataclasses import dataclass
+import time
+from typing import Callable, Optional, Sequence
+
+from numba import njit
+import numpy as np
+
+from fes_sim.body.dynamics import Body, hinge_step, Integrator
+from fes_sim.body.geometry import _affine_kinematics, _matvec, BodyGeometry
+from fes_sim.body.urdf import JOINT_NAMES
+from fes_sim.muscle import kernel
+from fes_sim.muscle.model import MuscleSet
+from fes_sim.scenario import Scenario
+from fes_sim.stimulation import latest_per_channel, Schedule, Setting
+from fes_sim.stimulation import TIME_TOL as STIMULATION_TIME_TOL
+
+MUSCLE_SIGNALS = ('u', 'alpha', 'k_c', 'f_c', 'eps_c', 'eps', 'length', 'force')
+
+
+def apply_settings(muscles: MuscleSet, settings: 'list[Setting]') -> None:
+    """Hold the latest of ``settings`` per channel on the muscles."""
+    latest = latest_per_channel(settings)
+    if latest:
+        channels = list(latest)
+        muscles.set_stimulation(channels, [latest[c].pulse_width for c in channels],
+                                [latest[c].intensity for c in channels],
+                                [latest[c].frequency for c in channels])
+
+
+class Coupling:
+    """What both sides of an exchange need: the body and its bound muscle geometry.
+
+    Built from a scenario by the engine, the muscle node and the body node
+    alike, so that all three compute eps, deps/dt and joint torques with the
+    same arithmetic. q, v are the body's state vectors (free joints, in
+    ``body.free_joint_names`` order).
+    """
+
+    def __init__(self, scenario: Scenario) -> None:
+        self.scenario = scenario
+        self.body = Body(scenario.body)
+        self.geometry: BodyGeometry = scenario.geometry.for_body(self.body)
+        self.free_joint_names = self.body.free_joint_names
+        self.held_joint_names = self.body.held_joint_names
+
+    def new_muscles(self, names: 'Sequence[str] | None' = None) -> MuscleSet:
+        """Relaxed muscles (all of the scenario's, or ``names``) at the initial posture."""
+        names = list(self.scenario.muscle_names if names is None else names)
+        q, v = self.body.initial_state()
+        eps, _ = self.geometry.kinematics(q, v)
+        rows = [self.scenario.muscle_names.index(n) for n in names]
+        return MuscleSet(names, [self.scenario.muscle_params[r] for r in rows],
+                         eps=eps[rows])
+
+
+def muscle_exchange(muscles: MuscleSet, coupling: Coupling, rows: np.ndarray, t0: float,
+                    dt: float, q: np.ndarray, v: np.ndarray) -> None:
+    """Muscle side of one exchange step: joint state at t0 -> muscle states at t0 + dt.
+
+    rows: the muscles' positions in the scenario's muscle list.
+    """
+    eps, deps = coupling.geometry.kinematics(q, v)
+    muscles.step(t0, dt, eps[rows], deps[rows])
+
+
+def body_exchange(coupling: Coupling, q: np.ndarray, v: np.ndarray, forces: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Body side of one exchange step: (q, v) and muscle forces at t0 -> (q, v) at t0 + dt.
+
+    forces (n_muscles,), N, in the scenario's muscle order. Also returns the
+    muscle torques (N m) applied over the step on the free and the held joints:
+    a held joint does not move, its torque is still reported (isometric case).
+    """
+    tau_free, tau_held = coupling.geometry.torques(forces)
+    q_new, v_new = coupling.body.step(q, v, tau_free)
+    return q_new, v_new, tau_free, tau_held
+
+
+@dataclass
+class Result:
+    """Every signal of a run, sampled at each exchange step boundary (n_steps + 1 rows).
+
+    ``effort`` at t_k+1 is the muscle torque applied over the step ending there
+    (from the muscle forces at t_k), as the body node stamps it; at t_0 it is
+    the torque of the initial forces.
+    """
+
+    scenario: Scenario
+    t: np.ndarray                  # (n+1,) s
+    joint_names: tuple[str, ...]   # the 36 joints, JOINT_NAMES order
+    position: np.ndarray           # (n+1, 36) rad
+    velocity: np.ndarray           # (n+1, 36) rad/s
+    effort: np.ndarray             # (n+1, 36) N m, muscle torque
+    muscle_names: tuple[str, ...]
+    muscle: dict[str, np.ndarray]  # signal -> (n+1, n_muscles), see MUSCLE_SIGNALS
+    stimulation: dict[str, np.ndarray]  # pulse_width / intensity / frequency (n+1, n_muscles)
+    wall_time_s: float
+
+    def joint(self, name: str) -> np.ndarray:
+        """Position (rad) of one joint against t."""
+        return self.position[:, self.joint_names.index(name)]
+
+    def torque(self, name: str) -> np.ndarray:
+        """Muscle torque (N m) on one joint against t."""
+        return self.effort[:, self.joint_names.index(name)]
+
+    def signal(self, muscle: str, name: str) -> np.ndarray:
+        """One muscle signal against t (units as in fes_sim_msgs/MuscleStates)."""
+        return self.muscle[name][:, self.muscle_names.index(muscle)]
+
+    @property
+    def realtime_factor(self) -> float:
+        return float(self.t[-1] / self.wall_time_s) if self.wall_time_s > 0 else float('inf')
+
+
+class Engine:
+    """A scenario's muscles, body and stimulation, advanced together step by step."""
+
+    def __init__(self, scenario: Scenario) -> None:
+        self.scenario = scenario
+        self.coupling = Coupling(scenario)
+        self.body = self.coupling.body
+        self.dt = scenario.step_s
+        self.schedule = Schedule(scenario.stimulation)
+        self.q, self.v = self.body.initial_state()
+        self.muscles = self.coupling.new_muscles()
+        self.rows = np.arange(len(scenario.muscle_names))
+        self.tau_free, self.tau_held = self.coupling.geometry.torques(self.muscles.force)
+        self.k = 0
+
+    def step(self) -> None:
+        """One exchange step, from t_k to t_k+1 (module docstring)."""
+        t0 = self.k * self.dt
+        due = self.schedule.due(t0)
+        if due:
+            apply_settings(self.muscles, due)
+        forces = self.muscles.force.copy()          # muscle output at t_k
+        muscle_exchange(self.muscles, self.coupling, self.rows, t0, self.dt, self.q, self.v)
+        self.q, self.v, self.tau_free, self.tau_held = body_exchange(self.coupling, self.q,
+                                                                     self.v, forces)
+        self.k += 1
+
+
+@njit(cache=True, nogil=True)
+def _fused_steps(k_start, k_stop, dt, state, table, pw, amp, freq, out, q, v, e0, a,
+                 r_free_t, r_held_t, hinge_params, substeps, rk4, ev_step, ev_row, ev_pw,
+                 ev_amp, ev_freq, ev_next, q_log, v_log, tf_log, th_log, state_log, out_log):
+    """Steps k_start..k_stop-1 of :meth:`Engine.step`, composed in one compiled loop.
+
+    The same compiled pieces in the same order (the muscle kernel, the
+    geometry's affine kinematics and torques, the body's hinge step), so the
+    numbers equal the step-by-step path exactly; only the Python call overhead
+    between them is gone. Returns (steps done, muscle error code, body error
+    code, next event, q, v).
+    """
+    for k in range(k_start, k_stop):
+        while ev_next < ev_step.shape[0] and ev_step[ev_next] <= k:
+            row = ev_row[ev_next]
+            pw[row] = ev_pw[ev_next]
+            amp[row] = ev_amp[ev_next]
+            freq[row] = ev_freq[ev_next]
+            ev_next += 1
+        forces = out[:, kernel.OUT_FORCE].copy()
+        eps, deps = _affine_kinematics(e0, a, q, v, 0, 0)
+        code = kernel.step(state, table, pw, amp, freq, eps, deps, k * dt, dt, out)
+        if code != 0:
+            return k, code, 0, ev_next, q, v
+        tau_free = _matvec(r_free_t, forces)
+        tau_held = _matvec(r_held_t, forces)
+        q, v, err = hinge_step(q, v, tau_free, hinge_params, dt, substeps, rk4)
+        if err != 0:
+            return k, 0, err, ev_next, q, v
+        q_log[k + 1] = q
+        v_log[k + 1] = v
+        tf_log[k + 1] = tau_free
+        th_log[k + 1] = tau_held
+        state_log[k + 1] = state
+        out_log[k + 1] = out
+    return k_stop, 0, 0, ev_next, q, v
+
+
+def _event_arrays(engine: 'Engine') -> tuple[np.ndarray, ...]:
+    """The schedule as arrays: step index at which each setting applies, row, values."""
+    dt = engine.dt
+    events = engine.schedule.events
+    steps = np.empty(len(events), dtype=np.int64)
+    for i, e in enumerate(events):
+        k = max(0, int(np.ceil((e.time - STIMULATION_TIME_TOL) / dt)))
+        # The exact rule of Schedule.due: applied at the first k with e.time <= k dt + tol.
+        while k > 0 and e.time <= (k - 1) * dt + STIMULATION_TIME_TOL:
+            k -= 1
+        while e.time > k * dt + STIMULATION_TIME_TOL:
+            k += 1
+        steps[i] = k
+    names = engine.muscles.names
+    rows = np.array([names.index(e.channel) for e in events], dtype=np.int64)
+    values = np.array([[e.pulse_width, e.intensity, e.frequency] for e in events]).reshape(-1, 3)
+    return steps, rows, values[:, 0].copy(), values[:, 1].copy(), values[:, 2].copy()
+
+
+def can_fuse(engine: 'Engine') -> bool:
+    """Whether the compiled loop applies: fixed base hinges and constant moment arms."""
+    return engine.body.uses_hinge_fast_path and \
+        engine.coupling.geometry.affine_terms() is not None
+
+
+def run(scenario: Scenario, duration_s: Optional[float] = None,
+        progress: Optional[Callable[[float, float], None]] = None,
+        fused: Optional[bool] = None) -> Result:
+    """Run a scenario in process and return every signal.
+
+    progress(t, wall) is called about every simulated second. fused: run the
+    compiled loop (default: whenever :func:`can_fuse`), or step by step in Python
+    (False); both give identical numbers.
+    """
+    engine = Engine(scenario)
+    if fused is None:
+        fused = can_fuse(engine)
+    elif fused and not can_fuse(engine):
+        raise ValueError('engine: this scenario cannot use the compiled loop (free flyer, '
+                         'chained free joints or angle-dependent moment arms)')
+    body = engine.body
+    dt = scenario.step_s
+    n = scenario.n_steps if duration_s is None else int(round(duration_s / dt))
+    n_m = len(scenario.muscle_names)
+    q_log = np.empty((n + 1, body.nq))
+    v_log = np.empty((n + 1, body.nv))
+    tau_free_log = np.empty((n + 1, body.n_free))
+    tau_held_log = np.empty((n + 1, len(body.held_joint_names)))
+    states = np.empty((n + 1, n_m, kernel.N_STATE))
+    outs = np.empty((n + 1, n_m, kernel.N_OUT))
+    muscles = engine.muscles
+    q_log[0], v_log[0] = engine.q, engine.v
+    tau_free_log[0], tau_held_log[0] = engine.tau_free, engine.tau_held
+    states[0] = muscles.state
+    outs[0] = muscles.out
+    report_every = max(1, int(round(1.0 / dt)))
+    start = time.perf_counter()
+    if fused:
+        e0, a, r_free_t, r_held_t = engine.coupling.geometry.affine_terms()
+        ev = _event_arrays(engine)
+        cfg = body.config
+        q, v = engine.q, engine.v
+        ev_next = 0
+        for k0 in range(0, n, report_every):
+            k1 = min(n, k0 + report_every)
+            done, code, err, ev_next, q, v = _fused_steps(
+                k0, k1, dt, muscles.state, muscles.table, muscles.pulse_width,
+                muscles.intensity, muscles.frequency, muscles.out, q, v, e0, a, r_free_t,
+                r_held_t, body.hinge_parameters, cfg.substeps,
+                cfg.integrator == Integrator.RK4, *ev, ev_next, q_log, v_log, tau_free_log,
+                tau_held_log, states, outs)
+            if code:
+                muscles._raise(code, done * dt, dt, *engine.coupling.geometry.kinematics(q, v))
+            if err:
+                raise ValueError(f'engine: body step failed at t = {done * dt:g} s '
+                                 '(non-finite state)')
+            if progress is not None and k1 % report_every == 0:
+                progress(k1 * dt, time.perf_counter() - start)
+        engine.q, engine.v, engine.k = q, v, n
+    else:
+        for k in range(n):
+            engine.step()
+            q_log[k + 1] = engine.q
+            v_log[k + 1] = engine.v
+            tau_free_log[k + 1] = engine.tau_free
+            tau_held_log[k + 1] = engine.tau_held
+            states[k + 1] = muscles.state
+            outs[k + 1] = muscles.out
+            if progress is not None and (k + 1) % report_every == 0:
+                progress((k + 1) * dt, time.perf_counter() - start)
+    wall = time.perf_counter() - start
+    n_joints = len(JOINT_NAMES)
+    position = np.tile(body.joint_positions(body.initial_state()[0]), (n + 1, 1))
+    velocity = np.zeros((n + 1, n_joints))
+    effort = np.zeros((n + 1, n_joints))
+    base_q, base_v = body.nq - body.n_free, body.nv - body.n_free
+    position[:, body.free_joint_index] = q_log[:, base_q:]
+    velocity[:, body.free_joint_index] = v_log[:, base_v:]
+    effort[:, body.free_joint_index] = tau_free_log
+    effort[:, body.held_joint_index] = tau_held_log
+    signals = {
+        'u': outs[:, :, kernel.OUT_U], 'alpha': states[:, :, kernel.ALPHA],
+        'k_c': states[:, :, kernel.K_C], 'f_c': states[:, :, kernel.F_C],
+        'eps_c': states[:, :, kernel.EPS_C], 'eps': outs[:, :, kernel.OUT_EPS],
+        'length': outs[:, :, kernel.OUT_LENGTH], 'force': outs[:, :, kernel.OUT_FORCE]}
+    stimulation = {'pulse_width': states[:, :, kernel.PW], 'intensity': states[:, :, kernel.AMP],
+                   'frequency': states[:, :, kernel.FREQ]}
+    return Result(scenario, np.arange(n + 1) * dt, JOINT_NAMES, position, velocity, effort,
+                  scenario.muscle_names, signals, stimulation, wall)

@@ -1,0 +1,188 @@
+"""Scenario files: subject, posture, free and held joints, muscles, stimulation, step, duration.
+
+A scenario is a YAML mapping (see ``config/swing_up.yaml``)::
+
+    name: swing_up
+    description: ...
+    duration: 2.0            # s, simulated
+    step: 0.001              # s, exchange step
+    body: {...}              # fes_sim.body.dynamics.BodyConfig keys
+    geometry: muscles.yaml   # muscle paths: a file beside the scenario or in config/,
+                             # or an inline mapping with a 'muscles' key
+    muscles:                 # name -> {type, variant, any MuscleParams override}
+      right_quadriceps: {type: quadriceps, variant: new}
+    stimulation: [...]       # protocol blocks, fes_sim.stimulation
+
+Every key is checked: a missing, misspelt or ill-typed key raises ValueError
+naming it (with a suggestion for near misses), before anything runs.
+"""
+
+from dataclasses import dataclass, field
+import difflib
+import math
+from pathlib import Path
+from typing import Any, Mapping
+
+import yaml
+
+from fes_sim.body.dynamics import BodyConfig
+from fes_sim.body.geometry import MuscleGeometry
+from fes_sim.muscle.params import from_mapping as muscle_from_mapping
+from fes_sim.muscle.params import MuscleParams
+from fes_sim.paths import config_dir
+from fes_sim.stimulation import expand, Setting
+
+TOP_KEYS = {'name', 'description', 'duration', 'step', 'body', 'geometry', 'muscles',
+            'stimulation'}
+REQUIRED_KEYS = {'name', 'duration', 'muscles'}
+DEFAULT_STEP_S = 1e-3          # s, exchange step [project design: 1 kHz lockstep]
+MAX_STEP_S = 0.01              # s, longest admissible exchange step [chosen: 100 Hz]
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated scenario; ``data`` is the mapping it was read from (for recordings)."""
+
+    name: str
+    description: str
+    duration_s: float
+    step_s: float
+    body: BodyConfig
+    muscle_names: tuple[str, ...]
+    muscle_params: tuple[MuscleParams, ...]
+    geometry: MuscleGeometry
+    stimulation: tuple[Setting, ...]
+    data: Mapping[str, Any] = field(repr=False, default_factory=dict)
+
+    @property
+    def n_steps(self) -> int:
+        """Exchange steps in the run."""
+        return int(round(self.duration_s / self.step_s))
+
+
+def _suggest(key: str, allowed: 'set[str]') -> str:
+    close = difflib.get_close_matches(key, sorted(allowed), n=1)
+    return f' (did you mean {close[0]!r}?)' if close else ''
+
+
+def _positive(data: Mapping[str, Any], key: str, default: 'float | None' = None) -> float:
+    value = data.get(key, default)
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or \
+            not math.isfinite(value) or value <= 0.0:
+        raise ValueError(f'scenario.{key}: must be a positive number, got {value!r}')
+    return float(value)
+
+
+def _load_geometry(spec: Any, base_dir: Path) -> MuscleGeometry:
+    if isinstance(spec, Mapping):
+        return MuscleGeometry.from_config(spec)
+    if not isinstance(spec, str):
+        raise ValueError(f'scenario.geometry: must be a file name or a mapping, got {spec!r}')
+    for candidate in (base_dir / spec, config_dir() / spec):
+        if candidate.is_file():
+            return MuscleGeometry.from_config(read_yaml(candidate, 'scenario.geometry'))
+    raise ValueError(f'scenario.geometry: file {spec!r} not found beside the scenario or in '
+                     f'{config_dir()}')
+
+
+def read_yaml(path: 'str | Path', what: str = 'scenario') -> Any:
+    """Parsed YAML of a file; ValueError (not a traceback) if unreadable or malformed."""
+    try:
+        text = Path(path).read_text(encoding='utf-8')
+    except OSError as err:
+        raise ValueError(f'{what}: cannot read {path}: {err.strerror}') from None
+    return parse_yaml(text, f'{what} {path}')
+
+
+def parse_yaml(text: str, what: str = 'scenario') -> Any:
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as err:
+        mark = getattr(err, 'problem_mark', None)
+        where = f' at line {mark.line + 1}, column {mark.column + 1}' if mark else ''
+        problem = getattr(err, 'problem', None) or str(err)
+        raise ValueError(f'{what}: malformed YAML{where}: {problem}') from None
+
+
+def from_mapping(data: Any, base_dir: 'str | Path | None' = None) -> Scenario:
+    """Validate a scenario mapping; ValueError names the first bad key."""
+    if not isinstance(data, Mapping):
+        raise ValueError(f'scenario: must be a mapping of keys, got {type(data).__name__}')
+    for key in data:
+        if key not in TOP_KEYS:
+            raise ValueError(f'scenario: unknown key {key!r}{_suggest(str(key), TOP_KEYS)}')
+    for key in sorted(REQUIRED_KEYS):
+        if key not in data:
+            raise ValueError(f'scenario: missing key {key!r}')
+    name = data['name']
+    if not isinstance(name, str) or not name:
+        raise ValueError(f'scenario.name: must be a non-empty string, got {name!r}')
+    description = data.get('description', '')
+    if not isinstance(description, str):
+        raise ValueError(f'scenario.description: must be a string, got {description!r}')
+    duration = _positive(data, 'duration')
+    step = _positive(data, 'step', DEFAULT_STEP_S)
+    if step > MAX_STEP_S:
+        raise ValueError(f'scenario.step: must be <= {MAX_STEP_S} s, got {step!r}')
+    if duration < step:
+        raise ValueError(f'scenario.duration: must be at least one step ({step} s), '
+                         f'got {duration!r}')
+    body_data = data.get('body', {})
+    try:
+        body = BodyConfig.from_mapping({**(body_data or {}), 'dt_s': step})
+    except (TypeError, ValueError) as err:
+        raise ValueError(f'scenario.body: {err}') from None
+    muscles = data['muscles']
+    if not isinstance(muscles, Mapping) or not muscles:
+        raise ValueError(f'scenario.muscles: must map muscle names to their settings, '
+                         f'got {muscles!r}')
+    names, params = [], []
+    for muscle_name, spec in muscles.items():
+        if not isinstance(spec, Mapping):
+            raise ValueError(f'scenario.muscles.{muscle_name}: must be a mapping, got {spec!r}')
+        names.append(str(muscle_name))
+        params.append(muscle_from_mapping(spec, f'scenario.muscles.{muscle_name}'))
+    base = Path(base_dir) if base_dir is not None else config_dir()
+    try:
+        all_paths = _load_geometry(data.get('geometry', 'muscles.yaml'), base)
+    except ValueError as err:
+        message = str(err)
+        raise ValueError(message if message.startswith('scenario.') else
+                         f'scenario.geometry: {message}') from None
+    known = {m.name: m for m in all_paths.muscles}
+    for muscle_name in names:
+        if muscle_name not in known:
+            raise ValueError(f'scenario.muscles.{muscle_name}: no muscle path of that name in '
+                             f'the geometry; known: {sorted(known)}'
+                             f'{_suggest(muscle_name, set(known))}')
+    geometry = MuscleGeometry([known[n] for n in names])
+    for n, p in zip(names, params):
+        path_l0 = known[n].rest_length_m
+        if not math.isclose(path_l0, p.l0, rel_tol=1e-12):
+            raise ValueError(f'scenario.muscles.{n}: model L0 = {p.l0} m differs from the '
+                             f'geometry rest_length_m = {path_l0} m')
+    settings = expand(data.get('stimulation', []) or [], 'scenario.stimulation')
+    for s in settings:
+        if s.channel not in names:
+            raise ValueError(f'scenario.stimulation: channel {s.channel!r} is not a scenario '
+                             f'muscle{_suggest(s.channel, set(names))}; muscles: {names}')
+        p = params[names.index(s.channel)]
+        for value, limit, label in ((s.pulse_width, p.pw_max_s, 'pulse_width'),
+                                    (s.intensity, p.i_max_a, 'intensity'),
+                                    (s.frequency, p.f_max_hz, 'frequency')):
+            if value > limit:
+                raise ValueError(f'scenario.stimulation: {label} {value:g} for {s.channel} '
+                                 f'exceeds its limit {limit:g}')
+    return Scenario(name, description, duration, step, body, tuple(names), tuple(params),
+                    geometry, tuple(settings), dict(data))
+
+
+def load(path: 'str | Path') -> Scenario:
+    """Read and validate a scenario file."""
+    path = Path(path)
+    return from_mapping(read_yaml(path), path.parent)
+
+
+def load_text(text: str, base_dir: 'str | Path | None' = None) -> Scenario:
+    """Validate a scenario given as YAML text (e.g. from a recording)."""
+    return from_mapping(parse_yaml(text), base_dir)
