@@ -1,6 +1,8 @@
 """The ``fes-sim`` command: one entry point for the project's tools.
 
-    fes-sim demo [--output DIR]     isometric muscle demo figure
+    fes-sim demo [--output DIR]     swing-up figure (seed fig. 5) and isometric muscle figure
+    fes-sim simulate SCENARIO.yaml [--plot FIG.png] [--duration S]
+                                    run a scenario in process (no ROS) and plot it
     fes-sim calibrate               refit the model constants the seed does not publish
 
 Exit codes: 0 success, 1 failure of the run, 2 bad usage or bad input.
@@ -11,11 +13,39 @@ from pathlib import Path
 import sys
 
 
+def _progress(t: float, wall: float) -> None:
+    print(f'  t = {t:7.2f} s simulated, {t / wall if wall > 0 else float("inf"):6.0f}x '
+          'real time', file=sys.stderr)
+
+
+def _simulate(args: argparse.Namespace) -> int:
+    from fes_sim import engine, scenario
+    from fes_sim.plots import figure5_from_result
+    sc = scenario.load(args.scenario)
+    if args.duration is not None and not args.duration > 0.0:
+        raise ValueError(f'--duration must be > 0, got {args.duration}')
+    result = engine.run(sc, args.duration, progress=_progress)
+    print(f'{sc.name}: {result.t[-1]:g} s simulated in {result.wall_time_s:.3f} s '
+          f'({result.realtime_factor:.0f}x real time)')
+    if args.plot:
+        figure5_from_result(result, args.plot)
+        print(f'wrote {args.plot}')
+    return 0
+
+
 def _demo(args: argparse.Namespace) -> int:
+    from fes_sim import engine, scenario
     from fes_sim.muscle_demo import make_figure
+    from fes_sim.paths import config_dir
+    from fes_sim.plots import figure5_from_result
     out = Path(args.output)
-    png = make_figure(out / 'muscle_demo.png')
-    print(f'wrote {png}')
+    sc = scenario.load(config_dir() / 'swing_up.yaml')
+    result = engine.run(sc, progress=_progress)
+    print(f'swing_up: {result.t[-1]:g} s simulated in process in {result.wall_time_s:.3f} s '
+          f'({result.realtime_factor:.0f}x real time)')
+    figure = figure5_from_result(result, out / 'swing_up.png')
+    print(f'wrote {out / "swing_up.png"} ({len(figure)} panels)')
+    print(f'wrote {make_figure(out / "muscle_demo.png")}')
     return 0
 
 
@@ -27,9 +57,14 @@ def _calibrate(args: argparse.Namespace) -> int:
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog='fes-sim', description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest='command', required=True)
-    demo = sub.add_parser('demo', help='isometric muscle demo figure')
+    demo = sub.add_parser('demo', help='swing-up and isometric muscle figures')
     demo.add_argument('--output', '-o', default='out', help='output directory (default: out)')
     demo.set_defaults(func=_demo)
+    simulate = sub.add_parser('simulate', help='run a scenario in process (no ROS)')
+    simulate.add_argument('scenario', help='scenario YAML file, e.g. config/swing_up.yaml')
+    simulate.add_argument('--plot', '-p', help='write the seed figure 5 to this PNG/SVG')
+    simulate.add_argument('--duration', type=float, help='simulated seconds (default: file)')
+    simulate.set_defaults(func=_simulate)
     calibrate = sub.add_parser('calibrate', help='refit calibrated muscle constants')
     calibrate.set_defaults(func=_calibrate)
     return parser

@@ -1,0 +1,51 @@
+"""In-process engine speed on the shipped scenarios: real-time factor, median of repeats.
+
+Runs each scenario after a warm-up (compilation and cache loading excluded),
+with the compiled loop (the default) and step by step in Python, which must
+give identical numbers. Target of issue 3: swing-up >= 100x real time.
+
+    .venv/bin/python bench/bench_engine.py [--repeats N] [--json OUT.json]
+"""
+
+import argparse
+import json
+import sys
+
+import numpy as np
+
+from fes_sim import engine, scenario
+from fes_sim.paths import config_dir
+
+TARGET_SWING_UP_RTF = 100.0
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--repeats', type=int, default=5)
+    parser.add_argument('--json', help='write the figures to this JSON file')
+    args = parser.parse_args()
+    figures = {}
+    print(f'in-process engine, median real-time factor of {args.repeats} runs')
+    print(f'{"scenario":>10} {"sim s":>6} {"fused x":>9} {"python x":>9} {"ratio":>6} '
+          f'{"us/step":>8}')
+    for name in ('swing_up', 'pendulum', 'isometric'):
+        sc = scenario.load(config_dir() / f'{name}.yaml')
+        engine.run(sc, duration_s=0.05)
+        engine.run(sc, duration_s=0.05, fused=False)
+        fused = [engine.run(sc).realtime_factor for _ in range(args.repeats)]
+        python = [engine.run(sc, fused=False).realtime_factor for _ in range(args.repeats)]
+        f, p = float(np.median(fused)), float(np.median(python))
+        us_step = sc.step_s / f * 1e6
+        print(f'{name:>10} {sc.duration_s:>6g} {f:>9.0f} {p:>9.0f} {f / p:>5.1f}x '
+              f'{us_step:>8.2f}')
+        figures[name] = {'fused_rtf': f, 'python_rtf': p, 'us_per_step_fused': us_step}
+    ok = figures['swing_up']['fused_rtf'] >= TARGET_SWING_UP_RTF
+    print(f'swing-up target >= {TARGET_SWING_UP_RTF:g}x: {"met" if ok else "NOT met"}')
+    if args.json:
+        with open(args.json, 'w') as out:
+            json.dump({'engine': figures}, out, indent=2)
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

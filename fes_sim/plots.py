@@ -1,0 +1,77 @@
+"""The seed's figure 5 from arrays: knee angle Q, torques, k_c, F_c and eps_c against time.
+
+Shared by the engine demo and the recording analysis (``fes-sim plot``), so a
+co-simulated recording and an in-process run look the same.
+"""
+
+from pathlib import Path
+from typing import Mapping, Sequence
+
+import numpy as np
+
+# Panels of figure 5, in order: (signal key, y label).
+MUSCLE_PANELS = (('k_c', 'active stiffness k_c (N/m)'),
+                 ('f_c', 'contractile force F_c (N)'),
+                 ('eps_c', 'contractile strain eps_c (1)'))
+
+
+def figure5(path: 'str | Path', t_joint: np.ndarray, joints: Mapping[str, np.ndarray],
+            torques: Mapping[str, np.ndarray], t_muscle: np.ndarray,
+            muscles: Mapping[str, Mapping[str, np.ndarray]], title: str = '',
+            stimulation: 'Mapping[str, np.ndarray] | None' = None) -> Sequence[str]:
+    """Draw figure 5 to ``path`` (PNG or SVG by suffix); return the panel titles.
+
+    joints: joint name -> angle (rad) over t_joint (s); torques: joint name ->
+    muscle torque (N m); muscles: muscle name -> {'k_c', 'f_c', 'eps_c', ...}
+    over t_muscle (s); stimulation (optional): muscle name -> frequency (Hz)
+    over t_muscle, drawn as shaded bursts behind the angle panel.
+    """
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(5, 1, figsize=(11, 13), sharex=True, constrained_layout=True)
+    fig.suptitle(title or 'Knee angle, torques and contractile element states (seed fig. 5)')
+    ax = axes[0]
+    for name, angle in joints.items():
+        ax.plot(t_joint, np.degrees(angle), label=f'{name} Q')
+    if stimulation:
+        colours = plt.rcParams['axes.prop_cycle'].by_key()['color']
+        for n, (name, freq) in enumerate(stimulation.items()):
+            on = np.asarray(freq) > 0.0
+            if on.any():
+                ax.fill_between(t_muscle, 0, 1, where=on, transform=ax.get_xaxis_transform(),
+                                color=colours[(n + 2) % len(colours)], alpha=0.12, step='post',
+                                label=f'{name} stimulated')
+    ax.set(title='knee angle Q (flexion positive)', ylabel='Q (deg)')
+    ax = axes[1]
+    for name, torque in torques.items():
+        ax.plot(t_joint, torque, label=f'{name}')
+    ax.set(title='muscle torque on the knees (flexion positive)', ylabel='torque (N m)')
+    for ax, (key, label) in zip(axes[2:], MUSCLE_PANELS):
+        for name, signals in muscles.items():
+            ax.plot(t_muscle, signals[key], label=name)
+        ax.set(title=label.split(' (')[0], ylabel=label)
+    axes[-1].set_xlabel('time (s)')
+    for ax in axes:
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8, loc='upper right', ncol=2)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    titles = [ax.get_title() for ax in axes]
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return titles
+
+
+def figure5_from_result(result, path: 'str | Path') -> Sequence[str]:
+    """figure5 of an :class:`fes_sim.engine.Result`."""
+    knees = [n for n in ('right_knee', 'left_knee') if n in result.joint_names]
+    return figure5(
+        path, result.t, {k: result.joint(k) for k in knees},
+        {k: result.torque(k) for k in knees}, result.t,
+        {m: {key: result.signal(m, key) for key, _ in MUSCLE_PANELS}
+         for m in result.muscle_names},
+        title=f'{result.scenario.name}: {result.scenario.description}',
+        stimulation={m: result.stimulation['frequency'][:, i]
+                     for i, m in enumerate(result.muscle_names)})

@@ -1,0 +1,100 @@
+"""The scenario loader accepts the shipped files and names the key of every malformed one."""
+
+import copy
+
+import pytest
+
+from fes_sim import scenario
+from fes_sim.paths import config_dir
+from fes_sim.stimulation import expand, Schedule
+
+BASE = scenario.read_yaml(config_dir() / 'swing_up.yaml')
+
+
+def modified(path: str, value=None, delete: bool = False) -> dict:
+    data = copy.deepcopy(BASE)
+    keys = path.split('.')
+    node = data
+    for key in keys[:-1]:
+        node = node[int(key)] if isinstance(node, list) else node[key]
+    last = int(keys[-1]) if isinstance(node, list) else keys[-1]
+    if delete:
+        del node[last]
+    else:
+        node[last] = value
+    return data
+
+
+@pytest.mark.parametrize('name', ['swing_up', 'pendulum', 'isometric'])
+def test_shipped_scenarios_load(name):
+    s = scenario.load(config_dir() / f'{name}.yaml')
+    assert s.name == name
+    assert s.n_steps == round(s.duration_s / s.step_s)
+
+
+@pytest.mark.parametrize('data, message', [
+    (modified('duration', delete=True), "missing key 'duration'"),
+    (modified('duraton', 2.0), "unknown key 'duraton' (did you mean 'duration'?)"),
+    (modified('duration', 'long'), 'scenario.duration'),
+    (modified('duration', -1.0), 'scenario.duration'),
+    (modified('step', 0.5), 'scenario.step'),
+    (modified('name', ''), 'scenario.name'),
+    (modified('body.posture', 'lying'), 'posture'),
+    (modified('body.free_joints', ['right_kneee']), 'right_kneee'),
+    (modified('body.passive.damping_n_m_s_per_rad', -1.0), 'damping_n_m_s_per_rad'),
+    (modified('body.bogus', 1), 'bogus'),
+    (modified('muscles', []), 'scenario.muscles'),
+    (modified('muscles.right_quadriceps.variant', 'newest'), 'right_quadriceps'),
+    (modified('muscles.right_quadriceps.u_m', 5.0), 'u_m'),
+    (modified('muscles.right_quads', {'type': 'quadriceps'}), 'right_quads'),
+    (modified('stimulation.0.frequency', 1000.0), 'frequency'),
+    (modified('stimulation.0.pulse_width', 'wide'), 'pulse_width'),
+    (modified('stimulation.0.burst', delete=False, value=-0.03), 'burst'),
+    (modified('stimulation.0.type', 'zap'), 'type'),
+    (modified('stimulation.0.first', ['right_hamstring']), 'right_hamstring'),
+    (modified('stimulation.0.speed', 3), "unknown key 'speed'"),
+    (modified('geometry', 'nowhere.yaml'), 'nowhere.yaml'),
+])
+def test_malformed_scenarios_name_the_key(data, message):
+    with pytest.raises(ValueError) as err:
+        scenario.from_mapping(data)
+    assert message in str(err.value)
+
+
+def test_malformed_yaml_and_unreadable_file(tmp_path):
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text('name: x\nduration: [1.0\n')
+    with pytest.raises(ValueError, match='malformed YAML at line'):
+        scenario.load(bad)
+    with pytest.raises(ValueError, match='cannot read'):
+        scenario.load(tmp_path / 'missing.yaml')
+    not_mapping = tmp_path / 'list.yaml'
+    not_mapping.write_text('- 1\n- 2\n')
+    with pytest.raises(ValueError, match='must be a mapping'):
+        scenario.load(not_mapping)
+
+
+def test_swing_up_protocol_alternates_30_ms_bursts():
+    s = scenario.load(config_dir() / 'swing_up.yaml')
+    schedule = Schedule(s.stimulation)
+    on = {}
+    for k in range(0, 400):
+        for e in schedule.due(k * s.step_s):
+            on[e.channel] = e.frequency > 0.0
+        if k in (100, 129):      # 0.100-0.129 s: hamstrings on
+            assert on['right_hamstrings'] and not on['right_quadriceps']
+        if k in (130, 159):      # 0.130-0.159 s: quadriceps on
+            assert on['right_quadriceps'] and not on['right_hamstrings']
+
+
+def test_protocol_blocks_expand():
+    events = expand([{'type': 'train', 'channels': ['a'], 'start': 0.5, 'duration': 1.0,
+                      'pulse_width': 1e-4, 'intensity': 0.05, 'frequency': 20.0},
+                     {'type': 'ramp', 'channels': 'b', 'start': 0.0, 'duration': 0.1,
+                      'pulse_width_start': 0.0, 'pulse_width_end': 3e-4, 'intensity': 0.05,
+                      'frequency': 30.0}])
+    a = [e for e in events if e.channel == 'a']
+    assert [(e.time, e.frequency) for e in a] == [(0.5, 20.0), (1.5, 0.0)]
+    b = [e for e in events if e.channel == 'b']
+    assert b[0].pulse_width == 0.0 and b[-2].pulse_width == pytest.approx(3e-4)
+    assert b[-1].frequency == 0.0
