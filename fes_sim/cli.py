@@ -3,6 +3,8 @@
     fes-sim demo [--output DIR]     swing-up figure (seed fig. 5) and isometric muscle figure
     fes-sim simulate SCENARIO.yaml [--plot FIG.png] [--duration S]
                                     run a scenario in process (no ROS) and plot it
+    fes-sim urdf [-o FILE] [--height M] [--mass KG]
+                                    write the Human 36 URDF (RViz, Foxglove, robot_description)
     fes-sim calibrate               refit the model constants the seed does not publish
 
 Exit codes: 0 success, 1 failure of the run, 2 bad usage or bad input.
@@ -49,6 +51,21 @@ def _demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def _urdf(args: argparse.Namespace) -> int:
+    from fes_sim.body.anthropometry import Anthropometry
+    from fes_sim.body.urdf import human36_urdf
+    text = human36_urdf(Anthropometry.from_subject(args.height, args.mass))
+    if args.output in (None, '-'):
+        sys.stdout.write(text)
+        return 0
+    out = Path(args.output)
+    tmp = out.with_name(out.name + '.part')
+    tmp.write_text(text, encoding='utf-8')
+    tmp.replace(out)
+    print(f'wrote {out}', file=sys.stderr)
+    return 0
+
+
 def _calibrate(args: argparse.Namespace) -> int:
     from fes_sim.muscle import calibration
     return calibration.main([])
@@ -65,6 +82,11 @@ def build_parser() -> argparse.ArgumentParser:
     simulate.add_argument('--plot', '-p', help='write the seed figure 5 to this PNG/SVG')
     simulate.add_argument('--duration', type=float, help='simulated seconds (default: file)')
     simulate.set_defaults(func=_simulate)
+    urdf = sub.add_parser('urdf', help='write the Human 36 URDF')
+    urdf.add_argument('--output', '-o', help='file to write (default: standard output)')
+    urdf.add_argument('--height', type=float, default=1.741, help='subject height (m)')
+    urdf.add_argument('--mass', type=float, default=73.0, help='subject mass (kg)')
+    urdf.set_defaults(func=_urdf)
     calibrate = sub.add_parser('calibrate', help='refit calibrated muscle constants')
     calibrate.set_defaults(func=_calibrate)
     return parser
