@@ -6,6 +6,7 @@
     fes-sim urdf [-o FILE] [--height M] [--mass KG]
                                     write the Human 36 URDF (RViz, Foxglove, robot_description)
     fes-sim calibrate               refit the model constants the seed does not publish
+    fes-sim validate                the model against published targets (docs/validation.md)
 
 Exit codes: 0 success, 1 failure of the run, 2 bad usage or bad input.
 """
@@ -71,6 +72,11 @@ def _calibrate(args: argparse.Namespace) -> int:
     return calibration.main([])
 
 
+def _validate(args: argparse.Namespace) -> int:
+    from fes_sim import validation
+    return validation.main([])
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog='fes-sim', description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest='command', required=True)
@@ -89,6 +95,8 @@ def build_parser() -> argparse.ArgumentParser:
     urdf.set_defaults(func=_urdf)
     calibrate = sub.add_parser('calibrate', help='refit calibrated muscle constants')
     calibrate.set_defaults(func=_calibrate)
+    validate = sub.add_parser('validate', help='the model against published targets')
+    validate.set_defaults(func=_validate)
     return parser
 
 

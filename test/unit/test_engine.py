@@ -97,5 +97,6 @@ def test_engine_matches_pendulum_period_without_passive_moments():
     turns = r.t[1:][np.diff(np.sign(v)) != 0]
     period = 2.0 * np.mean(np.diff(turns))
     expected = engine.Engine(shipped('pendulum')).body.pendulum_parameters('right_knee')
-    assert period == pytest.approx(expected.period_s(abs(1.4 - np.pi / 2)), rel=0.01)
+    amplitude = abs(1.4 - expected.equilibrium_rad)
+    assert period == pytest.approx(expected.period_s(amplitude), rel=0.01)
     assert np.all(np.isfinite(knee))
