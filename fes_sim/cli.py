@@ -7,6 +7,9 @@
                                     write the Human 36 URDF (RViz, Foxglove, robot_description)
     fes-sim calibrate               refit the model constants the seed does not publish
     fes-sim validate                the model against published targets (docs/validation.md)
+    fes-sim info RUN.mcap           topics, types, counts, duration, scenario of a recording
+    fes-sim plot RUN.mcap [-o FIG.png|FIG.svg]   the seed's figure 5 from a recording
+    fes-sim export RUN.mcap -o OUT.csv|OUT.parquet   one tidy table per topic
 
 Exit codes: 0 success, 1 failure of the run, 2 bad usage or bad input.
 """
@@ -78,7 +81,9 @@ def _validate(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog='fes-sim', description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        prog='fes-sim', description=__doc__.splitlines()[0],
+        epilog='recordings: fes-sim info|plot|export RUN.mcap ... (each has its own --help)')
     sub = parser.add_subparsers(dest='command', required=True)
     demo = sub.add_parser('demo', help='swing-up and isometric muscle figures')
     demo.add_argument('--output', '-o', default='out', help='output directory (default: out)')
@@ -100,8 +105,21 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _analysis_tools() -> dict:
+    """Recording tools with parsers of their own (fes_sim.recording.analysis)."""
+    from fes_sim.recording import analysis
+    return {'info': analysis.main_info, 'plot': analysis.main_plot,
+            'export': analysis.main_export}
+
+
+ANALYSIS_COMMANDS = ('info', 'plot', 'export')
+
+
 def main(argv: 'list[str] | None' = None) -> int:
     """Run the fes-sim command line; returns the exit code."""
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv and argv[0] in ANALYSIS_COMMANDS:
+        return _analysis_tools()[argv[0]](argv[1:])
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)

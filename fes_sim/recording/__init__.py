@@ -1,0 +1,25 @@
+"""Recordings of fes_sim runs: MCAP files as rosbag2 (Jazzy) writes them, and their analysis.
+
+Pure Python and numpy: nothing here imports rclpy. The writer takes messages
+already serialized (CDR bytes); the reader decodes the fixed-layout messages
+fes_sim publishes into numpy arrays.
+
+- :mod:`~fes_sim.recording.schema`: ros2msg schema text, type hash, QoS YAML;
+- :mod:`~fes_sim.recording.writer`: :class:`McapWriter`;
+- :mod:`~fes_sim.recording.reader`: :class:`Recording` (also cut files);
+- :mod:`~fes_sim.recording.cdr`: the CDR layouts and bulk decoding;
+- :mod:`~fes_sim.recording.analysis`: ``info``, ``plot`` and ``export``.
+"""
+
+from fes_sim.recording.reader import (
+    Attachment, Clock, JointStates, MuscleStates, RawMessages, Recording, Stimulation,
+    TopicInfo)
+from fes_sim.recording.schema import (
+    CLOCK_QOS, offered_qos_profiles_yaml, QosProfile, ros2msg_schema, type_hash)
+from fes_sim.recording.writer import McapWriter
+
+__all__ = [
+    'Attachment', 'CLOCK_QOS', 'Clock', 'JointStates', 'McapWriter', 'MuscleStates',
+    'QosProfile', 'RawMessages', 'Recording', 'Stimulation', 'TopicInfo',
+    'offered_qos_profiles_yaml', 'ros2msg_schema', 'type_hash',
+]

@@ -1,0 +1,269 @@
+"""Analysis of a recording: ``info``, ``plot`` (the seed's figure 5) and ``export`` (CSV, Parquet).
+
+Each ``main_*`` takes an argv list (without the command name) and returns an
+exit code: 0 success, 2 bad usage or bad input (not an MCAP file, a missing
+topic, an unknown output format), 1 any other failure (an output that cannot
+be written, a missing optional package). Errors are one line on stderr, never
+a traceback. Outputs are written under a temporary name in the target
+directory and renamed, so no half-written file is ever left behind.
+
+Export layout: one tidy table per topic (time columns, then one column per
+signal, e.g. ``position.right_knee``; Stimulation as one row per message and
+channel). With one topic, ``-o OUT.csv`` writes OUT.csv; with several, each
+topic goes to ``OUT.<topic>.csv`` (``/joint_states`` -> ``OUT.joint_states.csv``,
+slashes inside a name become dots). Parquet alike.
+"""
+
+import argparse
+import os
+from pathlib import Path
+import sys
+from typing import Callable, Optional, Sequence
+
+from fes_sim.recording import cdr
+from fes_sim.recording.reader import Recording, require_pandas, STIMULATION, table_columns
+from fes_sim.recording.writer import SCENARIO_METADATA
+
+KNEES = ('right_knee', 'left_knee')
+PLOT_SUFFIXES = ('.png', '.svg', '.pdf')
+EXPORT_SUFFIXES = ('.csv', '.parquet')
+
+
+def _size(n_bytes: int) -> str:
+    for unit in ('B', 'kB', 'MB', 'GB'):
+        if n_bytes < 1000 or unit == 'GB':
+            return f'{n_bytes:.0f} {unit}' if unit == 'B' else f'{n_bytes:.1f} {unit}'
+        n_bytes /= 1000
+    return f'{n_bytes} B'
+
+
+def format_info(rec: Recording) -> str:
+    """Return the ``info`` report of a recording: file, scenario, time span, topics."""
+    size = rec.path.stat().st_size
+    state = ('complete' if rec.complete else
+             'NOT finalised (writer killed?): read up to its last complete chunk')
+    lines = [f'file:        {rec.path} ({_size(size)}, {state})',
+             f'profile:     {rec.profile or "(none)"} (written by {rec.library or "?"})']
+    bag = rec.bag_metadata
+    if isinstance(bag, dict):
+        lines.append(f'bag format:  {bag.get("version", "?")}, ROS {bag.get("ros_distro", "?")}')
+    lines.append(f'scenario:    {rec.scenario_name or "(not recorded)"}')
+    if rec.start_ns is None:
+        lines.append('time:        no messages')
+    else:
+        lines.append(f'time:        {rec.start_ns * 1e-9:.3f} s to {rec.end_ns * 1e-9:.3f} s '
+                     f'(log time), duration {rec.duration_s:.3f} s')
+    lines.append(f'messages:    {rec.message_count}')
+    topics = list(rec.topics.values())
+    if topics:
+        width_name = max(len('topic'), *(len(t.name) for t in topics))
+        width_type = max(len('type'), *(len(t.type) for t in topics))
+        lines.append('')
+        lines.append(f'{"topic":<{width_name}}  {"type":<{width_type}}  {"count":>9}  '
+                     f'{"rate (Hz)":>9}')
+        for t in topics:
+            lines.append(f'{t.name:<{width_name}}  {t.type:<{width_type}}  {t.count:>9}  '
+                         f'{t.rate_hz:>9.1f}')
+    attachments = rec.attachments
+    if attachments:
+        lines.append('')
+        lines.append('attachments: ' + ', '.join(
+            f'{a.name} ({a.media_type}, {_size(len(a.data))})' for a in attachments.values()))
+    if rec.metadata:
+        lines.append(f'metadata:    {", ".join(rec.metadata)}')
+    return '\n'.join(lines)
+
+
+def _temporary(target: Path) -> Path:
+    """Return a temporary name beside ``target``, same suffix (matplotlib picks the format)."""
+    return target.with_name(f'.{target.stem}.tmp{os.getpid()}{target.suffix}')
+
+
+def _write_atomically(target: Path, write: Callable[[Path], object]) -> object:
+    if not target.parent.is_dir():
+        raise OSError(f'{target.parent}: no such directory')
+    tmp = _temporary(target)
+    try:
+        result = write(tmp)
+        os.replace(tmp, target)
+        return result
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
+def plot_recording(rec: Recording, path: Path, joint_topic: Optional[str] = None,
+                   muscle_topic: Optional[str] = None) -> list:
+    """Draw the seed's figure 5 of ``rec`` to ``path``; return the panel titles.
+
+    Right (and left) knee angle Q and muscle torque (JointState position, rad,
+    and effort, N m), k_c (N/m), F_c (N) and eps_c (1) of every muscle, against
+    the header stamps (s); stimulated bursts shaded if a Stimulation topic exists.
+    """
+    from fes_sim.plots import figure5
+
+    path = Path(path)
+    if path.suffix.lower() not in PLOT_SUFFIXES:
+        raise ValueError(f'{path}: figure format {path.suffix!r} is not one of '
+                         f'{list(PLOT_SUFFIXES)}')
+    joints = rec.joint_states(joint_topic)
+    knees = [k for k in KNEES if k in joints.names]
+    if 'right_knee' not in knees:
+        raise ValueError(f'{rec.path}: topic {joints.topic} has no right_knee joint; joints: '
+                         f'{list(joints.names)}')
+    if len(joints) == 0:
+        raise ValueError(f'{rec.path}: topic {joints.topic} has no messages')
+    muscles = rec.muscle_states(muscle_topic)
+    if len(muscles) == 0:
+        raise ValueError(f'{rec.path}: topic {muscles.topic} has no messages')
+    stimulation = None
+    stim_topics = [t.name for t in rec.topics.values() if t.type == STIMULATION]
+    if len(stim_topics) == 1:
+        stim = rec.stimulation(stim_topics[0])
+        stimulation = {m: stim.held(m, muscles.t) for m in muscles.names}
+    # The scenario's description when it fits on the figure's title line.
+    description = rec.metadata.get(SCENARIO_METADATA, {}).get('description', '')
+    name = rec.scenario_name
+    title = f'{rec.path.name}: knee angle, torques and contractile element states'
+    if name:
+        title = f'{name} ({rec.path.name})'
+        if description and len(title) + len(description) < 100:
+            title = f'{title}: {description}'
+    return list(_write_atomically(path, lambda tmp: figure5(
+        tmp, joints.t, {k: joints.position[:, joints.index(k)] for k in knees},
+        {k: joints.effort[:, joints.index(k)] for k in knees}, muscles.t,
+        {m: {key: muscles.signal(key)[:, i] for key in ('k_c', 'f_c', 'eps_c')}
+         for i, m in enumerate(muscles.names)},
+        title=title, stimulation=stimulation)))
+
+
+def export_paths(out: Path, topics: Sequence[str]) -> dict:
+    """Topic -> output file: ``out`` for a single topic, else ``OUT.<topic>.<suffix>``."""
+    if len(topics) == 1:
+        return {topics[0]: out}
+    paths = {}
+    for topic in topics:
+        slug = topic.strip('/').replace('/', '.') or 'root'
+        paths[topic] = out.with_name(f'{out.stem}.{slug}{out.suffix}')
+    return paths
+
+
+def export_recording(rec: Recording, out: Path, topics: Optional[Sequence[str]] = None) -> dict:
+    """Write each topic's tidy table to CSV or Parquet (by ``out``'s suffix); return topic -> path.
+
+    topics: default every topic this reader decodes. Raises ValueError for an
+    unknown suffix or topic, ImportError if pandas (or pyarrow for Parquet)
+    is missing.
+    """
+    out = Path(out)
+    suffix = out.suffix.lower()
+    if suffix not in EXPORT_SUFFIXES:
+        raise ValueError(f'{out}: export format {out.suffix!r} is not one of '
+                         f'{list(EXPORT_SUFFIXES)}')
+    pandas = require_pandas()
+    if suffix == '.parquet':
+        try:
+            import pyarrow  # noqa: F401
+        except ImportError:
+            raise ImportError('pyarrow is not installed: Parquet export needs it '
+                              '(.venv/bin/pip install pyarrow); CSV works without it') from None
+    if topics is None:
+        names = [t.name for t in rec.topics.values() if t.type in cdr.MESSAGE_FIELDS]
+        if not names:
+            raise ValueError(f'{rec.path}: no topic of a type this tool decodes '
+                             f'({sorted(cdr.MESSAGE_FIELDS)})')
+    else:
+        names = [rec.topic(t).name for t in topics]
+    decoded = rec.decode(names)
+    paths = export_paths(out, names)
+    for name, target in paths.items():
+        frame = pandas.DataFrame(table_columns(decoded[name]), copy=False)
+        if suffix == '.csv':
+            _write_atomically(target, lambda tmp: frame.to_csv(tmp, index=False))
+        else:
+            _write_atomically(target, lambda tmp: frame.to_parquet(tmp, index=False))
+    return paths
+
+
+def _run(prog: str, parser: argparse.ArgumentParser, argv: Optional[Sequence[str]],
+         action: Callable[[argparse.Namespace], int]) -> int:
+    try:
+        args = parser.parse_args(list(sys.argv[1:] if argv is None else argv))
+    except SystemExit as stop:
+        # argparse has printed the usage and its message (exit 2) or the help (0).
+        return int(stop.code) if isinstance(stop.code, int) else 2
+    try:
+        return action(args)
+    except ValueError as err:
+        print(f'{prog}: error: {err}', file=sys.stderr)
+        return 2
+    except (OSError, ImportError) as err:
+        print(f'{prog}: error: {err}', file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print(f'{prog}: interrupted', file=sys.stderr)
+        return 130
+
+
+def main_info(argv: Optional[Sequence[str]] = None) -> int:
+    """``fes-sim info RUN.mcap``: topics, types, counts, duration, scenario."""
+    prog = 'fes-sim info'
+    parser = argparse.ArgumentParser(prog=prog, description='Describe a recording.')
+    parser.add_argument('recording', type=Path, help='the .mcap file')
+
+    def action(args: argparse.Namespace) -> int:
+        with Recording.open(args.recording) as rec:
+            print(format_info(rec))
+        return 0
+    return _run(prog, parser, argv, action)
+
+
+def main_plot(argv: Optional[Sequence[str]] = None) -> int:
+    """``fes-sim plot RUN.mcap [-o FIG.png|.svg|.pdf]``: the seed's figure 5."""
+    prog = 'fes-sim plot'
+    parser = argparse.ArgumentParser(
+        prog=prog, description="Draw the seed's figure 5 (knee angle, knee torques, k_c, "
+                               'F_c, eps_c against time) from a recording.')
+    parser.add_argument('recording', type=Path, help='the .mcap file')
+    parser.add_argument('-o', '--output', type=Path,
+                        help='figure file, .png, .svg or .pdf (default: RUN.png beside RUN)')
+    parser.add_argument('--joint-topic', help='JointState topic (default: the only one)')
+    parser.add_argument('--muscle-topic', help='MuscleStates topic (default: the only one)')
+
+    def action(args: argparse.Namespace) -> int:
+        output = args.output or args.recording.with_suffix('.png')
+        with Recording.open(args.recording) as rec:
+            plot_recording(rec, output, args.joint_topic, args.muscle_topic)
+        print(f'wrote {output}')
+        return 0
+    return _run(prog, parser, argv, action)
+
+
+def main_export(argv: Optional[Sequence[str]] = None) -> int:
+    """``fes-sim export RUN.mcap -o OUT.csv|OUT.parquet [--topic T ...]``."""
+    prog = 'fes-sim export'
+    parser = argparse.ArgumentParser(
+        prog=prog, description='Export tidy tables (time + one column per signal) of a '
+                               'recording. One topic: OUT itself; several: OUT.<topic>.<ext>.')
+    parser.add_argument('recording', type=Path, help='the .mcap file')
+    parser.add_argument('-o', '--output', type=Path, required=True,
+                        help='OUT.csv or OUT.parquet')
+    parser.add_argument('--topic', action='append', dest='topics',
+                        help='topic to export (repeat; default: every decodable topic)')
+
+    def action(args: argparse.Namespace) -> int:
+        with Recording.open(args.recording) as rec:
+            skipped = [f'{t.name} ({t.type})' for t in rec.topics.values()
+                       if t.type not in cdr.MESSAGE_FIELDS]
+            paths = export_recording(rec, args.output, args.topics)
+            counts = {name: len(rec.decode([name])[name]) for name in paths}
+        for name, path in paths.items():
+            print(f'wrote {path} ({name}, {counts[name]} messages)')
+        if skipped and args.topics is None:
+            print(f'skipped (type not decoded): {", ".join(skipped)}')
+        return 0
+    return _run(prog, parser, argv, action)
+
+
+__all__ = ['export_paths', 'export_recording', 'format_info', 'main_export', 'main_info',
+           'main_plot', 'plot_recording']
