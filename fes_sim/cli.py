@@ -7,6 +7,9 @@
                                     write the Human 36 URDF (RViz, Foxglove, robot_description)
     fes-sim calibrate               refit the model constants the seed does not publish
     fes-sim validate                the model against published targets (docs/validation.md)
+    fes-sim run SCENARIO.yaml [--output RUN.mcap] [--duration S] [--realtime-factor R]
+                [--single-process]  ROS 2 co-simulation, every node its own process
+    fes-sim params SCENARIO.yaml -o PARAMS.yaml   ROS parameter file to start nodes by hand
     fes-sim info RUN.mcap           topics, types, counts, duration, scenario of a recording
     fes-sim plot RUN.mcap [-o FIG.png|FIG.svg]   the seed's figure 5 from a recording
     fes-sim export RUN.mcap -o OUT.csv|OUT.parquet   one tidy table per topic
@@ -80,6 +83,75 @@ def _validate(args: argparse.Namespace) -> int:
     return validation.main([])
 
 
+def _parse_sets(items: 'list[str]') -> dict:
+    """--set NODE.PARAMETER=VALUE (VALUE in YAML) -> {node: {parameter: value}}."""
+    import yaml
+    out: dict = {}
+    for item in items or []:
+        key, sep, text = item.partition('=')
+        node, dot, name = key.partition('.')
+        if not sep or not dot or not node or not name:
+            raise ValueError(f'--set {item!r}: expected NODE.PARAMETER=VALUE')
+        try:
+            value = yaml.safe_load(text)
+        except yaml.YAMLError:
+            raise ValueError(f'--set {item!r}: value is not YAML') from None
+        out.setdefault(node, {})[name] = value
+    return out
+
+
+def _run_options(args: argparse.Namespace) -> dict:
+    if args.duration is not None and not args.duration > 0:
+        raise ValueError(f'--duration: must be > 0 s, got {args.duration}')
+    if args.realtime_factor < 0:
+        raise ValueError(f'--realtime-factor: must be >= 0, got {args.realtime_factor}')
+    return dict(output=getattr(args, 'output', None), duration_s=args.duration,
+                realtime_factor=args.realtime_factor, muscle_nodes=args.muscle_nodes,
+                controller=args.controller, timeout_s=args.timeout,
+                overrides=_parse_sets(args.set))
+
+
+def _run(args: argparse.Namespace) -> int:
+    from fes_sim import launcher
+    options = _run_options(args)
+    options['summary_file'] = args.summary or ''
+    options['progress'] = not args.quiet
+    return launcher.run(args.scenario, single_process=args.single_process, **options)
+
+
+def _params(args: argparse.Namespace) -> int:
+    from fes_sim import launcher
+    from fes_sim.ros_params import write_parameter_file
+    from fes_sim.scenario import load
+    path = Path(args.scenario).resolve()
+    options = _run_options(args)
+    if args.recording:
+        options['output'] = str(Path(args.recording).resolve())
+    specs = launcher.build_specs(load(path), **options, progress=False)
+    out = write_parameter_file(args.output, str(path), specs)
+    print(f'wrote {out}; start each node with --ros-args -r __node:=NAME --params-file {out}:')
+    for spec in specs:
+        print(f'  .venv/lib/fes_sim/{spec.executable} --ros-args -r __node:={spec.name} '
+              f'--params-file {out}')
+    return 0
+
+
+def _add_run_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument('scenario', help='scenario YAML file (e.g. config/swing_up.yaml)')
+    parser.add_argument('--duration', type=float, default=None,
+                        help='simulated duration (s; default: the scenario\'s)')
+    parser.add_argument('--realtime-factor', type=float, default=0.0,
+                        help='simulated time per wall time (0: as fast as possible, default)')
+    parser.add_argument('--muscle-nodes', type=int, default=1,
+                        help='split the muscles over this many muscle nodes (default 1)')
+    parser.add_argument('--controller', action='store_true',
+                        help='also start the example PID controller (fes_sim.nodes.controller)')
+    parser.add_argument('--timeout', type=float, default=2.0,
+                        help='a participant silent this long (s, wall) ends the run (default 2)')
+    parser.add_argument('--set', action='append', metavar='NODE.PARAMETER=VALUE',
+                        help='set a node parameter (VALUE in YAML), e.g. controller.target=0.4')
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog='fes-sim', description=__doc__.splitlines()[0],
@@ -102,6 +174,23 @@ def build_parser() -> argparse.ArgumentParser:
     calibrate.set_defaults(func=_calibrate)
     validate = sub.add_parser('validate', help='the model against published targets')
     validate.set_defaults(func=_validate)
+    run = sub.add_parser('run', help='run a scenario as a ROS 2 co-simulation')
+    _add_run_arguments(run)
+    run.add_argument('--output', '-o', default=None, metavar='RUN.mcap',
+                     help='record every topic to this MCAP file')
+    run.add_argument('--single-process', action='store_true',
+                     help='all nodes in this process on one EventsExecutor')
+    run.add_argument('--summary', default=None, metavar='SUMMARY.json',
+                     help='write the coordinator\'s summary (steps, wall time) here')
+    run.add_argument('--quiet', '-q', action='store_true', help='no progress line')
+    run.set_defaults(func=_run)
+    params = sub.add_parser('params', help='write the ROS parameter file of a run')
+    _add_run_arguments(params)
+    params.add_argument('--output', '-o', required=True, metavar='PARAMS.yaml',
+                        help='parameter file to write')
+    params.add_argument('--recording', default=None, metavar='RUN.mcap',
+                        help='include a recorder node writing this file')
+    params.set_defaults(func=_params)
     return parser
 
 

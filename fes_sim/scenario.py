@@ -12,6 +12,7 @@ A scenario is a YAML mapping (see ``config/swing_up.yaml``)::
     muscles:                 # name -> {type, variant, any MuscleParams override}
       right_quadriceps: {type: quadriceps, variant: new}
     stimulation: [...]       # protocol blocks, fes_sim.stimulation
+    external: {...}          # optional: external controllers, fes_sim.external
 
 Every key is checked: a missing, misspelt or ill-typed key raises ValueError
 naming it (with a suggestion for near misses), before anything runs.
@@ -27,13 +28,15 @@ import yaml
 
 from fes_sim.body.dynamics import BodyConfig
 from fes_sim.body.geometry import MuscleGeometry
+from fes_sim.external import ExternalControl
+from fes_sim.external import from_mapping as external_from_mapping
 from fes_sim.muscle.params import from_mapping as muscle_from_mapping
 from fes_sim.muscle.params import MuscleParams
 from fes_sim.paths import config_dir
 from fes_sim.stimulation import expand, Setting
 
 TOP_KEYS = {'name', 'description', 'duration', 'step', 'body', 'geometry', 'muscles',
-            'stimulation'}
+            'stimulation', 'external'}
 REQUIRED_KEYS = {'name', 'duration', 'muscles'}
 DEFAULT_STEP_S = 1e-3          # s, exchange step [project design: 1 kHz lockstep]
 MAX_STEP_S = 0.01              # s, longest admissible exchange step [chosen: 100 Hz]
@@ -53,6 +56,7 @@ class Scenario:
     geometry: MuscleGeometry
     stimulation: tuple[Setting, ...]
     data: Mapping[str, Any] = field(repr=False, default_factory=dict)
+    external: ExternalControl = field(default_factory=ExternalControl)
 
     @property
     def n_steps(self) -> int:
@@ -173,8 +177,9 @@ def from_mapping(data: Any, base_dir: 'str | Path | None' = None) -> Scenario:
             if value > limit:
                 raise ValueError(f'scenario.stimulation: {label} {value:g} for {s.channel} '
                                  f'exceeds its limit {limit:g}')
+    external = external_from_mapping(data.get('external'))
     return Scenario(name, description, duration, step, body, tuple(names), tuple(params),
-                    geometry, tuple(settings), dict(data))
+                    geometry, tuple(settings), dict(data), external)
 
 
 def load(path: 'str | Path') -> Scenario:

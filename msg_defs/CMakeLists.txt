@@ -8,6 +8,8 @@ find_package(std_msgs REQUIRED)
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/Stimulation.msg"
   "msg/MuscleStates.msg"
+  "msg/StepPermit.msg"
+  "msg/StepAck.msg"
   DEPENDENCIES std_msgs
 )
 

@@ -3,7 +3,7 @@
 <package format="3">
   <name>fes_sim_msgs</name>
   <version>0.1.0</version>
-  <description>Message types of fes_sim: stimulation settings and muscle states.</description>
+  <description>Message types of fes_sim: stimulation settings, muscle states and the co-simulation step protocol.</description>
   <maintainer email="fes_sim@example.com">fes_sim developers</maintainer>
   <license>Apache-2.0</license>
 

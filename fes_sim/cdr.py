@@ -1,0 +1,149 @@
+"""Fixed CDR layouts of the lockstep messages, to publish and read them without conversion.
+
+A co-simulation step moves one JointState and one MuscleStates message per
+participant; their names never change during a run, only the stamp and the
+float64 arrays do. A :class:`Layout` is the serialized message (ROS 2 CDR,
+little endian) of a header with a given frame_id, a given list of names and
+float64 arrays of given lengths, with the byte offset of every array. The
+nodes fill the stamp and arrays of a preallocated buffer and publish the
+bytes; on the receiving side they check that a message has the expected
+layout (same names, lengths, frame_id) and read the arrays in place. Messages
+that do not match are deserialized the ordinary way. Callers check a layout
+once against ``rclpy.serialization.serialize_message`` (:meth:`Layout.verify`).
+"""
+
+import struct
+from typing import Optional, Sequence
+
+import numpy as np
+
+_ENCAPSULATION_LE = b'\x00\x01\x00\x00'
+
+
+class Layout:
+    """Serialized form of ``Header header, string[] name, float64[] <field>...``.
+
+    fields: (name, length) of each float64[] field after ``name``, in
+    message order. ``template`` is a buffer holding the message (stamp 0,
+    arrays 0); ``view(field)`` is a writable numpy view of one array in it.
+    """
+
+    def __init__(self, frame_id: str, names: Sequence[str],
+                 fields: Sequence[tuple[str, int]]) -> None:
+        body = bytearray()
+        padding: list[tuple[int, int]] = []
+
+        def align(n: int) -> None:
+            pad = -len(body) % n
+            if pad:
+                start = len(_ENCAPSULATION_LE) + len(body)
+                padding.append((start, start + pad))
+                body.extend(b'\x00' * pad)
+
+        def string(text: str) -> None:
+            data = text.encode('utf-8')
+            align(4)
+            body.extend(struct.pack('<I', len(data) + 1))
+            body.extend(data + b'\x00')
+
+        align(4)
+        self.stamp_offset = len(_ENCAPSULATION_LE) + len(body)
+        body.extend(b'\x00' * 8)
+        string(frame_id)
+        align(4)
+        body.extend(struct.pack('<I', len(names)))
+        for name in names:
+            string(name)
+        self._static_end = len(_ENCAPSULATION_LE) + len(body)
+        self.offsets: dict[str, int] = {}
+        self.lengths: dict[str, int] = {}
+        self._count_offsets: list[tuple[int, int]] = []
+        for field, n in fields:
+            if n < 1:
+                raise ValueError(f'layout: field {field} needs at least one value')
+            align(4)
+            self._count_offsets.append((len(_ENCAPSULATION_LE) + len(body), n))
+            body.extend(struct.pack('<I', n))
+            align(8)
+            self.offsets[field] = len(_ENCAPSULATION_LE) + len(body)
+            self.lengths[field] = n
+            body.extend(b'\x00' * (8 * n))
+        self.frame_id = frame_id
+        self.names = tuple(names)
+        self.template = bytearray(_ENCAPSULATION_LE + bytes(body))
+        self._padding = padding
+        self._set_static()
+
+    def _set_static(self) -> None:
+        # Serializers leave padding bytes as they find them: compare the rest.
+        start = self.stamp_offset + 8
+        self._static = bytes(self.template[start:self._static_end])
+        mask = np.ones(self._static_end - start, dtype=np.uint8)
+        for a, b in self._padding:
+            if a < self._static_end:
+                mask[a - start:min(b, self._static_end) - start] = 0
+        self._static_mask = mask
+        self._static_masked = np.frombuffer(self._static, dtype=np.uint8) & mask
+
+    def set_size(self, size: int) -> None:
+        """Extend the template with trailing padding (the serializer's total size)."""
+        if size < len(self.template):
+            raise ValueError('layout: size smaller than the layout')
+        self.template.extend(b'\x00' * (size - len(self.template)))
+
+    def view(self, field: str) -> np.ndarray:
+        """Writable float64 view of ``field`` in the template."""
+        return np.frombuffer(self.template, dtype=np.float64, count=self.lengths[field],
+                             offset=self.offsets[field])
+
+    def set_stamp(self, sec: int, nanosec: int) -> None:
+        struct.pack_into('<iI', self.template, self.stamp_offset, sec, nanosec)
+
+    def matches(self, data: bytes) -> bool:
+        """Whether serialized ``data`` has this layout (names, frame_id, lengths)."""
+        if len(data) != len(self.template) or data[:4] != _ENCAPSULATION_LE:
+            return False
+        static = data[self.stamp_offset + 8:self._static_end]
+        if static != self._static and not np.array_equal(
+                np.frombuffer(static, dtype=np.uint8) & self._static_mask,
+                self._static_masked):
+            return False
+        for offset, n in self._count_offsets:
+            if struct.unpack_from('<I', data, offset)[0] != n:
+                return False
+        return True
+
+    def stamp_of(self, data: bytes) -> tuple[int, int]:
+        """(sec, nanosec) of a matching message."""
+        return struct.unpack_from('<iI', data, self.stamp_offset)
+
+    def read(self, data: bytes, field: str) -> np.ndarray:
+        """Read-only float64 view of ``field`` in a matching message."""
+        return np.frombuffer(data, dtype=np.float64, count=self.lengths[field],
+                             offset=self.offsets[field])
+
+    def verify(self, serialized: bytes, values: dict[str, Sequence[float]],
+               stamp: tuple[int, int]) -> Optional[str]:
+        """Compare with a serializer's output of the same message; None if equal, else why.
+
+        On success the template takes the serializer's total size (padding).
+        """
+        probe = Layout(self.frame_id, self.names,
+                       [(f, self.lengths[f]) for f in self.offsets])
+        try:
+            probe.set_size(len(serialized))
+        except ValueError as err:
+            return str(err)
+        probe.set_stamp(*stamp)
+        for field, data in values.items():
+            probe.view(field)[:] = data
+        mask = np.ones(len(serialized), dtype=np.uint8)
+        for a, b in probe._padding:
+            mask[a:b] = 0
+        mask[len(probe.template) - (len(serialized) - len(self.template)):] = 0
+        ours = np.frombuffer(bytes(probe.template), dtype=np.uint8) & mask
+        theirs = np.frombuffer(serialized, dtype=np.uint8) & mask
+        if not np.array_equal(ours, theirs):
+            return 'layout differs from the serializer output'
+        self.set_size(len(serialized))
+        return None

@@ -1,0 +1,614 @@
+"""The lockstep co-simulation protocol without ROS: stamps, participant cores, coordinator.
+
+The ROS nodes (:mod:`fes_sim.nodes`) are thin shells around the classes here:
+they turn messages into the arrays these take and back. The cores call the
+engine's own step functions (:func:`fes_sim.engine.muscle_exchange`,
+:func:`fes_sim.engine.body_exchange`, :meth:`fes_sim.stimulation.Schedule.due`)
+in the engine's order, so a co-simulated run gives the numbers of
+:func:`fes_sim.engine.run`, bit for bit.
+
+Protocol (Jacobi coupling of :mod:`fes_sim.engine`; docs/cosimulation.md):
+
+- Every output is stamped with the simulated time t_k = k dt it represents
+  and names its sender. At the start of a run (and after each reset) every
+  participant publishes its initial output stamped t_0.
+- Step k (t_k -> t_k+1) of a participant needs the coordinator's permit
+  (>= k + 1) and every input stamped t_k: muscles need the joint state and
+  the Stimulation of each lockstep source; the body needs the muscle states
+  of every muscle. It then publishes its output stamped t_k+1.
+- A lockstep stimulation source may leave out the steps at which it changes
+  nothing: its message stamped t_j also says that it has nothing for the
+  steps since its previous message (the stimulator, which runs ahead of the
+  others, publishes only at changes and at the end of each permit).
+- An input stamped t_0 from a source means that source (re)started: what is
+  buffered from it is dropped. Per-sender message order is kept by DDS, so
+  nothing from before a restart can follow it.
+- Outputs depend only on inputs stamped t_k, never on arrival order.
+"""
+
+from dataclasses import dataclass
+import enum
+import math
+import struct
+from typing import Iterable, Optional, Sequence
+
+import numpy as np
+
+from fes_sim.engine import body_exchange, Coupling, muscle_exchange
+from fes_sim.guard import check, GuardCounts, limits_of, Verdict
+from fes_sim.muscle.model import MuscleSet
+from fes_sim.scenario import Scenario
+from fes_sim.stimulation import latest_per_channel, Schedule
+
+NS_PER_S = 1_000_000_000
+# A stamp within this of a step boundary is on it (ns); stamps carry whole ns.
+_STAMP_TOL_NS = 1000
+
+
+class StepTime:
+    """Step index <-> ROS time stamp (sec, nanosec) for an exchange step dt (s)."""
+
+    def __init__(self, dt: float) -> None:
+        if not (math.isfinite(dt) and dt > 0.0):
+            raise ValueError(f'step time: dt must be > 0 s, got {dt!r}')
+        self.dt = dt
+        self._dt_ns = dt * NS_PER_S
+        self._tol_ns = min(_STAMP_TOL_NS, 0.25 * self._dt_ns)
+
+    def t(self, k: int) -> float:
+        """Simulated time of step k (s), as the engine computes it."""
+        return k * self.dt
+
+    def stamp_ns(self, k: int) -> int:
+        return int(round(k * self._dt_ns))
+
+    def stamp(self, k: int) -> tuple[int, int]:
+        """(sec, nanosec) of t_k."""
+        return divmod(self.stamp_ns(k), NS_PER_S)
+
+    def step_of(self, sec: int, nanosec: int) -> Optional[int]:
+        """Step index of a stamp, or None if it is not on a step boundary (or negative)."""
+        ns = sec * NS_PER_S + nanosec
+        k = int(round(ns / self._dt_ns))
+        if k < 0 or abs(ns - self.stamp_ns(k)) > self._tol_ns:
+            return None
+        return k
+
+
+def header_of_cdr(data: bytes) -> tuple[int, int, str]:
+    """(sec, nanosec, frame_id) of a serialized message whose first field is a std_msgs/Header.
+
+    Reads the CDR bytes directly (a few microseconds, no deserialization).
+    ValueError if the bytes are too short or not CDR.
+    """
+    if len(data) < 16:
+        raise ValueError(f'CDR message too short ({len(data)} bytes)')
+    endian = '<' if data[1] & 1 else '>'
+    sec, nanosec, length = struct.unpack_from(endian + 'iII', data, 4)
+    if length == 0 or 16 + length > len(data):
+        raise ValueError('CDR header: bad frame_id length')
+    return sec, nanosec, data[16:16 + length - 1].decode('utf-8', 'replace')
+
+
+# ---------------------------------------------------------------- participants
+
+class MuscleCore:
+    """A muscle node's state: its muscles, buffered inputs, the guard.
+
+    names: the muscles it owns (default all of the scenario's), in its output
+    order. lockstep_sources: node names whose Stimulation it needs at every
+    step; Stimulation from any other sender is free-running (zero-order hold
+    from the next step boundary, off after free_running_timeout_s of silence
+    on a channel; 0 = never).
+    """
+
+    def __init__(self, scenario: Scenario, names: 'Sequence[str] | None' = None,
+                 lockstep_sources: Iterable[str] = (), free_running_timeout_s: float = 0.0,
+                 coupling: 'Coupling | None' = None) -> None:
+        self.scenario = scenario
+        self.coupling = coupling if coupling is not None else Coupling(scenario)
+        names = list(scenario.muscle_names if names is None or len(names) == 0 else names)
+        for name in names:
+            if name not in scenario.muscle_names:
+                raise ValueError(f'muscles: {name!r} is not a muscle of the scenario; '
+                                 f'known: {list(scenario.muscle_names)}')
+        if len(set(names)) != len(names):
+            raise ValueError(f'muscles: a muscle is listed twice in {names}')
+        self.names = tuple(names)
+        self.rows = np.array([scenario.muscle_names.index(n) for n in names], dtype=np.int64)
+        self.sources = tuple(dict.fromkeys(lockstep_sources))
+        if free_running_timeout_s < 0.0 or not math.isfinite(free_running_timeout_s):
+            raise ValueError(f'muscles: free-running timeout must be >= 0 s, '
+                             f'got {free_running_timeout_s!r}')
+        self.timeout_s = free_running_timeout_s
+        self.time = StepTime(scenario.step_s)
+        self.limits = limits_of(scenario.muscle_names, scenario.muscle_params)
+        self._owned = set(self.names)
+        body = self.coupling.body
+        self._q0, self._v0 = body.initial_state()
+        self._base_q = body.nq - body.n_free
+        self._base_v = body.nv - body.n_free
+        self._free_index = body.free_joint_index
+        self.counts = GuardCounts()
+        self._warm_up()
+        self.reset()
+
+    def _warm_up(self) -> None:
+        """One step on scratch muscles: compiled code loads before the run's first step."""
+        scratch = self.coupling.new_muscles(self.names)
+        muscle_exchange(scratch, self.coupling, self.rows, 0.0, self.time.dt, self._q0, self._v0)
+
+    def reset(self) -> None:
+        """Back to t_0: relaxed muscles, stimulation off, nothing buffered."""
+        self.muscles: MuscleSet = self.coupling.new_muscles(self.names)
+        self.k = 0
+        self._joint: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._stimulation: dict[str, dict[int, Verdict]] = {s: {} for s in self.sources}
+        self._horizon: dict[str, int] = {s: -1 for s in self.sources}   # latest stamp, steps
+        self._pending: list[Verdict] = []
+        self._free_since: dict[str, float] = {}   # channel -> time of its latest free command
+        self.switched_off: list[str] = []          # channels the latest step timed out
+
+    # -- inputs
+    def put_joint_state(self, k: int, position: np.ndarray, velocity: np.ndarray) -> None:
+        """Joint state stamped t_k: 36 positions (rad) and rates (rad/s), JOINT_NAMES order."""
+        if k == 0:
+            self._joint.clear()
+        elif k < self.k:
+            return
+        q = self._q0.copy()
+        v = self._v0.copy()
+        q[self._base_q:] = position[self._free_index]
+        v[self._base_v:] = velocity[self._free_index]
+        self._joint[k] = (q, v)
+
+    def put_stimulation(self, source: str, k: 'int | None', channels: Sequence[str],
+                        pulse_width: Sequence[float], intensity: Sequence[float],
+                        frequency: Sequence[float]) -> Verdict:
+        """Guard and buffer one Stimulation message from node ``source`` stamped t_k.
+
+        k None (a stamp off the step grid) is fine for free-running senders.
+        Returns the guard's verdict (for the node to log); a rejected message
+        from a lockstep source still counts as its input of that step.
+        """
+        verdict = check(channels, pulse_width, intensity, frequency, self.limits)
+        self.counts.add(verdict, source)
+        if source in self._stimulation:
+            if k is None:
+                return verdict
+            buffer = self._stimulation[source]
+            if k == 0:
+                buffer.clear()
+                self._horizon[source] = 0
+            elif k < self.k:
+                return verdict
+            else:
+                self._horizon[source] = max(self._horizon[source], k)
+            buffer[k] = verdict
+        elif verdict.accepted and verdict.channels:
+            self._pending.append(verdict)
+        return verdict
+
+    def ready(self) -> bool:
+        """Whether every input of step k is here."""
+        k = self.k
+        if k not in self._joint:
+            return False
+        for horizon in self._horizon.values():
+            if horizon < k:
+                return False
+        return True
+
+    # -- step
+    def _apply(self, verdict: Verdict) -> list[str]:
+        channels = verdict.channels
+        if not channels:
+            return []
+        keep = [j for j, c in enumerate(channels) if c in self._owned]
+        if not keep:
+            return []
+        if len(keep) == len(channels):
+            self.muscles.set_stimulation(channels, verdict.pulse_width, verdict.intensity,
+                                         verdict.frequency)
+            return list(channels)
+        names = [channels[j] for j in keep]
+        self.muscles.set_stimulation(names, verdict.pulse_width[keep], verdict.intensity[keep],
+                                     verdict.frequency[keep])
+        return names
+
+    def advance(self) -> None:
+        """Step k -> k + 1 (call when :meth:`ready`): the engine's step for these muscles."""
+        k = self.k
+        t0 = self.time.t(k)
+        for source in self.sources:
+            verdict = self._stimulation[source].pop(k, None)
+            if verdict is not None:
+                for name in self._apply(verdict):
+                    self._free_since.pop(name, None)
+        if self._pending:
+            for verdict in self._pending:
+                for name in self._apply(verdict):
+                    self._free_since[name] = t0
+            self._pending.clear()
+        self.switched_off = []
+        if self.timeout_s > 0.0 and self._free_since:
+            for name, since in list(self._free_since.items()):
+                if t0 - since > self.timeout_s + 1e-9:
+                    self.muscles.set_stimulation([name], [0.0], [0.0], [0.0])
+                    del self._free_since[name]
+                    self.switched_off.append(name)
+        q, v = self._joint.pop(k)
+        muscle_exchange(self.muscles, self.coupling, self.rows, t0, self.time.dt, q, v)
+        self.k = k + 1
+
+
+class BodyCore:
+    """The body node's state: the Human 36 body and the buffered muscle forces."""
+
+    def __init__(self, scenario: Scenario, coupling: 'Coupling | None' = None) -> None:
+        self.scenario = scenario
+        self.coupling = coupling if coupling is not None else Coupling(scenario)
+        self.body = self.coupling.body
+        self.time = StepTime(scenario.step_s)
+        self.n_muscles = len(scenario.muscle_names)
+        self._row = {n: i for i, n in enumerate(scenario.muscle_names)}
+        self._rows_of: dict[str, tuple[tuple[str, ...], np.ndarray]] = {}
+        self._base_q = self.body.nq - self.body.n_free
+        self._base_v = self.body.nv - self.body.n_free
+        q, v = self.body.initial_state()
+        self.body.step(q, v, np.zeros(self.body.n_free))    # warm-up, result discarded
+        self.reset()
+
+    def reset(self) -> None:
+        """Back to t_0: the initial posture at rest, nothing buffered."""
+        self.q, self.v = self.body.initial_state()
+        self.tau_free, self.tau_held = self.coupling.geometry.torques(np.zeros(self.n_muscles))
+        self.k = 0
+        self._forces: dict[str, dict[int, tuple[np.ndarray, np.ndarray]]] = {}
+
+    def _rows(self, source: str, names: Sequence[str]) -> np.ndarray:
+        cached = self._rows_of.get(source)
+        if cached is not None and cached[0] == tuple(names):
+            return cached[1]
+        for name in names:
+            if name not in self._row:
+                raise ValueError(f'muscle states from {source!r}: {name!r} is not a muscle of '
+                                 'the scenario')
+        if len(set(names)) != len(names):
+            raise ValueError(f'muscle states from {source!r}: a muscle is named twice')
+        rows = np.array([self._row[n] for n in names], dtype=np.int64)
+        self._rows_of[source] = (tuple(names), rows)
+        return rows
+
+    def put_muscle_states(self, source: str, k: int, names: Sequence[str],
+                          force: np.ndarray) -> None:
+        """Muscle forces (N) stamped t_k from node ``source``. ValueError on unknown names."""
+        rows = self._rows(source, names)
+        buffer = self._forces.setdefault(source, {})
+        if k == 0:
+            buffer.clear()
+        elif k < self.k:
+            return
+        buffer[k] = (rows, np.array(force, dtype=float))
+
+    def ready(self) -> bool:
+        """Whether the forces of every muscle at t_k are here."""
+        k = self.k
+        count = 0
+        for buffer in self._forces.values():
+            entry = buffer.get(k)
+            if entry is not None:
+                count += len(entry[0])
+        if count > self.n_muscles:
+            self._check_coverage(k)
+        return count == self.n_muscles
+
+    def _check_coverage(self, k: int) -> None:
+        seen: dict[str, str] = {}
+        names = self.scenario.muscle_names
+        for source, buffer in self._forces.items():
+            entry = buffer.get(k)
+            if entry is None:
+                continue
+            for row in entry[0]:
+                if names[row] in seen:
+                    raise ValueError(f'muscle states: {names[row]!r} comes from both '
+                                     f'{seen[names[row]]!r} and {source!r}')
+                seen[names[row]] = source
+
+    def advance(self) -> None:
+        """Step k -> k + 1 (call when :meth:`ready`): the engine's body step."""
+        k = self.k
+        forces = np.empty(self.n_muscles)
+        for buffer in self._forces.values():
+            entry = buffer.pop(k, None)
+            if entry is not None:
+                forces[entry[0]] = entry[1]
+        self.q, self.v, self.tau_free, self.tau_held = body_exchange(
+            self.coupling, self.q, self.v, forces)
+        self.k = k + 1
+
+    def fill_joint_state(self, position: np.ndarray, velocity: np.ndarray,
+                         effort: np.ndarray) -> None:
+        """Write the 36-joint state at t_k (JOINT_NAMES order) into the given arrays.
+
+        position rad (held joints at the posture), velocity rad/s (held: 0),
+        effort N m: the muscle torque applied over the step ending at t_k.
+        """
+        body = self.body
+        position[:] = body.joint_positions(self.q)
+        velocity[:] = body.joint_velocities(self.v)
+        effort[body.free_joint_index] = self.tau_free
+        effort[body.held_joint_index] = self.tau_held
+
+
+@dataclass(frozen=True)
+class StimulationOutput:
+    """One Stimulation message's content: the settings due at a step boundary."""
+
+    channels: tuple[str, ...]
+    pulse_width: tuple[float, ...]   # s
+    intensity: tuple[float, ...]     # A
+    frequency: tuple[float, ...]     # Hz
+
+
+class StimulatorCore:
+    """The internal stimulator: the scenario's protocol, one output per step boundary."""
+
+    def __init__(self, scenario: Scenario) -> None:
+        self.time = StepTime(scenario.step_s)
+        self._schedule = Schedule(scenario.stimulation)
+        self.reset()
+
+    def reset(self) -> None:
+        self._schedule.reset()
+        self.k = 0
+        self.output = self._due(0)
+
+    def _due(self, k: int) -> StimulationOutput:
+        latest = latest_per_channel(self._schedule.due(self.time.t(k)))
+        channels = tuple(latest)
+        return StimulationOutput(channels, tuple(latest[c].pulse_width for c in channels),
+                                 tuple(latest[c].intensity for c in channels),
+                                 tuple(latest[c].frequency for c in channels))
+
+    def ready(self) -> bool:
+        """Always: the protocol needs no input."""
+        return True
+
+    def advance(self) -> StimulationOutput:
+        """The settings due at t_k+1 (settings apply at boundaries as in the engine)."""
+        self.k += 1
+        self.output = self._due(self.k)
+        return self.output
+
+
+class RecorderCore:
+    """How far a recorder has every output: k = steps whose outputs are all in.
+
+    The recorder is a lockstep participant without an output of its own: it
+    reports, by its progress, that it holds every message stamped up to t_k,
+    so the coordinator never lets the run get ahead of the recording.
+    """
+
+    def __init__(self, scenario: Scenario, lockstep_sources: Iterable[str] = ()) -> None:
+        self.n_muscles = len(scenario.muscle_names)
+        self.sources = tuple(dict.fromkeys(lockstep_sources))
+        self.reset()
+
+    def reset(self) -> None:
+        self.k = 0
+        self._joint: set[int] = set()
+        self._muscles: dict[int, dict[str, int]] = {}
+        self._horizon = {s: -1 for s in self.sources}
+
+    def put_joint_state(self, k: int) -> None:
+        if k == 0:
+            self._joint.clear()
+        self._joint.add(k)
+
+    def put_muscle_states(self, source: str, k: int, count: int) -> None:
+        if k == 0:
+            for entry in self._muscles.values():
+                entry.pop(source, None)
+        self._muscles.setdefault(k, {})[source] = count
+
+    def put_stimulation(self, source: str, k: int) -> None:
+        if source in self._horizon:
+            self._horizon[source] = k if k == 0 else max(self._horizon[source], k)
+
+    def _has(self, k: int) -> bool:
+        return (k in self._joint and sum(self._muscles.get(k, {}).values()) >= self.n_muscles
+                and all(h >= k for h in self._horizon.values()))
+
+    def ready_to_start(self) -> bool:
+        """Whether every output stamped t_0 is in."""
+        return self.k == 0 and self._has(0)
+
+    def ready(self) -> bool:
+        """Whether every output stamped t_k+1 is in."""
+        return self._has(self.k + 1)
+
+    def advance(self) -> None:
+        self._joint.discard(self.k)
+        self._muscles.pop(self.k, None)
+        self.k += 1
+
+
+# ---------------------------------------------------------------- coordinator
+
+class Phase(enum.Enum):
+    """Where a coordinated run is."""
+
+    STARTING = 'starting'    # waiting for every participant to be ready at t_0
+    RUNNING = 'running'
+    FINISHED = 'finished'    # every participant reached the end time
+    FAILED = 'failed'
+
+
+class CoordinatorCore:
+    """Bookkeeping of the coordinator: progress, permits, pacing, stall detection.
+
+    participants: nodes that speak the protocol (READY acks at t_0).
+    external: lockstep controllers that do not: their output stamped t_0
+    counts as ready. n_steps: end of the run. window: how many steps ahead of
+    the slowest participant permits go (pipelining). realtime_factor: 0 = as
+    fast as possible, R > 0 = simulated time advances at most R times wall
+    time. timeout_s: a permitted participant that publishes nothing new for
+    this long (wall) has stopped answering. All times ``now`` are wall
+    seconds (time.monotonic()).
+    """
+
+    def __init__(self, participants: Sequence[str], n_steps: int, *, external: Sequence[str] = (),
+                 window: int = 64, realtime_factor: float = 0.0, timeout_s: float = 2.0,
+                 startup_timeout_s: float = 30.0, start_paused: bool = False,
+                 now: float = 0.0) -> None:
+        names = list(dict.fromkeys(list(participants) + list(external)))
+        if not names:
+            raise ValueError('coordinator: no participants')
+        if n_steps < 1:
+            raise ValueError(f'coordinator: the run needs at least one step, got {n_steps}')
+        if window < 1:
+            raise ValueError(f'coordinator: window must be >= 1 step, got {window}')
+        if realtime_factor < 0.0 or not math.isfinite(realtime_factor):
+            raise ValueError(f'coordinator: realtime_factor must be >= 0, got {realtime_factor}')
+        self.names = tuple(names)
+        self.external = frozenset(external)
+        self.n_steps = n_steps
+        self.window = window
+        self.realtime_factor = realtime_factor
+        self.timeout_s = timeout_s
+        self.startup_timeout_s = startup_timeout_s
+        self.paused = start_paused
+        self.epoch = 0
+        self.failure: Optional[tuple[str, str]] = None
+        self.done_acks: set[str] = set()
+        self._begin(now)
+
+    def _begin(self, now: float) -> None:
+        self.phase = Phase.STARTING
+        self.progress = {n: -1 for n in self.names}      # -1: nothing seen in this epoch
+        self.ready: set[str] = set()
+        self.permit = 0
+        self._pause_limit = 0 if self.paused else None
+        self._last_change = {n: now for n in self.names}
+        self._phase_since = now
+        self.run_started: Optional[float] = None
+        self._sim_ref = 0.0
+        self._wall_ref = now
+
+    # -- inputs
+    def on_output(self, name: str, k: int, now: float) -> bool:
+        """A participant's output (or PROGRESS ack) stamped t_k; True if the slowest moved."""
+        old = self.progress.get(name)
+        if old is None:
+            return False
+        if k == 0:
+            self.progress[name] = 0
+            if name in self.external and self.phase == Phase.STARTING:
+                self.ready.add(name)
+        elif k > old:
+            self.progress[name] = k
+        else:
+            return False
+        self._last_change[name] = now
+        return True
+
+    def on_ready(self, name: str, epoch: int) -> None:
+        if epoch == self.epoch and name in self.progress and self.phase == Phase.STARTING:
+            self.ready.add(name)
+
+    def on_error(self, name: str, message: str) -> None:
+        if self.phase not in (Phase.FINISHED, Phase.FAILED):
+            self.phase = Phase.FAILED
+            self.failure = (name, message)
+
+    def on_done(self, name: str) -> None:
+        self.done_acks.add(name)
+
+    # -- services
+    def pause(self) -> int:
+        """Stop granting steps; returns the step the run will stop at."""
+        self.paused = True
+        self._pause_limit = self.permit
+        return self.permit
+
+    def resume(self, now: float) -> None:
+        self.paused = False
+        self._pause_limit = None
+        self._rebase(now)
+
+    def step_once(self) -> int:
+        """While paused, allow one more step; returns the step the run will stop at."""
+        if not self.paused:
+            raise ValueError('step: the run is not paused')
+        base = max(self._pause_limit or 0, self.permit)
+        self._pause_limit = min(self.n_steps, base + 1)
+        return self._pause_limit
+
+    def reset(self, now: float) -> None:
+        """Back to t_0 (a new epoch): participants reinitialise and report ready again."""
+        self.epoch += 1
+        self.failure = None
+        self._begin(now)
+
+    # -- state
+    @property
+    def slowest(self) -> int:
+        """Step every participant has reached (their outputs are all stamped >= it)."""
+        return max(0, min(self.progress.values()))
+
+    def missing(self) -> list[str]:
+        return [n for n in self.names if n not in self.ready]
+
+    def _rebase(self, now: float) -> None:
+        self._sim_ref = float(self.slowest)
+        self._wall_ref = now
+
+    def update(self, now: float, dt: float) -> bool:
+        """Advance the phase, the permit and stall detection; True if the permit changed."""
+        if self.phase == Phase.STARTING:
+            if not self.missing():
+                self.phase = Phase.RUNNING
+                self.run_started = now
+                for n in self.names:
+                    self.progress[n] = max(self.progress[n], 0)
+                    self._last_change[n] = now
+                self._rebase(now)
+            elif now - self._phase_since > self.startup_timeout_s:
+                missing = self.missing()
+                self.on_error(missing[0], f'not ready after {self.startup_timeout_s:g} s '
+                              f'(waiting for: {", ".join(missing)})')
+                return False
+            else:
+                return False
+        if self.phase != Phase.RUNNING:
+            return False
+        low = self.slowest
+        if low >= self.n_steps:
+            self.phase = Phase.FINISHED
+            return False
+        cap = self.n_steps
+        if self._pause_limit is not None:
+            cap = min(cap, self._pause_limit)
+        if self.realtime_factor > 0.0:
+            allowed = self._sim_ref + self.realtime_factor * (now - self._wall_ref) / dt
+            cap = min(cap, int(math.floor(allowed + 1e-9)))
+        target = min(cap, low + self.window)
+        changed = False
+        if target > self.permit and (target - self.permit >= max(1, self.window // 2)
+                                     or target == cap):
+            for n in self.names:
+                if self.progress[n] >= self.permit:
+                    self._last_change[n] = now    # it was waiting for this permit
+            self.permit = target
+            changed = True
+        stalled = [n for n in self.names if self.progress[n] < self.permit
+                   and now - self._last_change[n] > self.timeout_s]
+        if stalled:
+            first = min(stalled, key=lambda n: self.progress[n])
+            self.on_error(first, f'stopped answering: no output after t = '
+                          f'{self.progress[first] * dt:.6g} s for {self.timeout_s:g} s '
+                          f'(permitted up to t = {self.permit * dt:.6g} s)')
+        return changed
+

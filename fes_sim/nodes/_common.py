@@ -1,0 +1,308 @@
+"""What every fes_sim node shares: topic names, QoS, parameters, the participant protocol.
+
+Topic names are relative (a namespace moves the whole simulation), except
+``/clock``, which ``use_sim_time`` nodes read under that absolute name.
+"""
+
+import array
+import time
+from typing import Any, Optional, Sequence
+
+from fes_sim_msgs.msg import MuscleStates, StepAck, StepPermit
+import numpy as np
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.duration import Duration
+from rclpy.executors import Executor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message, serialize_message
+
+from fes_sim.cdr import Layout
+from fes_sim.lockstep import header_of_cdr, StepTime
+from fes_sim.ros_params import load_scenario
+from fes_sim.scenario import Scenario
+
+TOPIC_JOINT_STATES = 'joint_states'
+TOPIC_MUSCLE_STATES = 'fes/muscle_states'
+TOPIC_STIMULATION = 'fes/stimulation'
+TOPIC_PERMIT = 'fes/permit'
+TOPIC_ACK = 'fes/ack'
+TOPIC_CLOCK = '/clock'
+TOPIC_DIAGNOSTICS = 'diagnostics'
+TOPIC_ROBOT_DESCRIPTION = 'robot_description'
+
+# The float64[] fields of fes_sim_msgs/MuscleStates, in message order.
+MUSCLE_FIELDS = ('u', 'alpha', 'k_c', 'f_c', 'eps_c', 'eps', 'length', 'force')
+
+# Lockstep data: reliable, and deep enough to hold every message in flight
+# (at most the coordinator's window plus a few steps; window <= MAX_WINDOW).
+MAX_WINDOW = 64
+LOCKSTEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2 * MAX_WINDOW,
+                          reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.VOLATILE)
+CONTROL_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.VOLATILE)
+CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                       reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.VOLATILE)
+LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+# While waiting for the first permit of a run, participants re-send their
+# initial output and readiness this often (s, wall): a subscription matched
+# after the first sending still gets them.
+START_RESEND_S = 0.1
+# Participants report their progress to the coordinator every this many steps,
+# and whenever they have used up their permit.
+PROGRESS_EVERY = 32
+
+
+def declare(node: Node, name: str, default: Any, description: str, *,
+            read_only: bool = True, minimum: Optional[float] = None,
+            maximum: Optional[float] = None) -> Any:
+    """Declare a parameter with a descriptor (range for numbers) and return its value."""
+    descriptor = ParameterDescriptor(description=description, read_only=read_only)
+    if isinstance(default, bool):
+        pass
+    elif isinstance(default, int) and (minimum is not None or maximum is not None):
+        descriptor.integer_range = [IntegerRange(
+            from_value=int(minimum if minimum is not None else -2**63),
+            to_value=int(maximum if maximum is not None else 2**63 - 1), step=0)]
+    elif isinstance(default, float) and (minimum is not None or maximum is not None):
+        descriptor.floating_point_range = [FloatingPointRange(
+            from_value=float(minimum if minimum is not None else -1e308),
+            to_value=float(maximum if maximum is not None else 1e308), step=0.0)]
+    return node.declare_parameter(name, default, descriptor).value
+
+
+def declare_strings(node: Node, name: str, default: Sequence[str], description: str) -> list[str]:
+    """Declare a string-array parameter; an empty list (typed BYTE_ARRAY by rcl) reads as []."""
+    descriptor = ParameterDescriptor(description=description, read_only=True,
+                                     dynamic_typing=True)
+    value = node.declare_parameter(name, list(default) or [''], descriptor).value
+    if value is None or isinstance(value, (bytes, bytearray)):
+        return []
+    if isinstance(value, str):
+        value = [value]
+    values = [str(v) for v in value]
+    if not all(values) and len(values) > 1:
+        raise ValueError(f'parameter {name}: empty name in {values}')
+    return [v for v in values if v]
+
+
+def declare_scenario(node: Node) -> Scenario:
+    """The ``scenario`` parameter every node takes, loaded and validated."""
+    spec = declare(node, 'scenario', '', 'Scenario: path to a scenario YAML file, or the YAML '
+                   'text itself (read at start).')
+    return load_scenario(spec)
+
+
+def fixed_layout(msg_type: Any, frame_id: str, names: Sequence[str],
+                 fields: Sequence[tuple[str, int]]) -> Optional[Layout]:
+    """A verified :class:`fes_sim.cdr.Layout` for messages of ``msg_type``, or None.
+
+    msg_type has ``header``, ``name`` and the float64[] ``fields``; the layout
+    is checked against rclpy's own serializer with distinct values.
+    """
+    layout = Layout(frame_id, names, fields)
+    msg = msg_type()
+    msg.header.frame_id = frame_id
+    msg.header.stamp.sec, msg.header.stamp.nanosec = 12, 345678
+    msg.name = list(names)
+    values = {}
+    for i, (field, n) in enumerate(fields):
+        values[field] = [float(i * 1000 + j) + 0.5 for j in range(n)]
+        setattr(msg, field, values[field])
+    if layout.verify(serialize_message(msg), values, (12, 345678)) is not None:
+        return None
+    return layout
+
+
+class MuscleStatesReader:
+    """Names and forces of serialized MuscleStates, read in place once a sender's layout is known."""
+
+    def __init__(self) -> None:
+        self._layouts: dict[str, Optional[Layout]] = {}
+
+    def read(self, data: bytes) -> tuple[str, int, int, Sequence[str], np.ndarray]:
+        """(frame_id, sec, nanosec, names, force N) of one message; ValueError if malformed."""
+        sec, nanosec, source = header_of_cdr(data)
+        layout = self._layouts.get(source)
+        if layout is not None and layout.matches(data):
+            return source, sec, nanosec, layout.names, layout.read(data, 'force')
+        try:
+            msg = deserialize_message(data, MuscleStates)
+        except Exception as err:  # noqa: B902 (malformed bytes: whatever the deserializer raises)
+            raise ValueError(f'muscle states from {source!r}: cannot deserialize: {err}') from None
+        names = list(msg.name)
+        force = np.frombuffer(msg.force, dtype=np.float64)
+        if len(force) != len(names):
+            raise ValueError(f'muscle states from {source!r}: {len(names)} names but '
+                             f'{len(force)} forces')
+        if names and all(len(getattr(msg, f)) == len(names) for f in MUSCLE_FIELDS):
+            self._layouts[source] = fixed_layout(MuscleStates, source, names,
+                                                 [(f, len(names)) for f in MUSCLE_FIELDS])
+        return source, sec, nanosec, names, force
+
+
+def float_buffer(n: int) -> tuple[array.array, np.ndarray]:
+    """A float64[] message field and a numpy view of it, to fill without copies."""
+    buffer = array.array('d', bytes(8 * n))
+    return buffer, np.frombuffer(buffer, dtype=np.float64)
+
+
+def spin_until_finished(executor: Executor, nodes: Sequence[Any]) -> None:
+    """Spin until one of ``nodes`` sets ``finished`` (the coordinator) or every one has.
+
+    Spin in short slices rather than executor.spin(): the EventsExecutor's
+    spin() does not return on SIGINT or SIGTERM in this rclpy, spin_once does.
+    """
+    context = executor.context
+    while context.ok() and not all(getattr(n, 'finished', False) for n in nodes):
+        executor.spin_once(timeout_sec=0.1)
+
+
+class Participant(Node):
+    """A node that takes part in the lockstep protocol (docs/cosimulation.md).
+
+    Subclasses set ``self.core`` (with ``k``, ``ready()``, ``advance()``,
+    ``reset()``), implement :meth:`publish_output` (the output stamped t_k)
+    and call :meth:`inputs_changed` after buffering an input.
+    """
+
+    def __init__(self, node_name: str, **kwargs: Any) -> None:
+        super().__init__(node_name, **kwargs)
+        self.finished = False
+        self.exit_code = 0
+        self.core: Any = None
+        self.step_time: Optional[StepTime] = None
+        self._epoch = 0
+        self._permit = 0
+        self._acked = 0
+        self._failed = False
+        self._ack = StepAck()
+        self._ack.header.frame_id = self.get_name()
+        self._ack_pub = self.create_publisher(StepAck, TOPIC_ACK, CONTROL_QOS)
+        self._permit_sub = self.create_subscription(StepPermit, TOPIC_PERMIT, self._on_permit,
+                                                    CONTROL_QOS)
+        self._resend_timer = self.create_timer(START_RESEND_S, self._on_resend_timer)
+
+    # -- to implement
+    def publish_output(self) -> None:
+        raise NotImplementedError
+
+    # -- protocol
+    def start(self) -> None:
+        """Publish the initial output (call at the end of the subclass __init__)."""
+        self.publish_output()
+        self._send_ready()
+
+    def stamp(self, header: Any, k: int) -> None:
+        header.stamp.sec, header.stamp.nanosec = self.step_time.stamp(k)
+
+    def send_ack(self, kind: int, k: int, message: str = '') -> None:
+        ack = self._ack
+        ack.epoch = self._epoch
+        ack.step = k
+        ack.kind = kind
+        ack.message = message
+        self.stamp(ack.header, k)
+        self._ack_pub.publish(ack)
+
+    def _send_ready(self) -> None:
+        if self.core.k != 0 or self._permit != 0 or self._failed:
+            return
+        try:
+            ready = getattr(self.core, 'ready_to_start', self.core.ready)()
+        except ValueError as err:
+            self.fail(f'inputs at t = 0: {err}')
+            return
+        if ready:
+            self.send_ack(StepAck.READY, 0)
+
+    def _on_resend_timer(self) -> None:
+        if self.core.k == 0 and self._permit == 0 and not self.finished and not self._failed:
+            self.publish_output()
+            self._send_ready()
+
+    def _reset(self, epoch: int) -> None:
+        self._epoch = epoch
+        self._permit = 0
+        self._acked = 0
+        self._failed = False
+        self.core.reset()
+        self.get_logger().info(f'reset to t = 0 (run {epoch})')
+        self.start()
+
+    def _on_permit(self, msg: StepPermit) -> None:
+        if msg.epoch < self._epoch:
+            return
+        if msg.command == StepPermit.DONE:
+            if not self.finished:
+                self.on_done()
+                self.send_ack(StepAck.DONE, self.core.k)
+                self._ack_pub.wait_for_all_acked(Duration(seconds=1.0))
+                self.finished = True
+            return
+        if msg.epoch > self._epoch or msg.command == StepPermit.RESET:
+            if msg.epoch > self._epoch:
+                self._reset(msg.epoch)
+            if msg.command == StepPermit.RESET:
+                return
+        if msg.step > self._permit:
+            self._permit = msg.step
+            self._advance()
+
+    def inputs_changed(self) -> None:
+        """Call after buffering an input: sends readiness at t_0, steps when it can."""
+        if self._permit == 0:
+            self._send_ready()
+        else:
+            self._advance()
+
+    def _advance(self) -> None:
+        core = self.core
+        try:
+            while core.k < self._permit and not self._failed and core.ready():
+                core.advance()
+                self.after_step()
+                if self.output_due():
+                    self.publish_output()
+        except ValueError as err:
+            self.fail(f'step from t = {core.k * self.step_time.dt:.6g} s: {err}')
+            return
+        k = core.k
+        if k > self._acked and (k - self._acked >= PROGRESS_EVERY or k >= self._permit):
+            self._acked = k
+            self.send_ack(StepAck.PROGRESS, k)
+
+    def after_step(self) -> None:
+        """Hook after each core step, before its output is published."""
+
+    def on_done(self) -> None:
+        """Hook when the coordinator ends the run, before this node acknowledges it."""
+
+    def output_due(self) -> bool:
+        """Whether the output of the step just made is published (default: always)."""
+        return True
+
+    @property
+    def permit(self) -> int:
+        """Step up to which the coordinator lets this participant advance."""
+        return self._permit
+
+    def fail(self, message: str) -> None:
+        """Report a failure to the coordinator once, and hold."""
+        if self._failed:
+            return
+        self._failed = True
+        self.get_logger().error(message)
+        self.send_ack(StepAck.ERROR, self.core.k, message)
+
+
+def wall_time() -> float:
+    """Wall clock for pacing and timeouts (s, monotonic)."""
+    return time.monotonic()
+

@@ -1,0 +1,181 @@
+"""Example external controller: a PID on a joint angle that modulates pulse width.
+
+Subscribes ``joint_states``, publishes ``fes_sim_msgs/Stimulation`` on
+``fes/stimulation`` with its node name as frame_id (:mod:`fes_sim.control`).
+
+- lockstep (``lockstep: true``; the scenario's ``external.mode: lockstep``
+  with ``external.source`` = this node's name): one command per joint state,
+  stamped with the joint state's stamp. This is the whole protocol a lockstep
+  controller needs: answer every JointState stamped t_k (repeats included)
+  with one Stimulation stamped t_k.
+- free-running: a wall-clock timer at ``rate`` Hz sends the command computed
+  from the latest joint state; the muscles hold it from their next step
+  boundary and switch a channel off if it goes stale.
+
+``stop_after`` (s, simulated; 0 = never) stops sending commands once the
+joint state passes that time, to see the stale-command timeout at work.
+"""
+
+import sys
+from typing import Any, Optional
+
+from fes_sim_msgs.msg import StepPermit, Stimulation
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+
+from fes_sim.control import PidGains, PidStimulation, PidStimulationConfig
+from fes_sim.external import ControlMode
+from fes_sim.lockstep import NS_PER_S
+from fes_sim.nodes._common import (CONTROL_QOS, declare, declare_scenario, LOCKSTEP_QOS,
+                                   spin_until_finished, TOPIC_JOINT_STATES, TOPIC_PERMIT,
+                                   TOPIC_STIMULATION)
+
+
+class ControllerNode(Node):
+    """PID knee-angle controller (module docstring)."""
+
+    def __init__(self, node_name: str = 'controller', **kwargs: Any) -> None:
+        super().__init__(node_name, **kwargs)
+        self.finished = False
+        self.exit_code = 0
+        scenario = declare_scenario(self)
+        default = PidStimulationConfig()
+        lockstep_default = (scenario.external.mode == ControlMode.LOCKSTEP
+                            and scenario.external.source == self.get_name())
+        self._lockstep = declare(self, 'lockstep', lockstep_default,
+                                 'Answer every joint state (lockstep participant); false: '
+                                 'free-running at `rate`.')
+        rate = declare(self, 'rate', 50.0, 'Command rate when free-running (Hz, wall clock).',
+                       minimum=0.1, maximum=10000.0)
+        joint = declare(self, 'joint', default.joint, 'Joint whose angle is controlled.')
+        config = PidStimulationConfig(
+            joint=joint,
+            target_rad=declare(self, 'target', default.target_rad, 'Target angle (rad).'),
+            flexor=declare(self, 'flexor_channel', default.flexor,
+                           'Channel driven when the angle is below target.'),
+            extensor=declare(self, 'extensor_channel', default.extensor,
+                             'Channel driven when the angle is above target.'),
+            pw_max_s=declare(self, 'pulse_width_max', default.pw_max_s,
+                             'Largest pulse width sent (s).', minimum=0.0),
+            intensity_a=declare(self, 'intensity', default.intensity_a, 'Intensity (A).',
+                                minimum=0.0),
+            frequency_hz=declare(self, 'frequency', default.frequency_hz, 'Frequency (Hz).',
+                                 minimum=0.0),
+            gains=PidGains(kp=declare(self, 'kp', default.gains.kp, 'Proportional gain (s/rad).'),
+                           ki=declare(self, 'ki', default.gains.ki, 'Integral gain (s/(rad s)).'),
+                           kd=declare(self, 'kd', default.gains.kd,
+                                      'Derivative gain (s/(rad/s)).')))
+        self._stop_after = declare(self, 'stop_after', 0.0, 'Stop sending commands after this '
+                                   'simulated time (s; 0: never).', minimum=0.0)
+        self._exit_on_done = declare(self, 'exit_on_done', True,
+                                     'Exit when the coordinator ends the run.')
+        for channel in (config.flexor, config.extensor):
+            if channel not in scenario.muscle_names:
+                raise ValueError(f'controller: channel {channel!r} is not a scenario muscle')
+        self._pid = PidStimulation(config)
+        self._joint = joint
+        self._index: Optional[int] = None
+        self._last_ns: Optional[int] = None
+        self._latest: Optional[tuple[int, float]] = None
+        self._msg = Stimulation()
+        self._msg.header.frame_id = self.get_name()
+        self._pub = self.create_publisher(Stimulation, TOPIC_STIMULATION, LOCKSTEP_QOS)
+        self.create_subscription(JointState, TOPIC_JOINT_STATES, self._on_joint_state,
+                                 LOCKSTEP_QOS)
+        self.create_subscription(StepPermit, TOPIC_PERMIT, self._on_permit, CONTROL_QOS)
+        if not self._lockstep:
+            self.create_timer(1.0 / rate, self._on_timer)
+        self.get_logger().info(
+            f'{joint} to {config.target_rad:g} rad with {config.flexor} / {config.extensor}; '
+            + ('lockstep' if self._lockstep else f'free-running at {rate:g} Hz'))
+
+    def _angle(self, msg: JointState) -> Optional[float]:
+        if self._index is None or self._index >= len(msg.name) or \
+                msg.name[self._index] != self._joint:
+            try:
+                self._index = list(msg.name).index(self._joint)
+            except ValueError:
+                return None
+        if self._index >= len(msg.position):
+            return None
+        return msg.position[self._index]
+
+    def _on_joint_state(self, msg: JointState) -> None:
+        angle = self._angle(msg)
+        if angle is None:
+            return
+        stamp_ns = msg.header.stamp.sec * NS_PER_S + msg.header.stamp.nanosec
+        if self._lockstep:
+            self._answer(stamp_ns, angle, msg.header.stamp)
+        else:
+            self._latest = (stamp_ns, angle)
+
+    def _answer(self, stamp_ns: int, angle: float, stamp: Any) -> None:
+        if self._last_ns is not None and stamp_ns == self._last_ns:
+            self._pub.publish(self._msg)          # the same step again (start-up repeats)
+            return
+        if self._last_ns is not None and stamp_ns < self._last_ns:
+            self._pid.reset()                     # the simulation was reset
+            self._last_ns = None
+        self._send(stamp_ns, angle, stamp)
+
+    def _send(self, stamp_ns: int, angle: float, stamp: Any) -> None:
+        dt = 0.0 if self._last_ns is None else (stamp_ns - self._last_ns) / NS_PER_S
+        self._last_ns = stamp_ns
+        msg = self._msg
+        msg.header.stamp = stamp
+        if self._stop_after > 0.0 and stamp_ns / NS_PER_S >= self._stop_after:
+            if not self._lockstep:
+                return                            # silence: let the command go stale
+            msg.channel, msg.pulse_width, msg.intensity, msg.frequency = [], [], [], []
+        else:
+            channels, pw, amp, freq = self._pid.command(angle, dt)
+            msg.channel = list(channels)
+            msg.pulse_width, msg.intensity, msg.frequency = pw, amp, freq
+        self._pub.publish(msg)
+
+    def _on_timer(self) -> None:
+        if self._latest is None or self._latest[0] == self._last_ns:
+            return
+        stamp_ns, angle = self._latest
+        if self._last_ns is not None and stamp_ns < self._last_ns:
+            self._pid.reset()
+            self._last_ns = None
+        sec, nanosec = divmod(stamp_ns, NS_PER_S)
+        stamp = self._msg.header.stamp
+        stamp.sec, stamp.nanosec = sec, nanosec
+        self._send(stamp_ns, angle, stamp)
+
+    def _on_permit(self, msg: StepPermit) -> None:
+        if msg.command == StepPermit.DONE and self._exit_on_done:
+            self.finished = True
+        elif msg.command == StepPermit.RESET:
+            self._pid.reset()
+            self._last_ns = None
+
+
+def main(args: 'list[str] | None' = None) -> int:
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = ControllerNode()
+        executor = EventsExecutor()
+        executor.add_node(node)
+        spin_until_finished(executor, [node])
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ValueError as err:
+        print(f'controller: error: {err}', file=sys.stderr)
+        return 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return node.exit_code if node is not None else 1
+
+
+if __name__ == '__main__':
+    sys.exit(main())

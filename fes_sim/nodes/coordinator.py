@@ -1,0 +1,288 @@
+"""Coordinator node: owns simulated time; permits steps, paces, detects stalls, ends the run.
+
+Participants report how far they got on ``fes/ack`` (every few steps and
+whenever they have used up their permit; lockstep controllers that do not
+speak the protocol are followed through the headers of their
+``fes/stimulation`` outputs, read as raw bytes); it grants ``fes/permit`` up to ``window`` steps ahead of
+the slowest (paced to ``realtime_factor`` times wall time when > 0),
+publishes ``/clock`` as steps complete, and ends the run at the end time.
+A participant that is permitted to advance but publishes nothing new for
+``timeout`` wall seconds ends the run with an error naming it (exit code 1).
+
+Services (std_srvs/Trigger): ``fes/pause``, ``fes/resume``, ``fes/step``
+(one step while paused), ``fes/reset`` (back to t_0).
+"""
+
+import json
+from pathlib import Path
+import sys
+from typing import Any, Optional
+
+from fes_sim_msgs.msg import StepAck, StepPermit, Stimulation
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from std_srvs.srv import Trigger
+
+from fes_sim.lockstep import CoordinatorCore, header_of_cdr, Phase, StepTime
+from fes_sim.nodes._common import (CLOCK_QOS, CONTROL_QOS, declare, declare_scenario,
+                                   declare_strings, LOCKSTEP_QOS, MAX_WINDOW,
+                                   spin_until_finished, TOPIC_ACK, TOPIC_CLOCK, TOPIC_PERMIT,
+                                   TOPIC_STIMULATION, wall_time)
+from fes_sim.ros_params import layout
+
+# How long to wait for participants to acknowledge the end (s, wall).
+DONE_WAIT_S = 2.0
+FAILED_DONE_WAIT_S = 0.5
+# Progress lines: on a terminal one line redrawn this often, else one line per period (s, wall).
+PROGRESS_TTY_S = 0.25
+PROGRESS_LOG_S = 5.0
+
+
+class CoordinatorNode(Node):
+    """Simulated time of a lockstep co-simulation (module docstring)."""
+
+    def __init__(self, node_name: str = 'coordinator', **kwargs: Any) -> None:
+        super().__init__(node_name, **kwargs)
+        self.finished = False
+        self.exit_code = 0
+        scenario = declare_scenario(self)
+        default_nodes = layout(scenario)[0].parameters
+        participants = declare_strings(
+            self, 'participants', default_nodes['participants'],
+            'Nodes that take part in the protocol (default from the scenario: stimulator if '
+            'enabled, muscles, body).')
+        external = declare_strings(
+            self, 'external_participants', default_nodes.get('external_participants', []),
+            'Lockstep controllers that publish one Stimulation per step but no '
+            'acknowledgements (default from the scenario).')
+        realtime_factor = declare(self, 'realtime_factor', 0.0,
+                                  'Simulated time per wall time; 0: as fast as possible.',
+                                  minimum=0.0)
+        duration = declare(self, 'duration', 0.0, 'Simulated duration (s); 0: the scenario\'s.',
+                           minimum=0.0)
+        timeout = declare(self, 'timeout', 2.0, 'A permitted participant silent this long '
+                          'ends the run (s, wall).', minimum=0.01)
+        startup_timeout = declare(self, 'startup_timeout', 60.0, 'Longest wait for every '
+                                  'participant to be ready at t_0 (s, wall).', minimum=0.1)
+        window = declare(self, 'window', 64, 'Steps permitted ahead of the slowest participant.',
+                         minimum=1, maximum=MAX_WINDOW)
+        start_paused = declare(self, 'start_paused', False, 'Start paused (use fes/resume or '
+                               'fes/step).')
+        self._show_progress = declare(self, 'progress', False, 'Print progress (simulated time, '
+                                      'real-time factor) on stderr.')
+        self._summary_file = declare(self, 'summary_file', '', 'Write a JSON summary of the run '
+                                     'here at the end (empty: none).')
+        self.step_time = StepTime(scenario.step_s)
+        self.dt = scenario.step_s
+        n_steps = int(round((duration or scenario.duration_s) / self.dt))
+        protocol = [p for p in participants if p not in external]
+        self.core = CoordinatorCore(protocol, n_steps, external=external, window=window,
+                                    realtime_factor=realtime_factor, timeout_s=timeout,
+                                    startup_timeout_s=startup_timeout,
+                                    start_paused=start_paused, now=wall_time())
+        self._protocol = frozenset(protocol)
+        self._permit_msg = StepPermit(step_size=self.dt)
+        self._permit_msg.header.frame_id = self.get_name()
+        self._clock_msg = Clock()
+        self._permit_pub = self.create_publisher(StepPermit, TOPIC_PERMIT, CONTROL_QOS)
+        self._clock_pub = self.create_publisher(Clock, TOPIC_CLOCK, CLOCK_QOS)
+        if external:
+            # Lockstep controllers do not acknowledge: their outputs are their progress.
+            self.create_subscription(Stimulation, TOPIC_STIMULATION, self._on_output,
+                                     LOCKSTEP_QOS, raw=True)
+        self.create_subscription(StepAck, TOPIC_ACK, self._on_ack, CONTROL_QOS)
+        for name, handler in (('pause', self._on_pause), ('resume', self._on_resume),
+                              ('step', self._on_step), ('reset', self._on_reset)):
+            self.create_service(Trigger, f'fes/{name}', handler)
+        period = 0.1 if realtime_factor == 0.0 else min(0.1, max(1e-3, self.dt / realtime_factor))
+        self._timer = self.create_timer(period, self._update)
+        self._clock_step = -1
+        self._closing_since: Optional[float] = None
+        self._tty = sys.stderr.isatty()
+        self._last_progress = wall_time()
+        self._run_wall: Optional[float] = None
+        self.get_logger().info(
+            f'{n_steps} steps of {self.dt:g} s; participants {list(protocol)}'
+            + (f', lockstep external {list(external)}' if external else '')
+            + (f'; real-time factor {realtime_factor:g}' if realtime_factor else
+               '; as fast as possible'))
+
+    # -- inputs
+    def _on_output(self, data: bytes) -> None:
+        try:
+            sec, nanosec, name = header_of_cdr(data)
+        except ValueError:
+            return
+        k = self.step_time.step_of(sec, nanosec)
+        if k is not None and self.core.on_output(name, k, wall_time()):
+            self._update()
+
+    def _on_ack(self, msg: StepAck) -> None:
+        name = msg.header.frame_id
+        if msg.kind == StepAck.DONE:
+            self.core.on_done(name)
+        elif msg.epoch != self.core.epoch:
+            return
+        elif msg.kind == StepAck.READY:
+            self.core.on_ready(name, msg.epoch)
+            self.core.on_output(name, 0, wall_time())
+        elif msg.kind == StepAck.PROGRESS:
+            self.core.on_output(name, int(msg.step), wall_time())
+        elif msg.kind == StepAck.ERROR:
+            self.core.on_error(name, msg.message)
+        self._update()
+
+    # -- services
+    def _on_pause(self, request: Trigger.Request, response: Trigger.Response
+                  ) -> Trigger.Response:
+        k = self.core.pause()
+        response.success = True
+        response.message = f'paused at t = {k * self.dt:.6g} s'
+        self.get_logger().info(response.message)
+        return response
+
+    def _on_resume(self, request: Trigger.Request, response: Trigger.Response
+                   ) -> Trigger.Response:
+        self.core.resume(wall_time())
+        response.success = True
+        response.message = f'resumed at t = {self.core.slowest * self.dt:.6g} s'
+        self.get_logger().info(response.message)
+        self._update()
+        return response
+
+    def _on_step(self, request: Trigger.Request, response: Trigger.Response
+                 ) -> Trigger.Response:
+        try:
+            k = self.core.step_once()
+        except ValueError as err:
+            response.success = False
+            response.message = str(err)
+            return response
+        response.success = True
+        response.message = f'stepping to t = {k * self.dt:.6g} s'
+        self._update()
+        return response
+
+    def _on_reset(self, request: Trigger.Request, response: Trigger.Response
+                  ) -> Trigger.Response:
+        if self.core.phase in (Phase.FINISHED, Phase.FAILED):
+            response.success = False
+            response.message = f'the run is {self.core.phase.value}'
+            return response
+        self.core.reset(wall_time())
+        self._clock_step = -1
+        self._run_wall = None
+        self._send_permit(StepPermit.RESET, 0)
+        response.success = True
+        response.message = f'reset to t = 0 (run {self.core.epoch})'
+        self.get_logger().info(response.message)
+        return response
+
+    # -- outputs
+    def _send_permit(self, command: int, k: int) -> None:
+        msg = self._permit_msg
+        msg.epoch = self.core.epoch
+        msg.step = k
+        msg.command = command
+        msg.header.stamp.sec, msg.header.stamp.nanosec = self.step_time.stamp(k)
+        self._permit_pub.publish(msg)
+
+    def _publish_clock(self, k: int) -> None:
+        self._clock_step = k
+        stamp = self._clock_msg.clock
+        stamp.sec, stamp.nanosec = self.step_time.stamp(k)
+        self._clock_pub.publish(self._clock_msg)
+
+    def _update(self) -> None:
+        now = wall_time()
+        core = self.core
+        if self._closing_since is not None:
+            wait = DONE_WAIT_S if self.exit_code == 0 else FAILED_DONE_WAIT_S
+            if self._protocol <= core.done_acks or now - self._closing_since > wait:
+                self.finished = True
+            return
+        if core.update(now, self.dt):
+            self._send_permit(StepPermit.ADVANCE, core.permit)
+        if core.run_started is not None and self._run_wall is None:
+            self._run_wall = core.run_started
+        if core.phase in (Phase.RUNNING, Phase.FINISHED):
+            slowest = core.slowest
+            if slowest > self._clock_step:
+                self._publish_clock(slowest)
+        if core.phase == Phase.FINISHED:
+            self._close(now)
+        elif core.phase == Phase.FAILED:
+            name, reason = core.failure
+            self.exit_code = 1
+            self.get_logger().error(f'participant {name!r} failed: {reason}')
+            print(f'fes-sim: error: node {name!r}: {reason}', file=sys.stderr, flush=True)
+            self._close(now)
+        elif self._show_progress and now - self._last_progress >= (
+                PROGRESS_TTY_S if self._tty else PROGRESS_LOG_S):
+            self._print_progress(now)
+
+    def _close(self, now: float) -> None:
+        self._send_permit(StepPermit.DONE, self.core.permit)
+        self._closing_since = now
+        summary = self._summary(now)
+        if self._show_progress:
+            self._print_progress(now, final=True)
+        if self.exit_code == 0:
+            self.get_logger().info(
+                f'done: {summary["simulated_s"]:g} s simulated in {summary["wall_s"]:.3f} s '
+                f'({summary["realtime_factor"]:.3g}x real time, '
+                f'{summary["wall_per_step_us"]:.0f} us per step)')
+        if self._summary_file:
+            Path(self._summary_file).write_text(json.dumps(summary, indent=1) + '\n')
+
+    def _summary(self, now: float) -> dict[str, Any]:
+        core = self.core
+        steps = core.slowest
+        wall = now - self._run_wall if self._run_wall is not None else 0.0
+        return {'status': 'failed' if core.failure else 'finished', 'steps': steps,
+                'step_s': self.dt, 'simulated_s': steps * self.dt, 'wall_s': wall,
+                'wall_per_step_us': wall / steps * 1e6 if steps else 0.0,
+                'realtime_factor': steps * self.dt / wall if wall > 0 else 0.0,
+                'failed_node': core.failure[0] if core.failure else '',
+                'failure': core.failure[1] if core.failure else ''}
+
+    def _print_progress(self, now: float, final: bool = False) -> None:
+        self._last_progress = now
+        core = self.core
+        t = core.slowest * self.dt
+        wall = now - self._run_wall if self._run_wall is not None else 0.0
+        rtf = f'{t / wall:.3g}x real time' if wall > 0 else 'starting'
+        state = ' (paused)' if core.paused else ''
+        line = f'fes-sim: t = {t:.3f} / {core.n_steps * self.dt:.3f} s, {rtf}{state}'
+        if self._tty:
+            sys.stderr.write('\r' + line.ljust(70) + ('\n' if final else ''))
+        else:
+            sys.stderr.write(line + '\n')
+        sys.stderr.flush()
+
+
+def main(args: 'list[str] | None' = None) -> int:
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = CoordinatorNode()
+        executor = EventsExecutor()
+        executor.add_node(node)
+        spin_until_finished(executor, [node])
+    except (KeyboardInterrupt, ExternalShutdownException):
+        return 130
+    except ValueError as err:
+        print(f'coordinator: error: {err}', file=sys.stderr)
+        return 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return node.exit_code
+
+
+if __name__ == '__main__':
+    sys.exit(main())

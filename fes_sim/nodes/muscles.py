@@ -1,0 +1,215 @@
+"""Muscle node: DEMAR muscles driven by ``fes/stimulation``, stretched by ``joint_states``.
+
+Owns the muscles of its ``muscles`` parameter (default all of the
+scenario's); several instances, each with its own list and node name, can
+share a scenario. Step k needs the joint state stamped t_k (from
+``body_node``) and one Stimulation stamped t_k from each of
+``stimulation_sources``; Stimulation from any other node is free-running
+(held from the next step boundary on; a channel silent for
+``free_running_timeout`` simulated seconds is switched off). Every message
+passes the stimulation guard (:mod:`fes_sim.guard`) first; its counts go
+to ``diagnostics``. Publishes ``fes_sim_msgs/MuscleStates`` stamped t_k+1
+on ``fes/muscle_states``.
+"""
+
+import sys
+from typing import Any
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from fes_sim_msgs.msg import MuscleStates, Stimulation
+import numpy as np
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.experimental import EventsExecutor
+from rclpy.serialization import deserialize_message
+from sensor_msgs.msg import JointState
+
+from fes_sim.body.urdf import JOINT_NAMES
+from fes_sim.lockstep import MuscleCore, StepTime
+from fes_sim.nodes._common import (declare, declare_scenario, declare_strings, fixed_layout,
+                                   float_buffer, LOCKSTEP_QOS, MUSCLE_FIELDS, Participant,
+                                   spin_until_finished,
+                                   TOPIC_DIAGNOSTICS, TOPIC_JOINT_STATES, TOPIC_MUSCLE_STATES,
+                                   TOPIC_STIMULATION)
+
+
+class MuscleNode(Participant):
+    """A set of muscles in the lockstep co-simulation."""
+
+    def __init__(self, node_name: str = 'muscles', **kwargs: Any) -> None:
+        super().__init__(node_name, **kwargs)
+        scenario = declare_scenario(self)
+        names = declare_strings(self, 'muscles', scenario.muscle_names,
+                                'Muscles this node owns (default: all of the scenario).')
+        sources = declare_strings(
+            self, 'stimulation_sources', scenario.external.lockstep_sources,
+            'Nodes whose Stimulation is awaited at every step (default from the scenario: '
+            'the stimulator if enabled, the external controller in lockstep mode).')
+        timeout = declare(self, 'free_running_timeout', scenario.external.timeout_s,
+                          'A channel whose latest free-running command is older than this is '
+                          'switched off (s, simulated; 0: never).', minimum=0.0)
+        self._body_node = declare(self, 'body_node', 'body',
+                                  'Node name of the body, whose joint states drive the step.')
+        self.step_time = StepTime(scenario.step_s)
+        self.core = MuscleCore(scenario, names, sources, timeout)
+        n = len(self.core.names)
+        # Muscle states go out as preallocated CDR bytes, joint states come in as
+        # bytes read in place (fes_sim.cdr); typed messages are the fallback.
+        self._layout = fixed_layout(MuscleStates, self.get_name(), self.core.names,
+                                    [(f, n) for f in MUSCLE_FIELDS])
+        if self._layout is not None:
+            self._views = [(self._layout.view(f), f) for f in MUSCLE_FIELDS]
+        else:
+            self._msg = MuscleStates()
+            self._msg.header.frame_id = self.get_name()
+            self._msg.name = list(self.core.names)
+            self._views = []
+            for signal in MUSCLE_FIELDS:
+                buffer, view = float_buffer(n)
+                setattr(self._msg, signal, buffer)
+                self._views.append((view, signal))
+        joints = len(JOINT_NAMES)
+        self._joint_layout = fixed_layout(JointState, self._body_node, JOINT_NAMES,
+                                          [('position', joints), ('velocity', joints),
+                                           ('effort', joints)])
+        self._lockstep_sources = frozenset(self.core.sources)
+        self._diagnostics = DiagnosticArray()
+        self._guard_status = DiagnosticStatus(name=f'{self.get_name()}: stimulation guard',
+                                              hardware_id=self.get_name())
+        self._diagnostics.status = [self._guard_status]
+        self._stale = 0
+        self._last_stale = ''
+        self._diagnostics_pub = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, 10)
+        self._pub = self.create_publisher(MuscleStates, TOPIC_MUSCLE_STATES, LOCKSTEP_QOS)
+        self.create_subscription(JointState, TOPIC_JOINT_STATES, self._on_joint_state,
+                                 LOCKSTEP_QOS, raw=True)
+        self.create_subscription(Stimulation, TOPIC_STIMULATION, self._on_stimulation,
+                                 LOCKSTEP_QOS)
+        self.get_logger().info(
+            f'muscles {list(self.core.names)}; waiting every step for stimulation from '
+            f'{list(self.core.sources) or "nobody"}; free-running timeout {timeout:g} s')
+        self.start()
+
+    def publish_output(self) -> None:
+        muscles = self.core.muscles
+        for view, signal in self._views:
+            view[:] = getattr(muscles, signal)
+        if self._layout is not None:
+            self._layout.set_stamp(*self.step_time.stamp(self.core.k))
+            self._pub.publish(bytes(self._layout.template))
+        else:
+            self.stamp(self._msg.header, self.core.k)
+            self._pub.publish(self._msg)
+
+    def after_step(self) -> None:
+        if self.core.switched_off:
+            t = (self.core.k - 1) * self.step_time.dt
+            self._stale += len(self.core.switched_off)
+            self._last_stale = f'{", ".join(self.core.switched_off)} at t = {t:.6g} s'
+            self.get_logger().warning(
+                f'free-running command older than {self.core.timeout_s:g} s: switched off '
+                f'{self._last_stale}')
+            self._publish_diagnostics()
+
+    def on_done(self) -> None:
+        self._publish_diagnostics()
+
+    def _on_joint_state(self, data: bytes) -> None:
+        layout = self._joint_layout
+        if layout is not None and layout.matches(data):
+            sec, nanosec = layout.stamp_of(data)
+            position, velocity = layout.read(data, 'position'), layout.read(data, 'velocity')
+        else:
+            try:
+                msg = deserialize_message(data, JointState)
+            except Exception as err:  # noqa: B902 (malformed bytes: whatever the deserializer raises)
+                self.get_logger().warning(f'joint state dropped: cannot deserialize: {err}',
+                                          throttle_duration_sec=5.0)
+                return
+            if msg.header.frame_id != self._body_node:
+                return
+            sec, nanosec = msg.header.stamp.sec, msg.header.stamp.nanosec
+            order = self._order_of(msg)
+            if order is None:
+                return
+            position = np.frombuffer(msg.position, dtype=np.float64)[order]
+            velocity = np.frombuffer(msg.velocity, dtype=np.float64)[order]
+        k = self.step_time.step_of(sec, nanosec)
+        if k is None:
+            self.fail(f'joint state stamp {sec}.{nanosec:09d} s is not on a step boundary')
+            return
+        self.core.put_joint_state(k, position, velocity)
+        self.inputs_changed()
+
+    def _order_of(self, msg: JointState) -> 'np.ndarray | None':
+        index = {n: i for i, n in enumerate(msg.name)}
+        missing = [n for n in JOINT_NAMES if n not in index]
+        if missing or len(msg.position) != len(msg.name) or len(msg.velocity) != len(msg.name):
+            self.fail(f'joint state from {msg.header.frame_id!r}: needs position and velocity '
+                      f'of every joint; missing {missing[:3]}')
+            return None
+        return np.array([index[n] for n in JOINT_NAMES], dtype=np.int64)
+
+    def _on_stimulation(self, msg: Stimulation) -> None:
+        source = msg.header.frame_id
+        k = self.step_time.step_of(msg.header.stamp.sec, msg.header.stamp.nanosec)
+        verdict = self.core.put_stimulation(source, k, msg.channel, msg.pulse_width,
+                                            msg.intensity, msg.frequency)
+        if not verdict.accepted or verdict.clamped:
+            self._report_guard(source, verdict)
+        if source in self._lockstep_sources:
+            if k is None:
+                self.get_logger().warning(
+                    f'stimulation from lockstep source {source!r} stamped off the step grid; '
+                    'ignored')
+            else:
+                self.inputs_changed()
+
+    def _report_guard(self, source: str, verdict: Any) -> None:
+        logger = self.get_logger()
+        if verdict.accepted:
+            for line in verdict.clamped:
+                logger.warning(f'stimulation from {source!r}: {line}')
+        else:
+            logger.error(f'stimulation from {source!r} rejected: {verdict.reason}')
+        self._publish_diagnostics()
+
+    def _publish_diagnostics(self) -> None:
+        counts = self.core.counts
+        status = self._guard_status
+        if counts.total_rejected:
+            status.level = DiagnosticStatus.ERROR
+        elif counts.clamped_values or self._stale:
+            status.level = DiagnosticStatus.WARN
+        else:
+            status.level = DiagnosticStatus.OK
+        status.message = counts.last_problem or self._last_stale or 'no problem'
+        status.values = [KeyValue(key=k, value=v) for k, v in counts.key_values()] + [
+            KeyValue(key='stale_switched_off', value=str(self._stale)),
+            KeyValue(key='last_stale', value=self._last_stale)]
+        self._diagnostics.header.stamp.sec, self._diagnostics.header.stamp.nanosec = \
+            self.step_time.stamp(self.core.k)
+        self._diagnostics_pub.publish(self._diagnostics)
+
+def main(args: 'list[str] | None' = None) -> int:
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = MuscleNode()
+        executor = EventsExecutor()
+        executor.add_node(node)
+        spin_until_finished(executor, [node])
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ValueError as err:
+        print(f'muscles: error: {err}', file=sys.stderr)
+        return 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return node.exit_code if node is not None else 1
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,76 @@
+"""Stimulator node: the scenario's stimulation protocol on ``fes/stimulation``.
+
+It publishes one ``fes_sim_msgs/Stimulation`` stamped t_k with the settings
+due at each step boundary t_k where some are, and one at the last step
+the coordinator permits (empty arrays: no change), running ahead of the
+other participants; the muscle nodes wait for it at every step.
+"""
+
+import sys
+from typing import Any
+
+from fes_sim_msgs.msg import Stimulation
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.experimental import EventsExecutor
+
+from fes_sim.lockstep import StepTime, StimulatorCore
+from fes_sim.nodes._common import (declare, declare_scenario, LOCKSTEP_QOS, Participant,
+                                   spin_until_finished, TOPIC_STIMULATION)
+
+
+class StimulatorNode(Participant):
+    """Publishes the protocol's settings, one message per exchange step."""
+
+    def __init__(self, node_name: str = 'stimulator', **kwargs: Any) -> None:
+        super().__init__(node_name, **kwargs)
+        scenario = declare_scenario(self)
+        self.enabled = declare(self, 'enabled', True, 'Run the protocol; false: this node '
+                               'publishes nothing and takes no part in the run.')
+        self.step_time = StepTime(scenario.step_s)
+        self.core = StimulatorCore(scenario)
+        self._pub = self.create_publisher(Stimulation, TOPIC_STIMULATION, LOCKSTEP_QOS)
+        self._msg = Stimulation()
+        self._msg.header.frame_id = self.get_name()
+        if not self.enabled:
+            self.get_logger().info('disabled: publishing nothing')
+            self.finished = True
+            return
+        self.start()
+
+    def output_due(self) -> bool:
+        return bool(self.core.output.channels) or self.core.k >= self.permit
+
+    def publish_output(self) -> None:
+        out = self.core.output
+        msg = self._msg
+        self.stamp(msg.header, self.core.k)
+        msg.channel = list(out.channels)
+        msg.pulse_width = out.pulse_width
+        msg.intensity = out.intensity
+        msg.frequency = out.frequency
+        self._pub.publish(msg)
+
+
+def main(args: 'list[str] | None' = None) -> int:
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = StimulatorNode()
+        executor = EventsExecutor()
+        executor.add_node(node)
+        spin_until_finished(executor, [node])
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ValueError as err:
+        print(f'stimulator: error: {err}', file=sys.stderr)
+        return 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return node.exit_code if node is not None else 1
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,123 @@
+"""A scenario as ROS parameters: the ``scenario`` parameter and the node layout of a run.
+
+No rclpy here: this module decides which nodes a run has, with which
+parameters, and writes them as a ROS 2 parameter file (``/**:
+ros__parameters:`` for what every node shares, one section per node), so
+that each node also runs alone with ``--ros-args --params-file FILE``.
+"""
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Optional, Sequence
+
+import numpy as np
+import yaml
+
+from fes_sim.external import ControlMode, INTERNAL_STIMULATOR
+from fes_sim.scenario import load, load_text, Scenario
+
+COORDINATOR = 'coordinator'
+BODY = 'body'
+MUSCLES = 'muscles'
+RECORDER = 'recorder'
+
+
+def load_scenario(spec: str) -> Scenario:
+    """The ``scenario`` parameter: a path to a scenario file, or the YAML text itself."""
+    if not isinstance(spec, str) or not spec.strip():
+        raise ValueError('scenario parameter: empty; give a scenario file path or its YAML text')
+    if '\n' not in spec:
+        path = Path(spec).expanduser()
+        if path.is_file():
+            return load(path)
+        if ':' not in spec:
+            raise ValueError(f'scenario parameter: no file {spec!r}')
+    return load_text(spec)
+
+
+@dataclass(frozen=True)
+class NodeSpec:
+    """One node of a run: its name, Python module (``python -m``) and parameters."""
+
+    name: str
+    module: str
+    executable: str
+    parameters: dict[str, Any] = field(default_factory=dict)
+
+
+def muscle_groups(scenario: Scenario, count: int) -> list[list[str]]:
+    """The scenario's muscles split into ``count`` nodes' lists (contiguous, in order)."""
+    names = list(scenario.muscle_names)
+    if not 1 <= count <= len(names):
+        raise ValueError(f'muscle nodes: need 1 to {len(names)} (one muscle at least each), '
+                         f'got {count}')
+    return [list(g) for g in np.array_split(np.array(names, dtype=object), count)]
+
+
+def layout(scenario: Scenario, *, muscle_nodes: int = 1, controller: bool = False,
+           recorder: Optional[str] = None, realtime_factor: float = 0.0,
+           duration_s: float = 0.0, timeout_s: float = 2.0, window: int = 64,
+           progress: bool = False, summary_file: str = '') -> list[NodeSpec]:
+    """Every node of a run of ``scenario`` and its node-specific parameters.
+
+    controller: also start the example PID controller (named as the
+    scenario's external source). recorder: an output file for the recorder
+    node (issue 5), or None.
+    """
+    external = scenario.external
+    groups = muscle_groups(scenario, muscle_nodes)
+    muscle_names = [MUSCLES] if muscle_nodes == 1 else \
+        [f'{MUSCLES}_{i + 1}' for i in range(muscle_nodes)]
+    participants: list[str] = []
+    specs: list[NodeSpec] = []
+    if external.stimulator:
+        participants.append(INTERNAL_STIMULATOR)
+        specs.append(NodeSpec(INTERNAL_STIMULATOR, 'fes_sim.nodes.stimulator', 'stimulator',
+                              {'enabled': True}))
+    for name, group in zip(muscle_names, groups):
+        participants.append(name)
+        specs.append(NodeSpec(name, 'fes_sim.nodes.muscles', 'muscles',
+                              {'muscles': group, 'body_node': BODY}))
+    participants.append(BODY)
+    specs.append(NodeSpec(BODY, 'fes_sim.nodes.body', 'body', {}))
+    lockstep_external = [external.source] if external.mode == ControlMode.LOCKSTEP else []
+    if controller:
+        specs.append(NodeSpec(external.source, 'fes_sim.nodes.controller', 'pid_controller',
+                              {'lockstep': external.mode == ControlMode.LOCKSTEP}))
+    if recorder is not None:
+        participants.append(RECORDER)
+        specs.append(NodeSpec(RECORDER, 'fes_sim.nodes.recorder', 'recorder',
+                              {'output': str(recorder)}))
+    coordinator = {'participants': participants, 'realtime_factor': float(realtime_factor),
+                   'duration': float(duration_s), 'timeout': float(timeout_s),
+                   'window': int(window), 'progress': bool(progress)}
+    if lockstep_external:
+        coordinator['external_participants'] = lockstep_external
+    if summary_file:
+        coordinator['summary_file'] = summary_file
+    return [NodeSpec(COORDINATOR, 'fes_sim.nodes.coordinator', 'coordinator',
+                     coordinator)] + specs
+
+
+def parameter_document(scenario_spec: str, specs: Sequence[NodeSpec]) -> dict[str, Any]:
+    """The ROS parameter file content for ``specs``; ``scenario_spec`` is shared by all."""
+    document: dict[str, Any] = {'/**': {'ros__parameters': {'scenario': scenario_spec}}}
+    for spec in specs:
+        # Empty lists are left out: rcl cannot type them; every list has a default.
+        parameters = {k: v for k, v in spec.parameters.items()
+                      if not (isinstance(v, list) and not v)}
+        if parameters:
+            document[f'/**/{spec.name}'] = {'ros__parameters': parameters}
+    return document
+
+
+def write_parameter_file(path: 'str | Path', scenario_spec: str,
+                         specs: Sequence[NodeSpec]) -> Path:
+    """Write :func:`parameter_document` as YAML to ``path``."""
+    path = Path(path)
+    header = ('# ROS 2 parameters of a fes_sim run, written by `fes-sim params`.\n'
+              '# Start each node with: --ros-args --params-file ' + path.name + '\n')
+    text = yaml.safe_dump(parameter_document(scenario_spec, specs), sort_keys=False,
+                          default_flow_style=None, width=99)
+    path.write_text(header + text, encoding='utf-8')
+    return path
