@@ -12,14 +12,14 @@ fes_sim publishes into numpy arrays.
 """
 
 from fes_sim.recording.reader import (
-    Attachment, Clock, JointStates, MuscleStates, RawMessages, Recording, Stimulation,
-    TopicInfo)
+    Attachment, Clock, JointStates, MuscleStates, RawMessage, RawMessages, Recording,
+    Stimulation, TopicInfo)
 from fes_sim.recording.schema import (
     CLOCK_QOS, offered_qos_profiles_yaml, QosProfile, ros2msg_schema, type_hash)
 from fes_sim.recording.writer import McapWriter
 
 __all__ = [
     'Attachment', 'CLOCK_QOS', 'Clock', 'JointStates', 'McapWriter', 'MuscleStates',
-    'QosProfile', 'RawMessages', 'Recording', 'Stimulation', 'TopicInfo',
+    'QosProfile', 'RawMessage', 'RawMessages', 'Recording', 'Stimulation', 'TopicInfo',
     'offered_qos_profiles_yaml', 'ros2msg_schema', 'type_hash',
 ]

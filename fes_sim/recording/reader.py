@@ -21,11 +21,12 @@ header stamp in s (sim time).
 """
 
 from dataclasses import dataclass, field
+import heapq
 import mmap
 import os
 from pathlib import Path
 import struct
-from typing import Any, Iterable, Mapping, Optional, Union
+from typing import Any, Iterable, Iterator, Mapping, Optional, Union
 import zlib
 
 import numpy as np
@@ -99,6 +100,16 @@ class TopicInfo:
         if self.count < 2 or self.start_ns is None or self.end_ns == self.start_ns:
             return 0.0
         return (self.count - 1) / ((self.end_ns - self.start_ns) * 1e-9)
+
+
+@dataclass(frozen=True)
+class RawMessage:
+    """One message of any type: its topic, times (ns) and payload (CDR bytes)."""
+
+    topic: str
+    log_time_ns: int
+    publish_time_ns: int
+    payload: bytes
 
 
 @dataclass(frozen=True)
@@ -972,6 +983,61 @@ class Recording:
         order = np.argsort(log, kind='stable')
         return RawMessages(info.name, log[order], np.array(pubs, dtype=np.int64)[order],
                            [payloads[i] for i in order])
+
+    def iter_raw_messages(self, topics: Optional[Iterable[str]] = None) -> Iterator[RawMessage]:
+        """Yield the messages of ``topics`` (default: every topic) in log-time order.
+
+        Among equal log times, file order (as :meth:`raw_messages` per topic).
+        Streams: only the chunks whose log-time ranges reach the current
+        message are held decompressed, so a long recording is read in bounded
+        memory. A corrupt chunk raises ValueError when the iteration reaches it.
+        """
+        infos = (list(self._topics.values()) if topics is None
+                 else [self.topic(t) for t in topics])
+        names = {info.channel_id: info.name for info in infos}
+        blocks = []
+        for rank, (k, table) in enumerate(self._tables):
+            present = {ch: entry for ch, entry in table.items()
+                       if ch in names and entry[0].size}
+            if present:
+                start = min(int(entry[1].min()) for entry in present.values())
+                blocks.append((start, rank, k, present))
+        blocks.sort(key=lambda block: block[:2])
+        heap: list = []
+        opened: dict = {}
+        next_block = 0
+        while heap or next_block < len(blocks):
+            # Open every block that starts no later than the earliest pending message.
+            while next_block < len(blocks) and (not heap or blocks[next_block][0] <= heap[0][0]):
+                _, rank, k, present = blocks[next_block]
+                next_block += 1
+                channels = np.concatenate([np.full(e[0].size, ch, dtype=np.int64)
+                                           for ch, e in present.items()])
+                offsets = np.concatenate([e[0] for e in present.values()])
+                logs = np.concatenate([e[1] for e in present.values()])
+                order = np.lexsort((offsets, logs))
+                buf = self._buf if k < 0 else self._chunk_data(k)
+                where = (f'{self.path}' if k < 0
+                         else f'{self.path}: chunk at byte {self._scan.chunks[k].offset}')
+                opened[rank] = (buf, where, logs[order].tolist(), offsets[order].tolist(),
+                                channels[order].tolist())
+                heapq.heappush(heap, (opened[rank][2][0], rank, 0))
+            _, rank, i = heapq.heappop(heap)
+            buf, where, logs, offsets, channels = opened[rank]
+            offset = offsets[i]
+            if offset + _MESSAGE_PREFIX > len(buf) or buf[offset] != _OP_MESSAGE:
+                raise ValueError(f'{where}: no message record at {offset}')
+            length = _U64.unpack_from(buf, offset + 1)[0]
+            _, _, log_time, publish_time = _MESSAGE_HEAD.unpack_from(buf, offset + 9)
+            end = offset + 9 + length
+            if end > len(buf):
+                raise ValueError(f'{where}: message record at {offset} runs past the end')
+            if i + 1 < len(logs):
+                heapq.heappush(heap, (logs[i + 1], rank, i + 1))
+            else:
+                del opened[rank]
+            yield RawMessage(names[channels[i]], log_time, publish_time,
+                             bytes(buf[offset + _MESSAGE_PREFIX:end]))
 
     def decode(self, topics: Optional[Iterable[str]] = None) -> dict:
         """Decode ``topics`` (default: every supported one) in one pass over the file.

@@ -1,0 +1,227 @@
+"""fes-sim play over DDS: a subscriber in this process gets the recorded bytes and /clock.
+
+The player runs in a thread with an rclpy Context of its own; the test's
+subscriber has another Context and an explicit executor. Signals are tested
+on a child process running the command line.
+"""
+import os
+import pathlib
+import signal
+import subprocess
+import sys
+import threading
+import time
+from typing import Callable
+
+import pytest
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import serialize_message
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import String
+
+from fes_sim.recording import QosProfile as RecordedQos, Recording
+from fes_sim.replay import main_play, plan_replay, Player
+
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / 'unit'))
+from recording_samples import TOPICS, write_sample  # noqa: E402, I202
+
+REPO_ROOT = pathlib.Path(__file__).resolve().parents[2]
+TIMEOUT_S = 10.0
+N_STEPS = 150
+URDF = '<robot name="human36"/>'
+# Deep enough to keep every message of the sample until the executor takes it.
+KEEP = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def wait_for(predicate: Callable[[], bool], timeout_s: float,
+             executor: SingleThreadedExecutor) -> bool:
+    """Spin `executor` until `predicate()` holds or `timeout_s` (s) pass; return it."""
+    deadline = time.monotonic() + timeout_s
+    while not predicate():
+        if time.monotonic() > deadline:
+            return False
+        executor.spin_once(timeout_sec=0.05)
+    return True
+
+
+def make_context() -> rclpy.Context:
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    return context
+
+
+@pytest.fixture
+def subscriber():
+    context = make_context()
+    node = rclpy.create_node('replay_test_subscriber', context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    yield node, executor
+    executor.shutdown()
+    node.destroy_node()
+    rclpy.try_shutdown(context=context)
+
+
+@pytest.fixture
+def player_context():
+    context = make_context()
+    yield context
+    rclpy.try_shutdown(context=context)
+
+
+@pytest.fixture(scope='module')
+def sample(tmp_path_factory):
+    """Write the sample run plus /robot_description, last in the file with log time 0."""
+    path = tmp_path_factory.mktemp('replay') / 'run.mcap'
+    payloads, log_times, writer = write_sample(path, n_steps=N_STEPS, close=False)
+    writer.add_topic('/robot_description', 'std_msgs/msg/String',
+                     RecordedQos(durability='transient_local', depth=1))
+    urdf = serialize_message(String(data=URDF))
+    writer.write('/robot_description', urdf, 0)
+    writer.close()
+    payloads['/robot_description'] = [urdf]
+    log_times['/robot_description'] = [0]
+    return path, payloads, log_times
+
+
+def subscribe_all(node, received: dict) -> None:
+    """Raw subscriptions to every recorded topic; /clock decoded."""
+    for topic, type_name in {**TOPICS, '/robot_description': 'std_msgs/msg/String'}.items():
+        if topic == '/clock':
+            continue
+        package, name = type_name.split('/msg/')
+        cls = getattr(__import__(f'{package}.msg', fromlist=[name]), name)
+        received[topic] = []
+        qos = KEEP
+        if topic == '/robot_description':
+            qos = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        node.create_subscription(cls, topic, received[topic].append, qos, raw=True)
+    received['/clock'] = []
+    node.create_subscription(
+        Clock, '/clock',
+        lambda m: received['/clock'].append(m.clock.sec * 10**9 + m.clock.nanosec), KEEP)
+
+
+def start_player(path, context, rate, loop=False, topics=None):
+    recording = Recording.open(path)
+    plan = plan_replay(recording, topics, rate, loop)
+    player = Player(plan, context=context)
+    stop = threading.Event()
+    result = {}
+
+    def run():
+        assert player.wait_for_subscribers(TIMEOUT_S, stop)
+        result['stats'] = player.run(recording, stop)
+    thread = threading.Thread(target=run, daemon=True)
+    return player, recording, stop, thread, result
+
+
+def test_replay_delivers_the_recorded_bytes_and_log_times_on_clock(sample, subscriber,
+                                                                   player_context):
+    path, payloads, log_times = sample
+    node, executor = subscriber
+    received: dict = {}
+    subscribe_all(node, received)
+    player, recording, stop, thread, result = start_player(path, player_context, rate=0.5)
+    try:
+        started = time.monotonic()
+        thread.start()
+        expected = {t: len(p) for t, p in payloads.items() if t != '/clock'}
+        ticks = sorted({t for times in log_times.values() for t in times})
+        assert wait_for(lambda: all(len(received[t]) >= n for t, n in expected.items())
+                        and len(received['/clock']) >= len(ticks), TIMEOUT_S, executor), \
+            {t: len(r) for t, r in received.items()}
+        thread.join(TIMEOUT_S)
+        wall = time.monotonic() - started
+        for topic, data in payloads.items():
+            if topic != '/clock':
+                assert received[topic] == data, topic
+        assert received['/clock'] == ticks
+        stats = result['stats']
+        assert (stats.messages, stats.ticks) == (sum(expected.values()), len(ticks))
+        # 0.149 s of log time at half speed, plus discovery and the final flush.
+        assert 2 * ticks[-1] * 1e-9 <= wall < 2 * ticks[-1] * 1e-9 + 3.0
+        assert stats.max_lag_s < 0.25
+
+        # Latched: a subscriber that joins after the replay still gets the description.
+        info, = node.get_publishers_info_by_topic('/robot_description')
+        assert info.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
+        late = []
+        node.create_subscription(String, '/robot_description', late.append,
+                                 QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        assert wait_for(lambda: late, TIMEOUT_S, executor)
+        assert late[0].data == URDF
+    finally:
+        stop.set()
+        thread.join(TIMEOUT_S)
+        player.destroy()
+        recording.close()
+
+
+def test_loop_replays_again_until_stopped(sample, subscriber, player_context):
+    path, payloads, log_times = sample
+    node, executor = subscriber
+    received: dict = {}
+    subscribe_all(node, received)
+    player, recording, stop, thread, result = start_player(
+        path, player_context, rate=4.0, loop=True, topics=['/stimulation'])
+    try:
+        thread.start()
+        n = len(payloads['/stimulation'])
+        assert wait_for(lambda: len(received['/stimulation']) > 2 * n, TIMEOUT_S, executor)
+        stop.set()
+        thread.join(TIMEOUT_S)
+        assert not thread.is_alive()
+        stats = result['stats']
+        assert stats.stopped and stats.passes >= 2
+        assert received['/stimulation'][:2 * n] == 2 * payloads['/stimulation']
+        assert not received['/joint_states']
+        clock = received['/clock']
+        back = [i for i in range(1, len(clock)) if clock[i] < clock[i - 1]]
+        assert back and clock[back[0]] == 0
+    finally:
+        stop.set()
+        thread.join(TIMEOUT_S)
+        player.destroy()
+        recording.close()
+
+
+def test_cut_file_plays_its_complete_chunks_with_a_warning(tmp_path, capsys):
+    path = tmp_path / 'cut.mcap'
+    _, _, writer = write_sample(path, n_steps=100, flush_interval_ms=20.0, close=False)
+    with Recording.open(path) as rec:
+        readable = sum(t.count for t in rec.topics.values() if t.name != '/clock')
+    assert 0 < readable
+    # Also cut inside a chunk: the last, partial record is left out.
+    with open(path, 'ab') as stream:
+        stream.write(b'\x06' + (10**6).to_bytes(8, 'little') + b'\x00' * 40)
+    assert main_play([str(path), '--rate', '0', '--delay', '0', '--quiet']) == 0
+    out, err = capsys.readouterr()
+    assert 'warning:' in err and 'not finalised' in err and 'Traceback' not in err
+    assert out.startswith(f'played {readable} messages')
+    writer.close()
+
+
+@pytest.mark.parametrize('signum', [signal.SIGTERM, signal.SIGINT])
+def test_signal_stops_a_looping_replay_cleanly(sample, signum):
+    path, _, _ = sample
+    env = {**os.environ, 'PYTHONPATH': str(REPO_ROOT)}
+    code = 'import sys; from fes_sim.replay import main_play; sys.exit(main_play(sys.argv[1:]))'
+    child = subprocess.Popen(
+        [sys.executable, '-c', code, str(path), '--loop', '--rate', '1', '--delay', '0'],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=REPO_ROOT)
+    try:
+        # The first line on stderr comes once the recording is planned.
+        first = child.stderr.readline()
+        assert first.startswith('fes-sim play: '), first
+        time.sleep(0.5)
+        child.send_signal(signum)
+        out, err = child.communicate(timeout=TIMEOUT_S)
+    finally:
+        if child.poll() is None:
+            child.kill()
+            child.wait()
+    assert child.returncode == 0, err
+    assert out.startswith('stopped after ') and 'Traceback' not in err
