@@ -5,7 +5,10 @@ stimulator:
 
 - rejected (nothing changes, the reason is logged and counted): arrays of
   different lengths, a non-finite value, a channel name that is not a muscle
-  of the scenario, a channel named twice;
+  of the scenario, a channel named twice; and, from a lockstep source only
+  (:meth:`fes_sim.lockstep.MuscleCore.put_stimulation`), a stamp off the step
+  grid, older than the muscles' current step, or further ahead than any
+  permit can reach (:func:`stamp_rejection`);
 - clamped (applied, with a warning): a value outside its channel's range,
   pulse width in [0, pw_max], intensity in [0, i_max], frequency in
   [0, f_max] (MuscleParams.pw_max_s, i_max_a, f_max_hz).
@@ -30,6 +33,9 @@ class Rejection(enum.Enum):
     NON_FINITE = 'non_finite'
     UNKNOWN_CHANNEL = 'unknown_channel'
     DUPLICATE_CHANNEL = 'duplicate_channel'
+    STAMP_OFF_GRID = 'stamp_off_grid'
+    STAMP_LATE = 'stamp_late'
+    STAMP_AHEAD = 'stamp_ahead'
 
 
 @dataclass(frozen=True)
@@ -78,6 +84,13 @@ _FIELDS = (('pulse_width', 's', 'pw_max_s'), ('intensity', 'A', 'i_max_a'),
 
 def _reject(kind: Rejection, reason: str) -> Verdict:
     return Verdict((), _EMPTY, _EMPTY, _EMPTY, kind, reason)
+
+
+def stamp_rejection(kind: Rejection, reason: str) -> Verdict:
+    """A rejection for a message whose stamp, not content, is wrong (a STAMP_* kind)."""
+    if not kind.value.startswith('stamp_'):
+        raise ValueError(f'stamp_rejection: {kind} is not a stamp rejection')
+    return _reject(kind, reason)
 
 
 def check(channels: Sequence[str], pulse_width: Sequence[float], intensity: Sequence[float],

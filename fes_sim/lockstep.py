@@ -35,7 +35,7 @@ from typing import Iterable, Optional, Sequence
 import numpy as np
 
 from fes_sim.engine import body_exchange, Coupling, muscle_exchange
-from fes_sim.guard import check, GuardCounts, limits_of, Verdict
+from fes_sim.guard import check, GuardCounts, limits_of, Rejection, stamp_rejection, Verdict
 from fes_sim.muscle.model import MuscleSet
 from fes_sim.scenario import Scenario
 from fes_sim.stimulation import latest_per_channel, Schedule
@@ -104,8 +104,11 @@ class MuscleCore:
 
     def __init__(self, scenario: Scenario, names: 'Sequence[str] | None' = None,
                  lockstep_sources: Iterable[str] = (), free_running_timeout_s: float = 0.0,
-                 coupling: 'Coupling | None' = None) -> None:
+                 coupling: 'Coupling | None' = None, max_ahead_steps: int = 64) -> None:
         self.scenario = scenario
+        # No permit reaches further than the coordinator's window beyond the
+        # slowest participant, and these muscles are never behind the slowest.
+        self.max_ahead_steps = max_ahead_steps
         self.coupling = coupling if coupling is not None else Coupling(scenario)
         names = list(scenario.muscle_names if names is None or len(names) == 0 else names)
         for name in names:
@@ -167,27 +170,48 @@ class MuscleCore:
                         frequency: Sequence[float]) -> Verdict:
         """Guard and buffer one Stimulation message from node ``source`` stamped t_k.
 
-        k None (a stamp off the step grid) is fine for free-running senders.
-        Returns the guard's verdict (for the node to log); a rejected message
-        from a lockstep source still counts as its input of that step.
+        The stamp of a free-running sender is not used (its command holds from
+        the next step boundary): k None (off the step grid), old or far ahead
+        is fine. From a lockstep source, a stamp off the grid, older than the
+        current step (t_0 excepted: a restart) or more than max_ahead_steps
+        ahead is rejected and is no input of any step; a message rejected for
+        its content still counts as its input of that step. Returns the
+        verdict (for the node to log).
         """
+        if source in self._stimulation:
+            late = self._stamp_problem(source, k)
+            if late is not None:
+                self.counts.add(late, source)
+                return late
         verdict = check(channels, pulse_width, intensity, frequency, self.limits)
         self.counts.add(verdict, source)
         if source in self._stimulation:
-            if k is None:
-                return verdict
             buffer = self._stimulation[source]
             if k == 0:
                 buffer.clear()
                 self._horizon[source] = 0
-            elif k < self.k:
-                return verdict
             else:
                 self._horizon[source] = max(self._horizon[source], k)
             buffer[k] = verdict
         elif verdict.accepted and verdict.channels:
             self._pending.append(verdict)
         return verdict
+
+    def _stamp_problem(self, source: str, k: 'int | None') -> 'Verdict | None':
+        now = self.time.t(self.k)
+        if k is None:
+            return stamp_rejection(Rejection.STAMP_OFF_GRID, f'stamp of lockstep source '
+                                   f'{source!r} is not on the {self.time.dt:g} s step grid')
+        if k != 0 and k < self.k:
+            return stamp_rejection(Rejection.STAMP_LATE, f'stamp t = {self.time.t(k):.6g} s of '
+                                   f'lockstep source {source!r} is older than the muscles\' '
+                                   f'step t = {now:.6g} s')
+        if k > self.k + self.max_ahead_steps:
+            return stamp_rejection(Rejection.STAMP_AHEAD, f'stamp t = {self.time.t(k):.6g} s '
+                                   f'of lockstep source {source!r} is more than '
+                                   f'{self.max_ahead_steps} steps ahead of the muscles\' step '
+                                   f't = {now:.6g} s')
+        return None
 
     def ready(self) -> bool:
         """Whether every input of step k is here."""

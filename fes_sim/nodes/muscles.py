@@ -27,7 +27,8 @@ from sensor_msgs.msg import JointState
 from fes_sim.body.urdf import JOINT_NAMES
 from fes_sim.lockstep import MuscleCore, StepTime
 from fes_sim.nodes._common import (declare, declare_scenario, declare_strings, fixed_layout,
-                                   float_buffer, LOCKSTEP_QOS, MUSCLE_FIELDS, Participant,
+                                   float_buffer, LOCKSTEP_QOS, MAX_WINDOW, MUSCLE_FIELDS,
+                                   Participant,
                                    spin_until_finished,
                                    TOPIC_DIAGNOSTICS, TOPIC_JOINT_STATES, TOPIC_MUSCLE_STATES,
                                    TOPIC_STIMULATION)
@@ -51,7 +52,7 @@ class MuscleNode(Participant):
         self._body_node = declare(self, 'body_node', 'body',
                                   'Node name of the body, whose joint states drive the step.')
         self.step_time = StepTime(scenario.step_s)
-        self.core = MuscleCore(scenario, names, sources, timeout)
+        self.core = MuscleCore(scenario, names, sources, timeout, max_ahead_steps=MAX_WINDOW)
         n = len(self.core.names)
         # Muscle states go out as preallocated CDR bytes, joint states come in as
         # bytes read in place (fes_sim.cdr); typed messages are the fallback.
@@ -158,12 +159,7 @@ class MuscleNode(Participant):
         if not verdict.accepted or verdict.clamped:
             self._report_guard(source, verdict)
         if source in self._lockstep_sources:
-            if k is None:
-                self.get_logger().warning(
-                    f'stimulation from lockstep source {source!r} stamped off the step grid; '
-                    'ignored')
-            else:
-                self.inputs_changed()
+            self.inputs_changed()
 
     def _report_guard(self, source: str, verdict: Any) -> None:
         logger = self.get_logger()
