@@ -7,12 +7,16 @@
                                     write the Human 36 URDF (RViz, Foxglove, robot_description)
     fes-sim calibrate               refit the model constants the seed does not publish
     fes-sim validate                the model against published targets (docs/validation.md)
-    fes-sim run SCENARIO.yaml [--output RUN.mcap] [--duration S] [--realtime-factor R]
-                [--single-process]  ROS 2 co-simulation, every node its own process
+    fes-sim run SCENARIO.yaml [--output RUN.mcap | --bag-dir DIR] [--compression zstd|lz4|none]
+                [--duration S] [--realtime-factor R] [--single-process]
+                                    ROS 2 co-simulation, every node its own process
+    fes-sim run --from RUN.mcap [--output NEW.mcap]   run a recorded run again, same parameters
     fes-sim params SCENARIO.yaml -o PARAMS.yaml   ROS parameter file to start nodes by hand
     fes-sim info RUN.mcap           topics, types, counts, duration, scenario of a recording
     fes-sim plot RUN.mcap [-o FIG.png|FIG.svg]   the seed's figure 5 from a recording
     fes-sim export RUN.mcap -o OUT.csv|OUT.parquet   one tidy table per topic
+    fes-sim play RUN.mcap [--rate R] [--topics T ...] [--loop]
+                                    publish a recording again, with /clock
 
 Exit codes: 0 success, 1 failure of the run, 2 bad usage or bad input.
 """
@@ -113,10 +117,36 @@ def _run_options(args: argparse.Namespace) -> dict:
 
 def _run(args: argparse.Namespace) -> int:
     from fes_sim import launcher
+    if args.from_recording:
+        return _run_from(args)
+    if not args.scenario:
+        raise ValueError('give a SCENARIO file, or --from RUN.mcap')
     options = _run_options(args)
     options['summary_file'] = args.summary or ''
     options['progress'] = not args.quiet
+    options['compression'] = args.compression or 'zstd'
+    options['bag_dir'] = args.bag_dir
     return launcher.run(args.scenario, single_process=args.single_process, **options)
+
+
+def _run_from(args: argparse.Namespace) -> int:
+    """``fes-sim run --from RUN.mcap``: the recorded run again; only what changes no data."""
+    from fes_sim import launcher
+    if args.scenario:
+        raise ValueError(f'--from {args.from_recording}: re-runs the recorded scenario; do not '
+                         f'also give {args.scenario}')
+    changed = [flag for flag, given in (
+        ('--duration', args.duration is not None), ('--muscle-nodes', args.muscle_nodes != 1),
+        ('--controller', args.controller), ('--set', bool(args.set))) if given]
+    if changed:
+        raise ValueError(f'--from re-runs the recorded parameters exactly; {", ".join(changed)} '
+                         f'would change them (run the scenario file instead)')
+    _run_options(args)
+    return launcher.rerun(
+        args.from_recording, single_process=args.single_process, output=args.output,
+        bag_dir=args.bag_dir, summary_file=args.summary or '', progress=not args.quiet,
+        realtime_factor=args.realtime_factor if args.realtime_factor != 0.0 else None,
+        timeout_s=args.timeout if args.timeout != 2.0 else None, compression=args.compression)
 
 
 def _params(args: argparse.Namespace) -> int:
@@ -136,8 +166,9 @@ def _params(args: argparse.Namespace) -> int:
     return 0
 
 
-def _add_run_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument('scenario', help='scenario YAML file (e.g. config/swing_up.yaml)')
+def _add_run_arguments(parser: argparse.ArgumentParser, scenario_required: bool = True) -> None:
+    parser.add_argument('scenario', nargs=None if scenario_required else '?',
+                        help='scenario YAML file (e.g. config/swing_up.yaml)')
     parser.add_argument('--duration', type=float, default=None,
                         help='simulated duration (s; default: the scenario\'s)')
     parser.add_argument('--realtime-factor', type=float, default=0.0,
@@ -155,7 +186,8 @@ def _add_run_arguments(parser: argparse.ArgumentParser) -> None:
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog='fes-sim', description=__doc__.splitlines()[0],
-        epilog='recordings: fes-sim info|plot|export RUN.mcap ... (each has its own --help)')
+        epilog='recordings: fes-sim info|plot|export|play RUN.mcap ... (each has its own '
+        '--help)')
     sub = parser.add_subparsers(dest='command', required=True)
     demo = sub.add_parser('demo', help='swing-up and isometric muscle figures')
     demo.add_argument('--output', '-o', default='out', help='output directory (default: out)')
@@ -175,9 +207,18 @@ def build_parser() -> argparse.ArgumentParser:
     validate = sub.add_parser('validate', help='the model against published targets')
     validate.set_defaults(func=_validate)
     run = sub.add_parser('run', help='run a scenario as a ROS 2 co-simulation')
-    _add_run_arguments(run)
+    _add_run_arguments(run, scenario_required=False)
+    run.add_argument('--from', dest='from_recording', default=None, metavar='RUN.mcap',
+                     help='run again the run recorded in this file: its scenario and every '
+                     'node\'s parameters (then no SCENARIO)')
     run.add_argument('--output', '-o', default=None, metavar='RUN.mcap',
                      help='record every topic to this MCAP file')
+    run.add_argument('--bag-dir', default=None, metavar='DIR',
+                     help='record as a rosbag2 bag directory instead: DIR/DIR_0.mcap and '
+                     'DIR/metadata.yaml (DIR new or empty)')
+    run.add_argument('--compression', choices=('zstd', 'lz4', 'none'), default=None,
+                     help='chunk compression of the recording (default zstd; with --from, '
+                     'the recorded one)')
     run.add_argument('--single-process', action='store_true',
                      help='all nodes in this process on one EventsExecutor')
     run.add_argument('--summary', default=None, metavar='SUMMARY.json',
@@ -195,13 +236,14 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _analysis_tools() -> dict:
-    """Recording tools with parsers of their own (fes_sim.recording.analysis)."""
+    """Recording tools with parsers of their own (fes_sim.recording.analysis, fes_sim.replay)."""
+    from fes_sim import replay
     from fes_sim.recording import analysis
     return {'info': analysis.main_info, 'plot': analysis.main_plot,
-            'export': analysis.main_export}
+            'export': analysis.main_export, 'play': replay.main_play}
 
 
-ANALYSIS_COMMANDS = ('info', 'plot', 'export')
+ANALYSIS_COMMANDS = ('info', 'plot', 'export', 'play')
 
 
 def main(argv: 'list[str] | None' = None) -> int:

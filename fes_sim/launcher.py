@@ -20,7 +20,8 @@ import tempfile
 import time
 from typing import Any, Mapping, Optional, Sequence
 
-from fes_sim.ros_params import COORDINATOR, layout, NodeSpec, write_parameter_file
+from fes_sim.ros_params import (COORDINATOR, layout, NodeSpec, RECORDER,
+                                write_parameter_file)
 from fes_sim.scenario import load, Scenario
 
 # Children still running this long after the end (or a stop request) are killed (s).
@@ -50,19 +51,37 @@ def build_specs(scenario: Scenario, *, output: Optional[str] = None,
                 duration_s: Optional[float] = None, realtime_factor: float = 0.0,
                 muscle_nodes: int = 1, controller: bool = False, timeout_s: float = 2.0,
                 progress: bool = True, summary_file: str = '',
-                overrides: Optional[Mapping[str, Mapping[str, Any]]] = None) -> list[NodeSpec]:
-    """The run's nodes with their parameters; ``overrides``: node name -> {parameter: value}."""
+                overrides: Optional[Mapping[str, Mapping[str, Any]]] = None,
+                compression: str = 'zstd', bag_dir: bool = False) -> list[NodeSpec]:
+    """The run's nodes with their parameters; ``overrides``: node name -> {parameter: value}.
+
+    compression, bag_dir: the recorder's chunk compression and whether it
+    writes ``metadata.yaml`` beside its file.
+    """
     specs = layout(scenario, muscle_nodes=muscle_nodes, controller=controller,
                    recorder=output, realtime_factor=realtime_factor,
                    duration_s=duration_s or 0.0, timeout_s=timeout_s, progress=progress,
-                   summary_file=summary_file)
+                   summary_file=summary_file,
+                   recorder_options={'compression': compression, 'bag_metadata': bag_dir})
     names = {s.name for s in specs}
     for node, values in (overrides or {}).items():
         if node not in names:
             raise ValueError(f'--set: no node {node!r} in this run; nodes: {sorted(names)}')
-    return [NodeSpec(s.name, s.module, s.executable,
-                     {**s.parameters, **dict((overrides or {}).get(s.name, {}))})
-            for s in specs]
+    return with_run_nodes([NodeSpec(s.name, s.module, s.executable,
+                                    {**s.parameters, **dict((overrides or {}).get(s.name, {}))})
+                           for s in specs])
+
+
+def with_run_nodes(specs: Sequence[NodeSpec]) -> list[NodeSpec]:
+    """``specs`` with the recorder's ``run_nodes`` parameter set: every node and its
+    parameters, which it stores in the recording (for ``fes-sim run --from``)."""
+    from fes_sim.recording.provenance import nodes_json
+    own = [NodeSpec(s.name, s.module, s.executable,
+                    {k: v for k, v in s.parameters.items() if k != 'run_nodes'})
+           for s in specs]
+    text = nodes_json(own)
+    return [NodeSpec(s.name, s.module, s.executable, {**s.parameters, 'run_nodes': text})
+            if s.name == RECORDER else s for s in own]
 
 
 class _Stop(Exception):
@@ -209,15 +228,143 @@ def run_single_process(scenario_path: Path, specs: Sequence[NodeSpec]) -> int:
 
 def run(scenario_path: 'str | Path', *, single_process: bool = False,
         env: Optional[Mapping[str, str]] = None, **options: Any) -> int:
-    """Run a scenario file as a co-simulation (options: :func:`build_specs`)."""
+    """Run a scenario file as a co-simulation (options: :func:`build_specs`).
+
+    bag_dir: a directory to record to as a rosbag2 bag (instead of ``output``).
+    """
     path = Path(scenario_path).resolve()
     scenario = load(path)
-    if options.get('output'):
-        options['output'] = str(Path(options['output']).resolve())
-        if not Path(options['output']).parent.is_dir():
-            raise ValueError(f'--output: directory {Path(options["output"]).parent} does not '
-                             'exist')
-    specs = build_specs(scenario, **options)
+    output, bag = _recording_target(options.pop('output', None), options.pop('bag_dir', None))
+    specs = build_specs(scenario, output=output, bag_dir=bag, **options)
+    return _dispatch(path, specs, single_process, env, output, options.get('summary_file', ''))
+
+
+def _recording_target(output: Optional[str], bag_dir: 'str | Path | None'
+                      ) -> tuple[Optional[str], bool]:
+    """(file the recorder writes, whether it writes metadata.yaml beside it); checked.
+
+    A bag directory, as ``ros2 bag record -s mcap -o DIR``: DIR/DIR_0.mcap and
+    DIR/metadata.yaml; DIR must not exist yet, or be empty.
+    """
+    if bag_dir:
+        if output:
+            raise ValueError('--bag-dir and --output: give one (--bag-dir DIR writes '
+                             'DIR/<name>_0.mcap)')
+        directory = Path(bag_dir).resolve()
+        if directory.exists() and (not directory.is_dir() or any(directory.iterdir())):
+            raise ValueError(f'--bag-dir: {directory} exists and is not an empty directory')
+        if not directory.parent.is_dir():
+            raise ValueError(f'--bag-dir: directory {directory.parent} does not exist')
+        directory.mkdir(exist_ok=True)
+        return str(directory / f'{directory.name}_0.mcap'), True
+    if not output:
+        return None, False
+    target = Path(output).resolve()
+    if not target.parent.is_dir():
+        raise ValueError(f'--output: directory {target.parent} does not exist')
+    return str(target), False
+
+
+def _dispatch(path: Path, specs: Sequence[NodeSpec], single_process: bool,
+              env: Optional[Mapping[str, str]], output: Optional[str], summary_file: str) -> int:
     if single_process:
-        return run_single_process(path, specs)
-    return run_processes(path, specs, env if env is not None else os.environ)
+        code = run_single_process(path, specs)
+    else:
+        code = run_processes(path, specs, env if env is not None else os.environ)
+    if output and code == 0:
+        code = check_recording(Path(output), summary_file)
+    return code
+
+
+def check_recording(path: Path, summary_file: str = '') -> int:
+    """After a run: the recorder's message-count check of ``path``; returns the exit code.
+
+    0 when every topic's recorded count equals its published count (warnings
+    for topics that could not be checked); 1, with an error, for a count that
+    differs, a file without the check (the recorder did not finish) or that
+    cannot be read. Adds a ``recording`` entry to the summary file.
+    """
+    from fes_sim.recording import Recording
+    from fes_sim.recording.provenance import describe_check, read_count_check
+    try:
+        with Recording.open(path, use_index=True) as rec:
+            check = read_count_check(rec)
+            messages = rec.message_count
+            complete = rec.complete
+    except ValueError as err:
+        check, messages, complete = None, 0, False
+        print(f'fes-sim run: error: recording {path}: {err}', file=sys.stderr)
+    problems = describe_check(check) if check is not None else []
+    code = 0
+    if check is None or not complete:
+        code = 1
+        print(f'fes-sim run: error: recording {path} is not finalised or has no message '
+              f'counts: the recorder did not finish', file=sys.stderr)
+    elif check['status'] == 'mismatch':
+        code = 1
+        for line in problems:
+            print(f'fes-sim run: error: recording {path}: {line}', file=sys.stderr)
+    else:
+        for line in problems:
+            print(f'fes-sim run: warning: recording {path}: {line}', file=sys.stderr)
+    if summary_file and Path(summary_file).is_file():
+        import json
+        summary = json.loads(Path(summary_file).read_text())
+        summary['recording'] = {'path': str(path), 'messages': messages,
+                                'counts': check['status'] if check else 'missing',
+                                'problems': problems}
+        Path(summary_file).write_text(json.dumps(summary, indent=1) + '\n')
+    return code
+
+
+def rerun(recording: 'str | Path', *, single_process: bool = False,
+          env: Optional[Mapping[str, str]] = None, output: Optional[str] = None,
+          bag_dir: 'str | Path | None' = None, summary_file: str = '', progress: bool = True,
+          realtime_factor: Optional[float] = None, timeout_s: Optional[float] = None,
+          compression: Optional[str] = None) -> int:
+    """Run again the run recorded in ``recording`` (``fes-sim run --from``).
+
+    The recorded scenario (and geometry file) and every node's recorded
+    parameters; only where the new recording goes (``output`` / ``bag_dir``;
+    none: no recorder), the summary, progress, and the pacing
+    (``realtime_factor``, ``timeout_s``) may change, none of which changes
+    the data. The recorder keeps its recorded compression unless given.
+    """
+    import shutil
+    from fes_sim.recording import Recording
+    from fes_sim.recording.provenance import recorded_run
+    with Recording.open(recording) as rec:
+        recorded = recorded_run(rec)
+    target, bag = _recording_target(output, bag_dir)
+    workdir = Path(tempfile.mkdtemp(prefix='fes-sim-from-'))
+    try:
+        path = recorded.write_files(workdir)
+        load(path)
+        specs = []
+        for spec in recorded.nodes:
+            parameters = dict(spec.parameters)
+            if spec.name == RECORDER:
+                if target is None:
+                    continue
+                parameters.update(output=target, bag_metadata=bag)
+                if compression is not None:
+                    parameters['compression'] = compression
+            elif spec.name == COORDINATOR:
+                parameters['progress'] = bool(progress)
+                parameters.pop('summary_file', None)
+                if summary_file:
+                    parameters['summary_file'] = summary_file
+                if target is None:
+                    parameters['participants'] = [p for p in parameters.get('participants', [])
+                                                  if p != RECORDER]
+                if realtime_factor is not None:
+                    parameters['realtime_factor'] = float(realtime_factor)
+                if timeout_s is not None:
+                    parameters['timeout'] = float(timeout_s)
+            specs.append(NodeSpec(spec.name, spec.module, spec.executable, parameters))
+        if not any(s.name == COORDINATOR for s in specs):
+            raise ValueError(f'{recording}: the recorded run has no {COORDINATOR!r} node')
+        return _dispatch(path, with_run_nodes(specs), single_process, env, target,
+                         summary_file)
+    finally:
+        shutil.rmtree(workdir, ignore_errors=True)

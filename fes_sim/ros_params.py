@@ -57,12 +57,14 @@ def muscle_groups(scenario: Scenario, count: int) -> list[list[str]]:
 def layout(scenario: Scenario, *, muscle_nodes: int = 1, controller: bool = False,
            recorder: Optional[str] = None, realtime_factor: float = 0.0,
            duration_s: float = 0.0, timeout_s: float = 2.0, window: int = 64,
-           progress: bool = False, summary_file: str = '') -> list[NodeSpec]:
+           progress: bool = False, summary_file: str = '',
+           recorder_options: Optional[dict] = None) -> list[NodeSpec]:
     """Every node of a run of ``scenario`` and its node-specific parameters.
 
     controller: also start the example PID controller (named as the
     scenario's external source). recorder: an output file for the recorder
-    node (issue 5), or None.
+    node (issue 5), or None; recorder_options: more recorder parameters
+    (``compression``, ``bag_metadata``).
     """
     external = scenario.external
     groups = muscle_groups(scenario, muscle_nodes)
@@ -85,9 +87,12 @@ def layout(scenario: Scenario, *, muscle_nodes: int = 1, controller: bool = Fals
         specs.append(NodeSpec(external.source, 'fes_sim.nodes.controller', 'pid_controller',
                               {'lockstep': external.mode == ControlMode.LOCKSTEP}))
     if recorder is not None:
+        # The nodes whose published counts the recorder checks its file against.
+        reporters = [p for p in participants] + [COORDINATOR]
         participants.append(RECORDER)
         specs.append(NodeSpec(RECORDER, 'fes_sim.nodes.recorder', 'recorder',
-                              {'output': str(recorder)}))
+                              {'output': str(recorder), 'reporters': reporters,
+                               **(recorder_options or {})}))
     coordinator = {'participants': participants, 'realtime_factor': float(realtime_factor),
                    'duration': float(duration_s), 'timeout': float(timeout_s),
                    'window': int(window), 'progress': bool(progress)}

@@ -5,6 +5,7 @@ Topic names are relative (a namespace moves the whole simulation), except
 """
 
 import array
+import json
 import time
 from typing import Any, Optional, Sequence
 
@@ -14,6 +15,7 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rclpy.duration import Duration
 from rclpy.executors import Executor
 from rclpy.node import Node
+from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message, serialize_message
 
@@ -164,12 +166,43 @@ def spin_until_finished(executor: Executor, nodes: Sequence[Any]) -> None:
         executor.spin_once(timeout_sec=0.1)
 
 
+class CountingPublisher(Publisher):
+    """A publisher that counts what it sends (``count``): the recorder checks its file
+    against these counts (issue 5)."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.count = 0
+
+    def publish(self, msg: Any) -> None:
+        super().publish(msg)
+        self.count += 1
+
+
+def done_report(published: 'dict[str, int]') -> str:
+    """The ``message`` of a DONE acknowledgement: messages published per topic (JSON)."""
+    return json.dumps({'published': published}, sort_keys=True)
+
+
+def parse_done_report(message: str) -> Optional[dict[str, int]]:
+    """Topic -> messages published, from a DONE acknowledgement (None if it has none)."""
+    try:
+        data = json.loads(message)
+        return {str(k): int(v) for k, v in data['published'].items()}
+    except (ValueError, TypeError, KeyError, AttributeError):
+        return None
+
+
 class Participant(Node):
     """A node that takes part in the lockstep protocol (docs/cosimulation.md).
 
     Subclasses set ``self.core`` (with ``k``, ``ready()``, ``advance()``,
     ``reset()``), implement :meth:`publish_output` (the output stamped t_k)
     and call :meth:`inputs_changed` after buffering an input.
+
+    Every publisher a participant creates counts its messages; the DONE
+    acknowledgement carries the counts (:func:`done_report`), without the
+    repeats of the initial output sent while waiting for the first permit.
     """
 
     def __init__(self, node_name: str, **kwargs: Any) -> None:
@@ -182,6 +215,9 @@ class Participant(Node):
         self._permit = 0
         self._acked = 0
         self._failed = False
+        self._done_requested = False
+        self._counting: list[CountingPublisher] = []
+        self._repeats: dict[str, int] = {}
         self._ack = StepAck()
         self._ack.header.frame_id = self.get_name()
         self._ack_pub = self.create_publisher(StepAck, TOPIC_ACK, CONTROL_QOS)
@@ -192,6 +228,27 @@ class Participant(Node):
     # -- to implement
     def publish_output(self) -> None:
         raise NotImplementedError
+
+    def create_publisher(self, *args: Any, **kwargs: Any) -> Publisher:
+        # Node.__init__'s own publishers (parameter events) come before the counting.
+        counting = self.__dict__.get('_counting')
+        if counting is None:
+            return super().create_publisher(*args, **kwargs)
+        kwargs.setdefault('publisher_class', CountingPublisher)
+        publisher = super().create_publisher(*args, **kwargs)
+        if isinstance(publisher, CountingPublisher):
+            counting.append(publisher)
+        return publisher
+
+    @property
+    def published_counts(self) -> dict[str, int]:
+        """Topic (resolved name) -> messages published, repeats of the t_0 output excluded."""
+        counts: dict[str, int] = {}
+        for publisher in self._counting:
+            if publisher is not self._ack_pub:
+                name = publisher.topic_name
+                counts[name] = counts.get(name, 0) + publisher.count
+        return {name: n - self._repeats.get(name, 0) for name, n in counts.items()}
 
     # -- protocol
     def start(self) -> None:
@@ -224,7 +281,12 @@ class Participant(Node):
 
     def _on_resend_timer(self) -> None:
         if self.core.k == 0 and self._permit == 0 and not self.finished and not self._failed:
+            before = [p.count for p in self._counting]
             self.publish_output()
+            for publisher, count in zip(self._counting, before):
+                if publisher.count > count:
+                    self._repeats[publisher.topic_name] = \
+                        self._repeats.get(publisher.topic_name, 0) + publisher.count - count
             self._send_ready()
 
     def _reset(self, epoch: int) -> None:
@@ -240,11 +302,10 @@ class Participant(Node):
         if msg.epoch < self._epoch:
             return
         if msg.command == StepPermit.DONE:
-            if not self.finished:
-                self.on_done()
-                self.send_ack(StepAck.DONE, self.core.k)
-                self._ack_pub.wait_for_all_acked(Duration(seconds=1.0))
-                self.finished = True
+            if not self.finished and not self._done_requested:
+                self._done_requested = True
+                if not self.on_done():
+                    self.finish_done()
             return
         if msg.epoch > self._epoch or msg.command == StepPermit.RESET:
             if msg.epoch > self._epoch:
@@ -281,8 +342,20 @@ class Participant(Node):
     def after_step(self) -> None:
         """Hook after each core step, before its output is published."""
 
-    def on_done(self) -> None:
-        """Hook when the coordinator ends the run, before this node acknowledges it."""
+    def on_done(self) -> bool:
+        """Hook when the coordinator ends the run, before this node acknowledges it.
+
+        Return True to acknowledge later, by calling :meth:`finish_done`.
+        """
+        return False
+
+    def finish_done(self) -> None:
+        """Acknowledge the end of the run (with the published counts) and finish."""
+        if self.finished:
+            return
+        self.send_ack(StepAck.DONE, self.core.k, done_report(self.published_counts))
+        self._ack_pub.wait_for_all_acked(Duration(seconds=1.0))
+        self.finished = True
 
     def output_due(self) -> bool:
         """Whether the output of the step just made is published (default: always)."""

@@ -28,7 +28,7 @@ from std_srvs.srv import Trigger
 
 from fes_sim.lockstep import CoordinatorCore, header_of_cdr, Phase, StepTime
 from fes_sim.nodes._common import (CLOCK_QOS, CONTROL_QOS, declare, declare_scenario,
-                                   declare_strings, LOCKSTEP_QOS, MAX_WINDOW,
+                                   declare_strings, done_report, LOCKSTEP_QOS, MAX_WINDOW,
                                    spin_until_finished, TOPIC_ACK, TOPIC_CLOCK, TOPIC_PERMIT,
                                    TOPIC_STIMULATION, wall_time)
 from fes_sim.ros_params import layout
@@ -89,6 +89,10 @@ class CoordinatorNode(Node):
         self._clock_msg = Clock()
         self._permit_pub = self.create_publisher(StepPermit, TOPIC_PERMIT, CONTROL_QOS)
         self._clock_pub = self.create_publisher(Clock, TOPIC_CLOCK, CLOCK_QOS)
+        self._clock_count = 0
+        # At the end, the coordinator too reports what it published (/clock), for the
+        # recorder's check of its file (fes_sim.nodes.recorder).
+        self._ack_pub = self.create_publisher(StepAck, TOPIC_ACK, CONTROL_QOS)
         if external:
             # Lockstep controllers do not acknowledge: their outputs are their progress.
             self.create_subscription(Stimulation, TOPIC_STIMULATION, self._on_output,
@@ -195,6 +199,7 @@ class CoordinatorNode(Node):
         stamp = self._clock_msg.clock
         stamp.sec, stamp.nanosec = self.step_time.stamp(k)
         self._clock_pub.publish(self._clock_msg)
+        self._clock_count += 1
 
     def _update(self) -> None:
         now = wall_time()
@@ -226,6 +231,11 @@ class CoordinatorNode(Node):
 
     def _close(self, now: float) -> None:
         self._send_permit(StepPermit.DONE, self.core.permit)
+        ack = StepAck(epoch=self.core.epoch, step=self.core.slowest, kind=StepAck.DONE,
+                      message=done_report({self._clock_pub.topic_name: self._clock_count}))
+        ack.header.frame_id = self.get_name()
+        ack.header.stamp.sec, ack.header.stamp.nanosec = self.step_time.stamp(self.core.slowest)
+        self._ack_pub.publish(ack)
         self._closing_since = now
         summary = self._summary(now)
         if self._show_progress:

@@ -9,17 +9,27 @@ messages without a sim-time stamp the recorder's current simulated time).
 
 It is a lockstep participant: it reports progress to the coordinator only
 once it holds every output stamped up to that step, so the run can never
-outpace the recording, and nothing is lost. The file is finalised when the
-coordinator ends the run (or on Ctrl-C); a killed recorder leaves a file
-readable up to its last flushed chunk.
+outpace the recording, and nothing is lost. When the coordinator ends the
+run, every publisher reports on ``fes/ack`` how many messages it sent per
+topic; the recorder waits (at most ``count_wait`` wall seconds) until it
+holds that many, stores the comparison as metadata ``message_counts``
+(:mod:`fes_sim.recording.provenance`), warns of any difference (exit code 1
+then) and finalises the file. Ctrl-C and SIGTERM finalise it too (without
+the count check); a killed recorder leaves a file readable up to its last
+flushed chunk: chunks close every ``flush_interval`` s of simulated time, or
+at 768 KiB.
+
+The scenario (and its geometry file), every node's parameters (parameter
+``run_nodes``, set by ``fes-sim run``) are stored in the file, so that
+``fes-sim run --from RUN.mcap`` runs it again.
 """
 
 from pathlib import Path
 import sys
-from typing import Any
+from typing import Any, Optional
 
 from diagnostic_msgs.msg import DiagnosticArray
-from fes_sim_msgs.msg import MuscleStates, Stimulation
+from fes_sim_msgs.msg import MuscleStates, StepAck, Stimulation
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
@@ -28,13 +38,22 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
 from fes_sim.lockstep import header_of_cdr, NS_PER_S, RecorderCore, StepTime
-from fes_sim.nodes._common import (declare, declare_scenario, declare_strings, LATCHED_QOS,
-                                   LOCKSTEP_QOS, MuscleStatesReader, Participant,
-                                   spin_until_finished, TOPIC_CLOCK, TOPIC_DIAGNOSTICS,
+from fes_sim.nodes._common import (CONTROL_QOS, declare, declare_scenario, declare_strings,
+                                   LATCHED_QOS, LOCKSTEP_QOS, MuscleStatesReader,
+                                   parse_done_report, Participant, spin_until_finished,
+                                   TOPIC_ACK, TOPIC_CLOCK, TOPIC_DIAGNOSTICS,
                                    TOPIC_JOINT_STATES, TOPIC_MUSCLE_STATES,
-                                   TOPIC_ROBOT_DESCRIPTION, TOPIC_STIMULATION)
+                                   TOPIC_ROBOT_DESCRIPTION, TOPIC_STIMULATION, wall_time)
 from fes_sim.recording import McapWriter, QosProfile
+from fes_sim.recording.provenance import (attach_run, count_check, COUNTS_METADATA,
+                                          counts_record, describe_check)
 from fes_sim.recording.schema import CLOCK_QOS as CLOCK_RECORDED_QOS
+from fes_sim.recording.writer import DEFAULT_CHUNK_SIZE
+from fes_sim.ros_params import COORDINATOR, layout
+
+COMPRESSIONS = ('zstd', 'lz4', 'none')
+# How often the end-of-run count check looks again (s, wall).
+_COUNT_POLL_S = 0.01
 
 _LOCKSTEP_RECORDED_QOS = QosProfile(reliability='reliable', durability='volatile',
                                     history='keep_last', depth=LOCKSTEP_QOS.depth)
@@ -55,15 +74,46 @@ class RecorderNode(Participant):
             'Lockstep stimulation sources whose messages must be in before a step counts '
             'as recorded (default from the scenario).')
         self._body_node = declare(self, 'body_node', 'body', 'Node name of the body.')
+        compression = declare(self, 'compression', 'zstd', 'Chunk compression: zstd, lz4 or '
+                              'none.')
+        if compression not in COMPRESSIONS:
+            raise ValueError(f'recorder parameter compression: {compression!r} is not one of '
+                             f'{list(COMPRESSIONS)}')
+        flush_interval = declare(self, 'flush_interval', 1.0, 'A chunk is closed and flushed '
+                                 'once it spans this much simulated time (s): what a killed '
+                                 'recorder can lose.', minimum=1e-3)
+        chunk_size = declare(self, 'chunk_size', DEFAULT_CHUNK_SIZE, 'A chunk is closed once '
+                             'it holds this many bytes.', minimum=1024)
+        self._bag_metadata = declare(self, 'bag_metadata', False, 'Also write metadata.yaml '
+                                     '(rosbag2 bag format 9) beside the file at the end.')
+        default_reporters = [p for p in layout(scenario)[0].parameters['participants']] + \
+            [COORDINATOR]
+        self._reporters = [r for r in declare_strings(
+            self, 'reporters', default_reporters, 'Nodes that report their published '
+            'message counts at the end, checked against the file.') if r != self.get_name()]
+        self._count_wait = declare(self, 'count_wait', 1.0, 'Longest wait at the end for the '
+                                   'counts and the last messages (s, wall).', minimum=0.0)
+        run_nodes = declare(self, 'run_nodes', '', 'Every node of the run and its parameters '
+                            '(JSON, set by fes-sim run), stored in the file.')
         self.step_time = StepTime(scenario.step_s)
         self.core = RecorderCore(scenario, sources)
         self._muscle_reader = MuscleStatesReader()
         path = Path(output)
         if path.parent and not path.parent.is_dir():
             raise ValueError(f'recorder: directory of {output!r} does not exist')
-        self._writer = McapWriter(path)
-        text = spec if '\n' in spec else Path(spec).read_text(encoding='utf-8')
-        self._writer.add_scenario(scenario.name, text, scenario.description)
+        self._writer = McapWriter(path, compression=compression, chunk_size=chunk_size,
+                                  flush_interval_ms=flush_interval * 1e3)
+        try:
+            attach_run(self._writer, spec, scenario.name, scenario.description, run_nodes)
+        except BaseException:
+            self._writer.close()
+            raise
+        self._reports: dict[str, dict[str, int]] = {}
+        self._sources: dict[str, set] = {}
+        self._done_since: Optional[float] = None
+        self._count_timer: Any = None
+        self.check: Optional[dict] = None
+        self.create_subscription(StepAck, TOPIC_ACK, self._on_ack, CONTROL_QOS)
         topics = (
             (TOPIC_JOINT_STATES, JointState, _LOCKSTEP_RECORDED_QOS, LOCKSTEP_QOS,
              self._on_joint_state),
@@ -107,6 +157,7 @@ class RecorderNode(Participant):
         key = (topic, frame_id)
         if not (stamp_ns == 0 and self._last_stamp.get(key) == 0):
             self._write(topic, data, stamp_ns)
+            self._sources.setdefault(topic, set()).add(frame_id)
         self._last_stamp[key] = stamp_ns
         k = self.step_time.step_of(sec, nanosec)
         return (k, frame_id) if k is not None else None
@@ -144,14 +195,51 @@ class RecorderNode(Participant):
     def _on_unstamped(self, topic: str, data: bytes) -> None:
         self._write(topic, data, self.step_time.stamp_ns(self.core.k))
 
-    def on_done(self) -> None:
+    def _on_ack(self, msg: StepAck) -> None:
+        if msg.kind == StepAck.DONE:
+            counts = parse_done_report(msg.message)
+            if counts is not None:
+                self._reports[msg.header.frame_id] = counts
+                self._check_counts()
+
+    def on_done(self) -> bool:
+        """Wait for the publishers' counts (and messages still in flight), then finish."""
+        self._done_since = wall_time()
+        self._count_timer = self.create_timer(_COUNT_POLL_S, self._check_counts)
+        self._check_counts()
+        return True
+
+    def _check_counts(self) -> None:
+        if self._done_since is None or self.finished:
+            return
+        recorded = self._writer.counts
+        complete = all(r in self._reports for r in self._reporters) and all(
+            recorded.get(topic, 0) >= n for counts in self._reports.values()
+            for topic, n in counts.items() if topic in recorded)
+        if not complete and wall_time() - self._done_since < self._count_wait:
+            return
+        self.destroy_timer(self._count_timer)
+        self.check = count_check(recorded, self._reports,
+                                 {t: sorted(s) for t, s in self._sources.items()},
+                                 self._reporters)
+        problems = describe_check(self.check)
+        if not self._writer.closed:
+            self._writer.add_metadata(COUNTS_METADATA, counts_record(self.check))
+        if self.check['status'] == 'mismatch':
+            self.exit_code = 1
+        for line in problems:
+            self.get_logger().warning(f'message counts: {line}')
         self._close()
+        self.finish_done()
 
     def _close(self) -> None:
         if not self._writer.closed:
             self._writer.close()
+            if self._bag_metadata:
+                self._writer.write_bag_metadata_yaml()
+            status = f'; counts {self.check["status"]}' if self.check else ''
             self.get_logger().info(f'wrote {self._writer.message_count} messages to '
-                                   f'{self._writer.path}')
+                                   f'{self._writer.path}{status}')
 
     def destroy_node(self) -> None:
         self._close()

@@ -1,0 +1,222 @@
+"""What a recording keeps of its run, to check it and to run it again (no rclpy).
+
+The recorder node stores, beside the messages:
+
+- attachment ``scenario.yaml``: the scenario file as written, and, when the
+  scenario names its muscle geometry file, that file as attachment
+  ``geometry/<name>`` (so the recording alone re-runs the scenario);
+- attachment ``params.yaml``: every node's parameters, as the ROS 2
+  parameter file ``fes-sim params`` writes (``scenario: scenario.yaml``);
+- metadata ``fes_sim_run``: ``nodes``, a JSON list of every node of the run
+  (name, Python module, executable, parameters), which ``fes-sim run --from``
+  starts again;
+- metadata ``message_counts``, at the end of the run: per topic the messages
+  recorded and the messages its publishers report having sent (their DONE
+  acknowledgements), and ``status``: ``ok`` (every count equal), ``mismatch``
+  or ``unchecked`` (a publisher did not report).
+"""
+
+from dataclasses import dataclass, field
+import json
+from pathlib import Path
+import re
+from typing import Any, Mapping, Optional, Sequence
+
+import yaml
+
+from fes_sim.paths import config_dir
+from fes_sim.recording.writer import McapWriter, SCENARIO_ATTACHMENT
+from fes_sim.ros_params import NodeSpec, parameter_document
+
+PARAMS_ATTACHMENT = 'params.yaml'
+GEOMETRY_PREFIX = 'geometry/'
+RUN_METADATA = 'fes_sim_run'
+COUNTS_METADATA = 'message_counts'
+RUN_FORMAT = '1'
+
+
+def nodes_json(specs: Sequence[NodeSpec]) -> str:
+    """The ``fes_sim_run`` ``nodes`` value: every node of a run as compact JSON."""
+    return json.dumps([{'name': s.name, 'module': s.module, 'executable': s.executable,
+                        'parameters': s.parameters} for s in specs],
+                      sort_keys=True, separators=(',', ':'))
+
+
+def nodes_from_json(text: str, where: str = 'nodes') -> list[NodeSpec]:
+    """Parse :func:`nodes_json` output; ValueError naming ``where`` if malformed."""
+    try:
+        data = json.loads(text)
+        specs = [NodeSpec(str(d['name']), str(d['module']), str(d['executable']),
+                          dict(d['parameters'])) for d in data]
+    except (ValueError, TypeError, KeyError) as err:
+        raise ValueError(f'{where}: not a list of nodes ({err})') from None
+    if not specs:
+        raise ValueError(f'{where}: no nodes')
+    for spec in specs:
+        # The node list names modules to run: only fes_sim's own nodes.
+        if not re.fullmatch(r'fes_sim\.nodes\.[a-z][a-z_]*', spec.module):
+            raise ValueError(f'{where}: node {spec.name!r}: module {spec.module!r} is not a '
+                             f'fes_sim node (fes_sim.nodes.*)')
+    return specs
+
+
+def geometry_file(scenario_text: str, scenario_path: Optional[Path]) -> Optional[tuple]:
+    """(name, path) of the muscle geometry file a scenario names, as its loader finds it.
+
+    None when the geometry is inline. Same search as :mod:`fes_sim.scenario`:
+    beside the scenario file, then in ``config/``.
+    """
+    try:
+        data = yaml.safe_load(scenario_text)
+    except yaml.YAMLError:
+        return None
+    spec = data.get('geometry', 'muscles.yaml') if isinstance(data, Mapping) else None
+    if not isinstance(spec, str):
+        return None
+    bases = ([scenario_path.parent] if scenario_path is not None else []) + [config_dir()]
+    for base in bases:
+        if (base / spec).is_file():
+            return spec, base / spec
+    return None
+
+
+def attach_run(writer: McapWriter, scenario_spec: str, scenario_name: str, description: str,
+               nodes: str) -> None:
+    """Store the scenario (text and geometry file), the parameters and the node list.
+
+    scenario_spec: the ``scenario`` parameter (a file path or the YAML text);
+    nodes: :func:`nodes_json` of the run ('' when unknown: only the scenario
+    is stored).
+    """
+    path = None if '\n' in scenario_spec else Path(scenario_spec)
+    text = scenario_spec if path is None else path.read_text(encoding='utf-8')
+    writer.add_scenario(scenario_name, text, description)
+    geometry = geometry_file(text, path)
+    if geometry is not None:
+        writer.add_attachment(GEOMETRY_PREFIX + geometry[0], geometry[1].read_bytes(),
+                              'application/yaml')
+    if nodes:
+        specs = nodes_from_json(nodes, 'recorder parameter run_nodes')
+        params = yaml.safe_dump(parameter_document(SCENARIO_ATTACHMENT, specs),
+                                sort_keys=False, default_flow_style=None, width=99)
+        writer.add_attachment(PARAMS_ATTACHMENT, params.encode('utf-8'), 'application/yaml')
+        writer.add_metadata(RUN_METADATA, {'format': RUN_FORMAT, 'nodes': nodes})
+
+
+@dataclass(frozen=True)
+class RecordedRun:
+    """A run as its recording stored it: scenario text, its files, every node's parameters."""
+
+    scenario_text: str
+    files: dict = field(default_factory=dict)      # relative name -> bytes (geometry)
+    nodes: tuple = ()                              # NodeSpec, as recorded
+
+    def write_files(self, directory: Path) -> Path:
+        """Write the scenario and its files into ``directory``; return the scenario path."""
+        directory = Path(directory)
+        for name, data in self.files.items():
+            target = (directory / name).resolve()
+            if directory.resolve() not in target.parents:
+                raise ValueError(f'recording: attachment {GEOMETRY_PREFIX}{name} points out of '
+                                 f'the run directory')
+            target.parent.mkdir(parents=True, exist_ok=True)
+            target.write_bytes(data)
+        scenario = directory / SCENARIO_ATTACHMENT
+        scenario.write_text(self.scenario_text, encoding='utf-8')
+        return scenario
+
+
+def recorded_run(rec: Any) -> RecordedRun:
+    """The run stored in recording ``rec`` (a :class:`~fes_sim.recording.Recording`).
+
+    ValueError naming what is missing when the recording cannot be run again.
+    """
+    attachments = rec.attachments
+    if SCENARIO_ATTACHMENT not in attachments:
+        raise ValueError(f'{rec.path}: no {SCENARIO_ATTACHMENT} attachment: the scenario of '
+                         f'this recording is unknown')
+    run = rec.metadata.get(RUN_METADATA)
+    if not run or 'nodes' not in run:
+        raise ValueError(f'{rec.path}: no {RUN_METADATA} metadata (node parameters): recorded '
+                         f'without them; run its scenario instead (fes-sim run SCENARIO.yaml; '
+                         f'fes-sim info shows which)')
+    if run.get('format') != RUN_FORMAT:
+        raise ValueError(f'{rec.path}: {RUN_METADATA} format {run.get("format")!r} is not '
+                         f'{RUN_FORMAT!r}')
+    nodes = nodes_from_json(run['nodes'], f'{rec.path}: {RUN_METADATA} nodes')
+    files = {name[len(GEOMETRY_PREFIX):]: a.data for name, a in attachments.items()
+             if name.startswith(GEOMETRY_PREFIX)}
+    return RecordedRun(attachments[SCENARIO_ATTACHMENT].data.decode('utf-8'), files,
+                       tuple(nodes))
+
+
+# -- message counts ----------------------------------------------------------
+
+def count_check(recorded: Mapping[str, int], reports: Mapping[str, Mapping[str, int]],
+                sources: Mapping[str, Sequence[str]], expected: Sequence[str]) -> dict:
+    """Compare the messages recorded per topic with the counts their publishers report.
+
+    recorded: topic -> messages written; reports: node -> {topic: published}
+    (DONE acknowledgements); sources: topic -> header frame_ids seen (the
+    nodes that sent them, for stamped topics); expected: nodes that should
+    have reported. A topic is checked when some node reported it and every
+    source seen on it reported; ``status`` is ``ok`` when every checked
+    topic matches, no expected node is missing and nothing is unchecked.
+    """
+    missing = [n for n in expected if n not in reports]
+    topics: dict = {}
+    for topic, n_recorded in recorded.items():
+        reporters = [node for node, counts in reports.items() if topic in counts]
+        published: Optional[int] = sum(reports[node][topic] for node in reporters)
+        silent = sorted(s for s in sources.get(topic, ()) if s and s not in reports)
+        if silent or (not reporters and n_recorded):
+            published = None
+        elif not reporters:
+            published = 0
+        topics[topic] = {'recorded': int(n_recorded), 'published': published,
+                         'unreported_sources': silent}
+    mismatched = [t for t, c in topics.items()
+                  if c['published'] is not None and c['published'] != c['recorded']]
+    unchecked = [t for t, c in topics.items() if c['published'] is None]
+    status = 'mismatch' if mismatched else 'unchecked' if (unchecked or missing) else 'ok'
+    return {'status': status, 'topics': topics, 'missing_reports': missing,
+            'mismatched': mismatched, 'unchecked': unchecked}
+
+
+def counts_record(check: Mapping[str, Any]) -> dict:
+    """The ``message_counts`` metadata record (string values) of a :func:`count_check`."""
+    return {'status': check['status'], 'topics': json.dumps(check['topics'], sort_keys=True),
+            'missing_reports': json.dumps(check['missing_reports'])}
+
+
+def read_count_check(rec: Any) -> Optional[dict]:
+    """The ``message_counts`` record of a recording, parsed (None if it has none)."""
+    record = rec.metadata.get(COUNTS_METADATA)
+    if not record:
+        return None
+    try:
+        topics = json.loads(record.get('topics', '{}'))
+        missing = json.loads(record.get('missing_reports', '[]'))
+    except ValueError:
+        raise ValueError(f'{rec.path}: metadata {COUNTS_METADATA} is not JSON') from None
+    return {'status': record.get('status', '?'), 'topics': topics, 'missing_reports': missing,
+            'mismatched': [t for t, c in topics.items()
+                           if c.get('published') is not None
+                           and c['published'] != c.get('recorded')],
+            'unchecked': [t for t, c in topics.items() if c.get('published') is None]}
+
+
+def describe_check(check: Mapping[str, Any]) -> list[str]:
+    """One line per problem of a count check (empty when the status is ok)."""
+    lines = []
+    for topic in check['mismatched']:
+        c = check['topics'][topic]
+        lines.append(f'{topic}: {c["recorded"]} messages recorded, {c["published"]} published')
+    for topic in check['unchecked']:
+        c = check['topics'][topic]
+        who = (f'publisher {", ".join(c["unreported_sources"])} did not report'
+               if c.get('unreported_sources') else 'no publisher reported it')
+        lines.append(f'{topic}: {c["recorded"]} messages recorded, count not checked ({who})')
+    for node in check['missing_reports']:
+        lines.append(f'node {node!r} did not report its published counts')
+    return lines
