@@ -24,6 +24,13 @@ setup(
     entry_points={
         'console_scripts': [
             'fes-sim = fes_sim.cli:main',
+            # The co-simulation's nodes (`ros2 run fes_sim <name>`).
+            'coordinator = fes_sim.nodes.coordinator:main',
+            'stimulator = fes_sim.nodes.stimulator:main',
+            'muscles = fes_sim.nodes.muscles:main',
+            'body = fes_sim.nodes.body:main',
+            'recorder = fes_sim.nodes.recorder:main',
+            'pid_controller = fes_sim.nodes.controller:main',
         ],
     },
 )

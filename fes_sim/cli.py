@@ -155,8 +155,8 @@ def _params(args: argparse.Namespace) -> int:
     from fes_sim.scenario import load
     path = Path(args.scenario).resolve()
     options = _run_options(args)
-    if args.recording:
-        options['output'] = str(Path(args.recording).resolve())
+    # --output here is the parameter file; the recorder's file is --recording.
+    options['output'] = str(Path(args.recording).resolve()) if args.recording else None
     specs = launcher.build_specs(load(path), **options, progress=False)
     out = write_parameter_file(args.output, str(path), specs)
     print(f'wrote {out}; start each node with --ros-args -r __node:=NAME --params-file {out}:')
