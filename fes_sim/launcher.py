@@ -328,7 +328,9 @@ def rerun(recording: 'str | Path', *, single_process: bool = False,
     parameters; only where the new recording goes (``output`` / ``bag_dir``;
     none: no recorder), the summary, progress, and the pacing
     (``realtime_factor``, ``timeout_s``) may change, none of which changes
-    the data. The recorder keeps its recorded compression unless given.
+    the data. The recorder keeps its recorded compression unless given. A
+    run started paused (``start_paused``) runs through: when it was resumed
+    by hand is not recorded.
     """
     import shutil
     from fes_sim.recording import Recording
@@ -351,6 +353,8 @@ def rerun(recording: 'str | Path', *, single_process: bool = False,
                     parameters['compression'] = compression
             elif spec.name == COORDINATOR:
                 parameters['progress'] = bool(progress)
+                # Pauses and resumes by hand are not recorded: the re-run runs through.
+                parameters.pop('start_paused', None)
                 parameters.pop('summary_file', None)
                 if summary_file:
                     parameters['summary_file'] = summary_file

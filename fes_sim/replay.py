@@ -303,8 +303,10 @@ def plan_replay(recording: Recording, topics: Optional[Sequence[str]] = None,
         ticks.append(CLOCK_TOPIC)
     read = [infos[t.name] for t in planned] + [infos[t] for t in ticks]
     if not read:
+        cut = ('' if recording.complete else ' (the file is cut off before it was finalised, '
+               'and holds no complete chunk)')
         raise ValueError(f'{recording.path}: no messages to play'
-                         + (f' on {selected}' if explicit else ''))
+                         + (f' on {selected}' if explicit else '') + cut)
     if not recording.complete:
         warnings.append(f'{recording.path} is not finalised (its recorder was stopped before '
                         f'closing it): playing the messages of its complete chunks')

@@ -234,19 +234,24 @@ class Stimulation:
         """Tidy long table, one row per (message, channel): column name -> (n_rows,) array.
 
         Columns: message (index), t (s), log_time_ns, publish_time_ns, channel,
-        pulse_width (s), intensity (A), frequency (Hz).
+        pulse_width (s), intensity (A), frequency (Hz). A message naming no
+        channel (every setting unchanged) is one row with channel '' and NaN
+        settings, so that every message is in the table.
         """
-        counts = np.array([len(c) for c in self.channels], dtype=np.int64)
+        counts = np.array([max(len(c), 1) for c in self.channels], dtype=np.int64)
         message = np.repeat(np.arange(len(self), dtype=np.int64), counts)
+        nan = np.full(1, np.nan)
 
         def flat(values: tuple) -> np.ndarray:
-            return (np.concatenate(values) if values else np.empty(0)).astype(np.float64)
+            parts = [np.asarray(v, dtype=np.float64) if len(v) else nan for v in values]
+            return (np.concatenate(parts) if parts else np.empty(0)).astype(np.float64)
         return {
             'message': message,
             't': self.t[message],
             'log_time_ns': self.log_time_ns[message],
             'publish_time_ns': self.publish_time_ns[message],
-            'channel': np.array([c for names in self.channels for c in names], dtype=object),
+            'channel': np.array([c for names in self.channels for c in (names or ('',))],
+                                dtype=object),
             'pulse_width': flat(self.pulse_width),
             'intensity': flat(self.intensity),
             'frequency': flat(self.frequency),
