@@ -199,6 +199,15 @@ def run_single_process(scenario_path: Path, specs: Sequence[NodeSpec]) -> int:
     context = rclpy.Context()
     rclpy.init(context=context)
     nodes: list[Any] = []
+    # rclpy installs no signal handlers for a context of its own: SIGTERM would
+    # kill the process with the recording unfinished. Both signals set a flag
+    # that the loops below check between callbacks (never an exception inside
+    # one, e.g. in the middle of writing a message).
+    stop: list[int] = []
+
+    def on_signal(signum: int, frame: Any) -> None:
+        stop.append(signum)
+    previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
         for spec in specs:
             values = {'scenario': str(scenario_path), **spec.parameters}
@@ -206,16 +215,23 @@ def run_single_process(scenario_path: Path, specs: Sequence[NodeSpec]) -> int:
                          if not (isinstance(v, list) and not v)]
             nodes.append(classes[spec.module](spec.name, context=context,
                                               parameter_overrides=overrides))
-        executor = EventsExecutor(context=context)
-        for node in nodes:
-            executor.add_node(node)
-        coordinator = next(n for n in nodes if n.get_name() == COORDINATOR)
-        while context.ok() and not coordinator.finished:
-            executor.spin_once(timeout_sec=0.1)
-        deadline = time.monotonic() + STOP_GRACE_S
-        while context.ok() and time.monotonic() < deadline and \
-                not all(getattr(n, 'finished', True) for n in nodes):
-            executor.spin_once(timeout_sec=0.05)
+            if stop:
+                break
+        if not stop:
+            executor = EventsExecutor(context=context)
+            for node in nodes:
+                executor.add_node(node)
+            coordinator = next(n for n in nodes if n.get_name() == COORDINATOR)
+            while context.ok() and not coordinator.finished and not stop:
+                executor.spin_once(timeout_sec=0.1)
+            deadline = time.monotonic() + STOP_GRACE_S
+            while context.ok() and time.monotonic() < deadline and not stop and \
+                    not all(getattr(n, 'finished', True) for n in nodes):
+                executor.spin_once(timeout_sec=0.05)
+        if stop:
+            print(f'fes-sim run: {signal.Signals(stop[0]).name}: stopping every node',
+                  file=sys.stderr, flush=True)
+            return 130 if stop[0] == signal.SIGINT else 143
         return coordinator.exit_code
     except (KeyboardInterrupt, ExternalShutdownException):
         print('fes-sim run: interrupted', file=sys.stderr)
@@ -224,6 +240,8 @@ def run_single_process(scenario_path: Path, specs: Sequence[NodeSpec]) -> int:
         for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown(context=context)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 def run(scenario_path: 'str | Path', *, single_process: bool = False,
