@@ -54,6 +54,15 @@ def format_info(rec: Recording) -> str:
         lines.append(f'time:        {rec.start_ns * 1e-9:.3f} s to {rec.end_ns * 1e-9:.3f} s '
                      f'(log time), duration {rec.duration_s:.3f} s')
     lines.append(f'messages:    {rec.message_count}')
+    from fes_sim.recording.provenance import describe_check, read_count_check, RUN_METADATA
+    check = read_count_check(rec)
+    if check is not None:
+        problems = describe_check(check)
+        lines.append('counts:      ' + ('ok (every topic: recorded = published)'
+                                        if check['status'] == 'ok' else check['status']))
+        lines.extend(f'             {line}' for line in problems)
+    if RUN_METADATA in rec.metadata:
+        lines.append(f're-run:      fes-sim run --from {rec.path}')
     topics = list(rec.topics.values())
     if topics:
         width_name = max(len('topic'), *(len(t.name) for t in topics))
