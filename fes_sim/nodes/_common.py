@@ -6,6 +6,9 @@ Topic names are relative (a namespace moves the whole simulation), except
 
 import array
 import json
+import os
+import signal
+import sys
 import time
 from typing import Any, Optional, Sequence
 
@@ -13,7 +16,7 @@ from fes_sim_msgs.msg import MuscleStates, StepAck, StepPermit
 import numpy as np
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.duration import Duration
-from rclpy.executors import Executor
+from rclpy.executors import Executor, ExternalShutdownException
 from rclpy.node import Node
 from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -160,10 +163,38 @@ def spin_until_finished(executor: Executor, nodes: Sequence[Any]) -> None:
 
     Spin in short slices rather than executor.spin(): the EventsExecutor's
     spin() does not return on SIGINT or SIGTERM in this rclpy, spin_once does.
+    SIGTERM (how ``fes-sim run`` stops its nodes) raises ExternalShutdownException
+    here, between callbacks, with the context still valid: rclpy's own handler
+    would shut the context down under a running callback, whose next publish
+    then fails ("publisher's context is invalid").
     """
     context = executor.context
-    while context.ok() and not all(getattr(n, 'finished', False) for n in nodes):
-        executor.spin_once(timeout_sec=0.1)
+    stop: list[int] = []
+    previous = signal.signal(signal.SIGTERM, lambda signum, frame: stop.append(signum))
+    try:
+        while context.ok() and not stop and not all(getattr(n, 'finished', False)
+                                                    for n in nodes):
+            try:
+                executor.spin_once(timeout_sec=0.1)
+            except RuntimeError:
+                if context.ok():
+                    raise
+                raise ExternalShutdownException() from None
+    finally:
+        signal.signal(signal.SIGTERM, previous if previous is not None else signal.SIG_DFL)
+    if stop:
+        raise ExternalShutdownException()
+
+
+def exit_process(code: int) -> None:
+    """End a node process with ``code`` once its main() has cleaned up (``python -m``).
+
+    Skips the interpreter's teardown of numba, Pinocchio and scipy, which takes
+    up to a second on these machines, so that a run that stops ends in time.
+    """
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
 
 
 class CountingPublisher(Publisher):

@@ -20,11 +20,10 @@ from std_msgs.msg import String
 
 from fes_sim.body.urdf import human36_urdf, JOINT_NAMES
 from fes_sim.lockstep import BodyCore, StepTime
-from fes_sim.nodes._common import (declare, declare_scenario, fixed_layout, float_buffer,
-                                   LATCHED_QOS, LOCKSTEP_QOS, MuscleStatesReader, Participant,
-                                   spin_until_finished,
-                                   TOPIC_JOINT_STATES, TOPIC_MUSCLE_STATES,
-                                   TOPIC_ROBOT_DESCRIPTION)
+from fes_sim.nodes._common import (declare, declare_scenario, exit_process, fixed_layout,
+                                   float_buffer, LATCHED_QOS, LOCKSTEP_QOS, MuscleStatesReader,
+                                   Participant, spin_until_finished, TOPIC_JOINT_STATES,
+                                   TOPIC_MUSCLE_STATES, TOPIC_ROBOT_DESCRIPTION)
 
 
 class BodyNode(Participant):
@@ -111,4 +110,4 @@ def main(args: 'list[str] | None' = None) -> int:
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    exit_process(main())

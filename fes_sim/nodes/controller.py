@@ -29,9 +29,9 @@ from sensor_msgs.msg import JointState
 from fes_sim.control import PidGains, PidStimulation, PidStimulationConfig
 from fes_sim.external import ControlMode
 from fes_sim.lockstep import NS_PER_S
-from fes_sim.nodes._common import (CONTROL_QOS, declare, declare_scenario, LOCKSTEP_QOS,
-                                   spin_until_finished, TOPIC_JOINT_STATES, TOPIC_PERMIT,
-                                   TOPIC_STIMULATION)
+from fes_sim.nodes._common import (CONTROL_QOS, declare, declare_scenario, exit_process,
+                                   LOCKSTEP_QOS, spin_until_finished, TOPIC_JOINT_STATES,
+                                   TOPIC_PERMIT, TOPIC_STIMULATION)
 
 
 class ControllerNode(Node):
@@ -178,4 +178,4 @@ def main(args: 'list[str] | None' = None) -> int:
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    exit_process(main())

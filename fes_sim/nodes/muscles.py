@@ -26,10 +26,9 @@ from sensor_msgs.msg import JointState
 
 from fes_sim.body.urdf import JOINT_NAMES
 from fes_sim.lockstep import MuscleCore, StepTime
-from fes_sim.nodes._common import (declare, declare_scenario, declare_strings, fixed_layout,
-                                   float_buffer, LOCKSTEP_QOS, MAX_WINDOW, MUSCLE_FIELDS,
-                                   Participant,
-                                   spin_until_finished,
+from fes_sim.nodes._common import (declare, declare_scenario, declare_strings, exit_process,
+                                   fixed_layout, float_buffer, LOCKSTEP_QOS, MAX_WINDOW,
+                                   MUSCLE_FIELDS, Participant, spin_until_finished,
                                    TOPIC_DIAGNOSTICS, TOPIC_JOINT_STATES, TOPIC_MUSCLE_STATES,
                                    TOPIC_STIMULATION)
 
@@ -208,4 +207,4 @@ def main(args: 'list[str] | None' = None) -> int:
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    exit_process(main())

@@ -15,8 +15,8 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 
 from fes_sim.lockstep import StepTime, StimulatorCore
-from fes_sim.nodes._common import (declare, declare_scenario, LOCKSTEP_QOS, Participant,
-                                   spin_until_finished, TOPIC_STIMULATION)
+from fes_sim.nodes._common import (declare, declare_scenario, exit_process, LOCKSTEP_QOS,
+                                   Participant, spin_until_finished, TOPIC_STIMULATION)
 
 
 class StimulatorNode(Participant):
@@ -73,4 +73,4 @@ def main(args: 'list[str] | None' = None) -> int:
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    exit_process(main())
