@@ -184,7 +184,10 @@ class MuscleCore:
                 self.counts.add(late, source)
                 return late
         verdict = check(channels, pulse_width, intensity, frequency, self.limits)
-        self.counts.add(verdict, source)
+        # Sources repeat their t_0 output until the run starts (as often as the
+        # wall clock allows): count it once, so the counts are reproducible.
+        if not (k == 0 and self.k == 0 and self._horizon.get(source) == 0):
+            self.counts.add(verdict, source)
         if source in self._stimulation:
             buffer = self._stimulation[source]
             if k == 0:

@@ -225,3 +225,14 @@ def test_row_16_lockstep_content_rejection_still_counts_as_that_steps_input():
     core.advance()
     assert core.k == 1 and setting(core, Q) == (0.0, 0.0, 0.0)
     assert_finite(core)
+
+
+def test_initial_output_repeated_until_the_run_starts_is_counted_once():
+    # Not a catalogue row: the diagnostics counts must not depend on how often
+    # the stimulator re-sent its t_0 output before the first permit (test_determinism).
+    core = lockstep_core()
+    for _ in range(5):
+        core.put_stimulation('stimulator', 0, [Q], *([v] for v in GOOD))
+    assert core.counts.accepted == 1
+    step(core)
+    assert setting(core, Q) == GOOD
