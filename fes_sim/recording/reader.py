@@ -128,7 +128,8 @@ class JointStates:
 
     stamp_ns: header stamp (ns, sim time); log_time_ns / publish_time_ns:
     receive and send time (ns). position (rad), velocity (rad/s), effort
-    (N m): (n_msgs, n_joints) float64, NaN where a message left the array empty.
+    (N m): (n_msgs, n_joints) float64, NaN where a message left the array empty
+    or did not name that joint (columns: every name of any message).
     """
 
     topic: str
@@ -164,6 +165,8 @@ class MuscleStates:
 
     u (1/s), alpha (1), k_c (N/m), f_c (N), eps_c (1), eps (1), length (m),
     force (N), as in the message definition; times as in :class:`JointStates`.
+    A run with several muscle nodes has one message per node and step, each
+    naming its own muscles: the other columns of its row are NaN.
     """
 
     topic: str
@@ -520,8 +523,8 @@ class _TopicDecoder:
 
     rank: output row of each message in file order (:func:`log_time_rank`).
     names_field: for types with one name per column (JointState, MuscleStates),
-    the field whose names must not change; the float arrays then go straight
-    into (n_msgs, n_names) outputs. Otherwise (Stimulation) each layout's
+    the field naming the columns; the float arrays go straight into
+    (n_msgs, n_names) outputs, one per set of names, merged at the end. Otherwise (Stimulation) each layout's
     arrays are kept as pieces.
     """
 
@@ -538,7 +541,8 @@ class _TopicDecoder:
         self.scalars = {f: np.zeros(n, dtype=np.int64) for f, kind in fields
                         if kind in (cdr.INT32, cdr.UINT32)}
         self.float_fields = [f for f, kind in fields if kind == cdr.FLOATS]
-        self.arrays: dict = {}
+        self.arrays: dict = {}           # names -> field -> (n, len(names)); then merged
+        self.rows_of: dict = {}          # names -> (n,) bool, rows naming exactly those
         self.names: Optional[tuple] = None
         self.name_sets: dict = {}
         self.frame_id = ''
@@ -621,32 +625,50 @@ class _TopicDecoder:
         if first < self.frame_row:
             self.frame_row = first
             self.frame_id = strings.get('header.frame_id', '')
-        if self.names is None:
-            self.names = names
-            # Every row is written exactly once (by this or a later call).
-            self.arrays = {f: np.empty((self.rank.size, len(names))) for f in self.float_fields}
-        elif len(names) != len(self.names):
-            return  # check_names() reports the change of names.
+        if names not in self.arrays:
+            # Every row of a lone name set is written exactly once (by this or a later
+            # call); with several sets, rows() says which rows each set wrote.
+            self.arrays[names] = {f: np.empty((self.rank.size, len(names)))
+                                  for f in self.float_fields}
+            self.rows_of[names] = np.zeros(self.rank.size, dtype=bool)
+        target = self.arrays[names]
+        self.rows_of[names][rows] = True
         for f, values in arrays.items():
             if values.shape[1] == len(names):
-                self.arrays[f][rows] = values
+                target[f][rows] = values
             elif values.shape[1] == 0:
-                self.arrays[f][rows] = np.nan
+                target[f][rows] = np.nan
             else:
                 raise ValueError(
                     f'{self.topic} message {first}: {f} has {values.shape[1]} '
                     f'values for {len(names)} {self.names_field}s')
 
-    def check_names(self) -> None:
-        """Raise ValueError if the names changed between messages."""
-        if len(self.name_sets) > 1:
-            (names, _), (other, row) = sorted(self.name_sets.items(), key=lambda x: x[1])[:2]
-            raise ValueError(
-                f'{self.topic}: {self.names_field} changes at message {row} ({list(other)} '
-                f'instead of {list(names)}); this reader needs the same {self.names_field}s '
-                f'in every message (use raw_messages())')
-        if self.name_sets:
-            self.names = next(iter(self.name_sets))
+    def merge_names(self) -> None:
+        """Settle the columns: the union of every message's names, in order of appearance.
+
+        Messages naming different sets (several muscle nodes each publishing
+        their own muscles, or a JointState that changes its joints) leave NaN
+        in the columns they do not name.
+        """
+        if not self.name_sets:
+            return
+        order = sorted(self.name_sets, key=self.name_sets.__getitem__)
+        if len(order) == 1:
+            self.names = order[0]
+            self.arrays = self.arrays[order[0]]
+            return
+        union = tuple(dict.fromkeys(name for names in order for name in names))
+        if any(len(set(names)) != len(names) for names in order):
+            raise ValueError(f'{self.topic}: a message names a {self.names_field} twice')
+        column = {name: j for j, name in enumerate(union)}
+        merged = {f: np.full((self.rank.size, len(union)), np.nan) for f in self.float_fields}
+        for names in order:
+            rows = self.rows_of[names]
+            columns = np.array([column[name] for name in names], dtype=np.int64)
+            for f in self.float_fields:
+                merged[f][np.ix_(rows, columns)] = self.arrays[names][f][rows]
+        self.names = union
+        self.arrays = merged
 
     def stamps(self, sec: str, nanosec: str) -> np.ndarray:
         """Time (ns) from a seconds and a nanoseconds field, (n,) int64."""
@@ -1101,7 +1123,7 @@ class Recording:
             return Clock(topic, decoder.stamps('clock.sec', 'clock.nanosec'), log, pub)
         stamp = decoder.stamps('header.stamp.sec', 'header.stamp.nanosec')
         if type_name in (JOINT_STATE, MUSCLE_STATES):
-            decoder.check_names()
+            decoder.merge_names()
             result_type = JointStates if type_name == JOINT_STATE else MuscleStates
             return result_type(topic, decoder.names or (), decoder.frame_id, stamp, log, pub,
                                **decoder.named_arrays())

@@ -176,7 +176,9 @@ def test_layout_changes_decode_message_by_message(tmp_path):
     assert [list(m[4].position) for m in theirs] == js.position.tolist()
 
 
-def test_changing_joint_names_is_a_clear_error(tmp_path):
+def test_changing_names_give_the_union_of_columns_with_nan_elsewhere(tmp_path):
+    """Several muscle nodes (or a JointState whose joints change): one row per message,
+    one column per name of any message, NaN where a message does not name it."""
     rng = np.random.default_rng(2)
     path = tmp_path / 'names.mcap'
     with McapWriter(path) as writer:
@@ -184,10 +186,17 @@ def test_changing_joint_names_is_a_clear_error(tmp_path):
         for k in range(20):
             names = ('a', 'b') if k < 10 else ('a', 'c')
             writer.write('/joint_states', samples.joint_state(k, rng, names=names), k)
+    theirs = ros2_messages(path)
     with Recording.open(path) as rec:
-        with pytest.raises(ValueError, match=r'/joint_states: name changes at message 10'):
-            rec.joint_states()
+        js = rec.joint_states()
         assert len(rec.raw_messages('/joint_states').payloads) == 20
+    assert js.names == ('a', 'b', 'c')
+    assert js.position.shape == (20, 3)
+    for k, message in enumerate(theirs):
+        for name, value in zip(message[4].name, message[4].position):
+            assert js.position[k, js.index(name)] == value
+    assert np.isnan(js.position[:10, 2]).all() and np.isnan(js.position[10:, 1]).all()
+    assert not np.isnan(js.position[:, 0]).any()
 
 
 def test_malformed_payload_names_topic_and_field(tmp_path):

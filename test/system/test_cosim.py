@@ -1,0 +1,279 @@
+"""The ROS 2 co-simulation against the in-process engine, its services and external controllers.
+
+Each test runs `fes-sim run` (or the nodes by hand) as a user would, records
+the run, and reads the recording back with fes_sim.recording. The in-process
+engine (fes_sim.engine.run) is the reference: the nodes call its step
+functions in its order, so co-simulated signals must equal it to 1e-12
+relative (in practice they are bit-identical).
+"""
+import os
+from pathlib import Path
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+import yaml
+
+from fes_sim import engine
+from fes_sim.recording import Recording
+from fes_sim.scenario import from_mapping, load
+
+REPO = Path(__file__).resolve().parents[2]
+SWING_UP = REPO / 'config' / 'swing_up.yaml'
+EXTERNAL = REPO / 'config' / 'external_control.yaml'
+LIB = Path(sys.prefix) / 'lib' / 'fes_sim'
+RUN_TIMEOUT_S = 120
+DURATION_S = 0.25
+MUSCLE_SIGNALS = ('u', 'alpha', 'k_c', 'f_c', 'eps_c', 'eps', 'length', 'force')
+RTOL = 1e-12
+
+
+def fes_sim(*args: str, timeout: float = RUN_TIMEOUT_S) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, '-m', 'fes_sim.cli', *args], cwd=REPO,
+                          capture_output=True, text=True, timeout=timeout,
+                          env=dict(os.environ))
+
+
+def relative_error(got: np.ndarray, want: np.ndarray) -> float:
+    scale = max(float(np.max(np.abs(want))), 1e-300)
+    return float(np.max(np.abs(got - want))) / scale
+
+
+def assert_equals_engine(path: Path, scenario_path: Path = SWING_UP,
+                         duration_s: float = DURATION_S) -> None:
+    """Every joint and muscle signal of the recording equals the engine's run."""
+    scenario = load(scenario_path)
+    reference = engine.run(scenario, duration_s=duration_s)
+    with Recording.open(path) as rec:
+        assert rec.complete
+        joints = rec.joint_states()
+        muscles = rec.muscle_states()
+    n = reference.t.shape[0]
+    assert len(joints) == n, f'{len(joints)} joint states, engine has {n} samples'
+    np.testing.assert_allclose(joints.t, reference.t, rtol=0, atol=1e-9)
+    assert joints.names == reference.joint_names
+    for name in ('position', 'velocity', 'effort'):
+        error = relative_error(getattr(joints, name), getattr(reference, name))
+        assert error <= RTOL, f'joint_states {name}: relative error {error:g}'
+    # Several muscle nodes each publish their own muscles: gather them per step.
+    assert len(muscles) % n == 0
+    got = {s: np.full((n, len(reference.muscle_names)), np.nan) for s in MUSCLE_SIGNALS}
+    rows = np.rint(muscles.t / scenario.step_s).astype(int)
+    for column, name in enumerate(muscles.names):
+        present = ~np.isnan(muscles.force[:, column])
+        target = reference.muscle_names.index(name)
+        for s in MUSCLE_SIGNALS:
+            got[s][rows[present], target] = muscles.signal(s)[present, column]
+    for s in MUSCLE_SIGNALS:
+        assert not np.isnan(got[s]).any(), f'muscle signal {s}: a step is missing'
+        error = relative_error(got[s], reference.muscle[s])
+        assert error <= RTOL, f'muscle_states {s}: relative error {error:g}'
+    # The swing-up really moves: a comparison of two resting states proves little.
+    assert np.ptp(reference.joint('right_knee')) > 1e-3
+
+
+@pytest.mark.parametrize('mode', ['separate-processes', 'single-process', 'two-muscle-nodes'])
+def test_cosimulation_equals_the_in_process_engine(tmp_path, mode):
+    out = tmp_path / 'run.mcap'
+    extra = {'separate-processes': [], 'single-process': ['--single-process'],
+             'two-muscle-nodes': ['--muscle-nodes', '2']}[mode]
+    run = fes_sim('run', str(SWING_UP), '--duration', str(DURATION_S), '--output', str(out),
+                  '--quiet', *extra)
+    assert run.returncode == 0, run.stderr
+    assert_equals_engine(out)
+
+
+def test_nodes_started_by_hand_from_a_parameter_file(tmp_path):
+    """`fes-sim params` + each executable with --params-file: what ros2 run would start."""
+    params = tmp_path / 'params.yaml'
+    out = tmp_path / 'run.mcap'
+    made = fes_sim('params', str(SWING_UP), '--duration', str(DURATION_S), '-o', str(params),
+                   '--recording', str(out))
+    assert made.returncode == 0, made.stderr
+    document = yaml.safe_load(params.read_text())
+    assert document['/**']['ros__parameters']['scenario'] == str(SWING_UP)
+    names = ['stimulator', 'muscles', 'body', 'recorder', 'coordinator']
+    children = {}
+    try:
+        for name in names:
+            children[name] = subprocess.Popen(
+                [str(LIB / name), '--ros-args', '-r', f'__node:={name}', '--params-file',
+                 str(params)], cwd=REPO, env=dict(os.environ),
+                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        codes = {name: child.wait(timeout=RUN_TIMEOUT_S) for name, child in children.items()}
+    finally:
+        for child in children.values():
+            if child.poll() is None:
+                child.kill()
+                child.wait()
+    assert codes == {name: 0 for name in names}, \
+        {name: child.stdout.read() for name, child in children.items()}
+    assert_equals_engine(out)
+
+
+def test_parameter_file_of_params_command_has_no_recorder_unless_asked(tmp_path):
+    params = tmp_path / 'params.yaml'
+    made = fes_sim('params', str(SWING_UP), '-o', str(params))
+    assert made.returncode == 0, made.stderr
+    document = yaml.safe_load(params.read_text())
+    assert '/**/recorder' not in document
+    coordinator = document['/**/coordinator']['ros__parameters']
+    assert coordinator['participants'] == ['stimulator', 'muscles', 'body']
+
+
+# ---------------------------------------------------------------- services
+
+@pytest.fixture
+def client_node():
+    import rclpy
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node('cosim_test_client', context=context)
+    executor = rclpy.executors.SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    yield node, executor
+    node.destroy_node()
+    rclpy.try_shutdown(context=context)
+
+
+def call(node, executor, name: str) -> str:
+    from std_srvs.srv import Trigger
+    client = node.create_client(Trigger, name)
+    assert client.wait_for_service(timeout_sec=60.0), f'service {name} did not appear'
+    future = client.call_async(Trigger.Request())
+    executor.spin_until_future_complete(future, timeout_sec=10.0)
+    assert future.done(), f'{name}: no answer'
+    response = future.result()
+    assert response.success, f'{name}: {response.message}'
+    node.destroy_client(client)
+    return response.message
+
+
+def spin_for(executor, seconds: float) -> None:
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.02)
+
+
+def test_pause_step_reset_resume_services(tmp_path, client_node):
+    """Start paused, step three times, reset, step, resume: no step is taken without a
+    permit, and after the reset the run starts again from t_0 and runs to its end."""
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+    node, executor = client_node
+    stamps: list[int] = []
+    node.create_subscription(
+        JointState, 'joint_states',
+        lambda m: stamps.append(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec),
+        QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+    run = subprocess.Popen(
+        [sys.executable, '-m', 'fes_sim.cli', 'run', str(SWING_UP), '--duration',
+         str(DURATION_S), '--single-process', '--quiet',
+         '--set', 'coordinator.start_paused=true'],
+        cwd=REPO, env=dict(os.environ), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+        text=True)
+    try:
+        call(node, executor, 'fes/pause')        # waits for the coordinator to be up
+        spin_for(executor, 1.0)
+        assert max(stamps, default=0) == 0, 'a step was taken while paused'
+        for _ in range(3):
+            call(node, executor, 'fes/step')
+        spin_for(executor, 1.0)
+        assert max(stamps) == 3_000_000, f'after 3 steps the body is at {max(stamps)} ns'
+        assert 'reset to t = 0' in call(node, executor, 'fes/reset')
+        spin_for(executor, 0.5)
+        assert stamps[-1] == 0, 'no initial state after the reset'
+        call(node, executor, 'fes/step')
+        spin_for(executor, 0.5)
+        assert max(stamps[-3:]) == 1_000_000
+        call(node, executor, 'fes/resume')
+        _, err = run.communicate(timeout=RUN_TIMEOUT_S)
+        spin_for(executor, 1.0)                  # take what arrived meanwhile
+    finally:
+        if run.poll() is None:
+            run.kill()
+            run.communicate()
+    assert run.returncode == 0, err
+    # After the reset the body went through every step of the run once, in order.
+    restart = len(stamps) - 1 - stamps[::-1].index(0)
+    second = np.array(stamps[restart:])
+    n = int(round(DURATION_S / 1e-3))
+    assert np.array_equal(np.unique(second), np.arange(n + 1) * 1_000_000)
+    assert np.all(np.diff(second) >= 0), 'a step went backwards after the reset'
+
+
+# ---------------------------------------------------------------- external controllers
+
+def external_scenario(tmp_path: Path, mode: str, duration_s: float) -> Path:
+    data = yaml.safe_load(EXTERNAL.read_text())
+    data['duration'] = duration_s
+    data['external']['mode'] = mode
+    data['geometry'] = str(REPO / 'config' / 'muscles.yaml')
+    from_mapping(data)                                   # a valid scenario
+    path = tmp_path / f'external_{mode}.yaml'
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def knee(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    with Recording.open(path) as rec:
+        joints = rec.joint_states()
+    return joints.t, joints.position[:, joints.index('right_knee')]
+
+
+def test_lockstep_controller_is_deterministic_and_tracks_its_target(tmp_path):
+    """A lockstep PID controller: the muscles wait for its command at every step, so
+    separate processes and one process give the same closed loop, bit for bit."""
+    scenario = external_scenario(tmp_path, 'lockstep', 1.5)
+    outputs = []
+    for extra in ([], ['--single-process']):
+        out = tmp_path / f'run{len(outputs)}.mcap'
+        run = fes_sim('run', str(scenario), '--controller', '--output', str(out), '--quiet',
+                      *extra)
+        assert run.returncode == 0, run.stderr
+        outputs.append(out)
+    payloads = []
+    for out in outputs:
+        with Recording.open(out) as rec:
+            payloads.append([m.payload for m in rec.iter_raw_messages(['/joint_states'])])
+            stimulation = rec.stimulation()
+        assert len(stimulation) == 1501       # one command per step, t_0 .. t_end
+        assert all(set(c) == {'right_hamstrings', 'right_quadriceps'}
+                   for c in stimulation.channels)
+    assert len(payloads[0]) == 1501
+    assert payloads[0] == payloads[1]
+    t, angle = knee(outputs[0])
+    # The PID (fes_sim.control defaults) drives the knee from straight towards 0.3 rad.
+    assert abs(angle[0]) < 1e-9
+    assert np.max(angle) > 0.15
+    assert abs(angle[-1] - 0.3) < 0.1
+
+
+def test_free_running_controller_and_stale_command_timeout(tmp_path):
+    """A free-running controller at wall-clock pace: its commands are held, and once it
+    falls silent every channel is switched off after the scenario's 0.2 s timeout."""
+    scenario = external_scenario(tmp_path, 'free_running', 1.6)
+    out = tmp_path / 'run.mcap'
+    run = fes_sim('run', str(scenario), '--controller', '--realtime-factor', '1',
+                  '--set', 'controller.stop_after=0.8', '--output', str(out), '--quiet')
+    assert run.returncode == 0, run.stderr
+    with Recording.open(out) as rec:
+        stimulation = rec.stimulation()
+        muscles = rec.muscle_states()
+    sent = stimulation.t
+    assert len(sent) > 10, 'the controller sent (almost) nothing'
+    assert sent.max() < 0.8 + 1e-9
+    alpha = muscles.alpha
+    assert np.max(alpha[muscles.t < 0.8]) > 0.0, 'the commands never recruited a muscle'
+    # Once the latest command is older than the timeout (0.2 s), the channels are off:
+    # no more pulses, so after one contraction time (< 10 ms) every command u is the
+    # relaxation command (< 0) and the contractile forces decay.
+    stale = muscles.t > sent.max() + 0.2 + 0.02
+    assert stale.sum() > 100
+    assert np.all(muscles.u[stale] < 0.0)
+    f_c = muscles.f_c[stale]
+    assert np.all(np.diff(f_c, axis=0) <= 1e-12)
+    live = muscles.u[(muscles.t > 0.1) & (muscles.t < 0.7)]
+    assert np.any(live > 0.0), 'no contraction while the controller was sending'
