@@ -50,7 +50,10 @@ def figure5(path: 'str | Path', t_joint: np.ndarray, joints: Mapping[str, np.nda
     ax.set(title='muscle torque on the knees (flexion positive)', ylabel='torque (N m)')
     for ax, (key, label) in zip(axes[2:], MUSCLE_PANELS):
         for name, signals in muscles.items():
-            ax.plot(t_muscle, signals[key], label=name)
+            # NaN: a sample without this muscle (each muscle node sends its own).
+            values = np.asarray(signals[key])
+            present = np.isfinite(values)
+            ax.plot(np.asarray(t_muscle)[present], values[present], label=name)
         ax.set(title=label.split(' (')[0], ylabel=label)
     axes[-1].set_xlabel('time (s)')
     for ax in axes:
