@@ -1,6 +1,7 @@
 """The ``fes-sim`` command: one entry point for the project's tools.
 
-    fes-sim demo [--output DIR]     swing-up figure (seed fig. 5) and isometric muscle figure
+    fes-sim demo [--output DIR]     the swing-up co-simulated and recorded, its figure (seed
+                                    fig. 5), the isometric muscle figure
     fes-sim simulate SCENARIO.yaml [--plot FIG.png] [--duration S]
                                     run a scenario in process (no ROS) and plot it
     fes-sim urdf [-o FILE] [--height M] [--mass KG]
@@ -47,19 +48,43 @@ def _simulate(args: argparse.Namespace) -> int:
 
 
 def _demo(args: argparse.Namespace) -> int:
-    from fes_sim import engine, scenario
+    """The main job: the swing-up as a ROS 2 co-simulation, recorded, plotted, checked."""
+    import numpy as np
+
+    from fes_sim import engine, launcher, scenario
     from fes_sim.muscle_demo import make_figure
     from fes_sim.paths import config_dir
-    from fes_sim.plots import figure5_from_result
+    from fes_sim.recording import Recording
+    from fes_sim.recording.analysis import _write_atomically, format_info, plot_recording
     out = Path(args.output)
-    sc = scenario.load(config_dir() / 'swing_up.yaml')
-    result = engine.run(sc, progress=_progress)
-    print(f'swing_up: {result.t[-1]:g} s simulated in process in {result.wall_time_s:.3f} s '
-          f'({result.realtime_factor:.0f}x real time)')
-    figure = figure5_from_result(result, out / 'swing_up.png')
+    if out.exists() and not out.is_dir():
+        raise ValueError(f'--output: {out} is not a directory')
+    out.mkdir(parents=True, exist_ok=True)
+    path = config_dir() / 'swing_up.yaml'
+    recording = out / 'swing_up.mcap'
+    print(f'swing_up: co-simulation, every node its own process, recording to {recording}')
+    code = launcher.run(path, output=str(recording), overwrite=True, progress=True)
+    if code != 0:
+        print(f'fes-sim demo: the co-simulation failed (exit code {code})', file=sys.stderr)
+        return code
+    with Recording.open(recording) as rec:
+        print(format_info(rec))
+        figure = plot_recording(rec, out / 'swing_up.png')
+        joints = rec.joint_states()
+        muscles = rec.muscle_states()
     print(f'wrote {out / "swing_up.png"} ({len(figure)} panels)')
-    print(f'wrote {make_figure(out / "muscle_demo.png")}')
-    return 0
+    # The in-process engine is the reference the co-simulation must reproduce.
+    result = engine.run(scenario.load(path))
+    columns = [muscles.index(m) for m in result.muscle_names]
+    pairs = ((joints.position, result.position),
+             (muscles.force[:, columns], result.muscle['force']))
+    difference = max(float(np.max(np.abs(got - want)) / np.max(np.abs(want)))
+                     for got, want in pairs)
+    print(f'in-process engine: {result.realtime_factor:.0f}x real time; largest relative '
+          f'difference from the co-simulation (joint angles, muscle forces): {difference:g}')
+    _write_atomically(out / 'muscle_demo.png', make_figure)
+    print(f'wrote {out / "muscle_demo.png"} (twitch, unfused and fused tetanus)')
+    return 0 if difference <= 1e-12 else 1
 
 
 def _urdf(args: argparse.Namespace) -> int:
@@ -126,6 +151,7 @@ def _run(args: argparse.Namespace) -> int:
     options['progress'] = not args.quiet
     options['compression'] = args.compression or 'zstd'
     options['bag_dir'] = args.bag_dir
+    options['overwrite'] = args.overwrite
     return launcher.run(args.scenario, single_process=args.single_process, **options)
 
 
@@ -146,7 +172,8 @@ def _run_from(args: argparse.Namespace) -> int:
         args.from_recording, single_process=args.single_process, output=args.output,
         bag_dir=args.bag_dir, summary_file=args.summary or '', progress=not args.quiet,
         realtime_factor=args.realtime_factor if args.realtime_factor != 0.0 else None,
-        timeout_s=args.timeout if args.timeout != 2.0 else None, compression=args.compression)
+        timeout_s=args.timeout if args.timeout != 2.0 else None, compression=args.compression,
+        overwrite=args.overwrite)
 
 
 def _params(args: argparse.Namespace) -> int:
@@ -189,7 +216,7 @@ def build_parser() -> argparse.ArgumentParser:
         epilog='recordings: fes-sim info|plot|export|play RUN.mcap ... (each has its own '
         '--help)')
     sub = parser.add_subparsers(dest='command', required=True)
-    demo = sub.add_parser('demo', help='swing-up and isometric muscle figures')
+    demo = sub.add_parser('demo', help='the swing-up co-simulated, recorded and plotted; muscle figure')
     demo.add_argument('--output', '-o', default='out', help='output directory (default: out)')
     demo.set_defaults(func=_demo)
     simulate = sub.add_parser('simulate', help='run a scenario in process (no ROS)')
@@ -212,7 +239,10 @@ def build_parser() -> argparse.ArgumentParser:
                      help='run again the run recorded in this file: its scenario and every '
                      'node\'s parameters (then no SCENARIO)')
     run.add_argument('--output', '-o', default=None, metavar='RUN.mcap',
-                     help='record every topic to this MCAP file')
+                     help='record every topic to this MCAP file (not an existing one '
+                     'unless --overwrite)')
+    run.add_argument('--overwrite', action='store_true',
+                     help='replace an existing --output file')
     run.add_argument('--bag-dir', default=None, metavar='DIR',
                      help='record as a rosbag2 bag directory instead: DIR/DIR_0.mcap and '
                      'DIR/metadata.yaml (DIR new or empty)')

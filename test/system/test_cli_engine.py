@@ -23,11 +23,20 @@ def test_simulate_writes_the_figure(tmp_path):
     assert out.stat().st_size > 10_000
 
 
-def test_demo_writes_both_figures(tmp_path):
+def test_demo_records_the_cosimulation_and_writes_both_figures(tmp_path):
     run = fes_sim('demo', '--output', str(tmp_path))
     assert run.returncode == 0, run.stderr
     for name in ('swing_up.png', 'muscle_demo.png'):
         assert (tmp_path / name).stat().st_size > 10_000
+    assert 'largest relative difference from the co-simulation (joint angles, muscle ' \
+        'forces): 0' in run.stdout
+    from fes_sim.recording import Recording
+    with Recording.open(tmp_path / 'swing_up.mcap') as rec:
+        assert rec.complete
+        assert len(rec.joint_states()) == 2001
+    # Run again: the demo replaces its own outputs.
+    again = fes_sim('demo', '--output', str(tmp_path))
+    assert again.returncode == 0, again.stderr
 
 
 @pytest.mark.parametrize('content, message', [
