@@ -264,7 +264,8 @@ def test_play_republishes_the_states_with_clock(live_run, ros_node):
         recorded = rec.raw_messages('/joint_states').payloads
         ticks = sorted(set(rec.raw_messages('/joint_states').log_time_ns)
                        | set(rec.raw_messages('/fes/muscle_states').log_time_ns))
-    player = fes_sim('play', str(path), '--rate', '0.5', '--delay', '1.5', '--quiet')
+    # The delay is for DDS discovery; on a loaded 2-core machine it took more than 1.5 s.
+    player = fes_sim('play', str(path), '--rate', '0.5', '--delay', '4', '--quiet')
     try:
         assert wait_for(lambda: player.poll() is not None, TIMEOUT_S, executor)
         code, stdout, stderr = finish(player)
