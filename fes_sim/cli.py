@@ -279,6 +279,12 @@ ANALYSIS_COMMANDS = ('info', 'plot', 'export', 'play')
 def main(argv: 'list[str] | None' = None) -> int:
     """Run the fes-sim command line; returns the exit code."""
     argv = sys.argv[1:] if argv is None else list(argv)
+    from fes_sim.dds import apply_localhost_defaults
+    try:
+        apply_localhost_defaults()      # before any ROS starts, here or in a child node
+    except ValueError as err:
+        print(f'fes-sim: error: {err}', file=sys.stderr)
+        return 2
     if argv and argv[0] in ANALYSIS_COMMANDS:
         return _analysis_tools()[argv[0]](argv[1:])
     args = build_parser().parse_args(argv)

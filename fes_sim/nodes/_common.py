@@ -23,6 +23,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.serialization import deserialize_message, serialize_message
 
 from fes_sim.cdr import Layout
+from fes_sim.dds import apply_localhost_defaults
 from fes_sim.lockstep import header_of_cdr, StepTime
 from fes_sim.ros_params import load_scenario
 from fes_sim.scenario import Scenario
@@ -410,3 +411,14 @@ def wall_time() -> float:
     """Wall clock for pacing and timeouts (s, monotonic)."""
     return time.monotonic()
 
+
+
+def init_ros(args: 'list[str] | None', name: str) -> None:
+    """rclpy.init(args) with fes_sim's loopback-only DDS defaults applied first (fes_sim.dds)."""
+    import rclpy
+    try:
+        apply_localhost_defaults()
+    except ValueError as err:
+        print(f'{name}: error: {err}', file=sys.stderr)
+        raise SystemExit(2) from None
+    rclpy.init(args=args)

@@ -21,9 +21,10 @@ from std_msgs.msg import String
 from fes_sim.body.urdf import human36_urdf, JOINT_NAMES
 from fes_sim.lockstep import BodyCore, StepTime
 from fes_sim.nodes._common import (declare, declare_scenario, exit_process, fixed_layout,
-                                   float_buffer, LATCHED_QOS, LOCKSTEP_QOS, MuscleStatesReader,
-                                   Participant, spin_until_finished, TOPIC_JOINT_STATES,
-                                   TOPIC_MUSCLE_STATES, TOPIC_ROBOT_DESCRIPTION)
+                                   float_buffer, init_ros, LATCHED_QOS, LOCKSTEP_QOS,
+                                   MuscleStatesReader, Participant, spin_until_finished,
+                                   TOPIC_JOINT_STATES, TOPIC_MUSCLE_STATES,
+                                   TOPIC_ROBOT_DESCRIPTION)
 
 
 class BodyNode(Participant):
@@ -90,7 +91,7 @@ class BodyNode(Participant):
         self.inputs_changed()
 
 def main(args: 'list[str] | None' = None) -> int:
-    rclpy.init(args=args)
+    init_ros(args, 'body')
     node = None
     try:
         node = BodyNode()

@@ -29,7 +29,7 @@ from sensor_msgs.msg import JointState
 from fes_sim.control import PidGains, PidStimulation, PidStimulationConfig
 from fes_sim.external import ControlMode
 from fes_sim.lockstep import NS_PER_S
-from fes_sim.nodes._common import (CONTROL_QOS, declare, declare_scenario, exit_process,
+from fes_sim.nodes._common import (CONTROL_QOS, declare, declare_scenario, exit_process, init_ros,
                                    LOCKSTEP_QOS, spin_until_finished, TOPIC_JOINT_STATES,
                                    TOPIC_PERMIT, TOPIC_STIMULATION)
 
@@ -158,7 +158,7 @@ class ControllerNode(Node):
 
 
 def main(args: 'list[str] | None' = None) -> int:
-    rclpy.init(args=args)
+    init_ros(args, 'controller')
     node = None
     try:
         node = ControllerNode()

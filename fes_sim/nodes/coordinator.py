@@ -28,9 +28,9 @@ from std_srvs.srv import Trigger
 
 from fes_sim.lockstep import CoordinatorCore, header_of_cdr, Phase, StepTime
 from fes_sim.nodes._common import (CLOCK_QOS, CONTROL_QOS, declare, declare_scenario,
-                                   declare_strings, done_report, exit_process, LOCKSTEP_QOS,
-                                   MAX_WINDOW, spin_until_finished, TOPIC_ACK, TOPIC_CLOCK,
-                                   TOPIC_PERMIT, TOPIC_STIMULATION, wall_time)
+                                   declare_strings, done_report, exit_process, init_ros,
+                                   LOCKSTEP_QOS, MAX_WINDOW, spin_until_finished, TOPIC_ACK,
+                                   TOPIC_CLOCK, TOPIC_PERMIT, TOPIC_STIMULATION, wall_time)
 from fes_sim.ros_params import layout
 
 # How long to wait for participants to acknowledge the end (s, wall).
@@ -275,7 +275,7 @@ class CoordinatorNode(Node):
 
 
 def main(args: 'list[str] | None' = None) -> int:
-    rclpy.init(args=args)
+    init_ros(args, 'coordinator')
     node = None
     try:
         node = CoordinatorNode()

@@ -27,7 +27,7 @@ from sensor_msgs.msg import JointState
 from fes_sim.body.urdf import JOINT_NAMES
 from fes_sim.lockstep import MuscleCore, StepTime
 from fes_sim.nodes._common import (declare, declare_scenario, declare_strings, exit_process,
-                                   fixed_layout, float_buffer, LOCKSTEP_QOS, MAX_WINDOW,
+                                   fixed_layout, float_buffer, init_ros, LOCKSTEP_QOS, MAX_WINDOW,
                                    MUSCLE_FIELDS, Participant, spin_until_finished,
                                    TOPIC_DIAGNOSTICS, TOPIC_JOINT_STATES, TOPIC_MUSCLE_STATES,
                                    TOPIC_STIMULATION)
@@ -187,7 +187,7 @@ class MuscleNode(Participant):
         self._diagnostics_pub.publish(self._diagnostics)
 
 def main(args: 'list[str] | None' = None) -> int:
-    rclpy.init(args=args)
+    init_ros(args, 'muscles')
     node = None
     try:
         node = MuscleNode()

@@ -39,11 +39,11 @@ from std_msgs.msg import String
 
 from fes_sim.lockstep import header_of_cdr, NS_PER_S, RecorderCore, StepTime
 from fes_sim.nodes._common import (CONTROL_QOS, declare, declare_scenario, declare_strings,
-                                   exit_process, LATCHED_QOS, LOCKSTEP_QOS, MuscleStatesReader,
-                                   parse_done_report, Participant, spin_until_finished, TOPIC_ACK,
-                                   TOPIC_CLOCK, TOPIC_DIAGNOSTICS, TOPIC_JOINT_STATES,
-                                   TOPIC_MUSCLE_STATES, TOPIC_ROBOT_DESCRIPTION, TOPIC_STIMULATION,
-                                   wall_time)
+                                   exit_process, init_ros, LATCHED_QOS, LOCKSTEP_QOS,
+                                   MuscleStatesReader, parse_done_report, Participant,
+                                   spin_until_finished, TOPIC_ACK, TOPIC_CLOCK, TOPIC_DIAGNOSTICS,
+                                   TOPIC_JOINT_STATES, TOPIC_MUSCLE_STATES,
+                                   TOPIC_ROBOT_DESCRIPTION, TOPIC_STIMULATION, wall_time)
 from fes_sim.recording import McapWriter, QosProfile
 from fes_sim.recording.provenance import (attach_run, count_check, COUNTS_METADATA,
                                           counts_record, describe_check)
@@ -247,7 +247,7 @@ class RecorderNode(Participant):
 
 
 def main(args: 'list[str] | None' = None) -> int:
-    rclpy.init(args=args)
+    init_ros(args, 'recorder')
     node = None
     try:
         node = RecorderNode()

@@ -15,7 +15,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 
 from fes_sim.lockstep import StepTime, StimulatorCore
-from fes_sim.nodes._common import (declare, declare_scenario, exit_process, LOCKSTEP_QOS,
+from fes_sim.nodes._common import (declare, declare_scenario, exit_process, init_ros, LOCKSTEP_QOS,
                                    Participant, spin_until_finished, TOPIC_STIMULATION)
 
 
@@ -53,7 +53,7 @@ class StimulatorNode(Participant):
 
 
 def main(args: 'list[str] | None' = None) -> int:
-    rclpy.init(args=args)
+    init_ros(args, 'stimulator')
     node = None
     try:
         node = StimulatorNode()
