@@ -103,7 +103,10 @@ def live_run(tmp_path_factory):
     resume = node.create_client(Trigger, 'fes/resume')
     process = fes_sim('run', 'config/swing_up.yaml', '--duration', DURATION_S,
                       '--output', str(out / 'run.mcap'), '--summary', str(out / 'summary.json'),
-                      '--quiet', '--set', 'coordinator.start_paused=true')
+                      '--quiet', '--set', 'coordinator.start_paused=true',
+                      # Paced, so that this Python subscriber keeps up: the publishers keep
+                      # the last 128 messages only, and it is not a lockstep participant.
+                      '--realtime-factor', '0.5')
     try:
         # Participants repeat their t_0 outputs until the run starts.
         assert wait_for(lambda: all(received.values()) and resume.service_is_ready(), 30.0,
