@@ -85,8 +85,10 @@ def test_cosimulation_equals_the_in_process_engine(tmp_path, mode):
     assert_equals_engine(out)
 
 
-def test_nodes_started_by_hand_from_a_parameter_file(tmp_path):
-    """`fes-sim params` + each executable with --params-file: what ros2 run would start."""
+@pytest.mark.parametrize('namespace', ['', '/sim1'])
+def test_nodes_started_by_hand_from_a_parameter_file(tmp_path, namespace):
+    """`fes-sim params` + each executable with --params-file: what ros2 run would start.
+    Topic names are relative: a namespace moves the whole simulation (but /clock)."""
     params = tmp_path / 'params.yaml'
     out = tmp_path / 'run.mcap'
     made = fes_sim('params', str(SWING_UP), '--duration', str(DURATION_S), '-o', str(params),
@@ -100,7 +102,7 @@ def test_nodes_started_by_hand_from_a_parameter_file(tmp_path):
         for name in names:
             children[name] = subprocess.Popen(
                 [str(LIB / name), '--ros-args', '-r', f'__node:={name}', '--params-file',
-                 str(params)], cwd=REPO, env=dict(os.environ),
+                 str(params)] + (['-r', f'__ns:={namespace}'] if namespace else []), cwd=REPO, env=dict(os.environ),
                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         codes = {name: child.wait(timeout=RUN_TIMEOUT_S) for name, child in children.items()}
     finally:
@@ -111,6 +113,10 @@ def test_nodes_started_by_hand_from_a_parameter_file(tmp_path):
     assert codes == {name: 0 for name in names}, \
         {name: child.stdout.read() for name, child in children.items()}
     assert_equals_engine(out)
+    with Recording.open(out) as rec:
+        topics = set(rec.topics)
+    assert {f'{namespace}/joint_states', f'{namespace}/fes/muscle_states',
+            f'{namespace}/fes/stimulation', '/clock'} <= topics
 
 
 def test_parameter_file_of_params_command_has_no_recorder_unless_asked(tmp_path):
