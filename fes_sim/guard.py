@@ -110,7 +110,7 @@ def check(channels: Sequence[str], pulse_width: Sequence[float], intensity: Sequ
         if bad.any():
             j = int(np.flatnonzero(bad)[0])
             return _reject(Rejection.NON_FINITE,
-                           f'{name} of {channels[j]!r} is {arr[j]!r} {unit}')
+                           f'{name} of {channels[j]!r} is {float(arr[j])!r} {unit}')
     names = tuple(channels)
     for name in names:
         if name not in limits:

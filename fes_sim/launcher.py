@@ -252,14 +252,19 @@ def run(scenario_path: 'str | Path', *, single_process: bool = False,
     """
     path = Path(scenario_path).resolve()
     scenario = load(path)
-    output, bag = _recording_target(options.pop('output', None), options.pop('bag_dir', None))
+    output, bag = _recording_target(options.pop('output', None), options.pop('bag_dir', None),
+                                    options.pop('overwrite', False))
     specs = build_specs(scenario, output=output, bag_dir=bag, **options)
     return _dispatch(path, specs, single_process, env, output, options.get('summary_file', ''))
 
 
-def _recording_target(output: Optional[str], bag_dir: 'str | Path | None'
-                      ) -> tuple[Optional[str], bool]:
+def _recording_target(output: Optional[str], bag_dir: 'str | Path | None',
+                      overwrite: bool = False) -> tuple[Optional[str], bool]:
     """(file the recorder writes, whether it writes metadata.yaml beside it); checked.
+
+    An existing ``output`` is refused unless ``overwrite`` (as ``ros2 bag
+    record`` refuses an existing bag): a recording is not reproduced by
+    running the command again if its scenario file has changed since.
 
     A bag directory, as ``ros2 bag record -s mcap -o DIR``: DIR/DIR_0.mcap and
     DIR/metadata.yaml; DIR must not exist yet, or be empty.
@@ -278,8 +283,16 @@ def _recording_target(output: Optional[str], bag_dir: 'str | Path | None'
     if not output:
         return None, False
     target = Path(output).resolve()
+    if target.parent.exists() and not target.parent.is_dir():
+        raise ValueError(f'--output: {target.parent} is not a directory')
     if not target.parent.is_dir():
         raise ValueError(f'--output: directory {target.parent} does not exist')
+    if target.is_dir():
+        raise ValueError(f'--output: {target} is a directory (give a file name, or --bag-dir)')
+    if target.exists() and not overwrite:
+        raise ValueError(f'--output: {target} already exists (--overwrite replaces it)')
+    if not os.access(target.parent, os.W_OK):
+        raise ValueError(f'--output: directory {target.parent} is not writable')
     return str(target), False
 
 
@@ -339,7 +352,7 @@ def rerun(recording: 'str | Path', *, single_process: bool = False,
           env: Optional[Mapping[str, str]] = None, output: Optional[str] = None,
           bag_dir: 'str | Path | None' = None, summary_file: str = '', progress: bool = True,
           realtime_factor: Optional[float] = None, timeout_s: Optional[float] = None,
-          compression: Optional[str] = None) -> int:
+          compression: Optional[str] = None, overwrite: bool = False) -> int:
     """Run again the run recorded in ``recording`` (``fes-sim run --from``).
 
     The recorded scenario (and geometry file) and every node's recorded
@@ -355,7 +368,7 @@ def rerun(recording: 'str | Path', *, single_process: bool = False,
     from fes_sim.recording.provenance import recorded_run
     with Recording.open(recording) as rec:
         recorded = recorded_run(rec)
-    target, bag = _recording_target(output, bag_dir)
+    target, bag = _recording_target(output, bag_dir, overwrite)
     workdir = Path(tempfile.mkdtemp(prefix='fes-sim-from-'))
     try:
         path = recorded.write_files(workdir)

@@ -76,7 +76,7 @@ def test_rows_01_03_non_finite_value_rejected(row, field, value):
     verdict = send_free(core, [Q], [values['pulse_width']], [values['intensity']],
                         [values['frequency']])
     assert verdict.rejection == Rejection.NON_FINITE
-    assert f'{field} of {Q!r} is' in verdict.reason
+    assert f'{field} of {Q!r} is {value!r} ' in verdict.reason
     step(core, 20)
     assert setting(core, Q) == (0.0, 0.0, 0.0)       # nothing applied
     assert core.counts.rejected['non_finite'] == 1
