@@ -3,8 +3,9 @@
 One run of the swing-up (0.2 s, every node its own process) starts paused so
 that this test's subscriber is matched first, then is resumed through the
 coordinator's ``fes/resume`` service: the subscriber's raw bytes of every
-joint_states and muscle_states message are compared with the recording's
-payloads. The same file is then decoded by mcap-ros2, exported, plotted,
+joint_states, muscle_states, stimulation and robot_description message are
+compared with the recording's payloads (the other topics' counts with the
+publishers' own). The same file is then decoded by mcap-ros2, exported, plotted,
 re-run with ``--from`` (in one process, as a bag directory, lz4) and
 replayed with ``fes-sim play``. Every child process is killed in a finally.
 """
@@ -18,14 +19,16 @@ import sys
 import time
 from typing import Callable
 
+from fes_sim_msgs.msg import MuscleStates, Stimulation
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+from std_msgs.msg import String
 from std_srvs.srv import Trigger
 import yaml
 
@@ -34,7 +37,6 @@ from fes_sim.recording import McapWriter, Recording
 from fes_sim.recording.analysis import plot_recording
 from fes_sim.recording.provenance import (COUNTS_METADATA, PARAMS_ATTACHMENT,
                                           read_count_check, RUN_METADATA)
-from fes_sim_msgs.msg import MuscleStates
 
 REPO = Path(__file__).resolve().parents[2]
 DURATION_S = '0.2'
@@ -42,6 +44,13 @@ N_STEPS = 200
 TIMEOUT_S = 60.0
 # Deep enough to keep every message of the run until the executor takes it.
 KEEP = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+# Compared with a live subscriber. Not /clock (its publisher keeps 1 message: a
+# subscriber may miss ticks) nor /diagnostics (volatile, may come before the
+# subscriber is matched): their counts are checked against the publishers'.
+LIVE_TOPICS = {'/joint_states': JointState, '/fes/muscle_states': MuscleStates,
+               '/fes/stimulation': Stimulation, '/robot_description': String}
 RECORDED_TOPICS = {'/joint_states', '/fes/muscle_states', '/fes/stimulation', '/clock',
                    '/diagnostics', '/robot_description'}
 
@@ -97,9 +106,10 @@ def live_run(tmp_path_factory):
     node = rclpy.create_node('recording_live_subscriber', context=context)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
-    received: dict = {'/joint_states': [], '/fes/muscle_states': []}
-    for topic, kind in (('/joint_states', JointState), ('/fes/muscle_states', MuscleStates)):
-        node.create_subscription(kind, topic, received[topic].append, KEEP, raw=True)
+    received: dict = {topic: [] for topic in LIVE_TOPICS}
+    for topic, kind in LIVE_TOPICS.items():
+        qos = LATCHED if topic == '/robot_description' else KEEP
+        node.create_subscription(kind, topic, received[topic].append, qos, raw=True)
     resume = node.create_client(Trigger, 'fes/resume')
     process = fes_sim('run', 'config/swing_up.yaml', '--duration', DURATION_S,
                       '--output', str(out / 'run.mcap'), '--summary', str(out / 'summary.json'),
@@ -109,8 +119,9 @@ def live_run(tmp_path_factory):
                       '--realtime-factor', '0.5')
     try:
         # Participants repeat their t_0 outputs until the run starts.
-        assert wait_for(lambda: all(received.values()) and resume.service_is_ready(), 30.0,
-                        executor), 'no t_0 output or no fes/resume service'
+        assert wait_for(lambda: received['/joint_states'] and received['/fes/muscle_states']
+                        and resume.service_is_ready(), 30.0, executor), \
+            'no t_0 output or no fes/resume service'
         future = resume.call_async(Trigger.Request())
         assert wait_for(future.done, 10.0, executor) and future.result().success
         assert wait_for(lambda: process.poll() is not None, TIMEOUT_S, executor)
@@ -141,10 +152,12 @@ def test_every_published_state_is_recorded_with_identical_bytes(live_run):
     _, path, received, _ = live_run
     with Recording.open(path) as rec:
         assert rec.complete
-        for topic in ('/joint_states', '/fes/muscle_states'):
+        for topic in LIVE_TOPICS:
             recorded = rec.raw_messages(topic).payloads
-            assert len(recorded) == N_STEPS + 1, topic
             assert recorded == distinct(received[topic]), topic
+        assert rec.topics['/joint_states'].count == rec.topics['/fes/muscle_states'].count \
+            == N_STEPS + 1
+        assert rec.topics['/fes/stimulation'].count > 0
 
 
 def test_recorded_counts_equal_published_counts(live_run):
