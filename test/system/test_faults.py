@@ -9,7 +9,8 @@ the recording holds its first chunk, then interrupts or kills a process:
 - SIGKILL of one participant: the run stops within 2 s with exit code 1 and
   an error naming the node; the recording is finalised (the recorder itself
   excepted) and holds at least everything that was on disk at the kill;
-- SIGKILL of the recorder: its file reads back to its last complete chunk.
+- SIGKILL of the recorder: its file reads back to its last complete chunk;
+- SIGKILL of `fes-sim run` itself: its nodes stop and the recording is finalised.
 
 Every test checks, by pid, that no process of the run is left.
 """
@@ -163,6 +164,7 @@ def test_interrupt_stops_every_process_and_finalises_the_recording(run, tmp_path
     on_disk = run.snapshot_count(tmp_path)
     run.proc.send_signal(sig)
     exit_code, took = run.wait_exit(5.0)
+    print(f'{sig.name}: fes-sim run ended {took:.2f} s after the signal')
     assert exit_code == code, run.stderr()
     assert 'Traceback' not in run.stderr(), run.stderr()
     assert_none_left(run)
@@ -175,6 +177,7 @@ def test_killed_participant_ends_the_run_naming_it(run, tmp_path, victim):
     on_disk = run.snapshot_count(tmp_path)
     os.kill(run.nodes[victim], signal.SIGKILL)
     exit_code, took = run.wait_exit(2.0)
+    print(f'SIGKILL {victim}: fes-sim run ended {took:.2f} s after the kill')
     err = run.stderr()
     assert exit_code == 1, err
     assert f"node '{victim}'" in err and 'SIGKILL' in err
@@ -188,6 +191,7 @@ def test_killed_recorder_leaves_a_file_readable_to_its_last_chunk(run, tmp_path)
     on_disk = run.snapshot_count(tmp_path)
     os.kill(run.nodes['recorder'], signal.SIGKILL)
     exit_code, took = run.wait_exit(2.0)
+    print(f'SIGKILL recorder: fes-sim run ended {took:.2f} s after the kill')
     err = run.stderr()
     assert exit_code == 1, err
     assert "node 'recorder'" in err and 'SIGKILL' in err
@@ -195,3 +199,17 @@ def test_killed_recorder_leaves_a_file_readable_to_its_last_chunk(run, tmp_path)
     assert_none_left(run)
     t = assert_recording(run.output, complete=False, at_least=on_disk)
     assert t[-1] > 0.0
+
+
+def test_killed_launcher_takes_its_nodes_with_it(run, tmp_path):
+    """SIGKILL of ``fes-sim run`` itself: its nodes get SIGTERM from the kernel
+    (PR_SET_PDEATHSIG), stop cleanly and the recording is finalised."""
+    run.wait_until_recording()
+    on_disk = run.snapshot_count(tmp_path)
+    run.proc.kill()
+    start = time.monotonic()
+    while any(running(p) for p in run.nodes.values()) and time.monotonic() - start < 5.0:
+        time.sleep(0.02)
+    print(f'SIGKILL fes-sim run: its nodes ended {time.monotonic() - start:.2f} s after the kill')
+    assert_none_left(run)
+    assert_recording(run.output, complete=True, at_least=on_disk)
