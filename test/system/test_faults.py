@@ -10,7 +10,8 @@ the recording holds its first chunk, then interrupts or kills a process:
   an error naming the node; the recording is finalised (the recorder itself
   excepted) and holds at least everything that was on disk at the kill;
 - SIGKILL of the recorder: its file reads back to its last complete chunk;
-- SIGKILL of `fes-sim run` itself: its nodes stop and the recording is finalised.
+- SIGKILL of `fes-sim run` itself: its nodes stop and the recording is finalised;
+- SIGSTOP of a node (hung): the coordinator names it after --timeout (2 s).
 
 Every test checks, by pid, that no process of the run is left.
 """
@@ -67,13 +68,16 @@ def running(pid: int) -> bool:
 class Run:
     """``fes-sim run`` in the background, its node pids, and how it ended."""
 
-    def __init__(self, tmp_path: Path, duration: float = 30.0) -> None:
+    def __init__(self, tmp_path: Path, duration: float = 30.0, single_process: bool = False
+                 ) -> None:
         self.output = tmp_path / 'run.mcap'
+        self.expected_nodes = 0 if single_process else len(NODES)
         self.stderr_path = tmp_path / 'stderr.txt'
         self._stderr = open(self.stderr_path, 'w')
         self.proc = subprocess.Popen(
             [sys.executable, '-m', 'fes_sim.cli', 'run', str(SCENARIO), '--duration',
-             str(duration), '--realtime-factor', '1', '--output', str(self.output), '-q'],
+             str(duration), '--realtime-factor', '1', '--output', str(self.output), '-q',
+             *(['--single-process'] if single_process else [])],
             cwd=REPO, env=dict(os.environ), stdout=subprocess.DEVNULL, stderr=self._stderr)
         self.nodes: dict = {}
 
@@ -82,7 +86,7 @@ class Run:
         while time.monotonic() < deadline:
             assert self.proc.poll() is None, self.stderr()
             self.nodes.update(children_of(self.proc.pid))
-            if len(self.nodes) == len(NODES) and self.output.exists() and \
+            if len(self.nodes) == self.expected_nodes and self.output.exists() and \
                     self.output.stat().st_size > FIRST_CHUNK_BYTES:
                 return
             time.sleep(0.05)
@@ -127,8 +131,8 @@ class Run:
 
 
 @pytest.fixture
-def run(tmp_path):
-    r = Run(tmp_path)
+def run(tmp_path, request):
+    r = Run(tmp_path, single_process=getattr(request, 'param', '') == 'single-process')
     try:
         yield r
     finally:
@@ -157,6 +161,7 @@ def assert_recording(path: Path, complete: bool, at_least: int) -> np.ndarray:
         return js.t
 
 
+@pytest.mark.parametrize('run', ['separate-processes', 'single-process'], indirect=True)
 @pytest.mark.parametrize('sig, code', [(signal.SIGINT, 130), (signal.SIGTERM, 143)],
                          ids=['SIGINT', 'SIGTERM'])
 def test_interrupt_stops_every_process_and_finalises_the_recording(run, tmp_path, sig, code):
@@ -164,7 +169,8 @@ def test_interrupt_stops_every_process_and_finalises_the_recording(run, tmp_path
     on_disk = run.snapshot_count(tmp_path)
     run.proc.send_signal(sig)
     exit_code, took = run.wait_exit(5.0)
-    print(f'{sig.name}: fes-sim run ended {took:.2f} s after the signal')
+    mode = '--single-process' if run.expected_nodes == 0 else 'separate processes'
+    print(f'{sig.name} ({mode}): fes-sim run ended {took:.2f} s after the signal')
     assert exit_code == code, run.stderr()
     assert 'Traceback' not in run.stderr(), run.stderr()
     assert_none_left(run)
@@ -211,5 +217,21 @@ def test_killed_launcher_takes_its_nodes_with_it(run, tmp_path):
     while any(running(p) for p in run.nodes.values()) and time.monotonic() - start < 5.0:
         time.sleep(0.02)
     print(f'SIGKILL fes-sim run: its nodes ended {time.monotonic() - start:.2f} s after the kill')
+    assert_none_left(run)
+    assert_recording(run.output, complete=True, at_least=on_disk)
+
+
+def test_hung_participant_ends_the_run_after_the_timeout(run, tmp_path):
+    """A node that stops answering (SIGSTOP) is named by the coordinator after --timeout (2 s)."""
+    run.wait_until_recording()
+    on_disk = run.snapshot_count(tmp_path)
+    os.kill(run.nodes['body'], signal.SIGSTOP)
+    exit_code, took = run.wait_exit(4.0)
+    print(f'SIGSTOP body: fes-sim run ended {took:.2f} s after the stop')
+    err = run.stderr()
+    assert exit_code == 1, err
+    assert "error: node 'body': stopped answering" in err
+    assert took >= 2.0           # not before the timeout
+    assert 'Traceback' not in err, err
     assert_none_left(run)
     assert_recording(run.output, complete=True, at_least=on_disk)
