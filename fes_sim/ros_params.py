@@ -88,7 +88,8 @@ def layout(scenario: Scenario, *, muscle_nodes: int = 1, controller: bool = Fals
                               {'lockstep': external.mode == ControlMode.LOCKSTEP}))
     if recorder is not None:
         # The nodes whose published counts the recorder checks its file against.
-        reporters = [p for p in participants] + [COORDINATOR]
+        reporters = [p for p in participants] + [COORDINATOR] + \
+            ([external.source] if controller else [])
         participants.append(RECORDER)
         specs.append(NodeSpec(RECORDER, 'fes_sim.nodes.recorder', 'recorder',
                               {'output': str(recorder), 'reporters': reporters,

@@ -19,7 +19,7 @@ joint state passes that time, to see the stale-command timeout at work.
 import sys
 from typing import Any, Optional
 
-from fes_sim_msgs.msg import StepPermit, Stimulation
+from fes_sim_msgs.msg import StepAck, StepPermit, Stimulation
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
@@ -29,8 +29,9 @@ from sensor_msgs.msg import JointState
 from fes_sim.control import PidGains, PidStimulation, PidStimulationConfig
 from fes_sim.external import ControlMode
 from fes_sim.lockstep import NS_PER_S
-from fes_sim.nodes._common import (CONTROL_QOS, declare, declare_scenario, exit_process, init_ros,
-                                   LOCKSTEP_QOS, spin_until_finished, TOPIC_JOINT_STATES,
+from fes_sim.nodes._common import (CONTROL_QOS, CountingPublisher, declare, declare_scenario,
+                                   done_report, exit_process, init_ros, LOCKSTEP_QOS,
+                                   spin_until_finished, TOPIC_ACK, TOPIC_JOINT_STATES,
                                    TOPIC_PERMIT, TOPIC_STIMULATION)
 
 
@@ -82,7 +83,13 @@ class ControllerNode(Node):
         self._latest: Optional[tuple[int, float]] = None
         self._msg = Stimulation()
         self._msg.header.frame_id = self.get_name()
-        self._pub = self.create_publisher(Stimulation, TOPIC_STIMULATION, LOCKSTEP_QOS)
+        self._pub = self.create_publisher(Stimulation, TOPIC_STIMULATION, LOCKSTEP_QOS,
+                                          publisher_class=CountingPublisher)
+        # Answers repeated for the start-up repeats of a joint state: not counted as
+        # published (the recorder keeps the first); the count goes out at the end.
+        self._repeats = 0
+        self._reported = False
+        self._ack_pub = self.create_publisher(StepAck, TOPIC_ACK, CONTROL_QOS)
         self.create_subscription(JointState, TOPIC_JOINT_STATES, self._on_joint_state,
                                  LOCKSTEP_QOS)
         self.create_subscription(StepPermit, TOPIC_PERMIT, self._on_permit, CONTROL_QOS)
@@ -116,6 +123,7 @@ class ControllerNode(Node):
     def _answer(self, stamp_ns: int, angle: float, stamp: Any) -> None:
         if self._last_ns is not None and stamp_ns == self._last_ns:
             self._pub.publish(self._msg)          # the same step again (start-up repeats)
+            self._repeats += 1
             return
         if self._last_ns is not None and stamp_ns < self._last_ns:
             self._pid.reset()                     # the simulation was reset
@@ -150,6 +158,15 @@ class ControllerNode(Node):
         self._send(stamp_ns, angle, stamp)
 
     def _on_permit(self, msg: StepPermit) -> None:
+        if msg.command == StepPermit.DONE and not self._reported:
+            # What this node published, for the recorder's check of its file.
+            self._reported = True
+            ack = StepAck(epoch=msg.epoch, step=msg.step, kind=StepAck.DONE,
+                          message=done_report({self._pub.topic_name:
+                                               self._pub.count - self._repeats}))
+            ack.header.frame_id = self.get_name()
+            ack.header.stamp = msg.header.stamp
+            self._ack_pub.publish(ack)
         if msg.command == StepPermit.DONE and self._exit_on_done:
             self.finished = True
         elif msg.command == StepPermit.RESET:

@@ -13,8 +13,8 @@ outpace the recording, and nothing is lost. When the coordinator ends the
 run, every publisher reports on ``fes/ack`` how many messages it sent per
 topic; the recorder waits (at most ``count_wait`` wall seconds) until it
 holds that many, stores the comparison as metadata ``message_counts``
-(:mod:`fes_sim.recording.provenance`), warns of any difference (exit code 1
-then) and finalises the file. Ctrl-C and SIGTERM finalise it too (without
+(:mod:`fes_sim.recording.provenance`), warns of any difference (``fes-sim
+run`` then exits with 1) and finalises the file. Ctrl-C and SIGTERM finalise it too (without
 the count check); a killed recorder leaves a file readable up to its last
 flushed chunk: chunks close every ``flush_interval`` s of simulated time, or
 at 768 KiB.
@@ -225,8 +225,8 @@ class RecorderNode(Participant):
         problems = describe_check(self.check)
         if not self._writer.closed:
             self._writer.add_metadata(COUNTS_METADATA, counts_record(self.check))
-        if self.check['status'] == 'mismatch':
-            self.exit_code = 1
+        # The recorder still exits 0 (as every participant that got DONE): fes-sim run
+        # reads the check from the file and fails the run on a mismatch.
         for line in problems:
             self.get_logger().warning(f'message counts: {line}')
         self._close()
