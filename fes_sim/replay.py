@@ -541,16 +541,11 @@ class Player:
 
 
 def _ros_replay(recording: Recording, plan: ReplayPlan, prog: str, delay_s: float,
-                quiet: bool) -> ReplayStats:
-    """Run a :class:`Player` in a context of its own; SIGINT and SIGTERM stop it cleanly."""
+                quiet: bool, stop: threading.Event) -> ReplayStats:
+    """Run a :class:`Player` in a context of its own until done or ``stop`` is set."""
     import rclpy
     from rclpy.executors import ExternalShutdownException
     from rclpy.signals import SignalHandlerOptions
-    stop = threading.Event()
-
-    def on_signal(signum: int, frame: Any) -> None:
-        stop.set()
-    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     context = rclpy.Context()
     player = None
     stats = ReplayStats(stopped=True)
@@ -567,9 +562,16 @@ def _ros_replay(recording: Recording, plan: ReplayPlan, prog: str, delay_s: floa
         if player is not None:
             player.destroy()
         rclpy.try_shutdown(context=context)
-        for signum, handler in previous.items():
-            signal.signal(signum, handler)
     return stats
+
+
+def _stop_on_signals() -> tuple[threading.Event, dict]:
+    """An Event that SIGINT and SIGTERM set, and the handlers they replace."""
+    stop = threading.Event()
+
+    def on_signal(signum: int, frame: Any) -> None:
+        stop.set()
+    return stop, {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
 
 
 def main_play(argv: Optional[Sequence[str]] = None) -> int:
@@ -606,12 +608,19 @@ def main_play(argv: Optional[Sequence[str]] = None) -> int:
                 print(f'{prog}: warning: {warning}', file=sys.stderr)
             pace = (f'{plan.rate:g}x real time, about {plan.wall_duration_s:.1f} s'
                     if plan.rate > 0 else 'as fast as possible')
-            if not args.quiet:
-                print(f'{prog}: {plan.path}: {plan.message_count} messages on '
-                      f'{len(plan.topics)} topics and /clock, {plan.duration_s:.2f} s '
-                      f'recorded, {pace}{" per pass" if plan.loop else ""}',
-                      file=sys.stderr, flush=True)
-            stats = _ros_replay(recording, plan, prog, args.delay, args.quiet)
+            # From here on (the plan line), SIGINT and SIGTERM stop the replay cleanly,
+            # also while rclpy is still being imported and set up.
+            stop, previous = _stop_on_signals()
+            try:
+                if not args.quiet:
+                    print(f'{prog}: {plan.path}: {plan.message_count} messages on '
+                          f'{len(plan.topics)} topics and /clock, {plan.duration_s:.2f} s '
+                          f'recorded, {pace}{" per pass" if plan.loop else ""}',
+                          file=sys.stderr, flush=True)
+                stats = _ros_replay(recording, plan, prog, args.delay, args.quiet, stop)
+            finally:
+                for signum, handler in previous.items():
+                    signal.signal(signum, handler)
     except ValueError as err:
         print(f'{prog}: error: {err}', file=sys.stderr)
         return 2

@@ -170,13 +170,23 @@ def test_loop_replays_again_until_stopped(sample, subscriber, player_context):
     try:
         thread.start()
         n = len(payloads['/stimulation'])
-        assert wait_for(lambda: len(received['/stimulation']) > 2 * n, TIMEOUT_S, executor)
+
+        def jumped_back() -> bool:
+            clock = received['/clock']
+            return any(clock[i] < clock[i - 1] for i in range(1, len(clock)))
+
+        def two_whole_passes() -> bool:
+            # On a loaded machine the very first message can go out before DDS has
+            # matched both ends: look for two consecutive whole passes anywhere.
+            got, twice = received['/stimulation'], 2 * payloads['/stimulation']
+            return any(got[i:i + 2 * n] == twice for i in range(len(got) - 2 * n + 1))
+        # Both, since the executor may take the /clock messages later than the others.
+        assert wait_for(lambda: two_whole_passes() and jumped_back(), TIMEOUT_S, executor)
         stop.set()
         thread.join(TIMEOUT_S)
         assert not thread.is_alive()
         stats = result['stats']
         assert stats.stopped and stats.passes >= 2
-        assert received['/stimulation'][:2 * n] == 2 * payloads['/stimulation']
         assert not received['/joint_states']
         clock = received['/clock']
         back = [i for i in range(1, len(clock)) if clock[i] < clock[i - 1]]
