@@ -178,8 +178,10 @@ def test_loop_replays_again_until_stopped(sample, subscriber, player_context):
         def two_whole_passes() -> bool:
             # On a loaded machine the very first message can go out before DDS has
             # matched both ends: look for two consecutive whole passes anywhere.
+            # More than two passes' worth: the second pass has ended (stats.passes >= 2).
             got, twice = received['/stimulation'], 2 * payloads['/stimulation']
-            return any(got[i:i + 2 * n] == twice for i in range(len(got) - 2 * n + 1))
+            return len(got) > 2 * n and any(got[i:i + 2 * n] == twice
+                                            for i in range(len(got) - 2 * n + 1))
         # Both, since the executor may take the /clock messages later than the others.
         assert wait_for(lambda: two_whole_passes() and jumped_back(), TIMEOUT_S, executor)
         stop.set()
