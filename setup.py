@@ -23,7 +23,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'fes-sim = fes_sim.cli:main',
+            'fes-sim = fes_sim.cli:console_main',
             # The co-simulation's nodes (`ros2 run fes_sim <name>`).
             'coordinator = fes_sim.nodes.coordinator:main',
             'stimulator = fes_sim.nodes.stimulator:main',

@@ -23,6 +23,7 @@ Exit codes: 0 success, 1 failure of the run, 2 bad usage or bad input.
 """
 
 import argparse
+import os
 from pathlib import Path
 import sys
 
@@ -301,5 +302,24 @@ def main(argv: 'list[str] | None' = None) -> int:
         return 130
 
 
+def console_main() -> None:
+    """The ``fes-sim`` executable and ``python -m fes_sim.cli``: :func:`main`, then exit.
+
+    After ``fes-sim run`` has stopped every node and waited for it, the process
+    ends without the interpreter's teardown of numba, Pinocchio and scipy
+    (0.3-1 s on these machines, more when loaded), so that a run that fails or
+    is interrupted returns promptly.
+    """
+    argv = sys.argv[1:]
+    code = main(argv)
+    if argv[:1] == ['run']:
+        try:
+            sys.stdout.flush()
+            sys.stderr.flush()
+        finally:
+            os._exit(code)
+    sys.exit(code)
+
+
 if __name__ == '__main__':
-    sys.exit(main())
+    console_main()

@@ -151,8 +151,23 @@ def _watch(children: Mapping[str, subprocess.Popen]) -> int:
                 print(f'fes-sim run: error: node {COORDINATOR!r} ended ({describe_exit(code)})',
                       file=sys.stderr, flush=True)
                 return 1
+            if code != 0:
+                _report_stopped(children)
             return code
         time.sleep(_POLL_S)
+
+
+def _report_stopped(children: Mapping[str, subprocess.Popen]) -> None:
+    """Name the nodes stopped by a signal (SIGSTOP, Ctrl-Z): a stopped node can hold
+    a DDS shared-memory lock that blocks others too, which then look silent as well."""
+    for name, child in children.items():
+        try:
+            stat = Path(f'/proc/{child.pid}/stat').read_text()
+        except OSError:
+            continue
+        if stat.rsplit(')', 1)[-1].split()[0] in ('T', 't'):
+            print(f'fes-sim run: node {name!r} was stopped by a signal (SIGSTOP?)',
+                  file=sys.stderr, flush=True)
 
 
 def _stop_all(children: Mapping[str, subprocess.Popen], settle: bool) -> None:

@@ -482,8 +482,11 @@ class CoordinatorCore:
     the slowest participant permits go (pipelining). realtime_factor: 0 = as
     fast as possible, R > 0 = simulated time advances at most R times wall
     time. timeout_s: a permitted participant that publishes nothing new for
-    this long (wall) has stopped answering. All times ``now`` are wall
-    seconds (time.monotonic()).
+    this long (wall) has stopped answering; the run fails naming the
+    participant not heard from at all for that long, the earliest to fall
+    silent (participants repeat their latest acknowledgement while they
+    wait), else the slowest. All
+    times ``now`` are wall seconds (time.monotonic()).
     """
 
     def __init__(self, participants: Sequence[str], n_steps: int, *, external: Sequence[str] = (),
@@ -519,6 +522,7 @@ class CoordinatorCore:
         self.permit = 0
         self._pause_limit = 0 if self.paused else None
         self._last_change = {n: now for n in self.names}
+        self._last_heard = {n: now for n in self.names}
         self._phase_since = now
         self.run_started: Optional[float] = None
         self._sim_ref = 0.0
@@ -530,6 +534,7 @@ class CoordinatorCore:
         old = self.progress.get(name)
         if old is None:
             return False
+        self._last_heard[name] = now
         if k == 0:
             self.progress[name] = 0
             if name in self.external and self.phase == Phase.STARTING:
@@ -601,6 +606,7 @@ class CoordinatorCore:
                 for n in self.names:
                     self.progress[n] = max(self.progress[n], 0)
                     self._last_change[n] = now
+                    self._last_heard[n] = now
                 self._rebase(now)
             elif now - self._phase_since > self.startup_timeout_s:
                 missing = self.missing()
@@ -633,7 +639,13 @@ class CoordinatorCore:
         stalled = [n for n in self.names if self.progress[n] < self.permit
                    and now - self._last_change[n] > self.timeout_s]
         if stalled:
-            first = min(stalled, key=lambda n: self.progress[n])
+            # Who waits for whom is not known here: a participant that has sent
+            # nothing at all is the one that stopped, the others wait for it (of
+            # several silent ones, the first to fall silent).
+            silent = [n for n in self.names if n not in self.external
+                      and now - self._last_heard[n] > self.timeout_s]
+            first = (min(silent, key=lambda n: (self._last_heard[n], self.progress[n]))
+                     if silent else min(stalled, key=lambda n: self.progress[n]))
             self.on_error(first, f'stopped answering: no output after t = '
                           f'{self.progress[first] * dt:.6g} s for {self.timeout_s:g} s '
                           f'(permitted up to t = {self.permit * dt:.6g} s)')

@@ -63,6 +63,10 @@ START_RESEND_S = 0.1
 # Participants report their progress to the coordinator every this many steps,
 # and whenever they have used up their permit.
 PROGRESS_EVERY = 32
+# A participant that is running but has sent no acknowledgement for this long
+# (s, wall) repeats its latest one: waiting nodes stay heard, so that the
+# coordinator can tell a hung node from the nodes that wait for it.
+HEARTBEAT_S = 0.25
 
 
 def declare(node: Node, name: str, default: Any, description: str, *,
@@ -246,6 +250,7 @@ class Participant(Node):
         self._epoch = 0
         self._permit = 0
         self._acked = 0
+        self._last_ack_wall = 0.0
         self._failed = False
         self._done_requested = False
         self._counting: list[CountingPublisher] = []
@@ -299,6 +304,7 @@ class Participant(Node):
         ack.message = message
         self.stamp(ack.header, k)
         self._ack_pub.publish(ack)
+        self._last_ack_wall = wall_time()
 
     def _send_ready(self) -> None:
         if self.core.k != 0 or self._permit != 0 or self._failed:
@@ -320,6 +326,9 @@ class Participant(Node):
                     self._repeats[publisher.topic_name] = \
                         self._repeats.get(publisher.topic_name, 0) + publisher.count - count
             self._send_ready()
+        elif self._permit > 0 and not self.finished and not self._failed and \
+                wall_time() - self._last_ack_wall >= HEARTBEAT_S:
+            self.send_ack(StepAck.PROGRESS, self._acked)
 
     def _reset(self, epoch: int) -> None:
         self._epoch = epoch

@@ -226,11 +226,16 @@ def test_hung_participant_ends_the_run_after_the_timeout(run, tmp_path):
     run.wait_until_recording()
     on_disk = run.snapshot_count(tmp_path)
     os.kill(run.nodes['body'], signal.SIGSTOP)
-    exit_code, took = run.wait_exit(4.0)
+    exit_code, took = run.wait_exit(6.0)     # --timeout 2 s, then the stop of every node
     print(f'SIGSTOP body: fes-sim run ended {took:.2f} s after the stop')
     err = run.stderr()
     assert exit_code == 1, err
-    assert "error: node 'body': stopped answering" in err
+    problems = '\n'.join(line for line in err.splitlines() if '[INFO]' not in line)
+    # The coordinator names the node it stopped hearing from first; a stopped
+    # process may hold a DDS shared-memory lock that silences others too, so the
+    # launcher also names the node that is stopped.
+    assert 'stopped answering' in err, problems
+    assert "fes-sim run: node 'body' was stopped by a signal" in err, problems
     assert took >= 2.0           # not before the timeout
     assert 'Traceback' not in err, err
     assert_none_left(run)

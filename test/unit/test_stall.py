@@ -1,0 +1,64 @@
+"""Stall detection of the coordinator (docs/faults.md): the node that stopped is the one named."""
+
+from fes_sim.lockstep import CoordinatorCore, Phase
+
+DT = 1e-3
+NODES = ['stimulator', 'muscles', 'body', 'recorder']
+
+
+def running_core(now: float = 0.0) -> CoordinatorCore:
+    core = CoordinatorCore(NODES, 10_000, window=64, timeout_s=2.0, now=now)
+    for name in NODES:
+        core.on_ready(name, 0)
+        core.on_output(name, 0, now)
+    core.update(now, DT)
+    assert core.phase == Phase.RUNNING
+    return core
+
+
+def test_the_silent_node_is_named_not_the_slowest_waiting_one():
+    core = running_core()
+    # All reach step 64; then the body hangs at 70: the others wait for it, and
+    # the recorder's acknowledged progress (32) is even behind the body's (64).
+    for name in NODES:
+        core.on_output(name, 64, 0.1)
+    core.on_output('recorder', 32, 0.1)
+    core.update(0.1, DT)
+    t = 0.1
+    while core.phase == Phase.RUNNING and t < 5.0:
+        t += 0.25
+        for name in ('stimulator', 'muscles', 'recorder'):      # heartbeats
+            core.on_output(name, core.progress[name], t)
+        core.update(t, DT)
+    assert core.phase == Phase.FAILED
+    assert core.failure[0] == 'body'
+    assert 2.0 < t <= 2.6
+
+
+def test_when_every_node_fell_silent_at_once_the_slowest_is_named():
+    core = running_core()
+    core.on_output('stimulator', 64, 0.1)
+    core.on_output('muscles', 40, 0.1)
+    core.on_output('body', 39, 0.1)
+    core.on_output('recorder', 39, 0.1)
+    t = 0.1
+    while core.phase == Phase.RUNNING and t < 5.0:
+        t += 0.25
+        core.update(t, DT)
+    assert core.phase == Phase.FAILED and core.failure[0] == 'body'   # 39, before recorder
+
+
+def test_of_two_silent_nodes_the_first_to_fall_silent_is_named():
+    # A stopped process can block others that write to the same DDS shared
+    # memory: they fall silent too, but later.
+    core = running_core()
+    for name in NODES:
+        core.on_output(name, 64, 0.1)
+    core.on_output('muscles', 40, 0.1)
+    t = 0.1
+    while core.phase == Phase.RUNNING and t < 5.0:
+        t += 0.25
+        for name in ('stimulator', 'recorder') + (('muscles',) if t < 0.7 else ()):
+            core.on_output(name, core.progress[name], t)
+        core.update(t, DT)
+    assert core.phase == Phase.FAILED and core.failure[0] == 'body'
