@@ -4,8 +4,11 @@ Subscribes as raw CDR (no deserialization) to ``joint_states``,
 ``fes/muscle_states``, ``fes/stimulation``, ``/clock``, ``diagnostics`` and
 ``robot_description`` and writes each message with
 :class:`fes_sim.recording.McapWriter`; log time = publish time = the
-message's header stamp (simulated time; for ``/clock`` its value, for
-messages without a sim-time stamp the recorder's current simulated time).
+message's header stamp (simulated time; for ``/clock`` its value; for
+``robot_description``, published once before the run starts, t = 0; for
+``diagnostics`` whose stamp is not simulated time, and any other message
+without one, the recorder's current simulated time). So a run recorded
+twice gives the same log times, whatever the order of arrival.
 
 It is a lockstep participant: it reports progress to the coordinator only
 once it holds every output stamped up to that step, so the run can never
@@ -40,7 +43,7 @@ from std_msgs.msg import String
 from fes_sim.lockstep import header_of_cdr, NS_PER_S, RecorderCore, StepTime
 from fes_sim.nodes._common import (CONTROL_QOS, declare, declare_scenario, declare_strings,
                                    exit_process, init_ros, LATCHED_QOS, LOCKSTEP_QOS,
-                                   MuscleStatesReader, parse_done_report, Participant,
+                                   MAX_WINDOW, MuscleStatesReader, parse_done_report, Participant,
                                    spin_until_finished, TOPIC_ACK, TOPIC_CLOCK, TOPIC_DIAGNOSTICS,
                                    TOPIC_JOINT_STATES, TOPIC_MUSCLE_STATES,
                                    TOPIC_ROBOT_DESCRIPTION, TOPIC_STIMULATION, wall_time)
@@ -122,9 +125,9 @@ class RecorderNode(Participant):
             (TOPIC_STIMULATION, Stimulation, _LOCKSTEP_RECORDED_QOS, LOCKSTEP_QOS,
              self._on_stimulation),
             (TOPIC_CLOCK, Clock, CLOCK_RECORDED_QOS, LOCKSTEP_QOS, self._on_clock),
-            (TOPIC_DIAGNOSTICS, DiagnosticArray, QosProfile(), 10, self._on_unstamped),
+            (TOPIC_DIAGNOSTICS, DiagnosticArray, QosProfile(), 10, self._on_diagnostics),
             (TOPIC_ROBOT_DESCRIPTION, String, _LATCHED_RECORDED_QOS, LATCHED_QOS,
-             self._on_unstamped),
+             self._on_robot_description),
         )
         self._names: dict[str, str] = {}
         self._last_stamp: dict[tuple[str, str], int] = {}
@@ -194,6 +197,22 @@ class RecorderNode(Participant):
 
     def _on_unstamped(self, topic: str, data: bytes) -> None:
         self._write(topic, data, self.step_time.stamp_ns(self.core.k))
+
+    def _on_diagnostics(self, topic: str, data: bytes) -> None:
+        # The muscle nodes stamp their reports with their simulated time, at
+        # most a window ahead of the recorder; other stamps (wall clock) are not.
+        try:
+            sec, nanosec, _ = header_of_cdr(data)
+        except ValueError:
+            sec, nanosec = -1, 0
+        k = self.step_time.step_of(sec, nanosec)
+        if k is None or k > self.core.k + 2 * MAX_WINDOW:
+            self._on_unstamped(topic, data)
+        else:
+            self._write(topic, data, self.step_time.stamp_ns(k))
+
+    def _on_robot_description(self, topic: str, data: bytes) -> None:
+        self._write(topic, data, 0)
 
     def _on_ack(self, msg: StepAck) -> None:
         if msg.kind == StepAck.DONE:
