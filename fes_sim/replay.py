@@ -570,7 +570,9 @@ def _stop_on_signals() -> tuple[threading.Event, dict]:
     stop = threading.Event()
 
     def on_signal(signum: int, frame: Any) -> None:
-        stop.set()
+        # Not stop.set() here: the handler runs in the main thread, which may be
+        # inside stop.wait() holding the Event's (non-reentrant) lock: a deadlock.
+        threading.Thread(target=stop.set, daemon=True).start()
     return stop, {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
 
 
