@@ -68,6 +68,14 @@ class Layout:
             self.offsets[field] = len(_ENCAPSULATION_LE) + len(body)
             self.lengths[field] = n
             body.extend(b'\x00' * (8 * n))
+        # Every array's element count, read with one unpack (they sit between the arrays).
+        self._counts_at = self._count_offsets[0][0] if self._count_offsets else 0
+        count_format, position = '<', self._counts_at
+        for offset, _ in self._count_offsets:
+            count_format += f'{offset - position}xI' if offset > position else 'I'
+            position = offset + 4
+        self._counts = struct.Struct(count_format)
+        self._count_values = tuple(n for _, n in self._count_offsets)
         self.frame_id = frame_id
         self.names = tuple(names)
         self.template = bytearray(_ENCAPSULATION_LE + bytes(body))
@@ -108,10 +116,7 @@ class Layout:
                 np.frombuffer(static, dtype=np.uint8) & self._static_mask,
                 self._static_masked):
             return False
-        for offset, n in self._count_offsets:
-            if struct.unpack_from('<I', data, offset)[0] != n:
-                return False
-        return True
+        return self._counts.unpack_from(data, self._counts_at) == self._count_values
 
     def stamp_of(self, data: bytes) -> tuple[int, int]:
         """(sec, nanosec) of a matching message."""

@@ -138,10 +138,12 @@ class MuscleStatesReader:
 
     def read(self, data: bytes) -> tuple[str, int, int, Sequence[str], np.ndarray]:
         """(frame_id, sec, nanosec, names, force N) of one message; ValueError if malformed."""
+        # A known layout's bytes include its sender's frame_id: a match names the sender.
+        for layout in self._layouts.values():
+            if layout is not None and layout.matches(data):
+                sec, nanosec = layout.stamp_of(data)
+                return layout.frame_id, sec, nanosec, layout.names, layout.read(data, 'force')
         sec, nanosec, source = header_of_cdr(data)
-        layout = self._layouts.get(source)
-        if layout is not None and layout.matches(data):
-            return source, sec, nanosec, layout.names, layout.read(data, 'force')
         try:
             msg = deserialize_message(data, MuscleStates)
         except Exception as err:  # noqa: B902 (malformed bytes: whatever the deserializer raises)

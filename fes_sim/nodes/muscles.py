@@ -73,6 +73,8 @@ class MuscleNode(Participant):
                                           [('position', joints), ('velocity', joints),
                                            ('effort', joints)])
         self._lockstep_sources = frozenset(self.core.sources)
+        self._signals_of: Any = None
+        self._signals: list[tuple[np.ndarray, np.ndarray]] = []
         self._diagnostics = DiagnosticArray()
         self._guard_status = DiagnosticStatus(name=f'{self.get_name()}: stimulation guard',
                                               hardware_id=self.get_name())
@@ -92,8 +94,12 @@ class MuscleNode(Participant):
 
     def publish_output(self) -> None:
         muscles = self.core.muscles
-        for view, signal in self._views:
-            view[:] = getattr(muscles, signal)
+        if muscles is not self._signals_of:
+            # The set's signals are views it updates in place; a reset makes a new set.
+            self._signals_of = muscles
+            self._signals = [(view, getattr(muscles, signal)) for view, signal in self._views]
+        for view, signal in self._signals:
+            view[:] = signal
         if self._layout is not None:
             self._layout.set_stamp(*self.step_time.stamp(self.core.k))
             self._pub.publish(bytes(self._layout.template))
