@@ -184,9 +184,10 @@ class MuscleCore:
                 self.counts.add(late, source)
                 return late
         verdict = check(channels, pulse_width, intensity, frequency, self.limits)
-        # Sources repeat their t_0 output until the run starts (as often as the
-        # wall clock allows): count it once, so the counts are reproducible.
-        if not (k == 0 and self.k == 0 and self._horizon.get(source) == 0):
+        # Sources repeat their t_0 output until their first permit (as often as
+        # the wall clock allows; a repeat may come after these muscles started):
+        # count it once, so the counts are reproducible.
+        if not (k == 0 and self._horizon.get(source, -1) >= 0):
             self.counts.add(verdict, source)
         if source in self._stimulation:
             buffer = self._stimulation[source]

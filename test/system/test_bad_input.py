@@ -88,7 +88,10 @@ def _run_with_messages(tmp_path, scenario_path, duration, messages, subscribers=
     try:
         deadline = time.monotonic() + 60
         while pub.get_subscription_count() < subscribers:      # muscles and recorder
-            assert proc.poll() is None and time.monotonic() < deadline, 'run did not start'
+            if proc.poll() is not None:
+                raise AssertionError('the run ended before this node was discovered:\n'
+                                     + proc.stderr.read())
+            assert time.monotonic() < deadline, 'the run was not discovered in 60 s'
             time.sleep(0.05)
         for msg in messages:
             pub.publish(msg)
@@ -131,7 +134,7 @@ def test_row_17_bad_stimulation_into_a_free_running_run(tmp_path):
         _stimulation(bad, 0.0107, [h], [-1e-4], [0.05], [1000.0]),            # 2 clamped
         _stimulation(bad, 5000.0, [q], [400e-6], [0.08], [50.0]),             # valid, odd stamp
     ]
-    code, err, out = _run_with_messages(tmp_path, EXTERNAL, 1.0, messages)
+    code, err, out = _run_with_messages(tmp_path, EXTERNAL, 2.0, messages)
     assert code == 0, err
     assert 'Traceback' not in err
     assert "stimulation from 'bad_controller' rejected: pulse_width of 'right_quadriceps' " \
@@ -146,7 +149,7 @@ def test_row_17_bad_stimulation_into_a_free_running_run(tmp_path):
             counts['rejected_unknown_channel'], counts['rejected_duplicate_channel']) == \
         ('2', '1', '1', '1')
     assert counts['clamped_values'] == '2' and counts['accepted'] == '3'
-    assert len(joints) == 1001                          # the run went on to its end
+    assert len(joints) == 2001                          # the run went on to its end
     for name in ('u', 'alpha', 'k_c', 'f_c', 'eps_c', 'eps', 'length', 'force'):
         assert np.all(np.isfinite(muscles.signal(name))), name
     assert np.all(np.isfinite(joints.position)) and np.all(np.isfinite(joints.velocity))
@@ -156,7 +159,7 @@ def test_row_17_bad_stimulation_into_a_free_running_run(tmp_path):
 
 def test_row_18_lockstep_stamp_far_ahead_rejected_in_a_run(tmp_path):
     spoof = _stimulation('stimulator', 1000.0, ['right_quadriceps'], [500e-6], [0.1], [100.0])
-    code, err, out = _run_with_messages(tmp_path, SWING_UP, 0.5, [spoof])
+    code, err, out = _run_with_messages(tmp_path, SWING_UP, 2.0, [spoof])
     assert 'Traceback' not in err
     assert "rejected: stamp t = 1000 s of lockstep source 'stimulator' is more than 64 steps " \
            'ahead' in err
@@ -167,7 +170,7 @@ def test_row_18_lockstep_stamp_far_ahead_rejected_in_a_run(tmp_path):
         counts = last_guard_counts(rec)
         joints = rec.joint_states()
     assert counts['rejected_stamp_ahead'] == '1'
-    reference = engine.run(scenario.load(SWING_UP), duration_s=0.5)
+    reference = engine.run(scenario.load(SWING_UP), duration_s=2.0)
     assert np.array_equal(joints.position, reference.position)   # the run is untouched
 
 

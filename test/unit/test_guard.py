@@ -236,3 +236,5 @@ def test_initial_output_repeated_until_the_run_starts_is_counted_once():
     assert core.counts.accepted == 1
     step(core)
     assert setting(core, Q) == GOOD
+    core.put_stimulation('stimulator', 0, [Q], *([v] for v in GOOD))   # a late repeat
+    assert core.counts.accepted == 1
