@@ -12,6 +12,7 @@ to ``diagnostics``. Publishes ``fes_sim_msgs/MuscleStates`` stamped t_k+1
 on ``fes/muscle_states``.
 """
 
+import math
 import sys
 from typing import Any
 
@@ -30,7 +31,11 @@ from fes_sim.nodes._common import (declare, declare_scenario, declare_strings, e
                                    fixed_layout, float_buffer, init_ros, LOCKSTEP_QOS, MAX_WINDOW,
                                    MUSCLE_FIELDS, Participant, spin_until_finished,
                                    TOPIC_DIAGNOSTICS, TOPIC_JOINT_STATES, TOPIC_MUSCLE_STATES,
-                                   TOPIC_STIMULATION)
+                                   TOPIC_STIMULATION, wall_time)
+
+
+# Guard problems of one kind are logged at most once per this long (s, wall).
+GUARD_LOG_S = 1.0
 
 
 class MuscleNode(Participant):
@@ -80,6 +85,8 @@ class MuscleNode(Participant):
                                               hardware_id=self.get_name())
         self._diagnostics.status = [self._guard_status]
         self._stale = 0
+        self._guard_logged: dict[str, float] = {}    # kind of problem -> wall time logged
+        self._guard_unlogged: dict[str, int] = {}
         self._last_stale = ''
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, 10)
         self._pub = self.create_publisher(MuscleStates, TOPIC_MUSCLE_STATES, LOCKSTEP_QOS)
@@ -167,12 +174,22 @@ class MuscleNode(Participant):
             self.inputs_changed()
 
     def _report_guard(self, source: str, verdict: Any) -> None:
-        logger = self.get_logger()
-        if verdict.accepted:
-            for line in verdict.clamped:
-                logger.warning(f'stimulation from {source!r}: {line}')
+        # One line per kind of problem and GUARD_LOG_S at most (a controller
+        # sending NaN at 1 kHz must not flood the log); diagnostics count every one.
+        kind = verdict.rejection.value if verdict.rejection is not None else 'clamped'
+        now = wall_time()
+        if now - self._guard_logged.get(kind, -math.inf) >= GUARD_LOG_S:
+            self._guard_logged[kind] = now
+            unlogged = self._guard_unlogged.pop(kind, 0)
+            also = f' ({unlogged} more like it since the last line)' if unlogged else ''
+            logger = self.get_logger()
+            if verdict.accepted:
+                for line in verdict.clamped:
+                    logger.warning(f'stimulation from {source!r}: {line}{also}')
+            else:
+                logger.error(f'stimulation from {source!r} rejected: {verdict.reason}{also}')
         else:
-            logger.error(f'stimulation from {source!r} rejected: {verdict.reason}')
+            self._guard_unlogged[kind] = self._guard_unlogged.get(kind, 0) + 1
         self._publish_diagnostics()
 
     def _publish_diagnostics(self) -> None:

@@ -133,7 +133,7 @@ def test_row_17_bad_stimulation_into_a_free_running_run(tmp_path):
         _stimulation(bad, 0.0106, [], [], [], []),                            # empty
         _stimulation(bad, 0.0107, [h], [-1e-4], [0.05], [1000.0]),            # 2 clamped
         _stimulation(bad, 5000.0, [q], [400e-6], [0.08], [50.0]),             # valid, odd stamp
-    ]
+    ] + [_stimulation(bad, 0.02 + 1e-4 * j, [h], [nan], [0.05], [40.0]) for j in range(50)]
     code, err, out = _run_with_messages(tmp_path, EXTERNAL, 2.0, messages)
     assert code == 0, err
     assert 'Traceback' not in err
@@ -144,10 +144,12 @@ def test_row_17_bad_stimulation_into_a_free_running_run(tmp_path):
         counts = last_guard_counts(rec)
         joints = rec.joint_states()
         muscles = rec.muscle_states()
-    assert counts['rejected'] == '5'
+    assert counts['rejected'] == '55'
     assert (counts['rejected_non_finite'], counts['rejected_length_mismatch'],
             counts['rejected_unknown_channel'], counts['rejected_duplicate_channel']) == \
-        ('2', '1', '1', '1')
+        ('52', '1', '1', '1')
+    # A flood is counted whole but logged once per kind and second.
+    assert err.count('rejected: pulse_width of') + err.count('rejected: intensity of') <= 3
     assert counts['clamped_values'] == '2' and counts['accepted'] == '3'
     assert len(joints) == 2001                          # the run went on to its end
     for name in ('u', 'alpha', 'k_c', 'f_c', 'eps_c', 'eps', 'length', 'force'):
