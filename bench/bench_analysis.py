@@ -29,46 +29,54 @@ RATE_HZ = 1000
 
 
 def generate(path: Path, minutes: float) -> int:
-    """Write the synthetic recording to ``path``; return its message count."""
+    """Write the synthetic recording to ``path``; return its message count.
+
+    Messages are filled into preallocated CDR layouts (fes_sim.cdr, checked
+    once against rclpy.serialization.serialize_message, as the nodes publish
+    them), with the signals computed a block of steps at a time.
+    """
     from fes_sim_msgs.msg import MuscleStates
-    from rclpy.serialization import serialize_message
     from sensor_msgs.msg import JointState
 
     from fes_sim.body.urdf import JOINT_NAMES
+    from fes_sim.nodes._common import fixed_layout, MUSCLE_FIELDS
     from fes_sim.recording import McapWriter
 
     n = int(round(minutes * 60 * RATE_HZ))
-    joint_state = JointState()
-    joint_state.name = list(JOINT_NAMES)
-    muscle_states = MuscleStates()
-    muscle_states.name = list(MUSCLES)
-    phase_j = np.linspace(0.0, np.pi, len(JOINT_NAMES))
-    phase_m = np.linspace(0.0, np.pi, len(MUSCLES))
+    nj, nm = len(JOINT_NAMES), len(MUSCLES)
+    joints = fixed_layout(JointState, '', JOINT_NAMES,
+                          [('position', nj), ('velocity', nj), ('effort', nj)])
+    muscles = fixed_layout(MuscleStates, '', MUSCLES, [(f, nm) for f in MUSCLE_FIELDS])
+    if joints is None or muscles is None:
+        raise RuntimeError('bench_analysis: CDR layout differs from the serializer')
+    joint_views = [joints.view(f) for f in ('position', 'velocity', 'effort')]
+    muscle_views = [muscles.view(f) for f in MUSCLE_FIELDS]
+    phase_j = np.linspace(0.0, np.pi, nj)
+    phase_m = np.linspace(0.0, np.pi, nm)
+    block = 10000
     with McapWriter(path) as writer:
         writer.add_topic('/joint_states', 'sensor_msgs/msg/JointState')
         writer.add_topic('/muscle_states', 'fes_sim_msgs/msg/MuscleStates')
-        for k in range(n):
-            t_ns = k * 1_000_000
-            t = k / RATE_HZ
-            sec, nanosec = divmod(t_ns, 1_000_000_000)
+        for first in range(0, n, block):
+            t = (np.arange(first, min(n, first + block)) / RATE_HZ)[:, None]
             s = np.sin(2.0 * np.pi * 0.8 * t + phase_j)
-            joint_state.header.stamp.sec = sec
-            joint_state.header.stamp.nanosec = nanosec
-            joint_state.position = 0.5 * s
-            joint_state.velocity = 2.5 * np.cos(2.0 * np.pi * 0.8 * t + phase_j)
-            joint_state.effort = 20.0 * s * s
-            writer.write('/joint_states', serialize_message(joint_state), t_ns)
+            joint_values = (0.5 * s, 2.5 * np.cos(2.0 * np.pi * 0.8 * t + phase_j),
+                            20.0 * s * s)
             m = 0.5 + 0.5 * np.sin(2.0 * np.pi * 2.0 * t + phase_m)
-            muscle_states.header.stamp = joint_state.header.stamp
-            muscle_states.u = 100.0 * m - 10.0
-            muscle_states.alpha = m
-            muscle_states.k_c = 1e4 * m
-            muscle_states.f_c = 500.0 * m
-            muscle_states.eps_c = 0.05 * m
-            muscle_states.eps = 0.01 * m
-            muscle_states.length = 0.492 + 0.005 * m
-            muscle_states.force = 500.0 * m
-            writer.write('/muscle_states', serialize_message(muscle_states), t_ns)
+            muscle_values = (100.0 * m - 10.0, m, 1e4 * m, 500.0 * m, 0.05 * m, 0.01 * m,
+                             0.492 + 0.005 * m, 500.0 * m)
+            for row in range(t.shape[0]):
+                k = first + row
+                t_ns = k * 1_000_000
+                stamp = divmod(t_ns, 1_000_000_000)
+                joints.set_stamp(*stamp)
+                for view, values in zip(joint_views, joint_values):
+                    view[:] = values[row]
+                writer.write('/joint_states', bytes(joints.template), t_ns)
+                muscles.set_stamp(*stamp)
+                for view, values in zip(muscle_views, muscle_values):
+                    view[:] = values[row]
+                writer.write('/muscle_states', bytes(muscles.template), t_ns)
         return writer.message_count
 
 
@@ -130,6 +138,42 @@ def timed(function, path: Path, repeats: int) -> tuple[float, dict]:
     return statistics.median(times), result
 
 
+def measure(minutes: float = 10.0, repeats: int = 5, ros2_repeats: int = 3,
+            path: 'Path | None' = None, keep: bool = False, say=print) -> dict:
+    """Load times (s) of fes_sim's reader and of mcap_ros2's decoder on one recording."""
+    tmp = None
+    if path is None:
+        tmp = tempfile.TemporaryDirectory(prefix='bench_analysis_')
+        path = Path(tmp.name) / 'synthetic.mcap'
+    try:
+        if not path.exists():
+            start = time.perf_counter()
+            count = generate(path, minutes)
+            say(f'generated {path}: {count} messages, {path.stat().st_size / 1e6:.1f} MB, '
+                f'in {time.perf_counter() - start:.1f} s')
+        else:
+            say(f'using {path} ({path.stat().st_size / 1e6:.1f} MB)')
+        ours, ours_result = timed(load_fes_sim, path, repeats)
+        say(f'fes_sim.recording reader : {ours:8.3f} s (median of {repeats})')
+        theirs, theirs_result = timed(load_mcap_ros2, path, ros2_repeats)
+        say(f'mcap_ros2 decoder        : {theirs:8.3f} s (median of {ros2_repeats})')
+        for key, value in theirs_result.items():
+            if not np.array_equal(value, ours_result[key]):
+                raise RuntimeError(f'bench_analysis: the readers differ in {key}')
+        n = ours_result['position'].shape[0] + ours_result['k_c'].shape[0]
+        say(f'same arrays; {n} messages; ratio {theirs / ours:.1f}x '
+            f'({n / ours / 1e6:.2f} M msg/s against {n / theirs / 1e6:.3f} M msg/s)')
+        return {'minutes': minutes, 'messages': n, 'size_mb': path.stat().st_size / 1e6,
+                'fes_sim_s': ours, 'mcap_ros2_s': theirs, 'ratio': theirs / ours}
+    finally:
+        if tmp is not None and keep:
+            kept = Path.cwd() / 'bench_analysis.mcap'
+            path.replace(kept)
+            say(f'kept {kept}')
+        if tmp is not None:
+            tmp.cleanup()
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--minutes', type=float, default=10.0,
@@ -141,39 +185,11 @@ def main() -> int:
                         help='use (or, if missing, create) this recording')
     parser.add_argument('--keep', action='store_true', help='keep the generated recording')
     args = parser.parse_args()
-
-    tmp = None
-    if args.file is None:
-        tmp = tempfile.TemporaryDirectory(prefix='bench_analysis_')
-        path = Path(tmp.name) / 'synthetic.mcap'
-    else:
-        path = args.file
     try:
-        if not path.exists():
-            start = time.perf_counter()
-            count = generate(path, args.minutes)
-            print(f'generated {path}: {count} messages, {path.stat().st_size / 1e6:.1f} MB, '
-                  f'in {time.perf_counter() - start:.1f} s')
-        else:
-            print(f'using {path} ({path.stat().st_size / 1e6:.1f} MB)')
-        ours, ours_result = timed(load_fes_sim, path, args.repeats)
-        print(f'fes_sim.recording reader : {ours:8.3f} s (median of {args.repeats})')
-        theirs, theirs_result = timed(load_mcap_ros2, path, args.ros2_repeats)
-        print(f'mcap_ros2 decoder        : {theirs:8.3f} s (median of {args.ros2_repeats})')
-        for key, value in theirs_result.items():
-            if not np.array_equal(value, ours_result[key]):
-                print(f'MISMATCH in {key}', file=sys.stderr)
-                return 1
-        n = ours_result['position'].shape[0] + ours_result['k_c'].shape[0]
-        print(f'same arrays; {n} messages; ratio {theirs / ours:.1f}x '
-              f'({n / ours / 1e6:.2f} M msg/s against {n / theirs / 1e6:.3f} M msg/s)')
-    finally:
-        if tmp is not None and args.keep:
-            kept = Path.cwd() / 'bench_analysis.mcap'
-            path.replace(kept)
-            print(f'kept {kept}')
-        if tmp is not None:
-            tmp.cleanup()
+        measure(args.minutes, args.repeats, args.ros2_repeats, args.file, args.keep)
+    except RuntimeError as err:
+        print(err, file=sys.stderr)
+        return 1
     return 0
 
 

@@ -53,34 +53,43 @@ def time_geometry(body: Body, geometry: MuscleGeometry, steps: int, repeats: int
     return statistics.median(costs)
 
 
+def measure(repeats: int = 7, steps: int = 20000, say=print) -> dict:
+    """us per call and real-time factor of each body case and of the muscle geometry."""
+    cases = [
+        ('right knee, RK4 (seed swing up)', BodyConfig(), steps),
+        ('both knees, RK4', BodyConfig(free_joints=('right_knee', 'left_knee')), steps),
+        ('right knee, semi-implicit Euler',
+         BodyConfig(integrator='semi_implicit_euler'), steps),
+        ('right knee, RK4 via pinocchio.aba', BodyConfig(hinge_fast_path=False),
+         steps // 10),
+        ('right hip + knee, RK4 via pinocchio.aba',
+         BodyConfig(free_joints=('right_hip_flexion', 'right_knee')), steps // 10),
+        ('right knee, free-flyer base, RK4 via pinocchio.aba',
+         BodyConfig(free_flyer=True), steps // 10),
+    ]
+    figures = {}
+    say(f'{"case":55s} {"us/step":>9s} {"x real time":>12s}')
+    for label, config, n in cases:
+        body = Body(config)
+        cost = time_body(body, n, repeats)
+        say(f'{label:55s} {cost:9.2f} {1e3 / cost:12.1f}')
+        figures[label] = {'us_per_step': cost, 'rtf': 1e3 / cost}
+    body = Body(BodyConfig())
+    geometry = MuscleGeometry.from_yaml(CONFIG)
+    for label, bound in (('geometry bound to the body (for_body)', True),
+                         ('geometry over all 36 joints', False)):
+        cost = time_geometry(body, geometry, steps, repeats, bound)
+        say(f'{label + ": eps, deps, torques":55s} {cost:9.2f} {1e3 / cost:12.1f}')
+        figures[label + ': eps, deps, torques'] = {'us_per_step': cost, 'rtf': 1e3 / cost}
+    return figures
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument('--repeats', type=int, default=7)
     parser.add_argument('--steps', type=int, default=20000)
     args = parser.parse_args()
-    cases = [
-        ('right knee, RK4 (seed swing up)', BodyConfig(), args.steps),
-        ('both knees, RK4', BodyConfig(free_joints=('right_knee', 'left_knee')), args.steps),
-        ('right knee, semi-implicit Euler',
-         BodyConfig(integrator='semi_implicit_euler'), args.steps),
-        ('right knee, RK4 via pinocchio.aba', BodyConfig(hinge_fast_path=False),
-         args.steps // 10),
-        ('right hip + knee, RK4 via pinocchio.aba',
-         BodyConfig(free_joints=('right_hip_flexion', 'right_knee')), args.steps // 10),
-        ('right knee, free-flyer base, RK4 via pinocchio.aba',
-         BodyConfig(free_flyer=True), args.steps // 10),
-    ]
-    print(f'{"case":55s} {"us/step":>9s} {"x real time":>12s}')
-    for label, config, steps in cases:
-        body = Body(config)
-        cost = time_body(body, steps, args.repeats)
-        print(f'{label:55s} {cost:9.2f} {1e3 / cost:12.1f}')
-    body = Body(BodyConfig())
-    geometry = MuscleGeometry.from_yaml(CONFIG)
-    for label, bound in (('geometry bound to the body (for_body)', True),
-                         ('geometry over all 36 joints', False)):
-        cost = time_geometry(body, geometry, args.steps, args.repeats, bound)
-        print(f'{label + ": eps, deps, torques":55s} {cost:9.2f} {1e3 / cost:12.1f}')
+    measure(args.repeats, args.steps)
 
 
 if __name__ == '__main__':

@@ -58,31 +58,38 @@ def time_steps(n: int, steps: int, repeats: int) -> tuple[float, float]:
     return float(np.median(wrapped)), float(np.median(bare))
 
 
-def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--json', help='write the figures to this JSON file')
-    parser.add_argument('--interpreted-only', action='store_true', help=argparse.SUPPRESS)
-    args = parser.parse_args()
+def measure(say=print) -> dict:
+    """Compiled and interpreted step costs (us) for 4, 16 and 64 muscles, with the targets."""
     sizes = (4, 16, 64)
-    if args.interpreted_only:
-        print(json.dumps({n: time_steps(n, 20, 3)[0] for n in sizes}))
-        return 0
     env = dict(os.environ, NUMBA_DISABLE_JIT='1')
     interp = subprocess.run([sys.executable, __file__, '--interpreted-only'], env=env,
                             capture_output=True, text=True, check=True)
-    interpreted = {int(k): v for k, v in json.loads(interp.stdout.strip().splitlines()[-1]).items()}
-    print('muscle exchange step (1 ms), median of 7 repeats of 2000 steps')
-    print(f'{"muscles":>8} {"step us":>9} {"kernel us":>10} {"interp. us":>11} '
-          f'{"speed-up":>9} {"target us":>10} {"ok":>4}')
+    last_line = interp.stdout.strip().splitlines()[-1]
+    interpreted = {int(k): v for k, v in json.loads(last_line).items()}
+    say('muscle exchange step (1 ms), median of 7 repeats of 2000 steps')
+    say(f'{"muscles":>8} {"step us":>9} {"kernel us":>10} {"interp. us":>11} '
+        f'{"speed-up":>9} {"target us":>10} {"ok":>4}')
     figures = {}
     for n in sizes:
         wrapped, bare = time_steps(n, 2000, 7)
         target = TARGETS_US.get(n)
         ok = '' if target is None else ('yes' if wrapped <= target else 'NO')
-        print(f'{n:>8} {wrapped:>9.2f} {bare:>10.2f} {interpreted[n]:>11.0f} '
-              f'{interpreted[n] / wrapped:>8.0f}x {target or "-":>10} {ok:>4}')
+        say(f'{n:>8} {wrapped:>9.2f} {bare:>10.2f} {interpreted[n]:>11.0f} '
+            f'{interpreted[n] / wrapped:>8.0f}x {target or "-":>10} {ok:>4}')
         figures[n] = {'step_us': wrapped, 'kernel_us': bare, 'interpreted_us': interpreted[n],
                       'target_us': target}
+    return figures
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--json', help='write the figures to this JSON file')
+    parser.add_argument('--interpreted-only', action='store_true', help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.interpreted_only:
+        print(json.dumps({n: time_steps(n, 20, 3)[0] for n in (4, 16, 64)}))
+        return 0
+    figures = measure()
     if args.json:
         with open(args.json, 'w') as out:
             json.dump({'muscle_step': figures}, out, indent=2)

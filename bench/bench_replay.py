@@ -153,6 +153,47 @@ def replay(path: Path, rate: float, seconds: float = 0.0) -> tuple:
     return stats.messages + stats.ticks, stats.messages, wall, lags, received
 
 
+def measure(seconds: float = 60.0, paced_seconds: float = 10.0, paced_rate: float = 1.0,
+            say=print) -> dict:
+    """Reading and replay figures of one synthetic recording (module docstring)."""
+    figures: dict = {'seconds': seconds}
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / 'run.mcap'
+        n = generate(path, seconds)
+        say(f'{path.stat().st_size / 1e6:.1f} MB, {n} messages, {seconds:g} s at 1 kHz')
+        n1, wall1, peak1 = measured(read_streaming, path)
+        n2, wall2, peak2 = measured(read_all, path)
+        assert n1 == n2 == n
+        say(f'read in log-time order: iter_raw_messages {wall1:.2f} s '
+            f'({n / wall1 / 1e3:.0f}k msg/s), peak {peak1 / 1e6:.1f} MB; raw_messages + '
+            f'merge {wall2:.2f} s, peak {peak2 / 1e6:.1f} MB: memory ratio '
+            f'{peak2 / peak1:.0f}x, time ratio {wall2 / wall1:.2f}')
+        figures['read'] = {'messages': n, 'streaming_s': wall1, 'streaming_peak_mb': peak1 / 1e6,
+                           'all_s': wall2, 'all_peak_mb': peak2 / 1e6,
+                           'memory_ratio': peak2 / peak1, 'time_ratio': wall2 / wall1}
+        events, messages, wall, _, received = replay(path, 0.0)
+        say(f'rate 0: {events} events ({messages} messages + /clock) in {wall:.2f} s, '
+            f'{events / wall / 1e3:.1f}k events/s, {seconds / wall:.1f}x real time; '
+            f'subscriber got {received[0]} of {messages} messages, {received[1]} of '
+            f'{events - messages} ticks')
+        figures['rate_0'] = {'events': events, 'wall_s': wall, 'events_per_s': events / wall,
+                             'rtf': seconds / wall, 'received': received[0],
+                             'messages': messages}
+        events, messages, wall, lags, received = replay(path, paced_rate, paced_seconds)
+        lags_ms = sorted(lag * 1e3 for lag in lags)
+        p99 = lags_ms[int(0.99 * (len(lags_ms) - 1))]
+        say(f'rate {paced_rate:g}: {paced_seconds:g} s in {wall:.3f} s wall; '
+            f'late by median {statistics.median(lags_ms):.3f} ms, p99 '
+            f'{p99:.3f} ms, max {lags_ms[-1]:.3f} ms; '
+            f'subscriber got {received[0]} of {messages} messages, {received[1]} of '
+            f'{events - messages} ticks')
+        figures['paced'] = {'rate': paced_rate, 'seconds': paced_seconds, 'wall_s': wall,
+                            'late_median_ms': statistics.median(lags_ms), 'late_p99_ms': p99,
+                            'late_max_ms': lags_ms[-1], 'received': received[0],
+                            'messages': messages}
+    return figures
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--seconds', type=float, default=60.0, help='simulated s to record')
@@ -160,29 +201,7 @@ def main() -> int:
                         help='s of the recording to replay paced')
     parser.add_argument('--paced-rate', type=float, default=1.0, help='rate of the paced replay')
     args = parser.parse_args()
-    with tempfile.TemporaryDirectory() as tmp:
-        path = Path(tmp) / 'run.mcap'
-        n = generate(path, args.seconds)
-        print(f'{path.stat().st_size / 1e6:.1f} MB, {n} messages, {args.seconds:g} s at 1 kHz')
-        n1, wall1, peak1 = measured(read_streaming, path)
-        n2, wall2, peak2 = measured(read_all, path)
-        assert n1 == n2 == n
-        print(f'read in log-time order: iter_raw_messages {wall1:.2f} s '
-              f'({n / wall1 / 1e3:.0f}k msg/s), peak {peak1 / 1e6:.1f} MB; raw_messages + '
-              f'merge {wall2:.2f} s, peak {peak2 / 1e6:.1f} MB: memory ratio '
-              f'{peak2 / peak1:.0f}x, time ratio {wall2 / wall1:.2f}')
-        events, messages, wall, _, received = replay(path, 0.0)
-        print(f'rate 0: {events} events ({messages} messages + /clock) in {wall:.2f} s, '
-              f'{events / wall / 1e3:.1f}k events/s, {args.seconds / wall:.1f}x real time; '
-              f'subscriber got {received[0]} of {messages} messages, {received[1]} of '
-              f'{events - messages} ticks')
-        events, messages, wall, lags, received = replay(path, args.paced_rate, args.paced_seconds)
-        lags_ms = sorted(lag * 1e3 for lag in lags)
-        print(f'rate {args.paced_rate:g}: {args.paced_seconds:g} s in {wall:.3f} s wall; '
-              f'late by median {statistics.median(lags_ms):.3f} ms, p99 '
-              f'{lags_ms[int(0.99 * (len(lags_ms) - 1))]:.3f} ms, max {lags_ms[-1]:.3f} ms; '
-              f'subscriber got {received[0]} of {messages} messages, {received[1]} of '
-              f'{events - messages} ticks')
+    measure(args.seconds, args.paced_seconds, args.paced_rate)
     return 0
 
 

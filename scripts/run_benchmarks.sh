@@ -1,21 +1,13 @@
 #!/usr/bin/env bash
-# Run every bench/*.py script in the project environment, one after another.
-# Benchmarks print their own ratios; a failing one stops the run.
+# Run every benchmark (bench/run_all.py) in the project environment: each
+# script's own output, then one table; every figure and the machine go to
+# out/bench.json. Arguments go to bench/run_all.py (e.g. --quick).
 #
-# Usage: scripts/run_benchmarks.sh
+# Usage: scripts/run_benchmarks.sh [--quick] [--only bench_cosim ...]
 set -euo pipefail
 
 repo=$(cd "$(dirname "$0")/.." && pwd)
 cd "$repo"
 source scripts/env.sh
 
-shopt -s nullglob
-benchmarks=(bench/*.py)
-if (( ${#benchmarks[@]} == 0 )); then
-    echo 'run_benchmarks: no bench/*.py scripts'
-    exit 0
-fi
-for benchmark in "${benchmarks[@]}"; do
-    echo "== $benchmark"
-    python "$benchmark"
-done
+python bench/run_all.py "$@"
