@@ -433,3 +433,11 @@ def init_ros(args: 'list[str] | None', name: str) -> None:
         print(f'{name}: error: {err}', file=sys.stderr)
         raise SystemExit(2) from None
     rclpy.init(args=args)
+    # Until the node spins (spin_until_finished takes over), SIGTERM ends it as
+    # ExternalShutdownException: rclpy's own handler would shut the context down
+    # under the node's __init__, whose next rcl call then fails with a traceback.
+    signal.signal(signal.SIGTERM, _shutdown_on_sigterm)
+
+
+def _shutdown_on_sigterm(signum: int, frame: Any) -> None:
+    raise ExternalShutdownException()
