@@ -173,14 +173,15 @@ def spin_until_finished(executor: Executor, nodes: Sequence[Any]) -> None:
     SIGTERM (how ``fes-sim run`` stops its nodes) raises ExternalShutdownException
     here, between callbacks, with the context still valid: rclpy's own handler
     would shut the context down under a running callback, whose next publish
-    then fails ("publisher's context is invalid").
+    then fails ("publisher's context is invalid"). The handler only takes note
+    (:func:`_request_stop`): an exception raised in a signal handler while
+    rclpy's C++ code runs Python aborts the process.
     """
     context = executor.context
-    stop: list[int] = []
-    previous = signal.signal(signal.SIGTERM, lambda signum, frame: stop.append(signum))
+    previous = signal.signal(signal.SIGTERM, _request_stop)
     try:
-        while context.ok() and not stop and not all(getattr(n, 'finished', False)
-                                                    for n in nodes):
+        while context.ok() and not _stop_requested and not all(
+                getattr(n, 'finished', False) for n in nodes):
             try:
                 executor.spin_once(timeout_sec=0.1)
             except RuntimeError:
@@ -188,9 +189,18 @@ def spin_until_finished(executor: Executor, nodes: Sequence[Any]) -> None:
                     raise
                 raise ExternalShutdownException() from None
     finally:
-        signal.signal(signal.SIGTERM, previous if previous is not None else signal.SIG_DFL)
-    if stop:
+        if previous is not _request_stop:
+            signal.signal(signal.SIGTERM, previous if previous is not None else signal.SIG_DFL)
+    if _stop_requested:
         raise ExternalShutdownException()
+
+
+# SIGTERMs received by this process (see spin_until_finished and init_ros).
+_stop_requested: list[int] = []
+
+
+def _request_stop(signum: int, frame: Any) -> None:
+    _stop_requested.append(signum)
 
 
 def exit_process(code: int) -> None:
@@ -433,11 +443,7 @@ def init_ros(args: 'list[str] | None', name: str) -> None:
         print(f'{name}: error: {err}', file=sys.stderr)
         raise SystemExit(2) from None
     rclpy.init(args=args)
-    # Until the node spins (spin_until_finished takes over), SIGTERM ends it as
-    # ExternalShutdownException: rclpy's own handler would shut the context down
+    # A SIGTERM while the node is being built is taken when it spins
+    # (spin_until_finished): rclpy's own handler would shut the context down
     # under the node's __init__, whose next rcl call then fails with a traceback.
-    signal.signal(signal.SIGTERM, _shutdown_on_sigterm)
-
-
-def _shutdown_on_sigterm(signum: int, frame: Any) -> None:
-    raise ExternalShutdownException()
+    signal.signal(signal.SIGTERM, _request_stop)
