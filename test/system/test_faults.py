@@ -156,7 +156,10 @@ def assert_recording(path: Path, complete: bool, at_least: int) -> np.ndarray:
         ms = rec.muscle_states()
         assert len(js) >= at_least > 0
         assert np.array_equal(np.round(js.t / DT).astype(int), np.arange(len(js)))
-        assert len(ms) >= len(js) - 1 and np.all(np.isfinite(ms.f_c))
+        # Muscle states too, as far as they got: at a stop, or in the last chunk of
+        # a cut file, the two topics may end a few steps apart (at most a window).
+        assert np.array_equal(np.round(ms.t / DT).astype(int), np.arange(len(ms)))
+        assert abs(len(ms) - len(js)) <= 64 and np.all(np.isfinite(ms.f_c))
         assert np.all(np.isfinite(js.position))
         return js.t
 
