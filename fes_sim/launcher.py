@@ -26,6 +26,10 @@ from fes_sim.scenario import load, Scenario
 
 # Children still running this long after the end (or a stop request) are killed (s).
 STOP_GRACE_S = 4.0
+# After a failure (a node died): a node blocked in rclpy's C++ code (a DDS write to
+# the peer that died, say) takes SIGTERM only when it returns; kill it sooner, so
+# that the run ends within 2 s (docs/faults.md).
+FAILED_STOP_GRACE_S = 1.5
 _POLL_S = 0.05
 _PR_SET_PDEATHSIG = 1
 
@@ -115,7 +119,8 @@ def run_processes(scenario_path: Path, specs: Sequence[NodeSpec],
                     command, env=dict(env) if env is not None else None,
                     start_new_session=True, preexec_fn=_die_with_parent)
             code = _watch(children)
-            _stop_all(children, settle=code == 0)
+            _stop_all(children, settle=code == 0,
+                      grace_s=STOP_GRACE_S if code == 0 else FAILED_STOP_GRACE_S)
         except _Stop as stop:
             print(f'fes-sim run: {signal.Signals(stop.args[0]).name}: stopping every node',
                   file=sys.stderr, flush=True)
@@ -170,12 +175,13 @@ def _report_stopped(children: Mapping[str, subprocess.Popen]) -> None:
                   file=sys.stderr, flush=True)
 
 
-def _stop_all(children: Mapping[str, subprocess.Popen], settle: bool) -> None:
+def _stop_all(children: Mapping[str, subprocess.Popen], settle: bool,
+              grace_s: float = STOP_GRACE_S) -> None:
     """Interrupt every node still running (after a moment to exit by itself if ``settle``),
-    then kill what is left after the grace time."""
-    deadline = time.monotonic() + STOP_GRACE_S
+    then kill what is left after ``grace_s``."""
+    deadline = time.monotonic() + grace_s
     # Participants that got the coordinator's DONE exit by themselves within moments.
-    while settle and time.monotonic() < deadline - STOP_GRACE_S / 2 and \
+    while settle and time.monotonic() < deadline - grace_s / 2 and \
             any(c.poll() is None for c in children.values()):
         time.sleep(_POLL_S)
     for child in children.values():
