@@ -17,9 +17,11 @@ Prints medians over repeats (these 2-core machines are noisy):
   separate processes; scenarios made by copying the swing-up's muscles), and
   with 1, 2 and 4 muscle nodes (separate processes).
 
-Each co-simulated run is fes_sim.launcher.run with its --summary (the
-coordinator's wall time from the first permitted step to the end), so start-up
-is excluded.
+Each co-simulated run is ``python -m fes_sim.cli run ... --summary`` in a
+process of its own; its wall time per step is the coordinator's, from the first
+permitted step to the end (start-up excluded). A run that fails or does not
+end within RUN_TIMEOUT_S is stopped, left out of the medians and listed (with
+the tail of its stderr) under ``failures``.
 
     .venv/bin/python bench/bench_cosim.py [--repeats N] [--json OUT.json]
 """
@@ -202,36 +204,69 @@ def scenario_with_muscles(n: int, directory: Path, duration_s: float) -> Path:
     return path
 
 
+# A run that has not ended this long after its start is stopped and counted as failed (s).
+RUN_TIMEOUT_S = 120.0
+# Runs that failed or hung: what they were and the tail of their stderr.
+_FAILURES: list[dict[str, str]] = []
+
+
 def cosim_us_per_step(scenario: Path, directory: Path, *, single_process: bool,
                       record: bool, muscle_nodes: int = 1) -> float:
-    """Wall time per exchange step (us) of one fes-sim run, from its --summary."""
-    from fes_sim import launcher
+    """Wall time per exchange step (us) of one ``fes-sim run``, from its --summary.
+
+    The run is its own process (``python -m fes_sim.cli run``), stopped after
+    RUN_TIMEOUT_S; a failed or stopped run gives NaN and is listed in the
+    figures' ``failures``.
+    """
     summary = directory / 'summary.json'
     output = directory / 'run.mcap'
+    log = directory / 'run.log'
     for path in (summary, output):
         if path.exists():
             path.unlink()
-    options: dict[str, Any] = {'progress': False, 'summary_file': str(summary),
-                               'muscle_nodes': muscle_nodes}
+    command = [sys.executable, '-m', 'fes_sim.cli', 'run', str(scenario), '--quiet',
+               '--summary', str(summary), '--muscle-nodes', str(muscle_nodes)]
+    if single_process:
+        command.append('--single-process')
     if record:
-        options['output'] = str(output)
-    with open(os.devnull, 'w') as null:
-        saved = os.dup(2)
-        os.dup2(null.fileno(), 2)    # the nodes' INFO lines
+        command += ['--output', str(output)]
+    with open(log, 'w') as stderr:
+        child = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=stderr,
+                                 cwd=REPO_ROOT, start_new_session=True)
         try:
-            code = launcher.run(scenario, single_process=single_process, **options)
-        finally:
-            os.dup2(saved, 2)
-            os.close(saved)
-    data = json.loads(summary.read_text())
-    if code != 0 or data['status'] != 'finished':
-        raise RuntimeError(f'bench_cosim: run of {scenario.name} failed (exit code {code}): '
-                           f'{data.get("failure")}')
+            code = child.wait(timeout=RUN_TIMEOUT_S)
+        except subprocess.TimeoutExpired:
+            child.terminate()     # fes-sim run stops its nodes
+            try:
+                child.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                os.killpg(child.pid, 9)
+                child.wait()
+            code = None
+    data = json.loads(summary.read_text()) if summary.exists() else {}
+    if code != 0 or data.get('status') != 'finished':
+        what = ' '.join(command[3:])
+        reason = (f'did not end within {RUN_TIMEOUT_S:g} s' if code is None
+                  else f'exit code {code}: {data.get("failure", "")}')
+        tail = log.read_text(errors='replace').splitlines()[-15:]
+        _FAILURES.append({'run': what, 'reason': reason, 'stderr_tail': '\n'.join(tail)})
+        print(f'bench_cosim: run failed ({reason}): {what}', file=sys.stderr, flush=True)
+        return float('nan')
     return float(data['wall_per_step_us'])
 
 
-def repeated(function: Callable[[], float], repeats: int) -> float:
-    return _median([function() for _ in range(repeats)])
+# Every repeat of every figure, by label (the JSON's ``repeats``): on a loaded machine
+# the spread says as much as the median.
+_REPEATS: dict[str, list[float]] = {}
+
+
+def repeated(function: Callable[[], float], repeats: int, label: str = '') -> float:
+    """Median of the repeats that did not fail (NaN if every one did)."""
+    values = [function() for _ in range(repeats)]
+    if label:
+        _REPEATS[label] = values
+    good = [v for v in values if v == v]
+    return _median(good) if good else float('nan')
 
 
 def engine_us_per_step(scenario: Path, repeats: int) -> float:
@@ -239,7 +274,8 @@ def engine_us_per_step(scenario: Path, repeats: int) -> float:
     from fes_sim.scenario import load
     sc = load(scenario)
     engine.run(sc, duration_s=0.05)    # compile / load caches
-    return repeated(lambda: sc.step_s / engine.run(sc).realtime_factor * 1e6, repeats)
+    return repeated(lambda: sc.step_s / engine.run(sc).realtime_factor * 1e6, repeats,
+                    f'{scenario.stem} engine')
 
 
 def measure(repeats: int = 3, duration_s: float = 2.0, pings: int = 2000,
@@ -257,7 +293,9 @@ def measure(repeats: int = 3, duration_s: float = 2.0, pings: int = 2000,
         base = swing[4]
 
         def run(scenario: Path = base, **options: Any) -> float:
-            return repeated(lambda: cosim_us_per_step(scenario, directory, **options), repeats)
+            label = ' '.join([scenario.stem] + [f'{k}={v}' for k, v in sorted(options.items())])
+            return repeated(lambda: cosim_us_per_step(scenario, directory, **options), repeats,
+                            label)
 
         cross = {'no_recorder': run(single_process=False, record=False),
                  'recorder': run(single_process=False, record=True)}
@@ -301,6 +339,11 @@ def measure(repeats: int = 3, duration_s: float = 2.0, pings: int = 2000,
         figures['muscle_nodes_us_per_step'] = nodes
         say('muscle nodes (across processes), us per step: '
             + ', '.join(f'{k}: {v:.0f}' for k, v in nodes.items()))
+    figures['repeats'] = dict(_REPEATS)
+    figures['failures'] = list(_FAILURES)
+    if _FAILURES:
+        say(f'{len(_FAILURES)} run(s) failed (left out of the medians): '
+            + '; '.join(f'{f["run"]}: {f["reason"]}' for f in _FAILURES))
     figures['targets'] = {
         'single_process_rtf_recorder_min': TARGET_SINGLE_PROCESS_RTF,
         'single_process_met': figures['single_process_rtf']['recorder']
