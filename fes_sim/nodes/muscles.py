@@ -36,6 +36,10 @@ from fes_sim.nodes._common import (declare, declare_scenario, declare_strings, e
 
 # Guard problems of one kind are logged at most once per this long (s, wall).
 GUARD_LOG_S = 1.0
+# Guard problems go out on diagnostics at most this often (s, wall), the latest
+# counts (they are totals) at the next step after a pause, and at the end: a
+# flood of bad messages does not flood diagnostics (and the recorder's queue).
+DIAGNOSTICS_MIN_S = 0.1
 
 
 class MuscleNode(Participant):
@@ -87,6 +91,8 @@ class MuscleNode(Participant):
         self._stale = 0
         self._guard_logged: dict[str, float] = {}    # kind of problem -> wall time logged
         self._guard_unlogged: dict[str, int] = {}
+        self._diagnostics_sent = -math.inf     # wall time
+        self._diagnostics_pending = False
         self._last_stale = ''
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, 10)
         self._pub = self.create_publisher(MuscleStates, TOPIC_MUSCLE_STATES, LOCKSTEP_QOS)
@@ -115,6 +121,9 @@ class MuscleNode(Participant):
             self._pub.publish(self._msg)
 
     def after_step(self) -> None:
+        if self._diagnostics_pending and \
+                wall_time() - self._diagnostics_sent >= DIAGNOSTICS_MIN_S:
+            self._publish_diagnostics()
         if self.core.switched_off:
             t = (self.core.k - 1) * self.step_time.dt
             self._stale += len(self.core.switched_off)
@@ -190,9 +199,14 @@ class MuscleNode(Participant):
                 logger.error(f'stimulation from {source!r} rejected: {verdict.reason}{also}')
         else:
             self._guard_unlogged[kind] = self._guard_unlogged.get(kind, 0) + 1
-        self._publish_diagnostics()
+        if now - self._diagnostics_sent >= DIAGNOSTICS_MIN_S:
+            self._publish_diagnostics()
+        else:
+            self._diagnostics_pending = True
 
     def _publish_diagnostics(self) -> None:
+        self._diagnostics_sent = wall_time()
+        self._diagnostics_pending = False
         counts = self.core.counts
         status = self._guard_status
         if counts.total_rejected:
