@@ -16,6 +16,9 @@ PYTEST_ARGS ?=
 # Everything under msg_defs/, directories included, so that adding or
 # removing a message rebuilds the interface package.
 MSG_SOURCES := $(shell find msg_defs)
+# tf2_msgs (TFMessage only, for /tf): no wheel on PyPI, so built like fes_sim_msgs.
+TF2_MSGS_DIR := third_party/tf2_msgs
+TF2_MSG_SOURCES := $(shell find $(TF2_MSGS_DIR))
 # fes_sim itself is an editable install: code edits need no reinstall. What
 # does: its metadata and entry points, and the data files it lays out.
 FES_SIM_INPUTS := setup.py setup.cfg package.xml resource/fes_sim config $(wildcard config/*) \
@@ -23,7 +26,7 @@ FES_SIM_INPUTS := setup.py setup.cfg package.xml resource/fes_sim config $(wildc
 
 .PHONY: setup test demo bench clean
 
-setup: $(STAMPS)/fes_sim_msgs $(STAMPS)/fes_sim
+setup: $(STAMPS)/fes_sim_msgs $(STAMPS)/tf2_msgs $(STAMPS)/fes_sim
 
 $(STAMPS)/deps: requirements.txt constraints.txt scripts/install_deps.sh scripts/fix_cmake_paths.sh
 	scripts/install_deps.sh $(PYTHON) $(VENV) requirements.txt constraints.txt
@@ -31,6 +34,10 @@ $(STAMPS)/deps: requirements.txt constraints.txt scripts/install_deps.sh scripts
 
 $(STAMPS)/fes_sim_msgs: $(STAMPS)/deps $(MSG_SOURCES) scripts/build_msgs.sh
 	scripts/build_msgs.sh $(VENV) msg_defs $(MSG_BUILD_DIR)
+	touch $@
+
+$(STAMPS)/tf2_msgs: $(STAMPS)/deps $(TF2_MSG_SOURCES) scripts/build_msgs.sh
+	scripts/build_msgs.sh $(VENV) $(TF2_MSGS_DIR) build/tf2_msgs
 	touch $@
 
 $(STAMPS)/fes_sim: $(STAMPS)/deps $(FES_SIM_INPUTS)

@@ -217,6 +217,39 @@ def _joint(spec: JointSpec, parent: str, child: str, origin: Sequence[float]) ->
             f'  </joint>\n')
 
 
+@dataclass(frozen=True)
+class JointPlacement:
+    """Where a URDF joint sits: parent and child link, origin in the parent (m, rpy 0)."""
+
+    spec: JointSpec
+    parent_link: str
+    child_link: str
+    origin_m: tuple[float, float, float]
+
+
+def joint_placements(anthropometry: Anthropometry) -> tuple[JointPlacement, ...]:
+    """Every URDF joint of the body, in ``JOINT_NAMES`` order (what the URDF and /tf use).
+
+    The first joint of a chain sits at the child segment's joint origin in the
+    parent segment; the others at the origin of the massless link before them.
+    """
+    out = []
+    for chain in CHAINS:
+        child = anthropometry.segment(chain.child)
+        if child.parent != chain.parent:
+            raise ValueError(f'chain {chain.child!r}: anthropometry parent {child.parent!r} '
+                             f'differs from URDF parent {chain.parent!r}')
+        parent_link = chain.parent
+        x, y, z = child.joint_origin_m
+        origin = (float(x), float(y), float(z))
+        for k, spec in enumerate(chain.joints):
+            link = chain.child if k == len(chain.joints) - 1 else f'{spec.name}_link'
+            out.append(JointPlacement(spec, parent_link, link, origin))
+            parent_link = link
+            origin = (0.0, 0.0, 0.0)
+    return tuple(out)
+
+
 def human36_urdf(anthropometry: Optional[Anthropometry] = None, name: str = 'human36') -> str:
     """URDF text of the body (default subject if ``anthropometry`` is None).
 
@@ -229,20 +262,11 @@ def human36_urdf(anthropometry: Optional[Anthropometry] = None, name: str = 'hum
              '  <material name="cloth"><color rgba="0.25 0.35 0.6 1"/></material>\n',
              '  <material name="shoe"><color rgba="0.2 0.2 0.2 1"/></material>\n',
              _link(anthro.segment('pelvis'), h)]
-    for chain in CHAINS:
-        child = anthro.segment(chain.child)
-        if child.parent != chain.parent:
-            raise ValueError(f'chain {chain.child!r}: anthropometry parent {child.parent!r} '
-                             f'differs from URDF parent {chain.parent!r}')
-        parent_link = chain.parent
-        origin: Sequence[float] = child.joint_origin_m
-        for k, spec in enumerate(chain.joints):
-            last = k == len(chain.joints) - 1
-            link = chain.child if last else f'{spec.name}_link'
-            parts.append(_joint(spec, parent_link, link, origin))
-            parts.append(_link(child, h) if last else f'  <link name={quoteattr(link)}/>\n')
-            parent_link = link
-            origin = (0.0, 0.0, 0.0)
+    segments = {c.child for c in CHAINS}
+    for joint in joint_placements(anthro):
+        parts.append(_joint(joint.spec, joint.parent_link, joint.child_link, joint.origin_m))
+        parts.append(_link(anthro.segment(joint.child_link), h) if joint.child_link in segments
+                     else f'  <link name={quoteattr(joint.child_link)}/>\n')
     parts.append('</robot>\n')
     return ''.join(parts)
 

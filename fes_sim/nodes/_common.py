@@ -16,6 +16,7 @@ from fes_sim_msgs.msg import MuscleStates, StepAck, StepPermit
 import numpy as np
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.duration import Duration
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.executors import Executor, ExternalShutdownException
 from rclpy.node import Node
 from rclpy.publisher import Publisher
@@ -36,6 +37,9 @@ TOPIC_ACK = 'fes/ack'
 TOPIC_CLOCK = '/clock'
 TOPIC_DIAGNOSTICS = 'diagnostics'
 TOPIC_ROBOT_DESCRIPTION = 'robot_description'
+# tf's topics are absolute by convention (tf2_ros): viewers look for them there.
+TOPIC_TF = '/tf'
+TOPIC_TF_STATIC = '/tf_static'
 
 # The float64[] fields of fes_sim_msgs/MuscleStates, in message order.
 MUSCLE_FIELDS = ('u', 'alpha', 'k_c', 'f_c', 'eps_c', 'eps', 'length', 'force')
@@ -72,7 +76,12 @@ HEARTBEAT_S = 0.25
 def declare(node: Node, name: str, default: Any, description: str, *,
             read_only: bool = True, minimum: Optional[float] = None,
             maximum: Optional[float] = None) -> Any:
-    """Declare a parameter with a descriptor (range for numbers) and return its value."""
+    """Declare a parameter with a descriptor (range for numbers) and return its value.
+
+    A float parameter also takes an integer (``--set body.tf_rate=10``), read
+    as a float. ValueError names the parameter if the value has the wrong type
+    or is out of range.
+    """
     descriptor = ParameterDescriptor(description=description, read_only=read_only)
     if isinstance(default, bool):
         pass
@@ -80,11 +89,25 @@ def declare(node: Node, name: str, default: Any, description: str, *,
         descriptor.integer_range = [IntegerRange(
             from_value=int(minimum if minimum is not None else -2**63),
             to_value=int(maximum if maximum is not None else 2**63 - 1), step=0)]
-    elif isinstance(default, float) and (minimum is not None or maximum is not None):
-        descriptor.floating_point_range = [FloatingPointRange(
-            from_value=float(minimum if minimum is not None else -1e308),
-            to_value=float(maximum if maximum is not None else 1e308), step=0.0)]
-    return node.declare_parameter(name, default, descriptor).value
+    elif isinstance(default, float):
+        descriptor.dynamic_typing = True
+        if minimum is not None or maximum is not None:
+            descriptor.floating_point_range = [FloatingPointRange(
+                from_value=float(minimum if minimum is not None else -1e308),
+                to_value=float(maximum if maximum is not None else 1e308), step=0.0)]
+    try:
+        value = node.declare_parameter(name, default, descriptor).value
+    except (InvalidParameterTypeException, InvalidParameterValueException) as err:
+        raise ValueError(f'parameter {name}: {err}') from None
+    if isinstance(default, float):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ValueError(f'parameter {name}: expected a number, got {value!r}')
+        value = float(value)
+        if minimum is not None and value < minimum:
+            raise ValueError(f'parameter {name}: {value!r} is below the minimum {minimum!r}')
+        if maximum is not None and value > maximum:
+            raise ValueError(f'parameter {name}: {value!r} is above the maximum {maximum!r}')
+    return value
 
 
 def declare_strings(node: Node, name: str, default: Sequence[str], description: str) -> list[str]:

@@ -5,26 +5,33 @@ Step k needs the muscle states stamped t_k of every muscle of the scenario
 stamped t_k+1 on ``joint_states``: all 36 joints, held ones included;
 position rad, velocity rad/s, effort = muscle torque (N m) applied over the
 step that ends at the stamp. Also publishes the URDF on ``robot_description``
-(transient local).
+(transient local) and, for 3D viewers, the URDF joint transforms (parent link
+-> child link, :mod:`fes_sim.body.kinematics`): those of the free joints (and
+``world`` -> ``pelvis`` with a free flyer) on ``/tf`` every ``tf_rate``
+simulated seconds, stamped t_k; those of the held joints, which never move,
+once on ``/tf_static`` (transient local, stamped 0).
 """
 
 import sys
 from typing import Any
 
 from fes_sim_msgs.msg import MuscleStates
+from geometry_msgs.msg import TransformStamped
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
+from tf2_msgs.msg import TFMessage
 
+from fes_sim.body.kinematics import JointTransforms, tf_period_steps, WORLD_FRAME
 from fes_sim.body.urdf import human36_urdf, JOINT_NAMES
 from fes_sim.lockstep import BodyCore, StepTime
 from fes_sim.nodes._common import (declare, declare_scenario, exit_process, fixed_layout,
                                    float_buffer, init_ros, LATCHED_QOS, LOCKSTEP_QOS,
                                    MuscleStatesReader, Participant, spin_until_finished,
                                    TOPIC_JOINT_STATES, TOPIC_MUSCLE_STATES,
-                                   TOPIC_ROBOT_DESCRIPTION)
+                                   TOPIC_ROBOT_DESCRIPTION, TOPIC_TF, TOPIC_TF_STATIC)
 
 
 class BodyNode(Participant):
@@ -35,6 +42,10 @@ class BodyNode(Participant):
         scenario = declare_scenario(self)
         publish_urdf = declare(self, 'publish_robot_description', True,
                                'Publish the Human 36 URDF on robot_description.')
+        tf_rate = declare(self, 'tf_rate', 50.0, 'Rate of /tf in simulated time (Hz): the '
+                          'transforms of the free joints, stamped on the step grid (the '
+                          'period is rounded to whole steps, at least one); 0 = no /tf and '
+                          'no /tf_static.', minimum=0.0)
         self.step_time = StepTime(scenario.step_s)
         self.core = BodyCore(scenario)
         n = len(JOINT_NAMES)
@@ -58,11 +69,63 @@ class BodyNode(Participant):
         if publish_urdf:
             self._urdf_pub = self.create_publisher(String, TOPIC_ROBOT_DESCRIPTION, LATCHED_QOS)
             self._urdf_pub.publish(String(data=human36_urdf(self.core.body.anthropometry)))
+        self._tf_period = tf_period_steps(tf_rate, scenario.step_s)
+        if self._tf_period:
+            self._start_tf()
         self.create_subscription(MuscleStates, TOPIC_MUSCLE_STATES, self._on_muscle_states,
                                  LOCKSTEP_QOS, raw=True)
         self.get_logger().info(f'free joints {list(self.core.body.free_joint_names)}; '
                                f'{self.core.n_muscles} muscles')
         self.start()
+
+    def _start_tf(self) -> None:
+        """Publish the held joints on /tf_static; prepare the /tf message of the free ones."""
+        body = self.core.body
+        self._tf = JointTransforms(body.anthropometry)
+        self._tf_free = body.free_joint_index
+        self._tf_base = body.config.free_flyer
+        held = body.held_joint_index
+        if len(held):
+            static = TFMessage(transforms=self._transforms(held))
+            for t, r in zip(static.transforms,
+                            self._tf.rotations(body.held_positions_rad, held).tolist()):
+                t.transform.rotation.x, t.transform.rotation.y, t.transform.rotation.z, \
+                    t.transform.rotation.w = r
+            self._tf_static_pub = self.create_publisher(TFMessage, TOPIC_TF_STATIC, LATCHED_QOS)
+            self._tf_static_pub.publish(static)
+        self._tf_msg = TFMessage(transforms=self._transforms(self._tf_free))
+        if self._tf_base:
+            base = TransformStamped()
+            base.header.frame_id, base.child_frame_id = WORLD_FRAME, 'pelvis'
+            self._tf_msg.transforms = [base] + list(self._tf_msg.transforms)
+        self._tf_pub = self.create_publisher(TFMessage, TOPIC_TF, LOCKSTEP_QOS)
+
+    def _transforms(self, index: Any) -> 'list[TransformStamped]':
+        out = []
+        for i in index:
+            t = TransformStamped()
+            t.header.frame_id, t.child_frame_id = self._tf.parent_links[i], \
+                self._tf.child_links[i]
+            (t.transform.translation.x, t.transform.translation.y,
+             t.transform.translation.z) = self._tf.translations_m[i].tolist()
+            t.transform.rotation.w = 1.0
+            out.append(t)
+        return out
+
+    def _publish_tf(self) -> None:
+        sec, nanosec = self.step_time.stamp(self.core.k)
+        transforms = self._tf_msg.transforms
+        poses = self._tf.rotations(self._position[self._tf_free], self._tf_free).tolist()
+        if self._tf_base:
+            q = self.core.q[:7].tolist()   # pelvis position (m), quaternion (x, y, z, w)
+            base = transforms[0].transform
+            base.translation.x, base.translation.y, base.translation.z = q[:3]
+            poses.insert(0, q[3:])
+        for t, r in zip(transforms, poses):
+            t.header.stamp.sec, t.header.stamp.nanosec = sec, nanosec
+            rotation = t.transform.rotation
+            rotation.x, rotation.y, rotation.z, rotation.w = r
+        self._tf_pub.publish(self._tf_msg)
 
     def publish_output(self) -> None:
         self.core.fill_joint_state(self._position, self._velocity, self._effort)
@@ -72,6 +135,8 @@ class BodyNode(Participant):
         else:
             self.stamp(self._msg.header, self.core.k)
             self._pub.publish(self._msg)
+        if self._tf_period and self.core.k % self._tf_period == 0:
+            self._publish_tf()
 
     def _on_muscle_states(self, data: bytes) -> None:
         try:

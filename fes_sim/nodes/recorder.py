@@ -1,11 +1,12 @@
 """Recorder node: every topic of the run into one MCAP file, as rosbag2 would write it.
 
 Subscribes as raw CDR (no deserialization) to ``joint_states``,
-``fes/muscle_states``, ``fes/stimulation``, ``/clock``, ``diagnostics`` and
-``robot_description`` and writes each message with
+``fes/muscle_states``, ``fes/stimulation``, ``/clock``, ``diagnostics``,
+``robot_description``, ``/tf`` and ``/tf_static`` and writes each message with
 :class:`fes_sim.recording.McapWriter`; log time = publish time = the
-message's header stamp (simulated time; for ``/clock`` its value; for
-``robot_description``, published once before the run starts, t = 0; for
+message's header stamp (simulated time; for ``/clock`` its value; for ``/tf``
+the stamp of its first transform; for ``robot_description`` and
+``/tf_static``, published once before the run starts, t = 0; for
 ``diagnostics`` whose stamp is not simulated time, and any other message
 without one, the recorder's current simulated time). So a run recorded
 twice gives the same log times, whatever the order of arrival.
@@ -28,6 +29,7 @@ The scenario (and its geometry file), every node's parameters (parameter
 """
 
 from pathlib import Path
+import struct
 import sys
 from typing import Any, Optional
 
@@ -39,6 +41,7 @@ from rclpy.experimental import EventsExecutor
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
+from tf2_msgs.msg import TFMessage
 
 from fes_sim.lockstep import header_of_cdr, NS_PER_S, RecorderCore, StepTime
 from fes_sim.nodes._common import (CONTROL_QOS, declare, declare_scenario, declare_strings,
@@ -46,7 +49,8 @@ from fes_sim.nodes._common import (CONTROL_QOS, declare, declare_scenario, decla
                                    MAX_WINDOW, MuscleStatesReader, parse_done_report, Participant,
                                    spin_until_finished, TOPIC_ACK, TOPIC_CLOCK, TOPIC_DIAGNOSTICS,
                                    TOPIC_JOINT_STATES, TOPIC_MUSCLE_STATES,
-                                   TOPIC_ROBOT_DESCRIPTION, TOPIC_STIMULATION, wall_time)
+                                   TOPIC_ROBOT_DESCRIPTION, TOPIC_STIMULATION, TOPIC_TF,
+                                   TOPIC_TF_STATIC, wall_time)
 from fes_sim.recording import McapWriter, QosProfile
 from fes_sim.recording.provenance import (attach_run, count_check, COUNTS_METADATA,
                                           counts_record, describe_check)
@@ -128,6 +132,9 @@ class RecorderNode(Participant):
             (TOPIC_DIAGNOSTICS, DiagnosticArray, QosProfile(), 10, self._on_diagnostics),
             (TOPIC_ROBOT_DESCRIPTION, String, _LATCHED_RECORDED_QOS, LATCHED_QOS,
              self._on_robot_description),
+            (TOPIC_TF, TFMessage, _LOCKSTEP_RECORDED_QOS, LOCKSTEP_QOS, self._on_tf),
+            (TOPIC_TF_STATIC, TFMessage, _LATCHED_RECORDED_QOS, LATCHED_QOS,
+             self._on_robot_description),      # latched too: at t = 0
         )
         self._names: dict[str, str] = {}
         self._last_stamp: dict[tuple[str, str], int] = {}
@@ -214,6 +221,19 @@ class RecorderNode(Participant):
     def _on_robot_description(self, topic: str, data: bytes) -> None:
         self._write(topic, data, 0)
 
+    def _on_tf(self, topic: str, data: bytes) -> None:
+        header = _first_transform_header(data)
+        if header is None:
+            self._on_unstamped(topic, data)
+            return
+        sec, nanosec, frame_id = header
+        stamp_ns = sec * NS_PER_S + nanosec
+        # The body repeats its t_0 output until the run starts: keep the first.
+        key = (topic, frame_id)
+        if not (stamp_ns == 0 and self._last_stamp.get(key) == 0):
+            self._write(topic, data, stamp_ns)
+        self._last_stamp[key] = stamp_ns
+
     def _on_ack(self, msg: StepAck) -> None:
         if msg.kind == StepAck.DONE:
             counts = parse_done_report(msg.message)
@@ -263,6 +283,17 @@ class RecorderNode(Participant):
     def destroy_node(self) -> None:
         self._close()
         super().destroy_node()
+
+
+def _first_transform_header(data: bytes) -> 'tuple[int, int, str] | None':
+    """(sec, nanosec, frame_id) of the first transform of a serialized TFMessage, or None."""
+    try:
+        count = struct.unpack_from('<I' if data[1] & 1 else '>I', data, 4)[0]
+        # Without the sequence length, the first TransformStamped starts where a
+        # header-first message's header does (4-byte alignment is kept).
+        return header_of_cdr(data[:4] + data[8:]) if count else None
+    except (IndexError, struct.error, ValueError):
+        return None
 
 
 def main(args: 'list[str] | None' = None) -> int:

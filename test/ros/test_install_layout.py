@@ -1,4 +1,4 @@
-"""fes_sim and fes_sim_msgs are installed where the ament index and `ros2 run` look."""
+"""fes_sim, fes_sim_msgs and tf2_msgs are installed where the ament index and `ros2 run` look."""
 import importlib.metadata
 import os
 import pathlib
@@ -16,7 +16,7 @@ def test_fes_sim_is_the_editable_working_tree():
 
 
 def test_packages_are_in_the_venv_prefix():
-    for package in ('fes_sim', 'fes_sim_msgs'):
+    for package in ('fes_sim', 'fes_sim_msgs', 'tf2_msgs'):
         assert pathlib.Path(get_package_prefix(package)).resolve() == PREFIX.resolve(), package
 
 

@@ -82,6 +82,7 @@ def test_three_runs_record_identical_payloads(runs):
     first = separate[0]
     assert len(first['/joint_states'][2]) == 401
     assert len(first['/fes/stimulation'][2]) > 10 and first['/diagnostics'][2]
+    assert len(first['/tf'][2]) == 21 and len(first['/tf_static'][2]) == 1   # 50 Hz, 0.4 s
     for i, other in enumerate(separate[1:], 2):
         assert_same(first, other, f'run 1 vs run {i}')
 
@@ -93,6 +94,6 @@ def test_single_process_records_what_separate_processes_do(runs):
 
 def test_paced_run_has_the_same_states(runs, tmp_path):
     separate, _ = runs
-    topics = ['/joint_states', '/fes/muscle_states']
+    topics = ['/joint_states', '/fes/muscle_states', '/tf']
     paced = content(record(tmp_path / 'paced.mcap', '--realtime-factor', '2'), topics)
     assert_same({t: separate[0][t] for t in topics}, paced, 'as fast as possible vs paced')

@@ -3,7 +3,8 @@
 One run of the swing-up (0.2 s, every node its own process) starts paused so
 that this test's subscriber is matched first, then is resumed through the
 coordinator's ``fes/resume`` service: the subscriber's raw bytes of every
-joint_states, muscle_states, stimulation and robot_description message are
+joint_states, muscle_states, stimulation, robot_description, /tf and
+/tf_static message are
 compared with the recording's payloads (the other topics' counts with the
 publishers' own). The same file is then decoded by mcap-ros2, exported, plotted,
 re-run with ``--from`` (in one process, as a bag directory, lz4) and
@@ -30,6 +31,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
+from tf2_msgs.msg import TFMessage
 import yaml
 
 from fes_sim import cli
@@ -50,9 +52,10 @@ LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
 # subscriber may miss ticks) nor /diagnostics (volatile, may come before the
 # subscriber is matched): their counts are checked against the publishers'.
 LIVE_TOPICS = {'/joint_states': JointState, '/fes/muscle_states': MuscleStates,
-               '/fes/stimulation': Stimulation, '/robot_description': String}
+               '/fes/stimulation': Stimulation, '/robot_description': String,
+               '/tf': TFMessage, '/tf_static': TFMessage}
 RECORDED_TOPICS = {'/joint_states', '/fes/muscle_states', '/fes/stimulation', '/clock',
-                   '/diagnostics', '/robot_description'}
+                   '/diagnostics', '/robot_description', '/tf', '/tf_static'}
 
 
 def fes_sim(*args: str) -> subprocess.Popen:
@@ -108,7 +111,7 @@ def live_run(tmp_path_factory):
     executor.add_node(node)
     received: dict = {topic: [] for topic in LIVE_TOPICS}
     for topic, kind in LIVE_TOPICS.items():
-        qos = LATCHED if topic == '/robot_description' else KEEP
+        qos = LATCHED if topic in ('/robot_description', '/tf_static') else KEEP
         node.create_subscription(kind, topic, received[topic].append, qos, raw=True)
     resume = node.create_client(Trigger, 'fes/resume')
     process = fes_sim('run', 'config/swing_up.yaml', '--duration', DURATION_S,
@@ -118,10 +121,12 @@ def live_run(tmp_path_factory):
                       # the last 128 messages only, and it is not a lockstep participant.
                       '--realtime-factor', '0.5')
     try:
-        # Participants repeat their t_0 outputs until the run starts.
-        assert wait_for(lambda: received['/joint_states'] and received['/fes/muscle_states']
-                        and resume.service_is_ready(), 30.0, executor), \
-            'no t_0 output or no fes/resume service'
+        # Participants repeat their t_0 outputs until the run starts (the latched
+        # topics keep theirs): wait until every subscription has had one.
+        assert wait_for(lambda: all(received.values()) and resume.service_is_ready(), 30.0,
+                        executor), \
+            f'no t_0 output on {[t for t, got in received.items() if not got]} or no ' \
+            'fes/resume service'
         future = resume.call_async(Trigger.Request())
         assert wait_for(future.done, 10.0, executor) and future.result().success
         assert wait_for(lambda: process.poll() is not None, TIMEOUT_S, executor)
@@ -170,6 +175,8 @@ def test_recorded_counts_equal_published_counts(live_run):
             assert counts['published'] == counts['recorded'] == rec.topics[topic].count, topic
         assert rec.topics['/joint_states'].count == N_STEPS + 1
         assert rec.topics['/robot_description'].count == 1
+        assert rec.topics['/tf'].count == N_STEPS // 20 + 1     # tf_rate 50 Hz by default
+        assert rec.topics['/tf_static'].count == 1
     summary = json.loads((out / 'summary.json').read_text())
     assert summary['recording']['counts'] == 'ok'
     assert summary['recording']['messages'] == sum(

@@ -1,0 +1,76 @@
+"""Joint transforms of the Human 36 body, as tf publishes them: parent link -> child link.
+
+Every URDF joint is revolute with ``rpy="0 0 0"`` (:mod:`fes_sim.body.urdf`),
+so the transform from its parent link to its child link at angle q is the
+constant translation of the joint origin (m) and the rotation by q about the
+joint axis: the unit quaternion (x, y, z, w) = (axis sin(q/2), cos(q/2)).
+That is what robot_state_publisher computes from ``joint_states``; here it is
+numpy alone, one vectorised call per published sample.
+
+:func:`tf_period_steps` turns a rate in simulated time into a whole number of
+exchange steps, so that every transform is stamped on the step grid.
+"""
+
+import math
+from typing import Optional, Sequence
+
+import numpy as np
+
+from fes_sim.body.anthropometry import Anthropometry
+from fes_sim.body.urdf import joint_placements
+
+# Frame of the world when the pelvis is a free flyer (its pose comes from q[:7]).
+WORLD_FRAME = 'world'
+
+
+class JointTransforms:
+    """The parent -> child transform of each URDF joint, from the joint angles.
+
+    Attributes, all in ``JOINT_NAMES`` order: ``joint_names``,
+    ``parent_links``, ``child_links`` (tf frame ids), ``translations_m``
+    (n, 3), ``axes`` (n, 3) unit joint axes in the parent frame.
+    """
+
+    def __init__(self, anthropometry: Anthropometry) -> None:
+        placements = joint_placements(anthropometry)
+        self.joint_names: tuple[str, ...] = tuple(p.spec.name for p in placements)
+        self.parent_links: tuple[str, ...] = tuple(p.parent_link for p in placements)
+        self.child_links: tuple[str, ...] = tuple(p.child_link for p in placements)
+        self.translations_m = np.array([p.origin_m for p in placements], dtype=float)
+        self.axes = np.array([p.spec.axis for p in placements], dtype=float)
+        self.axes /= np.linalg.norm(self.axes, axis=1)[:, None]
+
+    def rotations(self, angles_rad: np.ndarray, index: Optional[Sequence[int]] = None,
+                  out: Optional[np.ndarray] = None) -> np.ndarray:
+        """Quaternions (x, y, z, w), shape (m, 4), of the joints ``index`` (default all).
+
+        angles_rad (m,): the angles of those joints (rad). ValueError if a
+        shape differs or an angle is not finite.
+        """
+        axes = self.axes if index is None else self.axes[np.asarray(index, dtype=np.int64)]
+        angles = np.asarray(angles_rad, dtype=float)
+        if angles.shape != (len(axes),):
+            raise ValueError(f'joint transforms: {angles.shape} angles for {len(axes)} joints')
+        if not np.all(np.isfinite(angles)):
+            raise ValueError(f'joint transforms: angles not finite: {angles}')
+        if out is None:
+            out = np.empty((len(axes), 4))
+        half = 0.5 * angles
+        np.multiply(axes, np.sin(half)[:, None], out=out[:, :3])
+        np.cos(half, out=out[:, 3])
+        return out
+
+
+def tf_period_steps(rate_hz: float, step_s: float) -> int:
+    """Exchange steps between two /tf samples at ``rate_hz`` (simulated time); 0 = off.
+
+    The period 1 / rate is rounded to the nearest whole number of steps, at
+    least one (a rate above 1 / step_s publishes every step). ValueError if
+    the rate is negative or not finite.
+    """
+    if isinstance(rate_hz, bool) or not isinstance(rate_hz, (int, float)) or \
+            not math.isfinite(rate_hz) or rate_hz < 0.0:
+        raise ValueError(f'tf_rate must be a finite number >= 0 (Hz), got {rate_hz!r}')
+    if rate_hz == 0.0:
+        return 0
+    return max(1, round(1.0 / (rate_hz * step_s)))
