@@ -630,12 +630,15 @@ class CoordinatorCore:
             cap = min(cap, int(math.floor(allowed + 1e-9)))
         target = min(cap, low + self.window)
         changed = False
-        if target > self.permit and (target - self.permit >= max(1, self.window // 2)
-                                     or target == cap):
+        quantum = max(1, self.window // 2)
+        if target > self.permit and (target - self.permit >= quantum or target == cap):
             for n in self.names:
                 if self.progress[n] >= self.permit:
                     self._last_change[n] = now    # it was waiting for this permit
-            self.permit = target
+            # Whole quanta (or up to the cap): the same permits however the
+            # acknowledgements were grouped, so the same outputs (determinism).
+            self.permit = target if target == cap else \
+                self.permit + (target - self.permit) // quantum * quantum
             changed = True
         stalled = [n for n in self.names if self.progress[n] < self.permit
                    and now - self._last_change[n] > self.timeout_s]

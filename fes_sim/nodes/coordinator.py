@@ -29,8 +29,9 @@ from std_srvs.srv import Trigger
 from fes_sim.lockstep import CoordinatorCore, header_of_cdr, Phase, StepTime
 from fes_sim.nodes._common import (CLOCK_QOS, CONTROL_QOS, declare, declare_scenario,
                                    declare_strings, done_report, exit_process, init_ros,
-                                   LOCKSTEP_QOS, MAX_WINDOW, spin_until_finished, TOPIC_ACK,
-                                   TOPIC_CLOCK, TOPIC_PERMIT, TOPIC_STIMULATION, wall_time)
+                                   LOCKSTEP_QOS, MAX_WINDOW, PROGRESS_EVERY, spin_until_finished,
+                                   TOPIC_ACK, TOPIC_CLOCK, TOPIC_PERMIT, TOPIC_STIMULATION,
+                                   wall_time)
 from fes_sim.ros_params import layout
 
 # How long to wait for participants to acknowledge the end (s, wall).
@@ -215,7 +216,12 @@ class CoordinatorNode(Node):
             self._run_wall = core.run_started
         if core.phase in (Phase.RUNNING, Phase.FINISHED):
             slowest = core.slowest
-            if slowest > self._clock_step:
+            # Every multiple of PROGRESS_EVERY steps passed, and the end: the same
+            # /clock ticks however the acknowledgements came (determinism).
+            first = (self._clock_step // PROGRESS_EVERY + 1) * PROGRESS_EVERY
+            for k in range(first, slowest + 1, PROGRESS_EVERY):
+                self._publish_clock(k)
+            if slowest >= core.n_steps and slowest > self._clock_step:
                 self._publish_clock(slowest)
         if core.phase == Phase.FINISHED:
             self._close(now)

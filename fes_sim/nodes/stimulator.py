@@ -16,7 +16,8 @@ from rclpy.experimental import EventsExecutor
 
 from fes_sim.lockstep import StepTime, StimulatorCore
 from fes_sim.nodes._common import (declare, declare_scenario, exit_process, init_ros, LOCKSTEP_QOS,
-                                   Participant, spin_until_finished, TOPIC_STIMULATION)
+                                   Participant, PROGRESS_EVERY, spin_until_finished,
+                                   TOPIC_STIMULATION)
 
 
 class StimulatorNode(Participant):
@@ -39,7 +40,10 @@ class StimulatorNode(Participant):
         self.start()
 
     def output_due(self) -> bool:
-        return bool(self.core.output.channels) or self.core.k >= self.permit
+        # Also every PROGRESS_EVERY steps, the quantum of the default permits:
+        # the same messages whether permits came one by one or several at once.
+        k = self.core.k
+        return bool(self.core.output.channels) or k >= self.permit or k % PROGRESS_EVERY == 0
 
     def publish_output(self) -> None:
         out = self.core.output

@@ -62,3 +62,18 @@ def test_of_two_silent_nodes_the_first_to_fall_silent_is_named():
             core.on_output(name, core.progress[name], t)
         core.update(t, DT)
     assert core.phase == Phase.FAILED and core.failure[0] == 'body'
+
+
+def test_permits_are_whole_quanta_however_the_acks_were_grouped():
+    # docs/faults.md, "Determinism": the stimulator marks every permit, so the
+    # permits must not depend on how far each acknowledgement happened to reach.
+    core = running_core()
+    assert core.permit == 64
+    for name in NODES:
+        core.on_output(name, 70, 0.1)
+    core.update(0.1, DT)
+    assert core.permit == 128           # not 70 + 64
+    for name in NODES:
+        core.on_output(name, 9990, 0.2)
+    core.update(0.2, DT)
+    assert core.permit == 10_000        # the end is granted whole
