@@ -14,9 +14,9 @@ same log and publish times (simulated time). What is normalised, and why:
   current simulated time).
 
 The run is as fast as possible: with ``--realtime-factor`` the permits
-follow the wall clock, and with them which /clock samples and which empty
-"no change" Stimulation messages (the stimulator's end-of-permit markers)
-are sent; the joint and muscle states stay identical (last test).
+follow the wall clock, and with them the empty "no change" Stimulation
+messages at the end of each permit; the joint and muscle states (and /tf)
+stay identical (last test).
 """
 
 import os
