@@ -470,3 +470,34 @@ def init_ros(args: 'list[str] | None', name: str) -> None:
     # (spin_until_finished): rclpy's own handler would shut the context down
     # under the node's __init__, whose next rcl call then fails with a traceback.
     signal.signal(signal.SIGTERM, _request_stop)
+
+
+def run_node(factory: Any, name: str, args: 'list[str] | None', *,
+             errors: tuple = (ValueError,), interrupted_code: Optional[int] = None) -> int:
+    """A node's main(): ROS up (fes_sim's DDS defaults), spin until finished, clean up.
+
+    factory() builds the node; ``errors`` it raises for bad parameters end the
+    process with exit code 2 and one line naming the node. Ctrl-C or SIGTERM
+    ends it quietly with ``interrupted_code`` (default: the node's own exit
+    code). Returns the exit code.
+    """
+    import rclpy
+    from rclpy.experimental import EventsExecutor
+    init_ros(args, name)
+    node = None
+    try:
+        node = factory()
+        executor = EventsExecutor()
+        executor.add_node(node)
+        spin_until_finished(executor, [node])
+    except (KeyboardInterrupt, ExternalShutdownException):
+        if interrupted_code is not None:
+            return interrupted_code
+    except errors as err:
+        print(f'{name}: error: {err}', file=sys.stderr)
+        return 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return node.exit_code if node is not None else 1

@@ -12,14 +12,10 @@ simulated seconds, stamped t_k; those of the held joints, which never move,
 once on ``/tf_static`` (transient local, stamped 0).
 """
 
-import sys
 from typing import Any
 
 from fes_sim_msgs.msg import MuscleStates
 from geometry_msgs.msg import TransformStamped
-import rclpy
-from rclpy.executors import ExternalShutdownException
-from rclpy.experimental import EventsExecutor
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from tf2_msgs.msg import TFMessage
@@ -28,9 +24,8 @@ from fes_sim.body.kinematics import JointTransforms, tf_period_steps, WORLD_FRAM
 from fes_sim.body.urdf import human36_urdf, JOINT_NAMES
 from fes_sim.lockstep import BodyCore, StepTime
 from fes_sim.nodes._common import (declare, declare_scenario, exit_process, fixed_layout,
-                                   float_buffer, init_ros, LATCHED_QOS, LOCKSTEP_QOS,
-                                   MuscleStatesReader, Participant, spin_until_finished,
-                                   TOPIC_JOINT_STATES, TOPIC_MUSCLE_STATES,
+                                   float_buffer, LATCHED_QOS, LOCKSTEP_QOS, MuscleStatesReader,
+                                   Participant, run_node, TOPIC_JOINT_STATES, TOPIC_MUSCLE_STATES,
                                    TOPIC_ROBOT_DESCRIPTION, TOPIC_TF, TOPIC_TF_STATIC)
 
 
@@ -156,23 +151,7 @@ class BodyNode(Participant):
         self.inputs_changed()
 
 def main(args: 'list[str] | None' = None) -> int:
-    init_ros(args, 'body')
-    node = None
-    try:
-        node = BodyNode()
-        executor = EventsExecutor()
-        executor.add_node(node)
-        spin_until_finished(executor, [node])
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ValueError as err:
-        print(f'body: error: {err}', file=sys.stderr)
-        return 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return node.exit_code if node is not None else 1
+    return run_node(BodyNode, 'body', args)
 
 
 if __name__ == '__main__':

@@ -16,13 +16,9 @@ Subscribes ``joint_states``, publishes ``fes_sim_msgs/Stimulation`` on
 joint state passes that time, to see the stale-command timeout at work.
 """
 
-import sys
 from typing import Any, Optional
 
 from fes_sim_msgs.msg import StepAck, StepPermit, Stimulation
-import rclpy
-from rclpy.executors import ExternalShutdownException
-from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
@@ -30,9 +26,8 @@ from fes_sim.control import PidGains, PidStimulation, PidStimulationConfig
 from fes_sim.external import ControlMode
 from fes_sim.lockstep import NS_PER_S
 from fes_sim.nodes._common import (CONTROL_QOS, CountingPublisher, declare, declare_scenario,
-                                   done_report, exit_process, init_ros, LOCKSTEP_QOS,
-                                   spin_until_finished, TOPIC_ACK, TOPIC_JOINT_STATES,
-                                   TOPIC_PERMIT, TOPIC_STIMULATION)
+                                   done_report, exit_process, LOCKSTEP_QOS, run_node, TOPIC_ACK,
+                                   TOPIC_JOINT_STATES, TOPIC_PERMIT, TOPIC_STIMULATION)
 
 
 class ControllerNode(Node):
@@ -175,23 +170,7 @@ class ControllerNode(Node):
 
 
 def main(args: 'list[str] | None' = None) -> int:
-    init_ros(args, 'controller')
-    node = None
-    try:
-        node = ControllerNode()
-        executor = EventsExecutor()
-        executor.add_node(node)
-        spin_until_finished(executor, [node])
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ValueError as err:
-        print(f'controller: error: {err}', file=sys.stderr)
-        return 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return node.exit_code if node is not None else 1
+    return run_node(ControllerNode, 'controller', args)
 
 
 if __name__ == '__main__':

@@ -19,21 +19,19 @@ import sys
 from typing import Any, Optional
 
 from fes_sim_msgs.msg import StepAck, StepPermit, Stimulation
-import rclpy
-from rclpy.executors import ExternalShutdownException
-from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
 from fes_sim.lockstep import CoordinatorCore, header_of_cdr, Phase, StepTime
 from fes_sim.nodes._common import (CLOCK_QOS, CONTROL_QOS, declare, declare_scenario,
-                                   declare_strings, done_report, exit_process, init_ros,
-                                   LOCKSTEP_QOS, MAX_WINDOW, PROGRESS_EVERY, spin_until_finished,
-                                   TOPIC_ACK, TOPIC_CLOCK, TOPIC_PERMIT, TOPIC_STIMULATION,
-                                   wall_time)
+                                   declare_strings, done_report, exit_process, LOCKSTEP_QOS,
+                                   MAX_WINDOW, PROGRESS_EVERY, run_node, TOPIC_ACK, TOPIC_CLOCK,
+                                   TOPIC_PERMIT, TOPIC_STIMULATION, wall_time)
 from fes_sim.ros_params import layout
 
+# While a participant is behind the permit, the permit is sent again this often (s, wall).
+PERMIT_RESEND_S = 0.25
 # How long to wait for participants to acknowledge the end (s, wall).
 DONE_WAIT_S = 2.0
 FAILED_DONE_WAIT_S = 0.5
@@ -86,6 +84,7 @@ class CoordinatorNode(Node):
                                     start_paused=start_paused, now=wall_time())
         self._protocol = frozenset(protocol)
         self._permit_msg = StepPermit(step_size=self.dt)
+        self._permit_sent = 0.0
         self._permit_msg.header.frame_id = self.get_name()
         self._clock_msg = Clock()
         self._permit_pub = self.create_publisher(StepPermit, TOPIC_PERMIT, CONTROL_QOS)
@@ -194,6 +193,7 @@ class CoordinatorNode(Node):
         msg.command = command
         msg.header.stamp.sec, msg.header.stamp.nanosec = self.step_time.stamp(k)
         self._permit_pub.publish(msg)
+        self._permit_sent = wall_time()
 
     def _publish_clock(self, k: int) -> None:
         self._clock_step = k
@@ -211,6 +211,12 @@ class CoordinatorNode(Node):
                 self.finished = True
             return
         if core.update(now, self.dt):
+            self._send_permit(StepPermit.ADVANCE, core.permit)
+        elif core.phase == Phase.RUNNING and core.permit > 0 and \
+                now - self._permit_sent > PERMIT_RESEND_S and \
+                any(k < core.permit for k in core.progress.values()):
+            # Permits are volatile: one a participant's late-matched subscription
+            # missed would leave it waiting; the same permit again is harmless.
             self._send_permit(StepPermit.ADVANCE, core.permit)
         if core.run_started is not None and self._run_wall is None:
             self._run_wall = core.run_started
@@ -281,23 +287,7 @@ class CoordinatorNode(Node):
 
 
 def main(args: 'list[str] | None' = None) -> int:
-    init_ros(args, 'coordinator')
-    node = None
-    try:
-        node = CoordinatorNode()
-        executor = EventsExecutor()
-        executor.add_node(node)
-        spin_until_finished(executor, [node])
-    except (KeyboardInterrupt, ExternalShutdownException):
-        return 130
-    except ValueError as err:
-        print(f'coordinator: error: {err}', file=sys.stderr)
-        return 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return node.exit_code
+    return run_node(CoordinatorNode, 'coordinator', args, interrupted_code=130)
 
 
 if __name__ == '__main__':

@@ -13,25 +13,21 @@ on ``fes/muscle_states``.
 """
 
 import math
-import sys
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from fes_sim_msgs.msg import MuscleStates, Stimulation
 import numpy as np
-import rclpy
-from rclpy.executors import ExternalShutdownException
-from rclpy.experimental import EventsExecutor
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 
 from fes_sim.body.urdf import JOINT_NAMES
 from fes_sim.lockstep import MuscleCore, StepTime
 from fes_sim.nodes._common import (declare, declare_scenario, declare_strings, exit_process,
-                                   fixed_layout, float_buffer, init_ros, LOCKSTEP_QOS, MAX_WINDOW,
-                                   MUSCLE_FIELDS, Participant, spin_until_finished,
-                                   TOPIC_DIAGNOSTICS, TOPIC_JOINT_STATES, TOPIC_MUSCLE_STATES,
-                                   TOPIC_STIMULATION, wall_time)
+                                   fixed_layout, float_buffer, LOCKSTEP_QOS, MAX_WINDOW,
+                                   MUSCLE_FIELDS, Participant, run_node, TOPIC_DIAGNOSTICS,
+                                   TOPIC_JOINT_STATES, TOPIC_MUSCLE_STATES, TOPIC_STIMULATION,
+                                   wall_time)
 
 
 # Guard problems of one kind are logged at most once per this long (s, wall).
@@ -224,23 +220,7 @@ class MuscleNode(Participant):
         self._diagnostics_pub.publish(self._diagnostics)
 
 def main(args: 'list[str] | None' = None) -> int:
-    init_ros(args, 'muscles')
-    node = None
-    try:
-        node = MuscleNode()
-        executor = EventsExecutor()
-        executor.add_node(node)
-        spin_until_finished(executor, [node])
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ValueError as err:
-        print(f'muscles: error: {err}', file=sys.stderr)
-        return 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return node.exit_code if node is not None else 1
+    return run_node(MuscleNode, 'muscles', args)
 
 
 if __name__ == '__main__':

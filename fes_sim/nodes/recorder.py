@@ -30,14 +30,10 @@ The scenario (and its geometry file), every node's parameters (parameter
 
 from pathlib import Path
 import struct
-import sys
 from typing import Any, Optional
 
 from diagnostic_msgs.msg import DiagnosticArray
 from fes_sim_msgs.msg import MuscleStates, StepAck, Stimulation
-import rclpy
-from rclpy.executors import ExternalShutdownException
-from rclpy.experimental import EventsExecutor
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
@@ -45,12 +41,11 @@ from tf2_msgs.msg import TFMessage
 
 from fes_sim.lockstep import header_of_cdr, NS_PER_S, RecorderCore, StepTime
 from fes_sim.nodes._common import (CONTROL_QOS, declare, declare_scenario, declare_strings,
-                                   exit_process, init_ros, LATCHED_QOS, LOCKSTEP_QOS,
-                                   MAX_WINDOW, MuscleStatesReader, parse_done_report, Participant,
-                                   spin_until_finished, TOPIC_ACK, TOPIC_CLOCK, TOPIC_DIAGNOSTICS,
-                                   TOPIC_JOINT_STATES, TOPIC_MUSCLE_STATES,
-                                   TOPIC_ROBOT_DESCRIPTION, TOPIC_STIMULATION, TOPIC_TF,
-                                   TOPIC_TF_STATIC, wall_time)
+                                   exit_process, LATCHED_QOS, LOCKSTEP_QOS, MAX_WINDOW,
+                                   MuscleStatesReader, parse_done_report, Participant, run_node,
+                                   TOPIC_ACK, TOPIC_CLOCK, TOPIC_DIAGNOSTICS, TOPIC_JOINT_STATES,
+                                   TOPIC_MUSCLE_STATES, TOPIC_ROBOT_DESCRIPTION, TOPIC_STIMULATION,
+                                   TOPIC_TF, TOPIC_TF_STATIC, wall_time)
 from fes_sim.recording import McapWriter, QosProfile
 from fes_sim.recording.provenance import (attach_run, count_check, COUNTS_METADATA,
                                           counts_record, describe_check)
@@ -297,23 +292,7 @@ def _first_transform_header(data: bytes) -> 'tuple[int, int, str] | None':
 
 
 def main(args: 'list[str] | None' = None) -> int:
-    init_ros(args, 'recorder')
-    node = None
-    try:
-        node = RecorderNode()
-        executor = EventsExecutor()
-        executor.add_node(node)
-        spin_until_finished(executor, [node])
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ValueError, OSError) as err:
-        print(f'recorder: error: {err}', file=sys.stderr)
-        return 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return node.exit_code if node is not None else 1
+    return run_node(RecorderNode, 'recorder', args, errors=(ValueError, OSError))
 
 
 if __name__ == '__main__':

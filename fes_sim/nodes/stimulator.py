@@ -6,18 +6,13 @@ the coordinator permits (empty arrays: no change), running ahead of the
 other participants; the muscle nodes wait for it at every step.
 """
 
-import sys
 from typing import Any
 
 from fes_sim_msgs.msg import Stimulation
-import rclpy
-from rclpy.executors import ExternalShutdownException
-from rclpy.experimental import EventsExecutor
 
 from fes_sim.lockstep import StepTime, StimulatorCore
-from fes_sim.nodes._common import (declare, declare_scenario, exit_process, init_ros, LOCKSTEP_QOS,
-                                   Participant, PROGRESS_EVERY, spin_until_finished,
-                                   TOPIC_STIMULATION)
+from fes_sim.nodes._common import (declare, declare_scenario, exit_process, LOCKSTEP_QOS,
+                                   Participant, PROGRESS_EVERY, run_node, TOPIC_STIMULATION)
 
 
 class StimulatorNode(Participant):
@@ -57,23 +52,7 @@ class StimulatorNode(Participant):
 
 
 def main(args: 'list[str] | None' = None) -> int:
-    init_ros(args, 'stimulator')
-    node = None
-    try:
-        node = StimulatorNode()
-        executor = EventsExecutor()
-        executor.add_node(node)
-        spin_until_finished(executor, [node])
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ValueError as err:
-        print(f'stimulator: error: {err}', file=sys.stderr)
-        return 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return node.exit_code if node is not None else 1
+    return run_node(StimulatorNode, 'stimulator', args)
 
 
 if __name__ == '__main__':

@@ -206,6 +206,11 @@ def _run(prog: str, parser: argparse.ArgumentParser, argv: Optional[Sequence[str
     except ValueError as err:
         print(f'{prog}: error: {err}', file=sys.stderr)
         return 2
+    except BrokenPipeError:
+        # The reader went away (`fes-sim info RUN.mcap | head`): stop quietly, as
+        # shell tools do (128 + SIGPIPE), without a second error at exit.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
     except (OSError, ImportError) as err:
         print(f'{prog}: error: {err}', file=sys.stderr)
         return 1

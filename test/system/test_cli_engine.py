@@ -59,3 +59,21 @@ def test_urdf_is_written_atomically(tmp_path):
     text = out.read_text()
     assert text.count('<joint ') >= 36 and 'right_knee' in text
     assert not list(tmp_path.glob('*.part'))
+
+
+def test_info_into_a_closed_pipe_stops_quietly(tmp_path):
+    """`fes-sim info RUN.mcap | head -1`: the reader is gone; exit 141, no error message."""
+    from fes_sim.recording import McapWriter
+    path = tmp_path / 'run.mcap'
+    with McapWriter(path) as writer:
+        writer.add_topic('/clock', 'rosgraph_msgs/msg/Clock')
+    read_end, write_end = os.pipe()
+    os.close(read_end)                      # every write of the child fails with EPIPE
+    try:
+        run = subprocess.run([sys.executable, '-m', 'fes_sim.cli', 'info', str(path)],
+                             cwd=REPO, stdout=write_end, stderr=subprocess.PIPE, text=True,
+                             timeout=60, env=dict(os.environ))
+    finally:
+        os.close(write_end)
+    assert run.returncode == 141
+    assert run.stderr == ''
