@@ -122,8 +122,38 @@ class RawMessages:
     payloads: list
 
 
+class _Stamped:
+    """Per-message times of a decoded topic with a std_msgs/Header (``stamp_ns``, ns)."""
+
+    stamp_ns: np.ndarray
+
+    @property
+    def t(self) -> np.ndarray:
+        """Header stamp (s), (n_msgs,) float64."""
+        return self.stamp_ns * 1e-9
+
+    def __len__(self) -> int:
+        return int(self.stamp_ns.shape[0])
+
+
+class _Columns(_Stamped):
+    """A decoded topic with one column per name (``names``): JointState, MuscleStates."""
+
+    topic: str
+    names: tuple
+    _noun = 'name'
+
+    def index(self, name: str) -> int:
+        """Column of ``name``; ValueError naming the topic's names otherwise."""
+        try:
+            return self.names.index(name)
+        except ValueError:
+            raise ValueError(f'{self.topic}: no {self._noun} {name!r}; {self._noun}s: '
+                             f'{list(self.names)}') from None
+
+
 @dataclass(frozen=True)
-class JointStates:
+class JointStates(_Columns):
     """A ``sensor_msgs/msg/JointState`` topic; one row per message, one column per joint.
 
     stamp_ns: header stamp (ns, sim time); log_time_ns / publish_time_ns:
@@ -141,26 +171,11 @@ class JointStates:
     position: np.ndarray
     velocity: np.ndarray
     effort: np.ndarray
-
-    @property
-    def t(self) -> np.ndarray:
-        """Header stamp (s), (n_msgs,) float64."""
-        return self.stamp_ns * 1e-9
-
-    def __len__(self) -> int:
-        return int(self.stamp_ns.shape[0])
-
-    def index(self, name: str) -> int:
-        """Column of joint ``name``; ValueError naming the topic's joints otherwise."""
-        try:
-            return self.names.index(name)
-        except ValueError:
-            raise ValueError(f'{self.topic}: no joint {name!r}; joints: {list(self.names)}') \
-                from None
+    _noun = 'joint'
 
 
 @dataclass(frozen=True)
-class MuscleStates:
+class MuscleStates(_Columns):
     """A ``fes_sim_msgs/msg/MuscleStates`` topic; (n_msgs, n_muscles) float64 per signal.
 
     u (1/s), alpha (1), k_c (N/m), f_c (N), eps_c (1), eps (1), length (m),
@@ -183,22 +198,7 @@ class MuscleStates:
     eps: np.ndarray
     length: np.ndarray
     force: np.ndarray
-
-    @property
-    def t(self) -> np.ndarray:
-        """Header stamp (s), (n_msgs,) float64."""
-        return self.stamp_ns * 1e-9
-
-    def __len__(self) -> int:
-        return int(self.stamp_ns.shape[0])
-
-    def index(self, name: str) -> int:
-        """Column of muscle ``name``; ValueError naming the topic's muscles otherwise."""
-        try:
-            return self.names.index(name)
-        except ValueError:
-            raise ValueError(f'{self.topic}: no muscle {name!r}; muscles: {list(self.names)}') \
-                from None
+    _noun = 'muscle'
 
     def signal(self, key: str) -> np.ndarray:
         """Signal ``key`` (one of cdr.MUSCLE_SIGNALS), (n_msgs, n_muscles)."""
@@ -209,7 +209,7 @@ class MuscleStates:
 
 
 @dataclass(frozen=True)
-class Stimulation:
+class Stimulation(_Stamped):
     """A ``fes_sim_msgs/msg/Stimulation`` topic: a variable set of channels per message.
 
     channels[i], pulse_width[i] (s), intensity[i] (A), frequency[i] (Hz):
@@ -225,13 +225,6 @@ class Stimulation:
     intensity: tuple
     frequency: tuple
 
-    @property
-    def t(self) -> np.ndarray:
-        """Header stamp (s), (n_msgs,) float64."""
-        return self.stamp_ns * 1e-9
-
-    def __len__(self) -> int:
-        return int(self.stamp_ns.shape[0])
 
     def table(self) -> dict:
         """Tidy long table, one row per (message, channel): column name -> (n_rows,) array.
