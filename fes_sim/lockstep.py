@@ -19,7 +19,8 @@ Protocol (Jacobi coupling of :mod:`fes_sim.engine`; docs/cosimulation.md):
 - A lockstep stimulation source may leave out the steps at which it changes
   nothing: its message stamped t_j also says that it has nothing for the
   steps since its previous message (the stimulator, which runs ahead of the
-  others, publishes only at changes and at the end of each permit).
+  others, publishes only at changes, every 32 steps and at the end of each
+  permit).
 - An input stamped t_0 from a source means that source (re)started: what is
   buffered from it is dropped. Per-sender message order is kept by DDS, so
   nothing from before a restart can follow it.
