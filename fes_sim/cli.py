@@ -157,6 +157,7 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _run_from(args: argparse.Namespace) -> int:
+    from fes_sim.lockstep import STALL_TIMEOUT_S
     """``fes-sim run --from RUN.mcap``: the recorded run again; only what changes no data."""
     from fes_sim import launcher
     if args.scenario:
@@ -173,7 +174,8 @@ def _run_from(args: argparse.Namespace) -> int:
         args.from_recording, single_process=args.single_process, output=args.output,
         bag_dir=args.bag_dir, summary_file=args.summary or '', progress=not args.quiet,
         realtime_factor=args.realtime_factor if args.realtime_factor != 0.0 else None,
-        timeout_s=args.timeout if args.timeout != 2.0 else None, compression=args.compression,
+        timeout_s=args.timeout if args.timeout != STALL_TIMEOUT_S else None,
+        compression=args.compression,
         overwrite=args.overwrite)
 
 
@@ -195,6 +197,7 @@ def _params(args: argparse.Namespace) -> int:
 
 
 def _add_run_arguments(parser: argparse.ArgumentParser, scenario_required: bool = True) -> None:
+    from fes_sim.lockstep import STALL_TIMEOUT_S
     parser.add_argument('scenario', nargs=None if scenario_required else '?',
                         help='scenario YAML file (e.g. config/swing_up.yaml)')
     parser.add_argument('--duration', type=float, default=None,
@@ -205,8 +208,9 @@ def _add_run_arguments(parser: argparse.ArgumentParser, scenario_required: bool 
                         help='split the muscles over this many muscle nodes (default 1)')
     parser.add_argument('--controller', action='store_true',
                         help='also start the example PID controller (fes_sim.nodes.controller)')
-    parser.add_argument('--timeout', type=float, default=2.0,
-                        help='a participant silent this long (s, wall) ends the run (default 2)')
+    parser.add_argument('--timeout', type=float, default=STALL_TIMEOUT_S,
+                        help='a participant silent this long (s, wall) ends the run '
+                             f'(default {STALL_TIMEOUT_S:g})')
     parser.add_argument('--set', action='append', metavar='NODE.PARAMETER=VALUE',
                         help='set a node parameter (VALUE in YAML), e.g. controller.target=0.4')
 

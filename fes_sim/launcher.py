@@ -22,6 +22,7 @@ from typing import Any, Mapping, Optional, Sequence
 
 from fes_sim.ros_params import (COORDINATOR, layout, NodeSpec, RECORDER,
                                 write_parameter_file)
+from fes_sim.lockstep import STALL_TIMEOUT_S
 from fes_sim.scenario import load, Scenario
 
 # Children still running this long after the end (or a stop request) are killed (s).
@@ -53,7 +54,8 @@ def describe_exit(code: int) -> str:
 
 def build_specs(scenario: Scenario, *, output: Optional[str] = None,
                 duration_s: Optional[float] = None, realtime_factor: float = 0.0,
-                muscle_nodes: int = 1, controller: bool = False, timeout_s: float = 2.0,
+                muscle_nodes: int = 1, controller: bool = False,
+                timeout_s: float = STALL_TIMEOUT_S,
                 progress: bool = True, summary_file: str = '',
                 overrides: Optional[Mapping[str, Mapping[str, Any]]] = None,
                 compression: str = 'zstd', bag_dir: bool = False) -> list[NodeSpec]:

@@ -42,6 +42,9 @@ from fes_sim.scenario import Scenario
 from fes_sim.stimulation import latest_per_channel, Schedule
 
 NS_PER_S = 1_000_000_000
+# A permitted participant silent this long (s, wall) has stopped answering: with the
+# coordinator's 0.1 s update period, detected within 2 s [chosen: issue 4's bound].
+STALL_TIMEOUT_S = 1.5
 # A stamp within this of a step boundary is on it (ns); stamps carry whole ns.
 _STAMP_TOL_NS = 1000
 
@@ -492,7 +495,8 @@ class CoordinatorCore:
     """
 
     def __init__(self, participants: Sequence[str], n_steps: int, *, external: Sequence[str] = (),
-                 window: int = 64, realtime_factor: float = 0.0, timeout_s: float = 2.0,
+                 window: int = 64, realtime_factor: float = 0.0,
+                 timeout_s: float = STALL_TIMEOUT_S,
                  startup_timeout_s: float = 30.0, start_paused: bool = False,
                  now: float = 0.0) -> None:
         names = list(dict.fromkeys(list(participants) + list(external)))

@@ -23,7 +23,8 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
-from fes_sim.lockstep import CoordinatorCore, header_of_cdr, Phase, StepTime
+from fes_sim.lockstep import (CoordinatorCore, header_of_cdr, Phase, STALL_TIMEOUT_S,
+                              StepTime)
 from fes_sim.nodes._common import (CLOCK_QOS, CONTROL_QOS, declare, declare_scenario,
                                    declare_strings, done_report, exit_process, LOCKSTEP_QOS,
                                    MAX_WINDOW, PROGRESS_EVERY, run_node, TOPIC_ACK, TOPIC_CLOCK,
@@ -62,8 +63,8 @@ class CoordinatorNode(Node):
                                   minimum=0.0)
         duration = declare(self, 'duration', 0.0, 'Simulated duration (s); 0: the scenario\'s.',
                            minimum=0.0)
-        timeout = declare(self, 'timeout', 2.0, 'A permitted participant silent this long '
-                          'ends the run (s, wall).', minimum=0.01)
+        timeout = declare(self, 'timeout', STALL_TIMEOUT_S, 'A permitted participant silent '
+                          'this long ends the run (s, wall).', minimum=0.01)
         startup_timeout = declare(self, 'startup_timeout', 60.0, 'Longest wait for every '
                                   'participant to be ready at t_0 (s, wall).', minimum=0.1)
         window = declare(self, 'window', 64, 'Steps permitted ahead of the slowest participant.',

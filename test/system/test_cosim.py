@@ -71,7 +71,12 @@ def assert_equals_engine(path: Path, scenario_path: Path = SWING_UP,
         error = relative_error(got[s], reference.muscle[s])
         assert error <= RTOL, f'muscle_states {s}: relative error {error:g}'
     # The swing-up really moves: a comparison of two resting states proves little.
-    assert np.ptp(reference.joint('right_knee')) > 1e-3
+    # The right knee flexes; the held left knee stays put, under muscle torque.
+    right = joints.position[:, joints.index('right_knee')]
+    left = joints.position[:, joints.index('left_knee')]
+    assert right.max() > 1e-2              # flexes within the first 0.25 s
+    assert np.all(left == left[0])
+    assert np.max(np.abs(joints.effort[:, joints.index('left_knee')])) > 0.1
 
 
 @pytest.mark.parametrize('mode', ['separate-processes', 'single-process', 'two-muscle-nodes'])
@@ -275,8 +280,9 @@ def test_free_running_controller_and_stale_command_timeout(tmp_path):
     assert np.max(alpha[muscles.t < 0.8]) > 0.0, 'the commands never recruited a muscle'
     # Once the latest command is older than the timeout (0.2 s), the channels are off:
     # no more pulses, so after one contraction time (< 10 ms) every command u is the
-    # relaxation command (< 0) and the contractile forces decay.
-    stale = muscles.t > sent.max() + 0.2 + 0.02
+    # relaxation command (< 0) and the contractile forces decay. The muscles apply a
+    # free-running command when it arrives: allow 0.1 s of delivery at wall-clock pace.
+    stale = muscles.t > sent.max() + 0.2 + 0.1
     assert stale.sum() > 100
     assert np.all(muscles.u[stale] < 0.0)
     f_c = muscles.f_c[stale]
