@@ -165,9 +165,13 @@ def test_row_18_lockstep_stamp_far_ahead_rejected_in_a_run(tmp_path):
     assert 'Traceback' not in err
     assert "rejected: stamp t = 1000 s of lockstep source 'stimulator' is more than 64 steps " \
            'ahead' in err
-    # The recorder also notices: it holds more stimulator messages than the
-    # stimulator published (the run's exit code says the recording is not the run's own).
-    assert code == 1 and 'fes-sim run: error: recording' in err and '/fes/stimulation' in err
+    # If the recorder got the spoof too (its subscription may match the test's
+    # publisher later than the muscles' did), it holds more stimulator messages than
+    # the stimulator published, and the exit code says the recording is not the run's own.
+    if code == 1:
+        assert 'fes-sim run: error: recording' in err and '/fes/stimulation' in err
+    else:
+        assert code == 0, err
     with Recording.open(out) as rec:
         counts = last_guard_counts(rec)
         joints = rec.joint_states()
