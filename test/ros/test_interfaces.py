@@ -4,8 +4,6 @@ import os
 import pathlib
 import subprocess
 import sys
-import time
-from typing import Callable
 import xml.etree.ElementTree as ElementTree
 
 from ament_index_python.packages import get_package_share_directory
@@ -17,21 +15,11 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message, serialize_message
 from std_msgs.msg import Header
+from ros_helpers import wait_for  # noqa: I100
 
 REPO_ROOT = pathlib.Path(__file__).resolve().parents[2]
 FASTDDS_NAMESPACE = {'dds': 'http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles'}
 TIMEOUT_S = 10.0
-
-
-def wait_for(predicate: Callable[[], bool], timeout_s: float,
-             executor: SingleThreadedExecutor) -> bool:
-    """Spin `executor` until `predicate()` holds or `timeout_s` (s) pass; return it."""
-    deadline = time.monotonic() + timeout_s
-    while not predicate():
-        if time.monotonic() > deadline:
-            return False
-        executor.spin_once(timeout_sec=0.05)
-    return True
 
 
 @pytest.fixture

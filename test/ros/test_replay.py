@@ -11,7 +11,6 @@ import subprocess
 import sys
 import threading
 import time
-from typing import Callable
 
 import pytest
 import rclpy
@@ -26,6 +25,7 @@ from fes_sim.replay import main_play, plan_replay, Player
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / 'unit'))
 from recording_samples import TOPICS, write_sample  # noqa: E402, I202
+from ros_helpers import wait_for  # noqa: E402, I100
 
 REPO_ROOT = pathlib.Path(__file__).resolve().parents[2]
 TIMEOUT_S = 10.0
@@ -33,17 +33,6 @@ N_STEPS = 150
 URDF = '<robot name="human36"/>'
 # Deep enough to keep every message of the sample until the executor takes it.
 KEEP = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
-
-
-def wait_for(predicate: Callable[[], bool], timeout_s: float,
-             executor: SingleThreadedExecutor) -> bool:
-    """Spin `executor` until `predicate()` holds or `timeout_s` (s) pass; return it."""
-    deadline = time.monotonic() + timeout_s
-    while not predicate():
-        if time.monotonic() > deadline:
-            return False
-        executor.spin_once(timeout_sec=0.05)
-    return True
 
 
 def make_context() -> rclpy.Context:

@@ -17,8 +17,6 @@ import os
 from pathlib import Path
 import subprocess
 import sys
-import time
-from typing import Callable
 
 from fes_sim_msgs.msg import MuscleStates, Stimulation
 from mcap.reader import make_reader
@@ -39,6 +37,7 @@ from fes_sim.recording import McapWriter, Recording
 from fes_sim.recording.analysis import plot_recording
 from fes_sim.recording.provenance import (COUNTS_METADATA, PARAMS_ATTACHMENT,
                                           read_count_check, RUN_METADATA)
+from ros_helpers import wait_for  # noqa: I100
 
 REPO = Path(__file__).resolve().parents[2]
 DURATION_S = '0.2'
@@ -73,16 +72,6 @@ def finish(process: subprocess.Popen, timeout_s: float = TIMEOUT_S) -> tuple:
             process.kill()
             process.communicate()
     return process.returncode, out, err
-
-
-def wait_for(predicate: Callable[[], bool], timeout_s: float,
-             executor: SingleThreadedExecutor) -> bool:
-    deadline = time.monotonic() + timeout_s
-    while not predicate():
-        if time.monotonic() > deadline:
-            return False
-        executor.spin_once(timeout_sec=0.05)
-    return True
 
 
 @pytest.fixture
