@@ -331,6 +331,16 @@ class Participant(Node):
     def stamp(self, header: Any, k: int) -> None:
         header.stamp.sec, header.stamp.nanosec = self.step_time.stamp(k)
 
+    def publish_stamped(self, publisher: Publisher, layout: Optional[Layout], msg: Any) -> None:
+        """Publish the output stamped t_k: the bytes of its verified fixed ``layout``
+        (:func:`fixed_layout`, already filled in), else the message object ``msg``."""
+        if layout is not None:
+            layout.set_stamp(*self.step_time.stamp(self.core.k))
+            publisher.publish(bytes(layout.template))
+        else:
+            self.stamp(msg.header, self.core.k)
+            publisher.publish(msg)
+
     def send_ack(self, kind: int, k: int, message: str = '') -> None:
         ack = self._ack
         ack.epoch = self._epoch

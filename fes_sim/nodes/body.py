@@ -12,7 +12,7 @@ simulated seconds, stamped t_k; those of the held joints, which never move,
 once on ``/tf_static`` (transient local, stamped 0).
 """
 
-from typing import Any
+from typing import Any, Optional
 
 from fes_sim_msgs.msg import MuscleStates
 from geometry_msgs.msg import TransformStamped
@@ -46,6 +46,7 @@ class BodyNode(Participant):
         n = len(JOINT_NAMES)
         # The joint state goes out as preallocated CDR bytes (fes_sim.cdr); the
         # typed message is the fallback should the layout check fail.
+        self._msg: Optional[JointState] = None      # only without a fixed layout
         self._layout = fixed_layout(JointState, self.get_name(), JOINT_NAMES,
                                     [('position', n), ('velocity', n), ('effort', n)])
         if self._layout is not None:
@@ -124,12 +125,7 @@ class BodyNode(Participant):
 
     def publish_output(self) -> None:
         self.core.fill_joint_state(self._position, self._velocity, self._effort)
-        if self._layout is not None:
-            self._layout.set_stamp(*self.step_time.stamp(self.core.k))
-            self._pub.publish(bytes(self._layout.template))
-        else:
-            self.stamp(self._msg.header, self.core.k)
-            self._pub.publish(self._msg)
+        self.publish_stamped(self._pub, self._layout, self._msg)
         if self._tf_period and self.core.k % self._tf_period == 0:
             self._publish_tf()
 

@@ -13,7 +13,7 @@ on ``fes/muscle_states``.
 """
 
 import math
-from typing import Any
+from typing import Any, Optional
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from fes_sim_msgs.msg import MuscleStates, Stimulation
@@ -60,6 +60,7 @@ class MuscleNode(Participant):
         n = len(self.core.names)
         # Muscle states go out as preallocated CDR bytes, joint states come in as
         # bytes read in place (fes_sim.cdr); typed messages are the fallback.
+        self._msg: Optional[MuscleStates] = None    # only without a fixed layout
         self._layout = fixed_layout(MuscleStates, self.get_name(), self.core.names,
                                     [(f, n) for f in MUSCLE_FIELDS])
         if self._layout is not None:
@@ -109,12 +110,7 @@ class MuscleNode(Participant):
             self._signals = [(view, getattr(muscles, signal)) for view, signal in self._views]
         for view, signal in self._signals:
             view[:] = signal
-        if self._layout is not None:
-            self._layout.set_stamp(*self.step_time.stamp(self.core.k))
-            self._pub.publish(bytes(self._layout.template))
-        else:
-            self.stamp(self._msg.header, self.core.k)
-            self._pub.publish(self._msg)
+        self.publish_stamped(self._pub, self._layout, self._msg)
 
     def after_step(self) -> None:
         if self._diagnostics_pending and \
