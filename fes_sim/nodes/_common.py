@@ -359,8 +359,16 @@ class Participant(Node):
         except ValueError as err:
             self.fail(f'inputs at t = 0: {err}')
             return
-        if ready:
+        if ready and self.subscriptions_matched():
             self.send_ack(StepAck.READY, 0)
+
+    def subscriptions_matched(self) -> bool:
+        """Whether the subscriptions that must not miss a message are matched (READY waits).
+
+        Participants whose inputs all gate their steps need nothing here; the
+        recorder also takes topics that do not (:class:`fes_sim.nodes.recorder.RecorderNode`).
+        """
+        return True
 
     def _on_resend_timer(self) -> None:
         if self.core.k == 0 and self._permit == 0 and not self.finished and not self._failed:

@@ -132,15 +132,29 @@ class RecorderNode(Participant):
              self._on_robot_description),      # latched too: at t = 0
         )
         self._names: dict[str, str] = {}
+        # Topics no step waits for: the body's /tf publisher must be matched before READY,
+        # or a subscription matched late would miss the start of the run.
+        self._ungated: list[tuple[str, Any]] = []
         self._last_stamp: dict[tuple[str, str], int] = {}
         for topic, kind, recorded_qos, qos, handler in topics:
             name = self.resolve_topic_name(topic)
             self._names[topic] = name
             type_name = kind.__module__.split('.')[0] + '/msg/' + kind.__name__
             self._writer.add_topic(name, type_name, recorded_qos)
-            self.create_subscription(kind, topic, self._bind(name, handler), qos, raw=True)
+            subscription = self.create_subscription(kind, topic, self._bind(name, handler), qos,
+                                                    raw=True)
+            if topic in (TOPIC_TF, TOPIC_TF_STATIC):
+                self._ungated.append((name, subscription))
         self.get_logger().info(f'recording to {path}')
         self.start()
+
+    def subscriptions_matched(self) -> bool:
+        for name, subscription in self._ungated:
+            body = sum(1 for info in self.get_publishers_info_by_topic(name)
+                       if info.node_name == self._body_node)
+            if subscription.get_publisher_count() < body:
+                return False
+        return True
 
     def _bind(self, name: str, handler: Any) -> Any:
         return lambda data: handler(name, data)
