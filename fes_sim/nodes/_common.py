@@ -59,6 +59,18 @@ CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
 LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
+# /tf gates no step, so nothing holds the run until a subscriber has matched it:
+# transient local lets a subscription the body's writer matched late (discovery
+# is not symmetric) still get the last LOCKSTEP_QOS.depth transforms. tf2 and
+# viewers subscribe volatile, which a transient-local publisher serves too.
+TF_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=LOCKSTEP_QOS.depth,
+                    reliability=ReliabilityPolicy.RELIABLE,
+                    durability=DurabilityPolicy.TRANSIENT_LOCAL)
+# At the end of a run a participant waits this long (s, wall, in all) for its
+# subscribers to acknowledge its messages before it reports DONE and exits.
+# A reader acknowledges on the writer's heartbeat: config/fastdds_localhost.xml
+# sets its period to 50 ms (Fast DDS's default, 3 s, would exceed this wait).
+FLUSH_WAIT_S = 1.0
 
 # While waiting for the first permit of a run, participants re-send their
 # initial output and readiness this often (s, wall): a subscription matched
@@ -447,8 +459,15 @@ class Participant(Node):
         """Acknowledge the end of the run (with the published counts) and finish."""
         if self.finished:
             return
+        # Messages no step waited for (/tf, diagnostics) may still be in flight:
+        # an exit now would lose them from the recording (it counts them).
+        deadline = wall_time() + FLUSH_WAIT_S
+        for publisher in self._counting:
+            if publisher is not self._ack_pub:
+                publisher.wait_for_all_acked(
+                    Duration(seconds=max(0.0, deadline - wall_time())))
         self.send_ack(StepAck.DONE, self.core.k, done_report(self.published_counts))
-        self._ack_pub.wait_for_all_acked(Duration(seconds=1.0))
+        self._ack_pub.wait_for_all_acked(Duration(seconds=FLUSH_WAIT_S))
         self.finished = True
 
     def output_due(self) -> bool:

@@ -25,8 +25,9 @@ from fes_sim.body.urdf import human36_urdf, JOINT_NAMES
 from fes_sim.lockstep import BodyCore, StepTime
 from fes_sim.nodes._common import (declare, declare_scenario, exit_process, fixed_layout,
                                    float_buffer, LATCHED_QOS, LOCKSTEP_QOS, MuscleStatesReader,
-                                   Participant, run_node, TOPIC_JOINT_STATES, TOPIC_MUSCLE_STATES,
-                                   TOPIC_ROBOT_DESCRIPTION, TOPIC_TF, TOPIC_TF_STATIC)
+                                   Participant, run_node, TF_QOS, TOPIC_JOINT_STATES,
+                                   TOPIC_MUSCLE_STATES, TOPIC_ROBOT_DESCRIPTION, TOPIC_TF,
+                                   TOPIC_TF_STATIC)
 
 
 class BodyNode(Participant):
@@ -94,7 +95,7 @@ class BodyNode(Participant):
             base = TransformStamped()
             base.header.frame_id, base.child_frame_id = WORLD_FRAME, 'pelvis'
             self._tf_msg.transforms = [base] + list(self._tf_msg.transforms)
-        self._tf_pub = self.create_publisher(TFMessage, TOPIC_TF, LOCKSTEP_QOS)
+        self._tf_pub = self.create_publisher(TFMessage, TOPIC_TF, TF_QOS)
 
     def _transforms(self, index: Any) -> 'list[TransformStamped]':
         out = []

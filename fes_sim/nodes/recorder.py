@@ -43,7 +43,7 @@ from fes_sim.lockstep import header_of_cdr, NS_PER_S, RecorderCore, StepTime
 from fes_sim.nodes._common import (CONTROL_QOS, declare, declare_scenario, declare_strings,
                                    exit_process, LATCHED_QOS, LOCKSTEP_QOS, MAX_WINDOW,
                                    MuscleStatesReader, parse_done_report, Participant, run_node,
-                                   TOPIC_ACK, TOPIC_CLOCK, TOPIC_DIAGNOSTICS, TOPIC_JOINT_STATES,
+                                   TF_QOS, TOPIC_ACK, TOPIC_CLOCK, TOPIC_DIAGNOSTICS, TOPIC_JOINT_STATES,
                                    TOPIC_MUSCLE_STATES, TOPIC_ROBOT_DESCRIPTION, TOPIC_STIMULATION,
                                    TOPIC_TF, TOPIC_TF_STATIC, wall_time)
 from fes_sim.recording import McapWriter, QosProfile
@@ -61,6 +61,8 @@ _LOCKSTEP_RECORDED_QOS = QosProfile(reliability='reliable', durability='volatile
                                     history='keep_last', depth=LOCKSTEP_QOS.depth)
 _LATCHED_RECORDED_QOS = QosProfile(reliability='reliable', durability='transient_local',
                                    history='keep_last', depth=1)
+_TF_RECORDED_QOS = QosProfile(reliability='reliable', durability='transient_local',
+                              history='keep_last', depth=TF_QOS.depth)
 
 
 class RecorderNode(Participant):
@@ -127,7 +129,7 @@ class RecorderNode(Participant):
             (TOPIC_DIAGNOSTICS, DiagnosticArray, QosProfile(), 10, self._on_diagnostics),
             (TOPIC_ROBOT_DESCRIPTION, String, _LATCHED_RECORDED_QOS, LATCHED_QOS,
              self._on_robot_description),
-            (TOPIC_TF, TFMessage, _LOCKSTEP_RECORDED_QOS, LOCKSTEP_QOS, self._on_tf),
+            (TOPIC_TF, TFMessage, _TF_RECORDED_QOS, TF_QOS, self._on_tf),
             (TOPIC_TF_STATIC, TFMessage, _LATCHED_RECORDED_QOS, LATCHED_QOS,
              self._on_robot_description),      # latched too: at t = 0
         )
