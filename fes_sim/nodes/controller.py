@@ -84,6 +84,9 @@ class ControllerNode(Node):
         # published (the recorder keeps the first); the count goes out at the end.
         self._repeats = 0
         self._reported = False
+        # Free-running commands start with the run (the first permit): by then the
+        # recorder is ready, its subscriptions matched, and records every one.
+        self._running = False
         self._ack_pub = self.create_publisher(StepAck, TOPIC_ACK, CONTROL_QOS)
         self.create_subscription(JointState, TOPIC_JOINT_STATES, self._on_joint_state,
                                  LOCKSTEP_QOS)
@@ -141,7 +144,7 @@ class ControllerNode(Node):
         self._pub.publish(msg)
 
     def _on_timer(self) -> None:
-        if self._latest is None or self._latest[0] == self._last_ns:
+        if not self._running or self._latest is None or self._latest[0] == self._last_ns:
             return
         stamp_ns, angle = self._latest
         if self._last_ns is not None and stamp_ns < self._last_ns:
@@ -162,9 +165,12 @@ class ControllerNode(Node):
             ack.header.frame_id = self.get_name()
             ack.header.stamp = msg.header.stamp
             self._ack_pub.publish(ack)
-        if msg.command == StepPermit.DONE and self._exit_on_done:
+        if msg.command == StepPermit.ADVANCE:
+            self._running = True
+        elif msg.command == StepPermit.DONE and self._exit_on_done:
             self.finished = True
         elif msg.command == StepPermit.RESET:
+            self._running = False
             self._pid.reset()
             self._last_ns = None
 

@@ -134,9 +134,11 @@ class RecorderNode(Participant):
              self._on_robot_description),      # latched too: at t = 0
         )
         self._names: dict[str, str] = {}
-        # Topics no step waits for: the body's /tf publisher must be matched before READY,
-        # or a subscription matched late would miss the start of the run.
-        self._ungated: list[tuple[str, Any]] = []
+        # Before READY, every subscription has matched each publisher of the run's own
+        # nodes that the graph shows: topics no step waits for (/tf, a free-running
+        # controller's stimulation, diagnostics) would otherwise miss the start.
+        self._recorded_subs: list[tuple[str, Any]] = []
+        self._run_publishers = frozenset(self._reporters) | {self._body_node}
         self._last_stamp: dict[tuple[str, str], int] = {}
         for topic, kind, recorded_qos, qos, handler in topics:
             name = self.resolve_topic_name(topic)
@@ -145,16 +147,15 @@ class RecorderNode(Participant):
             self._writer.add_topic(name, type_name, recorded_qos)
             subscription = self.create_subscription(kind, topic, self._bind(name, handler), qos,
                                                     raw=True)
-            if topic in (TOPIC_TF, TOPIC_TF_STATIC):
-                self._ungated.append((name, subscription))
+            self._recorded_subs.append((name, subscription))
         self.get_logger().info(f'recording to {path}')
         self.start()
 
     def subscriptions_matched(self) -> bool:
-        for name, subscription in self._ungated:
-            body = sum(1 for info in self.get_publishers_info_by_topic(name)
-                       if info.node_name == self._body_node)
-            if subscription.get_publisher_count() < body:
+        for name, subscription in self._recorded_subs:
+            ours = sum(1 for info in self.get_publishers_info_by_topic(name)
+                       if info.node_name in self._run_publishers)
+            if subscription.get_publisher_count() < ours:
                 return False
         return True
 
