@@ -25,7 +25,7 @@ from typing import Callable, Optional, Sequence
 from numba import njit
 import numpy as np
 
-from fes_sim.body.dynamics import Body, hinge_step, Integrator
+from fes_sim.body.dynamics import Body, hinge_step, Integrator, step_error_name
 from fes_sim.body.geometry import _affine_kinematics, _matvec, BodyGeometry
 from fes_sim.body.urdf import JOINT_NAMES
 from fes_sim.muscle import kernel
@@ -72,13 +72,65 @@ class Coupling:
         return MuscleSet(names, [self.scenario.muscle_params[r] for r in rows],
                          eps=eps[rows])
 
+    @property
+    def compiled(self) -> bool:
+        """Whether both sides of the exchange run compiled (:func:`_muscle_side`,
+        :func:`_body_side`): constant moment arms and independent hinges."""
+        return self.body.uses_hinge_fast_path and self.geometry.affine_terms() is not None
+
+    def muscle_terms(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, int, int]:
+        """(e0, A, base_q, base_v) of the compiled kinematics for the muscles ``rows``.
+
+        The rows of the scenario's e0 and A, so each muscle's eps and deps/dt
+        are the same sums as for all muscles at once. Cached for the last rows
+        object asked for (each caller keeps its own).
+        """
+        cached = self._rows_cache
+        if cached is None or cached[0] is not rows:
+            e0, a, _, _ = self.geometry.affine_terms()
+            body = self.body
+            cached = (rows, (np.ascontiguousarray(e0[rows]), np.ascontiguousarray(a[rows]),
+                             body.nq - body.n_free, body.nv - body.n_free))
+            self._rows_cache = cached
+        return cached[1]
+
+    _rows_cache: 'tuple | None' = None
+
+
+@njit(cache=True, nogil=True)
+def _muscle_side(state, table, pw, amp, freq, out, e0, a, q, v, base_q, base_v, t0, dt):
+    """The muscle side compiled: eps, deps/dt from (q, v) (constant moment arms),
+    then the muscle kernel in place. Returns the kernel's error code (0: ok)."""
+    eps, deps = _affine_kinematics(e0, a, q, v, base_q, base_v)
+    return kernel.step(state, table, pw, amp, freq, eps, deps, t0, dt, out)
+
+
+@njit(cache=True, nogil=True)
+def _body_side(forces, r_free_t, r_held_t, q, v, hinge_params, dt, substeps, rk4):
+    """The body side compiled: joint torques of the forces (constant moment arms),
+    then the hinge step. Returns (q, v, tau_free, tau_held, error code)."""
+    tau_free = _matvec(r_free_t, forces)
+    tau_held = _matvec(r_held_t, forces)
+    q_new, v_new, err = hinge_step(q, v, tau_free, hinge_params, dt, substeps, rk4)
+    return q_new, v_new, tau_free, tau_held, err
+
 
 def muscle_exchange(muscles: MuscleSet, coupling: Coupling, rows: np.ndarray, t0: float,
                     dt: float, q: np.ndarray, v: np.ndarray) -> None:
     """Muscle side of one exchange step: joint state at t0 -> muscle states at t0 + dt.
 
-    rows: the muscles' positions in the scenario's muscle list.
+    rows: the muscles' positions in the scenario's muscle list. Compiled in one
+    call where :attr:`Coupling.compiled` (the same arithmetic: equal numbers).
     """
+    if coupling.compiled:
+        e0, a, base_q, base_v = coupling.muscle_terms(rows)
+        code = _muscle_side(muscles.state, muscles.table, muscles.pulse_width,
+                            muscles.intensity, muscles.frequency, muscles.out, e0, a, q, v,
+                            base_q, base_v, float(t0), float(dt))
+        if code:
+            eps, deps = coupling.geometry.kinematics(q, v)
+            muscles._raise(code, t0, dt, eps[rows], deps[rows])
+        return
     eps, deps = coupling.geometry.kinematics(q, v)
     muscles.step(t0, dt, eps[rows], deps[rows])
 
@@ -90,9 +142,20 @@ def body_exchange(coupling: Coupling, q: np.ndarray, v: np.ndarray, forces: np.n
     forces (n_muscles,), N, in the scenario's muscle order. Also returns the
     muscle torques (N m) applied over the step on the free and the held joints:
     a held joint does not move, its torque is still reported (isometric case).
+    Compiled in one call where :attr:`Coupling.compiled`.
     """
+    body = coupling.body
+    if coupling.compiled:
+        _, _, r_free_t, r_held_t = coupling.geometry.affine_terms()
+        cfg = body.config
+        q_new, v_new, tau_free, tau_held, err = _body_side(
+            forces, r_free_t, r_held_t, q, v, body.hinge_parameters, cfg.dt_s, cfg.substeps,
+            cfg.integrator == Integrator.RK4)
+        if err:
+            raise ValueError(f'body step: {step_error_name(err)} is not finite')
+        return q_new, v_new, tau_free, tau_held
     tau_free, tau_held = coupling.geometry.torques(forces)
-    q_new, v_new = coupling.body.step(q, v, tau_free)
+    q_new, v_new = body.step(q, v, tau_free)
     return q_new, v_new, tau_free, tau_held
 
 
@@ -167,10 +230,9 @@ def _fused_steps(k_start, k_stop, dt, state, table, pw, amp, freq, out, q, v, e0
                  ev_amp, ev_freq, ev_next, q_log, v_log, tf_log, th_log, state_log, out_log):
     """Steps k_start..k_stop-1 of :meth:`Engine.step`, composed in one compiled loop.
 
-    The same compiled pieces in the same order (the muscle kernel, the
-    geometry's affine kinematics and torques, the body's hinge step), so the
-    numbers equal the step-by-step path exactly; only the Python call overhead
-    between them is gone. Returns (steps done, muscle error code, body error
+    The same compiled sides as :func:`muscle_exchange` and :func:`body_exchange`
+    in the same order, so the numbers equal the step-by-step path (and the
+    nodes) exactly; only the Python call overhead between steps is gone. Returns (steps done, muscle error code, body error
     code, next event, q, v).
     """
     for k in range(k_start, k_stop):
@@ -181,13 +243,11 @@ def _fused_steps(k_start, k_stop, dt, state, table, pw, amp, freq, out, q, v, e0
             freq[row] = ev_freq[ev_next]
             ev_next += 1
         forces = out[:, kernel.OUT_FORCE].copy()
-        eps, deps = _affine_kinematics(e0, a, q, v, 0, 0)
-        code = kernel.step(state, table, pw, amp, freq, eps, deps, k * dt, dt, out)
+        code = _muscle_side(state, table, pw, amp, freq, out, e0, a, q, v, 0, 0, k * dt, dt)
         if code != 0:
             return k, code, 0, ev_next, q, v
-        tau_free = _matvec(r_free_t, forces)
-        tau_held = _matvec(r_held_t, forces)
-        q, v, err = hinge_step(q, v, tau_free, hinge_params, dt, substeps, rk4)
+        q, v, tau_free, tau_held, err = _body_side(forces, r_free_t, r_held_t, q, v,
+                                                   hinge_params, dt, substeps, rk4)
         if err != 0:
             return k, 0, err, ev_next, q, v
         q_log[k + 1] = q

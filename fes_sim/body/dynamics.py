@@ -256,6 +256,11 @@ _N_P = 9
 _STEP_ERRORS = ('', 'q', 'v', 'tau_muscle', 'result')
 
 
+def step_error_name(err: int) -> str:
+    """What a :func:`hinge_step` error code found not finite: q, v, tau_muscle or result."""
+    return _STEP_ERRORS[err]
+
+
 @njit(cache=True, nogil=True)
 def _hinge_acceleration(q: float, v: float, tau: float, p: np.ndarray) -> float:
     t = tau - p[_P_G_COS] * math.cos(q) - p[_P_G_SIN] * math.sin(q) - p[_P_DAMPING] * v
@@ -515,7 +520,7 @@ class Body:
                                        self._dt if dt is None else dt, self._substeps,
                                        self._rk4)
         if err:
-            raise ValueError(f'body step: {_STEP_ERRORS[err]} is not finite')
+            raise ValueError(f'body step: {step_error_name(err)} is not finite')
         return q_new, v_new
 
     def hinge_acceleration(self, q: np.ndarray, v: np.ndarray,
