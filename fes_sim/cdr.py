@@ -152,3 +152,89 @@ class Layout:
             return 'layout differs from the serializer output'
         self.set_size(len(serialized))
         return None
+
+
+# ---------------------------------------------------------------- control messages
+
+# fes_sim_msgs/StepAck and StepPermit after their std_msgs/Header: (field, struct
+# code or 'string'), in message order. A dozen of each go out every 32 steps:
+# packed and unpacked here they skip the message objects' conversion (several
+# microseconds per message each way).
+STEP_ACK_FIELDS = (('epoch', 'I'), ('step', 'Q'), ('kind', 'B'), ('message', 'string'))
+STEP_PERMIT_FIELDS = (('epoch', 'I'), ('step', 'Q'), ('step_size', 'd'), ('command', 'B'))
+
+
+class Stamped:
+    """A decoded control message: ``frame_id``, ``sec``, ``nanosec`` and its fields."""
+
+    __slots__ = ('frame_id', 'sec', 'nanosec', '__dict__')
+
+    def __init__(self, frame_id: str, sec: int, nanosec: int, **fields: object) -> None:
+        self.frame_id, self.sec, self.nanosec = frame_id, sec, nanosec
+        self.__dict__.update(fields)
+
+
+def encode_stamped(fields: Sequence[tuple[str, str]], frame_id: str, sec: int, nanosec: int,
+                   values: Sequence[object]) -> bytes:
+    """CDR (little endian) of ``std_msgs/Header header`` followed by ``fields``.
+
+    values: one per field (str for 'string', a number otherwise). The padding
+    bytes are zero; rclpy's serializer may leave other values there, which no
+    reader looks at.
+    """
+    out = bytearray(_ENCAPSULATION_LE)
+
+    def align(n: int) -> None:
+        out.extend(b'\x00' * (-(len(out) - 4) % n))
+
+    def put_string(text: str) -> None:
+        data = text.encode('utf-8')
+        align(4)
+        out.extend(struct.pack('<I', len(data) + 1))
+        out.extend(data + b'\x00')
+
+    out.extend(struct.pack('<iI', sec, nanosec))
+    put_string(frame_id)
+    for (_, code), value in zip(fields, values):
+        if code == 'string':
+            put_string(str(value))
+        else:
+            align(struct.calcsize(code))
+            out.extend(struct.pack('<' + code, value))
+    return bytes(out)
+
+
+def decode_stamped(fields: Sequence[tuple[str, str]], data: bytes) -> Stamped:
+    """Inverse of :func:`encode_stamped` (either byte order); ValueError if malformed."""
+    if len(data) < 16 or data[0] != 0 or data[1] not in (0, 1):
+        raise ValueError('not a CDR message')
+    endian = '<' if data[1] == 1 else '>'
+    at = 4
+
+    def align(n: int) -> None:
+        nonlocal at
+        at += -(at - 4) % n
+
+    def get(code: str) -> object:
+        nonlocal at
+        size = struct.calcsize(code)
+        align(size)
+        if at + size > len(data):
+            raise ValueError('CDR message too short')
+        value = struct.unpack_from(endian + code, data, at)[0]
+        at += size
+        return value
+
+    def get_string() -> str:
+        nonlocal at
+        length = get('I')
+        if length == 0 or at + length > len(data):
+            raise ValueError('CDR string: bad length')
+        text = data[at:at + length - 1].decode('utf-8', 'replace')
+        at += length
+        return text
+
+    sec, nanosec = get('i'), get('I')
+    frame_id = get_string()
+    values = {name: get_string() if code == 'string' else get(code) for name, code in fields}
+    return Stamped(frame_id, sec, nanosec, **values)

@@ -288,7 +288,8 @@ class BodyCore:
         self._base_q = self.body.nq - self.body.n_free
         self._base_v = self.body.nv - self.body.n_free
         q, v = self.body.initial_state()
-        self.body.step(q, v, np.zeros(self.body.n_free))    # warm-up, result discarded
+        # Warm-up, result discarded: compiled code loads before the run's first step.
+        body_exchange(self.coupling, q, v, np.zeros(self.n_muscles))
         self.reset()
 
     def reset(self) -> None:
@@ -384,6 +385,9 @@ class StimulationOutput:
     frequency: tuple[float, ...]     # Hz
 
 
+_NO_SETTINGS = StimulationOutput((), (), (), ())
+
+
 class StimulatorCore:
     """The internal stimulator: the scenario's protocol, one output per step boundary."""
 
@@ -398,7 +402,10 @@ class StimulatorCore:
         self.output = self._due(0)
 
     def _due(self, k: int) -> StimulationOutput:
-        latest = latest_per_channel(self._schedule.due(self.time.t(k)))
+        due = self._schedule.due(self.time.t(k))
+        if not due:
+            return _NO_SETTINGS
+        latest = latest_per_channel(due)
         channels = tuple(latest)
         return StimulationOutput(channels, tuple(latest[c].pulse_width for c in channels),
                                  tuple(latest[c].intensity for c in channels),

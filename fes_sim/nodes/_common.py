@@ -23,7 +23,8 @@ from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message, serialize_message
 
-from fes_sim.cdr import Layout
+from fes_sim.cdr import (decode_stamped, encode_stamped, Layout, Stamped, STEP_ACK_FIELDS,
+                         STEP_PERMIT_FIELDS)
 from fes_sim.dds import apply_localhost_defaults
 from fes_sim.lockstep import header_of_cdr, StepTime
 from fes_sim.ros_params import load_scenario
@@ -302,11 +303,8 @@ class Participant(Node):
         self._done_requested = False
         self._counting: list[CountingPublisher] = []
         self._repeats: dict[str, int] = {}
-        self._ack = StepAck()
-        self._ack.header.frame_id = self.get_name()
         self._ack_pub = self.create_publisher(StepAck, TOPIC_ACK, CONTROL_QOS)
-        self._permit_sub = self.create_subscription(StepPermit, TOPIC_PERMIT, self._on_permit,
-                                                    CONTROL_QOS)
+        self._permit_sub = control_subscription(self, StepPermit, TOPIC_PERMIT, self._on_permit)
         self._resend_timer = self.create_timer(START_RESEND_S, self._on_resend_timer)
 
     # -- to implement
@@ -354,13 +352,9 @@ class Participant(Node):
             publisher.publish(msg)
 
     def send_ack(self, kind: int, k: int, message: str = '') -> None:
-        ack = self._ack
-        ack.epoch = self._epoch
-        ack.step = k
-        ack.kind = kind
-        ack.message = message
-        self.stamp(ack.header, k)
-        self._ack_pub.publish(ack)
+        sec, nanosec = self.step_time.stamp(k)
+        self._ack_pub.publish(encode_stamped(STEP_ACK_FIELDS, self.get_name(), sec, nanosec,
+                                             (self._epoch, k, kind, message)))
         self._last_ack_wall = wall_time()
 
     def _send_ready(self) -> None:
@@ -404,7 +398,7 @@ class Participant(Node):
         self.get_logger().info(f'reset to t = 0 (run {epoch})')
         self.start()
 
-    def _on_permit(self, msg: StepPermit) -> None:
+    def _on_permit(self, msg: Stamped) -> None:
         if msg.epoch < self._epoch:
             return
         if msg.command == StepPermit.DONE:
@@ -486,6 +480,33 @@ class Participant(Node):
         self._failed = True
         self.get_logger().error(message)
         self.send_ack(StepAck.ERROR, self.core.k, message)
+
+
+# The control messages go out and come in as CDR bytes (fes_sim.cdr.encode_stamped,
+# decode_stamped): the decoded message has frame_id, sec, nanosec and its fields.
+_CONTROL_FIELDS = {StepAck: STEP_ACK_FIELDS, StepPermit: STEP_PERMIT_FIELDS}
+
+
+def control_subscription(node: Node, kind: Any, topic: str, callback: Any) -> Any:
+    """Subscribe ``callback(Stamped)`` to StepAck or StepPermit ``kind`` on ``topic``."""
+    fields = _CONTROL_FIELDS[kind]
+
+    def on_data(data: bytes) -> None:
+        try:
+            msg = decode_stamped(fields, data)
+        except ValueError as err:
+            node.get_logger().warning(f'{topic}: message dropped: {err}',
+                                      throttle_duration_sec=5.0)
+            return
+        callback(msg)
+    return node.create_subscription(kind, topic, on_data, CONTROL_QOS, raw=True)
+
+
+def encode_permit(frame_id: str, sec: int, nanosec: int, epoch: int, step: int,
+                  step_size: float, command: int) -> bytes:
+    """A serialized fes_sim_msgs/StepPermit."""
+    return encode_stamped(STEP_PERMIT_FIELDS, frame_id, sec, nanosec,
+                          (epoch, step, step_size, command))
 
 
 def wall_time() -> float:

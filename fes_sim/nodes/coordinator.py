@@ -25,8 +25,10 @@ from std_srvs.srv import Trigger
 
 from fes_sim.lockstep import (CoordinatorCore, header_of_cdr, Phase, STALL_TIMEOUT_S,
                               StepTime)
-from fes_sim.nodes._common import (CLOCK_QOS, CONTROL_QOS, declare, declare_scenario,
-                                   declare_strings, done_report, exit_process, LOCKSTEP_QOS,
+from fes_sim.cdr import Stamped
+from fes_sim.nodes._common import (CLOCK_QOS, CONTROL_QOS, control_subscription, declare,
+                                   declare_scenario, declare_strings, done_report,
+                                   encode_permit, exit_process, LOCKSTEP_QOS,
                                    MAX_WINDOW, PROGRESS_EVERY, run_node, TOPIC_ACK, TOPIC_CLOCK,
                                    TOPIC_PERMIT, TOPIC_STIMULATION, wall_time)
 from fes_sim.ros_params import layout
@@ -84,9 +86,7 @@ class CoordinatorNode(Node):
                                     startup_timeout_s=startup_timeout,
                                     start_paused=start_paused, now=wall_time())
         self._protocol = frozenset(protocol)
-        self._permit_msg = StepPermit(step_size=self.dt)
         self._permit_sent = 0.0
-        self._permit_msg.header.frame_id = self.get_name()
         self._clock_msg = Clock()
         self._permit_pub = self.create_publisher(StepPermit, TOPIC_PERMIT, CONTROL_QOS)
         self._clock_pub = self.create_publisher(Clock, TOPIC_CLOCK, CLOCK_QOS)
@@ -98,7 +98,7 @@ class CoordinatorNode(Node):
             # Lockstep controllers do not acknowledge: their outputs are their progress.
             self.create_subscription(Stimulation, TOPIC_STIMULATION, self._on_output,
                                      LOCKSTEP_QOS, raw=True)
-        self.create_subscription(StepAck, TOPIC_ACK, self._on_ack, CONTROL_QOS)
+        control_subscription(self, StepAck, TOPIC_ACK, self._on_ack)
         for name, handler in (('pause', self._on_pause), ('resume', self._on_resume),
                               ('step', self._on_step), ('reset', self._on_reset)):
             self.create_service(Trigger, f'fes/{name}', handler)
@@ -125,8 +125,8 @@ class CoordinatorNode(Node):
         if k is not None and self.core.on_output(name, k, wall_time()):
             self._update()
 
-    def _on_ack(self, msg: StepAck) -> None:
-        name = msg.header.frame_id
+    def _on_ack(self, msg: Stamped) -> None:
+        name = msg.frame_id
         if msg.kind == StepAck.DONE:
             self.core.on_done(name)
         elif msg.epoch != self.core.epoch:
@@ -188,12 +188,9 @@ class CoordinatorNode(Node):
 
     # -- outputs
     def _send_permit(self, command: int, k: int) -> None:
-        msg = self._permit_msg
-        msg.epoch = self.core.epoch
-        msg.step = k
-        msg.command = command
-        msg.header.stamp.sec, msg.header.stamp.nanosec = self.step_time.stamp(k)
-        self._permit_pub.publish(msg)
+        sec, nanosec = self.step_time.stamp(k)
+        self._permit_pub.publish(encode_permit(self.get_name(), sec, nanosec, self.core.epoch, k,
+                                               self.dt, command))
         self._permit_sent = wall_time()
 
     def _publish_clock(self, k: int) -> None:

@@ -40,7 +40,8 @@ from std_msgs.msg import String
 from tf2_msgs.msg import TFMessage
 
 from fes_sim.lockstep import header_of_cdr, NS_PER_S, RecorderCore, StepTime
-from fes_sim.nodes._common import (CONTROL_QOS, declare, declare_scenario, declare_strings,
+from fes_sim.cdr import Stamped
+from fes_sim.nodes._common import (control_subscription, declare, declare_scenario, declare_strings,
                                    exit_process, LATCHED_QOS, LOCKSTEP_QOS, MAX_WINDOW,
                                    MuscleStatesReader, parse_done_report, Participant, run_node,
                                    TF_QOS, TOPIC_ACK, TOPIC_CLOCK, TOPIC_DIAGNOSTICS, TOPIC_JOINT_STATES,
@@ -117,7 +118,7 @@ class RecorderNode(Participant):
         self._done_since: Optional[float] = None
         self._count_timer: Any = None
         self.check: Optional[dict] = None
-        self.create_subscription(StepAck, TOPIC_ACK, self._on_ack, CONTROL_QOS)
+        control_subscription(self, StepAck, TOPIC_ACK, self._on_ack)
         topics = (
             (TOPIC_JOINT_STATES, JointState, _LOCKSTEP_RECORDED_QOS, LOCKSTEP_QOS,
              self._on_joint_state),
@@ -246,11 +247,11 @@ class RecorderNode(Participant):
             self._write(topic, data, stamp_ns)
         self._last_stamp[key] = stamp_ns
 
-    def _on_ack(self, msg: StepAck) -> None:
+    def _on_ack(self, msg: Stamped) -> None:
         if msg.kind == StepAck.DONE:
             counts = parse_done_report(msg.message)
             if counts is not None:
-                self._reports[msg.header.frame_id] = counts
+                self._reports[msg.frame_id] = counts
                 self._check_counts()
 
     def on_done(self) -> bool:

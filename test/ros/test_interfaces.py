@@ -161,3 +161,41 @@ def test_profile_loads_without_errors():
                             capture_output=True, text=True, timeout=60)
     assert result.returncode == 0, result.stderr
     assert 'XMLPARSER' not in result.stderr and 'Error' not in result.stderr, result.stderr
+
+
+@pytest.mark.parametrize('frame_id', ['', 'a', 'ab', 'abc', 'muscles', 'coordinator', 'ns/body'])
+@pytest.mark.parametrize('text', ['', 'x', 'counts {"/tf": 76}'])
+def test_control_messages_packed_by_hand_match_the_serializer(frame_id, text):
+    """StepAck / StepPermit go out and come in as bytes (fes_sim.cdr): the same bytes as
+    rclpy's serializer wherever a reader looks (not the padding), read back exactly."""
+    from fes_sim.cdr import decode_stamped, encode_stamped, STEP_ACK_FIELDS, STEP_PERMIT_FIELDS
+    from fes_sim_msgs.msg import StepAck, StepPermit
+
+    ack = StepAck(epoch=7, step=2 ** 40 + 3, kind=StepAck.ERROR, message=text)
+    ack.header.frame_id = frame_id
+    ack.header.stamp.sec, ack.header.stamp.nanosec = 12, 345_678_000
+    ours = encode_stamped(STEP_ACK_FIELDS, frame_id, 12, 345_678_000,
+                          (7, 2 ** 40 + 3, StepAck.ERROR, text))
+    permit = StepPermit(epoch=2, step=64, step_size=1e-3, command=StepPermit.DONE)
+    permit.header.frame_id = frame_id
+    ours_permit = encode_stamped(STEP_PERMIT_FIELDS, frame_id, 0, 0,
+                                 (2, 64, 1e-3, StepPermit.DONE))
+    for msg, packed, fields in ((ack, ours, STEP_ACK_FIELDS),
+                                (permit, ours_permit, STEP_PERMIT_FIELDS)):
+        theirs = serialize_message(msg)
+        assert len(packed) == len(theirs)
+        assert deserialize_message(packed, type(msg)) == msg
+        for data in (packed, theirs):
+            got = decode_stamped(fields, data)
+            assert (got.frame_id, got.sec, got.nanosec) == (
+                frame_id, msg.header.stamp.sec, msg.header.stamp.nanosec)
+            assert all(getattr(got, name) == getattr(msg, name) for name, _ in fields)
+
+
+@pytest.mark.parametrize('data', [b'', b'\x00\x01\x00\x00' + b'\x00' * 8,
+                                  b'\x00\x01\x00\x00' + b'\x00' * 8 + b'\xff\xff\x00\x00abc',
+                                  b'garbage garbage garbage'])
+def test_malformed_control_messages_are_refused(data):
+    from fes_sim.cdr import decode_stamped, STEP_ACK_FIELDS
+    with pytest.raises(ValueError):
+        decode_stamped(STEP_ACK_FIELDS, data)
