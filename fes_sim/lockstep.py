@@ -163,6 +163,10 @@ class MuscleCore:
             self._joint.clear()
         elif k < self.k:
             return
+        if self._base_q == 0 and self._base_v == 0:
+            # Fixed base: the body's state is the free joints alone (new arrays).
+            self._joint[k] = (position[self._free_index], velocity[self._free_index])
+            return
         q = self._q0.copy()
         v = self._v0.copy()
         q[self._base_q:] = position[self._free_index]
