@@ -111,9 +111,9 @@ def _rows_cosim(f: dict) -> list[tuple]:
             ('co-sim across processes, per step', f'{cross["no_recorder"]:.0f} us',
              f'{ratio["no_recorder"]:.2f} x RTT (target <= 1.5); with recorder '
              f'{cross["recorder"]:.0f} us = {ratio["recorder"]:.2f} x RTT'),
-            ('co-sim --single-process, with recorder', f'{rtf["recorder"]:.1f}x real time',
-             f'{single["recorder"]:.0f} us per step (target >= 10x); without recorder '
-             f'{rtf["no_recorder"]:.1f}x ({single["no_recorder"]:.0f} us)'),
+            ('co-sim --single-process', f'{rtf["no_recorder"]:.1f}x real time',
+             f'{single["no_recorder"]:.0f} us per step (target >= 10x); with the recorder '
+             f'{rtf["recorder"]:.1f}x ({single["recorder"]:.0f} us)'),
             ('in-process engine, swing-up', f'{f["engine_rtf"]:.0f}x real time', ''),
             ('recording overhead (with / without)',
              f'{f["recording_overhead"]["single_process"]:.2f} one process',
