@@ -201,30 +201,48 @@ def float_buffer(n: int) -> tuple[array.array, np.ndarray]:
     return buffer, np.frombuffer(buffer, dtype=np.float64)
 
 
+# How often a node's spin loop checks whether its run is over or a SIGTERM came (s, wall).
+FINISH_CHECK_S = 0.025
+
+
 def spin_until_finished(executor: Executor, nodes: Sequence[Any]) -> None:
     """Spin until one of ``nodes`` sets ``finished`` (the coordinator) or every one has.
 
-    Spin in short slices rather than executor.spin(): the EventsExecutor's
-    spin() does not return on SIGINT or SIGTERM in this rclpy, spin_once does.
-    SIGTERM (how ``fes-sim run`` stops its nodes) raises ExternalShutdownException
-    here, between callbacks, with the context still valid: rclpy's own handler
-    would shut the context down under a running callback, whose next publish
-    then fails ("publisher's context is invalid"). The handler only takes note
+    The callbacks run in the executor's own loop (spin_until_future_complete),
+    not one spin_once per message from Python; a wall timer on the first node
+    ends the loop once the run is over or a SIGTERM came (within
+    FINISH_CHECK_S), and the loop also returns every 0.1 s (the EventsExecutor's
+    spin() does not return on SIGINT or SIGTERM in this rclpy). SIGTERM (how
+    ``fes-sim run`` stops its nodes) raises ExternalShutdownException here,
+    between callbacks, with the context still valid: rclpy's own handler would
+    shut the context down under a running callback, whose next publish then
+    fails ("publisher's context is invalid"). The handler only takes note
     (:func:`_request_stop`): an exception raised in a signal handler while
     rclpy's C++ code runs Python aborts the process.
     """
+    from rclpy.task import Future
     context = executor.context
     previous = signal.signal(signal.SIGTERM, _request_stop)
+    over = Future()
+
+    def done() -> bool:
+        return bool(_stop_requested) or all(getattr(n, 'finished', False) for n in nodes)
+
+    def check() -> None:
+        if done() and not over.done():
+            over.set_result(True)
+    timer = nodes[0].create_timer(FINISH_CHECK_S, check)
     try:
-        while context.ok() and not _stop_requested and not all(
-                getattr(n, 'finished', False) for n in nodes):
+        while context.ok() and not done():
             try:
-                executor.spin_once(timeout_sec=0.1)
+                executor.spin_until_future_complete(over, timeout_sec=0.1)
             except RuntimeError:
                 if context.ok():
                     raise
                 raise ExternalShutdownException() from None
     finally:
+        if context.ok():
+            nodes[0].destroy_timer(timer)
         if previous is not _request_stop:
             signal.signal(signal.SIGTERM, previous if previous is not None else signal.SIG_DFL)
     if _stop_requested:
