@@ -174,15 +174,10 @@ class Stamped:
         self.__dict__.update(fields)
 
 
-def encode_stamped(fields: Sequence[tuple[str, str]], frame_id: str, sec: int, nanosec: int,
-                   values: Sequence[object]) -> bytes:
-    """CDR (little endian) of ``std_msgs/Header header`` followed by ``fields``.
-
-    values: one per field (str for 'string', a number otherwise). The padding
-    bytes are zero; rclpy's serializer may leave other values there, which no
-    reader looks at.
-    """
+def _encode_with_offsets(fields: Sequence[tuple[str, str]], frame_id: str, sec: int,
+                         nanosec: int, values: Sequence[object]) -> tuple[bytes, dict[str, int]]:
     out = bytearray(_ENCAPSULATION_LE)
+    offsets: dict[str, int] = {}
 
     def align(n: int) -> None:
         out.extend(b'\x00' * (-(len(out) - 4) % n))
@@ -195,13 +190,53 @@ def encode_stamped(fields: Sequence[tuple[str, str]], frame_id: str, sec: int, n
 
     out.extend(struct.pack('<iI', sec, nanosec))
     put_string(frame_id)
-    for (_, code), value in zip(fields, values):
+    for (name, code), value in zip(fields, values):
         if code == 'string':
             put_string(str(value))
         else:
             align(struct.calcsize(code))
+            offsets[name] = len(out)
             out.extend(struct.pack('<' + code, value))
-    return bytes(out)
+    return bytes(out), offsets
+
+
+def encode_stamped(fields: Sequence[tuple[str, str]], frame_id: str, sec: int, nanosec: int,
+                   values: Sequence[object]) -> bytes:
+    """CDR (little endian) of ``std_msgs/Header header`` followed by ``fields``.
+
+    values: one per field (str for 'string', a number otherwise). The padding
+    bytes are zero; rclpy's serializer may leave other values there, which no
+    reader looks at.
+    """
+    return _encode_with_offsets(fields, frame_id, sec, nanosec, values)[0]
+
+
+class StampedTemplate:
+    """The bytes of one stamped message whose strings never change, numbers packed in place.
+
+    For messages sent often with the same frame_id and strings (a participant's
+    PROGRESS acknowledgements): :meth:`pack` writes the stamp and the numeric
+    fields into a preallocated buffer, the same bytes as :func:`encode_stamped`.
+    """
+
+    def __init__(self, fields: Sequence[tuple[str, str]], frame_id: str,
+                 strings: 'dict[str, str] | None' = None) -> None:
+        strings = strings or {}
+        values = [strings.get(name, '') if code == 'string' else 0 for name, code in fields]
+        data, offsets = _encode_with_offsets(fields, frame_id, 0, 0, values)
+        self.template = bytearray(data)
+        self._numeric = [(struct.Struct('<' + code), offsets[name])
+                         for name, code in fields if code != 'string']
+
+    def pack(self, sec: int, nanosec: int, numbers: Sequence[object]) -> bytes:
+        """The message stamped (sec, nanosec) with the numeric fields ``numbers``, in order."""
+        _STAMP.pack_into(self.template, 4, sec, nanosec)
+        for (packer, offset), value in zip(self._numeric, numbers):
+            packer.pack_into(self.template, offset, value)
+        return bytes(self.template)
+
+
+_STAMP = struct.Struct('<iI')
 
 
 def decode_stamped(fields: Sequence[tuple[str, str]], data: bytes) -> Stamped:

@@ -23,8 +23,8 @@ from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message, serialize_message
 
-from fes_sim.cdr import (decode_stamped, encode_stamped, Layout, Stamped, STEP_ACK_FIELDS,
-                         STEP_PERMIT_FIELDS)
+from fes_sim.cdr import (decode_stamped, encode_stamped, Layout, Stamped, StampedTemplate,
+                         STEP_ACK_FIELDS, STEP_PERMIT_FIELDS)
 from fes_sim.dds import apply_localhost_defaults
 from fes_sim.lockstep import header_of_cdr, StepTime
 from fes_sim.ros_params import load_scenario
@@ -322,6 +322,7 @@ class Participant(Node):
         self._counting: list[CountingPublisher] = []
         self._repeats: dict[str, int] = {}
         self._ack_pub = self.create_publisher(StepAck, TOPIC_ACK, CONTROL_QOS)
+        self._ack_bytes = StampedTemplate(STEP_ACK_FIELDS, self.get_name())   # message ''
         self._permit_sub = control_subscription(self, StepPermit, TOPIC_PERMIT, self._on_permit)
         self._resend_timer = self.create_timer(START_RESEND_S, self._on_resend_timer)
 
@@ -371,8 +372,10 @@ class Participant(Node):
 
     def send_ack(self, kind: int, k: int, message: str = '') -> None:
         sec, nanosec = self.step_time.stamp(k)
-        self._ack_pub.publish(encode_stamped(STEP_ACK_FIELDS, self.get_name(), sec, nanosec,
-                                             (self._epoch, k, kind, message)))
+        self._ack_pub.publish(
+            self._ack_bytes.pack(sec, nanosec, (self._epoch, k, kind)) if not message else
+            encode_stamped(STEP_ACK_FIELDS, self.get_name(), sec, nanosec,
+                           (self._epoch, k, kind, message)))
         self._last_ack_wall = wall_time()
 
     def _send_ready(self) -> None:
@@ -518,13 +521,6 @@ def control_subscription(node: Node, kind: Any, topic: str, callback: Any) -> An
             return
         callback(msg)
     return node.create_subscription(kind, topic, on_data, CONTROL_QOS, raw=True)
-
-
-def encode_permit(frame_id: str, sec: int, nanosec: int, epoch: int, step: int,
-                  step_size: float, command: int) -> bytes:
-    """A serialized fes_sim_msgs/StepPermit."""
-    return encode_stamped(STEP_PERMIT_FIELDS, frame_id, sec, nanosec,
-                          (epoch, step, step_size, command))
 
 
 def wall_time() -> float:

@@ -25,10 +25,10 @@ from std_srvs.srv import Trigger
 
 from fes_sim.lockstep import (CoordinatorCore, header_of_cdr, Phase, STALL_TIMEOUT_S,
                               StepTime)
-from fes_sim.cdr import Stamped
+from fes_sim.cdr import Stamped, StampedTemplate, STEP_PERMIT_FIELDS
 from fes_sim.nodes._common import (CLOCK_QOS, CONTROL_QOS, control_subscription, declare,
                                    declare_scenario, declare_strings, done_report,
-                                   encode_permit, exit_process, LOCKSTEP_QOS,
+                                   exit_process, LOCKSTEP_QOS,
                                    MAX_WINDOW, PROGRESS_EVERY, run_node, TOPIC_ACK, TOPIC_CLOCK,
                                    TOPIC_PERMIT, TOPIC_STIMULATION, wall_time)
 from fes_sim.ros_params import layout
@@ -87,6 +87,7 @@ class CoordinatorNode(Node):
                                     start_paused=start_paused, now=wall_time())
         self._protocol = frozenset(protocol)
         self._permit_sent = 0.0
+        self._permit_bytes = StampedTemplate(STEP_PERMIT_FIELDS, self.get_name())
         self._clock_msg = Clock()
         self._permit_pub = self.create_publisher(StepPermit, TOPIC_PERMIT, CONTROL_QOS)
         self._clock_pub = self.create_publisher(Clock, TOPIC_CLOCK, CLOCK_QOS)
@@ -189,8 +190,8 @@ class CoordinatorNode(Node):
     # -- outputs
     def _send_permit(self, command: int, k: int) -> None:
         sec, nanosec = self.step_time.stamp(k)
-        self._permit_pub.publish(encode_permit(self.get_name(), sec, nanosec, self.core.epoch, k,
-                                               self.dt, command))
+        self._permit_pub.publish(self._permit_bytes.pack(sec, nanosec,
+                                                         (self.core.epoch, k, self.dt, command)))
         self._permit_sent = wall_time()
 
     def _publish_clock(self, k: int) -> None:

@@ -140,6 +140,8 @@ class RecorderNode(Participant):
         # controller's stimulation, diagnostics) would otherwise miss the start.
         self._recorded_subs: list[tuple[str, Any]] = []
         self._run_publishers = frozenset(self._reporters) | {self._body_node}
+        # The coordinator publishes /clock in every run (its name: the reporters').
+        self._coordinator = COORDINATOR if COORDINATOR in self._reporters else None
         self._last_stamp: dict[tuple[str, str], int] = {}
         for topic, kind, recorded_qos, qos, handler in topics:
             name = self.resolve_topic_name(topic)
@@ -154,9 +156,13 @@ class RecorderNode(Participant):
 
     def subscriptions_matched(self) -> bool:
         for name, subscription in self._recorded_subs:
-            ours = sum(1 for info in self.get_publishers_info_by_topic(name)
-                       if info.node_name in self._run_publishers)
-            if subscription.get_publisher_count() < ours:
+            nodes = [info.node_name for info in self.get_publishers_info_by_topic(name)
+                     if info.node_name in self._run_publishers]
+            if subscription.get_publisher_count() < len(nodes):
+                return False
+            # Publishers every run has: not yet in the graph is not yet matched.
+            if name == self._names[TOPIC_CLOCK] and self._coordinator is not None and \
+                    self._coordinator not in nodes:
                 return False
         return True
 

@@ -192,6 +192,26 @@ def test_control_messages_packed_by_hand_match_the_serializer(frame_id, text):
             assert all(getattr(got, name) == getattr(msg, name) for name, _ in fields)
 
 
+@pytest.mark.parametrize('frame_id', ['', 'abc', 'coordinator'])
+def test_control_message_templates_pack_what_the_encoder_does(frame_id):
+    """The preallocated acks and permits (fes_sim.cdr.StampedTemplate) of the nodes."""
+    from fes_sim.cdr import encode_stamped, StampedTemplate, STEP_ACK_FIELDS, STEP_PERMIT_FIELDS
+    from fes_sim_msgs.msg import StepPermit
+
+    ack = StampedTemplate(STEP_ACK_FIELDS, frame_id)
+    permit = StampedTemplate(STEP_PERMIT_FIELDS, frame_id)
+    for sec, nanosec, epoch, step, code in ((0, 0, 0, 0, 0), (3, 999_999_999, 2, 2 ** 40, 3),
+                                            (-1, 5, 2 ** 32 - 1, 17, 1)):
+        assert ack.pack(sec, nanosec, (epoch, step, code)) == encode_stamped(
+            STEP_ACK_FIELDS, frame_id, sec, nanosec, (epoch, step, code, ''))
+        packed = permit.pack(sec, nanosec, (epoch, step, 1e-3, code % 3))
+        assert packed == encode_stamped(STEP_PERMIT_FIELDS, frame_id, sec, nanosec,
+                                        (epoch, step, 1e-3, code % 3))
+        msg = deserialize_message(packed, StepPermit)
+        assert (msg.header.stamp.sec, msg.epoch, msg.step, msg.command) == (
+            sec, epoch, step, code % 3)
+
+
 @pytest.mark.parametrize('data', [b'', b'\x00\x01\x00\x00' + b'\x00' * 8,
                                   b'\x00\x01\x00\x00' + b'\x00' * 8 + b'\xff\xff\x00\x00abc',
                                   b'garbage garbage garbage'])
