@@ -77,10 +77,15 @@ def layout(scenario: Scenario, *, muscle_nodes: int = 1, controller: bool = Fals
         participants.append(INTERNAL_STIMULATOR)
         specs.append(NodeSpec(INTERNAL_STIMULATOR, 'fes_sim.nodes.stimulator', 'stimulator',
                               {'enabled': True}))
+    # A free-running controller started with the run is connected before it starts:
+    # its first commands would otherwise be lost to a late discovery.
+    wait_for = [external.source] if controller and external.mode == ControlMode.FREE_RUNNING \
+        else []
     for name, group in zip(muscle_names, groups):
         participants.append(name)
         specs.append(NodeSpec(name, 'fes_sim.nodes.muscles', 'muscles',
-                              {'muscles': group, 'body_node': BODY}))
+                              {'muscles': group, 'body_node': BODY,
+                               **({'wait_for_publishers': wait_for} if wait_for else {})}))
     participants.append(BODY)
     specs.append(NodeSpec(BODY, 'fes_sim.nodes.body', 'body', {}))
     lockstep_external = [external.source] if external.mode == ControlMode.LOCKSTEP else []

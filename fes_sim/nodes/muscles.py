@@ -55,6 +55,10 @@ class MuscleNode(Participant):
                           'switched off (s, simulated; 0: never).', minimum=0.0)
         self._body_node = declare(self, 'body_node', 'body',
                                   'Node name of the body, whose joint states drive the step.')
+        self._wait_for = declare_strings(
+            self, 'wait_for_publishers', [], 'Free-running stimulation sources (node names) '
+            'that must be connected before the run starts (default: none; fes-sim run '
+            '--controller sets its controller).')
         self.step_time = StepTime(scenario.step_s)
         self.core = MuscleCore(scenario, names, sources, timeout, max_ahead_steps=MAX_WINDOW)
         n = len(self.core.names)
@@ -95,12 +99,22 @@ class MuscleNode(Participant):
         self._pub = self.create_publisher(MuscleStates, TOPIC_MUSCLE_STATES, LOCKSTEP_QOS)
         self.create_subscription(JointState, TOPIC_JOINT_STATES, self._on_joint_state,
                                  LOCKSTEP_QOS, raw=True)
-        self.create_subscription(Stimulation, TOPIC_STIMULATION, self._on_stimulation,
-                                 LOCKSTEP_QOS)
+        self._stimulation_sub = self.create_subscription(Stimulation, TOPIC_STIMULATION,
+                                                         self._on_stimulation, LOCKSTEP_QOS)
         self.get_logger().info(
             f'muscles {list(self.core.names)}; waiting every step for stimulation from '
-            f'{list(self.core.sources) or "nobody"}; free-running timeout {timeout:g} s')
+            f'{list(self.core.sources) or "nobody"}; free-running timeout {timeout:g} s'
+            + (f'; starts once {self._wait_for} publish stimulation' if self._wait_for else ''))
         self.start()
+
+    def subscriptions_matched(self) -> bool:
+        """READY waits until every ``wait_for_publishers`` node publishes stimulation here."""
+        if not self._wait_for:
+            return True
+        topic = self._stimulation_sub.topic_name
+        nodes = {info.node_name for info in self.get_publishers_info_by_topic(topic)}
+        return all(n in nodes for n in self._wait_for) and \
+            self._stimulation_sub.get_publisher_count() >= len(nodes)
 
     def publish_output(self) -> None:
         muscles = self.core.muscles
