@@ -523,6 +523,17 @@ def control_subscription(node: Node, kind: Any, topic: str, callback: Any) -> An
     return node.create_subscription(kind, topic, on_data, CONTROL_QOS, raw=True)
 
 
+def wait_until_matched(publisher: Publisher, node: Node, timeout_s: float) -> bool:
+    """Wait (sleeping, at most ``timeout_s`` wall) until ``publisher`` has matched every
+    subscription of its topic that ``node``'s graph shows; whether it has."""
+    deadline = wall_time() + timeout_s
+    while publisher.get_subscription_count() < node.count_subscribers(publisher.topic_name):
+        if wall_time() >= deadline:
+            return False
+        time.sleep(0.005)
+    return True
+
+
 def wall_time() -> float:
     """Wall clock for pacing and timeouts (s, monotonic)."""
     return time.monotonic()

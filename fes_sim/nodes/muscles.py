@@ -24,10 +24,10 @@ from sensor_msgs.msg import JointState
 from fes_sim.body.urdf import JOINT_NAMES
 from fes_sim.lockstep import MuscleCore, StepTime
 from fes_sim.nodes._common import (declare, declare_scenario, declare_strings, exit_process,
-                                   fixed_layout, float_buffer, LOCKSTEP_QOS, MAX_WINDOW,
-                                   MUSCLE_FIELDS, Participant, run_node, TOPIC_DIAGNOSTICS,
-                                   TOPIC_JOINT_STATES, TOPIC_MUSCLE_STATES, TOPIC_STIMULATION,
-                                   wall_time)
+                                   fixed_layout, float_buffer, FLUSH_WAIT_S, LOCKSTEP_QOS,
+                                   MAX_WINDOW, MUSCLE_FIELDS, Participant, run_node,
+                                   TOPIC_DIAGNOSTICS, TOPIC_JOINT_STATES, TOPIC_MUSCLE_STATES,
+                                   TOPIC_STIMULATION, wait_until_matched, wall_time)
 
 
 # Guard problems of one kind are logged at most once per this long (s, wall).
@@ -140,6 +140,9 @@ class MuscleNode(Participant):
             self._publish_diagnostics()
 
     def on_done(self) -> None:
+        # The final report is the only one of most runs: a subscriber the graph shows
+        # but this writer has not matched yet (discovery lags under load) would miss it.
+        wait_until_matched(self._diagnostics_pub, self, FLUSH_WAIT_S)
         self._publish_diagnostics()
 
     def _on_joint_state(self, data: bytes) -> None:

@@ -156,13 +156,20 @@ class RecorderNode(Participant):
 
     def subscriptions_matched(self) -> bool:
         for name, subscription in self._recorded_subs:
-            nodes = [info.node_name for info in self.get_publishers_info_by_topic(name)
-                     if info.node_name in self._run_publishers]
-            if subscription.get_publisher_count() < len(nodes):
+            publishers = [info.node_name for info in self.get_publishers_info_by_topic(name)]
+            if subscription.get_publisher_count() < sum(
+                    1 for n in publishers if n in self._run_publishers):
                 return False
-            # Publishers every run has: not yet in the graph is not yet matched.
-            if name == self._names[TOPIC_CLOCK] and self._coordinator is not None and \
-                    self._coordinator not in nodes:
+            # Publishers every run has: not yet in the graph is not yet matched. The
+            # coordinator publishes /clock; every muscle node (those whose t_0 states are
+            # in) publishes diagnostics, its last report at the very end.
+            if name == self._names[TOPIC_CLOCK]:
+                required = {self._coordinator} if self._coordinator is not None else set()
+            elif name == self._names[TOPIC_DIAGNOSTICS]:
+                required = self._sources.get(self._names[TOPIC_MUSCLE_STATES], set())
+            else:
+                continue
+            if not required.issubset(publishers):
                 return False
         return True
 
