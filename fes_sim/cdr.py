@@ -212,17 +212,16 @@ def encode_stamped(fields: Sequence[tuple[str, str]], frame_id: str, sec: int, n
 
 
 class StampedTemplate:
-    """The bytes of one stamped message whose strings never change, numbers packed in place.
+    """The bytes of one stamped message with empty string fields, numbers packed in place.
 
-    For messages sent often with the same frame_id and strings (a participant's
-    PROGRESS acknowledgements): :meth:`pack` writes the stamp and the numeric
-    fields into a preallocated buffer, the same bytes as :func:`encode_stamped`.
+    For messages sent often from one frame_id (a participant's PROGRESS
+    acknowledgements, the coordinator's permits): :meth:`pack` writes the stamp
+    and the numeric fields into a preallocated buffer, the same bytes as
+    :func:`encode_stamped` with every string field ''.
     """
 
-    def __init__(self, fields: Sequence[tuple[str, str]], frame_id: str,
-                 strings: 'dict[str, str] | None' = None) -> None:
-        strings = strings or {}
-        values = [strings.get(name, '') if code == 'string' else 0 for name, code in fields]
+    def __init__(self, fields: Sequence[tuple[str, str]], frame_id: str) -> None:
+        values = ['' if code == 'string' else 0 for _, code in fields]
         data, offsets = _encode_with_offsets(fields, frame_id, 0, 0, values)
         self.template = bytearray(data)
         self._numeric = [(struct.Struct('<' + code), offsets[name])

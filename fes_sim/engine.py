@@ -62,6 +62,17 @@ class Coupling:
         self.geometry: BodyGeometry = scenario.geometry.for_body(self.body)
         self.free_joint_names = self.body.free_joint_names
         self.held_joint_names = self.body.held_joint_names
+        affine = self.geometry.affine_terms()
+        # Both sides of the exchange run compiled (:func:`_muscle_side`, :func:`_body_side`)
+        # with constant moment arms and independent hinges.
+        self.compiled = self.body.uses_hinge_fast_path and affine is not None
+        # _body_side's arguments besides the state and forces, fixed for the run.
+        self.body_terms: 'tuple | None' = None
+        if self.compiled:
+            cfg = self.body.config
+            self.body_terms = (affine[2], affine[3], self.body.hinge_parameters, cfg.dt_s,
+                               cfg.substeps, cfg.integrator == Integrator.RK4)
+        self._rows_cache: 'tuple | None' = None
 
     def new_muscles(self, names: 'Sequence[str] | None' = None) -> MuscleSet:
         """Relaxed muscles (all of the scenario's, or ``names``) at the initial posture."""
@@ -71,12 +82,6 @@ class Coupling:
         rows = [self.scenario.muscle_names.index(n) for n in names]
         return MuscleSet(names, [self.scenario.muscle_params[r] for r in rows],
                          eps=eps[rows])
-
-    @property
-    def compiled(self) -> bool:
-        """Whether both sides of the exchange run compiled (:func:`_muscle_side`,
-        :func:`_body_side`): constant moment arms and independent hinges."""
-        return self.body.uses_hinge_fast_path and self.geometry.affine_terms() is not None
 
     def muscle_terms(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, int, int]:
         """(e0, A, base_q, base_v) of the compiled kinematics for the muscles ``rows``.
@@ -93,8 +98,6 @@ class Coupling:
                              body.nq - body.n_free, body.nv - body.n_free))
             self._rows_cache = cached
         return cached[1]
-
-    _rows_cache: 'tuple | None' = None
 
 
 @njit(cache=True, nogil=True)
@@ -120,7 +123,7 @@ def muscle_exchange(muscles: MuscleSet, coupling: Coupling, rows: np.ndarray, t0
     """Muscle side of one exchange step: joint state at t0 -> muscle states at t0 + dt.
 
     rows: the muscles' positions in the scenario's muscle list. Compiled in one
-    call where :attr:`Coupling.compiled` (the same arithmetic: equal numbers).
+    call where ``Coupling.compiled`` (the same arithmetic: equal numbers).
     """
     if coupling.compiled:
         e0, a, base_q, base_v = coupling.muscle_terms(rows)
@@ -142,20 +145,17 @@ def body_exchange(coupling: Coupling, q: np.ndarray, v: np.ndarray, forces: np.n
     forces (n_muscles,), N, in the scenario's muscle order. Also returns the
     muscle torques (N m) applied over the step on the free and the held joints:
     a held joint does not move, its torque is still reported (isometric case).
-    Compiled in one call where :attr:`Coupling.compiled`.
+    Compiled in one call where ``Coupling.compiled``.
     """
-    body = coupling.body
     if coupling.compiled:
-        _, _, r_free_t, r_held_t = coupling.geometry.affine_terms()
-        cfg = body.config
+        r_free_t, r_held_t, hinge_params, dt, substeps, rk4 = coupling.body_terms
         q_new, v_new, tau_free, tau_held, err = _body_side(
-            forces, r_free_t, r_held_t, q, v, body.hinge_parameters, cfg.dt_s, cfg.substeps,
-            cfg.integrator == Integrator.RK4)
+            forces, r_free_t, r_held_t, q, v, hinge_params, dt, substeps, rk4)
         if err:
             raise ValueError(f'body step: {step_error_name(err)} is not finite')
         return q_new, v_new, tau_free, tau_held
     tau_free, tau_held = coupling.geometry.torques(forces)
-    q_new, v_new = body.step(q, v, tau_free)
+    q_new, v_new = coupling.body.step(q, v, tau_free)
     return q_new, v_new, tau_free, tau_held
 
 
@@ -232,8 +232,8 @@ def _fused_steps(k_start, k_stop, dt, state, table, pw, amp, freq, out, q, v, e0
 
     The same compiled sides as :func:`muscle_exchange` and :func:`body_exchange`
     in the same order, so the numbers equal the step-by-step path (and the
-    nodes) exactly; only the Python call overhead between steps is gone. Returns (steps done, muscle error code, body error
-    code, next event, q, v).
+    nodes) exactly; only the Python call overhead between steps is gone.
+    Returns (steps done, muscle error code, body error code, next event, q, v).
     """
     for k in range(k_start, k_stop):
         while ev_next < ev_step.shape[0] and ev_step[ev_next] <= k:
@@ -280,8 +280,7 @@ def _event_arrays(engine: 'Engine') -> tuple[np.ndarray, ...]:
 
 def can_fuse(engine: 'Engine') -> bool:
     """Whether the compiled loop applies: fixed base hinges and constant moment arms."""
-    return engine.body.uses_hinge_fast_path and \
-        engine.coupling.geometry.affine_terms() is not None
+    return engine.coupling.compiled
 
 
 def run(scenario: Scenario, duration_s: Optional[float] = None,

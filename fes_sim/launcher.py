@@ -207,8 +207,7 @@ def run_single_process(scenario_path: Path, specs: Sequence[NodeSpec]) -> int:
     from rclpy.executors import ExternalShutdownException
     from rclpy.experimental import EventsExecutor
     from rclpy.parameter import Parameter
-    from rclpy.task import Future
-
+    from fes_sim.nodes._common import spin_until
     from fes_sim.nodes.body import BodyNode
     from fes_sim.nodes.controller import ControllerNode
     from fes_sim.nodes.coordinator import CoordinatorNode
@@ -248,16 +247,8 @@ def run_single_process(scenario_path: Path, specs: Sequence[NodeSpec]) -> int:
             coordinator = next(n for n in nodes if n.get_name() == COORDINATOR)
             # The run's callbacks dispatched by the executor's own loop, not one
             # spin_once per message from Python (a few us each, several messages a
-            # step); a wall timer ends the loop once the run is over or a signal came.
-            over = Future()
-
-            def check_over() -> None:
-                if (coordinator.finished or stop) and not over.done():
-                    over.set_result(True)
-            check_timer = coordinator.create_timer(_POLL_S / 2, check_over)
-            while context.ok() and not coordinator.finished and not stop:
-                executor.spin_until_future_complete(over, timeout_sec=0.1)
-            coordinator.destroy_timer(check_timer)
+            # step), until the run is over or a signal came.
+            spin_until(executor, coordinator, lambda: coordinator.finished or bool(stop))
             deadline = time.monotonic() + STOP_GRACE_S
             while context.ok() and time.monotonic() < deadline and not stop and \
                     not all(getattr(n, 'finished', True) for n in nodes):

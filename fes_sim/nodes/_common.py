@@ -220,33 +220,44 @@ def spin_until_finished(executor: Executor, nodes: Sequence[Any]) -> None:
     (:func:`_request_stop`): an exception raised in a signal handler while
     rclpy's C++ code runs Python aborts the process.
     """
-    from rclpy.task import Future
     context = executor.context
     previous = signal.signal(signal.SIGTERM, _request_stop)
-    over = Future()
-
-    def done() -> bool:
-        return bool(_stop_requested) or all(getattr(n, 'finished', False) for n in nodes)
-
-    def check() -> None:
-        if done() and not over.done():
-            over.set_result(True)
-    timer = nodes[0].create_timer(FINISH_CHECK_S, check)
     try:
-        while context.ok() and not done():
-            try:
-                executor.spin_until_future_complete(over, timeout_sec=0.1)
-            except RuntimeError:
-                if context.ok():
-                    raise
-                raise ExternalShutdownException() from None
+        try:
+            spin_until(executor, nodes[0], lambda: bool(_stop_requested) or all(
+                getattr(n, 'finished', False) for n in nodes))
+        except RuntimeError:
+            if context.ok():
+                raise
+            raise ExternalShutdownException() from None
     finally:
-        if context.ok():
-            nodes[0].destroy_timer(timer)
         if previous is not _request_stop:
             signal.signal(signal.SIGTERM, previous if previous is not None else signal.SIG_DFL)
     if _stop_requested:
         raise ExternalShutdownException()
+
+
+def spin_until(executor: Executor, node: Node, done: Any) -> None:
+    """Run ``executor``'s callbacks in its own loop until ``done()`` is true.
+
+    A wall timer on ``node`` checks ``done()`` every FINISH_CHECK_S and ends
+    spin_until_future_complete; the loop also returns to Python every 0.1 s
+    (signals are taken there) and ends when the context does.
+    """
+    from rclpy.task import Future
+    context = executor.context
+    over = Future()
+
+    def check() -> None:
+        if done() and not over.done():
+            over.set_result(True)
+    timer = node.create_timer(FINISH_CHECK_S, check)
+    try:
+        while context.ok() and not done():
+            executor.spin_until_future_complete(over, timeout_sec=0.1)
+    finally:
+        if context.ok():
+            node.destroy_timer(timer)
 
 
 # SIGTERMs received by this process (see spin_until_finished and init_ros).
