@@ -35,20 +35,5 @@
       </rtps>
     </participant>
 
-    <!--
-      Reliable writers send a heartbeat every 50 ms instead of every 3 s (Fast
-      DDS's default): a lost sample is repaired that much sooner, and a node
-      ending its run can wait for its subscribers' acknowledgements
-      (fes_sim.nodes._common.FLUSH_WAIT_S) without losing its last messages.
-      ROS QoS (history, reliability, durability) still come from each node.
-    -->
-    <data_writer profile_name="fes_sim_writer" is_default_profile="true">
-      <times>
-        <heartbeatPeriod>
-          <sec>0</sec>
-          <nanosec>50000000</nanosec>
-        </heartbeatPeriod>
-      </times>
-    </data_writer>
   </profiles>
 </dds>

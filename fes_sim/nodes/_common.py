@@ -67,11 +67,14 @@ LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
 TF_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=LOCKSTEP_QOS.depth,
                     reliability=ReliabilityPolicy.RELIABLE,
                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
-# At the end of a run a participant waits this long (s, wall, in all) for its
-# subscribers to acknowledge its messages before it reports DONE and exits.
-# A reader acknowledges on the writer's heartbeat: config/fastdds_localhost.xml
-# sets its period to 50 ms (Fast DDS's default, 3 s, would exceed this wait).
-FLUSH_WAIT_S = 1.0
+# At the end of a run a participant waits at most this long (s, wall, in all) for
+# its subscribers to acknowledge its messages before it reports DONE and exits, so
+# that messages still in flight are delivered. Readers acknowledge on the writer's
+# heartbeat (every 3 s in Fast DDS), so the wait usually runs its course: a short
+# grace, not a proof of delivery. (A 50 ms heartbeat in the shipped profile made
+# the acknowledgements prompt, but slowed discovery under load: a test's external
+# node then often was not matched before a 2 s run ended.)
+FLUSH_WAIT_S = 0.3
 
 # While waiting for the first permit of a run, participants re-send their
 # initial output and readiness this often (s, wall): a subscription matched
@@ -493,7 +496,7 @@ class Participant(Node):
                 publisher.wait_for_all_acked(
                     Duration(seconds=max(0.0, deadline - wall_time())))
         self.send_ack(StepAck.DONE, self.core.k, done_report(self.published_counts))
-        self._ack_pub.wait_for_all_acked(Duration(seconds=FLUSH_WAIT_S))
+        self._ack_pub.wait_for_all_acked(Duration(seconds=1.0))
         self.finished = True
 
     def output_due(self) -> bool:
