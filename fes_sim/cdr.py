@@ -79,6 +79,7 @@ class Layout:
         self.frame_id = frame_id
         self.names = tuple(names)
         self.template = bytearray(_ENCAPSULATION_LE + bytes(body))
+        self._blocks: dict[tuple[str, ...], tuple] = {}   # fields -> (shape, offset, strides)
         self._padding = padding
         self._set_static()
 
@@ -104,17 +105,45 @@ class Layout:
         return np.frombuffer(self.template, dtype=np.float64, count=self.lengths[field],
                              offset=self.offsets[field])
 
+    def block(self, fields: Sequence[str]) -> np.ndarray:
+        """Writable (len(fields), n) float64 view of consecutive ``fields`` of one length n.
+
+        The arrays of such fields lie at a regular stride in the buffer (each
+        one's element count and padding in between), so one view spans them:
+        a single copy fills them all. ValueError if they are not so.
+        """
+        return self._block(self.template, fields)
+
+    def read_block(self, data: bytes, fields: Sequence[str]) -> np.ndarray:
+        """Read-only :meth:`block` view of ``fields`` in a matching message."""
+        return self._block(data, fields)
+
+    def _block(self, buffer: 'bytes | bytearray', fields: Sequence[str]) -> np.ndarray:
+        geometry = self._blocks.get(tuple(fields))
+        if geometry is None:
+            offsets = [self.offsets[f] for f in fields]
+            n = self.lengths[fields[0]]
+            stride = offsets[1] - offsets[0] if len(offsets) > 1 else 8 * n
+            if stride < 8 * n or any(self.lengths[f] != n for f in fields) or \
+                    any(b - a != stride for a, b in zip(offsets, offsets[1:])):
+                raise ValueError(f'layout: fields {list(fields)} are not one regular block')
+            geometry = self._blocks[tuple(fields)] = ((len(fields), n), offsets[0], (stride, 8))
+        shape, offset, strides = geometry
+        # A view of the buffer (writable if the buffer is); it keeps the buffer alive.
+        return np.ndarray(shape, np.float64, buffer, offset, strides)
+
     def set_stamp(self, sec: int, nanosec: int) -> None:
         struct.pack_into('<iI', self.template, self.stamp_offset, sec, nanosec)
 
     def matches(self, data: bytes) -> bool:
         """Whether serialized ``data`` has this layout (names, frame_id, lengths)."""
-        if len(data) != len(self.template) or data[:4] != _ENCAPSULATION_LE:
+        if len(data) != len(self.template) or not data.startswith(_ENCAPSULATION_LE):
             return False
-        static = data[self.stamp_offset + 8:self._static_end]
-        if static != self._static and not np.array_equal(
-                np.frombuffer(static, dtype=np.uint8) & self._static_mask,
-                self._static_masked):
+        start = self.stamp_offset + 8
+        # startswith at an offset compares in place (no copy of the names).
+        if not data.startswith(self._static, start) and not np.array_equal(
+                np.frombuffer(data, dtype=np.uint8, count=self._static_end - start,
+                              offset=start) & self._static_mask, self._static_masked):
             return False
         return self._counts.unpack_from(data, self._counts_at) == self._count_values
 
@@ -152,6 +181,71 @@ class Layout:
             return 'layout differs from the serializer output'
         self.set_size(len(serialized))
         return None
+
+
+class TransformsLayout:
+    """Serialized ``tf2_msgs/TFMessage`` of given (parent, child) frame pairs.
+
+    Each transform's stamp, translation (m) and rotation (quaternion x, y, z, w)
+    are packed into a preallocated buffer: :meth:`pack` returns the message's
+    bytes. Callers check it once against ``serialize_message``
+    (:meth:`verify`), as for :class:`Layout`.
+    """
+
+    def __init__(self, frames: Sequence[tuple[str, str]]) -> None:
+        body = bytearray(_ENCAPSULATION_LE)
+        padding: list[tuple[int, int]] = []
+
+        def align(n: int) -> None:
+            pad = -(len(body) - len(_ENCAPSULATION_LE)) % n
+            if pad:
+                padding.append((len(body), len(body) + pad))
+                body.extend(b'\x00' * pad)
+
+        def string(text: str) -> None:
+            data = text.encode('utf-8')
+            align(4)
+            body.extend(struct.pack('<I', len(data) + 1) + data + b'\x00')
+
+        body.extend(struct.pack('<I', len(frames)))
+        self._stamps: list[int] = []
+        self._values: list[int] = []
+        for parent, child in frames:
+            align(4)
+            self._stamps.append(len(body))
+            body.extend(b'\x00' * 8)
+            string(parent)
+            string(child)
+            align(8)
+            self._values.append(len(body))
+            body.extend(b'\x00' * (8 * 7))
+        self.frames = tuple(frames)
+        self.template = body
+        self._padding = padding
+
+    def pack(self, sec: int, nanosec: int, poses: Sequence[Sequence[float]]) -> bytes:
+        """The message with every stamp (sec, nanosec) and poses[i] = (tx, ty, tz, qx, qy,
+        qz, qw) of transform i."""
+        template = self.template
+        for stamp, at, pose in zip(self._stamps, self._values, poses):
+            _STAMP.pack_into(template, stamp, sec, nanosec)
+            _POSE.pack_into(template, at, *pose)
+        return bytes(template)
+
+    def verify(self, serialized: bytes, sec: int, nanosec: int,
+               poses: Sequence[Sequence[float]]) -> bool:
+        """Whether :meth:`pack` of these values gives the serializer's bytes (padding aside)."""
+        ours = self.pack(sec, nanosec, poses)
+        if len(serialized) != len(ours):
+            return False
+        mask = np.ones(len(ours), dtype=np.uint8)
+        for a, b in self._padding:
+            mask[a:b] = 0
+        return np.array_equal(np.frombuffer(ours, dtype=np.uint8) & mask,
+                              np.frombuffer(serialized, dtype=np.uint8) & mask)
+
+
+_POSE = struct.Struct('<7d')
 
 
 # ---------------------------------------------------------------- control messages

@@ -40,6 +40,7 @@ from fes_sim.guard import check, GuardCounts, limits_of, Rejection, stamp_reject
 from fes_sim.muscle.model import MuscleSet
 from fes_sim.scenario import Scenario
 from fes_sim.stimulation import latest_per_channel, Schedule
+from fes_sim.stimulation import TIME_TOL as STIMULATION_TIME_TOL
 
 NS_PER_S = 1_000_000_000
 # A permitted participant silent this long (s, wall) has stopped answering: with the
@@ -365,18 +366,13 @@ class BodyCore:
             self.coupling, self.q, self.v, forces)
         self.k = k + 1
 
-    def fill_joint_state(self, position: np.ndarray, velocity: np.ndarray,
-                         effort: np.ndarray) -> None:
-        """Write the 36-joint state at t_k (JOINT_NAMES order) into the given arrays.
+    def fill_joint_state(self, dst: np.ndarray) -> None:
+        """Write the 36-joint state at t_k (JOINT_NAMES order) into the rows of ``dst`` (3, 36).
 
-        position rad (held joints at the posture), velocity rad/s (held: 0),
-        effort N m: the muscle torque applied over the step ending at t_k.
+        Rows: position rad (held joints at the posture), velocity rad/s (held:
+        0), effort N m: the muscle torque applied over the step ending at t_k.
         """
-        body = self.body
-        position[:] = body.joint_positions(self.q)
-        velocity[:] = body.joint_velocities(self.v)
-        effort[body.free_joint_index] = self.tau_free
-        effort[body.held_joint_index] = self.tau_held
+        self.body.joint_state_into(self.q, self.v, self.tau_free, self.tau_held, dst)
 
 
 @dataclass(frozen=True)
@@ -419,10 +415,32 @@ class StimulatorCore:
         """Always: the protocol needs no input."""
         return True
 
-    def advance(self) -> StimulationOutput:
-        """The settings due at t_k+1 (settings apply at boundaries as in the engine)."""
-        self.k += 1
-        self.output = self._due(self.k)
+    def next_due_step(self) -> int:
+        """The first step after k at which a setting is due (the protocol's next change)."""
+        t = self._schedule.next_time()
+        if t == math.inf:
+            return 2**62
+        # Schedule.due's own test, on the grid the steps use: t <= t_j + TIME_TOL.
+        tol = STIMULATION_TIME_TOL
+        j = max(self.k + 1, int(math.ceil((t - tol) / self.time.dt)))
+        while j > self.k + 1 and t <= self.time.t(j - 1) + tol:
+            j -= 1
+        while not t <= self.time.t(j) + tol:
+            j += 1
+        return j
+
+    def advance(self, until: 'int | None' = None) -> StimulationOutput:
+        """The settings due at t_k+1 (settings apply at boundaries as in the engine).
+
+        until: skip ahead to step ``until`` (at most) in one call when no
+        setting is due at the steps in between, so that k may grow by more
+        than one: the steps skipped had no settings to hand out.
+        """
+        k = self.k + 1
+        if until is not None and until > k:
+            k = max(k, min(until, self.next_due_step()))
+        self.k = k
+        self.output = self._due(k)
         return self.output
 
 

@@ -188,6 +188,10 @@ class Schedule:
             self._next += 1
         return self._events[start:self._next]
 
+    def next_time(self) -> float:
+        """Time (s) of the first setting not handed out yet; inf if none is left."""
+        return self._events[self._next].time if self._next < len(self._events) else math.inf
+
     @property
     def channels(self) -> list[str]:
         return sorted({e.channel for e in self._events})

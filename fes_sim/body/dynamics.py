@@ -262,6 +262,19 @@ def step_error_name(err: int) -> str:
 
 
 @njit(cache=True, nogil=True)
+def _joint_state_into(q, v, tau_free, tau_held, base_q, base_v, free, held, posture, dst):
+    """Body.joint_state_into compiled."""
+    for j in range(len(held)):
+        dst[0, held[j]] = posture[held[j]]
+        dst[1, held[j]] = 0.0
+        dst[2, held[j]] = tau_held[j]
+    for j in range(len(free)):
+        dst[0, free[j]] = q[base_q + j]
+        dst[1, free[j]] = v[base_v + j]
+        dst[2, free[j]] = tau_free[j]
+
+
+@njit(cache=True, nogil=True)
 def _hinge_acceleration(q: float, v: float, tau: float, p: np.ndarray) -> float:
     t = tau - p[_P_G_COS] * math.cos(q) - p[_P_G_SIN] * math.sin(q) - p[_P_DAMPING] * v
     if p[_P_LIGAMENT] != 0.0:
@@ -457,6 +470,15 @@ class Body:
         out = np.zeros(len(JOINT_NAMES))
         out[self.free_joint_index] = v[self._base_nv:]
         return out
+
+    def joint_state_into(self, q: np.ndarray, v: np.ndarray, tau_free: np.ndarray,
+                         tau_held: np.ndarray, dst: np.ndarray) -> None:
+        """All 36 joints into the rows of ``dst`` (3, 36), JOINT_NAMES order:
+        :meth:`joint_positions` (rad), :meth:`joint_velocities` (rad/s), and
+        the torques ``tau_free``, ``tau_held`` (N m) on the free and held joints.
+        One compiled call: the body node fills its JointState with it."""
+        _joint_state_into(q, v, tau_free, tau_held, self._base_nq, self._base_nv,
+                          self.free_joint_index, self.held_joint_index, self._posture_rad, dst)
 
     # ---- dynamics ----
     def passive_torque(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:

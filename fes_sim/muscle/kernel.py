@@ -240,6 +240,23 @@ def decode_error(code: int) -> tuple[int, str]:
     return code // _FIELD_SLOTS - 1, ERROR_FIELDS[code % _FIELD_SLOTS]
 
 
+# The signals a muscle publishes (fes_sim_msgs/MuscleStates float64[] fields, in
+# message order): (matrix, column), matrix 0 = state, 1 = out.
+SIGNALS = ('u', 'alpha', 'k_c', 'f_c', 'eps_c', 'eps', 'length', 'force')
+_SIGNAL_SOURCES = ((1, OUT_U), (0, ALPHA), (0, K_C), (0, F_C), (0, EPS_C), (1, OUT_EPS),
+                   (1, OUT_LENGTH), (1, OUT_FORCE))
+
+
+@njit(cache=True, nogil=True)
+def signals_into(state, out, dst):
+    """Copy every signal (SIGNALS order) into the rows of dst (len(SIGNALS), n_muscles)."""
+    for row in range(len(_SIGNAL_SOURCES)):
+        matrix, column = _SIGNAL_SOURCES[row]
+        src = state if matrix == 0 else out
+        for m in range(state.shape[0]):
+            dst[row, m] = src[m, column]
+
+
 def initial_state(params: np.ndarray, eps: np.ndarray) -> np.ndarray:
     """Relaxed state matrix: no force, no stiffness, no pulse yet.
 

@@ -183,6 +183,11 @@ class MuscleSet:
         """Total force, eq. 5 (N)."""
         return self.out[:, kernel.OUT_FORCE]
 
+    def signals_into(self, dst: np.ndarray) -> None:
+        """Write every published signal into ``dst`` (8, n): one row per name of
+        :data:`fes_sim.muscle.kernel.SIGNALS`, in that order (one compiled copy)."""
+        kernel.signals_into(self.state, self.out, dst)
+
     def snapshot(self) -> dict[str, np.ndarray]:
         """Copies of every published signal, keyed as in fes_sim_msgs/MuscleStates."""
         return {'u': self.u.copy(), 'alpha': self.alpha.copy(), 'k_c': self.k_c.copy(),

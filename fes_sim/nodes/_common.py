@@ -4,7 +4,6 @@ Topic names are relative (a namespace moves the whole simulation), except
 ``/clock``, which ``use_sim_time`` nodes read under that absolute name.
 """
 
-import array
 import json
 import os
 import signal
@@ -27,6 +26,7 @@ from fes_sim.cdr import (decode_stamped, encode_stamped, Layout, Stamped, Stampe
                          STEP_ACK_FIELDS, STEP_PERMIT_FIELDS)
 from fes_sim.dds import apply_localhost_defaults
 from fes_sim.lockstep import header_of_cdr, StepTime
+from fes_sim.muscle.kernel import SIGNALS
 from fes_sim.ros_params import load_scenario
 from fes_sim.scenario import Scenario
 
@@ -43,7 +43,9 @@ TOPIC_TF = '/tf'
 TOPIC_TF_STATIC = '/tf_static'
 
 # The float64[] fields of fes_sim_msgs/MuscleStates, in message order.
-MUSCLE_FIELDS = ('u', 'alpha', 'k_c', 'f_c', 'eps_c', 'eps', 'length', 'force')
+MUSCLE_FIELDS = SIGNALS
+# The float64[] fields of sensor_msgs/JointState, in message order.
+JOINT_FIELDS = ('position', 'velocity', 'effort')
 
 # Lockstep data: reliable, and deep enough to hold every message in flight
 # (at most the coordinator's window plus a few steps; window <= MAX_WINDOW).
@@ -196,12 +198,6 @@ class MuscleStatesReader:
             self._layouts[source] = fixed_layout(MuscleStates, source, names,
                                                  [(f, len(names)) for f in MUSCLE_FIELDS])
         return source, sec, nanosec, names, force
-
-
-def float_buffer(n: int) -> tuple[array.array, np.ndarray]:
-    """A float64[] message field and a numpy view of it, to fill without copies."""
-    buffer = array.array('d', bytes(8 * n))
-    return buffer, np.frombuffer(buffer, dtype=np.float64)
 
 
 # How often a node's spin loop checks whether its run is over or a SIGTERM came (s, wall).
@@ -462,7 +458,7 @@ class Participant(Node):
         core = self.core
         try:
             while core.k < self._permit and not self._failed and core.ready():
-                core.advance()
+                self.advance_core()
                 self.after_step()
                 if self.output_due():
                     self.publish_output()
@@ -473,6 +469,10 @@ class Participant(Node):
         if k > self._acked and (k - self._acked >= PROGRESS_EVERY or k >= self._permit):
             self._acked = k
             self.send_ack(StepAck.PROGRESS, k)
+
+    def advance_core(self) -> None:
+        """One core step (a hook: the stimulator skips the steps that publish nothing)."""
+        self.core.advance()
 
     def after_step(self) -> None:
         """Hook after each core step, before its output is published."""

@@ -16,15 +16,18 @@ from typing import Any, Optional
 
 from fes_sim_msgs.msg import MuscleStates
 from geometry_msgs.msg import TransformStamped
+import numpy as np
+from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from tf2_msgs.msg import TFMessage
 
 from fes_sim.body.kinematics import JointTransforms, tf_period_steps, WORLD_FRAME
 from fes_sim.body.urdf import human36_urdf, JOINT_NAMES
+from fes_sim.cdr import TransformsLayout
 from fes_sim.lockstep import BodyCore, StepTime
 from fes_sim.nodes._common import (declare, declare_scenario, exit_process, fixed_layout,
-                                   float_buffer, LATCHED_QOS, LOCKSTEP_QOS, MuscleStatesReader,
+                                   JOINT_FIELDS, LATCHED_QOS, LOCKSTEP_QOS, MuscleStatesReader,
                                    Participant, run_node, TF_QOS, TOPIC_JOINT_STATES,
                                    TOPIC_MUSCLE_STATES, TOPIC_ROBOT_DESCRIPTION, TOPIC_TF,
                                    TOPIC_TF_STATIC)
@@ -49,18 +52,16 @@ class BodyNode(Participant):
         # typed message is the fallback should the layout check fail.
         self._msg: Optional[JointState] = None      # only without a fixed layout
         self._layout = fixed_layout(JointState, self.get_name(), JOINT_NAMES,
-                                    [('position', n), ('velocity', n), ('effort', n)])
+                                    [(field, n) for field in JOINT_FIELDS])
+        # Position, velocity and effort, one row each, written by one compiled
+        # call: a view spanning the arrays of the CDR bytes, or a plain array.
         if self._layout is not None:
-            self._position = self._layout.view('position')
-            self._velocity = self._layout.view('velocity')
-            self._effort = self._layout.view('effort')
+            self._state = self._layout.block(JOINT_FIELDS)
         else:
             self._msg = JointState()
             self._msg.header.frame_id = self.get_name()
             self._msg.name = list(JOINT_NAMES)
-            self._msg.position, self._position = float_buffer(n)
-            self._msg.velocity, self._velocity = float_buffer(n)
-            self._msg.effort, self._effort = float_buffer(n)
+            self._state = np.zeros((len(JOINT_FIELDS), n))
         self._muscle_reader = MuscleStatesReader()
         self._pub = self.create_publisher(JointState, TOPIC_JOINT_STATES, LOCKSTEP_QOS)
         if publish_urdf:
@@ -96,6 +97,23 @@ class BodyNode(Participant):
             base.header.frame_id, base.child_frame_id = WORLD_FRAME, 'pelvis'
             self._tf_msg.transforms = [base] + list(self._tf_msg.transforms)
         self._tf_pub = self.create_publisher(TFMessage, TOPIC_TF, TF_QOS)
+        # The translations (m) of the transforms (constant): each pose's first three.
+        self._tf_translations = [
+            [t.transform.translation.x, t.transform.translation.y, t.transform.translation.z]
+            for t in self._tf_msg.transforms]
+        # /tf goes out as preallocated CDR bytes (fes_sim.cdr), checked here against
+        # rclpy's serializer; the typed message is the fallback.
+        transforms = self._tf_msg.transforms
+        self._tf_layout: Optional[TransformsLayout] = TransformsLayout(
+            [(t.header.frame_id, t.child_frame_id) for t in transforms])
+        probe = [[float(7 * i + j) + 0.5 for j in range(7)] for i in range(len(transforms))]
+        for t, pose in zip(transforms, probe):
+            t.header.stamp.sec, t.header.stamp.nanosec = 12, 345678
+            (t.transform.translation.x, t.transform.translation.y, t.transform.translation.z,
+             t.transform.rotation.x, t.transform.rotation.y, t.transform.rotation.z,
+             t.transform.rotation.w) = pose
+        if not self._tf_layout.verify(serialize_message(self._tf_msg), 12, 345678, probe):
+            self._tf_layout = None
 
     def _transforms(self, index: Any) -> 'list[TransformStamped]':
         out = []
@@ -111,21 +129,27 @@ class BodyNode(Participant):
 
     def _publish_tf(self) -> None:
         sec, nanosec = self.step_time.stamp(self.core.k)
-        transforms = self._tf_msg.transforms
-        poses = self._tf.rotations(self._position[self._tf_free], self._tf_free).tolist()
+        rotations = self._tf.rotations(self._state[0, self._tf_free], self._tf_free).tolist()
+        poses = [translation + rotation for translation, rotation in
+                 zip(self._tf_translations[1:] if self._tf_base else self._tf_translations,
+                     rotations)]
         if self._tf_base:
-            q = self.core.q[:7].tolist()   # pelvis position (m), quaternion (x, y, z, w)
-            base = transforms[0].transform
-            base.translation.x, base.translation.y, base.translation.z = q[:3]
-            poses.insert(0, q[3:])
-        for t, r in zip(transforms, poses):
+            poses.insert(0, self.core.q[:7].tolist())   # pelvis position (m), quaternion
+        if self._tf_layout is not None:
+            self._tf_pub.publish(self._tf_layout.pack(sec, nanosec, poses))
+            return
+        for t, pose in zip(self._tf_msg.transforms, poses):
             t.header.stamp.sec, t.header.stamp.nanosec = sec, nanosec
-            rotation = t.transform.rotation
-            rotation.x, rotation.y, rotation.z, rotation.w = r
+            (t.transform.translation.x, t.transform.translation.y, t.transform.translation.z,
+             t.transform.rotation.x, t.transform.rotation.y, t.transform.rotation.z,
+             t.transform.rotation.w) = pose
         self._tf_pub.publish(self._tf_msg)
 
     def publish_output(self) -> None:
-        self.core.fill_joint_state(self._position, self._velocity, self._effort)
+        self.core.fill_joint_state(self._state)
+        if self._msg is not None:
+            for field, row in zip(JOINT_FIELDS, self._state):
+                setattr(self._msg, field, row.tolist())
         self.publish_stamped(self._pub, self._layout, self._msg)
         if self._tf_period and self.core.k % self._tf_period == 0:
             self._publish_tf()

@@ -24,7 +24,7 @@ from sensor_msgs.msg import JointState
 from fes_sim.body.urdf import JOINT_NAMES
 from fes_sim.lockstep import MuscleCore, StepTime
 from fes_sim.nodes._common import (declare, declare_scenario, declare_strings, exit_process,
-                                   fixed_layout, float_buffer, FLUSH_WAIT_S, LOCKSTEP_QOS,
+                                   fixed_layout, FLUSH_WAIT_S, JOINT_FIELDS, LOCKSTEP_QOS,
                                    MAX_WINDOW, MUSCLE_FIELDS, Participant, run_node,
                                    TOPIC_DIAGNOSTICS, TOPIC_JOINT_STATES, TOPIC_MUSCLE_STATES,
                                    TOPIC_STIMULATION, wait_until_matched, wall_time)
@@ -67,24 +67,20 @@ class MuscleNode(Participant):
         self._msg: Optional[MuscleStates] = None    # only without a fixed layout
         self._layout = fixed_layout(MuscleStates, self.get_name(), self.core.names,
                                     [(f, n) for f in MUSCLE_FIELDS])
+        # The eight signals, one row each, written by one compiled copy: a view
+        # spanning the arrays of the CDR bytes, or a plain array copied into the
+        # typed message.
         if self._layout is not None:
-            self._views = [(self._layout.view(f), f) for f in MUSCLE_FIELDS]
+            self._signals = self._layout.block(MUSCLE_FIELDS)
         else:
             self._msg = MuscleStates()
             self._msg.header.frame_id = self.get_name()
             self._msg.name = list(self.core.names)
-            self._views = []
-            for signal in MUSCLE_FIELDS:
-                buffer, view = float_buffer(n)
-                setattr(self._msg, signal, buffer)
-                self._views.append((view, signal))
+            self._signals = np.zeros((len(MUSCLE_FIELDS), n))
         joints = len(JOINT_NAMES)
         self._joint_layout = fixed_layout(JointState, self._body_node, JOINT_NAMES,
-                                          [('position', joints), ('velocity', joints),
-                                           ('effort', joints)])
+                                          [(field, joints) for field in JOINT_FIELDS])
         self._lockstep_sources = frozenset(self.core.sources)
-        self._signals_of: Any = None
-        self._signals: list[tuple[np.ndarray, np.ndarray]] = []
         self._diagnostics = DiagnosticArray()
         self._guard_status = DiagnosticStatus(name=f'{self.get_name()}: stimulation guard',
                                               hardware_id=self.get_name())
@@ -117,13 +113,10 @@ class MuscleNode(Participant):
             self._stimulation_sub.get_publisher_count() >= len(nodes)
 
     def publish_output(self) -> None:
-        muscles = self.core.muscles
-        if muscles is not self._signals_of:
-            # The set's signals are views it updates in place; a reset makes a new set.
-            self._signals_of = muscles
-            self._signals = [(view, getattr(muscles, signal)) for view, signal in self._views]
-        for view, signal in self._signals:
-            view[:] = signal
+        self.core.muscles.signals_into(self._signals)
+        if self._msg is not None:
+            for field, row in zip(MUSCLE_FIELDS, self._signals):
+                setattr(self._msg, field, row.tolist())
         self.publish_stamped(self._pub, self._layout, self._msg)
 
     def after_step(self) -> None:
@@ -149,7 +142,7 @@ class MuscleNode(Participant):
         layout = self._joint_layout
         if layout is not None and layout.matches(data):
             sec, nanosec = layout.stamp_of(data)
-            position, velocity = layout.read(data, 'position'), layout.read(data, 'velocity')
+            position, velocity = layout.read_block(data, JOINT_FIELDS[:2])
         else:
             try:
                 msg = deserialize_message(data, JointState)

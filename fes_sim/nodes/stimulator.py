@@ -34,6 +34,12 @@ class StimulatorNode(Participant):
             return
         self.start()
 
+    def advance_core(self) -> None:
+        # Straight to the next step that publishes (a change, a multiple of
+        # PROGRESS_EVERY or the permit): the steps between publish nothing.
+        k = self.core.k
+        self.core.advance(until=min(self.permit, (k // PROGRESS_EVERY + 1) * PROGRESS_EVERY))
+
     def output_due(self) -> bool:
         # Also every PROGRESS_EVERY steps, the quantum of the default permits:
         # the same messages whether permits came one by one or several at once.

@@ -219,3 +219,65 @@ def test_malformed_control_messages_are_refused(data):
     from fes_sim.cdr import decode_stamped, STEP_ACK_FIELDS
     with pytest.raises(ValueError):
         decode_stamped(STEP_ACK_FIELDS, data)
+
+
+@pytest.mark.parametrize('frames', [
+    [('right_thigh', 'right_shank')],
+    [('world', 'pelvis'), ('pelvis', 'abdomen'), ('ab', 'c')],
+    [('', 'x'), ('abc', 'abcd')]])
+def test_tf_layout_packs_what_the_serializer_does(frames):
+    """/tf goes out as bytes (fes_sim.cdr.TransformsLayout): rclpy reads them back exactly."""
+    from geometry_msgs.msg import TransformStamped
+    from tf2_msgs.msg import TFMessage
+    from fes_sim.cdr import TransformsLayout
+
+    layout = TransformsLayout(frames)
+    poses = [[0.25 * i - 1.5 + j for j in range(7)] for i in range(len(frames))]
+    msg = TFMessage()
+    for (parent, child), pose in zip(frames, poses):
+        t = TransformStamped()
+        t.header.frame_id, t.child_frame_id = parent, child
+        t.header.stamp.sec, t.header.stamp.nanosec = 3, 999_000_001
+        (t.transform.translation.x, t.transform.translation.y, t.transform.translation.z,
+         t.transform.rotation.x, t.transform.rotation.y, t.transform.rotation.z,
+         t.transform.rotation.w) = pose
+        msg.transforms.append(t)
+    assert layout.verify(serialize_message(msg), 3, 999_000_001, poses)
+    assert deserialize_message(layout.pack(3, 999_000_001, poses), TFMessage) == msg
+    # Another stamp and pose into the same buffer: the new values, not the old.
+    moved = [[p + 10.0 for p in pose] for pose in poses]
+    got = deserialize_message(layout.pack(-2, 5, moved), TFMessage)
+    assert [t.transform.rotation.w for t in got.transforms] == [p[6] for p in moved]
+    assert all((t.header.stamp.sec, t.header.stamp.nanosec) == (-2, 5) for t in got.transforms)
+    assert not layout.verify(serialize_message(got), 3, 999_000_001, poses)
+
+
+def test_message_blocks_span_the_arrays_the_serializer_writes():
+    """One (fields, n) view fills all the float64[] arrays of a MuscleStates / JointState."""
+    import numpy as np
+    from sensor_msgs.msg import JointState
+    from fes_sim.cdr import Layout
+    from fes_sim.nodes._common import fixed_layout, JOINT_FIELDS, MUSCLE_FIELDS
+
+    names = ['a', 'bb', 'ccc']
+    layout = fixed_layout(MuscleStates, 'muscles', names, [(f, 3) for f in MUSCLE_FIELDS])
+    assert layout is not None
+    values = np.arange(24.0).reshape(8, 3) - 7.5
+    layout.block(MUSCLE_FIELDS)[:] = values
+    layout.set_stamp(4, 5)
+    msg = deserialize_message(bytes(layout.template), MuscleStates)
+    for row, field in zip(values, MUSCLE_FIELDS):
+        assert list(getattr(msg, field)) == list(row)
+    assert list(msg.name) == names and msg.header.frame_id == 'muscles'
+    joints = fixed_layout(JointState, 'body', names, [(f, 3) for f in JOINT_FIELDS])
+    state = JointState(name=names, position=[1.0, 2.0, 3.0], velocity=[4.0, 5.0, 6.0],
+                       effort=[7.0, 8.0, 9.0])
+    state.header.frame_id = 'body'
+    data = serialize_message(state)
+    assert joints.matches(data)
+    block = joints.read_block(data, JOINT_FIELDS[:2])
+    assert block.tolist() == [[1.0, 2.0, 3.0], [4.0, 5.0, 6.0]]
+    assert not block.flags.writeable
+    uneven = Layout('x', names, [('u', 3), ('v', 2)])
+    with pytest.raises(ValueError, match='not one regular block'):
+        uneven.block(('u', 'v'))

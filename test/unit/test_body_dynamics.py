@@ -252,3 +252,20 @@ def test_configuration_from_mapping():
     assert cfg.free_joints == ('left_knee',) and cfg.passive.riener_edrich
     assert cfg.passive.knee_ligament   # defaults kept
     assert Body(cfg).free_joint_names == ('left_knee',)
+
+
+@pytest.mark.parametrize('free_flyer', [False, True])
+def test_joint_state_into_is_positions_velocities_and_torques(free_flyer):
+    """The body node's one-call JointState fill equals the separate accessors."""
+    body = Body(BodyConfig(free_joints=('right_knee', 'left_hip_flexion'), free_flyer=free_flyer))
+    q, v = body.initial_state()
+    q[-2:] += [0.3, -0.2]
+    v[-2:] = [1.5, -0.5]
+    tau_free = np.array([2.0, -3.0])
+    tau_held = np.arange(len(body.held_joint_index), dtype=float)
+    dst = np.full((3, len(JOINT_NAMES)), np.nan)
+    body.joint_state_into(q, v, tau_free, tau_held, dst)
+    np.testing.assert_array_equal(dst[0], body.joint_positions(q))
+    np.testing.assert_array_equal(dst[1], body.joint_velocities(v))
+    np.testing.assert_array_equal(dst[2, body.free_joint_index], tau_free)
+    np.testing.assert_array_equal(dst[2, body.held_joint_index], tau_held)

@@ -270,3 +270,16 @@ def test_shipped_calibration_reaches_documented_figures(variant):
     assert 24.0 < figures['fusion_hz'] < 26.0
     assert 0.080 < figures['rise_s'] < 0.120
     assert 0.15 < figures['twitch_ratio'] < 0.25
+
+
+def test_signals_into_writes_every_published_signal_in_order():
+    from fes_sim.muscle import kernel
+    muscles = MuscleSet(['a', 'b'], [muscle_params(), muscle_params('hamstrings')])
+    muscles.set_stimulation(['a'], [300e-6], [0.03], [25.0])
+    muscles.step(0.0, 0.01, [0.01, -0.02], [0.1, 0.0])
+    dst = np.full((len(kernel.SIGNALS), 2), np.nan)
+    muscles.signals_into(dst)
+    snapshot = muscles.snapshot()
+    assert list(snapshot) == list(kernel.SIGNALS)
+    for row, name in zip(dst, kernel.SIGNALS):
+        np.testing.assert_array_equal(row, snapshot[name])

@@ -98,3 +98,30 @@ def test_protocol_blocks_expand():
     b = [e for e in events if e.channel == 'b']
     assert b[0].pulse_width == 0.0 and b[-2].pulse_width == pytest.approx(3e-4)
     assert b[-1].frequency == 0.0
+
+
+@pytest.mark.parametrize('name', ['swing_up.yaml', 'isometric.yaml'])
+def test_stimulator_skipping_ahead_hands_out_what_stepping_does(name):
+    """StimulatorCore.advance(until=...) jumps over steps with nothing due: the same
+    settings at the same steps as one step at a time (ramps and bursts off the grid too)."""
+    from dataclasses import replace
+    from fes_sim.lockstep import StimulatorCore
+    s = scenario.load(config_dir() / name)
+    blocks = [{'type': 'ramp', 'channels': [s.muscle_names[0]], 'start': 0.0123456,
+               'duration': 0.05, 'pulse_width_start': 0.0, 'pulse_width_end': 3e-4,
+               'intensity': 0.05, 'frequency': 30.0, 'update': 0.0031}]
+    for protocol in (s.stimulation, tuple(expand(blocks))):
+        stepped = StimulatorCore(replace(s, stimulation=protocol))
+        skipping = StimulatorCore(replace(s, stimulation=protocol))
+        by_step = {0: stepped.output} if stepped.output.channels else {}
+        while stepped.k < 700:
+            out = stepped.advance()
+            if out.channels:
+                by_step[stepped.k] = out
+        got = {0: skipping.output} if skipping.output.channels else {}
+        while skipping.k < 700:
+            out = skipping.advance(until=700)
+            assert out.channels or skipping.k == 700
+            if out.channels:
+                got[skipping.k] = out
+        assert got == by_step and len(got) >= 2
