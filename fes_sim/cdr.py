@@ -119,7 +119,8 @@ class Layout:
         return self._block(data, fields)
 
     def _block(self, buffer: 'bytes | bytearray', fields: Sequence[str]) -> np.ndarray:
-        geometry = self._blocks.get(tuple(fields))
+        fields = fields if type(fields) is tuple else tuple(fields)
+        geometry = self._blocks.get(fields)
         if geometry is None:
             offsets = [self.offsets[f] for f in fields]
             n = self.lengths[fields[0]]
@@ -127,7 +128,7 @@ class Layout:
             if stride < 8 * n or any(self.lengths[f] != n for f in fields) or \
                     any(b - a != stride for a, b in zip(offsets, offsets[1:])):
                 raise ValueError(f'layout: fields {list(fields)} are not one regular block')
-            geometry = self._blocks[tuple(fields)] = ((len(fields), n), offsets[0], (stride, 8))
+            geometry = self._blocks[fields] = ((len(fields), n), offsets[0], (stride, 8))
         shape, offset, strides = geometry
         # A view of the buffer (writable if the buffer is); it keeps the buffer alive.
         return np.ndarray(shape, np.float64, buffer, offset, strides)

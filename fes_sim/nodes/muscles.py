@@ -36,6 +36,7 @@ GUARD_LOG_S = 1.0
 # counts (they are totals) at the next step after a pause, and at the end: a
 # flood of bad messages does not flood diagnostics (and the recorder's queue).
 DIAGNOSTICS_MIN_S = 0.1
+_POSITION_VELOCITY = JOINT_FIELDS[:2]
 
 
 class MuscleNode(Participant):
@@ -142,7 +143,7 @@ class MuscleNode(Participant):
         layout = self._joint_layout
         if layout is not None and layout.matches(data):
             sec, nanosec = layout.stamp_of(data)
-            position, velocity = layout.read_block(data, JOINT_FIELDS[:2])
+            position, velocity = layout.read_block(data, _POSITION_VELOCITY)
         else:
             try:
                 msg = deserialize_message(data, JointState)
