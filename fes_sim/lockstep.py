@@ -19,7 +19,7 @@ Protocol (Jacobi coupling of :mod:`fes_sim.engine`; docs/cosimulation.md):
 - A lockstep stimulation source may leave out the steps at which it changes
   nothing: its message stamped t_j also says that it has nothing for the
   steps since its previous message (the stimulator, which runs ahead of the
-  others, publishes only at changes, every 32 steps and at the end of each
+  others, publishes only at changes, every 64 steps and at the end of each
   permit).
 - An input stamped t_0 from a source means that source (re)started: what is
   buffered from it is dropped. Per-sender message order is kept by DDS, so
@@ -109,7 +109,7 @@ class MuscleCore:
 
     def __init__(self, scenario: Scenario, names: 'Sequence[str] | None' = None,
                  lockstep_sources: Iterable[str] = (), free_running_timeout_s: float = 0.0,
-                 coupling: 'Coupling | None' = None, max_ahead_steps: int = 64) -> None:
+                 coupling: 'Coupling | None' = None, max_ahead_steps: int = 128) -> None:
         self.scenario = scenario
         # No permit reaches further than the coordinator's window beyond the
         # slowest participant, and these muscles are never behind the slowest.
@@ -524,7 +524,7 @@ class CoordinatorCore:
     """
 
     def __init__(self, participants: Sequence[str], n_steps: int, *, external: Sequence[str] = (),
-                 window: int = 64, realtime_factor: float = 0.0,
+                 window: int = 128, realtime_factor: float = 0.0,
                  timeout_s: float = STALL_TIMEOUT_S,
                  startup_timeout_s: float = 30.0, start_paused: bool = False,
                  now: float = 0.0) -> None:

@@ -57,7 +57,7 @@ def muscle_groups(scenario: Scenario, count: int) -> list[list[str]]:
 
 def layout(scenario: Scenario, *, muscle_nodes: int = 1, controller: bool = False,
            recorder: Optional[str] = None, realtime_factor: float = 0.0,
-           duration_s: float = 0.0, timeout_s: float = STALL_TIMEOUT_S, window: int = 64,
+           duration_s: float = 0.0, timeout_s: float = STALL_TIMEOUT_S, window: int = 128,
            progress: bool = False, summary_file: str = '',
            recorder_options: Optional[dict] = None) -> list[NodeSpec]:
     """Every node of a run of ``scenario`` and its node-specific parameters.

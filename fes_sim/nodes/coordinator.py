@@ -69,7 +69,8 @@ class CoordinatorNode(Node):
                           'this long ends the run (s, wall).', minimum=0.01)
         startup_timeout = declare(self, 'startup_timeout', 60.0, 'Longest wait for every '
                                   'participant to be ready at t_0 (s, wall).', minimum=0.1)
-        window = declare(self, 'window', 64, 'Steps permitted ahead of the slowest participant.',
+        window = declare(self, 'window', MAX_WINDOW,
+                         'Steps permitted ahead of the slowest participant.',
                          minimum=1, maximum=MAX_WINDOW)
         start_paused = declare(self, 'start_paused', False, 'Start paused (use fes/resume or '
                                'fes/step).')

@@ -75,8 +75,15 @@ def _stimulation(frame_id, stamp_s, channels, pw, i, f):
     return msg
 
 
-def _run_with_messages(tmp_path, scenario_path, duration, messages, subscribers=2):
-    """Start fes-sim run, publish ``messages`` once the run's subscribers match, wait for it."""
+def _run_with_messages(tmp_path, scenario_path, duration, messages, subscribers=2,
+                       repeat_s=None):
+    """Start fes-sim run, publish ``messages`` once the run's subscribers match, wait for it.
+
+    This node sees a subscription before that subscription has matched this
+    node's writer (discovery is not symmetric), and a volatile reader that
+    matches late never gets what was sent before: with ``repeat_s`` the
+    messages go out again every repeat_s (s, wall) until the run ends.
+    """
     from rclpy.duration import Duration
     out = tmp_path / 'run.mcap'
     proc = subprocess.Popen(
@@ -95,6 +102,10 @@ def _run_with_messages(tmp_path, scenario_path, duration, messages, subscribers=
             time.sleep(0.05)
         for msg in messages:
             pub.publish(msg)
+        while repeat_s is not None and proc.poll() is None:
+            time.sleep(repeat_s)
+            for msg in messages:
+                pub.publish(msg)
         pub.wait_for_all_acked(Duration(seconds=2))   # what arrived is checked by the caller
         _, err = proc.communicate(timeout=60)
     finally:
@@ -161,9 +172,9 @@ def test_row_17_bad_stimulation_into_a_free_running_run(tmp_path):
 
 def test_row_18_lockstep_stamp_far_ahead_rejected_in_a_run(tmp_path):
     spoof = _stimulation('stimulator', 1000.0, ['right_quadriceps'], [500e-6], [0.1], [100.0])
-    code, err, out = _run_with_messages(tmp_path, SWING_UP, 2.0, [spoof])
+    code, err, out = _run_with_messages(tmp_path, SWING_UP, 2.0, [spoof], repeat_s=0.1)
     assert 'Traceback' not in err
-    assert "rejected: stamp t = 1000 s of lockstep source 'stimulator' is more than 64 steps " \
+    assert "rejected: stamp t = 1000 s of lockstep source 'stimulator' is more than 128 steps " \
            'ahead' in err
     # If the recorder got the spoof too (its subscription may match the test's
     # publisher later than the muscles' did), it holds more stimulator messages than
@@ -175,7 +186,9 @@ def test_row_18_lockstep_stamp_far_ahead_rejected_in_a_run(tmp_path):
     with Recording.open(out) as rec:
         counts = last_guard_counts(rec)
         joints = rec.joint_states()
-    assert counts['rejected_stamp_ahead'] == '1'
+    # Every spoof that reached the muscles was rejected, none applied.
+    assert int(counts['rejected_stamp_ahead']) >= 1
+    assert int(counts['rejected']) == int(counts['rejected_stamp_ahead'])
     reference = engine.run(scenario.load(SWING_UP), duration_s=2.0)
     assert np.array_equal(joints.position, reference.position)   # the run is untouched
 
