@@ -87,10 +87,7 @@ class Layout:
         # Serializers leave padding bytes as they find them: compare the rest.
         start = self.stamp_offset + 8
         self._static = bytes(self.template[start:self._static_end])
-        mask = np.ones(self._static_end - start, dtype=np.uint8)
-        for a, b in self._padding:
-            if a < self._static_end:
-                mask[a - start:min(b, self._static_end) - start] = 0
+        mask = _padding_mask(self._static_end, self._padding)[start:]
         self._static_mask = mask
         self._static_masked = np.frombuffer(self._static, dtype=np.uint8) & mask
 
@@ -172,9 +169,7 @@ class Layout:
         probe.set_stamp(*stamp)
         for field, data in values.items():
             probe.view(field)[:] = data
-        mask = np.ones(len(serialized), dtype=np.uint8)
-        for a, b in probe._padding:
-            mask[a:b] = 0
+        mask = _padding_mask(len(serialized), probe._padding)
         mask[len(probe.template) - (len(serialized) - len(self.template)):] = 0
         ours = np.frombuffer(bytes(probe.template), dtype=np.uint8) & mask
         theirs = np.frombuffer(serialized, dtype=np.uint8) & mask
@@ -182,6 +177,15 @@ class Layout:
             return 'layout differs from the serializer output'
         self.set_size(len(serialized))
         return None
+
+
+def _padding_mask(size: int, padding: Sequence[tuple[int, int]]) -> np.ndarray:
+    """1 for every byte of a message of ``size`` bytes, 0 for its ``padding`` [a, b) ranges
+    (serializers leave padding bytes as they find them)."""
+    mask = np.ones(size, dtype=np.uint8)
+    for a, b in padding:
+        mask[a:b] = 0
+    return mask
 
 
 class TransformsLayout:
@@ -239,9 +243,7 @@ class TransformsLayout:
         ours = self.pack(sec, nanosec, poses)
         if len(serialized) != len(ours):
             return False
-        mask = np.ones(len(ours), dtype=np.uint8)
-        for a, b in self._padding:
-            mask[a:b] = 0
+        mask = _padding_mask(len(ours), self._padding)
         return np.array_equal(np.frombuffer(ours, dtype=np.uint8) & mask,
                               np.frombuffer(serialized, dtype=np.uint8) & mask)
 

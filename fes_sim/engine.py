@@ -34,7 +34,7 @@ from fes_sim.scenario import Scenario
 from fes_sim.stimulation import latest_per_channel, Schedule, Setting
 from fes_sim.stimulation import TIME_TOL as STIMULATION_TIME_TOL
 
-MUSCLE_SIGNALS = ('u', 'alpha', 'k_c', 'f_c', 'eps_c', 'eps', 'length', 'force')
+MUSCLE_SIGNALS = kernel.SIGNALS
 
 
 def apply_settings(muscles: MuscleSet, settings: 'list[Setting]') -> None:

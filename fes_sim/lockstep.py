@@ -46,6 +46,10 @@ NS_PER_S = 1_000_000_000
 # A permitted participant silent this long (s, wall) has stopped answering: with the
 # coordinator's 0.1 s update period, detected within 2 s [chosen: issue 4's bound].
 STALL_TIMEOUT_S = 1.5
+# Default and largest coordinator window (steps permitted ahead of the slowest
+# participant; permits grow in quanta of half of it) [chosen: fewer control
+# messages per step, docs/benchmarks.md].
+DEFAULT_WINDOW = 128
 # A stamp within this of a step boundary is on it (ns); stamps carry whole ns.
 _STAMP_TOL_NS = 1000
 
@@ -109,7 +113,8 @@ class MuscleCore:
 
     def __init__(self, scenario: Scenario, names: 'Sequence[str] | None' = None,
                  lockstep_sources: Iterable[str] = (), free_running_timeout_s: float = 0.0,
-                 coupling: 'Coupling | None' = None, max_ahead_steps: int = 128) -> None:
+                 coupling: 'Coupling | None' = None,
+                 max_ahead_steps: int = DEFAULT_WINDOW) -> None:
         self.scenario = scenario
         # No permit reaches further than the coordinator's window beyond the
         # slowest participant, and these muscles are never behind the slowest.
@@ -438,7 +443,7 @@ class StimulatorCore:
         """
         k = self.k + 1
         if until is not None and until > k:
-            k = max(k, min(until, self.next_due_step()))
+            k = min(until, self.next_due_step())     # next_due_step() >= k
         self.k = k
         self.output = self._due(k)
         return self.output
@@ -524,7 +529,7 @@ class CoordinatorCore:
     """
 
     def __init__(self, participants: Sequence[str], n_steps: int, *, external: Sequence[str] = (),
-                 window: int = 128, realtime_factor: float = 0.0,
+                 window: int = DEFAULT_WINDOW, realtime_factor: float = 0.0,
                  timeout_s: float = STALL_TIMEOUT_S,
                  startup_timeout_s: float = 30.0, start_paused: bool = False,
                  now: float = 0.0) -> None:

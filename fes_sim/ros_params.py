@@ -14,7 +14,7 @@ import numpy as np
 import yaml
 
 from fes_sim.external import ControlMode, INTERNAL_STIMULATOR
-from fes_sim.lockstep import STALL_TIMEOUT_S
+from fes_sim.lockstep import DEFAULT_WINDOW, STALL_TIMEOUT_S
 from fes_sim.scenario import load, load_text, Scenario
 
 COORDINATOR = 'coordinator'
@@ -57,7 +57,8 @@ def muscle_groups(scenario: Scenario, count: int) -> list[list[str]]:
 
 def layout(scenario: Scenario, *, muscle_nodes: int = 1, controller: bool = False,
            recorder: Optional[str] = None, realtime_factor: float = 0.0,
-           duration_s: float = 0.0, timeout_s: float = STALL_TIMEOUT_S, window: int = 128,
+           duration_s: float = 0.0, timeout_s: float = STALL_TIMEOUT_S,
+           window: int = DEFAULT_WINDOW,
            progress: bool = False, summary_file: str = '',
            recorder_options: Optional[dict] = None) -> list[NodeSpec]:
     """Every node of a run of ``scenario`` and its node-specific parameters.

@@ -25,7 +25,7 @@ from rclpy.serialization import deserialize_message, serialize_message
 from fes_sim.cdr import (decode_stamped, encode_stamped, Layout, Stamped, StampedTemplate,
                          STEP_ACK_FIELDS, STEP_PERMIT_FIELDS)
 from fes_sim.dds import apply_localhost_defaults
-from fes_sim.lockstep import header_of_cdr, StepTime
+from fes_sim.lockstep import DEFAULT_WINDOW, header_of_cdr, StepTime
 from fes_sim.muscle.kernel import SIGNALS
 from fes_sim.ros_params import load_scenario
 from fes_sim.scenario import Scenario
@@ -49,7 +49,7 @@ JOINT_FIELDS = ('position', 'velocity', 'effort')
 
 # Lockstep data: reliable, and deep enough to hold every message in flight
 # (at most the coordinator's window plus a few steps; window <= MAX_WINDOW).
-MAX_WINDOW = 128
+MAX_WINDOW = DEFAULT_WINDOW
 LOCKSTEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2 * MAX_WINDOW,
                           reliability=ReliabilityPolicy.RELIABLE,
                           durability=DurabilityPolicy.VOLATILE)

@@ -108,10 +108,7 @@ class BodyNode(Participant):
             [(t.header.frame_id, t.child_frame_id) for t in transforms])
         probe = [[float(7 * i + j) + 0.5 for j in range(7)] for i in range(len(transforms))]
         for t, pose in zip(transforms, probe):
-            t.header.stamp.sec, t.header.stamp.nanosec = 12, 345678
-            (t.transform.translation.x, t.transform.translation.y, t.transform.translation.z,
-             t.transform.rotation.x, t.transform.rotation.y, t.transform.rotation.z,
-             t.transform.rotation.w) = pose
+            _set_transform(t, 12, 345678, pose)
         if not self._tf_layout.verify(serialize_message(self._tf_msg), 12, 345678, probe):
             self._tf_layout = None
 
@@ -139,10 +136,7 @@ class BodyNode(Participant):
             self._tf_pub.publish(self._tf_layout.pack(sec, nanosec, poses))
             return
         for t, pose in zip(self._tf_msg.transforms, poses):
-            t.header.stamp.sec, t.header.stamp.nanosec = sec, nanosec
-            (t.transform.translation.x, t.transform.translation.y, t.transform.translation.z,
-             t.transform.rotation.x, t.transform.rotation.y, t.transform.rotation.z,
-             t.transform.rotation.w) = pose
+            _set_transform(t, sec, nanosec, pose)
         self._tf_pub.publish(self._tf_msg)
 
     def publish_output(self) -> None:
@@ -170,6 +164,14 @@ class BodyNode(Participant):
             self.fail(str(err))
             return
         self.inputs_changed()
+
+def _set_transform(t: TransformStamped, sec: int, nanosec: int, pose: Any) -> None:
+    """Stamp ``t`` and set its pose (tx, ty, tz (m), qx, qy, qz, qw)."""
+    t.header.stamp.sec, t.header.stamp.nanosec = sec, nanosec
+    (t.transform.translation.x, t.transform.translation.y, t.transform.translation.z,
+     t.transform.rotation.x, t.transform.rotation.y, t.transform.rotation.z,
+     t.transform.rotation.w) = pose
+
 
 def main(args: 'list[str] | None' = None) -> int:
     return run_node(BodyNode, 'body', args)
