@@ -254,7 +254,7 @@ _POSE = struct.Struct('<7d')
 # ---------------------------------------------------------------- control messages
 
 # fes_sim_msgs/StepAck and StepPermit after their std_msgs/Header: (field, struct
-# code or 'string'), in message order. A dozen of each go out every 64 steps:
+# code or 'string'), in message order. A dozen of each go out every 32 steps:
 # packed and unpacked here they skip the message objects' conversion (several
 # microseconds per message each way).
 STEP_ACK_FIELDS = (('epoch', 'I'), ('step', 'Q'), ('kind', 'B'), ('message', 'string'))

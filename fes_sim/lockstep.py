@@ -19,7 +19,7 @@ Protocol (Jacobi coupling of :mod:`fes_sim.engine`; docs/cosimulation.md):
 - A lockstep stimulation source may leave out the steps at which it changes
   nothing: its message stamped t_j also says that it has nothing for the
   steps since its previous message (the stimulator, which runs ahead of the
-  others, publishes only at changes, every 64 steps and at the end of each
+  others, publishes only at changes, every 32 steps and at the end of each
   permit).
 - An input stamped t_0 from a source means that source (re)started: what is
   buffered from it is dropped. Per-sender message order is kept by DDS, so
@@ -47,9 +47,10 @@ NS_PER_S = 1_000_000_000
 # coordinator's 0.1 s update period, detected within 2 s [chosen: issue 4's bound].
 STALL_TIMEOUT_S = 1.5
 # Default and largest coordinator window (steps permitted ahead of the slowest
-# participant; permits grow in quanta of half of it) [chosen: fewer control
-# messages per step, docs/benchmarks.md].
-DEFAULT_WINDOW = 128
+# participant; permits grow in quanta of half of it) [chosen: 128 made the bursts
+# of a paced run that lags the wall clock too long for free-running controllers,
+# docs/benchmarks.md].
+DEFAULT_WINDOW = 64
 # A stamp within this of a step boundary is on it (ns); stamps carry whole ns.
 _STAMP_TOL_NS = 1000
 

@@ -11,3 +11,18 @@ def wait_for(predicate: Callable[[], bool], timeout_s: float, executor) -> bool:
             return False
         executor.spin_once(timeout_sec=0.05)
     return True
+
+
+def last_guard_counts(rec) -> dict:
+    """Key -> value of the latest stimulation-guard report on a recording's /diagnostics
+    (the guard's counts are totals: the latest report holds them all)."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.serialization import deserialize_message
+    raw = rec.raw_messages('/diagnostics')
+    assert raw.payloads, 'no diagnostics recorded'
+    counts = {}
+    for payload in raw.payloads:
+        for status in deserialize_message(bytes(payload), DiagnosticArray).status:
+            if status.name.endswith('stimulation guard'):
+                counts = {kv.key: kv.value for kv in status.values}
+    return counts

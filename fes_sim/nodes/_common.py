@@ -84,7 +84,7 @@ FLUSH_WAIT_S = 0.3
 START_RESEND_S = 0.1
 # Participants report their progress to the coordinator every this many steps,
 # and whenever they have used up their permit.
-PROGRESS_EVERY = 64
+PROGRESS_EVERY = 32
 # A participant that is running but has sent no acknowledgement for this long
 # (s, wall) repeats its latest one: waiting nodes stay heard, so that the
 # coordinator can tell a hung node from the nodes that wait for it.

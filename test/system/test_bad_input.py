@@ -27,6 +27,7 @@ SWING_UP = CONFIG / 'swing_up.yaml'
 EXTERNAL = CONFIG / 'external_control.yaml'
 sys.path.insert(0, str(REPO / 'test' / 'unit'))
 import recording_samples as samples  # noqa: E402  (the unit tests' synthetic recordings)
+from ros_helpers import last_guard_counts  # noqa: E402, I100
 
 
 def fes_sim(capsys, *argv: str) -> tuple[int, str]:
@@ -117,20 +118,6 @@ def _run_with_messages(tmp_path, scenario_path, duration, messages, subscribers=
     return proc.returncode, err, out
 
 
-def last_guard_counts(rec: Recording) -> dict:
-    from diagnostic_msgs.msg import DiagnosticArray
-    from rclpy.serialization import deserialize_message
-    raw = rec.raw_messages('/diagnostics')
-    assert raw.payloads, 'no diagnostics recorded'
-    counts = {}
-    for payload in raw.payloads:       # the latest report of the guard holds the totals
-        msg = deserialize_message(bytes(payload), DiagnosticArray)
-        for status in msg.status:
-            if status.name.endswith('stimulation guard'):
-                counts = {kv.key: kv.value for kv in status.values}
-    return counts
-
-
 def test_row_17_bad_stimulation_into_a_free_running_run(tmp_path):
     q, h = 'right_quadriceps', 'right_hamstrings'
     nan, inf = math.nan, math.inf
@@ -174,7 +161,7 @@ def test_row_18_lockstep_stamp_far_ahead_rejected_in_a_run(tmp_path):
     spoof = _stimulation('stimulator', 1000.0, ['right_quadriceps'], [500e-6], [0.1], [100.0])
     code, err, out = _run_with_messages(tmp_path, SWING_UP, 2.0, [spoof], repeat_s=0.1)
     assert 'Traceback' not in err
-    assert "rejected: stamp t = 1000 s of lockstep source 'stimulator' is more than 128 steps " \
+    assert "rejected: stamp t = 1000 s of lockstep source 'stimulator' is more than 64 steps " \
            'ahead' in err
     # If the recorder got the spoof too (its subscription may match the test's
     # publisher later than the muscles' did), it holds more stimulator messages than

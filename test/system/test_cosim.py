@@ -8,6 +8,7 @@ relative (in practice they are bit-identical).
 """
 import os
 from pathlib import Path
+import re
 import subprocess
 import sys
 import time
@@ -19,6 +20,7 @@ import yaml
 from fes_sim import engine
 from fes_sim.recording import Recording
 from fes_sim.scenario import from_mapping, load
+from ros_helpers import last_guard_counts  # noqa: I100
 
 REPO = Path(__file__).resolve().parents[2]
 SWING_UP = REPO / 'config' / 'swing_up.yaml'
@@ -273,6 +275,7 @@ def test_free_running_controller_and_stale_command_timeout(tmp_path):
     with Recording.open(out) as rec:
         stimulation = rec.stimulation()
         muscles = rec.muscle_states()
+        guard = last_guard_counts(rec)
     sent = stimulation.t
     assert len(sent) > 10, 'the controller sent (almost) nothing'
     assert sent.max() < 0.8 + 1e-9
@@ -281,8 +284,14 @@ def test_free_running_controller_and_stale_command_timeout(tmp_path):
     # Once the latest command is older than the timeout (0.2 s), the channels are off:
     # no more pulses, so after one contraction time (< 10 ms) every command u is the
     # relaxation command (< 0) and the contractile forces decay. The muscles apply a
-    # free-running command when it arrives: allow 0.1 s of delivery at wall-clock pace.
-    stale = muscles.t > sent.max() + 0.2 + 0.1
+    # free-running command at their step when it arrives, which a paced run that lags
+    # the wall clock (and catches up in bursts) may put well after its stamp: the
+    # muscles' diagnostics say when they switched the channels off.
+    off = re.fullmatch(r'.* at t = ([0-9.]+) s', guard['last_stale'])
+    assert off is not None, guard
+    t_off = float(off.group(1))
+    assert sent.max() + 0.2 - 1e-9 <= t_off <= sent.max() + 0.2 + 0.5
+    stale = muscles.t > t_off + 0.02
     assert stale.sum() > 100
     assert np.all(muscles.u[stale] < 0.0)
     f_c = muscles.f_c[stale]
