@@ -159,7 +159,9 @@ def test_row_17_bad_stimulation_into_a_free_running_run(tmp_path):
 
 def test_row_18_lockstep_stamp_far_ahead_rejected_in_a_run(tmp_path):
     spoof = _stimulation('stimulator', 1000.0, ['right_quadriceps'], [500e-6], [0.1], [100.0])
-    code, err, out = _run_with_messages(tmp_path, SWING_UP, 2.0, [spoof], repeat_s=0.1)
+    # 4 s at wall-clock pace: time for the muscles' reader to match this node's writer
+    # under load (a fresh-clone test run saw no spoof in a 2 s run).
+    code, err, out = _run_with_messages(tmp_path, SWING_UP, 4.0, [spoof], repeat_s=0.1)
     assert 'Traceback' not in err
     assert "rejected: stamp t = 1000 s of lockstep source 'stimulator' is more than 64 steps " \
            'ahead' in err
@@ -176,7 +178,7 @@ def test_row_18_lockstep_stamp_far_ahead_rejected_in_a_run(tmp_path):
     # Every spoof that reached the muscles was rejected, none applied.
     assert int(counts['rejected_stamp_ahead']) >= 1
     assert int(counts['rejected']) == int(counts['rejected_stamp_ahead'])
-    reference = engine.run(scenario.load(SWING_UP), duration_s=2.0)
+    reference = engine.run(scenario.load(SWING_UP), duration_s=4.0)
     assert np.array_equal(joints.position, reference.position)   # the run is untouched
 
 
