@@ -25,7 +25,7 @@ from typing import Callable, Optional, Sequence
 from numba import njit
 import numpy as np
 
-from fes_sim.body.dynamics import Body, hinge_step, Integrator, step_error_name
+from fes_sim.body.dynamics import _joint_state_into, Body, hinge_step, Integrator, step_error_name
 from fes_sim.body.geometry import _affine_kinematics, _matvec, BodyGeometry
 from fes_sim.body.urdf import JOINT_NAMES
 from fes_sim.muscle import kernel
@@ -73,6 +73,29 @@ class Coupling:
             self.body_terms = (affine[2], affine[3], self.body.hinge_parameters, cfg.dt_s,
                                cfg.substeps, cfg.integrator == Integrator.RK4)
         self._rows_cache: 'tuple | None' = None
+        body = self.body
+        self._q0, self._v0 = body.initial_state()
+        self._base_q = body.nq - body.n_free
+        self._base_v = body.nv - body.n_free
+        self._free_index = body.free_joint_index
+        # Where the 36-joint state puts the free and the held joints, the held posture (rad).
+        self.joint_terms = (body.free_joint_index, body.held_joint_index,
+                            body.joint_positions(self._q0))
+
+    def state_of_joints(self, joints: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The body's (q, v) from the 36-joint state ``joints`` (rows position rad and
+        velocity rad/s, JOINT_NAMES order), the base (if any) at its initial pose (new arrays).
+
+        What the muscles need of a joint state: their kinematics read only the free joints.
+        """
+        position, velocity = joints[0], joints[1]
+        if self._base_q == 0 and self._base_v == 0:
+            return position[self._free_index], velocity[self._free_index]
+        q = self._q0.copy()
+        v = self._v0.copy()
+        q[self._base_q:] = position[self._free_index]
+        v[self._base_v:] = velocity[self._free_index]
+        return q, v
 
     def new_muscles(self, names: 'Sequence[str] | None' = None) -> MuscleSet:
         """Relaxed muscles (all of the scenario's, or ``names``) at the initial posture."""
@@ -118,6 +141,42 @@ def _body_side(forces, r_free_t, r_held_t, q, v, hinge_params, dt, substeps, rk4
     return q_new, v_new, tau_free, tau_held, err
 
 
+@njit(cache=True, nogil=True)
+def _muscle_side_joints(state, table, pw, amp, freq, out, e0, a, joints, free, t0, dt, signals):
+    """:func:`_muscle_side` fed by the 36-joint state (rows position, velocity; the free
+    joints at columns ``free``), then the published signals into ``signals``
+    (:func:`fes_sim.muscle.kernel.signals_into`). Returns the kernel's error code."""
+    n = free.shape[0]
+    q = np.empty(n)
+    v = np.empty(n)
+    for j in range(n):
+        q[j] = joints[0, free[j]]
+        v[j] = joints[1, free[j]]
+    code = _muscle_side(state, table, pw, amp, freq, out, e0, a, q, v, 0, 0, t0, dt)
+    if code == 0:
+        kernel.signals_into(state, out, signals)
+    return code
+
+
+@njit(cache=True, nogil=True)
+def _body_side_joints(forces, r_free_t, r_held_t, q, v, tau_free, tau_held, hinge_params, dt,
+                      substeps, rk4, free, held, posture, joints):
+    """:func:`_body_side` in place (q, v, tau_free, tau_held get the new values; a
+    returned array would cost a Python object each), then the 36-joint state into
+    ``joints`` (as :meth:`fes_sim.body.dynamics.Body.joint_state_into`, fixed base).
+    Returns the error code (0: ok; then nothing was changed)."""
+    q_new, v_new, tf_new, th_new, err = _body_side(forces, r_free_t, r_held_t, q, v,
+                                                   hinge_params, dt, substeps, rk4)
+    if err != 0:
+        return err
+    q[:] = q_new
+    v[:] = v_new
+    tau_free[:] = tf_new
+    tau_held[:] = th_new
+    _joint_state_into(q, v, tau_free, tau_held, 0, 0, free, held, posture, joints)
+    return 0
+
+
 def muscle_exchange(muscles: MuscleSet, coupling: Coupling, rows: np.ndarray, t0: float,
                     dt: float, q: np.ndarray, v: np.ndarray) -> None:
     """Muscle side of one exchange step: joint state at t0 -> muscle states at t0 + dt.
@@ -136,6 +195,30 @@ def muscle_exchange(muscles: MuscleSet, coupling: Coupling, rows: np.ndarray, t0
         return
     eps, deps = coupling.geometry.kinematics(q, v)
     muscles.step(t0, dt, eps[rows], deps[rows])
+
+
+def muscle_exchange_joints(muscles: MuscleSet, coupling: Coupling, rows: np.ndarray,
+                           t0: float, dt: float, joints: np.ndarray, signals: np.ndarray) -> None:
+    """:func:`muscle_exchange` fed by the 36-joint state the muscle node receives.
+
+    joints: (2, 36) rows position (rad) and velocity (rad/s), JOINT_NAMES order
+    (:meth:`Coupling.state_of_joints`). Also writes the muscle states at t0 + dt
+    into ``signals`` (len(SIGNALS), n), one row per signal
+    (:meth:`MuscleSet.signals_into`). Where ``Coupling.compiled``, one compiled call
+    with the arithmetic of :func:`muscle_exchange`: equal numbers.
+    """
+    if coupling.compiled:
+        e0, a, _, _ = coupling.muscle_terms(rows)
+        code = _muscle_side_joints(muscles.state, muscles.table, muscles.pulse_width,
+                                   muscles.intensity, muscles.frequency, muscles.out, e0, a,
+                                   joints, coupling.body.free_joint_index, float(t0),
+                                   float(dt), signals)
+        if code:
+            eps, deps = coupling.geometry.kinematics(*coupling.state_of_joints(joints))
+            muscles._raise(code, t0, dt, eps[rows], deps[rows])
+        return
+    muscle_exchange(muscles, coupling, rows, t0, dt, *coupling.state_of_joints(joints))
+    muscles.signals_into(signals)
 
 
 def body_exchange(coupling: Coupling, q: np.ndarray, v: np.ndarray, forces: np.ndarray
@@ -157,6 +240,30 @@ def body_exchange(coupling: Coupling, q: np.ndarray, v: np.ndarray, forces: np.n
     tau_free, tau_held = coupling.geometry.torques(forces)
     q_new, v_new = coupling.body.step(q, v, tau_free)
     return q_new, v_new, tau_free, tau_held
+
+
+def body_exchange_joints(coupling: Coupling, q: np.ndarray, v: np.ndarray, forces: np.ndarray,
+                         tau_free: np.ndarray, tau_held: np.ndarray, joints: np.ndarray) -> None:
+    """:func:`body_exchange` in place, also writing the 36-joint state into ``joints``.
+
+    q, v get the state at t0 + dt, tau_free, tau_held the muscle torques (N m)
+    applied over the step; ``joints`` (3, 36) the positions, velocities and
+    torques of every joint, as :meth:`fes_sim.body.dynamics.Body.joint_state_into`
+    (what the body node publishes). One compiled call where ``Coupling.compiled``,
+    with the arithmetic of :func:`body_exchange`: equal numbers. On an error
+    (ValueError) nothing has changed.
+    """
+    if coupling.compiled:
+        r_free_t, r_held_t, hinge_params, dt, substeps, rk4 = coupling.body_terms
+        free, held, posture = coupling.joint_terms
+        err = _body_side_joints(forces, r_free_t, r_held_t, q, v, tau_free, tau_held,
+                                hinge_params, dt, substeps, rk4, free, held, posture, joints)
+        if err:
+            raise ValueError(f'body step: {step_error_name(err)} is not finite')
+        return
+    q_new, v_new, tf_new, th_new = body_exchange(coupling, q, v, forces)
+    q[:], v[:], tau_free[:], tau_held[:] = q_new, v_new, tf_new, th_new
+    coupling.body.joint_state_into(q, v, tau_free, tau_held, joints)
 
 
 @dataclass

@@ -2,8 +2,9 @@
 
 The ROS nodes (:mod:`fes_sim.nodes`) are thin shells around the classes here:
 they turn messages into the arrays these take and back. The cores call the
-engine's own step functions (:func:`fes_sim.engine.muscle_exchange`,
-:func:`fes_sim.engine.body_exchange`, :meth:`fes_sim.stimulation.Schedule.due`)
+engine's own step functions (:func:`fes_sim.engine.muscle_exchange_joints` and
+:func:`fes_sim.engine.body_exchange_joints`: the engine's two sides, with the
+36-joint state of the messages in and out; :meth:`fes_sim.stimulation.Schedule.due`)
 in the engine's order, so a co-simulated run gives the numbers of
 :func:`fes_sim.engine.run`, bit for bit.
 
@@ -35,8 +36,10 @@ from typing import Iterable, Optional, Sequence
 
 import numpy as np
 
-from fes_sim.engine import body_exchange, Coupling, muscle_exchange
+from fes_sim.body.urdf import JOINT_NAMES
+from fes_sim.engine import body_exchange_joints, Coupling, muscle_exchange_joints
 from fes_sim.guard import check, GuardCounts, limits_of, Rejection, stamp_rejection, Verdict
+from fes_sim.muscle.kernel import SIGNALS
 from fes_sim.muscle.model import MuscleSet
 from fes_sim.scenario import Scenario
 from fes_sim.stimulation import latest_per_channel, Schedule
@@ -138,25 +141,33 @@ class MuscleCore:
         self.time = StepTime(scenario.step_s)
         self.limits = limits_of(scenario.muscle_names, scenario.muscle_params)
         self._owned = set(self.names)
-        body = self.coupling.body
-        self._q0, self._v0 = body.initial_state()
-        self._base_q = body.nq - body.n_free
-        self._base_v = body.nv - body.n_free
-        self._free_index = body.free_joint_index
         self.counts = GuardCounts()
+        # The muscle states at t_k, one row per signal of SIGNALS (bind_signals).
+        self.signals = np.zeros((len(SIGNALS), len(self.names)))
         self._warm_up()
         self.reset()
 
     def _warm_up(self) -> None:
         """One step on scratch muscles: compiled code loads before the run's first step."""
         scratch = self.coupling.new_muscles(self.names)
-        muscle_exchange(scratch, self.coupling, self.rows, 0.0, self.time.dt, self._q0, self._v0)
+        body = self.coupling.body
+        joints = np.stack([body.joint_positions(body.initial_state()[0]),
+                           body.joint_velocities(body.initial_state()[1])])
+        muscle_exchange_joints(scratch, self.coupling, self.rows, 0.0, self.time.dt, joints,
+                               np.zeros_like(self.signals))
+
+    def bind_signals(self, dst: np.ndarray) -> None:
+        """Keep the muscle states at t_k in ``dst`` (len(SIGNALS), n) from now on (each step
+        writes them there: the node passes a view of its message buffer)."""
+        self.signals = dst
+        self.muscles.signals_into(dst)
 
     def reset(self) -> None:
         """Back to t_0: relaxed muscles, stimulation off, nothing buffered."""
         self.muscles: MuscleSet = self.coupling.new_muscles(self.names)
+        self.muscles.signals_into(self.signals)
         self.k = 0
-        self._joint: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._joint: dict[int, np.ndarray] = {}
         self._stimulation: dict[str, dict[int, Verdict]] = {s: {} for s in self.sources}
         self._horizon: dict[str, int] = {s: -1 for s in self.sources}   # latest stamp, steps
         self._pending: list[Verdict] = []
@@ -164,21 +175,14 @@ class MuscleCore:
         self.switched_off: list[str] = []          # channels the latest step timed out
 
     # -- inputs
-    def put_joint_state(self, k: int, position: np.ndarray, velocity: np.ndarray) -> None:
-        """Joint state stamped t_k: 36 positions (rad) and rates (rad/s), JOINT_NAMES order."""
+    def put_joint_state(self, k: int, joints: np.ndarray) -> None:
+        """Joint state stamped t_k: (2, 36) rows position (rad) and velocity (rad/s) of
+        every joint, JOINT_NAMES order (kept as given until its step: not copied)."""
         if k == 0:
             self._joint.clear()
         elif k < self.k:
             return
-        if self._base_q == 0 and self._base_v == 0:
-            # Fixed base: the body's state is the free joints alone (new arrays).
-            self._joint[k] = (position[self._free_index], velocity[self._free_index])
-            return
-        q = self._q0.copy()
-        v = self._v0.copy()
-        q[self._base_q:] = position[self._free_index]
-        v[self._base_v:] = velocity[self._free_index]
-        self._joint[k] = (q, v)
+        self._joint[k] = joints
 
     def put_stimulation(self, source: str, k: 'int | None', channels: Sequence[str],
                         pulse_width: Sequence[float], intensity: Sequence[float],
@@ -280,8 +284,8 @@ class MuscleCore:
                     self.muscles.set_stimulation([name], [0.0], [0.0], [0.0])
                     del self._free_since[name]
                     self.switched_off.append(name)
-        q, v = self._joint.pop(k)
-        muscle_exchange(self.muscles, self.coupling, self.rows, t0, self.time.dt, q, v)
+        muscle_exchange_joints(self.muscles, self.coupling, self.rows, t0, self.time.dt,
+                               self._joint.pop(k), self.signals)
         self.k = k + 1
 
 
@@ -298,15 +302,29 @@ class BodyCore:
         self._rows_of: dict[str, tuple[tuple[str, ...], np.ndarray]] = {}
         self._base_q = self.body.nq - self.body.n_free
         self._base_v = self.body.nv - self.body.n_free
+        # The 36-joint state at t_k (bind_joint_state).
+        self.joint_state = np.zeros((3, len(JOINT_NAMES)))
+        self._step_forces = np.empty(self.n_muscles)   # each step's, gathered from the sources
         q, v = self.body.initial_state()
         # Warm-up, result discarded: compiled code loads before the run's first step.
-        body_exchange(self.coupling, q, v, np.zeros(self.n_muscles))
+        tau_free, tau_held = self.coupling.geometry.torques(np.zeros(self.n_muscles))
+        body_exchange_joints(self.coupling, q, v, np.zeros(self.n_muscles), tau_free, tau_held,
+                             np.zeros_like(self.joint_state))
         self.reset()
+
+    def bind_joint_state(self, dst: np.ndarray) -> None:
+        """Keep the 36-joint state at t_k in ``dst`` (3, 36) from now on (each step writes
+        it there: the node passes a view of its message buffer). Rows: position rad
+        (held joints at the posture), velocity rad/s (held: 0), effort N m: the muscle
+        torque applied over the step ending at t_k; JOINT_NAMES order."""
+        self.joint_state = dst
+        self._fill_joint_state()
 
     def reset(self) -> None:
         """Back to t_0: the initial posture at rest, nothing buffered."""
         self.q, self.v = self.body.initial_state()
         self.tau_free, self.tau_held = self.coupling.geometry.torques(np.zeros(self.n_muscles))
+        self._fill_joint_state()
         self.k = 0
         self._forces: dict[str, dict[int, tuple[np.ndarray, np.ndarray]]] = {}
 
@@ -326,14 +344,15 @@ class BodyCore:
 
     def put_muscle_states(self, source: str, k: int, names: Sequence[str],
                           force: np.ndarray) -> None:
-        """Muscle forces (N) stamped t_k from node ``source``. ValueError on unknown names."""
+        """Muscle forces (N) stamped t_k from node ``source`` (an array is kept as given
+        until its step: not copied). ValueError on unknown names."""
         rows = self._rows(source, names)
         buffer = self._forces.setdefault(source, {})
         if k == 0:
             buffer.clear()
         elif k < self.k:
             return
-        buffer[k] = (rows, np.array(force, dtype=float))
+        buffer[k] = (rows, np.asarray(force, dtype=float))
 
     def ready(self) -> bool:
         """Whether the forces of every muscle at t_k are here."""
@@ -363,22 +382,18 @@ class BodyCore:
     def advance(self) -> None:
         """Step k -> k + 1 (call when :meth:`ready`): the engine's body step."""
         k = self.k
-        forces = np.empty(self.n_muscles)
+        forces = self._step_forces
         for buffer in self._forces.values():
             entry = buffer.pop(k, None)
             if entry is not None:
                 forces[entry[0]] = entry[1]
-        self.q, self.v, self.tau_free, self.tau_held = body_exchange(
-            self.coupling, self.q, self.v, forces)
+        body_exchange_joints(self.coupling, self.q, self.v, forces, self.tau_free,
+                             self.tau_held, self.joint_state)
         self.k = k + 1
 
-    def fill_joint_state(self, dst: np.ndarray) -> None:
-        """Write the 36-joint state at t_k (JOINT_NAMES order) into the rows of ``dst`` (3, 36).
-
-        Rows: position rad (held joints at the posture), velocity rad/s (held:
-        0), effort N m: the muscle torque applied over the step ending at t_k.
-        """
-        self.body.joint_state_into(self.q, self.v, self.tau_free, self.tau_held, dst)
+    def _fill_joint_state(self) -> None:
+        self.body.joint_state_into(self.q, self.v, self.tau_free, self.tau_held,
+                                   self.joint_state)
 
 
 @dataclass(frozen=True)

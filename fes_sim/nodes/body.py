@@ -16,7 +16,6 @@ from typing import Any, Optional
 
 from fes_sim_msgs.msg import MuscleStates
 from geometry_msgs.msg import TransformStamped
-import numpy as np
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
@@ -53,15 +52,15 @@ class BodyNode(Participant):
         self._msg: Optional[JointState] = None      # only without a fixed layout
         self._layout = fixed_layout(JointState, self.get_name(), JOINT_NAMES,
                                     [(field, n) for field in JOINT_FIELDS])
-        # Position, velocity and effort, one row each, written by one compiled
-        # call: a view spanning the arrays of the CDR bytes, or a plain array.
+        # Position, velocity and effort, one row each, written by each step's
+        # compiled call: a view spanning the arrays of the CDR bytes, or the core's
+        # own array, copied into the typed message.
         if self._layout is not None:
-            self._state = self._layout.block(JOINT_FIELDS)
+            self.core.bind_joint_state(self._layout.block(JOINT_FIELDS))
         else:
             self._msg = JointState()
             self._msg.header.frame_id = self.get_name()
             self._msg.name = list(JOINT_NAMES)
-            self._state = np.zeros((len(JOINT_FIELDS), n))
         self._muscle_reader = MuscleStatesReader()
         self._pub = self.create_publisher(JointState, TOPIC_JOINT_STATES, LOCKSTEP_QOS)
         if publish_urdf:
@@ -126,7 +125,8 @@ class BodyNode(Participant):
 
     def _publish_tf(self) -> None:
         sec, nanosec = self.step_time.stamp(self.core.k)
-        rotations = self._tf.rotations(self._state[0, self._tf_free], self._tf_free).tolist()
+        rotations = self._tf.rotations(self.core.joint_state[0, self._tf_free],
+                                       self._tf_free).tolist()
         poses = [translation + rotation for translation, rotation in
                  zip(self._tf_translations[1:] if self._tf_base else self._tf_translations,
                      rotations)]
@@ -140,9 +140,8 @@ class BodyNode(Participant):
         self._tf_pub.publish(self._tf_msg)
 
     def publish_output(self) -> None:
-        self.core.fill_joint_state(self._state)
         if self._msg is not None:
-            for field, row in zip(JOINT_FIELDS, self._state):
+            for field, row in zip(JOINT_FIELDS, self.core.joint_state):
                 setattr(self._msg, field, row.tolist())
         self.publish_stamped(self._pub, self._layout, self._msg)
         if self._tf_period and self.core.k % self._tf_period == 0:

@@ -72,16 +72,15 @@ class MuscleNode(Participant):
         self._msg: Optional[MuscleStates] = None    # only without a fixed layout
         self._layout = fixed_layout(MuscleStates, self.get_name(), self.core.names,
                                     [(f, n) for f in MUSCLE_FIELDS])
-        # The eight signals, one row each, written by one compiled copy: a view
-        # spanning the arrays of the CDR bytes, or a plain array copied into the
-        # typed message.
+        # The eight signals, one row each, written by each step's compiled call: a
+        # view spanning the arrays of the CDR bytes, or the core's own array, copied
+        # into the typed message.
         if self._layout is not None:
-            self._signals = self._layout.block(MUSCLE_FIELDS)
+            self.core.bind_signals(self._layout.block(MUSCLE_FIELDS))
         else:
             self._msg = MuscleStates()
             self._msg.header.frame_id = self.get_name()
             self._msg.name = list(self.core.names)
-            self._signals = np.zeros((len(MUSCLE_FIELDS), n))
         joints = len(JOINT_NAMES)
         self._joint_layout = fixed_layout(JointState, self._body_node, JOINT_NAMES,
                                           [(field, joints) for field in JOINT_FIELDS])
@@ -118,9 +117,8 @@ class MuscleNode(Participant):
             self._stimulation_sub.get_publisher_count() >= len(nodes)
 
     def publish_output(self) -> None:
-        self.core.muscles.signals_into(self._signals)
         if self._msg is not None:
-            for field, row in zip(MUSCLE_FIELDS, self._signals):
+            for field, row in zip(MUSCLE_FIELDS, self.core.signals):
                 setattr(self._msg, field, row.tolist())
         self.publish_stamped(self._pub, self._layout, self._msg)
 
@@ -147,7 +145,7 @@ class MuscleNode(Participant):
         layout = self._joint_layout
         if layout is not None and layout.matches(data):
             sec, nanosec = layout.stamp_of(data)
-            position, velocity = layout.read_block(data, _POSITION_VELOCITY)
+            joints = layout.read_block(data, _POSITION_VELOCITY)
         else:
             try:
                 msg = deserialize_message(data, JointState)
@@ -161,13 +159,13 @@ class MuscleNode(Participant):
             order = self._order_of(msg)
             if order is None:
                 return
-            position = np.frombuffer(msg.position, dtype=np.float64)[order]
-            velocity = np.frombuffer(msg.velocity, dtype=np.float64)[order]
+            joints = np.stack([np.frombuffer(msg.position, dtype=np.float64)[order],
+                               np.frombuffer(msg.velocity, dtype=np.float64)[order]])
         k = self.step_time.step_of(sec, nanosec)
         if k is None:
             self.fail(f'joint state stamp {sec}.{nanosec:09d} s is not on a step boundary')
             return
-        self.core.put_joint_state(k, position, velocity)
+        self.core.put_joint_state(k, joints)
         self.inputs_changed()
 
     def _order_of(self, msg: JointState) -> 'np.ndarray | None':

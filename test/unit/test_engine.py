@@ -100,3 +100,61 @@ def test_engine_matches_pendulum_period_without_passive_moments():
     amplitude = abs(1.4 - expected.equilibrium_rad)
     assert period == pytest.approx(expected.period_s(amplitude), rel=0.01)
     assert np.all(np.isfinite(knee))
+
+
+@pytest.mark.parametrize('compiled', [True, False])
+def test_exchange_sides_on_the_joint_state_equal_the_engine_step(compiled):
+    """muscle_exchange_joints and body_exchange_joints (what the nodes call, with the
+    36-joint state in and out) give the engine's numbers exactly, compiled or not."""
+    from dataclasses import replace
+    s = shipped('swing_up')
+    if not compiled:
+        s = replace(s, body=replace(s.body, hinge_fast_path=False))
+    reference = engine.Engine(s)
+    coupling = engine.Coupling(s)
+    assert coupling.compiled is compiled and reference.coupling.compiled is compiled
+    muscles = coupling.new_muscles()
+    rows = np.arange(len(s.muscle_names))
+    body = coupling.body
+    q, v = body.initial_state()
+    tau_free, tau_held = coupling.geometry.torques(muscles.force)
+    joints = np.zeros((3, 36))
+    body.joint_state_into(q, v, tau_free, tau_held, joints)
+    signals = np.zeros((len(engine.MUSCLE_SIGNALS), len(rows)))
+    schedule = engine.Schedule(s.stimulation)
+    for k in range(300):
+        t0 = k * s.step_s
+        due = schedule.due(t0)
+        if due:
+            engine.apply_settings(muscles, due)
+        forces = muscles.force.copy()
+        engine.muscle_exchange_joints(muscles, coupling, rows, t0, s.step_s, joints[:2].copy(),
+                                      signals)
+        engine.body_exchange_joints(coupling, q, v, forces, tau_free, tau_held, joints)
+        reference.step()
+        expected = np.zeros_like(signals)
+        reference.muscles.signals_into(expected)
+        np.testing.assert_array_equal(signals, expected)
+        np.testing.assert_array_equal(q, reference.q)
+        np.testing.assert_array_equal(v, reference.v)
+        np.testing.assert_array_equal(joints[0], body.joint_positions(reference.q))
+        np.testing.assert_array_equal(joints[1], body.joint_velocities(reference.v))
+        np.testing.assert_array_equal(joints[2, body.free_joint_index], reference.tau_free)
+        np.testing.assert_array_equal(joints[2, body.held_joint_index], reference.tau_held)
+    # The knee has moved: the comparison covered stimulated, moving steps.
+    assert abs(reference.q[-1] - body.initial_state()[0][-1]) > 1e-3
+    assert reference.muscles.force.max() > 1.0
+
+
+def test_body_exchange_on_the_joint_state_changes_nothing_when_it_fails():
+    s = shipped('swing_up')
+    coupling = engine.Coupling(s)
+    q, v = coupling.body.initial_state()
+    tau_free, tau_held = coupling.geometry.torques(np.zeros(len(s.muscle_names)))
+    joints = np.full((3, 36), 7.0)
+    before = [a.copy() for a in (q, v, tau_free, tau_held, joints)]
+    forces = np.full(len(s.muscle_names), np.nan)
+    with pytest.raises(ValueError, match='not finite'):
+        engine.body_exchange_joints(coupling, q, v, forces, tau_free, tau_held, joints)
+    for a, b in zip(before, (q, v, tau_free, tau_held, joints)):
+        np.testing.assert_array_equal(a, b)

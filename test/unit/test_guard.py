@@ -20,7 +20,7 @@ from fes_sim.paths import config_dir
 SWING_UP = scenario.load(config_dir() / 'swing_up.yaml')
 Q = 'right_quadriceps'
 H = 'right_hamstrings'
-ZERO = np.zeros(len(JOINT_NAMES))
+ZERO = np.zeros((2, len(JOINT_NAMES)))   # joint state: positions, velocities
 GOOD = (300e-6, 0.05, 40.0)          # s, A, Hz: inside every channel's range
 
 
@@ -37,7 +37,7 @@ def free_core(timeout_s: float = 0.0) -> MuscleCore:
 def step(core: MuscleCore, n: int = 1) -> None:
     """Advance n steps, giving the joint state (and lockstep 'no change') each one needs."""
     for _ in range(n):
-        core.put_joint_state(core.k, ZERO, ZERO)
+        core.put_joint_state(core.k, ZERO)
         for source in core.sources:
             if core._horizon[source] < core.k:
                 core.put_stimulation(source, core.k, [], [], [], [])
@@ -169,7 +169,7 @@ def test_row_12_lockstep_stamp_off_grid_rejected():
     verdict = core.put_stimulation('stimulator', None, [Q], *([v] for v in GOOD))
     assert verdict.rejection == Rejection.STAMP_OFF_GRID
     assert "lockstep source 'stimulator'" in verdict.reason
-    core.put_joint_state(0, ZERO, ZERO)
+    core.put_joint_state(0, ZERO)
     assert not core.ready()                      # it is no input of step 0
     step(core, 3)
     assert setting(core, Q) == (0.0, 0.0, 0.0)
@@ -192,12 +192,12 @@ def test_row_14_lockstep_stamp_far_ahead_rejected_and_muscles_still_wait():
     verdict = core.put_stimulation('stimulator', 1_000_000, [Q], *([v] for v in GOOD))
     assert verdict.rejection == Rejection.STAMP_AHEAD
     assert 'more than 64 steps ahead' in verdict.reason
-    core.put_joint_state(core.k, ZERO, ZERO)
+    core.put_joint_state(core.k, ZERO)
     assert not core.ready()                      # still waits for the stimulator's step 2
     # A stamp within the window is the ordinary run-ahead of the stimulator.
     assert core.put_stimulation('stimulator', core.k + 64, [Q], *([v] for v in GOOD)).accepted
     while core.k <= 66:
-        core.put_joint_state(core.k, ZERO, ZERO)
+        core.put_joint_state(core.k, ZERO)
         assert core.ready()
         core.advance()
     assert setting(core, Q) == GOOD
@@ -220,7 +220,7 @@ def test_row_16_lockstep_content_rejection_still_counts_as_that_steps_input():
     core = lockstep_core()
     verdict = core.put_stimulation('stimulator', 0, [Q], [math.nan], [0.05], [40.0])
     assert verdict.rejection == Rejection.NON_FINITE
-    core.put_joint_state(0, ZERO, ZERO)
+    core.put_joint_state(0, ZERO)
     assert core.ready()                          # the run does not stall on it
     core.advance()
     assert core.k == 1 and setting(core, Q) == (0.0, 0.0, 0.0)
