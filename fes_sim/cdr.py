@@ -227,15 +227,24 @@ class TransformsLayout:
         self.frames = tuple(frames)
         self.template = body
         self._padding = padding
+        # The stamps and poses are elements of numpy views of the template (CDR aligns
+        # them from the end of the encapsulation header): one assignment sets them all.
+        base = len(_ENCAPSULATION_LE)
+        self._int32 = np.frombuffer(body, np.int32, (len(body) - base) // 4, base)
+        self._uint32 = np.frombuffer(body, np.uint32, (len(body) - base) // 4, base)
+        self._float64 = np.frombuffer(body, np.float64, (len(body) - base) // 8, base)
+        self._sec_at = np.array([(at - base) // 4 for at in self._stamps], dtype=np.int64)
+        self._poses_at = np.array([[(at - base) // 8 + j for j in range(7)]
+                                   for at in self._values], dtype=np.int64).reshape(-1, 7)
 
-    def pack(self, sec: int, nanosec: int, poses: Sequence[Sequence[float]]) -> bytes:
+    def pack(self, sec: int, nanosec: int, poses: 'np.ndarray | Sequence[Sequence[float]]'
+             ) -> bytes:
         """The message with every stamp (sec, nanosec) and poses[i] = (tx, ty, tz, qx, qy,
-        qz, qw) of transform i."""
-        template = self.template
-        for stamp, at, pose in zip(self._stamps, self._values, poses):
-            _STAMP.pack_into(template, stamp, sec, nanosec)
-            _POSE.pack_into(template, at, *pose)
-        return bytes(template)
+        qz, qw) of transform i (poses: (m, 7))."""
+        self._int32[self._sec_at] = sec
+        self._uint32[self._sec_at + 1] = nanosec
+        self._float64[self._poses_at] = poses
+        return bytes(self.template)
 
     def verify(self, serialized: bytes, sec: int, nanosec: int,
                poses: Sequence[Sequence[float]]) -> bool:
@@ -247,8 +256,6 @@ class TransformsLayout:
         return np.array_equal(np.frombuffer(ours, dtype=np.uint8) & mask,
                               np.frombuffer(serialized, dtype=np.uint8) & mask)
 
-
-_POSE = struct.Struct('<7d')
 
 
 # ---------------------------------------------------------------- control messages

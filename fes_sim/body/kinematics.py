@@ -5,7 +5,7 @@ so the transform from its parent link to its child link at angle q is the
 constant translation of the joint origin (m) and the rotation by q about the
 joint axis: the unit quaternion (x, y, z, w) = (axis sin(q/2), cos(q/2)).
 That is what robot_state_publisher computes from ``joint_states``; here it is
-numpy alone, one vectorised call per published sample.
+one compiled loop per published sample.
 
 :func:`tf_period_steps` turns a rate in simulated time into a whole number of
 exchange steps, so that every transform is stamped on the step grid.
@@ -14,6 +14,7 @@ exchange steps, so that every transform is stamped on the step grid.
 import math
 from typing import Optional, Sequence
 
+from numba import njit
 import numpy as np
 
 from fes_sim.body.anthropometry import Anthropometry
@@ -51,14 +52,39 @@ class JointTransforms:
         angles = np.asarray(angles_rad, dtype=float)
         if angles.shape != (len(axes),):
             raise ValueError(f'joint transforms: {angles.shape} angles for {len(axes)} joints')
-        if not np.all(np.isfinite(angles)):
-            raise ValueError(f'joint transforms: angles not finite: {angles}')
         if out is None:
             out = np.empty((len(axes), 4))
-        half = 0.5 * angles
-        np.multiply(axes, np.sin(half)[:, None], out=out[:, :3])
-        np.cos(half, out=out[:, 3])
+        if not _quaternions_into(axes, angles, out):
+            raise ValueError(f'joint transforms: angles not finite: {angles}')
         return out
+
+    def subset(self, index: Sequence[int]) -> 'JointTransforms':
+        """The transforms of the joints ``index`` alone (in that order): what a publisher
+        of some joints calls :meth:`rotations` of at every sample, without an index."""
+        index = np.asarray(index, dtype=np.int64)
+        sub = object.__new__(JointTransforms)
+        sub.joint_names = tuple(self.joint_names[i] for i in index)
+        sub.parent_links = tuple(self.parent_links[i] for i in index)
+        sub.child_links = tuple(self.child_links[i] for i in index)
+        sub.translations_m = self.translations_m[index]
+        sub.axes = self.axes[index]
+        return sub
+
+
+@njit(cache=True, nogil=True)
+def _quaternions_into(axes, angles, out):
+    """out[i] = (axes[i] sin(angles[i] / 2), cos(angles[i] / 2)); False (out unfinished)
+    if an angle is not finite."""
+    for i in range(angles.shape[0]):
+        if not math.isfinite(angles[i]):
+            return False
+        half = 0.5 * angles[i]
+        s = math.sin(half)
+        out[i, 0] = axes[i, 0] * s
+        out[i, 1] = axes[i, 1] * s
+        out[i, 2] = axes[i, 2] * s
+        out[i, 3] = math.cos(half)
+    return True
 
 
 def tf_period_steps(rate_hz: float, step_s: float) -> int:

@@ -16,6 +16,7 @@ from typing import Any, Optional
 
 from fes_sim_msgs.msg import MuscleStates
 from geometry_msgs.msg import TransformStamped
+import numpy as np
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
@@ -96,13 +97,17 @@ class BodyNode(Participant):
             base.header.frame_id, base.child_frame_id = WORLD_FRAME, 'pelvis'
             self._tf_msg.transforms = [base] + list(self._tf_msg.transforms)
         self._tf_pub = self.create_publisher(TFMessage, TOPIC_TF, TF_QOS)
-        # The translations (m) of the transforms (constant): each pose's first three.
-        self._tf_translations = [
-            [t.transform.translation.x, t.transform.translation.y, t.transform.translation.z]
-            for t in self._tf_msg.transforms]
+        # Every pose (tx, ty, tz (m), qx, qy, qz, qw) of the message, one row per
+        # transform: the translations are constant, each sample writes the rotations
+        # of the free joints (in place, from their angles) and the pelvis pose.
+        transforms = self._tf_msg.transforms
+        self._tf_poses = np.array([
+            [t.transform.translation.x, t.transform.translation.y, t.transform.translation.z,
+             0.0, 0.0, 0.0, 1.0] for t in transforms])
+        self._tf_free_transforms = self._tf.subset(self._tf_free)
+        self._tf_rotations = self._tf_poses[1 if self._tf_base else 0:, 3:]
         # /tf goes out as preallocated CDR bytes (fes_sim.cdr), checked here against
         # rclpy's serializer; the typed message is the fallback.
-        transforms = self._tf_msg.transforms
         self._tf_layout: Optional[TransformsLayout] = TransformsLayout(
             [(t.header.frame_id, t.child_frame_id) for t in transforms])
         probe = [[float(7 * i + j) + 0.5 for j in range(7)] for i in range(len(transforms))]
@@ -125,17 +130,14 @@ class BodyNode(Participant):
 
     def _publish_tf(self) -> None:
         sec, nanosec = self.step_time.stamp(self.core.k)
-        rotations = self._tf.rotations(self.core.joint_state[0, self._tf_free],
-                                       self._tf_free).tolist()
-        poses = [translation + rotation for translation, rotation in
-                 zip(self._tf_translations[1:] if self._tf_base else self._tf_translations,
-                     rotations)]
+        self._tf_free_transforms.rotations(self.core.joint_state[0, self._tf_free],
+                                           out=self._tf_rotations)
         if self._tf_base:
-            poses.insert(0, self.core.q[:7].tolist())   # pelvis position (m), quaternion
+            self._tf_poses[0] = self.core.q[:7]     # pelvis position (m), quaternion
         if self._tf_layout is not None:
-            self._tf_pub.publish(self._tf_layout.pack(sec, nanosec, poses))
+            self._tf_pub.publish(self._tf_layout.pack(sec, nanosec, self._tf_poses))
             return
-        for t, pose in zip(self._tf_msg.transforms, poses):
+        for t, pose in zip(self._tf_msg.transforms, self._tf_poses.tolist()):
             _set_transform(t, sec, nanosec, pose)
         self._tf_pub.publish(self._tf_msg)
 

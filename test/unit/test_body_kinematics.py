@@ -76,6 +76,15 @@ def test_rotations_of_a_subset_and_bad_angles():
         frames.rotations(angles[:2], index)
     with pytest.raises(ValueError, match='not finite'):
         frames.rotations(np.array([0.0, math.nan, 0.0]), index)
+    # The transforms of some joints alone: the same rotations, without an index, into
+    # a strided view (how the body node writes its /tf poses).
+    sub = frames.subset(index)
+    assert sub.child_links == tuple(frames.child_links[i] for i in index)
+    np.testing.assert_array_equal(sub.translations_m, frames.translations_m[index])
+    poses = np.zeros((3, 7))
+    sub.rotations(angles[index], out=poses[:, 3:])
+    np.testing.assert_array_equal(poses[:, 3:], frames.rotations(angles)[index])
+    assert not poses[:, :3].any()
 
 
 @pytest.mark.parametrize('rate, step, period', [
