@@ -59,12 +59,13 @@ class Layout:
         self.lengths: dict[str, int] = {}
         self._count_offsets: list[tuple[int, int]] = []
         for field, n in fields:
-            if n < 1:
-                raise ValueError(f'layout: field {field} needs at least one value')
+            if n < 0:
+                raise ValueError(f'layout: field {field} has a negative length')
             align(4)
             self._count_offsets.append((len(_ENCAPSULATION_LE) + len(body), n))
             body.extend(struct.pack('<I', n))
-            align(8)
+            if n:      # the serializer aligns no element of an empty array
+                align(8)
             self.offsets[field] = len(_ENCAPSULATION_LE) + len(body)
             self.lengths[field] = n
             body.extend(b'\x00' * (8 * n))
@@ -90,12 +91,6 @@ class Layout:
         mask = _padding_mask(self._static_end, self._padding)[start:]
         self._static_mask = mask
         self._static_masked = np.frombuffer(self._static, dtype=np.uint8) & mask
-
-    def set_size(self, size: int) -> None:
-        """Extend the template with trailing padding (the serializer's total size)."""
-        if size < len(self.template):
-            raise ValueError('layout: size smaller than the layout')
-        self.template.extend(b'\x00' * (size - len(self.template)))
 
     def view(self, field: str) -> np.ndarray:
         """Writable float64 view of ``field`` in the template."""
@@ -131,7 +126,12 @@ class Layout:
         return np.ndarray(shape, np.float64, buffer, offset, strides)
 
     def set_stamp(self, sec: int, nanosec: int) -> None:
-        struct.pack_into('<iI', self.template, self.stamp_offset, sec, nanosec)
+        _STAMP.pack_into(self.template, self.stamp_offset, sec, nanosec)
+
+    def stamped(self, sec: int, nanosec: int) -> bytes:
+        """The message (the template as filled in) stamped (sec, nanosec)."""
+        _STAMP.pack_into(self.template, self.stamp_offset, sec, nanosec)
+        return bytes(self.template)
 
     def matches(self, data: bytes) -> bool:
         """Whether serialized ``data`` has this layout (names, frame_id, lengths)."""
@@ -145,9 +145,14 @@ class Layout:
             return False
         return self._counts.unpack_from(data, self._counts_at) == self._count_values
 
-    def stamp_of(self, data: bytes) -> tuple[int, int]:
-        """(sec, nanosec) of a matching message."""
-        return struct.unpack_from('<iI', data, self.stamp_offset)
+    def read_stamped(self, data: bytes, fields: Sequence[str]
+                     ) -> Optional[tuple[int, int, np.ndarray]]:
+        """(sec, nanosec, :meth:`read_block` of ``fields``) of a message with this
+        layout; None if it has another (:meth:`matches`)."""
+        if not self.matches(data):
+            return None
+        sec, nanosec = _STAMP.unpack_from(data, self.stamp_offset)
+        return sec, nanosec, self._block(data, fields)
 
     def read(self, data: bytes, field: str) -> np.ndarray:
         """Read-only float64 view of ``field`` in a matching message."""
@@ -158,24 +163,23 @@ class Layout:
                stamp: tuple[int, int]) -> Optional[str]:
         """Compare with a serializer's output of the same message; None if equal, else why.
 
-        On success the template takes the serializer's total size (padding).
+        ``rclpy.serialization.serialize_message`` may leave a few bytes after the
+        content (8 after an empty array, seen here), which a typed publish does not
+        send: those are not compared, and the layout keeps the content's size.
         """
+        size = len(self.template)
+        if not size <= len(serialized) < size + 16:
+            return f'layout of {size} bytes, serializer output of {len(serialized)}'
         probe = Layout(self.frame_id, self.names,
                        [(f, self.lengths[f]) for f in self.offsets])
-        try:
-            probe.set_size(len(serialized))
-        except ValueError as err:
-            return str(err)
         probe.set_stamp(*stamp)
         for field, data in values.items():
             probe.view(field)[:] = data
-        mask = _padding_mask(len(serialized), probe._padding)
-        mask[len(probe.template) - (len(serialized) - len(self.template)):] = 0
+        mask = _padding_mask(size, probe._padding)
         ours = np.frombuffer(bytes(probe.template), dtype=np.uint8) & mask
-        theirs = np.frombuffer(serialized, dtype=np.uint8) & mask
+        theirs = np.frombuffer(serialized, dtype=np.uint8, count=size) & mask
         if not np.array_equal(ours, theirs):
             return 'layout differs from the serializer output'
-        self.set_size(len(serialized))
         return None
 
 
@@ -340,6 +344,12 @@ class StampedTemplate:
 
 
 _STAMP = struct.Struct('<iI')
+_CLOCK = struct.Struct('<4siI')
+
+
+def clock_cdr(sec: int, nanosec: int) -> bytes:
+    """CDR (little endian) of ``rosgraph_msgs/Clock``, i.e. of one builtin_interfaces/Time."""
+    return _CLOCK.pack(_ENCAPSULATION_LE, sec, nanosec)
 
 
 def decode_stamped(fields: Sequence[tuple[str, str]], data: bytes) -> Stamped:

@@ -77,13 +77,13 @@ class StepTime:
 
     def stamp(self, k: int) -> tuple[int, int]:
         """(sec, nanosec) of t_k."""
-        return divmod(self.stamp_ns(k), NS_PER_S)
+        return divmod(int(round(k * self._dt_ns)), NS_PER_S)   # stamp_ns(k), inlined
 
     def step_of(self, sec: int, nanosec: int) -> Optional[int]:
         """Step index of a stamp, or None if it is not on a step boundary (or negative)."""
         ns = sec * NS_PER_S + nanosec
         k = int(round(ns / self._dt_ns))
-        if k < 0 or abs(ns - self.stamp_ns(k)) > self._tol_ns:
+        if k < 0 or abs(ns - int(round(k * self._dt_ns))) > self._tol_ns:   # stamp_ns(k)
             return None
         return k
 
@@ -266,7 +266,7 @@ class MuscleCore:
     def advance(self) -> None:
         """Step k -> k + 1 (call when :meth:`ready`): the engine's step for these muscles."""
         k = self.k
-        t0 = self.time.t(k)
+        t0 = k * self.time.dt     # self.time.t(k)
         for source in self.sources:
             verdict = self._stimulation[source].pop(k, None)
             if verdict is not None:

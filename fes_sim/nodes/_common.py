@@ -46,6 +46,8 @@ TOPIC_TF_STATIC = '/tf_static'
 MUSCLE_FIELDS = SIGNALS
 # The float64[] fields of sensor_msgs/JointState, in message order.
 JOINT_FIELDS = ('position', 'velocity', 'effort')
+# The float64[] fields of fes_sim_msgs/Stimulation (after string[] channel), in message order.
+STIMULATION_FIELDS = ('pulse_width', 'intensity', 'frequency')
 
 # Lockstep data: reliable, and deep enough to hold every message in flight
 # (at most the coordinator's window plus a few steps; window <= MAX_WINDOW).
@@ -151,17 +153,19 @@ def declare_scenario(node: Node) -> Scenario:
 
 
 def fixed_layout(msg_type: Any, frame_id: str, names: Sequence[str],
-                 fields: Sequence[tuple[str, int]]) -> Optional[Layout]:
+                 fields: Sequence[tuple[str, int]], names_field: str = 'name'
+                 ) -> Optional[Layout]:
     """A verified :class:`fes_sim.cdr.Layout` for messages of ``msg_type``, or None.
 
-    msg_type has ``header``, ``name`` and the float64[] ``fields``; the layout
-    is checked against rclpy's own serializer with distinct values.
+    msg_type has ``header``, the string[] ``names_field`` and the float64[]
+    ``fields``; the layout is checked against rclpy's own serializer with
+    distinct values.
     """
     layout = Layout(frame_id, names, fields)
     msg = msg_type()
     msg.header.frame_id = frame_id
     msg.header.stamp.sec, msg.header.stamp.nanosec = 12, 345678
-    msg.name = list(names)
+    setattr(msg, names_field, list(names))
     values = {}
     for i, (field, n) in enumerate(fields):
         values[field] = [float(i * 1000 + j) + 0.5 for j in range(n)]
@@ -171,33 +175,79 @@ def fixed_layout(msg_type: Any, frame_id: str, names: Sequence[str],
     return layout
 
 
+_FORCE = ('force',)
+
+
+class LayoutReader:
+    """Serialized messages ``Header header, string[] <names>, float64[] <fields>...``, read
+    in place once the layout of their sender and names is known.
+
+    The first message of each (sender, names) is deserialized; if all its arrays
+    have one entry per name, its layout is learnt (:func:`fixed_layout`, at most
+    MAX_LAYOUTS of them) and later messages that match it byte for byte are read
+    without conversion. Returns arrays as they are: checking them is the caller's.
+    """
+
+    MAX_LAYOUTS = 16
+
+    def __init__(self, msg_type: Any, names_field: str, fields: Sequence[str],
+                 read_fields: Sequence[str]) -> None:
+        self._type = msg_type
+        self._names_field = names_field
+        self._fields = tuple(fields)
+        self._read_fields = tuple(read_fields)
+        self._layouts: dict[tuple[str, tuple[str, ...]], Optional[Layout]] = {}
+
+    def read(self, data: bytes) -> tuple[str, int, int, tuple[str, ...], Sequence[np.ndarray]]:
+        """(frame_id, sec, nanosec, names, the arrays of ``read_fields``) of one message.
+
+        ValueError if the bytes are not such a message.
+        """
+        # A known layout's bytes include the frame_id and the names: a match names both.
+        for layout in self._layouts.values():
+            read = layout.read_stamped(data, self._read_fields) if layout is not None else None
+            if read is not None:
+                return layout.frame_id, read[0], read[1], layout.names, read[2]
+        sec, nanosec, source = header_of_cdr(data)
+        try:
+            msg = deserialize_message(data, self._type)
+        except Exception as err:  # noqa: B902 (malformed bytes: whatever the deserializer raises)
+            raise ValueError(f'cannot deserialize: {err}') from None
+        names = tuple(getattr(msg, self._names_field))
+        key = (source, names)
+        if key not in self._layouts and len(self._layouts) < self.MAX_LAYOUTS and \
+                all(len(getattr(msg, f)) == len(names) for f in self._fields):
+            self._layouts[key] = fixed_layout(self._type, source, names,
+                                              [(f, len(names)) for f in self._fields],
+                                              self._names_field)
+        return source, sec, nanosec, names, [np.frombuffer(getattr(msg, f), dtype=np.float64)
+                                             for f in self._read_fields]
+
+
 class MuscleStatesReader:
     """Names and forces of serialized MuscleStates, read in place once a sender's layout is known."""
 
     def __init__(self) -> None:
-        self._layouts: dict[str, Optional[Layout]] = {}
+        self._reader = LayoutReader(MuscleStates, 'name', MUSCLE_FIELDS, _FORCE)
 
     def read(self, data: bytes) -> tuple[str, int, int, Sequence[str], np.ndarray]:
         """(frame_id, sec, nanosec, names, force N) of one message; ValueError if malformed."""
-        # A known layout's bytes include its sender's frame_id: a match names the sender.
-        for layout in self._layouts.values():
-            if layout is not None and layout.matches(data):
-                sec, nanosec = layout.stamp_of(data)
-                return layout.frame_id, sec, nanosec, layout.names, layout.read(data, 'force')
-        sec, nanosec, source = header_of_cdr(data)
         try:
-            msg = deserialize_message(data, MuscleStates)
-        except Exception as err:  # noqa: B902 (malformed bytes: whatever the deserializer raises)
-            raise ValueError(f'muscle states from {source!r}: cannot deserialize: {err}') from None
-        names = list(msg.name)
-        force = np.frombuffer(msg.force, dtype=np.float64)
+            source, sec, nanosec, names, (force,) = self._reader.read(data)
+        except ValueError as err:
+            raise ValueError(f'muscle states from {_sender(data)!r}: {err}') from None
         if len(force) != len(names):
             raise ValueError(f'muscle states from {source!r}: {len(names)} names but '
                              f'{len(force)} forces')
-        if names and all(len(getattr(msg, f)) == len(names) for f in MUSCLE_FIELDS):
-            self._layouts[source] = fixed_layout(MuscleStates, source, names,
-                                                 [(f, len(names)) for f in MUSCLE_FIELDS])
         return source, sec, nanosec, names, force
+
+
+def _sender(data: bytes) -> str:
+    """The frame_id of a serialized stamped message, '?' if unreadable."""
+    try:
+        return header_of_cdr(data)[2]
+    except ValueError:
+        return '?'
 
 
 # How often a node's spin loop checks whether its run is over or a SIGTERM came (s, wall).
@@ -374,8 +424,7 @@ class Participant(Node):
         """Publish the output stamped t_k: the bytes of its verified fixed ``layout``
         (:func:`fixed_layout`, already filled in), else the message object ``msg``."""
         if layout is not None:
-            layout.set_stamp(*self.step_time.stamp(self.core.k))
-            publisher.publish(bytes(layout.template))
+            publisher.publish(layout.stamped(*self.step_time.stamp(self.core.k)))
         else:
             self.stamp(msg.header, self.core.k)
             publisher.publish(msg)

@@ -20,12 +20,13 @@ from typing import Any, Optional
 
 from fes_sim_msgs.msg import StepAck, StepPermit, Stimulation
 from rclpy.node import Node
+from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
 from fes_sim.lockstep import (CoordinatorCore, header_of_cdr, Phase, STALL_TIMEOUT_S,
                               StepTime)
-from fes_sim.cdr import Stamped, StampedTemplate, STEP_PERMIT_FIELDS
+from fes_sim.cdr import clock_cdr, Stamped, StampedTemplate, STEP_PERMIT_FIELDS
 from fes_sim.nodes._common import (CLOCK_QOS, CONTROL_QOS, control_subscription, declare,
                                    declare_scenario, declare_strings, done_report,
                                    exit_process, LOCKSTEP_QOS,
@@ -90,6 +91,10 @@ class CoordinatorNode(Node):
         self._permit_sent = 0.0
         self._permit_bytes = StampedTemplate(STEP_PERMIT_FIELDS, self.get_name())
         self._clock_msg = Clock()
+        # /clock goes out as CDR bytes (fes_sim.cdr.clock_cdr) if they are the serializer's.
+        probe = Clock()
+        probe.clock.sec, probe.clock.nanosec = 12, 345678
+        self._clock_raw = clock_cdr(12, 345678) == serialize_message(probe)
         self._permit_pub = self.create_publisher(StepPermit, TOPIC_PERMIT, CONTROL_QOS)
         self._clock_pub = self.create_publisher(Clock, TOPIC_CLOCK, CLOCK_QOS)
         self._clock_count = 0
@@ -197,9 +202,12 @@ class CoordinatorNode(Node):
 
     def _publish_clock(self, k: int) -> None:
         self._clock_step = k
-        stamp = self._clock_msg.clock
-        stamp.sec, stamp.nanosec = self.step_time.stamp(k)
-        self._clock_pub.publish(self._clock_msg)
+        sec, nanosec = self.step_time.stamp(k)
+        if self._clock_raw:
+            self._clock_pub.publish(clock_cdr(sec, nanosec))
+        else:
+            self._clock_msg.clock.sec, self._clock_msg.clock.nanosec = sec, nanosec
+            self._clock_pub.publish(self._clock_msg)
         self._clock_count += 1
 
     def _update(self) -> None:

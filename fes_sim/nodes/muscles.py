@@ -24,10 +24,11 @@ from sensor_msgs.msg import JointState
 from fes_sim.body.urdf import JOINT_NAMES
 from fes_sim.lockstep import MuscleCore, StepTime
 from fes_sim.nodes._common import (declare, declare_scenario, declare_strings, exit_process,
-                                   fixed_layout, JOINT_FIELDS, LOCKSTEP_QOS,
+                                   fixed_layout, JOINT_FIELDS, LayoutReader, LOCKSTEP_QOS,
                                    MAX_WINDOW, MUSCLE_FIELDS, Participant, run_node,
-                                   TOPIC_DIAGNOSTICS, TOPIC_JOINT_STATES, TOPIC_MUSCLE_STATES,
-                                   TOPIC_STIMULATION, wait_until_matched, wall_time)
+                                   STIMULATION_FIELDS, TOPIC_DIAGNOSTICS, TOPIC_JOINT_STATES,
+                                   TOPIC_MUSCLE_STATES, TOPIC_STIMULATION, wait_until_matched,
+                                   wall_time)
 
 
 # Guard problems of one kind are logged at most once per this long (s, wall).
@@ -99,8 +100,12 @@ class MuscleNode(Participant):
         self._pub = self.create_publisher(MuscleStates, TOPIC_MUSCLE_STATES, LOCKSTEP_QOS)
         self.create_subscription(JointState, TOPIC_JOINT_STATES, self._on_joint_state,
                                  LOCKSTEP_QOS, raw=True)
+        # Stimulation comes in as bytes, read in place for the layouts seen before.
+        self._stimulation_reader = LayoutReader(Stimulation, 'channel', STIMULATION_FIELDS,
+                                                STIMULATION_FIELDS)
         self._stimulation_sub = self.create_subscription(Stimulation, TOPIC_STIMULATION,
-                                                         self._on_stimulation, LOCKSTEP_QOS)
+                                                         self._on_stimulation, LOCKSTEP_QOS,
+                                                         raw=True)
         self.get_logger().info(
             f'muscles {list(self.core.names)}; waiting every step for stimulation from '
             f'{list(self.core.sources) or "nobody"}; free-running timeout {timeout:g} s'
@@ -143,9 +148,9 @@ class MuscleNode(Participant):
 
     def _on_joint_state(self, data: bytes) -> None:
         layout = self._joint_layout
-        if layout is not None and layout.matches(data):
-            sec, nanosec = layout.stamp_of(data)
-            joints = layout.read_block(data, _POSITION_VELOCITY)
+        read = layout.read_stamped(data, _POSITION_VELOCITY) if layout is not None else None
+        if read is not None:
+            sec, nanosec, joints = read
         else:
             try:
                 msg = deserialize_message(data, JointState)
@@ -177,11 +182,16 @@ class MuscleNode(Participant):
             return None
         return np.array([index[n] for n in JOINT_NAMES], dtype=np.int64)
 
-    def _on_stimulation(self, msg: Stimulation) -> None:
-        source = msg.header.frame_id
-        k = self.step_time.step_of(msg.header.stamp.sec, msg.header.stamp.nanosec)
-        verdict = self.core.put_stimulation(source, k, msg.channel, msg.pulse_width,
-                                            msg.intensity, msg.frequency)
+    def _on_stimulation(self, data: bytes) -> None:
+        try:
+            source, sec, nanosec, channels, (pulse_width, intensity, frequency) = \
+                self._stimulation_reader.read(data)
+        except ValueError as err:
+            self.get_logger().warning(f'stimulation dropped: {err}', throttle_duration_sec=5.0)
+            return
+        k = self.step_time.step_of(sec, nanosec)
+        verdict = self.core.put_stimulation(source, k, channels, pulse_width, intensity,
+                                            frequency)
         if not verdict.accepted or verdict.clamped:
             self._report_guard(source, verdict)
         if source in self._lockstep_sources:

@@ -6,13 +6,17 @@ the coordinator permits (empty arrays: no change), running ahead of the
 other participants; the muscle nodes wait for it at every step.
 """
 
-from typing import Any
+from typing import Any, Optional
 
 from fes_sim_msgs.msg import Stimulation
 
+from fes_sim.cdr import Layout
 from fes_sim.lockstep import StepTime, StimulatorCore
-from fes_sim.nodes._common import (declare, declare_scenario, exit_process, LOCKSTEP_QOS,
-                                   Participant, PROGRESS_EVERY, run_node, TOPIC_STIMULATION)
+from fes_sim.nodes._common import (declare, declare_scenario, exit_process, fixed_layout,
+                                   LOCKSTEP_QOS, Participant, PROGRESS_EVERY, run_node,
+                                   STIMULATION_FIELDS, TOPIC_STIMULATION)
+
+_UNKNOWN = object()
 
 
 class StimulatorNode(Participant):
@@ -28,6 +32,9 @@ class StimulatorNode(Participant):
         self._pub = self.create_publisher(Stimulation, TOPIC_STIMULATION, LOCKSTEP_QOS)
         self._msg = Stimulation()
         self._msg.header.frame_id = self.get_name()
+        # The messages go out as CDR bytes (fes_sim.cdr), one verified layout per set of
+        # channels (a protocol has few); the typed message is the fallback.
+        self._layouts: dict[tuple[str, ...], Optional[Layout]] = {}
         if not self.enabled:
             self.get_logger().info('disabled: publishing nothing')
             self.finished = True
@@ -48,13 +55,23 @@ class StimulatorNode(Participant):
 
     def publish_output(self) -> None:
         out = self.core.output
+        layout = self._layouts.get(out.channels, _UNKNOWN)
+        if layout is _UNKNOWN:
+            layout = self._layouts[out.channels] = fixed_layout(
+                Stimulation, self.get_name(), out.channels,
+                [(f, len(out.channels)) for f in STIMULATION_FIELDS], 'channel')
+        if layout is not None:
+            if out.channels:
+                layout.block(STIMULATION_FIELDS)[:] = (out.pulse_width, out.intensity,
+                                                       out.frequency)
+            self.publish_stamped(self._pub, layout, None)
+            return
         msg = self._msg
-        self.stamp(msg.header, self.core.k)
         msg.channel = list(out.channels)
         msg.pulse_width = out.pulse_width
         msg.intensity = out.intensity
         msg.frequency = out.frequency
-        self._pub.publish(msg)
+        self.publish_stamped(self._pub, None, msg)
 
 
 def main(args: 'list[str] | None' = None) -> int:

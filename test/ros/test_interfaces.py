@@ -9,6 +9,7 @@ import xml.etree.ElementTree as ElementTree
 from ament_index_python.packages import get_package_share_directory
 from builtin_interfaces.msg import Time
 from fes_sim_msgs.msg import MuscleStates, Stimulation
+import numpy as np
 import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
@@ -252,6 +253,18 @@ def test_tf_layout_packs_what_the_serializer_does(frames):
     assert not layout.verify(serialize_message(got), 3, 999_000_001, poses)
 
 
+@pytest.mark.parametrize('sec, nanosec', [(0, 0), (12, 345678), (2**31 - 1, 999_999_999)])
+def test_clock_bytes_are_the_serializers(sec, nanosec):
+    """/clock goes out as bytes (fes_sim.cdr.clock_cdr): the serializer's, read back exactly."""
+    from rosgraph_msgs.msg import Clock
+    from fes_sim.cdr import clock_cdr
+
+    msg = Clock()
+    msg.clock.sec, msg.clock.nanosec = sec, nanosec
+    assert clock_cdr(sec, nanosec) == serialize_message(msg)
+    assert deserialize_message(clock_cdr(sec, nanosec), Clock) == msg
+
+
 def test_message_blocks_span_the_arrays_the_serializer_writes():
     """One (fields, n) view fills all the float64[] arrays of a MuscleStates / JointState."""
     import numpy as np
@@ -281,3 +294,42 @@ def test_message_blocks_span_the_arrays_the_serializer_writes():
     uneven = Layout('x', names, [('u', 3), ('v', 2)])
     with pytest.raises(ValueError, match='not one regular block'):
         uneven.block(('u', 'v'))
+
+
+@pytest.mark.parametrize('channels', [(), ('right_quadriceps',),
+                                      ('right_quadriceps', 'left_hamstrings')])
+def test_stimulation_bytes_are_what_a_typed_publish_sends(context, executor, channels):
+    """The stimulator publishes CDR bytes (fes_sim.cdr.Layout): the very bytes a typed
+    publish puts on the wire, also for an empty message, where serialize_message
+    leaves 8 more bytes (which rosbags' reader refuses)."""
+    from fes_sim.nodes._common import fixed_layout, LayoutReader, STIMULATION_FIELDS
+
+    layout = fixed_layout(Stimulation, 'stimulator', channels,
+                          [(f, len(channels)) for f in STIMULATION_FIELDS], 'channel')
+    assert layout is not None
+    values = [[1e-4 * (i + 1), 0.01 * (i + 2), 20.0 + i] for i in range(len(channels))]
+    if channels:
+        layout.block(STIMULATION_FIELDS)[:] = np.array(values).T
+    msg = Stimulation(header=Header(stamp=Time(sec=3, nanosec=7), frame_id='stimulator'),
+                      channel=list(channels), pulse_width=[v[0] for v in values],
+                      intensity=[v[1] for v in values], frequency=[v[2] for v in values])
+    node = rclpy.create_node('wire', context=context)
+    executor.add_node(node)
+    got = []
+    qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+    node.create_subscription(Stimulation, 'wire_stimulation', got.append, qos, raw=True)
+    pub = node.create_publisher(Stimulation, 'wire_stimulation', qos)
+    assert wait_for(lambda: pub.get_subscription_count() == 1, TIMEOUT_S, executor)
+    pub.publish(msg)
+    pub.publish(layout.stamped(3, 7))
+    assert wait_for(lambda: len(got) == 2, TIMEOUT_S, executor)
+    assert got[1] == got[0]
+    assert deserialize_message(got[1], Stimulation) == msg
+    # The muscles' reader: the first message deserialized, its layout learnt, the
+    # second read in place; both give the same values.
+    reader = LayoutReader(Stimulation, 'channel', STIMULATION_FIELDS, STIMULATION_FIELDS)
+    first, second = reader.read(got[0]), reader.read(got[1])
+    assert first[:4] == second[:4] == ('stimulator', 3, 7, channels)
+    assert [list(a) for a in first[4]] == [list(a) for a in second[4]] == \
+        [[v[j] for v in values] for j in range(3)]
+    node.destroy_node()
