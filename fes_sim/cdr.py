@@ -106,6 +106,11 @@ class Layout:
         """
         return self._block(self.template, fields)
 
+    def scratch_block(self, fields: Sequence[str]) -> np.ndarray:
+        """:meth:`block` of a copy of the template: an array of the same kind (strides,
+        alignment), for a warm-up of compiled code that writes blocks."""
+        return self._block(bytearray(self.template), fields)
+
     def read_block(self, data: bytes, fields: Sequence[str]) -> np.ndarray:
         """Read-only :meth:`block` view of ``fields`` in a matching message."""
         return self._block(data, fields)

@@ -147,14 +147,27 @@ class MuscleCore:
         self._warm_up()
         self.reset()
 
-    def _warm_up(self) -> None:
+    def _warm_up(self, joints: 'np.ndarray | None' = None,
+                 signals: 'np.ndarray | None' = None) -> None:
         """One step on scratch muscles: compiled code loads before the run's first step."""
         scratch = self.coupling.new_muscles(self.names)
-        body = self.coupling.body
-        joints = np.stack([body.joint_positions(body.initial_state()[0]),
-                           body.joint_velocities(body.initial_state()[1])])
+        if joints is None:
+            body = self.coupling.body
+            joints = np.stack([body.joint_positions(body.initial_state()[0]),
+                               body.joint_velocities(body.initial_state()[1])])
         muscle_exchange_joints(scratch, self.coupling, self.rows, 0.0, self.time.dt, joints,
-                               np.zeros_like(self.signals))
+                               np.zeros_like(self.signals) if signals is None else signals)
+
+    def warm_up(self, joints: np.ndarray, signals: np.ndarray) -> None:
+        """A scratch step with arrays of these kinds: their compiled code loads now.
+
+        numba compiles (or loads from its cache, some 10 ms) one version of a
+        function per kind of array: a read-only view of message bytes is another
+        kind than a plain array. joints: like those of :meth:`put_joint_state`;
+        signals: like the ``dst`` of :meth:`bind_signals`, a scratch one (it is
+        written). Nothing of these muscles changes.
+        """
+        self._warm_up(joints, signals)
 
     def bind_signals(self, dst: np.ndarray) -> None:
         """Keep the muscle states at t_k in ``dst`` (len(SIGNALS), n) from now on (each step
@@ -307,9 +320,7 @@ class BodyCore:
         self._step_forces = np.empty(self.n_muscles)   # each step's, gathered from the sources
         q, v = self.body.initial_state()
         # Warm-up, result discarded: compiled code loads before the run's first step.
-        tau_free, tau_held = self.coupling.geometry.torques(np.zeros(self.n_muscles))
-        body_exchange_joints(self.coupling, q, v, np.zeros(self.n_muscles), tau_free, tau_held,
-                             np.zeros_like(self.joint_state))
+        self.warm_up(np.zeros_like(self.joint_state))
         self.reset()
 
     def bind_joint_state(self, dst: np.ndarray) -> None:
@@ -319,6 +330,15 @@ class BodyCore:
         torque applied over the step ending at t_k; JOINT_NAMES order."""
         self.joint_state = dst
         self._fill_joint_state()
+
+    def warm_up(self, joint_state: np.ndarray) -> None:
+        """A scratch step writing into ``joint_state``, an array of the kind of the
+        ``dst`` of :meth:`bind_joint_state` (a scratch one): its compiled code loads
+        now (:meth:`MuscleCore.warm_up`). Nothing of this body changes."""
+        q, v = self.body.initial_state()
+        tau_free, tau_held = self.coupling.geometry.torques(np.zeros(self.n_muscles))
+        body_exchange_joints(self.coupling, q, v, np.zeros(self.n_muscles), tau_free, tau_held,
+                             joint_state)
 
     def reset(self) -> None:
         """Back to t_0: the initial posture at rest, nothing buffered."""

@@ -58,6 +58,8 @@ class BodyNode(Participant):
         # own array, copied into the typed message.
         if self._layout is not None:
             self.core.bind_joint_state(self._layout.block(JOINT_FIELDS))
+            # The step's compiled code for views of message bytes loads now, not in the run.
+            self.core.warm_up(self._layout.scratch_block(JOINT_FIELDS))
         else:
             self._msg = JointState()
             self._msg.header.frame_id = self.get_name()
@@ -106,6 +108,9 @@ class BodyNode(Participant):
              0.0, 0.0, 0.0, 1.0] for t in transforms])
         self._tf_free_transforms = self._tf.subset(self._tf_free)
         self._tf_rotations = self._tf_poses[1 if self._tf_base else 0:, 3:]
+        # Once now: the compiled code for this view loads before the run.
+        self._tf_free_transforms.rotations(self.core.joint_state[0, self._tf_free],
+                                           out=self._tf_rotations)
         # /tf goes out as preallocated CDR bytes (fes_sim.cdr), checked here against
         # rclpy's serializer; the typed message is the fallback.
         self._tf_layout: Optional[TransformsLayout] = TransformsLayout(

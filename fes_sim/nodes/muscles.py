@@ -85,6 +85,11 @@ class MuscleNode(Participant):
         joints = len(JOINT_NAMES)
         self._joint_layout = fixed_layout(JointState, self._body_node, JOINT_NAMES,
                                           [(field, joints) for field in JOINT_FIELDS])
+        # The step's compiled code for views of message bytes loads now, not in the run.
+        if self._layout is not None and self._joint_layout is not None:
+            self.core.warm_up(self._joint_layout.read_block(bytes(self._joint_layout.template),
+                                                            _POSITION_VELOCITY),
+                              self._layout.scratch_block(MUSCLE_FIELDS))
         self._lockstep_sources = frozenset(self.core.sources)
         self._diagnostics = DiagnosticArray()
         self._guard_status = DiagnosticStatus(name=f'{self.get_name()}: stimulation guard',
