@@ -358,36 +358,66 @@ def clock_cdr(sec: int, nanosec: int) -> bytes:
 
 
 def decode_stamped(fields: Sequence[tuple[str, str]], data: bytes) -> Stamped:
-    """Inverse of :func:`encode_stamped` (either byte order); ValueError if malformed."""
+    """Inverse of :func:`encode_stamped` (either byte order); ValueError if malformed.
+
+    The numeric fields up to the first string field after the frame_id are read
+    with one precomputed struct per (fields, byte order, frame_id length): a
+    participant decodes a few hundred acknowledgements and permits per run.
+    """
     if len(data) < 16 or data[0] != 0 or data[1] not in (0, 1):
         raise ValueError('not a CDR message')
     endian = '<' if data[1] == 1 else '>'
-    at = 4
+    sec, nanosec, length = struct.unpack_from(endian + 'iII', data, 4)
+    if length == 0 or 16 + length > len(data):
+        raise ValueError('CDR string: bad length')
+    frame_id = data[16:15 + length].decode('utf-8', 'replace')
+    key = (fields, endian, length)
+    plan = _DECODE_PLANS.get(key)
+    if plan is None:
+        plan = _DECODE_PLANS[key] = _decode_plan(fields, endian, 16 + length)
+    leading, names, at, rest = plan
+    if at > len(data):
+        raise ValueError('CDR message too short')
+    values = dict(zip(names, leading.unpack_from(data, 16 + length)))
+    if rest:
+        values.update(_decode_fields(rest, endian, data, at))
+    return Stamped(frame_id, sec, nanosec, **values)
 
-    def align(n: int) -> None:
-        nonlocal at
-        at += -(at - 4) % n
 
-    def get(code: str) -> object:
-        nonlocal at
+# (fields, byte order, frame_id length) -> _decode_plan(...); a handful per run.
+_DECODE_PLANS: dict = {}
+
+
+def _decode_plan(fields: Sequence[tuple[str, str]], endian: str, start: int
+                 ) -> tuple[struct.Struct, tuple[str, ...], int, tuple]:
+    """(struct of the leading numeric fields from ``start``, their names, the offset after
+    them, the fields from the first string on)."""
+    fmt, names, at = endian, [], start
+    for i, (name, code) in enumerate(fields):
+        if code == 'string':
+            return struct.Struct(fmt), tuple(names), at, tuple(fields[i:])
         size = struct.calcsize(code)
-        align(size)
+        pad = -(at - 4) % size
+        fmt += f'{pad}x{code}' if pad else code
+        names.append(name)
+        at += pad + size
+    return struct.Struct(fmt), tuple(names), at, ()
+
+
+def _decode_fields(fields: Sequence[tuple[str, str]], endian: str, data: bytes,
+                   at: int) -> dict[str, object]:
+    """The ``fields`` of a CDR message from offset ``at`` on (the general case)."""
+    values: dict[str, object] = {}
+    for name, code in fields:
+        size = 4 if code == 'string' else struct.calcsize(code)
+        at += -(at - 4) % size
         if at + size > len(data):
             raise ValueError('CDR message too short')
-        value = struct.unpack_from(endian + code, data, at)[0]
+        value = struct.unpack_from(endian + ('I' if code == 'string' else code), data, at)[0]
         at += size
-        return value
-
-    def get_string() -> str:
-        nonlocal at
-        length = get('I')
-        if length == 0 or at + length > len(data):
-            raise ValueError('CDR string: bad length')
-        text = data[at:at + length - 1].decode('utf-8', 'replace')
-        at += length
-        return text
-
-    sec, nanosec = get('i'), get('I')
-    frame_id = get_string()
-    values = {name: get_string() if code == 'string' else get(code) for name, code in fields}
-    return Stamped(frame_id, sec, nanosec, **values)
+        if code == 'string':
+            if value == 0 or at + value > len(data):
+                raise ValueError('CDR string: bad length')
+            value, at = data[at:at + value - 1].decode('utf-8', 'replace'), at + value
+        values[name] = value
+    return values

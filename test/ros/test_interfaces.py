@@ -333,3 +333,15 @@ def test_stimulation_bytes_are_what_a_typed_publish_sends(context, executor, cha
     assert [list(a) for a in first[4]] == [list(a) for a in second[4]] == \
         [[v[j] for v in values] for j in range(3)]
     node.destroy_node()
+
+
+def test_every_truncated_control_message_is_refused():
+    """Cut anywhere, an acknowledgement is refused with ValueError (never struct.error)."""
+    from fes_sim.cdr import decode_stamped, encode_stamped, STEP_ACK_FIELDS, STEP_PERMIT_FIELDS
+    for fields, values in ((STEP_ACK_FIELDS, (1, 2, 3, 'a message')),
+                           (STEP_PERMIT_FIELDS, (1, 2, 1e-3, 0))):
+        data = encode_stamped(fields, 'muscles', 5, 6, values)
+        assert tuple(getattr(decode_stamped(fields, data), n) for n, _ in fields) == values
+        for cut in range(len(data)):
+            with pytest.raises(ValueError):
+                decode_stamped(fields, data[:cut])
