@@ -606,7 +606,8 @@ class CoordinatorCore:
 
     # -- inputs
     def on_output(self, name: str, k: int, now: float) -> bool:
-        """A participant's output (or PROGRESS ack) stamped t_k; True if the slowest moved."""
+        """A participant's output (or PROGRESS ack) stamped t_k; True if the slowest may
+        have moved (an :meth:`update` may grant more), False if it cannot have."""
         old = self.progress.get(name)
         if old is None:
             return False
@@ -615,12 +616,15 @@ class CoordinatorCore:
             self.progress[name] = 0
             if name in self.external and self.phase == Phase.STARTING:
                 self.ready.add(name)
+            moved = True
         elif k > old:
+            # Only the slowest (or one of them) moves the slowest.
+            moved = old <= min(self.progress.values())
             self.progress[name] = k
         else:
             return False
         self._last_change[name] = now
-        return True
+        return moved
 
     def on_ready(self, name: str, epoch: int) -> None:
         if epoch == self.epoch and name in self.progress and self.phase == Phase.STARTING:

@@ -142,7 +142,8 @@ class CoordinatorNode(Node):
             self.core.on_ready(name, msg.epoch)
             self.core.on_output(name, 0, wall_time())
         elif msg.kind == StepAck.PROGRESS:
-            self.core.on_output(name, int(msg.step), wall_time())
+            if not self.core.on_output(name, int(msg.step), wall_time()):
+                return      # the slowest has not moved: nothing to grant or tick
         elif msg.kind == StepAck.ERROR:
             self.core.on_error(name, msg.message)
         self._update()

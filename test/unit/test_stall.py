@@ -77,3 +77,17 @@ def test_permits_are_whole_quanta_however_the_acks_were_grouped():
         core.on_output(name, 9990, 0.2)
     core.update(0.2, DT)
     assert core.permit == 10_000        # the end is granted whole
+
+
+def test_progress_says_whether_the_slowest_may_have_moved():
+    """The coordinator updates (grants, ticks /clock) only on progress that can move the
+    slowest participant: an acknowledgement from one ahead of it cannot."""
+    core = running_core()
+    assert core.on_output('stimulator', 64, 0.1)        # tied at 0 with the others
+    assert not core.on_output('stimulator', 96, 0.1)    # ahead: the slowest stays 0
+    assert core.on_output('muscles', 32, 0.1) and core.slowest == 0
+    assert core.on_output('body', 32, 0.1)
+    assert core.on_output('recorder', 32, 0.1) and core.slowest == 32
+    assert not core.on_output('recorder', 32, 0.2)      # no progress at all
+    assert not core.on_output('recorder', 16, 0.2)
+    assert core.progress == {'stimulator': 96, 'muscles': 32, 'body': 32, 'recorder': 32}
