@@ -207,7 +207,7 @@ def run_single_process(scenario_path: Path, specs: Sequence[NodeSpec]) -> int:
     from rclpy.executors import ExternalShutdownException
     from rclpy.experimental import EventsExecutor
     from rclpy.parameter import Parameter
-    from fes_sim.nodes._common import spin_until
+    from fes_sim.nodes._common import clean_up, spin_until
     from fes_sim.nodes.body import BodyNode
     from fes_sim.nodes.controller import ControllerNode
     from fes_sim.nodes.coordinator import CoordinatorNode
@@ -222,6 +222,7 @@ def run_single_process(scenario_path: Path, specs: Sequence[NodeSpec]) -> int:
     context = rclpy.Context()
     rclpy.init(context=context)
     nodes: list[Any] = []
+    executor = None
     # rclpy installs no signal handlers for a context of its own: SIGTERM would
     # kill the process with the recording unfinished. Both signals set a flag
     # that the loops below check between callbacks (never an exception inside
@@ -262,9 +263,7 @@ def run_single_process(scenario_path: Path, specs: Sequence[NodeSpec]) -> int:
         print('fes-sim run: interrupted', file=sys.stderr)
         return 130
     finally:
-        for node in nodes:
-            node.destroy_node()
-        rclpy.try_shutdown(context=context)
+        clean_up(executor, nodes, context)
         for sig, handler in previous.items():
             signal.signal(sig, handler)
 

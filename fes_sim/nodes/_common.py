@@ -627,10 +627,10 @@ def run_node(factory: Any, name: str, args: 'list[str] | None', *,
     ends it quietly with ``interrupted_code`` (default: the node's own exit
     code). Returns the exit code.
     """
-    import rclpy
     from rclpy.experimental import EventsExecutor
     init_ros(args, name)
     node = None
+    executor = None
     try:
         node = factory()
         executor = EventsExecutor()
@@ -643,7 +643,29 @@ def run_node(factory: Any, name: str, args: 'list[str] | None', *,
         print(f'{name}: error: {err}', file=sys.stderr)
         return 2
     finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+        clean_up(executor, [node] if node is not None else [])
     return node.exit_code if node is not None else 1
+
+
+# The end of a process's ROS (clean_up) that takes longer than this (s, wall) is cut
+# short: once, in a test run, Fast DDS busy-waited in destroy_participant for good
+# (holding the GIL, so that no Python code, signal handler or SIGTERM could end it).
+CLEANUP_TIMEOUT_S = 5.0
+
+
+def clean_up(executor: Optional[Executor], nodes: Sequence[Node],
+             context: Any = None) -> None:
+    """Shut ``executor`` down (its callbacks detached first), destroy ``nodes``, shut the
+    context down. Should that hang, a native watchdog (faulthandler) prints every
+    thread's stack and ends the process with exit code 1 after CLEANUP_TIMEOUT_S."""
+    import faulthandler
+    import rclpy
+    faulthandler.dump_traceback_later(CLEANUP_TIMEOUT_S, exit=True)
+    try:
+        if executor is not None:
+            executor.shutdown()
+        for node in nodes:
+            node.destroy_node()
+        rclpy.try_shutdown(context=context)
+    finally:
+        faulthandler.cancel_dump_traceback_later()
