@@ -263,7 +263,9 @@ def run_single_process(scenario_path: Path, specs: Sequence[NodeSpec]) -> int:
         print('fes-sim run: interrupted', file=sys.stderr)
         return 130
     finally:
-        clean_up(executor, nodes, context)
+        # The recorder first: its file is finished before anything else could hang.
+        clean_up(executor, sorted(nodes, key=lambda n: not isinstance(n, RecorderNode)),
+                 context)
         for sig, handler in previous.items():
             signal.signal(sig, handler)
 
