@@ -144,12 +144,20 @@ class MuscleCore:
         self.counts = GuardCounts()
         # The muscle states at t_k, one row per signal of SIGNALS (bind_signals).
         self.signals = np.zeros((len(SIGNALS), len(self.names)))
-        self._warm_up()
+        self.warm_up()
         self.reset()
 
-    def _warm_up(self, joints: 'np.ndarray | None' = None,
-                 signals: 'np.ndarray | None' = None) -> None:
-        """One step on scratch muscles: compiled code loads before the run's first step."""
+    def warm_up(self, joints: 'np.ndarray | None' = None,
+                signals: 'np.ndarray | None' = None) -> None:
+        """A step on scratch muscles: compiled code loads now, before the run's first step.
+
+        numba compiles (or loads from its cache, some 10 ms) one version of a
+        function per kind of array: a read-only view of message bytes is another
+        kind than a plain array. joints: like those of :meth:`put_joint_state`
+        (default: a plain array); signals: like the ``dst`` of :meth:`bind_signals`,
+        a scratch one (it is written; default: a plain array). Nothing of these
+        muscles changes.
+        """
         scratch = self.coupling.new_muscles(self.names)
         if joints is None:
             body = self.coupling.body
@@ -157,17 +165,6 @@ class MuscleCore:
                                body.joint_velocities(body.initial_state()[1])])
         muscle_exchange_joints(scratch, self.coupling, self.rows, 0.0, self.time.dt, joints,
                                np.zeros_like(self.signals) if signals is None else signals)
-
-    def warm_up(self, joints: np.ndarray, signals: np.ndarray) -> None:
-        """A scratch step with arrays of these kinds: their compiled code loads now.
-
-        numba compiles (or loads from its cache, some 10 ms) one version of a
-        function per kind of array: a read-only view of message bytes is another
-        kind than a plain array. joints: like those of :meth:`put_joint_state`;
-        signals: like the ``dst`` of :meth:`bind_signals`, a scratch one (it is
-        written). Nothing of these muscles changes.
-        """
-        self._warm_up(joints, signals)
 
     def bind_signals(self, dst: np.ndarray) -> None:
         """Keep the muscle states at t_k in ``dst`` (len(SIGNALS), n) from now on (each step
@@ -313,12 +310,9 @@ class BodyCore:
         self.n_muscles = len(scenario.muscle_names)
         self._row = {n: i for i, n in enumerate(scenario.muscle_names)}
         self._rows_of: dict[str, tuple[tuple[str, ...], np.ndarray]] = {}
-        self._base_q = self.body.nq - self.body.n_free
-        self._base_v = self.body.nv - self.body.n_free
         # The 36-joint state at t_k (bind_joint_state).
         self.joint_state = np.zeros((3, len(JOINT_NAMES)))
         self._step_forces = np.empty(self.n_muscles)   # each step's, gathered from the sources
-        q, v = self.body.initial_state()
         # Warm-up, result discarded: compiled code loads before the run's first step.
         self.warm_up(np.zeros_like(self.joint_state))
         self.reset()

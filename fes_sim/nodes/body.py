@@ -108,9 +108,7 @@ class BodyNode(Participant):
              0.0, 0.0, 0.0, 1.0] for t in transforms])
         self._tf_free_transforms = self._tf.subset(self._tf_free)
         self._tf_rotations = self._tf_poses[1 if self._tf_base else 0:, 3:]
-        # Once now: the compiled code for this view loads before the run.
-        self._tf_free_transforms.rotations(self.core.joint_state[0, self._tf_free],
-                                           out=self._tf_rotations)
+        self._set_tf_rotations()    # once now: its compiled code loads before the run
         # /tf goes out as preallocated CDR bytes (fes_sim.cdr), checked here against
         # rclpy's serializer; the typed message is the fallback.
         self._tf_layout: Optional[TransformsLayout] = TransformsLayout(
@@ -133,10 +131,14 @@ class BodyNode(Participant):
             out.append(t)
         return out
 
-    def _publish_tf(self) -> None:
-        sec, nanosec = self.step_time.stamp(self.core.k)
+    def _set_tf_rotations(self) -> None:
+        """The free joints' rotations at t_k into their /tf pose rows."""
         self._tf_free_transforms.rotations(self.core.joint_state[0, self._tf_free],
                                            out=self._tf_rotations)
+
+    def _publish_tf(self) -> None:
+        sec, nanosec = self.step_time.stamp(self.core.k)
+        self._set_tf_rotations()
         if self._tf_base:
             self._tf_poses[0] = self.core.q[:7]     # pelvis position (m), quaternion
         if self._tf_layout is not None:
