@@ -80,13 +80,15 @@ def layout(scenario: Scenario, *, muscle_nodes: int = 1, controller: bool = Fals
                               {'enabled': True}))
     # A free-running controller started with the run is connected before it starts:
     # its first commands would otherwise be lost to a late discovery.
+    # (Each spec gets a list of its own: YAML would alias a shared one, which rcl's
+    # parameter parser refuses.)
     wait_for = [external.source] if controller and external.mode == ControlMode.FREE_RUNNING \
         else []
     for name, group in zip(muscle_names, groups):
         participants.append(name)
         specs.append(NodeSpec(name, 'fes_sim.nodes.muscles', 'muscles',
                               {'muscles': group, 'body_node': BODY,
-                               **({'wait_for_publishers': wait_for} if wait_for else {})}))
+                               **({'wait_for_publishers': list(wait_for)} if wait_for else {})}))
     participants.append(BODY)
     specs.append(NodeSpec(BODY, 'fes_sim.nodes.body', 'body', {}))
     lockstep_external = [external.source] if external.mode == ControlMode.LOCKSTEP else []
@@ -100,6 +102,7 @@ def layout(scenario: Scenario, *, muscle_nodes: int = 1, controller: bool = Fals
         participants.append(RECORDER)
         specs.append(NodeSpec(RECORDER, 'fes_sim.nodes.recorder', 'recorder',
                               {'output': str(recorder), 'reporters': reporters,
+                               **({'wait_for_publishers': list(wait_for)} if wait_for else {}),
                                **(recorder_options or {})}))
     coordinator = {'participants': participants, 'realtime_factor': float(realtime_factor),
                    'duration': float(duration_s), 'timeout': float(timeout_s),

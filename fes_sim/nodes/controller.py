@@ -78,8 +78,11 @@ class ControllerNode(Node):
         self._latest: Optional[tuple[int, float]] = None
         self._msg = Stimulation()
         self._msg.header.frame_id = self.get_name()
-        self._pub = self.create_publisher(Stimulation, TOPIC_STIMULATION, LOCKSTEP_QOS,
-                                          publisher_class=CountingPublisher)
+        # Free-running, the publisher comes once this node hears the run (_connect):
+        # `fes-sim run --controller` waits for it, and so for both directions.
+        self._pub: Optional[CountingPublisher] = None
+        if self._lockstep:
+            self._create_publisher()
         # Answers repeated for the start-up repeats of a joint state: not counted as
         # published (the recorder keeps the first); the count goes out at the end.
         self._repeats = 0
@@ -90,12 +93,26 @@ class ControllerNode(Node):
         self._ack_pub = self.create_publisher(StepAck, TOPIC_ACK, CONTROL_QOS)
         self.create_subscription(JointState, TOPIC_JOINT_STATES, self._on_joint_state,
                                  LOCKSTEP_QOS)
-        self.create_subscription(StepPermit, TOPIC_PERMIT, self._on_permit, CONTROL_QOS)
+        self._permit_sub = self.create_subscription(StepPermit, TOPIC_PERMIT, self._on_permit,
+                                                    CONTROL_QOS)
         if not self._lockstep:
             self.create_timer(1.0 / rate, self._on_timer)
         self.get_logger().info(
             f'{joint} to {config.target_rad:g} rad with {config.flexor} / {config.extensor}; '
             + ('lockstep' if self._lockstep else f'free-running at {rate:g} Hz'))
+
+    def _create_publisher(self) -> None:
+        self._pub = self.create_publisher(Stimulation, TOPIC_STIMULATION, LOCKSTEP_QOS,
+                                          publisher_class=CountingPublisher)
+
+    def _connect(self) -> None:
+        """Free-running: publish stimulation once a joint state came in and the
+        coordinator's permits are matched. A controller discovered late in one
+        direction only (seen under load: 0.7 s) would otherwise be waited for by the
+        muscles and still send nothing until its own subscriptions matched."""
+        if self._pub is None and self._latest is not None and \
+                self._permit_sub.get_publisher_count() > 0:
+            self._create_publisher()
 
     def _angle(self, msg: JointState) -> Optional[float]:
         if self._index is None or self._index >= len(msg.name) or \
@@ -117,6 +134,7 @@ class ControllerNode(Node):
             self._answer(stamp_ns, angle, msg.header.stamp)
         else:
             self._latest = (stamp_ns, angle)
+            self._connect()
 
     def _answer(self, stamp_ns: int, angle: float, stamp: Any) -> None:
         if self._last_ns is not None and stamp_ns == self._last_ns:
@@ -144,6 +162,9 @@ class ControllerNode(Node):
         self._pub.publish(msg)
 
     def _on_timer(self) -> None:
+        if self._pub is None:
+            self._connect()
+            return
         if not self._running or self._latest is None or self._latest[0] == self._last_ns:
             return
         stamp_ns, angle = self._latest
@@ -161,7 +182,8 @@ class ControllerNode(Node):
             self._reported = True
             ack = StepAck(epoch=msg.epoch, step=msg.step, kind=StepAck.DONE,
                           message=done_report({self._pub.topic_name:
-                                               self._pub.count - self._repeats}))
+                                               self._pub.count - self._repeats}
+                                              if self._pub is not None else {}))
             ack.header.frame_id = self.get_name()
             ack.header.stamp = msg.header.stamp
             self._ack_pub.publish(ack)

@@ -96,6 +96,10 @@ class RecorderNode(Participant):
         self._reporters = [r for r in declare_strings(
             self, 'reporters', default_reporters, 'Nodes that report their published '
             'message counts at the end, checked against the file.') if r != self.get_name()]
+        self._wait_for = declare_strings(
+            self, 'wait_for_publishers', [], 'Free-running stimulation sources (node names) '
+            'whose stimulation publisher must be matched before READY (default: none; '
+            'fes-sim run --controller sets its controller).')
         self._count_wait = declare(self, 'count_wait', 1.0, 'Longest wait at the end for the '
                                    'counts and the last messages (s, wall).', minimum=0.0)
         run_nodes = declare(self, 'run_nodes', '', 'Every node of the run and its parameters '
@@ -162,11 +166,15 @@ class RecorderNode(Participant):
                 return False
             # Publishers every run has: not yet in the graph is not yet matched. The
             # coordinator publishes /clock; every muscle node (those whose t_0 states are
-            # in) publishes diagnostics, its last report at the very end.
+            # in) publishes diagnostics, its last report at the very end; the controller
+            # that fes-sim run --controller starts free-running, stimulation.
             if name == self._names[TOPIC_CLOCK]:
                 required = {self._coordinator} if self._coordinator is not None else set()
             elif name == self._names[TOPIC_DIAGNOSTICS]:
                 required = self._sources.get(self._names[TOPIC_MUSCLE_STATES], set())
+            elif name == self._names[TOPIC_STIMULATION]:
+                # A free-running controller publishes once it hears the run (its node).
+                required = set(self._wait_for)
             else:
                 continue
             if not required.issubset(publishers):

@@ -125,3 +125,19 @@ def test_stimulator_skipping_ahead_hands_out_what_stepping_does(name):
             if out.channels:
                 got[skipping.k] = out
         assert got == by_step and len(got) >= 2
+
+
+def test_parameter_file_of_a_free_running_controller_run_has_no_yaml_aliases(tmp_path):
+    """Every node that waits for the controller gets its own list: YAML would write a shared
+    one as an alias (&id001 / *id001), which rcl's parameter parser refuses."""
+    import yaml
+    from fes_sim.ros_params import layout, write_parameter_file
+    s = scenario.load(config_dir() / 'external_control.yaml')
+    specs = layout(s, muscle_nodes=2, controller=True, recorder=str(tmp_path / 'run.mcap'))
+    path = write_parameter_file(tmp_path / 'params.yaml', str(config_dir() / 'x.yaml'), specs)
+    text = path.read_text()
+    assert '&id' not in text and '*id' not in text
+    waiting = {name: node['ros__parameters'].get('wait_for_publishers')
+               for name, node in yaml.safe_load(text).items()}
+    assert [n for n, w in waiting.items() if w == [s.external.source]] == \
+        ['/**/muscles_1', '/**/muscles_2', '/**/recorder']
