@@ -29,20 +29,24 @@ FES_SIM_INPUTS := setup.py setup.cfg package.xml resource/fes_sim config $(wildc
 setup: $(STAMPS)/fes_sim_msgs $(STAMPS)/tf2_msgs $(STAMPS)/fes_sim
 
 $(STAMPS)/deps: requirements.txt constraints.txt scripts/install_deps.sh scripts/fix_cmake_paths.sh
-	scripts/install_deps.sh $(PYTHON) $(VENV) requirements.txt constraints.txt
-	mkdir -p $(@D) && touch $@
+	@scripts/step.sh deps 'Python packages into .venv' \
+		scripts/install_deps.sh $(PYTHON) $(VENV) requirements.txt constraints.txt
+	@mkdir -p $(@D) && touch $@
 
 $(STAMPS)/fes_sim_msgs: $(STAMPS)/deps $(MSG_SOURCES) scripts/build_msgs.sh
-	scripts/build_msgs.sh $(VENV) msg_defs $(MSG_BUILD_DIR)
-	touch $@
+	@scripts/step.sh fes_sim_msgs 'fes_sim_msgs interfaces (rosidl, CMake)' \
+		scripts/build_msgs.sh $(VENV) msg_defs $(MSG_BUILD_DIR)
+	@touch $@
 
 $(STAMPS)/tf2_msgs: $(STAMPS)/deps $(TF2_MSG_SOURCES) scripts/build_msgs.sh
-	scripts/build_msgs.sh $(VENV) $(TF2_MSGS_DIR) build/tf2_msgs
-	touch $@
+	@scripts/step.sh tf2_msgs 'tf2_msgs/TFMessage (rosidl, CMake)' \
+		scripts/build_msgs.sh $(VENV) $(TF2_MSGS_DIR) build/tf2_msgs
+	@touch $@
 
 $(STAMPS)/fes_sim: $(STAMPS)/deps $(FES_SIM_INPUTS)
-	scripts/install_fes_sim.sh $(VENV)
-	touch $@
+	@scripts/step.sh fes_sim 'fes_sim itself (editable, ament layout)' \
+		scripts/install_fes_sim.sh $(VENV)
+	@touch $@
 
 test: setup
 	source scripts/env.sh && pytest test $(PYTEST_ARGS)

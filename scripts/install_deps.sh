@@ -15,6 +15,17 @@ venv=${2:?$usage}
 requirements=${3:?$usage}
 constraints=${4:?$usage}
 
+# What pip cannot install: the interpreter, and the C/C++ tool chain and
+# CMake that build the interface packages (Debian: apt install cmake g++).
+missing=()
+for tool in "$python" cmake cc c++; do
+    command -v "$tool" > /dev/null || missing+=("$tool")
+done
+if (( ${#missing[@]} )); then
+    echo "install_deps: not found on PATH: ${missing[*]} (Debian 12: apt install python3.11-venv cmake g++)" >&2
+    exit 1
+fi
+
 if [[ ! -x $venv/bin/python ]]; then
     "$python" -m venv "$venv"
 fi
