@@ -11,6 +11,7 @@ PYTHON ?= python3.11
 VENV := .venv
 STAMPS := $(VENV)/.stamps
 MSG_BUILD_DIR := build/fes_sim_msgs
+# Paths and options for pytest; default: the whole suite under test/.
 PYTEST_ARGS ?=
 
 # Everything under msg_defs/, directories included, so that adding or
@@ -49,7 +50,7 @@ $(STAMPS)/fes_sim: $(STAMPS)/deps $(FES_SIM_INPUTS)
 	@touch $@
 
 test: setup
-	source scripts/env.sh && pytest test $(PYTEST_ARGS)
+	source scripts/env.sh && pytest $(or $(PYTEST_ARGS),test)
 
 demo: setup
 	@test -f fes_sim/cli.py || { echo 'make demo: fes_sim/cli.py does not exist yet, so `fes-sim demo` cannot run' >&2; exit 1; }

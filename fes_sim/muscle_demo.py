@@ -49,7 +49,8 @@ def make_figure(path: Path) -> Path:
 
     runs = {(v, label): isometric_run(v, f, n) for v in Variant for label, f, n in PROTOCOLS}
     fig, axes = plt.subplots(3, 2, figsize=(12, 11), constrained_layout=True)
-    fig.suptitle('DEMAR muscle model, isometric quadriceps (seed Table 1, calibrated command)')
+    fig.suptitle('DEMAR muscle model, isometric quadriceps '
+                 '(Eckert et al. 2009, Table 1; command constants calibrated)')
 
     ax = axes[0, 0]
     tau = np.linspace(-0.005, 0.12, 2000)

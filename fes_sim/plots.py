@@ -1,10 +1,11 @@
-"""The seed's figure 5 from arrays: knee angle Q, torques, k_c, F_c and eps_c against time.
+"""Figure 5 of Eckert et al. (2009) from arrays: knee angle, torques, k_c, F_c, eps_c over time.
 
 Shared by the engine demo and the recording analysis (``fes-sim plot``), so a
 co-simulated recording and an in-process run look the same.
 """
 
 from pathlib import Path
+import textwrap
 from typing import Mapping, Sequence
 
 import numpy as np
@@ -13,36 +14,65 @@ import numpy as np
 MUSCLE_PANELS = (('k_c', 'active stiffness k_c (N/m)'),
                  ('f_c', 'contractile force F_c (N)'),
                  ('eps_c', 'contractile strain eps_c (1)'))
+# Stimulation shading, one colour per group; none of them is a curve colour
+# of the angle panel (matplotlib's first two cycle colours).
+SHADES = ('tab:green', 'tab:purple', 'tab:olive', 'tab:cyan', 'tab:pink', 'tab:brown')
+
+
+def stimulated_groups(stimulation: Mapping[str, np.ndarray]) -> list:
+    """Muscles stimulated at the same instants, grouped: ``[(names, on), ...]``.
+
+    stimulation: muscle name -> frequency (Hz) over time; ``on`` is the
+    boolean mask where the group's frequency is above 0. Muscles never
+    stimulated are left out; groups come in order of first appearance.
+    """
+    groups: list = []
+    for name, freq in stimulation.items():
+        on = np.asarray(freq) > 0.0
+        if not on.any():
+            continue
+        for names, mask in groups:
+            if np.array_equal(mask, on):
+                names.append(name)
+                break
+        else:
+            groups.append(([name], on))
+    return [(tuple(names), on) for names, on in groups]
 
 
 def figure5(path: 'str | Path', t_joint: np.ndarray, joints: Mapping[str, np.ndarray],
             torques: Mapping[str, np.ndarray], t_muscle: np.ndarray,
             muscles: Mapping[str, Mapping[str, np.ndarray]], title: str = '',
-            stimulation: 'Mapping[str, np.ndarray] | None' = None) -> Sequence[str]:
+            stimulation: 'Mapping[str, np.ndarray] | None' = None,
+            targets: 'Mapping[str, float] | None' = None) -> Sequence[str]:
     """Draw figure 5 to ``path`` (PNG or SVG by suffix); return the panel titles.
 
     joints: joint name -> angle (rad) over t_joint (s); torques: joint name ->
     muscle torque (N m); muscles: muscle name -> {'k_c', 'f_c', 'eps_c', ...}
     over t_muscle (s); stimulation (optional): muscle name -> frequency (Hz)
-    over t_muscle, drawn as shaded bursts behind the angle panel.
+    over t_muscle, drawn as shaded bursts behind the angle panel, one colour
+    per group of muscles stimulated together; targets (optional): joint name
+    -> a controller's target angle (rad), drawn as a dashed line.
     """
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(5, 1, figsize=(11, 13), sharex=True, constrained_layout=True)
-    fig.suptitle(title or 'Knee angle, torques and contractile element states (seed fig. 5)')
+    fig, axes = plt.subplots(5, 1, figsize=(13, 13), sharex=True, constrained_layout=True)
+    fig.suptitle(textwrap.fill(
+        title or 'Knee angle, torques and contractile element states (Eckert et al. 2009, '
+        'fig. 5)', 110))
     ax = axes[0]
     for name, angle in joints.items():
-        ax.plot(t_joint, np.degrees(angle), label=f'{name} Q')
+        line, = ax.plot(t_joint, np.degrees(angle), label=f'{name} Q')
+        if targets and name in targets:
+            ax.axhline(np.degrees(targets[name]), color=line.get_color(), linestyle='--',
+                       linewidth=1.2, label=f'{name} target')
     if stimulation:
-        colours = plt.rcParams['axes.prop_cycle'].by_key()['color']
-        for n, (name, freq) in enumerate(stimulation.items()):
-            on = np.asarray(freq) > 0.0
-            if on.any():
-                ax.fill_between(t_muscle, 0, 1, where=on, transform=ax.get_xaxis_transform(),
-                                color=colours[(n + 2) % len(colours)], alpha=0.12, step='post',
-                                label=f'{name} stimulated')
+        for colour, (names, on) in zip(SHADES, stimulated_groups(stimulation)):
+            ax.fill_between(t_muscle, 0, 1, where=on, transform=ax.get_xaxis_transform(),
+                            color=colour, alpha=0.18, linewidth=0, step='post',
+                            label=f'{", ".join(names)} stimulated')
     ax.set(title='knee angle Q (flexion positive)', ylabel='Q (deg)')
     ax = axes[1]
     for name, torque in torques.items():
@@ -58,7 +88,8 @@ def figure5(path: 'str | Path', t_joint: np.ndarray, joints: Mapping[str, np.nda
     axes[-1].set_xlabel('time (s)')
     for ax in axes:
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=8, loc='upper right', ncol=2)
+        # Beside the panel, never over a curve.
+        ax.legend(fontsize=8, loc='upper left', bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     titles = [ax.get_title() for ax in axes]

@@ -27,6 +27,8 @@ from fes_sim.recording.writer import SCENARIO_METADATA
 KNEES = ('right_knee', 'left_knee')
 PLOT_SUFFIXES = ('.png', '.svg', '.pdf')
 EXPORT_SUFFIXES = ('.csv', '.parquet')
+# The example PID controller's node module, as the run's node list names it.
+CONTROLLER_MODULE = 'fes_sim.nodes.controller'
 
 
 def _size(n_bytes: int) -> str:
@@ -143,7 +145,28 @@ def plot_recording(rec: Recording, path: Path, joint_topic: Optional[str] = None
         {k: joints.effort[:, joints.index(k)] for k in knees}, muscles.t,
         {m: {key: muscles.signal(key)[:, i] for key in ('k_c', 'f_c', 'eps_c')}
          for i, m in enumerate(muscles.names)},
-        title=title, stimulation=stimulation)))
+        title=title, stimulation=stimulation, targets=controller_targets(rec))))
+
+
+def controller_targets(rec: Recording) -> dict:
+    """Joint name -> target angle (rad) of each example PID controller the run started.
+
+    Read from the node parameters the recording stores; the controller's own
+    defaults (:class:`fes_sim.control.PidStimulationConfig`) fill in what the
+    run did not set. Empty for a recording without them.
+    """
+    from fes_sim.control import PidStimulationConfig
+    from fes_sim.recording.provenance import RUN_METADATA, nodes_from_json
+
+    run = rec.metadata.get(RUN_METADATA) or {}
+    try:
+        nodes = nodes_from_json(run['nodes']) if 'nodes' in run else []
+    except ValueError:
+        return {}
+    default = PidStimulationConfig()
+    return {str(node.parameters.get('joint', default.joint)):
+            float(node.parameters.get('target', default.target_rad))
+            for node in nodes if node.module == CONTROLLER_MODULE}
 
 
 def export_paths(out: Path, topics: Sequence[str]) -> dict:

@@ -1,0 +1,61 @@
+"""The figure-5 plot: stimulation shading per group of muscles, a controller's target line."""
+
+import numpy as np
+
+from fes_sim.plots import figure5, stimulated_groups
+from fes_sim.recording import McapWriter, Recording
+from fes_sim.recording.analysis import controller_targets
+from fes_sim.recording.provenance import nodes_json, RUN_FORMAT, RUN_METADATA
+from fes_sim.ros_params import NodeSpec
+
+ON_A = np.array([0.0, 100.0, 100.0, 0.0, 0.0, 0.0])
+ON_B = np.array([0.0, 0.0, 0.0, 100.0, 100.0, 0.0])
+
+
+def test_muscles_stimulated_together_share_one_group():
+    groups = stimulated_groups({'right_q': ON_A, 'right_h': ON_B, 'left_q': ON_A,
+                                'left_h': ON_B, 'idle': np.zeros(6)})
+    assert [names for names, _ in groups] == [('right_q', 'left_q'), ('right_h', 'left_h')]
+    assert groups[0][1].tolist() == [False, True, True, False, False, False]
+
+
+def _figure(path, targets=None):
+    t = np.linspace(0.0, 0.5, 6)
+    signals = {'k_c': np.ones(6), 'f_c': np.ones(6), 'eps_c': np.zeros(6)}
+    return figure5(path, t, {'right_knee': 0.1 * t}, {'right_knee': 0.0 * t}, t,
+                   {'right_q': signals, 'right_h': signals},
+                   stimulation={'right_q': ON_A, 'right_h': ON_B}, targets=targets)
+
+
+def test_the_legend_has_one_entry_per_group_and_the_target(tmp_path):
+    _figure(tmp_path / 'fig.svg', targets={'right_knee': 0.3})
+    svg = (tmp_path / 'fig.svg').read_text()
+    # matplotlib's SVG keeps each text as a comment beside its glyphs.
+    assert '<!-- right_q stimulated -->' in svg and '<!-- right_h stimulated -->' in svg
+    assert '<!-- right_knee target -->' in svg
+    _figure(tmp_path / 'plain.svg')
+    assert 'target -->' not in (tmp_path / 'plain.svg').read_text()
+
+
+def _recording(path, nodes):
+    with McapWriter(path) as writer:
+        writer.add_topic('/clock', 'rosgraph_msgs/msg/Clock')
+        writer.write('/clock', b'\x00\x01\x00\x00' + bytes(8), 0)
+        if nodes is not None:
+            writer.add_metadata(RUN_METADATA, {'format': RUN_FORMAT, 'nodes': nodes_json(nodes)})
+
+
+def test_controller_targets_come_from_the_recorded_node_parameters(tmp_path):
+    nodes = [NodeSpec('body', 'fes_sim.nodes.body', 'body', {}),
+             NodeSpec('pid_controller', 'fes_sim.nodes.controller', 'pid_controller',
+                      {'target': 0.4})]
+    _recording(tmp_path / 'set.mcap', nodes)
+    with Recording.open(tmp_path / 'set.mcap') as rec:
+        assert controller_targets(rec) == {'right_knee': 0.4}
+    _recording(tmp_path / 'default.mcap', nodes[:1] + [
+        NodeSpec('c', 'fes_sim.nodes.controller', 'pid_controller', {'joint': 'left_knee'})])
+    with Recording.open(tmp_path / 'default.mcap') as rec:
+        assert controller_targets(rec) == {'left_knee': 0.3}
+    _recording(tmp_path / 'none.mcap', None)
+    with Recording.open(tmp_path / 'none.mcap') as rec:
+        assert controller_targets(rec) == {}
