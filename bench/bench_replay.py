@@ -30,7 +30,7 @@ import time
 import tracemalloc
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
-# Loopback-only DDS unless the caller chose otherwise (REFERENCE.md section 6).
+# Loopback-only DDS unless the caller chose otherwise (fes_sim.dds).
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 os.environ.setdefault('FASTRTPS_DEFAULT_PROFILES_FILE',
                       str(REPO_ROOT / 'config' / 'fastdds_localhost.xml'))

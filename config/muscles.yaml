@@ -11,7 +11,7 @@
 # rest_length_m: L0 = 49.2 cm for both muscles [seed Table 1].
 #
 # Knee moment arms: quadriceps about 4-5 cm, hamstrings about 3-4 cm
-# [REFERENCE.md section 4, unconfirmed]; we take the middle of each range.
+# [unconfirmed: no primary source found]; we take the middle of each range.
 # In vivo effective quadriceps moment arms of 31.5-47.1 mm (males, 50 to 10 deg
 # flexion; PMC4662057) and hamstring knee moment arms of 20-55 mm per head are
 # consistent with these [secondary sources, unconfirmed].

@@ -1,6 +1,6 @@
 # Pendulum (Wartenberg) test: seated, thigh horizontal, the right shank released
 # from the horizontal (knee straight) and left to swing; no stimulation.
-# Target (REFERENCE.md section 5): about 8 oscillations in 8.55 s, first
+# Target (a published trace, docs/validation.md): about 8 oscillations in 8.55 s, first
 # periods 1.10, 1.10, 1.09 s.
 name: pendulum
 description: >-

@@ -1,7 +1,7 @@
 """DDS defaults of every fes_sim process: loopback only, unless the user chose otherwise.
 
 DDS discovery multicasts on every network interface by default. fes_sim's
-default is this host only (REFERENCE.md section 6): before a process starts
+default is this host only: before a process starts
 ROS, :func:`apply_localhost_defaults` sets
 
 - ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` (rcl: discover only this host), and

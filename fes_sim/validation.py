@@ -1,4 +1,4 @@
-"""The model against the published validation targets (REFERENCE.md section 5).
+"""The model against published validation targets (sources in docs/validation.md).
 
 ``fes-sim validate`` prints the table that docs/validation.md quotes:
 

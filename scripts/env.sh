@@ -27,7 +27,8 @@ esac
 export AMENT_PREFIX_PATH="$VIRTUAL_ENV"
 export RMW_IMPLEMENTATION=rmw_fastrtps_cpp
 
-# Loopback-only DDS unless the caller chose otherwise (REFERENCE.md section 6).
+# Loopback-only DDS unless the caller chose otherwise: the machines this runs on
+# must send nothing off the loopback interface.
 export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
 export FASTRTPS_DEFAULT_PROFILES_FILE="${FASTRTPS_DEFAULT_PROFILES_FILE:-$_fes_sim_root/config/fastdds_localhost.xml}"
 export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-42}"

@@ -10,8 +10,8 @@ the subject mass M. Sources, per constant:
 - [H36] HuMAnS Human 36 (INRIA; SetModelSize in Human36.c, DynamicData.maple),
   read in its transcription sbarthelemy/arboris-python
   ``arboris/robots/human36.py``. Every value below was read there.
-- [ref] marks values that the project's REFERENCE.md (section 3) confirms
-  against that transcription and de Leva: shank, foot and thigh. The other
+- [ref] marks values checked against both that transcription and de Leva's
+  Table 4: shank, foot and thigh. The other
   [deLeva] attributions (arm, forearm, hand, head, trunk split) match the
   transcription and our reading of de Leva's table but were not re-checked
   against the paper itself.

@@ -11,8 +11,8 @@ turns that way:
     tau_j = sum_m r_mj(theta_j) F_m                                        (N m)
 
 so eps = 0 at the reference angles. With a constant moment arm d this is the
-pattern L = L_ref + d (theta_ref - theta) of Benoussaad 2013 (REFERENCE.md
-section 4, confirmed pattern). r_j may be a polynomial in theta (rad):
+pattern L = L_ref + d (theta_ref - theta) of Benoussaad et al. 2013 (their
+ankle models, d = 3.7 cm). r_j may be a polynomial in theta (rad):
 r(theta) = c0 + c1 theta + c2 theta^2 + ...
 
 So a quadriceps (r_knee < 0: it extends the knee) lengthens with knee flexion,

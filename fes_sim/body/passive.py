@@ -13,12 +13,12 @@ from typing import Any, Mapping
 from numba import njit
 
 # Default joint viscosity (N m s/rad) [calibrated]: linear damping b = 2 I delta / T
-# that reproduces the amplitude decay of the pendulum trace in REFERENCE.md
-# section 5 (flexion peaks 0.94, 0.60, 0.38, 0.26 rad: mean logarithmic decrement
+# that reproduces the amplitude decay of a published Wartenberg pendulum trace
+# (docs/validation.md; flexion peaks 0.94, 0.60, 0.38, 0.26 rad: mean logarithmic decrement
 # per period delta = ln(0.94 / 0.26) / 3 = 0.428) with the default subject's
 # shank+foot about the knee (I = 0.370 kg m^2, small-amplitude period T = 1.18 s,
 # fes_sim.body.dynamics.knee_pendulum): b = 2 * 0.370 * 0.428 / 1.18 = 0.27.
-# It lies inside the 0.1-0.8 N m s/rad range of REFERENCE.md section 4 [unconfirmed].
+# It lies inside the 0.1-0.8 N m s/rad range usually quoted for the knee [unconfirmed].
 DEFAULT_DAMPING_N_M_S_PER_RAD = 0.27
 
 # Riener & Edrich 1999 exponent of the last (extension-limiting) term, per degree
@@ -37,8 +37,7 @@ def andersen_knee_ligament_moment(knee_flexion_rad: float) -> float:
 
     M = 6.09 exp(-33.94 (q + 0.13)) - 11.03 exp(-11.33 (2.40 - q)), q = knee
     flexion (rad) [Andersen 1999 thesis table G.2 / eq. 4.4, as coded in
-    antoinefalisse/3dpredictsim PassiveMomentsData.m; REFERENCE.md section 4,
-    confirmed]. It resists hyperextension (q < 0) and deep flexion (q > 2.4).
+    antoinefalisse/3dpredictsim PassiveMomentsData.m, confirmed there]. It resists hyperextension (q < 0) and deep flexion (q > 2.4).
     """
     q = knee_flexion_rad
     return 6.09 * math.exp(-33.94 * (q + 0.13)) - 11.03 * math.exp(-11.33 * (2.40 - q))

@@ -1,7 +1,7 @@
 """Calibration of the constants the seed does not publish, and the isometric protocols.
 
 The seed gives no values for U_p, U_m, the contraction time t_c, or eq. 6's
-constants. We fit them to the targets of REFERENCE.md section 5 and section 1:
+constants. We fit them to published targets (sources beside each; docs/calibration.md):
 
 Command (per variant, isometric quadriceps at eps = 0, full recruitment):
   * twitch / tetanus force ratio 0.15 (range 0.1-0.2 [unconfirmed]): peak of a

@@ -1,7 +1,7 @@
 """Parameters of the DEMAR muscle model, with units and sources.
 
-Sources: [seed] Eckert et al. 2009, Table 1 and eq. 1-6; [ref] the project's
-REFERENCE.md notes; [calibrated] fitted by us with
+Sources: [seed] Eckert et al. 2009, Table 1 and eq. 1-6; [ref] the published
+source named beside the value; [calibrated] fitted by us with
 :mod:`fes_sim.muscle.calibration` to the target named beside the value (the
 fit and the figures reached are in docs/calibration.md).
 """

@@ -211,7 +211,7 @@ class QosProfile:
         }
 
 
-# QoS of /clock (REFERENCE.md section 7): best effort, depth 1.
+# QoS of /clock, as nodes with use_sim_time subscribe to it: best effort, depth 1.
 CLOCK_QOS = QosProfile(reliability='best_effort', depth=1)
 
 

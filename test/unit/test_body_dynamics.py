@@ -51,7 +51,7 @@ def test_pendulum_matches_anthropometry_and_pinocchio():
     assert from_model.gravity_moment_n_m == pytest.approx(from_table.gravity_moment_n_m,
                                                           rel=1e-12)
     assert from_model.equilibrium_rad == pytest.approx(from_table.equilibrium_rad, abs=1e-12)
-    # REFERENCE.md section 3: 1.18 s for shank + foot of a 1.741 m subject.
+    # de Leva 1996 segment data: 1.18 s for shank + foot of a 1.741 m subject.
     assert from_table.small_amplitude_period_s() == pytest.approx(1.18, abs=0.01)
 
 
@@ -86,7 +86,7 @@ def test_passive_moments_bring_the_shank_to_rest_hanging():
     # knee equilibrium up to the tiny Andersen moment there.
     assert abs(qs[-1, 0] - math.pi / 2) < 0.1
     assert qs[-1, 0] == pytest.approx(pend.equilibrium_rad, abs=2e-3)
-    # The first flexion peaks decay (REFERENCE.md section 5 trace: 0.94, 0.60, 0.38 rad).
+    # The first flexion peaks decay (published trace, docs/validation.md: 0.94, 0.60, 0.38 rad).
     crossings = np.nonzero((vs[1:-1, 0] > 0) & (vs[2:, 0] <= 0))[0] + 1
     peaks = qs[crossings, 0] - pend.equilibrium_rad
     assert np.all(np.diff(peaks[:4]) < 0)
