@@ -1,31 +1,22 @@
-"""The ``fes-sim`` command: one entry point for the project's tools.
+"""fes-sim: simulate, co-simulate over ROS 2, record and analyse FES-driven motion.
 
-    fes-sim demo [--output DIR]     the swing-up co-simulated and recorded, its figure (seed
-                                    fig. 5), the isometric muscle figure
-    fes-sim simulate SCENARIO.yaml [--plot FIG.png] [--duration S]
-                                    run a scenario in process (no ROS) and plot it
-    fes-sim urdf [-o FILE] [--height M] [--mass KG]
-                                    write the Human 36 URDF (RViz, Foxglove, robot_description)
-    fes-sim calibrate               refit the model constants the seed does not publish
-    fes-sim validate                the model against published targets (docs/validation.md)
-    fes-sim run SCENARIO.yaml [--output RUN.mcap | --bag-dir DIR] [--compression zstd|lz4|none]
-                [--duration S] [--realtime-factor R] [--single-process]
-                                    ROS 2 co-simulation, every node its own process
-    fes-sim run --from RUN.mcap [--output NEW.mcap]   run a recorded run again, same parameters
-    fes-sim params SCENARIO.yaml -o PARAMS.yaml   ROS parameter file to start nodes by hand
-    fes-sim info RUN.mcap           topics, types, counts, duration, scenario of a recording
-    fes-sim plot RUN.mcap [-o FIG.png|FIG.svg]   the seed's figure 5 from a recording
-    fes-sim export RUN.mcap -o OUT.csv|OUT.parquet   one tidy table per topic
-    fes-sim play RUN.mcap [--rate R] [--topics T ...] [--loop]
-                                    publish a recording again, with /clock
+One argparse tree holds every subcommand (``fes-sim --help`` lists them).
+The recording tools (info, plot, export, play) keep parsers of their own in
+fes_sim.recording.analysis and fes_sim.replay, which also parse their
+arguments here; they are registered in the tree so that they are listed.
 
-Exit codes: 0 success, 1 failure of the run, 2 bad usage or bad input.
+Exit codes: the table in README.md ("Exit codes"), checked by
+test/system/test_exit_codes.py.
 """
 
 import argparse
+import math
 import os
 from pathlib import Path
 import sys
+from typing import Any
+
+from fes_sim.recording import analysis
 
 
 def _progress(t: float, wall: float) -> None:
@@ -57,9 +48,11 @@ def _demo(args: argparse.Namespace) -> int:
     from fes_sim.paths import config_dir
     from fes_sim.recording import Recording
     from fes_sim.recording.analysis import _write_atomically, format_info, plot_recording
+    from fes_sim.paths import check_writable
     out = Path(args.output)
     if out.exists() and not out.is_dir():
-        raise ValueError(f'--output: {out} is not a directory')
+        raise ValueError(f'--output {out}: is not a directory')
+    check_writable(out, '--output', directory=True)
     out.mkdir(parents=True, exist_ok=True)
     path = config_dir() / 'swing_up.yaml'
     recording = out / 'swing_up.mcap'
@@ -88,10 +81,22 @@ def _demo(args: argparse.Namespace) -> int:
     return 0 if difference <= 1e-12 else 1
 
 
+def _positive(option: str, value: float) -> float:
+    """``value`` of ``option`` if finite and > 0, else ValueError naming the option."""
+    if not math.isfinite(value) or value <= 0.0:
+        raise ValueError(f'{option}: must be positive and finite, got {value:g}')
+    return value
+
+
 def _urdf(args: argparse.Namespace) -> int:
     from fes_sim.body.anthropometry import Anthropometry
     from fes_sim.body.urdf import human36_urdf
-    text = human36_urdf(Anthropometry.from_subject(args.height, args.mass))
+    from fes_sim.paths import check_writable
+    height = _positive('--height', args.height)
+    mass = _positive('--mass', args.mass)
+    if args.output not in (None, '-'):
+        check_writable(args.output, '--output')
+    text = human36_urdf(Anthropometry.from_subject(height, mass))
     if args.output in (None, '-'):
         sys.stdout.write(text)
         return 0
@@ -157,9 +162,9 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _run_from(args: argparse.Namespace) -> int:
-    from fes_sim.lockstep import STALL_TIMEOUT_S
     """``fes-sim run --from RUN.mcap``: the recorded run again; only what changes no data."""
     from fes_sim import launcher
+    from fes_sim.lockstep import STALL_TIMEOUT_S
     if args.scenario:
         raise ValueError(f'--from {args.from_recording}: re-runs the recorded scenario; do not '
                          f'also give {args.scenario}')
@@ -183,6 +188,8 @@ def _params(args: argparse.Namespace) -> int:
     from fes_sim import launcher
     from fes_sim.ros_params import write_parameter_file
     from fes_sim.scenario import load
+    from fes_sim.paths import check_writable
+    check_writable(args.output, '--output')
     path = Path(args.scenario).resolve()
     options = _run_options(args)
     # --output here is the parameter file; the recorder's file is --recording.
@@ -215,30 +222,65 @@ def _add_run_arguments(parser: argparse.ArgumentParser, scenario_required: bool 
                         help='set a node parameter (VALUE in YAML), e.g. controller.target=0.4')
 
 
+# Subcommand -> (one-line help in ``fes-sim --help``, description in its own --help).
+COMMANDS = {
+    'demo': ('the swing-up co-simulated, recorded, plotted and checked; the muscle figure',
+             'Run the swing-up as a ROS 2 co-simulation (every node its own process), '
+             'record it, draw its figure and the isometric muscle figure, and check it '
+             'against the in-process engine.'),
+    'simulate': ('run a scenario in process (no ROS), optionally plot it',
+                 'Run a scenario file with the in-process engine (no ROS) and print its '
+                 'real-time factor; --plot draws figure 5 of the paper.'),
+    'run': ('run a scenario as a ROS 2 co-simulation, optionally recorded',
+            'Run a scenario as a ROS 2 co-simulation: every node its own process (or one '
+            'process with --single-process), in lockstep in simulated time, recorded to '
+            'MCAP with --output or --bag-dir.'),
+    'params': ('write the ROS parameter file of a run, to start its nodes by hand',
+               'Write the ROS 2 parameter file of a run and print the command that starts '
+               'each node with it.'),
+    'info': ('describe a recording: topics, counts, duration, scenario',
+             analysis.INFO_DESCRIPTION),
+    'plot': ("draw the paper's figure 5 from a recording", analysis.PLOT_DESCRIPTION),
+    'export': ('export a recording as tidy CSV or Parquet tables',
+               analysis.EXPORT_DESCRIPTION),
+    'play': ('publish a recording again, with /clock',
+             'Publish a recording again, with /clock (fes-sim play --help for its options).'),
+    'urdf': ('write the Human 36 URDF of a subject',
+             'Write the Human 36 URDF (for RViz, Foxglove or robot_description) of a '
+             'subject of the given height and mass.'),
+    'calibrate': ('refit the muscle constants the paper does not publish',
+                  'Refit the calibrated muscle constants (docs/calibration.md).'),
+    'validate': ('compare the model with published targets',
+                 'Compare the model with published validation targets '
+                 '(docs/validation.md): each figure, its target and whether it is within.'),
+}
+
+# Commands whose own main(argv) parses their arguments (see the module docstring).
+ANALYSIS_COMMANDS = ('info', 'plot', 'export', 'play')
+
+
+def _add_command(sub: Any, name: str) -> argparse.ArgumentParser:
+    summary, description = COMMANDS[name]
+    return sub.add_parser(name, help=summary, description=description)
+
+
 def build_parser() -> argparse.ArgumentParser:
+    """The ``fes-sim`` argument parser: every subcommand (:data:`COMMANDS`)."""
     parser = argparse.ArgumentParser(
-        prog='fes-sim', description=__doc__.splitlines()[0],
-        epilog='recordings: fes-sim info|plot|export|play RUN.mcap ... (each has its own '
-        '--help)')
-    sub = parser.add_subparsers(dest='command', required=True)
-    demo = sub.add_parser('demo', help='the swing-up co-simulated, recorded and plotted; muscle figure')
+        prog='fes-sim', description='Simulate, co-simulate over ROS 2, record and analyse '
+        'human motion under Functional Electrical Stimulation.',
+        epilog='fes-sim COMMAND --help describes each command. Exit codes: 0 success, '
+        '1 the run failed, 2 bad input or usage, 130 Ctrl-C, 143 SIGTERM (README.md).')
+    sub = parser.add_subparsers(dest='command', required=True, metavar='COMMAND')
+    demo = _add_command(sub, 'demo')
     demo.add_argument('--output', '-o', default='out', help='output directory (default: out)')
     demo.set_defaults(func=_demo)
-    simulate = sub.add_parser('simulate', help='run a scenario in process (no ROS)')
+    simulate = _add_command(sub, 'simulate')
     simulate.add_argument('scenario', help='scenario YAML file, e.g. config/swing_up.yaml')
-    simulate.add_argument('--plot', '-p', help='write the seed figure 5 to this PNG/SVG')
+    simulate.add_argument('--plot', '-p', help="write the paper's figure 5 to this PNG/SVG")
     simulate.add_argument('--duration', type=float, help='simulated seconds (default: file)')
     simulate.set_defaults(func=_simulate)
-    urdf = sub.add_parser('urdf', help='write the Human 36 URDF')
-    urdf.add_argument('--output', '-o', help='file to write (default: standard output)')
-    urdf.add_argument('--height', type=float, default=1.741, help='subject height (m)')
-    urdf.add_argument('--mass', type=float, default=73.0, help='subject mass (kg)')
-    urdf.set_defaults(func=_urdf)
-    calibrate = sub.add_parser('calibrate', help='refit calibrated muscle constants')
-    calibrate.set_defaults(func=_calibrate)
-    validate = sub.add_parser('validate', help='the model against published targets')
-    validate.set_defaults(func=_validate)
-    run = sub.add_parser('run', help='run a scenario as a ROS 2 co-simulation')
+    run = _add_command(sub, 'run')
     _add_run_arguments(run, scenario_required=False)
     run.add_argument('--from', dest='from_recording', default=None, metavar='RUN.mcap',
                      help='run again the run recorded in this file: its scenario and every '
@@ -260,25 +302,38 @@ def build_parser() -> argparse.ArgumentParser:
                      help='write the coordinator\'s summary (steps, wall time) here')
     run.add_argument('--quiet', '-q', action='store_true', help='no progress line')
     run.set_defaults(func=_run)
-    params = sub.add_parser('params', help='write the ROS parameter file of a run')
+    params = _add_command(sub, 'params')
     _add_run_arguments(params)
     params.add_argument('--output', '-o', required=True, metavar='PARAMS.yaml',
                         help='parameter file to write')
     params.add_argument('--recording', default=None, metavar='RUN.mcap',
                         help='include a recorder node writing this file')
     params.set_defaults(func=_params)
+    analysis.info_arguments(_add_command(sub, 'info'))
+    analysis.plot_arguments(_add_command(sub, 'plot'))
+    analysis.export_arguments(_add_command(sub, 'export'))
+    # play's options are fes_sim.replay's; here it is listed (its --help is its own).
+    _add_command(sub, 'play').add_argument('arguments', nargs=argparse.REMAINDER,
+                                           help='RUN.mcap and play\'s options')
+    urdf = _add_command(sub, 'urdf')
+    urdf.add_argument('--output', '-o', help='file to write (default: standard output)')
+    urdf.add_argument('--height', type=float, default=1.741, help='subject height (m)')
+    urdf.add_argument('--mass', type=float, default=73.0, help='subject mass (kg)')
+    urdf.set_defaults(func=_urdf)
+    calibrate = _add_command(sub, 'calibrate')
+    calibrate.set_defaults(func=_calibrate)
+    validate = _add_command(sub, 'validate')
+    validate.add_argument('--strict', action='store_true',
+                          help='exit 1 if a figure is outside its target band')
+    validate.set_defaults(func=_validate)
     return parser
 
 
 def _analysis_tools() -> dict:
     """Recording tools with parsers of their own (fes_sim.recording.analysis, fes_sim.replay)."""
     from fes_sim import replay
-    from fes_sim.recording import analysis
     return {'info': analysis.main_info, 'plot': analysis.main_plot,
             'export': analysis.main_export, 'play': replay.main_play}
-
-
-ANALYSIS_COMMANDS = ('info', 'plot', 'export', 'play')
 
 
 def main(argv: 'list[str] | None' = None) -> int:

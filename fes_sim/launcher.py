@@ -20,9 +20,10 @@ import tempfile
 import time
 from typing import Any, Mapping, Optional, Sequence
 
-from fes_sim.ros_params import (COORDINATOR, layout, NodeSpec, RECORDER,
+from fes_sim.ros_params import (check_overrides, COORDINATOR, layout, NodeSpec, RECORDER,
                                 write_parameter_file)
 from fes_sim.lockstep import STALL_TIMEOUT_S
+from fes_sim.paths import check_writable
 from fes_sim.scenario import load, Scenario
 
 # Children still running this long after the end (or a stop request) are killed (s).
@@ -69,10 +70,7 @@ def build_specs(scenario: Scenario, *, output: Optional[str] = None,
                    duration_s=duration_s or 0.0, timeout_s=timeout_s, progress=progress,
                    summary_file=summary_file,
                    recorder_options={'compression': compression, 'bag_metadata': bag_dir})
-    names = {s.name for s in specs}
-    for node, values in (overrides or {}).items():
-        if node not in names:
-            raise ValueError(f'--set: no node {node!r} in this run; nodes: {sorted(names)}')
+    check_overrides(specs, overrides or {})
     return with_run_nodes([NodeSpec(s.name, s.module, s.executable,
                                     {**s.parameters, **dict((overrides or {}).get(s.name, {}))})
                            for s in specs])
@@ -301,24 +299,21 @@ def _recording_target(output: Optional[str], bag_dir: 'str | Path | None',
                              'DIR/<name>_0.mcap)')
         directory = Path(bag_dir).resolve()
         if directory.exists() and (not directory.is_dir() or any(directory.iterdir())):
-            raise ValueError(f'--bag-dir: {directory} exists and is not an empty directory')
+            raise ValueError(f'--bag-dir {bag_dir}: exists and is not an empty directory')
         if not directory.parent.is_dir():
-            raise ValueError(f'--bag-dir: directory {directory.parent} does not exist')
+            raise ValueError(f'--bag-dir {bag_dir}: directory {directory.parent} does not exist')
+        check_writable(bag_dir, '--bag-dir', directory=True)
         directory.mkdir(exist_ok=True)
         return str(directory / f'{directory.name}_0.mcap'), True
     if not output:
         return None, False
+    if Path(output).suffix != '.mcap':
+        raise ValueError(f'--output {output}: a recording is an MCAP file, name it *.mcap '
+                         f'(or record a bag directory with --bag-dir)')
     target = Path(output).resolve()
-    if target.parent.exists() and not target.parent.is_dir():
-        raise ValueError(f'--output: {target.parent} is not a directory')
-    if not target.parent.is_dir():
-        raise ValueError(f'--output: directory {target.parent} does not exist')
-    if target.is_dir():
-        raise ValueError(f'--output: {target} is a directory (give a file name, or --bag-dir)')
+    check_writable(output, '--output')
     if target.exists() and not overwrite:
-        raise ValueError(f'--output: {target} already exists (--overwrite replaces it)')
-    if not os.access(target.parent, os.W_OK):
-        raise ValueError(f'--output: directory {target.parent} is not writable')
+        raise ValueError(f'--output {output}: already exists (--overwrite replaces it)')
     return str(target), False
 
 

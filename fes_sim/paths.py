@@ -1,6 +1,8 @@
 """Where the project's shipped files are, in a source checkout or an installed package."""
 
+import os
 from pathlib import Path
+import tempfile
 
 
 def config_dir() -> Path:
@@ -17,3 +19,32 @@ def config_dir() -> Path:
         return Path(get_package_share_directory('fes_sim')) / 'config'
     except (ImportError, LookupError, ValueError):
         return source
+
+
+def check_writable(path: 'str | Path', option: str, directory: bool = False) -> Path:
+    """Refuse an output that cannot be written, before anything runs; return it.
+
+    path: the file as the user gave it, whose directory must exist and take a
+    new file, which is tried; with ``directory``, a directory to write in (made
+    if missing, so its nearest existing ancestor must take it). ValueError
+    names ``option`` and ``path``.
+    """
+    path = Path(path)
+    target = path if directory else path.parent
+    # A directory to be made (with its parents): the nearest one that exists takes it.
+    while directory and not target.exists() and target != target.parent:
+        target = target.parent
+    where = str(target) or '.'
+    if not target.is_dir():
+        problem = 'does not exist' if not target.exists() else 'is not a directory'
+        raise ValueError(f'{option} {path}: directory {where} {problem}')
+    if not directory and path.is_dir():
+        raise ValueError(f'{option} {path}: is a directory; give a file name')
+    try:
+        handle, probe = tempfile.mkstemp(dir=target, prefix='.fes-sim-probe-')
+    except OSError as err:
+        raise ValueError(f'{option} {path}: cannot write in {where}: '
+                         f'{err.strerror or err}') from None
+    os.close(handle)
+    os.unlink(probe)
+    return path

@@ -94,8 +94,18 @@ def read_yaml(path: 'str | Path', what: str = 'scenario') -> Any:
     try:
         text = Path(path).read_text(encoding='utf-8')
     except OSError as err:
-        raise ValueError(f'{what}: cannot read {path}: {err.strerror}') from None
+        raise ValueError(f'{what}: cannot read {path}: {err.strerror}'
+                         f'{_similar_file(Path(path))}') from None
     return parse_yaml(text, f'{what} {path}')
+
+
+def _similar_file(path: Path) -> str:
+    """'; did you mean DIR/NAME?' for a missing file with a close name in its directory."""
+    if path.exists() or not path.parent.is_dir():
+        return ''
+    names = sorted(p.name for p in path.parent.iterdir() if p.is_file())
+    close = difflib.get_close_matches(path.name, names, n=1, cutoff=0.6)
+    return f'; did you mean {path.parent / close[0]}?' if close else ''
 
 
 def parse_yaml(text: str, what: str = 'scenario') -> Any:

@@ -99,7 +99,7 @@ class MuscleSet:
             bad = ~(np.isfinite(arr) & (arr >= 0.0) & (arr <= limits))
             if bad.any():
                 j = int(np.flatnonzero(bad)[0])
-                raise ValueError(f'stimulation: {field} of {channels[j]} = {arr[j]!r} '
+                raise ValueError(f'stimulation: {field} of {channels[j]} = {float(arr[j])!r} '
                                  f'{_UNITS[field]} outside [0, {limits[j]:g}]')
         self.pulse_width[rows] = arrays['pulse_width']
         self.intensity[rows] = arrays['intensity']
@@ -131,15 +131,15 @@ class MuscleSet:
                deps: np.ndarray) -> None:
         row, field = kernel.decode_error(code)
         if field == 'time':
-            raise ValueError(f'muscle step: t0 = {t0!r} s and dt = {dt!r} s must be finite, '
-                             'dt > 0')
+            raise ValueError(f'muscle step: t0 = {float(t0)!r} s and dt = {float(dt)!r} s '
+                             'must be finite, dt > 0')
         name = self.names[row]
         if field == 'state':
             raise ValueError(f'muscle step: state of {name} became non-finite; inputs were '
-                             f'eps = {eps[row]!r}, deps = {deps[row]!r} 1/s')
+                             f'eps = {float(eps[row])!r}, deps = {float(deps[row])!r} 1/s')
         value = {'pulse_width': self.pulse_width, 'intensity': self.intensity,
                  'frequency': self.frequency, 'eps': eps, 'deps': deps}[field][row]
-        raise ValueError(f'muscle step: {field} of {name} = {value!r} {_UNITS[field]} '
+        raise ValueError(f'muscle step: {field} of {name} = {float(value)!r} {_UNITS[field]} '
                          'is not admissible')
 
     # Views of the state and outputs (shape (n,)), valid after each step.

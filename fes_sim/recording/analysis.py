@@ -2,10 +2,12 @@
 
 Each ``main_*`` takes an argv list (without the command name) and returns an
 exit code: 0 success, 2 bad usage or bad input (not an MCAP file, a missing
-topic, an unknown output format), 1 any other failure (an output that cannot
-be written, a missing optional package). Errors are one line on stderr, never
-a traceback. Outputs are written under a temporary name in the target
-directory and renamed, so no half-written file is ever left behind.
+topic, an unknown output format, an output that cannot be written, refused
+before the recording is read; a cut recording, reported with a warning after
+its complete chunks were used), 1 any other failure (a missing optional
+package). Errors are one line on stderr, never a traceback. Outputs are
+written under a temporary name in the target directory and renamed, so no
+half-written file is ever left behind.
 
 Export layout: one tidy table per topic (time columns, then one column per
 signal, e.g. ``position.right_knee``; Stimulation as one row per message and
@@ -20,6 +22,7 @@ from pathlib import Path
 import sys
 from typing import Callable, Optional, Sequence
 
+from fes_sim.paths import check_writable
 from fes_sim.recording import cdr
 from fes_sim.recording.reader import Recording, require_pandas, STIMULATION, table_columns
 from fes_sim.recording.writer import SCENARIO_METADATA
@@ -93,8 +96,12 @@ def _write_atomically(target: Path, write: Callable[[Path], object]) -> object:
         raise OSError(f'{target.parent}: no such directory')
     tmp = _temporary(target)
     try:
-        result = write(tmp)
-        os.replace(tmp, target)
+        try:
+            result = write(tmp)
+            os.replace(tmp, target)
+        except OSError as err:
+            # Name the file asked for, not the temporary one.
+            raise OSError(f'cannot write {target}: {err.strerror or err}') from None
         return result
     finally:
         if tmp.exists():
@@ -194,6 +201,15 @@ def export_recording(rec: Recording, out: Path, topics: Optional[Sequence[str]] 
     return paths
 
 
+def _warn_if_cut(prog: str, rec: Recording) -> int:
+    """Exit code for a recording whose data were used: 2, with a warning, if it is cut."""
+    if rec.complete:
+        return 0
+    print(f'{prog}: warning: {rec.path} is not finalised (writer killed?): only its complete '
+          'chunks were read', file=sys.stderr)
+    return 2
+
+
 def _run(prog: str, parser: argparse.ArgumentParser, argv: Optional[Sequence[str]],
          action: Callable[[argparse.Namespace], int]) -> int:
     try:
@@ -219,65 +235,88 @@ def _run(prog: str, parser: argparse.ArgumentParser, argv: Optional[Sequence[str
         return 130
 
 
+INFO_DESCRIPTION = 'Describe a recording: topics, types, counts, duration, scenario.'
+PLOT_DESCRIPTION = ("Draw the paper's figure 5 (knee angle, knee torques, k_c, F_c, eps_c "
+                    'against time) from a recording.')
+EXPORT_DESCRIPTION = ('Export tidy tables (time + one column per signal) of a recording. '
+                      'One topic: OUT itself; several: OUT.<topic>.<ext>.')
+
+
+def info_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    """Add ``fes-sim info``'s arguments to ``parser``; return it."""
+    parser.add_argument('recording', type=Path, help='the .mcap file')
+    return parser
+
+
+def plot_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    """Add ``fes-sim plot``'s arguments to ``parser``; return it."""
+    parser.add_argument('recording', type=Path, help='the .mcap file')
+    parser.add_argument('-o', '--output', type=Path,
+                        help='figure file, .png, .svg or .pdf (default: RUN.png beside RUN)')
+    parser.add_argument('--joint-topic', help='JointState topic (default: the only one)')
+    parser.add_argument('--muscle-topic', help='MuscleStates topic (default: the only one)')
+    return parser
+
+
+def export_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    """Add ``fes-sim export``'s arguments to ``parser``; return it."""
+    parser.add_argument('recording', type=Path, help='the .mcap file')
+    parser.add_argument('-o', '--output', type=Path, required=True,
+                        help='OUT.csv or OUT.parquet')
+    parser.add_argument('--topic', action='append', dest='topics',
+                        help='topic to export (repeat; default: every decodable topic)')
+    return parser
+
+
 def main_info(argv: Optional[Sequence[str]] = None) -> int:
     """``fes-sim info RUN.mcap``: topics, types, counts, duration, scenario."""
     prog = 'fes-sim info'
-    parser = argparse.ArgumentParser(prog=prog, description='Describe a recording.')
-    parser.add_argument('recording', type=Path, help='the .mcap file')
+    parser = info_arguments(argparse.ArgumentParser(prog=prog, description=INFO_DESCRIPTION))
 
     def action(args: argparse.Namespace) -> int:
         with Recording.open(args.recording) as rec:
-            print(format_info(rec))
-        return 0
+            print(format_info(rec), flush=True)
+            return _warn_if_cut(prog, rec)
     return _run(prog, parser, argv, action)
 
 
 def main_plot(argv: Optional[Sequence[str]] = None) -> int:
     """``fes-sim plot RUN.mcap [-o FIG.png|.svg|.pdf]``: the seed's figure 5."""
     prog = 'fes-sim plot'
-    parser = argparse.ArgumentParser(
-        prog=prog, description="Draw the seed's figure 5 (knee angle, knee torques, k_c, "
-                               'F_c, eps_c against time) from a recording.')
-    parser.add_argument('recording', type=Path, help='the .mcap file')
-    parser.add_argument('-o', '--output', type=Path,
-                        help='figure file, .png, .svg or .pdf (default: RUN.png beside RUN)')
-    parser.add_argument('--joint-topic', help='JointState topic (default: the only one)')
-    parser.add_argument('--muscle-topic', help='MuscleStates topic (default: the only one)')
+    parser = plot_arguments(argparse.ArgumentParser(prog=prog, description=PLOT_DESCRIPTION))
 
     def action(args: argparse.Namespace) -> int:
         output = args.output or args.recording.with_suffix('.png')
+        check_writable(output, '-o')
         with Recording.open(args.recording) as rec:
             plot_recording(rec, output, args.joint_topic, args.muscle_topic)
-        print(f'wrote {output}')
-        return 0
+            print(f'wrote {output}', flush=True)
+            return _warn_if_cut(prog, rec)
     return _run(prog, parser, argv, action)
 
 
 def main_export(argv: Optional[Sequence[str]] = None) -> int:
     """``fes-sim export RUN.mcap -o OUT.csv|OUT.parquet [--topic T ...]``."""
     prog = 'fes-sim export'
-    parser = argparse.ArgumentParser(
-        prog=prog, description='Export tidy tables (time + one column per signal) of a '
-                               'recording. One topic: OUT itself; several: OUT.<topic>.<ext>.')
-    parser.add_argument('recording', type=Path, help='the .mcap file')
-    parser.add_argument('-o', '--output', type=Path, required=True,
-                        help='OUT.csv or OUT.parquet')
-    parser.add_argument('--topic', action='append', dest='topics',
-                        help='topic to export (repeat; default: every decodable topic)')
+    parser = export_arguments(argparse.ArgumentParser(prog=prog,
+                                                      description=EXPORT_DESCRIPTION))
 
     def action(args: argparse.Namespace) -> int:
+        check_writable(args.output, '-o')
         with Recording.open(args.recording) as rec:
             skipped = [f'{t.name} ({t.type})' for t in rec.topics.values()
                        if t.type not in cdr.MESSAGE_FIELDS]
             paths = export_recording(rec, args.output, args.topics)
             counts = {name: len(rec.decode([name])[name]) for name in paths}
-        for name, path in paths.items():
-            print(f'wrote {path} ({name}, {counts[name]} messages)')
-        if skipped and args.topics is None:
-            print(f'skipped (type not decoded): {", ".join(skipped)}')
-        return 0
+            for name, path in paths.items():
+                print(f'wrote {path} ({name}, {counts[name]} messages)')
+            if skipped and args.topics is None:
+                print(f'skipped (type not decoded): {", ".join(skipped)}')
+            sys.stdout.flush()
+            return _warn_if_cut(prog, rec)
     return _run(prog, parser, argv, action)
 
 
-__all__ = ['export_paths', 'export_recording', 'format_info', 'main_export', 'main_info',
-           'main_plot', 'plot_recording']
+__all__ = ['export_arguments', 'export_paths', 'export_recording', 'format_info',
+           'info_arguments', 'main_export', 'main_info', 'main_plot', 'plot_arguments',
+           'plot_recording']

@@ -236,7 +236,7 @@ def test_row_27_bad_duration_exits_2(capsys, value):
 def test_row_28_set_for_an_unknown_node_exits_2(capsys):
     code, err = fes_sim(capsys, 'run', SWING_UP, '--set', 'controler.target=0.4')
     assert code == 2
-    assert "--set: no node 'controler' in this run" in err
+    assert "--set controler.target: no node 'controler' in this run" in err
 
 
 # ------------------------------------------------------------- output paths
@@ -246,7 +246,7 @@ def test_row_29_run_output_exists_is_refused_and_left_alone(tmp_path, capsys):
     out.write_bytes(b'precious')
     code, err = fes_sim(capsys, 'run', SWING_UP, '--output', out)
     assert code == 2
-    assert f'--output: {out} already exists (--overwrite replaces it)' in err
+    assert f'--output {out}: already exists (--overwrite replaces it)' in err
     assert out.read_bytes() == b'precious'
 
 
@@ -263,14 +263,15 @@ def test_row_31_run_output_directory_unusable_exits_2(tmp_path, capsys, where):
     parent = tmp_path / ('missing' if where == 'missing-dir' else 'afile')
     code, err = fes_sim(capsys, 'run', SWING_UP, '--output', parent / 'run.mcap')
     assert code == 2
-    assert (f'--output: directory {parent} does not exist' if where == 'missing-dir' else
-            f'--output: {parent} is not a directory') in err
+    assert f'--output {parent / "run.mcap"}: directory {parent} ' + (
+        'does not exist' if where == 'missing-dir' else 'is not a directory') in err
 
 
 def test_row_32_run_output_is_a_directory_exits_2(tmp_path, capsys):
-    code, err = fes_sim(capsys, 'run', SWING_UP, '--output', tmp_path)
+    (tmp_path / 'runs.mcap').mkdir()
+    code, err = fes_sim(capsys, 'run', SWING_UP, '--output', tmp_path / 'runs.mcap')
     assert code == 2
-    assert f'--output: {tmp_path} is a directory' in err
+    assert f'--output {tmp_path / "runs.mcap"}: is a directory; give a file name' in err
 
 
 @pytest.fixture
@@ -289,11 +290,12 @@ def test_row_33_export_over_an_existing_file_replaces_it_whole(sample, tmp_path,
     assert_no_temporary_files(tmp_path)
 
 
-def test_row_34_export_to_an_unwritable_place_exits_1(sample, tmp_path, capsys):
+def test_row_34_export_to_an_unwritable_place_exits_2(sample, tmp_path, capsys):
     (tmp_path / 'afile').write_text('x')
-    code, err = fes_sim(capsys, 'export', sample, '-o', tmp_path / 'afile' / 'js.csv')
-    assert code == 1
-    assert 'afile: no such directory' in err
+    out = tmp_path / 'afile' / 'js.csv'
+    code, err = fes_sim(capsys, 'export', sample, '-o', out)
+    assert code == 2
+    assert f'-o {out}: directory {tmp_path / "afile"} is not a directory' in err
     assert (tmp_path / 'afile').read_text() == 'x'
 
 
@@ -306,18 +308,19 @@ def test_row_35_plot_over_an_existing_file_replaces_it_whole(sample, tmp_path, c
     assert_no_temporary_files(tmp_path)
 
 
-def test_row_36_plot_to_an_unwritable_place_exits_1(sample, tmp_path, capsys):
+def test_row_36_plot_to_an_unwritable_place_exits_2(sample, tmp_path, capsys):
     (tmp_path / 'afile').write_text('x')
-    code, err = fes_sim(capsys, 'plot', sample, '-o', tmp_path / 'afile' / 'fig.png')
-    assert code == 1
-    assert 'afile: no such directory' in err
+    out = tmp_path / 'afile' / 'fig.png'
+    code, err = fes_sim(capsys, 'plot', sample, '-o', out)
+    assert code == 2
+    assert f'-o {out}: directory {tmp_path / "afile"} is not a directory' in err
 
 
 def test_row_37_demo_output_is_a_file_exits_2(tmp_path, capsys):
     (tmp_path / 'afile').write_text('x')
     code, err = fes_sim(capsys, 'demo', '--output', tmp_path / 'afile')
     assert code == 2
-    assert f'--output: {tmp_path / "afile"} is not a directory' in err
+    assert f'--output {tmp_path / "afile"}: is not a directory' in err
 
 
 def test_row_38_demo_replaces_existing_figures_whole(tmp_path, capsys):
@@ -340,16 +343,20 @@ def cut(sample, tmp_path):
     return path
 
 
-def test_row_42_info_of_a_cut_recording_says_not_finalised(cut, capsys):
+def test_row_42_info_of_a_cut_recording_summarises_it_warns_and_exits_2(cut, capsys):
     code = cli.main(['info', str(cut)])
     out, err = capsys.readouterr()
-    assert code == 0, err
+    assert code == 2, err
     assert 'NOT finalised (writer killed?): read up to its last complete chunk' in out
+    assert '/joint_states' in out
+    assert err.strip() == (f'fes-sim info: warning: {cut} is not finalised (writer killed?): '
+                           'only its complete chunks were read')
 
 
 def test_row_43_plot_of_a_cut_recording_draws_its_complete_chunks(cut, tmp_path, capsys):
     code, err = fes_sim(capsys, 'plot', cut, '-o', tmp_path / 'cut.png')
-    assert code == 0, err
+    assert code == 2
+    assert 'warning: ' in err and 'is not finalised' in err
     assert (tmp_path / 'cut.png').stat().st_size > 10_000
 
 
@@ -357,7 +364,8 @@ def test_row_44_export_of_a_cut_recording_has_its_complete_chunks(cut, sample, t
                                                                   capsys):
     out = tmp_path / 'cut.csv'
     code, err = fes_sim(capsys, 'export', cut, '-o', out, '--topic', '/joint_states')
-    assert code == 0, err
+    assert code == 2
+    assert 'warning: ' in err and 'is not finalised' in err
     rows = len(out.read_text().splitlines()) - 1
     assert 0 < rows < 300
 

@@ -283,3 +283,11 @@ def test_signals_into_writes_every_published_signal_in_order():
     assert list(snapshot) == list(kernel.SIGNALS)
     for row, name in zip(dst, kernel.SIGNALS):
         np.testing.assert_array_equal(row, snapshot[name])
+
+
+def test_bad_stimulation_message_prints_plain_numbers():
+    muscles = MuscleSet(['m'], [muscle_params('quadriceps')])
+    with pytest.raises(ValueError) as err:
+        muscles.set_stimulation(['m'], [np.float64(0.0006)], [0.05], [40.0])
+    assert 'pulse_width of m = 0.0006 s outside' in str(err.value)
+    assert 'np.float64' not in str(err.value)

@@ -118,7 +118,7 @@ def test_to_frames(sample):
 @pytest.mark.parametrize('argv_tail, code, message', [
     (['-o', 'out.txt'], 2, "export format '.txt'"),
     (['-o', 'out.csv', '--topic', '/nope'], 2, "no topic '/nope'"),
-    (['-o', 'missing_dir/out.csv'], 1, 'no such directory')])
+    (['-o', 'missing_dir/out.csv'], 2, 'missing_dir does not exist')])
 def test_export_errors(sample, tmp_path, capsys, argv_tail, code, message):
     path, _ = sample
     argv_tail = [str(tmp_path / a) if a.startswith(('out', 'missing')) else a

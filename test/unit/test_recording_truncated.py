@@ -91,7 +91,7 @@ def test_cut_before_the_first_chunk_has_no_topics(tmp_path):
     cut.write_bytes(full.read_bytes()[:first.chunk_start_offset + 20])
     with Recording.open(cut) as rec:
         assert rec.topics == {} and rec.message_count == 0 and not rec.complete
-    assert main_info([str(cut)]) == 0
+    assert main_info([str(cut)]) == 2    # summarised, with a warning: it is cut
 
 
 def test_cut_in_the_magic_is_not_mcap(tmp_path):
