@@ -115,7 +115,7 @@ def _calibrate(args: argparse.Namespace) -> int:
 
 def _validate(args: argparse.Namespace) -> int:
     from fes_sim import validation
-    return validation.main([])
+    return validation.main(['--strict'] if args.strict else [])
 
 
 def _parse_sets(items: 'list[str]') -> dict:

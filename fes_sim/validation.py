@@ -1,16 +1,20 @@
-"""The model against the published validation targets (REFERENCE.md section 5).
+"""The model against published validation targets, each with a verdict (docs/validation.md).
 
-``fes-sim validate`` prints the table that docs/validation.md quotes:
+``fes-sim validate`` prints the table that docs/validation.md quotes, with a
+last column saying whether each figure is within its target band
+(``--strict``: exit 1 if one is not):
 
 * pendulum (Wartenberg) test, seated, released 1.06 rad from rest as in the
   published trace: flexion peaks (0.94, 0.60, 0.38, 0.26 rad from rest) and
-  the first periods (1.10, 1.10, 1.09 s);
+  the first periods (1.10, 1.10, 1.09 s), each met within TRACE_TOLERANCE;
 * isometric knee torque of a fused quadriceps tetanus at full recruitment
   (20-60 N m in paraplegic subjects, unconfirmed), knee straight;
 * the muscle calibration figures (docs/calibration.md).
 """
 
+import argparse
 import copy
+from dataclasses import dataclass
 import sys
 
 import numpy as np
@@ -23,6 +27,8 @@ from fes_sim.paths import config_dir
 PENDULUM_RELEASE_FROM_REST_RAD = 1.06
 PENDULUM_PEAKS_RAD = (0.94, 0.60, 0.38, 0.26)
 PENDULUM_PERIODS_S = (1.10, 1.10, 1.09)
+# A traced value (one subject, one trace) is met within this fraction of it.
+TRACE_TOLERANCE = 0.1
 
 
 def pendulum_figures() -> dict[str, list[float]]:
@@ -49,24 +55,97 @@ def isometric_torque() -> float:
     return float(-result.torque('right_knee')[window].min())
 
 
-def main(argv: 'list[str] | None' = None) -> int:
-    """Print every validation figure beside its target."""
-    del argv
+@dataclass(frozen=True)
+class Check:
+    """One validation figure: the model's values against a target band for each.
+
+    bands: (low, high) per value, in ``unit``; ``target`` says how the band
+    was set (a published range, or a tolerance about a traced value).
+    """
+
+    name: str
+    values: tuple[float, ...]
+    bands: tuple[tuple[float, float], ...]
+    unit: str
+    target: str
+    digits: int = 2
+
+    @property
+    def within(self) -> bool:
+        """Whether every value lies in its band (ends included)."""
+        return all(low <= v <= high for v, (low, high) in zip(self.values, self.bands))
+
+    @property
+    def verdict(self) -> str:
+        """'within' or 'OUTSIDE' the target band: the last column of the table."""
+        return 'within' if self.within else 'OUTSIDE'
+
+    def shown(self) -> str:
+        """The model's values as printed."""
+        return ', '.join(f'{v:.{self.digits}f}' for v in self.values) + \
+            (f' {self.unit}' if self.unit else '')
+
+
+def around(values: 'tuple[float, ...]', fraction: float) -> tuple[tuple[float, float], ...]:
+    """Bands of +-``fraction`` (relative) about each of ``values``."""
+    return tuple((v * (1.0 - fraction), v * (1.0 + fraction)) for v in values)
+
+
+def checks() -> list[Check]:
+    """Every validation figure of the shipped scenarios beside its target band."""
     pend = pendulum_figures()
-    print(f'pendulum test (seated, released {PENDULUM_RELEASE_FROM_REST_RAD} rad from rest at '
-          f'{pend["rest_rad"][0]:.3f} rad knee flexion)')
-    print('  flexion peaks (rad from rest): ' + ', '.join(f'{x:.2f}' for x in pend['peaks_rad'])
-          + '  target ' + ', '.join(f'{x:.2f}' for x in PENDULUM_PEAKS_RAD))
-    print('  periods (s):                   ' + ', '.join(f'{x:.3f}' for x in pend['periods_s'])
-          + '  target ' + ', '.join(f'{x:.2f}' for x in PENDULUM_PERIODS_S))
-    print(f'isometric knee extension torque, 50 Hz quadriceps, full recruitment: '
-          f'{isometric_torque():.1f} N m  target 20-60 N m (unconfirmed)')
+    tolerance = TRACE_TOLERANCE
+    found = [
+        Check('pendulum: flexion peaks (from rest)', tuple(pend['peaks_rad']),
+              around(PENDULUM_PEAKS_RAD, tolerance), 'rad',
+              ', '.join(f'{x:.2f}' for x in PENDULUM_PEAKS_RAD) + f' +-{tolerance:.0%}'),
+        Check('pendulum: first periods', tuple(pend['periods_s']),
+              around(PENDULUM_PERIODS_S, tolerance), 's',
+              ', '.join(f'{x:.2f}' for x in PENDULUM_PERIODS_S) + f' +-{tolerance:.0%}',
+              digits=3),
+        Check('isometric knee torque, 50 Hz quadriceps',
+              (isometric_torque(),), ((20.0, 60.0),), 'N m', '20-60 N m (unconfirmed)',
+              digits=1)]
     for variant in Variant:
         m = command_metrics(muscle_params('quadriceps', variant))
-        print(f'muscle ({variant.name.lower()}): twitch/tetanus {m["twitch_ratio"]:.3f} '
-              f'(0.1-0.2), fusion {m["fusion_hz"]:.1f} Hz (20-30), rise {m["rise_s"] * 1e3:.0f} '
-              'ms (80-120)')
-    return 0
+        label = variant.name.lower()
+        found += [
+            Check(f'muscle ({label}): twitch / tetanus', (m['twitch_ratio'],), ((0.1, 0.2),),
+                  '', '0.1-0.2', digits=3),
+            Check(f'muscle ({label}): fusion frequency', (m['fusion_hz'],), ((20.0, 30.0),),
+                  'Hz', '20-30 Hz', digits=1),
+            Check(f'muscle ({label}): rise time 10-90 %', (m['rise_s'] * 1e3,),
+                  ((80.0, 120.0),), 'ms', '80-120 ms', digits=0)]
+    return found
+
+
+def format_table(found: 'list[Check]') -> str:
+    """The checks as a table: check, fes_sim, target, verdict."""
+    rows = [('check', 'fes_sim', 'target', 'verdict')] + \
+        [(c.name, c.shown(), c.target, c.verdict) for c in found]
+    widths = [max(len(row[i]) for row in rows) for i in range(3)]
+    return '\n'.join(f'{a:<{widths[0]}}  {b:<{widths[1]}}  {c:<{widths[2]}}  {d}'.rstrip()
+                     for a, b, c, d in rows)
+
+
+def main(argv: 'list[str] | None' = None) -> int:
+    """Print every validation figure, its target band and whether it is within.
+
+    Exit code 0; with ``--strict``, 1 if a figure is outside its band.
+    """
+    parser = argparse.ArgumentParser(prog='fes-sim validate', description=__doc__.split(
+        '\n')[0])
+    parser.add_argument('--strict', action='store_true',
+                        help='exit 1 if a figure is outside its target band')
+    args = parser.parse_args(sys.argv[1:] if argv is None else argv)
+    print(f'pendulum: seated, released {PENDULUM_RELEASE_FROM_REST_RAD} rad from rest; '
+          'isometric: full recruitment, knee straight')
+    found = checks()
+    print(format_table(found))
+    outside = [c.name for c in found if not c.within]
+    print(f'{len(found) - len(outside)} of {len(found)} figures within their target band'
+          + (f', {len(outside)} outside' if outside else ''))
+    return 1 if args.strict and outside else 0
 
 
 if __name__ == '__main__':

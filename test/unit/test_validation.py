@@ -1,0 +1,49 @@
+"""``fes-sim validate``: every figure has a verdict, and --strict fails on a miss."""
+
+import pytest
+
+from fes_sim import cli, validation
+from fes_sim.validation import around, Check
+
+
+def test_a_value_at_the_band_ends_is_within_and_beyond_them_outside():
+    band = ((20.0, 60.0),)
+    assert Check('torque', (20.0,), band, 'N m', '20-60 N m').verdict == 'within'
+    assert Check('torque', (60.0,), band, 'N m', '20-60 N m').within
+    assert Check('torque', (10.5,), band, 'N m', '20-60 N m').verdict == 'OUTSIDE'
+
+
+def test_one_value_outside_its_band_makes_the_check_a_miss():
+    bands = around((1.0, 2.0), 0.1)
+    assert [x for band in bands for x in band] == pytest.approx([0.9, 1.1, 1.8, 2.2])
+    assert Check('periods', (1.05, 2.1), bands, 's', '').within
+    assert not Check('periods', (1.05, 2.3), bands, 's', '').within
+
+
+def test_the_table_gives_a_verdict_column():
+    table = validation.format_table([
+        Check('isometric knee torque', (10.5,), ((20.0, 60.0),), 'N m', '20-60 N m', 1),
+        Check('fusion frequency', (25.0,), ((20.0, 30.0),), 'Hz', '20-30 Hz', 1)])
+    header, torque, fusion = table.splitlines()
+    assert header.split()[-1] == 'verdict'
+    assert '10.5 N m' in torque and torque.endswith('OUTSIDE')
+    assert '25.0 Hz' in fusion and fusion.endswith('within')
+
+
+@pytest.fixture(scope='module')
+def shipped_checks():
+    return validation.checks()
+
+
+@pytest.mark.parametrize('strict, code', [(False, 0), (True, 1)])
+def test_validate_reports_misses_and_strict_exits_1(shipped_checks, monkeypatch, capsys,
+                                                    strict, code):
+    # The shipped model misses the isometric torque band (10.5 N m against
+    # 20-60 N m, docs/validation.md), so --strict fails.
+    assert not next(c for c in shipped_checks if c.name.startswith('isometric')).within
+    monkeypatch.setattr(validation, 'checks', lambda: shipped_checks)
+    assert cli.main(['validate', *(['--strict'] if strict else [])]) == code
+    out = capsys.readouterr().out
+    torque = next(line for line in out.splitlines() if line.startswith('isometric'))
+    assert '10.5 N m' in torque and torque.endswith('OUTSIDE')
+    assert out.rstrip().endswith('outside')
