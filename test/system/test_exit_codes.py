@@ -1,0 +1,211 @@
+"""Every row of README.md's exit-code table, run: its example gives its code.
+
+The table is read from README.md ("## Exit codes"); each row's example maps
+to a case below that runs it. A row without a case, or a case without a
+row, fails, so that the table and the commands cannot drift apart.
+"""
+
+import os
+from pathlib import Path
+import re
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from fes_sim import cli
+
+REPO = Path(__file__).resolve().parents[2]
+CONFIG = REPO / 'config'
+SWING_UP = CONFIG / 'swing_up.yaml'
+sys.path.insert(0, str(REPO / 'test' / 'unit'))
+import recording_samples as samples  # noqa: E402  (the unit tests' synthetic recordings)
+
+
+def exit_code_table() -> list[tuple[int, str, str]]:
+    """(code, meaning, example) of each row of README.md's exit-code table."""
+    text = (REPO / 'README.md').read_text()
+    section = text.split('\n## Exit codes\n', 1)[1].split('\n## ', 1)[0]
+    rows = []
+    for line in section.splitlines():
+        match = re.fullmatch(r'\| (\d+) \| (.+) \| (.+) \|', line.strip())
+        if match:
+            rows.append((int(match.group(1)), match.group(2), match.group(3)))
+    return rows
+
+
+def in_process(capsys, *argv) -> int:
+    """Exit code of ``fes-sim ARGV`` run in this process; no traceback on stderr."""
+    code = cli.main([str(a) for a in argv])
+    assert 'Traceback' not in capsys.readouterr().err
+    return code
+
+
+# ------------------------------------------------------------- the cases, by example
+
+def info_of_a_recording(tmp_path, capsys):
+    path = tmp_path / 'run.mcap'
+    samples.write_sample(path, n_steps=300)
+    return [in_process(capsys, 'info', path)]
+
+
+def validate_strict(tmp_path, capsys):
+    return [in_process(capsys, 'validate', '--strict')]
+
+
+def unknown_command(tmp_path, capsys):
+    with pytest.raises(SystemExit) as stop:
+        cli.main(['simulte', str(SWING_UP)])
+    return [stop.value.code]
+
+
+def misspelt_scenario(tmp_path, capsys):
+    return [in_process(capsys, 'run', CONFIG / 'swing_up.yml')]
+
+
+def misspelt_set(tmp_path, capsys):
+    return [in_process(capsys, 'run', CONFIG / 'external_control.yaml', '--controller',
+                       '--set', 'controller.targt=0.4')]
+
+
+def unwritable_outputs(tmp_path, capsys):
+    path = tmp_path / 'run.mcap'
+    samples.write_sample(path, n_steps=300)
+    cases = [['run', SWING_UP, '--output', '/proc/x.mcap'],
+             ['run', SWING_UP, '--bag-dir', '/proc/bag'],
+             ['run', SWING_UP, '--output', tmp_path / 'run.txt'],
+             ['plot', path, '-o', '/proc/x.png'],
+             ['export', path, '-o', '/proc/x.csv'],
+             ['demo', '--output', '/proc/out'],
+             ['urdf', '-o', '/proc/x.urdf'],
+             ['params', SWING_UP, '-o', '/proc/params.yaml']]
+    codes = []
+    for argv in cases:
+        code = cli.main([str(a) for a in argv])
+        err = capsys.readouterr().err
+        # One line, naming the path as given, before anything ran or was written.
+        assert len(err.strip().splitlines()) == 1 and str(argv[-1]) in err, err
+        codes.append(code)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['run.mcap']
+    return codes
+
+
+def existing_recording(tmp_path, capsys):
+    old = tmp_path / 'OLD.mcap'
+    old.write_bytes(b'precious')
+    code = in_process(capsys, 'run', SWING_UP, '--output', old)
+    assert old.read_bytes() == b'precious'
+    return [code]
+
+
+def info_of_a_text_file(tmp_path, capsys):
+    return [in_process(capsys, 'info', REPO / 'README.md')]
+
+
+def info_of_a_cut_recording(tmp_path, capsys):
+    full = tmp_path / 'run.mcap'
+    samples.write_sample(full, n_steps=300)
+    cut = tmp_path / 'CUT.mcap'
+    cut.write_bytes(full.read_bytes()[:full.stat().st_size // 2])
+    code = cli.main(['info', str(cut)])
+    out, err = capsys.readouterr()
+    assert 'NOT finalised' in out and 'warning' in err
+    return [code]
+
+
+def _started_run(tmp_path) -> subprocess.Popen:
+    """``fes-sim run`` of the swing-up at real time, once its recording is under way."""
+    output = tmp_path / 'run.mcap'
+    proc = subprocess.Popen(
+        [sys.executable, '-m', 'fes_sim.cli', 'run', str(SWING_UP), '--duration', '30',
+         '--realtime-factor', '1', '--output', str(output), '-q'],
+        cwd=REPO, env=dict(os.environ), stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 60.0
+    while not (output.exists() and output.stat().st_size > 0):
+        assert proc.poll() is None and time.monotonic() < deadline
+        time.sleep(0.05)
+    time.sleep(0.3)
+    return proc
+
+
+def _node_pid(proc: subprocess.Popen, name: str) -> int:
+    for child in Path(f'/proc/{proc.pid}/task/{proc.pid}/children').read_text().split():
+        if f'__node:={name}'.encode() in Path(f'/proc/{child}/cmdline').read_bytes():
+            return int(child)
+    raise AssertionError(f'no {name} node')
+
+
+def run_with_a_node_killed(tmp_path, capsys):
+    proc = _started_run(tmp_path)
+    os.kill(_node_pid(proc, 'body'), signal.SIGKILL)
+    return [proc.wait(timeout=30)]
+
+
+def run_interrupted(tmp_path, capsys, sig=signal.SIGINT):
+    proc = _started_run(tmp_path)
+    proc.send_signal(sig)
+    return [proc.wait(timeout=30)]
+
+
+def run_terminated(tmp_path, capsys):
+    return run_interrupted(tmp_path, capsys, signal.SIGTERM)
+
+
+def play_interrupted(tmp_path, capsys):
+    path = tmp_path / 'run.mcap'
+    samples.write_sample(path, n_steps=400)
+    proc = subprocess.Popen([sys.executable, '-m', 'fes_sim.cli', 'play', str(path), '--rate',
+                             '0.02'], cwd=REPO, env=dict(os.environ),
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    proc.stderr.readline()        # the plan line: from here SIGINT stops the replay
+    time.sleep(1.0)
+    proc.send_signal(signal.SIGINT)
+    code = proc.wait(timeout=30)
+    proc.stderr.close()
+    return [code]
+
+
+CASES = {
+    '`fes-sim info RUN.mcap`': info_of_a_recording,
+    '`fes-sim run config/swing_up.yaml` while a node is killed': run_with_a_node_killed,
+    '`fes-sim validate --strict`': validate_strict,
+    '`fes-sim simulte config/swing_up.yaml`': unknown_command,
+    '`fes-sim run config/swing_up.yml`': misspelt_scenario,
+    '`fes-sim run config/external_control.yaml --controller --set controller.targt=0.4`':
+        misspelt_set,
+    '`fes-sim run config/swing_up.yaml --output /proc/x.mcap`': unwritable_outputs,
+    '`fes-sim run config/swing_up.yaml --output OLD.mcap`': existing_recording,
+    '`fes-sim info README.md`': info_of_a_text_file,
+    '`fes-sim info CUT.mcap`': info_of_a_cut_recording,
+    '`fes-sim run config/swing_up.yaml`, then Ctrl-C': run_interrupted,
+    '`fes-sim play RUN.mcap`, then Ctrl-C': play_interrupted,
+    '`fes-sim run config/swing_up.yaml`, then SIGTERM': run_terminated,
+}
+# Cases whose fix is not on this branch yet.
+PENDING = {'`fes-sim play RUN.mcap`, then Ctrl-C':
+           'play SIGINT exit code lands with the play changes'}
+
+
+def _row_params():
+    for code, _, example in exit_code_table():
+        marks = [pytest.mark.xfail(strict=False, reason=PENDING[example])] \
+            if example in PENDING else []
+        name = CASES[example].__name__ if example in CASES else 'no-case'
+        yield pytest.param(code, example, marks=marks, id=f'{code}-{name}')
+
+
+def test_the_table_has_a_row_for_each_case_and_a_case_for_each_row():
+    table = exit_code_table()
+    assert len(table) >= 10
+    assert sorted(example for _, _, example in table) == sorted(CASES)
+    assert {0, 1, 2, 130, 143} <= {code for code, _, _ in table}
+
+
+@pytest.mark.parametrize('code, example', list(_row_params()))
+def test_each_row_of_the_exit_code_table(tmp_path, capsys, code, example):
+    assert example in CASES, f'README.md exit-code row without a case: {example}'
+    codes = CASES[example](tmp_path, capsys)
+    assert codes and codes == [code] * len(codes), codes
