@@ -132,4 +132,7 @@ def test_bad_tf_rate_is_a_one_line_error_naming_the_parameter(tmp_path, value):
                          cwd=REPO, env=dict(os.environ), capture_output=True, text=True,
                          timeout=120)
     assert run.returncode != 0
-    assert 'parameter tf_rate' in run.stderr and 'Traceback' not in run.stderr, run.stderr
+    # 'fast' is refused before start (the wrong type), -1 by the body node (its range).
+    assert 'tf_rate' in run.stderr and 'Traceback' not in run.stderr, run.stderr
+    if value == 'fast':
+        assert run.returncode == 2 and len(run.stderr.strip().splitlines()) == 1, run.stderr
