@@ -138,8 +138,13 @@ def _parse_sets(items: 'list[str]') -> dict:
 def _run_options(args: argparse.Namespace) -> dict:
     if args.duration is not None and not args.duration > 0:
         raise ValueError(f'--duration: must be > 0 s, got {args.duration}')
-    if args.realtime_factor < 0:
+    if not (math.isfinite(args.realtime_factor) and args.realtime_factor >= 0):
         raise ValueError(f'--realtime-factor: must be >= 0, got {args.realtime_factor}')
+    # The coordinator's own lower bound for its timeout parameter.
+    if not (math.isfinite(args.timeout) and args.timeout >= 0.01):
+        raise ValueError(f'--timeout: must be >= 0.01 s, got {args.timeout}')
+    if args.muscle_nodes < 1:
+        raise ValueError(f'--muscle-nodes: must be >= 1, got {args.muscle_nodes}')
     return dict(output=getattr(args, 'output', None), duration_s=args.duration,
                 realtime_factor=args.realtime_factor, muscle_nodes=args.muscle_nodes,
                 controller=args.controller, timeout_s=args.timeout,

@@ -91,7 +91,7 @@ def muscle_groups(scenario: Scenario, count: int) -> list[list[str]]:
     """The scenario's muscles split into ``count`` nodes' lists (contiguous, in order)."""
     names = list(scenario.muscle_names)
     if not 1 <= count <= len(names):
-        raise ValueError(f'muscle nodes: need 1 to {len(names)} (one muscle at least each), '
+        raise ValueError(f'--muscle-nodes: need 1 to {len(names)} (one muscle at least each), '
                          f'got {count}')
     return [list(g) for g in np.array_split(np.array(names, dtype=object), count)]
 

@@ -113,3 +113,13 @@ def test_urdf_names_the_option_typed(capsys, option, value):
     line = refused(capsys, 'urdf', option, value)
     assert line.startswith(f'fes-sim urdf: error: {option}: must be positive and finite')
     assert 'height_m' not in line and 'mass_kg' not in line
+
+
+@pytest.mark.parametrize('option, value, message', [
+    ('--realtime-factor', 'nan', '--realtime-factor: must be >= 0, got nan'),
+    ('--timeout', '0', '--timeout: must be >= 0.01 s, got 0.0'),
+    ('--muscle-nodes', '0', '--muscle-nodes: must be >= 1, got 0'),
+    ('--muscle-nodes', '5', '--muscle-nodes: need 1 to 4 (one muscle at least each), got 5'),
+])
+def test_a_run_option_out_of_range_is_refused_naming_it(capsys, option, value, message):
+    assert refused(capsys, 'run', SWING_UP, option, value).endswith(message)
