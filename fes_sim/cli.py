@@ -27,14 +27,21 @@ def _progress(t: float, wall: float) -> None:
 def _simulate(args: argparse.Namespace) -> int:
     from fes_sim import engine, scenario
     from fes_sim.plots import figure5_from_result
+    from fes_sim.paths import check_writable
     sc = scenario.load(args.scenario)
     if args.duration is not None and not args.duration > 0.0:
         raise ValueError(f'--duration must be > 0, got {args.duration}')
+    if args.plot:
+        if Path(args.plot).suffix.lower() not in analysis.PLOT_SUFFIXES:
+            raise ValueError(f'--plot {args.plot}: a figure is one of '
+                             f'{", ".join(analysis.PLOT_SUFFIXES)}')
+        check_writable(args.plot, '--plot')
     result = engine.run(sc, args.duration, progress=_progress)
     print(f'{sc.name}: {result.t[-1]:g} s simulated in {result.wall_time_s:.3f} s '
           f'({result.realtime_factor:.0f}x real time)')
     if args.plot:
-        figure5_from_result(result, args.plot)
+        analysis.write_atomically(Path(args.plot),
+                                  lambda tmp: figure5_from_result(result, tmp))
         print(f'wrote {args.plot}')
     return 0
 
@@ -45,10 +52,8 @@ def _demo(args: argparse.Namespace) -> int:
 
     from fes_sim import engine, launcher, scenario
     from fes_sim.muscle_demo import make_figure
-    from fes_sim.paths import config_dir
+    from fes_sim.paths import check_writable, config_dir
     from fes_sim.recording import Recording
-    from fes_sim.recording.analysis import _write_atomically, format_info, plot_recording
-    from fes_sim.paths import check_writable
     out = Path(args.output)
     if out.exists() and not out.is_dir():
         raise ValueError(f'--output {out}: is not a directory')
@@ -62,8 +67,8 @@ def _demo(args: argparse.Namespace) -> int:
         print(f'fes-sim demo: the co-simulation failed (exit code {code})', file=sys.stderr)
         return code
     with Recording.open(recording) as rec:
-        print(format_info(rec))
-        figure = plot_recording(rec, out / 'swing_up.png')
+        print(analysis.format_info(rec))
+        figure = analysis.plot_recording(rec, out / 'swing_up.png')
         joints = rec.joint_states()
         muscles = rec.muscle_states()
     print(f'wrote {out / "swing_up.png"} ({len(figure)} panels)')
@@ -76,7 +81,7 @@ def _demo(args: argparse.Namespace) -> int:
                      for got, want in pairs)
     print(f'in-process engine: {result.realtime_factor:.0f}x real time; largest relative '
           f'difference from the co-simulation (joint angles, muscle forces): {difference:g}')
-    _write_atomically(out / 'muscle_demo.png', make_figure)
+    analysis.write_atomically(out / 'muscle_demo.png', make_figure)
     print(f'wrote {out / "muscle_demo.png"} (twitch, unfused and fused tetanus)')
     return 0 if difference <= 1e-12 else 1
 

@@ -91,7 +91,12 @@ def _temporary(target: Path) -> Path:
     return target.with_name(f'.{target.stem}.tmp{os.getpid()}{target.suffix}')
 
 
-def _write_atomically(target: Path, write: Callable[[Path], object]) -> object:
+def write_atomically(target: Path, write: Callable[[Path], object]) -> object:
+    """Return ``write(tmp)`` after renaming the file it wrote, beside ``target``, to ``target``.
+
+    OSError names ``target`` if the directory is missing or the writing fails;
+    no temporary file is left behind.
+    """
     if not target.parent.is_dir():
         raise OSError(f'{target.parent}: no such directory')
     tmp = _temporary(target)
@@ -145,7 +150,7 @@ def plot_recording(rec: Recording, path: Path, joint_topic: Optional[str] = None
         title = f'{name} ({rec.path.name})'
         if description and len(title) + len(description) < 100:
             title = f'{title}: {description}'
-    return list(_write_atomically(path, lambda tmp: figure5(
+    return list(write_atomically(path, lambda tmp: figure5(
         tmp, joints.t, {k: joints.position[:, joints.index(k)] for k in knees},
         {k: joints.effort[:, joints.index(k)] for k in knees}, muscles.t,
         {m: {key: muscles.signal(key)[:, i] for key in ('k_c', 'f_c', 'eps_c')}
@@ -195,9 +200,9 @@ def export_recording(rec: Recording, out: Path, topics: Optional[Sequence[str]] 
     for name, target in paths.items():
         frame = pandas.DataFrame(table_columns(decoded[name]), copy=False)
         if suffix == '.csv':
-            _write_atomically(target, lambda tmp: frame.to_csv(tmp, index=False))
+            write_atomically(target, lambda tmp: frame.to_csv(tmp, index=False))
         else:
-            _write_atomically(target, lambda tmp: frame.to_parquet(tmp, index=False))
+            write_atomically(target, lambda tmp: frame.to_parquet(tmp, index=False))
     return paths
 
 
@@ -319,4 +324,4 @@ def main_export(argv: Optional[Sequence[str]] = None) -> int:
 
 __all__ = ['export_arguments', 'export_paths', 'export_recording', 'format_info',
            'info_arguments', 'main_export', 'main_info', 'main_plot', 'plot_arguments',
-           'plot_recording']
+           'plot_recording', 'write_atomically']

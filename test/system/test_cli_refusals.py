@@ -123,3 +123,12 @@ def test_urdf_names_the_option_typed(capsys, option, value):
 ])
 def test_a_run_option_out_of_range_is_refused_naming_it(capsys, option, value, message):
     assert refused(capsys, 'run', SWING_UP, option, value).endswith(message)
+
+
+@pytest.mark.parametrize('plot, message', [
+    ('/proc/fig.png', '--plot /proc/fig.png: cannot write in /proc'),
+    ('fig.txt', '--plot fig.txt: a figure is one of .png, .svg, .pdf')])
+def test_simulate_refuses_a_figure_it_could_not_write_before_running(capsys, plot, message):
+    line = refused(capsys, 'simulate', SWING_UP, '--plot', plot)
+    assert line.startswith(f'fes-sim simulate: error: {message}')
+    assert 'simulated' not in line
