@@ -218,7 +218,7 @@ def _add_run_arguments(parser: argparse.ArgumentParser, scenario_required: bool 
     parser.add_argument('scenario', nargs=None if scenario_required else '?',
                         help='scenario YAML file (e.g. config/swing_up.yaml)')
     parser.add_argument('--duration', type=float, default=None,
-                        help='simulated duration (s; default: the scenario\'s)')
+                        help="simulated duration (s; default: the scenario's)")
     parser.add_argument('--realtime-factor', type=float, default=0.0,
                         help='simulated time per wall time (0: as fast as possible, default)')
     parser.add_argument('--muscle-nodes', type=int, default=1,
@@ -294,7 +294,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_run_arguments(run, scenario_required=False)
     run.add_argument('--from', dest='from_recording', default=None, metavar='RUN.mcap',
                      help='run again the run recorded in this file: its scenario and every '
-                     'node\'s parameters (then no SCENARIO)')
+                     "node's parameters (then no SCENARIO)")
     run.add_argument('--output', '-o', default=None, metavar='RUN.mcap',
                      help='record every topic to this MCAP file (not an existing one '
                      'unless --overwrite)')
@@ -309,7 +309,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument('--single-process', action='store_true',
                      help='all nodes in this process on one EventsExecutor')
     run.add_argument('--summary', default=None, metavar='SUMMARY.json',
-                     help='write the coordinator\'s summary (steps, wall time) here')
+                     help="write the coordinator's summary (steps, wall time) here")
     run.add_argument('--quiet', '-q', action='store_true', help='no progress line')
     run.set_defaults(func=_run)
     params = _add_command(sub, 'params')
@@ -324,7 +324,7 @@ def build_parser() -> argparse.ArgumentParser:
     analysis.export_arguments(_add_command(sub, 'export'))
     # play's options are fes_sim.replay's; here it is listed (its --help is its own).
     _add_command(sub, 'play').add_argument('arguments', nargs=argparse.REMAINDER,
-                                           help='RUN.mcap and play\'s options')
+                                           help="RUN.mcap and play's options")
     urdf = _add_command(sub, 'urdf')
     urdf.add_argument('--output', '-o', help='file to write (default: standard output)')
     urdf.add_argument('--height', type=float, default=1.741, help='subject height (m)')

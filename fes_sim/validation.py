@@ -1,4 +1,4 @@
-"""The model against published validation targets, each with a verdict (docs/validation.md).
+"""The model against published validation targets (sources in docs/validation.md).
 
 ``fes-sim validate`` prints the table that docs/validation.md quotes, with a
 last column saying whether each figure is within its target band

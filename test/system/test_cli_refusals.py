@@ -40,13 +40,13 @@ def refused(capsys, *argv) -> str:
      "--set controller.target: parameter 'target' of node 'controller' is a double "
      "(a number), got 'abc'"),
     ('controller.exit_on_done=3', "parameter 'exit_on_done' of node 'controller' is a bool"),
-    ('muscles.wait_for_publishers=[1, 2]', "is a string array"),
+    ('muscles.wait_for_publishers=[1, 2]', 'is a string array'),
     ('controler.target=0.4',
      "--set controler.target: no node 'controler' in this run; did you mean 'controller'?"),
 ], ids=['misspelt-parameter', 'singular-for-plural', 'text-for-a-number', 'number-for-a-bool',
         'numbers-for-names', 'misspelt-node'])
-def test_a_set_the_node_would_not_take_is_refused_before_start(capsys, tmp_path, command,
-                                                                  setting, expected):
+def test_a_set_the_node_would_not_take_is_refused_before_start(
+        capsys, tmp_path, command, setting, expected):
     extra = ['-o', tmp_path / 'params.yaml'] if command == 'params' else []
     line = refused(capsys, command, EXTERNAL, '--controller', '--set', setting, *extra)
     assert expected in line
