@@ -26,8 +26,8 @@ def _progress(t: float, wall: float) -> None:
 
 def _simulate(args: argparse.Namespace) -> int:
     from fes_sim import engine, scenario
-    from fes_sim.plots import figure5_from_result
     from fes_sim.paths import check_writable
+    from fes_sim.plots import figure5_from_result
     sc = scenario.load(args.scenario)
     if args.duration is not None and not args.duration > 0.0:
         raise ValueError(f'--duration must be > 0, got {args.duration}')
