@@ -41,9 +41,9 @@ def test_node_declares_the_listed_parameters_with_their_types(module, tmp_path):
             overrides.append(Parameter('output', value=str(tmp_path / 'run.mcap')))
         node = _node_class(module)(module.rsplit('.', 1)[1], context=context,
                                    parameter_overrides=overrides)
-        rclpy_own = set(bare._parameters)
-        declared = {name: ROS_TYPES[p.type_] for name, p in node._parameters.items()
-                    if name not in rclpy_own}
+        rclpy_own = set(bare.list_parameters([], 0).names)
+        declared = {name: ROS_TYPES[node.get_parameter(name).type_]
+                    for name in node.list_parameters([], 0).names if name not in rclpy_own}
         assert declared == NODE_PARAMETERS[module]
     finally:
         for n in (node, bare):
