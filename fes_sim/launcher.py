@@ -303,7 +303,6 @@ def _recording_target(output: Optional[str], bag_dir: 'str | Path | None',
         if not directory.parent.is_dir():
             raise ValueError(f'--bag-dir {bag_dir}: directory {directory.parent} does not exist')
         check_writable(bag_dir, '--bag-dir', directory=True)
-        directory.mkdir(exist_ok=True)
         return str(directory / f'{directory.name}_0.mcap'), True
     if not output:
         return None, False
@@ -319,6 +318,9 @@ def _recording_target(output: Optional[str], bag_dir: 'str | Path | None',
 
 def _dispatch(path: Path, specs: Sequence[NodeSpec], single_process: bool,
               env: Optional[Mapping[str, str]], output: Optional[str], summary_file: str) -> int:
+    if output:
+        # A bag directory is made only now, once everything has been checked.
+        Path(output).parent.mkdir(exist_ok=True)
     if single_process:
         code = run_single_process(path, specs)
     else:

@@ -132,3 +132,9 @@ def test_simulate_refuses_a_figure_it_could_not_write_before_running(capsys, plo
     line = refused(capsys, 'simulate', SWING_UP, '--plot', plot)
     assert line.startswith(f'fes-sim simulate: error: {message}')
     assert 'simulated' not in line
+
+
+def test_a_refused_run_leaves_no_bag_directory(tmp_path, capsys):
+    bag = tmp_path / 'bag'
+    refused(capsys, 'run', EXTERNAL, '--bag-dir', bag, '--set', 'controller.target=0.4')
+    assert not bag.exists()
