@@ -9,7 +9,8 @@ step that ends at the stamp. Also publishes the URDF on ``robot_description``
 -> child link, :mod:`fes_sim.body.kinematics`): those of the free joints (and
 ``world`` -> ``pelvis`` with a free flyer) on ``/tf`` every ``tf_rate``
 simulated seconds, stamped t_k; those of the held joints, which never move,
-once on ``/tf_static`` (transient local, stamped 0).
+once on ``/tf_static`` (transient local, stamped 0). A body with no free joint
+and no free flyer (every joint held: an isometric experiment) has no ``/tf``.
 """
 
 from typing import Any, Optional
@@ -70,16 +71,19 @@ class BodyNode(Participant):
             self._urdf_pub = self.create_publisher(String, TOPIC_ROBOT_DESCRIPTION, LATCHED_QOS)
             self._urdf_pub.publish(String(data=human36_urdf(self.core.body.anthropometry)))
         self._tf_period = tf_period_steps(tf_rate, scenario.step_s)
-        if self._tf_period:
-            self._start_tf()
+        if self._tf_period and not self._start_tf():
+            self._tf_period = 0     # nothing moves: /tf_static holds every transform
         self.create_subscription(MuscleStates, TOPIC_MUSCLE_STATES, self._on_muscle_states,
                                  LOCKSTEP_QOS, raw=True)
         self.get_logger().info(f'free joints {list(self.core.body.free_joint_names)}; '
                                f'{self.core.n_muscles} muscles')
         self.start()
 
-    def _start_tf(self) -> None:
-        """Publish the held joints on /tf_static; prepare the /tf message of the free ones."""
+    def _start_tf(self) -> bool:
+        """Publish the held joints on /tf_static; prepare the /tf message of the free ones.
+
+        Returns whether there is a /tf message (False: no free joint, no free flyer).
+        """
         body = self.core.body
         self._tf = JointTransforms(body.anthropometry)
         self._tf_free = body.free_joint_index
@@ -93,6 +97,8 @@ class BodyNode(Participant):
                     t.transform.rotation.w = r
             self._tf_static_pub = self.create_publisher(TFMessage, TOPIC_TF_STATIC, LATCHED_QOS)
             self._tf_static_pub.publish(static)
+        if not len(self._tf_free) and not self._tf_base:
+            return False
         self._tf_msg = TFMessage(transforms=self._transforms(self._tf_free))
         if self._tf_base:
             base = TransformStamped()
@@ -118,6 +124,7 @@ class BodyNode(Participant):
             _set_transform(t, 12, 345678, pose)
         if not self._tf_layout.verify(serialize_message(self._tf_msg), 12, 345678, probe):
             self._tf_layout = None
+        return True
 
     def _transforms(self, index: Any) -> 'list[TransformStamped]':
         out = []
