@@ -207,7 +207,7 @@ def run_single_process(scenario_path: Path, specs: Sequence[NodeSpec]) -> int:
     from rclpy.executors import ExternalShutdownException
     from rclpy.experimental import EventsExecutor
     from rclpy.parameter import Parameter
-    from fes_sim.nodes._common import clean_up, spin_until
+    from fes_sim.nodes._common import clean_up, describe_unexpected, spin_until
     from fes_sim.nodes.body import BodyNode
     from fes_sim.nodes.controller import ControllerNode
     from fes_sim.nodes.coordinator import CoordinatorNode
@@ -232,13 +232,16 @@ def run_single_process(scenario_path: Path, specs: Sequence[NodeSpec]) -> int:
     def on_signal(signum: int, frame: Any) -> None:
         stop.append(signum)
     previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
+    building: Optional[str] = None      # the node being built
     try:
         for spec in specs:
             values = {'scenario': str(scenario_path), **spec.parameters}
             overrides = [Parameter(k, value=v) for k, v in values.items()
                          if not (isinstance(v, list) and not v)]
+            building = spec.name
             nodes.append(classes[spec.module](spec.name, context=context,
                                               parameter_overrides=overrides))
+            building = None
             if stop:
                 break
         if not stop:
@@ -262,12 +265,31 @@ def run_single_process(scenario_path: Path, specs: Sequence[NodeSpec]) -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         print('fes-sim run: interrupted', file=sys.stderr)
         return 130
+    except Exception as err:  # noqa: B902 (a bug in a node: reported in one line)
+        if building is not None and isinstance(err, (ValueError, OSError)):
+            raise       # a bad parameter: fes-sim run's error line, as for any bad input
+        name = building or _node_of(err, nodes) or '?'
+        print(f'fes-sim run: error: node {name!r}: {describe_unexpected(err)}',
+              file=sys.stderr, flush=True)
+        return 1
     finally:
         # The recorder first: its file is finished before anything else could hang.
         clean_up(executor, sorted(nodes, key=lambda n: not isinstance(n, RecorderNode)),
                  context)
         for sig, handler in previous.items():
             signal.signal(sig, handler)
+
+
+def _node_of(err: BaseException, nodes: Sequence[Any]) -> Optional[str]:
+    """Name of the node of ``nodes`` whose method raised ``err`` (the innermost), or None."""
+    name = None
+    tb = err.__traceback__
+    while tb is not None:
+        owner = tb.tb_frame.f_locals.get('self')
+        if any(owner is node for node in nodes):
+            name = owner.get_name()
+        tb = tb.tb_next
+    return name
 
 
 def run(scenario_path: 'str | Path', *, single_process: bool = False,

@@ -6,6 +6,7 @@ Topic names are relative (a namespace moves the whole simulation), except
 
 import json
 import os
+from pathlib import Path
 import signal
 import sys
 import time
@@ -618,30 +619,56 @@ def init_ros(args: 'list[str] | None', name: str) -> None:
     signal.signal(signal.SIGTERM, _request_stop)
 
 
+def describe_unexpected(err: BaseException) -> str:
+    """One line for an exception nothing expected: its type, its message and where it
+    was raised (the innermost frame outside the installed packages: fes_sim's own code)."""
+    installed = tuple({os.path.join(p, '') for p in (sys.prefix, sys.base_prefix)})
+    where = None
+    tb = err.__traceback__
+    while tb is not None:
+        code = tb.tb_frame.f_code
+        if where is None or not code.co_filename.startswith(installed):
+            parts = Path(code.co_filename).parts
+            package = [i for i, part in enumerate(parts) if part == 'fes_sim']
+            shown = os.sep.join(parts[package[-1]:]) if package else code.co_filename
+            where = f'{shown}:{tb.tb_lineno} in {code.co_name}'
+        tb = tb.tb_next
+    message = ' '.join(str(err).split())
+    return (f'unexpected {type(err).__name__}' + (f': {message}' if message else '')
+            + (f' ({where})' if where else ''))
+
+
 def run_node(factory: Any, name: str, args: 'list[str] | None', *,
              errors: tuple = (ValueError,), interrupted_code: Optional[int] = None) -> int:
     """A node's main(): ROS up (fes_sim's DDS defaults), spin until finished, clean up.
 
     factory() builds the node; ``errors`` it raises for bad parameters end the
-    process with exit code 2 and one line naming the node. Ctrl-C or SIGTERM
-    ends it quietly with ``interrupted_code`` (default: the node's own exit
-    code). Returns the exit code.
+    process with exit code 2 and one line naming the node. Any other exception,
+    while building or spinning, is a bug: one line naming the node, the
+    exception and where it was raised (:func:`describe_unexpected`), exit code
+    1, never a traceback. Ctrl-C or SIGTERM ends it quietly with
+    ``interrupted_code`` (default: the node's own exit code). Returns the exit
+    code.
     """
     from rclpy.experimental import EventsExecutor
     init_ros(args, name)
     node = None
     executor = None
     try:
-        node = factory()
+        try:
+            node = factory()
+        except errors as err:
+            print(f'{name}: error: {err}', file=sys.stderr)
+            return 2
         executor = EventsExecutor()
         executor.add_node(node)
         spin_until_finished(executor, [node])
     except (KeyboardInterrupt, ExternalShutdownException):
         if interrupted_code is not None:
             return interrupted_code
-    except errors as err:
-        print(f'{name}: error: {err}', file=sys.stderr)
-        return 2
+    except Exception as err:  # noqa: B902 (a bug in the node: reported in one line)
+        print(f'{name}: error: {describe_unexpected(err)}', file=sys.stderr)
+        return 1
     finally:
         clean_up(executor, [node] if node is not None else [])
     return node.exit_code if node is not None else 1

@@ -1,0 +1,49 @@
+"""A node's main() (fes_sim.nodes._common.run_node) never ends with a traceback.
+
+Bad parameters are one line and exit code 2; any other exception, raised while
+the node is built or in a callback while it spins, is a bug: one line naming the
+node, the exception and where it was raised, exit code 1.
+"""
+import subprocess
+import sys
+
+import pytest
+
+NODE = """
+import sys
+from rclpy.node import Node
+from fes_sim.nodes import _common
+
+
+class Broken(Node):
+    def __init__(self):
+        super().__init__('broken')
+        if sys.argv[1] == 'build':
+            raise RuntimeError('no model for this body')
+        if sys.argv[1] == 'parameter':
+            raise ValueError('parameter tf_rate: -1.0 is below the minimum 0.0')
+        self.create_timer(0.01, self.on_timer)
+
+    def on_timer(self):
+        [][1]
+
+
+_common.exit_process(_common.run_node(Broken, 'broken', None))
+"""
+
+
+@pytest.mark.parametrize('when, code, line', [
+    ('build', 1, 'broken: error: unexpected RuntimeError: no model for this body'),
+    ('spin', 1, 'broken: error: unexpected IndexError: list index out of range'),
+    ('parameter', 2, 'broken: error: parameter tf_rate: -1.0 is below the minimum 0.0'),
+])
+def test_an_exception_in_a_node_is_one_line_naming_the_node(when, code, line):
+    run = subprocess.run([sys.executable, '-c', NODE, when], capture_output=True, text=True,
+                         timeout=60)
+    assert run.returncode == code, run.stderr
+    assert 'Traceback' not in run.stderr, run.stderr
+    errors = [x for x in run.stderr.splitlines() if 'error' in x]
+    assert len(errors) == 1, run.stderr
+    assert errors[0].startswith(line), run.stderr
+    if code == 1:
+        assert errors[0].endswith('in __init__)' if when == 'build' else 'in on_timer)')

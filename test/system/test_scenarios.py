@@ -1,0 +1,75 @@
+"""Every shipped scenario runs as a co-simulation, with a process per node and in one.
+
+A scenario file is a ``config/*.yaml`` with the top-level keys of a scenario
+(``duration`` and ``muscles``); the others there (the muscle geometry
+``muscles.yaml``) are not run. Each runs a few steps only: what is checked is
+that every node starts, steps and ends cleanly, and that the recording equals
+the in-process engine.
+"""
+import os
+from pathlib import Path
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import yaml
+
+from fes_sim import cli, engine, scenario
+from fes_sim.recording import Recording
+from fes_sim.recording.provenance import read_count_check
+
+REPO = Path(__file__).resolve().parents[2]
+DURATION_S = 0.02
+
+
+def is_scenario(path: Path) -> bool:
+    data = yaml.safe_load(path.read_text())
+    return isinstance(data, dict) and {'duration', 'muscles'} <= set(data)
+
+
+SCENARIOS = sorted(p for p in (REPO / 'config').glob('*.yaml') if is_scenario(p))
+
+
+def test_the_shipped_scenarios_are_found():
+    assert {p.stem for p in SCENARIOS} >= {'swing_up', 'isometric', 'pendulum',
+                                           'external_control'}
+    assert 'muscles' not in {p.stem for p in SCENARIOS}
+
+
+@pytest.mark.parametrize('mode', ['separate-processes', 'single-process'])
+@pytest.mark.parametrize('path', SCENARIOS, ids=lambda p: p.stem)
+def test_every_shipped_scenario_runs_as_a_cosimulation(tmp_path, path, mode):
+    out = tmp_path / 'run.mcap'
+    run = subprocess.run(
+        [sys.executable, '-m', 'fes_sim.cli', 'run', str(path), '--duration', str(DURATION_S),
+         '--output', str(out), '-q'] + (['--single-process'] if mode == 'single-process' else []),
+        cwd=REPO, capture_output=True, text=True, timeout=180, env=dict(os.environ))
+    assert run.returncode == 0, run.stderr
+    assert 'Traceback' not in run.stderr and 'error' not in run.stderr, run.stderr
+    reference = engine.run(scenario.load(path), duration_s=DURATION_S)
+    with Recording.open(out) as rec:
+        assert rec.complete
+        assert read_count_check(rec)['status'] == 'ok'
+        joints = rec.joint_states()
+    assert np.array_equal(joints.position, reference.position)
+
+
+def test_an_unexpected_exception_in_a_node_ends_a_single_process_run_in_one_line(
+        tmp_path, capfd, monkeypatch):
+    from fes_sim.nodes.body import BodyNode
+
+    def broken(self, data):
+        raise ZeroDivisionError('float division by zero')
+    monkeypatch.setattr(BodyNode, '_on_muscle_states', broken)
+    code = cli.main(['run', str(REPO / 'config' / 'swing_up.yaml'), '--single-process',
+                     '--duration', str(DURATION_S), '-q', '--output', str(tmp_path / 'r.mcap')])
+    err = capfd.readouterr().err
+    assert code == 1, err
+    assert 'Traceback' not in err, err
+    lines = [line for line in err.splitlines() if line.startswith('fes-sim run:')]
+    assert len(lines) == 1, err
+    assert lines[0].startswith("fes-sim run: error: node 'body': unexpected ZeroDivisionError: "
+                               'float division by zero ('), err
+    assert lines[0].endswith('test_scenarios.py:' + str(broken.__code__.co_firstlineno + 1)
+                             + ' in broken)'), err
