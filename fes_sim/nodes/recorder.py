@@ -2,14 +2,21 @@
 
 Subscribes as raw CDR (no deserialization) to ``joint_states``,
 ``fes/muscle_states``, ``fes/stimulation``, ``/clock``, ``diagnostics``,
-``robot_description``, ``/tf`` and ``/tf_static`` and writes each message with
-:class:`fes_sim.recording.McapWriter`; log time = publish time = the
-message's header stamp (simulated time; for ``/clock`` its value; for ``/tf``
-the stamp of its first transform; for ``robot_description`` and
-``/tf_static``, published once before the run starts, t = 0; for
-``diagnostics`` whose stamp is not simulated time, and any other message
-without one, the recorder's current simulated time). So a run recorded
-twice gives the same log times, whatever the order of arrival.
+``robot_description``, ``/tf`` and ``/tf_static`` and writes every message it
+receives, as received, with :class:`fes_sim.recording.McapWriter`. Log time =
+publish time = the simulated time the message stands for: its header stamp
+(for ``/clock`` its value; for ``/tf`` the stamp of its first transform) when
+that is simulated time of this run, that is on the step grid and no further
+ahead than a permit can reach; for ``robot_description`` and ``/tf_static``,
+published once before the run starts, t = 0. Any other message (a
+free-running controller's command, whose stamp the muscles do not use
+either; a stamp of the wall clock, off the grid; no header) is logged
+at its arrival: the simulated time the run had reached when the recorder
+received it (that of the newest joint state from the body). So a run
+recorded twice gives the same log times, whatever the order of arrival, and
+a recording spans the run's simulated time, whatever a sender stamped.
+Participants re-send their t_0 output until the run starts: of those
+identical copies the first is kept (they do not count the others).
 
 It is a lockstep participant: it reports progress to the coordinator only
 once it holds every output stamped up to that step, so the run can never
@@ -39,14 +46,15 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from tf2_msgs.msg import TFMessage
 
-from fes_sim.lockstep import header_of_cdr, NS_PER_S, RecorderCore, StepTime
+from fes_sim.lockstep import header_of_cdr, RecorderCore, StepTime
 from fes_sim.cdr import Stamped
-from fes_sim.nodes._common import (control_subscription, declare, declare_scenario, declare_strings,
-                                   exit_process, LATCHED_QOS, LOCKSTEP_QOS, MAX_WINDOW,
-                                   MuscleStatesReader, parse_done_report, Participant, run_node,
-                                   TF_QOS, TOPIC_ACK, TOPIC_CLOCK, TOPIC_DIAGNOSTICS, TOPIC_JOINT_STATES,
-                                   TOPIC_MUSCLE_STATES, TOPIC_ROBOT_DESCRIPTION, TOPIC_STIMULATION,
-                                   TOPIC_TF, TOPIC_TF_STATIC, wall_time)
+from fes_sim.nodes._common import (control_subscription, declare, declare_scenario,
+                                   declare_strings, exit_process,
+                                   LATCHED_QOS, LOCKSTEP_QOS, MAX_WINDOW, MuscleStatesReader,
+                                   parse_done_report, Participant, run_node, TF_QOS, TOPIC_ACK,
+                                   TOPIC_CLOCK, TOPIC_DIAGNOSTICS, TOPIC_JOINT_STATES,
+                                   TOPIC_MUSCLE_STATES, TOPIC_ROBOT_DESCRIPTION,
+                                   TOPIC_STIMULATION, TOPIC_TF, TOPIC_TF_STATIC, wall_time)
 from fes_sim.recording import McapWriter, QosProfile
 from fes_sim.recording.provenance import (attach_run, count_check, COUNTS_METADATA,
                                           counts_record, describe_check)
@@ -146,7 +154,10 @@ class RecorderNode(Participant):
         self._run_publishers = frozenset(self._reporters) | {self._body_node}
         # The coordinator publishes /clock in every run (its name: the reporters').
         self._coordinator = COORDINATOR if COORDINATOR in self._reporters else None
-        self._last_stamp: dict[tuple[str, str], int] = {}
+        # (topic, sender) -> its latest message if stamped t_0 (start-up repeats).
+        self._last_t0: dict[tuple[str, str], Optional[bytes]] = {}
+        self._lockstep_sources = frozenset(self.core.sources)
+        self._sim_k = 0     # step of the newest joint state from the body
         for topic, kind, recorded_qos, qos, handler in topics:
             name = self.resolve_topic_name(topic)
             self._names[topic] = name
@@ -189,26 +200,57 @@ class RecorderNode(Participant):
 
     def _write(self, topic: str, data: bytes, stamp_ns: int) -> None:
         if not self._writer.closed:
-            self._writer.write(topic, data, max(0, stamp_ns))
+            self._writer.write(topic, data, stamp_ns)
 
-    def _stamped(self, topic: str, data: bytes) -> 'tuple[int, str] | None':
+    def _arrival_ns(self) -> int:
+        """Log time of a message without a simulated-time stamp: the simulated time the run
+        had reached when it arrived (the newest joint state from the body)."""
+        return self.step_time.stamp_ns(self._sim_k)
+
+    def _step_of(self, sec: int, nanosec: int) -> Optional[int]:
+        """Step of a stamp that is simulated time of this run, else None.
+
+        That is a stamp on the step grid no further ahead than any permit can reach:
+        no participant gets more than a window ahead of the recorder.
+        """
+        k = self.step_time.step_of(sec, nanosec)
+        if k is None or k > max(self.core.k, self._sim_k) + 2 * MAX_WINDOW:
+            return None
+        return k
+
+    def _stamped(self, topic: str, data: bytes,
+                 senders: Optional[frozenset] = None) -> 'tuple[int, str] | None':
+        """Write a message whose first field is a header; (step, sender) of its stamp if
+        that is simulated time (:meth:`_step_of`) from one of ``senders`` (None: anyone),
+        else None (written at its arrival, :meth:`_arrival_ns`)."""
         try:
             sec, nanosec, frame_id = header_of_cdr(data)
         except ValueError:
+            self._write(topic, data, self._arrival_ns())
             return None
-        stamp_ns = sec * NS_PER_S + nanosec
-        # Participants repeat their t_0 output until the run starts: keep the first.
-        key = (topic, frame_id)
-        if not (stamp_ns == 0 and self._last_stamp.get(key) == 0):
-            self._write(topic, data, stamp_ns)
-            self._sources.setdefault(topic, set()).add(frame_id)
-        self._last_stamp[key] = stamp_ns
-        k = self.step_time.step_of(sec, nanosec)
-        return (k, frame_id) if k is not None else None
+        self._sources.setdefault(topic, set()).add(frame_id)
+        k = self._step_of(sec, nanosec) if senders is None or frame_id in senders else None
+        if k is None:
+            self._write(topic, data, self._arrival_ns())
+            return None
+        if not self._start_up_repeat((topic, frame_id), k, data):
+            self._write(topic, data, self.step_time.stamp_ns(k))
+        return k, frame_id
+
+    def _start_up_repeat(self, key: tuple[str, str], k: int, data: bytes) -> bool:
+        """Whether ``data`` (stamped t_k) repeats the t_0 output last sent under ``key``.
+
+        Participants re-send their t_0 output, the very same bytes, until the run
+        starts, and do not count the repeats: the first is kept.
+        """
+        repeat = k == 0 and self._last_t0.get(key) == data
+        self._last_t0[key] = data if k == 0 else None
+        return repeat
 
     def _on_joint_state(self, topic: str, data: bytes) -> None:
         got = self._stamped(topic, data)
         if got is not None and got[1] == self._body_node:
+            self._sim_k = got[0] if got[0] == 0 else max(self._sim_k, got[0])
             self.core.put_joint_state(got[0])
             self.inputs_changed()
 
@@ -225,48 +267,42 @@ class RecorderNode(Participant):
         self.inputs_changed()
 
     def _on_stimulation(self, topic: str, data: bytes) -> None:
-        got = self._stamped(topic, data)
+        # Only a lockstep source's stamp names a step; a free-running command holds from
+        # the muscles' next step boundary whatever its stamp, so it is logged on arrival.
+        got = self._stamped(topic, data, self._lockstep_sources)
         if got is not None:
             self.core.put_stimulation(got[1], got[0])
             self.inputs_changed()
 
     def _on_clock(self, topic: str, data: bytes) -> None:
+        k = None
         if len(data) >= 12:
-            sec, nanosec = int.from_bytes(data[4:8], 'little', signed=True), \
-                int.from_bytes(data[8:12], 'little')
-            self._write(topic, data, sec * NS_PER_S + nanosec)
-
-    def _on_unstamped(self, topic: str, data: bytes) -> None:
-        self._write(topic, data, self.step_time.stamp_ns(self.core.k))
+            k = self._step_of(int.from_bytes(data[4:8], 'little', signed=True),
+                              int.from_bytes(data[8:12], 'little'))
+        self._write(topic, data, self.step_time.stamp_ns(k) if k is not None
+                    else self._arrival_ns())
 
     def _on_diagnostics(self, topic: str, data: bytes) -> None:
-        # The muscle nodes stamp their reports with their simulated time, at
-        # most a window ahead of the recorder; other stamps (wall clock) are not.
+        # The muscle nodes stamp their reports with their simulated time; reports of
+        # other nodes may carry any stamp (wall clock, 0).
         try:
-            sec, nanosec, _ = header_of_cdr(data)
+            k = self._step_of(*header_of_cdr(data)[:2])
         except ValueError:
-            sec, nanosec = -1, 0
-        k = self.step_time.step_of(sec, nanosec)
-        if k is None or k > self.core.k + 2 * MAX_WINDOW:
-            self._on_unstamped(topic, data)
-        else:
-            self._write(topic, data, self.step_time.stamp_ns(k))
+            k = None
+        self._write(topic, data, self.step_time.stamp_ns(k) if k is not None
+                    else self._arrival_ns())
 
     def _on_robot_description(self, topic: str, data: bytes) -> None:
         self._write(topic, data, 0)
 
     def _on_tf(self, topic: str, data: bytes) -> None:
         header = _first_transform_header(data)
-        if header is None:
-            self._on_unstamped(topic, data)
-            return
-        sec, nanosec, frame_id = header
-        stamp_ns = sec * NS_PER_S + nanosec
+        k = self._step_of(*header[:2]) if header is not None else None
+        if k is None:
+            self._write(topic, data, self._arrival_ns())
         # The body repeats its t_0 output until the run starts: keep the first.
-        key = (topic, frame_id)
-        if not (stamp_ns == 0 and self._last_stamp.get(key) == 0):
-            self._write(topic, data, stamp_ns)
-        self._last_stamp[key] = stamp_ns
+        elif not self._start_up_repeat((topic, header[2]), k, data):
+            self._write(topic, data, self.step_time.stamp_ns(k))
 
     def _on_ack(self, msg: Stamped) -> None:
         if msg.kind == StepAck.DONE:

@@ -107,7 +107,9 @@ def plot_recording(rec: Recording, path: Path, joint_topic: Optional[str] = None
 
     Right (and left) knee angle Q and muscle torque (JointState position, rad,
     and effort, N m), k_c (N/m), F_c (N) and eps_c (1) of every muscle, against
-    the header stamps (s); stimulated bursts shaded if a Stimulation topic exists.
+    the header stamps (s); stimulated bursts shaded if a Stimulation topic exists,
+    each setting from the log time of its message (when it reached the run,
+    :meth:`fes_sim.recording.reader.Stimulation.held`).
     """
     from fes_sim.plots import figure5
 

@@ -213,7 +213,9 @@ class Stimulation(_Stamped):
     """A ``fes_sim_msgs/msg/Stimulation`` topic: a variable set of channels per message.
 
     channels[i], pulse_width[i] (s), intensity[i] (A), frequency[i] (Hz):
-    the channels named by message i and their settings.
+    the channels named by message i and their settings, as sent: a message
+    whose arrays do not have one value per channel (which the muscles reject
+    whole) is kept as it is.
     """
 
     topic: str
@@ -232,14 +234,18 @@ class Stimulation(_Stamped):
         Columns: message (index), t (s), log_time_ns, publish_time_ns, channel,
         pulse_width (s), intensity (A), frequency (Hz). A message naming no
         channel (every setting unchanged) is one row with channel '' and NaN
-        settings, so that every message is in the table.
+        settings, so that every message is in the table; a setting missing for
+        a channel (arrays shorter than the channels) is NaN, and values beyond
+        the channels are left out.
         """
         counts = np.array([max(len(c), 1) for c in self.channels], dtype=np.int64)
         message = np.repeat(np.arange(len(self), dtype=np.int64), counts)
-        nan = np.full(1, np.nan)
 
         def flat(values: tuple) -> np.ndarray:
-            parts = [np.asarray(v, dtype=np.float64) if len(v) else nan for v in values]
+            parts = [np.full(n, np.nan) for n in counts]
+            for part, v, names in zip(parts, values, self.channels):
+                m = min(len(v), len(names))
+                part[:m] = v[:m]
             return (np.concatenate(parts) if parts else np.empty(0)).astype(np.float64)
         return {
             'message': message,
@@ -256,8 +262,11 @@ class Stimulation(_Stamped):
     def held(self, channel: str, t: np.ndarray, key: str = 'frequency') -> np.ndarray:
         """Return setting ``key`` of ``channel`` in force at times ``t`` (s); 0 before the first.
 
-        A setting holds from its header stamp until the next message naming
-        the channel (fes_sim_msgs/msg/Stimulation).
+        A setting holds from the log time of its message (the simulated time at
+        which it reached the run: its stamp from a lockstep source, its arrival
+        from a free-running one, whatever that stamped) until the next message
+        naming the channel. A message whose arrays do not have one value per
+        channel changes nothing (the muscles reject it whole).
         """
         if key not in cdr.STIMULATION_SIGNALS:
             raise ValueError(f'{self.topic}: no stimulation setting {key!r}; settings: '
@@ -265,9 +274,12 @@ class Stimulation(_Stamped):
         values = getattr(self, key)
         times, settings = [], []
         for i, names in enumerate(self.channels):
+            if not len(self.pulse_width[i]) == len(self.intensity[i]) == \
+                    len(self.frequency[i]) == len(names):
+                continue
             for j, name in enumerate(names):
                 if name == channel:
-                    times.append(self.stamp_ns[i] * 1e-9)
+                    times.append(self.log_time_ns[i] * 1e-9)
                     settings.append(values[i][j])
         t = np.asarray(t, dtype=np.float64)
         if not times:
@@ -1131,11 +1143,6 @@ class Recording:
                 channels[row] = names
                 for s in cdr.STIMULATION_SIGNALS:
                     settings[s][row] = piece.arrays[s][j]
-        for i, names in enumerate(channels):
-            for s in cdr.STIMULATION_SIGNALS:
-                if settings[s][i].size != len(names):
-                    raise ValueError(f'{topic} message {i}: {s} has {settings[s][i].size} '
-                                     f'values for {len(names)} channels')
         return Stimulation(topic, stamp, log, pub, tuple(channels),
                            *(tuple(settings[s]) for s in cdr.STIMULATION_SIGNALS))
 

@@ -27,7 +27,7 @@ SWING_UP = CONFIG / 'swing_up.yaml'
 EXTERNAL = CONFIG / 'external_control.yaml'
 sys.path.insert(0, str(REPO / 'test' / 'unit'))
 import recording_samples as samples  # noqa: E402  (the unit tests' synthetic recordings)
-from ros_helpers import last_guard_counts  # noqa: E402, I100
+from ros_helpers import last_guard_counts, wait_for  # noqa: E402, I100
 
 
 def fes_sim(capsys, *argv: str) -> tuple[int, str]:
@@ -61,7 +61,7 @@ def _publisher_node(name: str):
     rclpy.init(context=context)
     node = rclpy.create_node(name, context=context)
     pub = node.create_publisher(Stimulation, 'fes/stimulation', QoSProfile(
-        depth=100, reliability=ReliabilityPolicy.RELIABLE))
+        depth=1000, reliability=ReliabilityPolicy.RELIABLE))
     return context, node, pub
 
 
@@ -77,42 +77,66 @@ def _stimulation(frame_id, stamp_s, channels, pw, i, f):
 
 
 def _run_with_messages(tmp_path, scenario_path, duration, messages, subscribers=2,
-                       repeat_s=None):
-    """Start fes-sim run, publish ``messages`` once the run's subscribers match, wait for it.
+                       after_one_step=()):
+    """Publish ``messages`` into a ``fes-sim run`` before its first step; wait for its end.
 
-    This node sees a subscription before that subscription has matched this
-    node's writer (discovery is not symmetric), and a volatile reader that
-    matches late never gets what was sent before: with ``repeat_s`` the
-    messages go out again every repeat_s (s, wall) until the run ends.
+    The run starts paused. This node publishes once its writer has matched the
+    run's ``subscribers`` subscriptions (muscles and recorder) and waits until every
+    one has acknowledged every message. With ``after_one_step``, it then lets the
+    run take one step (fes/step), waits until the recorder reports that step on
+    fes/ack, and publishes those the same way. Only then does it resume the run
+    (fes/resume): what reaches the run, and when, does not depend on how long
+    discovery takes.
     """
+    from fes_sim_msgs.msg import StepAck
     from rclpy.duration import Duration
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from std_srvs.srv import Trigger
     out = tmp_path / 'run.mcap'
     proc = subprocess.Popen(
         [sys.executable, '-m', 'fes_sim.cli', 'run', str(scenario_path), '--duration',
-         str(duration), '--realtime-factor', '1', '--output', str(out), '-q'],
+         str(duration), '--output', str(out), '-q', '--set', 'coordinator.start_paused=true'],
         cwd=REPO, env=dict(os.environ), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
         text=True)
     context, node, pub = _publisher_node(messages[0].header.frame_id)
-    try:
-        deadline = time.monotonic() + 60
-        while pub.get_subscription_count() < subscribers:      # muscles and recorder
-            if proc.poll() is not None:
-                raise AssertionError('the run ended before this node was discovered:\n'
-                                     + proc.stderr.read())
-            assert time.monotonic() < deadline, 'the run was not discovered in 60 s'
-            time.sleep(0.05)
-        for msg in messages:
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    services = {name: node.create_client(Trigger, f'fes/{name}') for name in ('step', 'resume')}
+    # The recorder repeats its latest progress every 0.25 s while it waits for a permit.
+    recorded_step = []
+    node.create_subscription(StepAck, 'fes/ack', lambda ack: recorded_step.append(ack.step)
+                             if ack.header.frame_id == 'recorder' and
+                             ack.kind == StepAck.PROGRESS else None,
+                             QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+
+    def call(name):
+        future = services[name].call_async(Trigger.Request())
+        assert wait_for(future.done, 30.0, executor) and future.result().success, name
+
+    def publish(batch):
+        for msg in batch:
             pub.publish(msg)
-        while repeat_s is not None and proc.poll() is None:
-            time.sleep(repeat_s)
-            for msg in messages:
-                pub.publish(msg)
-        pub.wait_for_all_acked(Duration(seconds=2))   # what arrived is checked by the caller
-        _, err = proc.communicate(timeout=60)
+        assert pub.wait_for_all_acked(Duration(seconds=30)), 'messages not acknowledged'
+    try:
+        assert wait_for(lambda: proc.poll() is not None or (
+            pub.get_subscription_count() >= subscribers and
+            all(c.service_is_ready() for c in services.values())), 60.0, executor), \
+            'the run was not discovered in 60 s'
+        assert proc.poll() is None, 'the run ended before it was resumed:\n' + proc.stderr.read()
+        publish(messages)
+        if after_one_step:
+            call('step')
+            assert wait_for(lambda: 1 in recorded_step, 30.0, executor), \
+                'the recorder did not report the first step'
+            publish(after_one_step)
+        call('resume')
+        _, err = proc.communicate(timeout=120)
     finally:
         if proc.poll() is None:
             proc.kill()
             proc.wait()
+        executor.shutdown()
         node.destroy_node()
         context.try_shutdown()
     return proc.returncode, err, out
@@ -132,7 +156,7 @@ def test_row_17_bad_stimulation_into_a_free_running_run(tmp_path):
         _stimulation(bad, 0.0107, [h], [-1e-4], [0.05], [1000.0]),            # 2 clamped
         _stimulation(bad, 5000.0, [q], [400e-6], [0.08], [50.0]),             # valid, odd stamp
     ] + [_stimulation(bad, 0.02 + 1e-4 * j, [h], [nan], [0.05], [40.0]) for j in range(50)]
-    code, err, out = _run_with_messages(tmp_path, EXTERNAL, 2.0, messages)
+    code, err, out = _run_with_messages(tmp_path, EXTERNAL, 1.0, messages)
     assert code == 0, err
     assert 'Traceback' not in err
     assert "stimulation from 'bad_controller' rejected: pulse_width of 'right_quadriceps' " \
@@ -142,6 +166,13 @@ def test_row_17_bad_stimulation_into_a_free_running_run(tmp_path):
         counts = last_guard_counts(rec)
         joints = rec.joint_states()
         muscles = rec.muscle_states()
+        stimulation = rec.stimulation()
+        end_ns = rec.end_ns
+    # Every message is recorded as sent, at the simulated time it arrived (t = 0, before
+    # the first step), the one stamped 5000 s too: the recording spans the run.
+    assert sorted(stimulation.stamp_ns.tolist()) == sorted(
+        m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in messages)
+    assert np.all(stimulation.log_time_ns == 0) and end_ns == 10**9
     assert counts['rejected'] == '55'
     assert (counts['rejected_non_finite'], counts['rejected_length_mismatch'],
             counts['rejected_unknown_channel'], counts['rejected_duplicate_channel']) == \
@@ -149,7 +180,7 @@ def test_row_17_bad_stimulation_into_a_free_running_run(tmp_path):
     # A flood is counted whole but logged once per kind and second.
     assert err.count('rejected: pulse_width of') + err.count('rejected: intensity of') <= 3
     assert counts['clamped_values'] == '2' and counts['accepted'] == '3'
-    assert len(joints) == 2001                          # the run went on to its end
+    assert len(joints) == 1001                          # the run went on to its end
     for name in ('u', 'alpha', 'k_c', 'f_c', 'eps_c', 'eps', 'length', 'force'):
         assert np.all(np.isfinite(muscles.signal(name))), name
     assert np.all(np.isfinite(joints.position)) and np.all(np.isfinite(joints.velocity))
@@ -159,27 +190,60 @@ def test_row_17_bad_stimulation_into_a_free_running_run(tmp_path):
 
 def test_row_18_lockstep_stamp_far_ahead_rejected_in_a_run(tmp_path):
     spoof = _stimulation('stimulator', 1000.0, ['right_quadriceps'], [500e-6], [0.1], [100.0])
-    # 4 s at wall-clock pace: time for the muscles' reader to match this node's writer
-    # under load (a fresh-clone test run saw no spoof in a 2 s run).
-    code, err, out = _run_with_messages(tmp_path, SWING_UP, 4.0, [spoof], repeat_s=0.1)
+    code, err, out = _run_with_messages(tmp_path, SWING_UP, 1.0, [spoof])
     assert 'Traceback' not in err
     assert "rejected: stamp t = 1000 s of lockstep source 'stimulator' is more than 64 steps " \
            'ahead' in err
-    # If the recorder got the spoof too (its subscription may match the test's
-    # publisher later than the muscles' did), it holds more stimulator messages than
-    # the stimulator published, and the exit code says the recording is not the run's own.
-    if code == 1:
-        assert 'fes-sim run: error: recording' in err and '/fes/stimulation' in err
-    else:
-        assert code == 0, err
+    # The recording holds every message that reached the run, the impostor's too: one
+    # stimulator message more than the stimulator published, so it is not the run's own.
+    assert code == 1, err
+    assert 'fes-sim run: error: recording' in err and '/fes/stimulation' in err
     with Recording.open(out) as rec:
         counts = last_guard_counts(rec)
         joints = rec.joint_states()
-    # Every spoof that reached the muscles was rejected, none applied.
-    assert int(counts['rejected_stamp_ahead']) >= 1
-    assert int(counts['rejected']) == int(counts['rejected_stamp_ahead'])
-    reference = engine.run(scenario.load(SWING_UP), duration_s=4.0)
+        stimulation = rec.stimulation()
+        end_ns = rec.end_ns
+    assert counts['rejected_stamp_ahead'] == counts['rejected'] == '1'
+    # Logged when it arrived (before the first step), its stamp kept as sent.
+    spoofed = np.flatnonzero(stimulation.stamp_ns == 1000 * 10**9)
+    assert spoofed.size == 1 and stimulation.log_time_ns[spoofed[0]] == 0
+    assert end_ns == 10**9
+    reference = engine.run(scenario.load(SWING_UP), duration_s=1.0)
     assert np.array_equal(joints.position, reference.position)   # the run is untouched
+
+
+def test_row_47_free_running_commands_stamped_zero_or_by_the_wall_clock_are_all_recorded(
+        tmp_path, capsys):
+    """A controller that leaves its stamps at 0, or stamps with the wall clock: the
+    muscles use every command, the recording holds every one, each at the simulated
+    time it arrived, and spans the run (info's duration, the plot's shading)."""
+    h = 'right_hamstrings'
+    # A burst of 100: within the depth of the subscriptions' queues (128), so that
+    # every message is taken whatever the scheduling.
+    zero = [_stimulation('my_controller', 0.0, [h], [1e-6 * (1 + j)], [0.05], [0.0])
+            for j in range(100)]
+    wall = [_stimulation('my_controller', time.time(), [h], [300e-6], [0.05], [40.0])
+            for _ in range(20)]
+    code, err, out = _run_with_messages(tmp_path, EXTERNAL, 0.3, zero, after_one_step=wall)
+    assert code == 0, err
+    with Recording.open(out) as rec:
+        stimulation = rec.stimulation()
+        muscles = rec.muscle_states()
+        counts = last_guard_counts(rec)
+        duration_s = rec.duration_s
+    assert counts['accepted'] == '120' and counts['rejected'] == '0'
+    assert len(stimulation) == 120
+    assert stimulation.log_time_ns.tolist() == [0] * 100 + [1_000_000] * 20
+    assert np.array_equal(stimulation.stamp_ns[:100], np.zeros(100))    # as sent
+    assert np.all(stimulation.stamp_ns[100:] > 10**18)
+    assert duration_s == pytest.approx(0.3)
+    assert cli.main(['info', str(out)]) == 0
+    assert 'duration 0.300 s' in capsys.readouterr().out
+    # The stimulation the plot shades: 0 Hz from t = 0, 40 Hz from t = 1 ms on.
+    held = stimulation.held(h, muscles.t)
+    assert np.array_equal(held, np.where(muscles.t < 1e-3 - 1e-9, 0.0, 40.0))
+    code, err = fes_sim(capsys, 'plot', out, '-o', tmp_path / 'run.png')
+    assert code == 0, err
 
 
 # ------------------------------------------------------------- scenario files

@@ -306,3 +306,29 @@ def test_reading_and_analysis_never_import_rclpy(sample):
     out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
                          check=True).stdout
     assert out.splitlines()[-1] == '[]'
+
+
+def test_a_stimulation_message_the_muscles_reject_is_kept_and_changes_nothing(tmp_path):
+    """Arrays of other lengths than the channels: recorded as sent, read back as sent;
+    the table pads the missing settings with NaN, held() skips the message."""
+    fields = cdr.MESSAGE_FIELDS['fes_sim_msgs/msg/Stimulation']
+    sent = [(0, ['a'], [1e-4], [0.05], [40.0]),
+            (1, ['a', 'b'], [2e-4], [0.05, 0.05], [50.0, 50.0]),     # one pulse width short
+            (2, ['a'], [3e-4], [0.05], [60.0])]
+    path = tmp_path / 'bad.mcap'
+    with McapWriter(path) as writer:
+        writer.add_topic('/fes/stimulation', 'fes_sim_msgs/msg/Stimulation')
+        for k, channels, pw, i, f in sent:
+            values = {'header.stamp.sec': 0, 'header.stamp.nanosec': k * 10**6,
+                      'header.frame_id': 'controller', 'channel': channels,
+                      'pulse_width': np.array(pw), 'intensity': np.array(i),
+                      'frequency': np.array(f)}
+            writer.write('/fes/stimulation', cdr.encode_message(values, fields), k * 10**6)
+    with Recording.open(path) as rec:
+        st = rec.stimulation()
+    assert st.channels == (('a',), ('a', 'b'), ('a',))
+    assert [p.tolist() for p in st.pulse_width] == [[1e-4], [2e-4], [3e-4]]
+    table = st.table()
+    assert table['channel'].tolist() == ['a', 'a', 'b', 'a']
+    assert np.array_equal(table['pulse_width'], [1e-4, 2e-4, np.nan, 3e-4], equal_nan=True)
+    assert st.held('a', np.array([0.0, 1e-3, 2e-3])).tolist() == [40.0, 40.0, 60.0]
