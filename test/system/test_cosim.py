@@ -20,7 +20,7 @@ import yaml
 from fes_sim import engine
 from fes_sim.recording import Recording
 from fes_sim.scenario import from_mapping, load
-from ros_helpers import last_guard_counts  # noqa: I100
+from ros_helpers import last_guard_counts, wait_for  # noqa: I100
 
 REPO = Path(__file__).resolve().parents[2]
 SWING_UP = REPO / 'config' / 'swing_up.yaml'
@@ -189,18 +189,23 @@ def test_pause_step_reset_resume_services(tmp_path, client_node):
         text=True)
     try:
         call(node, executor, 'fes/pause')        # waits for the coordinator to be up
-        spin_for(executor, 1.0)
-        assert max(stamps, default=0) == 0, 'a step was taken while paused'
+        # The body re-sends its t_0 state until its first permit: once one is here,
+        # its writer has matched this subscription (however long discovery took).
+        assert wait_for(lambda: bool(stamps), 60.0, executor), 'no initial state'
+        spin_for(executor, 0.5)
+        assert max(stamps) == 0, 'a step was taken while paused'
         for _ in range(3):
             call(node, executor, 'fes/step')
-        spin_for(executor, 1.0)
+        assert wait_for(lambda: max(stamps) >= 3_000_000, 30.0, executor), \
+            f'after 3 steps the body is at {max(stamps)} ns'
+        spin_for(executor, 0.5)
         assert max(stamps) == 3_000_000, f'after 3 steps the body is at {max(stamps)} ns'
         assert 'reset to t = 0' in call(node, executor, 'fes/reset')
-        spin_for(executor, 0.5)
-        assert stamps[-1] == 0, 'no initial state after the reset'
+        assert wait_for(lambda: stamps[-1] == 0, 30.0, executor), \
+            'no initial state after the reset'
         call(node, executor, 'fes/step')
-        spin_for(executor, 0.5)
-        assert max(stamps[-3:]) == 1_000_000
+        assert wait_for(lambda: stamps[-1] == 1_000_000, 30.0, executor), \
+            'no step after the reset'
         call(node, executor, 'fes/resume')
         _, err = run.communicate(timeout=RUN_TIMEOUT_S)
         spin_for(executor, 1.0)                  # take what arrived meanwhile
