@@ -80,6 +80,14 @@ TF_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=LOCKSTEP_QOS.depth,
 # the acknowledgements prompt, but slowed discovery under load: a test's external
 # node then often was not matched before a 2 s run ended.)
 FLUSH_WAIT_S = 0.3
+# At the end of a run a participant whose final report would otherwise be its only
+# message on a topic (the muscles' diagnostics) first waits at most this long (s,
+# wall) for that writer to match every subscriber the graph shows.
+FINAL_MATCH_WAIT_S = 1.0
+# The longest a participant may take from the coordinator's DONE to its own DONE
+# (s, wall): the match wait, the flush wait, and time to be scheduled on a loaded
+# machine. The recorder waits this long for every participant's counts.
+DONE_REPORT_WAIT_S = FINAL_MATCH_WAIT_S + FLUSH_WAIT_S + 1.2
 
 # While waiting for the first permit of a run, participants re-send their
 # initial output and readiness this often (s, wall): a subscription matched

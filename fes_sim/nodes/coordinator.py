@@ -29,15 +29,17 @@ from fes_sim.lockstep import (CoordinatorCore, header_of_cdr, Phase, STALL_TIMEO
 from fes_sim.cdr import clock_cdr, Stamped, StampedTemplate, STEP_PERMIT_FIELDS
 from fes_sim.nodes._common import (CLOCK_QOS, CONTROL_QOS, control_subscription, declare,
                                    declare_scenario, declare_strings, done_report,
-                                   exit_process, LOCKSTEP_QOS,
+                                   DONE_REPORT_WAIT_S, exit_process, LOCKSTEP_QOS,
                                    MAX_WINDOW, PROGRESS_EVERY, run_node, TOPIC_ACK, TOPIC_CLOCK,
                                    TOPIC_PERMIT, TOPIC_STIMULATION, wall_time)
 from fes_sim.ros_params import layout
 
 # While a participant is behind the permit, the permit is sent again this often (s, wall).
 PERMIT_RESEND_S = 0.25
-# How long to wait for participants to acknowledge the end (s, wall).
-DONE_WAIT_S = 2.0
+# How long to wait for participants to acknowledge the end (s, wall): the recorder
+# acknowledges last, once it holds every participant's counts (DONE_REPORT_WAIT_S at
+# most) and the messages they count (its count_wait, default 1 s).
+DONE_WAIT_S = DONE_REPORT_WAIT_S + 1.5
 FAILED_DONE_WAIT_S = 0.5
 # Progress lines: on a terminal one line redrawn this often, else one line per period (s, wall).
 PROGRESS_TTY_S = 0.25

@@ -24,7 +24,7 @@ from sensor_msgs.msg import JointState
 from fes_sim.body.urdf import JOINT_NAMES
 from fes_sim.lockstep import MuscleCore, StepTime
 from fes_sim.nodes._common import (declare, declare_scenario, declare_strings, exit_process,
-                                   fixed_layout, JOINT_FIELDS, LayoutReader, LOCKSTEP_QOS,
+                                   FINAL_MATCH_WAIT_S, fixed_layout, JOINT_FIELDS, LayoutReader, LOCKSTEP_QOS,
                                    MAX_WINDOW, MUSCLE_FIELDS, Participant, run_node,
                                    STIMULATION_FIELDS, TOPIC_DIAGNOSTICS, TOPIC_JOINT_STATES,
                                    TOPIC_MUSCLE_STATES, TOPIC_STIMULATION, wait_until_matched,
@@ -38,10 +38,6 @@ GUARD_LOG_S = 1.0
 # flood of bad messages does not flood diagnostics (and the recorder's queue).
 DIAGNOSTICS_MIN_S = 0.1
 _POSITION_VELOCITY = JOINT_FIELDS[:2]
-# At the end of a run, the longest wait (s, wall) for the diagnostics writer to match
-# every subscriber the graph shows before the final report (a fresh-clone test run
-# lost it after 0.3 s); with the flush after it, within the coordinator's DONE wait.
-DIAGNOSTICS_MATCH_WAIT_S = 1.0
 
 
 class MuscleNode(Participant):
@@ -148,7 +144,7 @@ class MuscleNode(Participant):
     def on_done(self) -> None:
         # The final report is the only one of most runs: a subscriber the graph shows
         # but this writer has not matched yet (discovery lags under load) would miss it.
-        wait_until_matched(self._diagnostics_pub, self, DIAGNOSTICS_MATCH_WAIT_S)
+        wait_until_matched(self._diagnostics_pub, self, FINAL_MATCH_WAIT_S)
         self._publish_diagnostics()
 
     def _on_joint_state(self, data: bytes) -> None:

@@ -49,7 +49,7 @@ from tf2_msgs.msg import TFMessage
 from fes_sim.lockstep import header_of_cdr, RecorderCore, StepTime
 from fes_sim.cdr import Stamped
 from fes_sim.nodes._common import (control_subscription, declare, declare_scenario,
-                                   declare_strings, exit_process,
+                                   declare_strings, DONE_REPORT_WAIT_S, exit_process,
                                    LATCHED_QOS, LOCKSTEP_QOS, MAX_WINDOW, MuscleStatesReader,
                                    parse_done_report, Participant, run_node, TF_QOS, TOPIC_ACK,
                                    TOPIC_CLOCK, TOPIC_DIAGNOSTICS, TOPIC_JOINT_STATES,
@@ -109,7 +109,8 @@ class RecorderNode(Participant):
             'whose stimulation publisher must be matched before READY (default: none; '
             'fes-sim run --controller sets its controller).')
         self._count_wait = declare(self, 'count_wait', 1.0, 'Longest wait at the end for the '
-                                   'counts and the last messages (s, wall).', minimum=0.0)
+                                   'last messages, once every publisher has reported its '
+                                   'counts (s, wall).', minimum=0.0)
         run_nodes = declare(self, 'run_nodes', '', 'Every node of the run and its parameters '
                             '(JSON, set by fes-sim run), stored in the file.')
         self.step_time = StepTime(scenario.step_s)
@@ -127,7 +128,8 @@ class RecorderNode(Participant):
             raise
         self._reports: dict[str, dict[str, int]] = {}
         self._sources: dict[str, set] = {}
-        self._done_since: Optional[float] = None
+        self._done_since: Optional[float] = None       # wall time of the DONE permit
+        self._reported_since: Optional[float] = None   # ... of the last counts reported
         self._count_timer: Any = None
         self.check: Optional[dict] = None
         control_subscription(self, StepAck, TOPIC_ACK, self._on_ack)
@@ -319,13 +321,25 @@ class RecorderNode(Participant):
         return True
 
     def _check_counts(self) -> None:
+        """Finish once every count is reported and that many messages are recorded.
+
+        A participant reports its counts in its DONE, after its final messages:
+        the recorder waits up to DONE_REPORT_WAIT_S from the DONE permit for every
+        report (a participant may take that long to get there), then up to
+        ``count_wait`` for the messages they count still in flight.
+        """
         if self._done_since is None or self.finished:
             return
+        now = wall_time()
         recorded = self._writer.counts
-        complete = all(r in self._reports for r in self._reporters) and all(
+        reported = all(r in self._reports for r in self._reporters)
+        if reported and self._reported_since is None:
+            self._reported_since = now
+        complete = reported and all(
             recorded.get(topic, 0) >= n for counts in self._reports.values()
             for topic, n in counts.items() if topic in recorded)
-        if not complete and wall_time() - self._done_since < self._count_wait:
+        if not complete and (now - self._reported_since < self._count_wait if reported
+                             else now - self._done_since < DONE_REPORT_WAIT_S):
             return
         self.destroy_timer(self._count_timer)
         self.check = count_check(recorded, self._reports,

@@ -1,0 +1,62 @@
+"""The recorder node at the end of a run, driven by hand (no other node, no DDS peer).
+
+A participant's DONE acknowledgement (with its published counts) comes after its
+final report: the muscles' last diagnostics. However long a participant takes
+to get there (the muscles may wait up to 1 s for their diagnostics writer to
+match, then 0.3 s for acknowledgements), the recorder waits for its counts and
+for the messages they count before it finalises the file.
+"""
+from pathlib import Path
+import time
+from types import SimpleNamespace
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from fes_sim_msgs.msg import StepAck, StepPermit
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from rclpy.serialization import serialize_message
+
+from fes_sim.nodes._common import done_report
+from fes_sim.nodes.recorder import RecorderNode
+from fes_sim.recording import Recording
+from fes_sim.recording.provenance import read_count_check
+
+REPO = Path(__file__).resolve().parents[2]
+SWING_UP = REPO / 'config' / 'swing_up.yaml'
+
+
+def spin(executor, seconds: float, until=lambda: False) -> None:
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline and not until():
+        executor.spin_once(timeout_sec=0.01)
+
+
+def test_the_final_report_of_a_slow_participant_is_recorded(tmp_path):
+    out = tmp_path / 'run.mcap'
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    recorder = RecorderNode('recorder', context=context, parameter_overrides=[
+        Parameter('scenario', value=str(SWING_UP)), Parameter('output', value=str(out)),
+        Parameter('reporters', value=['muscles'])])
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(recorder)
+    try:
+        recorder._on_permit(SimpleNamespace(epoch=0, step=0, command=StepPermit.DONE))
+        # The muscles' final report and then their DONE, 1.5 s after the recorder's DONE.
+        spin(executor, 1.5, lambda: recorder.finished)
+        report = DiagnosticArray(status=[DiagnosticStatus(
+            name='muscles: stimulation guard', values=[KeyValue(key='rejected', value='55')])])
+        recorder._on_diagnostics('/diagnostics', serialize_message(report))
+        recorder._on_ack(SimpleNamespace(kind=StepAck.DONE, frame_id='muscles',
+                                         message=done_report({'/diagnostics': 1})))
+        spin(executor, 5.0, lambda: recorder.finished)
+        assert recorder.finished
+    finally:
+        executor.shutdown()
+        recorder.destroy_node()
+        rclpy.try_shutdown(context=context)
+    with Recording.open(out) as rec:
+        assert rec.topics['/diagnostics'].count == 1
+        check = read_count_check(rec)
+    assert check['status'] == 'ok', check
