@@ -13,7 +13,8 @@ Any node may publish ``fes_sim_msgs/Stimulation`` on ``fes/stimulation``.
 In ``lockstep`` mode the muscle nodes wait, every exchange step, for the
 command of ``source`` stamped with that step (a deterministic closed loop); in
 ``free_running`` mode commands from any other node are held (zero-order hold)
-from the next step boundary on, and go stale after ``timeout``.
+from the muscles' next step boundary after they arrive, whatever their stamp,
+and go stale ``timeout`` after the step at which they were applied.
 """
 
 from dataclasses import dataclass

@@ -4,9 +4,10 @@ Owns the muscles of its ``muscles`` parameter (default all of the
 scenario's); several instances, each with its own list and node name, can
 share a scenario. Step k needs the joint state stamped t_k (from
 ``body_node``) and one Stimulation stamped t_k from each of
-``stimulation_sources``; Stimulation from any other node is free-running
-(held from the next step boundary on; a channel silent for
-``free_running_timeout`` simulated seconds is switched off). Every message
+``stimulation_sources``; Stimulation from any other node is free-running:
+its stamp is not used, it holds from the next step boundary after it
+arrives, and a channel whose latest command was applied more than
+``free_running_timeout`` simulated seconds ago is switched off. Every message
 passes the stimulation guard (:mod:`fes_sim.guard`) first; its counts go
 to ``diagnostics``. Publishes ``fes_sim_msgs/MuscleStates`` stamped t_k+1
 on ``fes/muscle_states``.
