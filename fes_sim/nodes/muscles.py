@@ -4,9 +4,10 @@ Owns the muscles of its ``muscles`` parameter (default all of the
 scenario's); several instances, each with its own list and node name, can
 share a scenario. Step k needs the joint state stamped t_k (from
 ``body_node``) and one Stimulation stamped t_k from each of
-``stimulation_sources``; Stimulation from any other node is free-running
-(held from the next step boundary on; a channel silent for
-``free_running_timeout`` simulated seconds is switched off). Every message
+``stimulation_sources``; Stimulation from any other node is free-running:
+its stamp is not used, it holds from the next step boundary after it
+arrives, and a channel whose latest command was applied more than
+``free_running_timeout`` simulated seconds ago is switched off. Every message
 passes the stimulation guard (:mod:`fes_sim.guard`) first; its counts go
 to ``diagnostics``. Publishes ``fes_sim_msgs/MuscleStates`` stamped t_k+1
 on ``fes/muscle_states``.
@@ -24,7 +25,7 @@ from sensor_msgs.msg import JointState
 from fes_sim.body.urdf import JOINT_NAMES
 from fes_sim.lockstep import MuscleCore, StepTime
 from fes_sim.nodes._common import (declare, declare_scenario, declare_strings, exit_process,
-                                   fixed_layout, JOINT_FIELDS, LayoutReader, LOCKSTEP_QOS,
+                                   FINAL_MATCH_WAIT_S, fixed_layout, JOINT_FIELDS, LayoutReader, LOCKSTEP_QOS,
                                    MAX_WINDOW, MUSCLE_FIELDS, Participant, run_node,
                                    STIMULATION_FIELDS, TOPIC_DIAGNOSTICS, TOPIC_JOINT_STATES,
                                    TOPIC_MUSCLE_STATES, TOPIC_STIMULATION, wait_until_matched,
@@ -38,10 +39,6 @@ GUARD_LOG_S = 1.0
 # flood of bad messages does not flood diagnostics (and the recorder's queue).
 DIAGNOSTICS_MIN_S = 0.1
 _POSITION_VELOCITY = JOINT_FIELDS[:2]
-# At the end of a run, the longest wait (s, wall) for the diagnostics writer to match
-# every subscriber the graph shows before the final report (a fresh-clone test run
-# lost it after 0.3 s); with the flush after it, within the coordinator's DONE wait.
-DIAGNOSTICS_MATCH_WAIT_S = 1.0
 
 
 class MuscleNode(Participant):
@@ -148,7 +145,7 @@ class MuscleNode(Participant):
     def on_done(self) -> None:
         # The final report is the only one of most runs: a subscriber the graph shows
         # but this writer has not matched yet (discovery lags under load) would miss it.
-        wait_until_matched(self._diagnostics_pub, self, DIAGNOSTICS_MATCH_WAIT_S)
+        wait_until_matched(self._diagnostics_pub, self, FINAL_MATCH_WAIT_S)
         self._publish_diagnostics()
 
     def _on_joint_state(self, data: bytes) -> None:
