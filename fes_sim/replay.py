@@ -30,8 +30,15 @@ Two parts:
   injected clock, so what goes out when is tested without ROS;
 - node: :class:`Player` (its own rclpy node, publishers only, no executor).
 
-:func:`main_play` is the command line. Exit codes: 0 played (also when
-stopped by Ctrl-C or SIGTERM), 2 bad usage or bad input (not MCAP, an
+Before the first message the player waits (at most ``--wait-timeout``) until
+``--wait-subscribers`` nodes (default 1) subscribe to what it plays and
+every subscription the graph shows is matched by its publishers, so that a
+subscriber running before ``play`` starts receives every message: DDS
+discovery takes a moment (on a loaded 2-core machine more than a second),
+and a volatile subscription matched late never gets what went out before.
+
+:func:`main_play` is the command line. Exit codes: 0 played, 130 stopped by
+SIGINT (Ctrl-C), 143 by SIGTERM, 2 bad usage or bad input (not MCAP, an
 unknown topic, a rate < 0, a corrupt chunk), 1 other failure. A file cut off
 by a killed recorder plays up to its last complete chunk, with a warning.
 """
@@ -56,9 +63,13 @@ from fes_sim.recording.schema import (
 CLOCK_TOPIC = '/clock'
 ROBOT_DESCRIPTION = 'robot_description'
 NODE_NAME = 'fes_sim_player'
-# Wall time (s) between the publishers' creation and the first message, so
-# that DDS discovery matches the subscribers already running (default of --delay).
-DEFAULT_DELAY_S = 0.5
+# Subscriber nodes to wait for before the first message (default of --wait-subscribers),
+# and the longest wait (s, wall; default of --wait-timeout).
+DEFAULT_WAIT_SUBSCRIBERS = 1
+DEFAULT_WAIT_TIMEOUT_S = 10.0
+# The subscriptions seen must stay matched this long (s, wall) before the first
+# message: discovery announces a node's subscriptions one after the other.
+SETTLE_S = 0.2
 # Wall time (s) between progress reports on stderr; shorter replays print none.
 PROGRESS_EVERY_S = 5.0
 # Wall time (s) to wait at the end for reliable subscribers to acknowledge.
@@ -499,6 +510,38 @@ class Player:
         else:
             self._topic_pubs[event.topic].publish(event.payload)
 
+    def matched_subscribers(self) -> Optional[int]:
+        """Subscriber nodes of the played topics, if every subscription of theirs the graph
+        shows (with a QoS these publishers can serve) is matched; None while one is not."""
+        from rclpy.qos import qos_check_compatible, QoSCompatibility
+        nodes = set()
+        for topic, publisher in self.publishers.items():
+            infos = [info for info in self._node.get_subscriptions_info_by_topic(topic)
+                     if qos_check_compatible(publisher.qos_profile, info.qos_profile)[0]
+                     != QoSCompatibility.ERROR]
+            if publisher.get_subscription_count() < len(infos):
+                return None
+            nodes.update((info.node_namespace, info.node_name) for info in infos)
+        return len(nodes)
+
+    def wait_for_subscriber_nodes(self, count: int, timeout_s: float, stop: StopFlag) -> int:
+        """Wait until ``count`` subscriber nodes are matched on every topic they subscribe to
+        (:meth:`matched_subscribers`, steady for SETTLE_S), at most ``timeout_s`` (wall s) or
+        until ``stop``; return how many are."""
+        deadline = time.monotonic() + timeout_s
+        steady_since = None
+        while True:
+            now = time.monotonic()
+            matched = self.matched_subscribers()
+            if matched is not None and matched >= count:
+                steady_since = now if steady_since is None else steady_since
+                if now - steady_since >= SETTLE_S:
+                    return matched
+            else:
+                steady_since = None
+            if now > deadline or stop.wait(0.01):
+                return matched or 0
+
     def wait_for_subscribers(self, timeout_s: float, stop: Optional[StopFlag] = None) -> bool:
         """Wait until every publisher has a subscriber (or ``timeout_s`` wall s); return that."""
         deadline = time.monotonic() + timeout_s
@@ -541,7 +584,8 @@ class Player:
 
 
 def _ros_replay(recording: Recording, plan: ReplayPlan, prog: str, delay_s: float,
-                quiet: bool, stop: threading.Event) -> ReplayStats:
+                quiet: bool, stop: threading.Event, wait_subscribers: int = 0,
+                wait_timeout_s: float = 0.0) -> ReplayStats:
     """Run a :class:`Player` in a context of its own until done or ``stop`` is set."""
     import rclpy
     from rclpy.executors import ExternalShutdownException
@@ -552,6 +596,12 @@ def _ros_replay(recording: Recording, plan: ReplayPlan, prog: str, delay_s: floa
     try:
         rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
         player = Player(plan, context=context)
+        if wait_subscribers > 0:
+            matched = player.wait_for_subscriber_nodes(wait_subscribers, wait_timeout_s, stop)
+            if matched < wait_subscribers and not stop.is_set():
+                print(f'{prog}: warning: {matched} of {wait_subscribers} subscriber nodes '
+                      f'after {wait_timeout_s:g} s (--wait-timeout); playing anyway',
+                      file=sys.stderr, flush=True)
 
         def report(current: ReplayStats) -> None:
             print(f'{prog}: {progress_line(current, plan)}', file=sys.stderr, flush=True)
@@ -565,15 +615,19 @@ def _ros_replay(recording: Recording, plan: ReplayPlan, prog: str, delay_s: floa
     return stats
 
 
-def _stop_on_signals() -> tuple[threading.Event, dict]:
-    """An Event that SIGINT and SIGTERM set, and the handlers they replace."""
+def _stop_on_signals() -> tuple[threading.Event, dict, list]:
+    """An Event that SIGINT and SIGTERM set, the handlers they replace, and the list of
+    the signals received."""
     stop = threading.Event()
+    received: list[int] = []
 
     def on_signal(signum: int, frame: Any) -> None:
+        received.append(signum)
         # Not stop.set() here: the handler runs in the main thread, which may be
         # inside stop.wait() holding the Event's (non-reentrant) lock: a deadlock.
         threading.Thread(target=stop.set, daemon=True).start()
-    return stop, {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    return stop, {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}, \
+        received
 
 
 def main_play(argv: Optional[Sequence[str]] = None) -> int:
@@ -591,9 +645,16 @@ def main_play(argv: Optional[Sequence[str]] = None) -> int:
                         help='replay only these topics (default: all)')
     parser.add_argument('--loop', '-l', action='store_true',
                         help='start again at the end, until Ctrl-C')
-    parser.add_argument('--delay', type=float, default=DEFAULT_DELAY_S, metavar='S',
-                        help='wall seconds between creating the publishers and the first '
-                        f'message, for DDS discovery (default {DEFAULT_DELAY_S})')
+    parser.add_argument('--wait-subscribers', type=int, default=DEFAULT_WAIT_SUBSCRIBERS,
+                        metavar='N', help='before the first message, wait until N nodes '
+                        'subscribe to what is played and every subscription seen is matched '
+                        f'(default {DEFAULT_WAIT_SUBSCRIBERS}; 0: start at once)')
+    parser.add_argument('--wait-timeout', type=float, default=DEFAULT_WAIT_TIMEOUT_S,
+                        metavar='S', help='longest wait for them (wall s), then play anyway '
+                        f'(default {DEFAULT_WAIT_TIMEOUT_S:g})')
+    parser.add_argument('--delay', type=float, default=0.0, metavar='S',
+                        help='wall seconds to wait after that, before the first message '
+                        '(default 0)')
     parser.add_argument('--quiet', '-q', action='store_true', help='no progress reports')
     try:
         args = parser.parse_args(list(sys.argv[1:] if argv is None else argv))
@@ -604,6 +665,10 @@ def main_play(argv: Optional[Sequence[str]] = None) -> int:
         check_rate(args.rate)
         if not math.isfinite(args.delay) or args.delay < 0:
             raise ValueError(f'--delay must be >= 0 (s), got {args.delay:g}')
+        if args.wait_subscribers < 0:
+            raise ValueError(f'--wait-subscribers must be >= 0, got {args.wait_subscribers}')
+        if not math.isfinite(args.wait_timeout) or args.wait_timeout < 0:
+            raise ValueError(f'--wait-timeout must be >= 0 (s), got {args.wait_timeout:g}')
         with Recording.open(args.recording) as recording:
             plan = plan_replay(recording, args.topics, args.rate, args.loop)
             for warning in plan.warnings:
@@ -612,14 +677,15 @@ def main_play(argv: Optional[Sequence[str]] = None) -> int:
                     if plan.rate > 0 else 'as fast as possible')
             # From here on (the plan line), SIGINT and SIGTERM stop the replay cleanly,
             # also while rclpy is still being imported and set up.
-            stop, previous = _stop_on_signals()
+            stop, previous, received = _stop_on_signals()
             try:
                 if not args.quiet:
                     print(f'{prog}: {plan.path}: {plan.message_count} messages on '
                           f'{len(plan.topics)} topics and /clock, {plan.duration_s:.2f} s '
                           f'recorded, {pace}{" per pass" if plan.loop else ""}',
                           file=sys.stderr, flush=True)
-                stats = _ros_replay(recording, plan, prog, args.delay, args.quiet, stop)
+                stats = _ros_replay(recording, plan, prog, args.delay, args.quiet, stop,
+                                    args.wait_subscribers, args.wait_timeout)
             finally:
                 for signum, handler in previous.items():
                     signal.signal(signum, handler)
@@ -637,6 +703,8 @@ def main_play(argv: Optional[Sequence[str]] = None) -> int:
     passes = f' in {stats.passes} passes' if plan.loop else ''
     print(f'{how} {stats.messages} messages and {stats.ticks} /clock ticks{passes} in '
           f'{stats.wall_s:.2f} s')
+    if received:
+        return 130 if received[0] == signal.SIGINT else 143
     return 0
 
 

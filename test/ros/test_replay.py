@@ -198,21 +198,49 @@ def test_cut_file_plays_its_complete_chunks_with_a_warning(tmp_path, capsys):
     # Also cut inside a chunk: the last, partial record is left out.
     with open(path, 'ab') as stream:
         stream.write(b'\x06' + (10**6).to_bytes(8, 'little') + b'\x00' * 40)
-    assert main_play([str(path), '--rate', '0', '--delay', '0', '--quiet']) == 0
+    assert main_play([str(path), '--rate', '0', '--wait-subscribers', '0', '--quiet']) == 0
     out, err = capsys.readouterr()
     assert 'warning:' in err and 'not finalised' in err and 'Traceback' not in err
     assert out.startswith(f'played {readable} messages')
     writer.close()
 
 
+def play_process(*args: str) -> subprocess.Popen:
+    """``fes-sim play`` in a child process (its own signal handlers, as from a shell)."""
+    env = {**os.environ, 'PYTHONPATH': str(REPO_ROOT)}
+    code = 'import sys; from fes_sim.replay import main_play; sys.exit(main_play(sys.argv[1:]))'
+    return subprocess.Popen([sys.executable, '-c', code, *args], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=env, cwd=REPO_ROOT)
+
+
+def test_a_subscriber_running_before_play_starts_gets_every_message(sample, subscriber):
+    path, payloads, log_times = sample
+    node, executor = subscriber
+    received: dict = {}
+    subscribe_all(node, received)
+    # Default options: the player waits for this node's subscriptions to match.
+    child = play_process(str(path), '--quiet')
+    try:
+        expected = {t: len(p) for t, p in payloads.items() if t != '/clock'}
+        assert wait_for(lambda: child.poll() is not None, 30.0, executor)
+        out, err = child.communicate(timeout=TIMEOUT_S)
+        assert wait_for(lambda: all(len(received[t]) >= n for t, n in expected.items()),
+                        TIMEOUT_S, executor), {t: len(r) for t, r in received.items()}
+    finally:
+        if child.poll() is None:
+            child.kill()
+            child.communicate()
+    assert child.returncode == 0, err
+    for topic, data in payloads.items():
+        if topic != '/clock':
+            assert received[topic] == data, topic
+    assert received['/clock'] == sorted({t for times in log_times.values() for t in times})
+
+
 @pytest.mark.parametrize('signum', [signal.SIGTERM, signal.SIGINT])
 def test_signal_stops_a_looping_replay_cleanly(sample, signum):
     path, _, _ = sample
-    env = {**os.environ, 'PYTHONPATH': str(REPO_ROOT)}
-    code = 'import sys; from fes_sim.replay import main_play; sys.exit(main_play(sys.argv[1:]))'
-    child = subprocess.Popen(
-        [sys.executable, '-c', code, str(path), '--loop', '--rate', '1', '--delay', '0'],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=REPO_ROOT)
+    child = play_process(str(path), '--loop', '--rate', '1', '--wait-subscribers', '0')
     try:
         # The first line on stderr comes once the recording is planned.
         first = child.stderr.readline()
@@ -224,5 +252,21 @@ def test_signal_stops_a_looping_replay_cleanly(sample, signum):
         if child.poll() is None:
             child.kill()
             child.wait()
-    assert child.returncode == 0, err
+    assert child.returncode == 128 + signum, err      # 130 Ctrl-C, 143 SIGTERM
     assert out.startswith('stopped after ') and 'Traceback' not in err
+
+
+def test_signal_while_waiting_for_subscribers_stops_with_its_exit_code(sample):
+    path, _, _ = sample
+    child = play_process(str(path), '--wait-timeout', '60')
+    try:
+        first = child.stderr.readline()
+        assert first.startswith('fes-sim play: '), first
+        child.send_signal(signal.SIGINT)
+        out, err = child.communicate(timeout=TIMEOUT_S)
+    finally:
+        if child.poll() is None:
+            child.kill()
+            child.wait()
+    assert child.returncode == 130, err
+    assert out.startswith('stopped after 0 messages') and 'Traceback' not in err
