@@ -133,12 +133,14 @@ def _parse_sets(items: 'list[str]') -> dict:
 def _run_options(args: argparse.Namespace) -> dict:
     if args.duration is not None and not args.duration > 0:
         raise ValueError(f'--duration: must be > 0 s, got {args.duration}')
-    if args.realtime_factor < 0:
+    if args.realtime_factor is not None and args.realtime_factor < 0:
         raise ValueError(f'--realtime-factor: must be >= 0, got {args.realtime_factor}')
+    if args.startup_timeout is not None and not args.startup_timeout >= 0.1:
+        raise ValueError(f'--startup-timeout: must be >= 0.1 s, got {args.startup_timeout}')
     return dict(output=getattr(args, 'output', None), duration_s=args.duration,
                 realtime_factor=args.realtime_factor, muscle_nodes=args.muscle_nodes,
                 controller=args.controller, timeout_s=args.timeout,
-                overrides=_parse_sets(args.set))
+                startup_timeout_s=args.startup_timeout, overrides=_parse_sets(args.set))
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -173,8 +175,9 @@ def _run_from(args: argparse.Namespace) -> int:
     return launcher.rerun(
         args.from_recording, single_process=args.single_process, output=args.output,
         bag_dir=args.bag_dir, summary_file=args.summary or '', progress=not args.quiet,
-        realtime_factor=args.realtime_factor if args.realtime_factor != 0.0 else None,
+        realtime_factor=args.realtime_factor,
         timeout_s=args.timeout if args.timeout != STALL_TIMEOUT_S else None,
+        startup_timeout_s=args.startup_timeout,
         compression=args.compression,
         overwrite=args.overwrite)
 
@@ -197,13 +200,14 @@ def _params(args: argparse.Namespace) -> int:
 
 
 def _add_run_arguments(parser: argparse.ArgumentParser, scenario_required: bool = True) -> None:
-    from fes_sim.lockstep import STALL_TIMEOUT_S
+    from fes_sim.lockstep import STALL_TIMEOUT_S, STARTUP_TIMEOUT_S
     parser.add_argument('scenario', nargs=None if scenario_required else '?',
                         help='scenario YAML file (e.g. config/swing_up.yaml)')
     parser.add_argument('--duration', type=float, default=None,
                         help='simulated duration (s; default: the scenario\'s)')
-    parser.add_argument('--realtime-factor', type=float, default=0.0,
-                        help='simulated time per wall time (0: as fast as possible, default)')
+    parser.add_argument('--realtime-factor', type=float, default=None,
+                        help='simulated time per wall time, 0: as fast as possible (default: 1 '
+                        'for a free-running scenario, else 0; with --from, the recorded one)')
     parser.add_argument('--muscle-nodes', type=int, default=1,
                         help='split the muscles over this many muscle nodes (default 1)')
     parser.add_argument('--controller', action='store_true',
@@ -211,6 +215,9 @@ def _add_run_arguments(parser: argparse.ArgumentParser, scenario_required: bool 
     parser.add_argument('--timeout', type=float, default=STALL_TIMEOUT_S,
                         help='a participant silent this long (s, wall) ends the run '
                              f'(default {STALL_TIMEOUT_S:g})')
+    parser.add_argument('--startup-timeout', type=float, default=None, metavar='S',
+                        help='fail if the run has not started this long (s, wall) after '
+                        f'every node was up (default {STARTUP_TIMEOUT_S:g})')
     parser.add_argument('--set', action='append', metavar='NODE.PARAMETER=VALUE',
                         help='set a node parameter (VALUE in YAML), e.g. controller.target=0.4')
 

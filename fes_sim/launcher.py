@@ -53,20 +53,24 @@ def describe_exit(code: int) -> str:
 
 
 def build_specs(scenario: Scenario, *, output: Optional[str] = None,
-                duration_s: Optional[float] = None, realtime_factor: float = 0.0,
+                duration_s: Optional[float] = None, realtime_factor: Optional[float] = None,
                 muscle_nodes: int = 1, controller: bool = False,
                 timeout_s: float = STALL_TIMEOUT_S,
+                startup_timeout_s: Optional[float] = None,
                 progress: bool = True, summary_file: str = '',
                 overrides: Optional[Mapping[str, Mapping[str, Any]]] = None,
                 compression: str = 'zstd', bag_dir: bool = False) -> list[NodeSpec]:
     """The run's nodes with their parameters; ``overrides``: node name -> {parameter: value}.
 
+    realtime_factor: None for the scenario's pace
+    (:func:`fes_sim.ros_params.default_realtime_factor`).
     compression, bag_dir: the recorder's chunk compression and whether it
     writes ``metadata.yaml`` beside its file.
     """
     specs = layout(scenario, muscle_nodes=muscle_nodes, controller=controller,
                    recorder=output, realtime_factor=realtime_factor,
-                   duration_s=duration_s or 0.0, timeout_s=timeout_s, progress=progress,
+                   duration_s=duration_s or 0.0, timeout_s=timeout_s,
+                   startup_timeout_s=startup_timeout_s, progress=progress,
                    summary_file=summary_file,
                    recorder_options={'compression': compression, 'bag_metadata': bag_dir})
     names = {s.name for s in specs}
@@ -281,7 +285,53 @@ def run(scenario_path: 'str | Path', *, single_process: bool = False,
     output, bag = _recording_target(options.pop('output', None), options.pop('bag_dir', None),
                                     options.pop('overwrite', False))
     specs = build_specs(scenario, output=output, bag_dir=bag, **options)
-    return _dispatch(path, specs, single_process, env, output, options.get('summary_file', ''))
+    if options.get('progress', True):
+        pace = 'default' if options.get('realtime_factor') is None else 'given'
+        print(start_line(scenario, specs, pace), file=sys.stderr, flush=True)
+    return _dispatch(path, specs, single_process, env, output, options.get('summary_file', ''),
+                     options.get('progress', True))
+
+
+def start_line(scenario: Scenario, specs: Sequence[NodeSpec], pace: str) -> str:
+    """The line ``fes-sim run`` starts with: the scenario, its duration and its pace.
+
+    pace: where the coordinator's real-time factor comes from: ``default``
+    (the scenario's), ``given`` (--realtime-factor) or ``recorded`` (--from).
+    """
+    parameters = next(s.parameters for s in specs if s.name == COORDINATOR)
+    factor = float(parameters.get('realtime_factor', 0.0))
+    duration = float(parameters.get('duration', 0.0)) or scenario.duration_s
+    speed = 'as fast as possible' if factor == 0.0 else 'at real time' if factor == 1.0 \
+        else f'at {factor:g}x real time'
+    why = {'given': '--realtime-factor', 'recorded': 'as recorded'}.get(pace)
+    if why is None:
+        kind = 'a free-running scenario' if factor else 'a scenario without free-running control'
+        other = '0 for as fast as possible' if factor else '1 for real time'
+        why = f'the default of {kind}; --realtime-factor {other}'
+    return f'fes-sim run: {scenario.name}, {duration:g} s simulated {speed} ({why})'
+
+
+# The compiled functions the nodes call (module, name): what they call is compiled into them.
+NODE_KERNELS = (('fes_sim.engine', '_muscle_side_joints'), ('fes_sim.engine', '_body_side_joints'),
+                ('fes_sim.muscle.kernel', 'step'), ('fes_sim.muscle.kernel', 'signals_into'),
+                ('fes_sim.body.dynamics', '_joint_state_into'),
+                ('fes_sim.body.kinematics', '_quaternions_into'))
+
+
+def kernels_cached() -> bool:
+    """Whether numba's cache holds the kernels of :data:`NODE_KERNELS` (else the nodes
+    compile them when they start, some 15 s)."""
+    import importlib
+    import pickle
+    for module, name in NODE_KERNELS:
+        kernel = getattr(importlib.import_module(module), name)
+        try:
+            # numba's own test: an index for this numba version and this source file.
+            if not kernel._cache._cache_file._load_index():
+                return False
+        except (AttributeError, OSError, ValueError, EOFError, pickle.UnpicklingError):
+            return False
+    return True
 
 
 def _recording_target(output: Optional[str], bag_dir: 'str | Path | None',
@@ -323,7 +373,12 @@ def _recording_target(output: Optional[str], bag_dir: 'str | Path | None',
 
 
 def _dispatch(path: Path, specs: Sequence[NodeSpec], single_process: bool,
-              env: Optional[Mapping[str, str]], output: Optional[str], summary_file: str) -> int:
+              env: Optional[Mapping[str, str]], output: Optional[str], summary_file: str,
+              progress: bool = True) -> int:
+    if progress and not kernels_cached():
+        # The nodes compile them before they report ready: the start looks hung otherwise.
+        print('fes-sim run: compiling the muscle and body kernels (first run only, ~15 s)...',
+              file=sys.stderr, flush=True)
     if single_process:
         code = run_single_process(path, specs)
     else:
@@ -378,13 +433,14 @@ def rerun(recording: 'str | Path', *, single_process: bool = False,
           env: Optional[Mapping[str, str]] = None, output: Optional[str] = None,
           bag_dir: 'str | Path | None' = None, summary_file: str = '', progress: bool = True,
           realtime_factor: Optional[float] = None, timeout_s: Optional[float] = None,
+          startup_timeout_s: Optional[float] = None,
           compression: Optional[str] = None, overwrite: bool = False) -> int:
     """Run again the run recorded in ``recording`` (``fes-sim run --from``).
 
     The recorded scenario (and geometry file) and every node's recorded
     parameters; only where the new recording goes (``output`` / ``bag_dir``;
     none: no recorder), the summary, progress, and the pacing
-    (``realtime_factor``, ``timeout_s``) may change, none of which changes
+    (``realtime_factor``, ``timeout_s``, ``startup_timeout_s``) may change, none of which changes
     the data. The recorder keeps its recorded compression unless given. A
     run started paused (``start_paused``) runs through: when it was resumed
     by hand is not recorded.
@@ -422,10 +478,16 @@ def rerun(recording: 'str | Path', *, single_process: bool = False,
                     parameters['realtime_factor'] = float(realtime_factor)
                 if timeout_s is not None:
                     parameters['timeout'] = float(timeout_s)
+                if startup_timeout_s is not None:
+                    parameters['startup_timeout'] = float(startup_timeout_s)
             specs.append(NodeSpec(spec.name, spec.module, spec.executable, parameters))
         if not any(s.name == COORDINATOR for s in specs):
             raise ValueError(f'{recording}: the recorded run has no {COORDINATOR!r} node')
+        if progress:
+            print(start_line(load(path), specs,
+                             'recorded' if realtime_factor is None else 'given'),
+                  file=sys.stderr, flush=True)
         return _dispatch(path, with_run_nodes(specs), single_process, env, target,
-                         summary_file)
+                         summary_file, progress)
     finally:
         shutil.rmtree(workdir, ignore_errors=True)

@@ -55,16 +55,31 @@ def muscle_groups(scenario: Scenario, count: int) -> list[list[str]]:
     return [list(g) for g in np.array_split(np.array(names, dtype=object), count)]
 
 
+def default_realtime_factor(scenario: Scenario) -> float:
+    """The pace of a run of ``scenario`` unless told otherwise (simulated time per wall time).
+
+    1 (real time) for a free-running scenario, whose stimulation comes only
+    from free-running external controllers (``external: {stimulator: false,
+    mode: free_running}``): a live controller then sees the states as they
+    happen. 0 (as fast as possible) for every other scenario: an internal
+    protocol or a lockstep controller never waits for the wall clock.
+    """
+    external = scenario.external
+    free_running = not external.stimulator and external.mode == ControlMode.FREE_RUNNING
+    return 1.0 if free_running else 0.0
+
+
 def layout(scenario: Scenario, *, muscle_nodes: int = 1, controller: bool = False,
-           recorder: Optional[str] = None, realtime_factor: float = 0.0,
+           recorder: Optional[str] = None, realtime_factor: Optional[float] = None,
            duration_s: float = 0.0, timeout_s: float = STALL_TIMEOUT_S,
-           window: int = DEFAULT_WINDOW,
+           startup_timeout_s: Optional[float] = None, window: int = DEFAULT_WINDOW,
            progress: bool = False, summary_file: str = '',
            recorder_options: Optional[dict] = None) -> list[NodeSpec]:
     """Every node of a run of ``scenario`` and its node-specific parameters.
 
     controller: also start the example PID controller (named as the
-    scenario's external source). recorder: an output file for the recorder
+    scenario's external source). realtime_factor: None for the scenario's
+    pace (:func:`default_realtime_factor`). recorder: an output file for the recorder
     node (issue 5), or None; recorder_options: more recorder parameters
     (``compression``, ``bag_metadata``).
     """
@@ -104,9 +119,13 @@ def layout(scenario: Scenario, *, muscle_nodes: int = 1, controller: bool = Fals
                               {'output': str(recorder), 'reporters': reporters,
                                **({'wait_for_publishers': list(wait_for)} if wait_for else {}),
                                **(recorder_options or {})}))
+    if realtime_factor is None:
+        realtime_factor = default_realtime_factor(scenario)
     coordinator = {'participants': participants, 'realtime_factor': float(realtime_factor),
                    'duration': float(duration_s), 'timeout': float(timeout_s),
                    'window': int(window), 'progress': bool(progress)}
+    if startup_timeout_s is not None:
+        coordinator['startup_timeout'] = float(startup_timeout_s)
     if lockstep_external:
         coordinator['external_participants'] = lockstep_external
     if summary_file:
