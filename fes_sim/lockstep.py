@@ -49,6 +49,13 @@ NS_PER_S = 1_000_000_000
 # A permitted participant silent this long (s, wall) has stopped answering: with the
 # coordinator's 0.1 s update period, detected within 2 s [chosen: issue 4's bound].
 STALL_TIMEOUT_S = 1.5
+# Longest wait (s, wall) for the run to start once every participant is up (has
+# reported READY or WAITING: its code loaded and compiled) [chosen: issue bound of
+# 10 s; discovery of a controller on this host takes well under 2 s].
+STARTUP_TIMEOUT_S = 10.0
+# Longest wait (s, wall) for every participant to come up at all: importing and, on a
+# first run, compiling the kernels (about 16 s on a 2-core machine, more when loaded).
+LOAD_TIMEOUT_S = 120.0
 # Default and largest coordinator window (steps permitted ahead of the slowest
 # participant; permits grow in quanta of half of it) [chosen: 128 made the bursts
 # of a paced run that lags the wall clock too long for free-running controllers,
@@ -245,6 +252,13 @@ class MuscleCore:
                                    f'{self.max_ahead_steps} steps ahead of the muscles\' step '
                                    f't = {now:.6g} s')
         return None
+
+    def missing_inputs(self) -> list[str]:
+        """The inputs of step k that are not here yet (for a report of what it waits for)."""
+        t = f'stamped t = {self.time.t(self.k):.6g} s'
+        missing = [] if self.k in self._joint else [f'joint state {t}']
+        return missing + [f'Stimulation of lockstep source {s!r} {t}'
+                          for s, horizon in self._horizon.items() if horizon < self.k]
 
     def ready(self) -> bool:
         """Whether every input of step k is here."""
@@ -554,14 +568,18 @@ class CoordinatorCore:
     this long (wall) has stopped answering; the run fails naming the
     participant not heard from at all for that long, the earliest to fall
     silent (participants repeat their latest acknowledgement while they
-    wait), else the slowest. All
-    times ``now`` are wall seconds (time.monotonic()).
+    wait), else the slowest. startup_timeout_s: once every participant is up
+    (READY or WAITING at t_0), the run must start within this long, else it
+    fails naming what the participants wait for (:meth:`waiting_report`);
+    load_timeout_s: the longest wait for every participant to come up at all
+    (loading, compiling). All times ``now`` are wall seconds (time.monotonic()).
     """
 
     def __init__(self, participants: Sequence[str], n_steps: int, *, external: Sequence[str] = (),
                  window: int = DEFAULT_WINDOW, realtime_factor: float = 0.0,
                  timeout_s: float = STALL_TIMEOUT_S,
-                 startup_timeout_s: float = 30.0, start_paused: bool = False,
+                 startup_timeout_s: float = STARTUP_TIMEOUT_S,
+                 load_timeout_s: float = LOAD_TIMEOUT_S, start_paused: bool = False,
                  now: float = 0.0) -> None:
         names = list(dict.fromkeys(list(participants) + list(external)))
         if not names:
@@ -579,9 +597,13 @@ class CoordinatorCore:
         self.realtime_factor = realtime_factor
         self.timeout_s = timeout_s
         self.startup_timeout_s = startup_timeout_s
+        self.load_timeout_s = load_timeout_s
+        self.protocol = tuple(n for n in names if n not in self.external)
         self.paused = start_paused
         self.epoch = 0
         self.failure: Optional[tuple[str, str]] = None
+        # Whether the run failed before it started (it never ran a step).
+        self.failed_to_start = False
         self.done_acks: set[str] = set()
         self._begin(now)
 
@@ -589,6 +611,9 @@ class CoordinatorCore:
         self.phase = Phase.STARTING
         self.progress = {n: -1 for n in self.names}      # -1: nothing seen in this epoch
         self.ready: set[str] = set()
+        # Participants up but not ready at t_0 -> what they wait for ("; "-joined).
+        self.waiting: dict[str, str] = {}
+        self.up_since: Optional[float] = None    # wall time every participant was up
         self.permit = 0
         self._pause_limit = 0 if self.paused else None
         self._last_change = {n: now for n in self.names}
@@ -623,6 +648,35 @@ class CoordinatorCore:
     def on_ready(self, name: str, epoch: int) -> None:
         if epoch == self.epoch and name in self.progress and self.phase == Phase.STARTING:
             self.ready.add(name)
+            self.waiting.pop(name, None)
+
+    def on_waiting(self, name: str, epoch: int, what: str) -> None:
+        """A participant is up at t_0 but not ready: it waits for ``what``."""
+        if epoch == self.epoch and name in self.progress and self.phase == Phase.STARTING \
+                and name not in self.ready:
+            self.waiting[name] = what
+
+    def waiting_report(self) -> str:
+        """What the run waits for, each thing once with the participants that wait for it:
+        ``publisher 'c' on /fes/stimulation (muscles, recorder wait for it)``."""
+        waiters: dict[str, list[str]] = {}
+        for name in self.protocol:
+            for what in self.waiting.get(name, '').split('; '):
+                if what and name not in self.ready:
+                    waiters.setdefault(what, []).append(name)
+        for name in self.names:
+            if name in self.external and name not in self.ready:
+                waiters.setdefault(f'lockstep controller {name!r} (its Stimulation stamped '
+                                   f't = 0)', [])
+        parts = []
+        for what, names in waiters.items():
+            verb = 'waits' if len(names) == 1 else 'wait'
+            parts.append(f'{what} ({", ".join(names)} {verb} for it)' if names else what)
+        return '; '.join(parts)
+
+    def not_up(self) -> list[str]:
+        """Participants not heard from at t_0 at all (still loading, or not started)."""
+        return [n for n in self.protocol if n not in self.ready and n not in self.waiting]
 
     def on_error(self, name: str, message: str) -> None:
         if self.phase not in (Phase.FINISHED, Phase.FAILED):
@@ -656,6 +710,7 @@ class CoordinatorCore:
         """Back to t_0 (a new epoch): participants reinitialise and report ready again."""
         self.epoch += 1
         self.failure = None
+        self.failed_to_start = False
         self._begin(now)
 
     # -- state
@@ -666,6 +721,23 @@ class CoordinatorCore:
 
     def missing(self) -> list[str]:
         return [n for n in self.names if n not in self.ready]
+
+    def _check_start(self, now: float) -> None:
+        """Fail a start that takes too long: counted from when every participant is up, so
+        that loading and compiling (a first run: some 15 s) do not count."""
+        not_up = self.not_up()
+        if self.up_since is None and not not_up:
+            self.up_since = now
+        if self.up_since is not None and now - self.up_since > self.startup_timeout_s:
+            missing = self.missing()
+            self.on_error(missing[0], f'waiting for {self.waiting_report()} for '
+                          f'{self.startup_timeout_s:g} s after every node was up')
+            self.failed_to_start = True
+        elif self.up_since is None and now - self._phase_since > self.load_timeout_s:
+            self.on_error(not_up[0], f'not started after {self.load_timeout_s:g} s: no word '
+                          f'from {", ".join(repr(n) for n in not_up)} (not started, or still '
+                          f'loading)')
+            self.failed_to_start = True
 
     def _rebase(self, now: float) -> None:
         self._sim_ref = float(self.slowest)
@@ -682,12 +754,8 @@ class CoordinatorCore:
                     self._last_change[n] = now
                     self._last_heard[n] = now
                 self._rebase(now)
-            elif now - self._phase_since > self.startup_timeout_s:
-                missing = self.missing()
-                self.on_error(missing[0], f'not ready after {self.startup_timeout_s:g} s '
-                              f'(waiting for: {", ".join(missing)})')
-                return False
             else:
+                self._check_start(now)
                 return False
         if self.phase != Phase.RUNNING:
             return False

@@ -10,6 +10,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/MuscleStates.msg"
   "msg/StepPermit.msg"
   "msg/StepAck.msg"
+  "msg/RunState.msg"
   DEPENDENCIES std_msgs
 )
 

@@ -37,6 +37,7 @@ TOPIC_PERMIT = 'fes/permit'
 TOPIC_ACK = 'fes/ack'
 TOPIC_CLOCK = '/clock'
 TOPIC_DIAGNOSTICS = 'diagnostics'
+TOPIC_RUN_STATE = 'fes/run_state'
 TOPIC_ROBOT_DESCRIPTION = 'robot_description'
 # tf's topics are absolute by convention (tf2_ros): viewers look for them there.
 TOPIC_TF = '/tf'
@@ -64,6 +65,12 @@ CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
 LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
+# The run's state: a node that joins late gets the latest states (transient local);
+# deeper than one, so that a quick succession (starting, running) reaches every
+# matched subscriber whole.
+RUN_STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                           reliability=ReliabilityPolicy.RELIABLE,
+                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
 # /tf gates no step, so nothing holds the run until a subscriber has matched it:
 # transient local lets a subscription the body's writer matched late (discovery
 # is not symmetric) still get the last LOCKSTEP_QOS.depth transforms. tf2 and
@@ -437,7 +444,7 @@ class Participant(Node):
                            (self._epoch, k, kind, message)))
         self._last_ack_wall = wall_time()
 
-    def _send_ready(self) -> None:
+    def _send_ready(self, report_waiting: bool = False) -> None:
         if self.core.k != 0 or self._permit != 0 or self._failed:
             return
         try:
@@ -447,6 +454,18 @@ class Participant(Node):
             return
         if ready and self.subscriptions_matched():
             self.send_ack(StepAck.READY, 0)
+        elif report_waiting:
+            # Up but not ready: the coordinator names what the run waits for.
+            self.send_ack(StepAck.WAITING, 0, '; '.join(self.waiting_for(ready)))
+
+    def waiting_for(self, inputs_ready: bool) -> list[str]:
+        """What this participant waits for at t_0, in words (``publisher 'my_controller'
+        on /fes/stimulation``); inputs_ready: its inputs stamped t_0 are in."""
+        missing = [] if inputs_ready else (
+            getattr(self.core, 'missing_inputs', list)() or ['its inputs stamped t = 0'])
+        if not self.subscriptions_matched():
+            missing.append('its subscriptions to match every publisher of the run')
+        return missing
 
     def subscriptions_matched(self) -> bool:
         """Whether the subscriptions that must not miss a message are matched (READY waits).
@@ -464,7 +483,7 @@ class Participant(Node):
                 if publisher.count > count:
                     self._repeats[publisher.topic_name] = \
                         self._repeats.get(publisher.topic_name, 0) + publisher.count - count
-            self._send_ready()
+            self._send_ready(report_waiting=True)
         elif self._permit > 0 and not self.finished and not self._failed and \
                 wall_time() - self._last_ack_wall >= HEARTBEAT_S:
             self.send_ack(StepAck.PROGRESS, self._acked)

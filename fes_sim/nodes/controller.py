@@ -12,13 +12,17 @@ Subscribes ``joint_states``, publishes ``fes_sim_msgs/Stimulation`` on
   from the latest joint state; the muscles hold it from their next step
   boundary and switch a channel off if it goes stale.
 
+It exits (``exit_on_done``) when the coordinator ends the run: on its DONE
+permit, or when ``fes/run_state`` says finished or failed (which a node that
+missed the permit still gets: it is transient local).
+
 ``stop_after`` (s, simulated; 0 = never) stops sending commands once the
 joint state passes that time, to see the stale-command timeout at work.
 """
 
 from typing import Any, Optional
 
-from fes_sim_msgs.msg import StepAck, StepPermit, Stimulation
+from fes_sim_msgs.msg import RunState, StepAck, StepPermit, Stimulation
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
@@ -26,8 +30,9 @@ from fes_sim.control import PidGains, PidStimulation, PidStimulationConfig
 from fes_sim.external import ControlMode
 from fes_sim.lockstep import NS_PER_S
 from fes_sim.nodes._common import (CONTROL_QOS, CountingPublisher, declare, declare_scenario,
-                                   done_report, exit_process, LOCKSTEP_QOS, run_node, TOPIC_ACK,
-                                   TOPIC_JOINT_STATES, TOPIC_PERMIT, TOPIC_STIMULATION)
+                                   done_report, exit_process, LOCKSTEP_QOS, run_node,
+                                   RUN_STATE_QOS, TOPIC_ACK, TOPIC_JOINT_STATES, TOPIC_PERMIT,
+                                   TOPIC_RUN_STATE, TOPIC_STIMULATION)
 
 
 class ControllerNode(Node):
@@ -72,6 +77,7 @@ class ControllerNode(Node):
             if channel not in scenario.muscle_names:
                 raise ValueError(f'controller: channel {channel!r} is not a scenario muscle')
         self._pid = PidStimulation(config)
+        self._step_ns = scenario.step_s * NS_PER_S
         self._joint = joint
         self._index: Optional[int] = None
         self._last_ns: Optional[int] = None
@@ -95,6 +101,8 @@ class ControllerNode(Node):
                                  LOCKSTEP_QOS)
         self._permit_sub = self.create_subscription(StepPermit, TOPIC_PERMIT, self._on_permit,
                                                     CONTROL_QOS)
+        self._epoch = 0
+        self.create_subscription(RunState, TOPIC_RUN_STATE, self._on_run_state, RUN_STATE_QOS)
         if not self._lockstep:
             self.create_timer(1.0 / rate, self._on_timer)
         self.get_logger().info(
@@ -176,17 +184,30 @@ class ControllerNode(Node):
         stamp.sec, stamp.nanosec = sec, nanosec
         self._send(stamp_ns, angle, stamp)
 
+    def _report(self, step: int, stamp: Any) -> None:
+        """What this node published, for the recorder's check of its file (once)."""
+        if self._reported:
+            return
+        self._reported = True
+        ack = StepAck(epoch=self._epoch, step=step, kind=StepAck.DONE,
+                      message=done_report({self._pub.topic_name: self._pub.count - self._repeats}
+                                          if self._pub is not None else {}))
+        ack.header.frame_id = self.get_name()
+        ack.header.stamp = stamp
+        self._ack_pub.publish(ack)
+
+    def _on_run_state(self, msg: RunState) -> None:
+        if msg.state in (RunState.FINISHED, RunState.FAILED):
+            stamp = msg.header.stamp
+            self._report(int(round((stamp.sec * NS_PER_S + stamp.nanosec) / self._step_ns)),
+                         stamp)
+            if self._exit_on_done:
+                self.finished = True
+
     def _on_permit(self, msg: StepPermit) -> None:
-        if msg.command == StepPermit.DONE and not self._reported:
-            # What this node published, for the recorder's check of its file.
-            self._reported = True
-            ack = StepAck(epoch=msg.epoch, step=msg.step, kind=StepAck.DONE,
-                          message=done_report({self._pub.topic_name:
-                                               self._pub.count - self._repeats}
-                                              if self._pub is not None else {}))
-            ack.header.frame_id = self.get_name()
-            ack.header.stamp = msg.header.stamp
-            self._ack_pub.publish(ack)
+        self._epoch = msg.epoch
+        if msg.command == StepPermit.DONE:
+            self._report(msg.step, msg.header.stamp)
         if msg.command == StepPermit.ADVANCE:
             self._running = True
         elif msg.command == StepPermit.DONE and self._exit_on_done:

@@ -6,6 +6,9 @@ speak the protocol are followed through the headers of their
 ``fes/stimulation`` outputs, read as raw bytes); it grants ``fes/permit`` up to ``window`` steps ahead of
 the slowest (paced to ``realtime_factor`` times wall time when > 0),
 publishes ``/clock`` as steps complete, and ends the run at the end time.
+The run's state (``fes_sim_msgs/RunState``: starting, running, paused,
+finished, failed) goes out on ``fes/run_state`` at every change, reliable and
+transient local, so that an external node learns when the run is over.
 A participant that is permitted to advance but publishes nothing new for
 ``timeout`` wall seconds ends the run with an error naming it (exit code 1).
 
@@ -18,20 +21,22 @@ from pathlib import Path
 import sys
 from typing import Any, Optional
 
-from fes_sim_msgs.msg import StepAck, StepPermit, Stimulation
+from fes_sim_msgs.msg import RunState, StepAck, StepPermit, Stimulation
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
 from fes_sim.lockstep import (CoordinatorCore, header_of_cdr, Phase, STALL_TIMEOUT_S,
-                              StepTime)
+                              STARTUP_TIMEOUT_S, StepTime)
 from fes_sim.cdr import clock_cdr, Stamped, StampedTemplate, STEP_PERMIT_FIELDS
 from fes_sim.nodes._common import (CLOCK_QOS, CONTROL_QOS, control_subscription, declare,
                                    declare_scenario, declare_strings, done_report,
                                    exit_process, LOCKSTEP_QOS,
-                                   MAX_WINDOW, PROGRESS_EVERY, run_node, TOPIC_ACK, TOPIC_CLOCK,
-                                   TOPIC_PERMIT, TOPIC_STIMULATION, wall_time)
+                                   MAX_WINDOW, PROGRESS_EVERY, run_node, RUN_STATE_QOS,
+                                   TOPIC_ACK, TOPIC_CLOCK, TOPIC_PERMIT, TOPIC_RUN_STATE,
+                                   TOPIC_STIMULATION, wall_time)
 from fes_sim.ros_params import layout
 
 # While a participant is behind the permit, the permit is sent again this often (s, wall).
@@ -42,6 +47,12 @@ FAILED_DONE_WAIT_S = 0.5
 # Progress lines: on a terminal one line redrawn this often, else one line per period (s, wall).
 PROGRESS_TTY_S = 0.25
 PROGRESS_LOG_S = 5.0
+# What the run waits for is printed once it has waited this long for the same thing
+# (s, wall): discovery alone takes a moment.
+WAITING_NOTE_S = 1.0
+# A run stopped before its end (SIGTERM): how long its final state may take to reach
+# its subscribers (s, wall).
+RUN_STATE_FLUSH_S = 0.5
 
 
 class CoordinatorNode(Node):
@@ -68,8 +79,9 @@ class CoordinatorNode(Node):
                            minimum=0.0)
         timeout = declare(self, 'timeout', STALL_TIMEOUT_S, 'A permitted participant silent '
                           'this long ends the run (s, wall).', minimum=0.01)
-        startup_timeout = declare(self, 'startup_timeout', 60.0, 'Longest wait for every '
-                                  'participant to be ready at t_0 (s, wall).', minimum=0.1)
+        startup_timeout = declare(self, 'startup_timeout', STARTUP_TIMEOUT_S, 'Longest wait, '
+                                  'once every participant is up (loaded and compiled), for all '
+                                  'of them to be ready at t_0 (s, wall).', minimum=0.1)
         window = declare(self, 'window', MAX_WINDOW,
                          'Steps permitted ahead of the slowest participant.',
                          minimum=1, maximum=MAX_WINDOW)
@@ -101,6 +113,10 @@ class CoordinatorNode(Node):
         # At the end, the coordinator too reports what it published (/clock), for the
         # recorder's check of its file (fes_sim.nodes.recorder).
         self._ack_pub = self.create_publisher(StepAck, TOPIC_ACK, CONTROL_QOS)
+        self._run_state_pub = self.create_publisher(RunState, TOPIC_RUN_STATE, RUN_STATE_QOS)
+        self._run_state = RunState()
+        self._run_state.header.frame_id = self.get_name()
+        self._run_state_count = 0
         if external:
             # Lockstep controllers do not acknowledge: their outputs are their progress.
             self.create_subscription(Stimulation, TOPIC_STIMULATION, self._on_output,
@@ -115,12 +131,16 @@ class CoordinatorNode(Node):
         self._closing_since: Optional[float] = None
         self._tty = sys.stderr.isatty()
         self._last_progress = wall_time()
+        self._starting_shown = False
+        self._waiting_shown = ''
+        self._waiting_since: tuple[str, float] = ('', 0.0)
         self._run_wall: Optional[float] = None
         self.get_logger().info(
             f'{n_steps} steps of {self.dt:g} s; participants {list(protocol)}'
             + (f', lockstep external {list(external)}' if external else '')
             + (f'; real-time factor {realtime_factor:g}' if realtime_factor else
                '; as fast as possible'))
+        self._publish_run_state()
 
     # -- inputs
     def _on_output(self, data: bytes) -> None:
@@ -144,6 +164,9 @@ class CoordinatorNode(Node):
         elif msg.kind == StepAck.PROGRESS:
             if not self.core.on_output(name, int(msg.step), wall_time()):
                 return      # the slowest has not moved: nothing to grant or tick
+        elif msg.kind == StepAck.WAITING:
+            self.core.on_waiting(name, msg.epoch, msg.message)
+            return      # nothing to grant: the timer checks the start
         elif msg.kind == StepAck.ERROR:
             self.core.on_error(name, msg.message)
         self._update()
@@ -189,6 +212,7 @@ class CoordinatorNode(Node):
         self._clock_step = -1
         self._run_wall = None
         self._send_permit(StepPermit.RESET, 0)
+        self._publish_run_state()
         response.success = True
         response.message = f'reset to t = 0 (run {self.core.epoch})'
         self.get_logger().info(response.message)
@@ -211,6 +235,27 @@ class CoordinatorNode(Node):
             self._clock_pub.publish(self._clock_msg)
         self._clock_count += 1
 
+    def _state_now(self) -> str:
+        phase = self.core.phase
+        if phase == Phase.RUNNING:
+            return RunState.PAUSED if self.core.paused else RunState.RUNNING
+        return {Phase.STARTING: RunState.STARTING, Phase.FINISHED: RunState.FINISHED,
+                Phase.FAILED: RunState.FAILED}[phase]
+
+    def _publish_run_state(self, state: Optional[str] = None, message: str = '') -> None:
+        """Publish the run's state on fes/run_state if it changed (stamped: the slowest's t)."""
+        state = state or self._state_now()
+        if state == self._run_state.state and self._run_state_count:
+            return
+        if state == RunState.FAILED and not message and self.core.failure:
+            name, reason = self.core.failure
+            message = f'node {name!r}: {reason}'
+        msg = self._run_state
+        msg.state, msg.message = state, message
+        msg.header.stamp.sec, msg.header.stamp.nanosec = self.step_time.stamp(self.core.slowest)
+        self._run_state_pub.publish(msg)
+        self._run_state_count += 1
+
     def _update(self) -> None:
         now = wall_time()
         core = self.core
@@ -229,6 +274,7 @@ class CoordinatorNode(Node):
             self._send_permit(StepPermit.ADVANCE, core.permit)
         if core.run_started is not None and self._run_wall is None:
             self._run_wall = core.run_started
+        self._publish_run_state()
         if core.phase in (Phase.RUNNING, Phase.FINISHED):
             slowest = core.slowest
             # Every multiple of PROGRESS_EVERY steps passed, and the end: the same
@@ -243,23 +289,50 @@ class CoordinatorNode(Node):
         elif core.phase == Phase.FAILED:
             name, reason = core.failure
             self.exit_code = 1
-            self.get_logger().error(f'participant {name!r} failed: {reason}')
-            print(f'fes-sim: error: node {name!r}: {reason}', file=sys.stderr, flush=True)
+            if core.failed_to_start:
+                # One line: the run never started; the reason names what it waited for.
+                print(f'fes-sim: error: the run did not start: {reason} (--startup-timeout)',
+                      file=sys.stderr, flush=True)
+            else:
+                self.get_logger().error(f'participant {name!r} failed: {reason}')
+                print(f'fes-sim: error: node {name!r}: {reason}', file=sys.stderr, flush=True)
             self._close(now)
+        elif core.phase == Phase.STARTING:
+            self._show_start(now)
         elif self._show_progress and now - self._last_progress >= (
                 PROGRESS_TTY_S if self._tty else PROGRESS_LOG_S):
             self._print_progress(now)
 
+    def _show_start(self, now: float) -> None:
+        """While starting: the progress line once, then what the run waits for (once each)."""
+        if not self._show_progress:
+            return
+        if not self._starting_shown:
+            self._starting_shown = True
+            self._print_progress(now, final=True)
+        report = self.core.waiting_report() if self.core.up_since is not None else ''
+        if report != self._waiting_since[0]:
+            self._waiting_since = (report, now)
+        elif report and report != self._waiting_shown and \
+                now - self._waiting_since[1] >= WAITING_NOTE_S:
+            self._waiting_shown = report
+            print(f'fes-sim: waiting for {report}; the run fails if it has not started '
+                  f'{self.core.startup_timeout_s:g} s after every node was up '
+                  f'(--startup-timeout)', file=sys.stderr, flush=True)
+
     def _close(self, now: float) -> None:
+        self._publish_run_state()
         self._send_permit(StepPermit.DONE, self.core.permit)
         ack = StepAck(epoch=self.core.epoch, step=self.core.slowest, kind=StepAck.DONE,
-                      message=done_report({self._clock_pub.topic_name: self._clock_count}))
+                      message=done_report({self._clock_pub.topic_name: self._clock_count,
+                                           self._run_state_pub.topic_name:
+                                               self._run_state_count}))
         ack.header.frame_id = self.get_name()
         ack.header.stamp.sec, ack.header.stamp.nanosec = self.step_time.stamp(self.core.slowest)
         self._ack_pub.publish(ack)
         self._closing_since = now
         summary = self._summary(now)
-        if self._show_progress:
+        if self._show_progress and not self.core.failed_to_start:
             self._print_progress(now, final=True)
         if self.exit_code == 0:
             self.get_logger().info(
@@ -268,6 +341,13 @@ class CoordinatorNode(Node):
                 f'{summary["wall_per_step_us"]:.0f} us per step)')
         if self._summary_file:
             Path(self._summary_file).write_text(json.dumps(summary, indent=1) + '\n')
+
+    def destroy_node(self) -> None:
+        """Stopped before the end (SIGTERM, Ctrl-C): external nodes hear that the run failed."""
+        if self.core.phase not in (Phase.FINISHED, Phase.FAILED):
+            self._publish_run_state(RunState.FAILED, 'the run was stopped before its end')
+            self._run_state_pub.wait_for_all_acked(Duration(seconds=RUN_STATE_FLUSH_S))
+        super().destroy_node()
 
     def _summary(self, now: float) -> dict[str, Any]:
         core = self.core

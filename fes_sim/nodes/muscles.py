@@ -126,6 +126,14 @@ class MuscleNode(Participant):
         return all(n in nodes for n in self._wait_for) and \
             self._stimulation_sub.get_publisher_count() >= len(nodes)
 
+    def waiting_for(self, inputs_ready: bool) -> list[str]:
+        """The inputs stamped t_0 not in yet and the ``wait_for_publishers`` not publishing."""
+        missing = [] if inputs_ready else self.core.missing_inputs()
+        topic = self._stimulation_sub.topic_name
+        publishers = {info.node_name for info in self.get_publishers_info_by_topic(topic)}
+        missing += [f'publisher {n!r} on {topic}' for n in self._wait_for if n not in publishers]
+        return missing or super().waiting_for(inputs_ready)
+
     def publish_output(self) -> None:
         if self._msg is not None:
             for field, row in zip(MUSCLE_FIELDS, self.core.signals):

@@ -2,7 +2,7 @@
 
 Subscribes as raw CDR (no deserialization) to ``joint_states``,
 ``fes/muscle_states``, ``fes/stimulation``, ``/clock``, ``diagnostics``,
-``robot_description``, ``/tf`` and ``/tf_static`` and writes each message with
+``robot_description``, ``/tf``, ``/tf_static`` and ``fes/run_state`` and writes each message with
 :class:`fes_sim.recording.McapWriter`; log time = publish time = the
 message's header stamp (simulated time; for ``/clock`` its value; for ``/tf``
 the stamp of its first transform; for ``robot_description`` and
@@ -33,7 +33,7 @@ import struct
 from typing import Any, Optional
 
 from diagnostic_msgs.msg import DiagnosticArray
-from fes_sim_msgs.msg import MuscleStates, StepAck, Stimulation
+from fes_sim_msgs.msg import MuscleStates, RunState, StepAck, Stimulation
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
@@ -43,8 +43,8 @@ from fes_sim.lockstep import header_of_cdr, NS_PER_S, RecorderCore, StepTime
 from fes_sim.cdr import Stamped
 from fes_sim.nodes._common import (control_subscription, declare, declare_scenario, declare_strings,
                                    exit_process, LATCHED_QOS, LOCKSTEP_QOS, MAX_WINDOW,
-                                   MuscleStatesReader, parse_done_report, Participant, run_node,
-                                   TF_QOS, TOPIC_ACK, TOPIC_CLOCK, TOPIC_DIAGNOSTICS, TOPIC_JOINT_STATES,
+                                   MuscleStatesReader, parse_done_report, Participant,
+                                   run_node, RUN_STATE_QOS, TF_QOS, TOPIC_RUN_STATE, TOPIC_ACK, TOPIC_CLOCK, TOPIC_DIAGNOSTICS, TOPIC_JOINT_STATES,
                                    TOPIC_MUSCLE_STATES, TOPIC_ROBOT_DESCRIPTION, TOPIC_STIMULATION,
                                    TOPIC_TF, TOPIC_TF_STATIC, wall_time)
 from fes_sim.recording import McapWriter, QosProfile
@@ -62,6 +62,8 @@ _LOCKSTEP_RECORDED_QOS = QosProfile(reliability='reliable', durability='volatile
                                     history='keep_last', depth=LOCKSTEP_QOS.depth)
 _LATCHED_RECORDED_QOS = QosProfile(reliability='reliable', durability='transient_local',
                                    history='keep_last', depth=1)
+_RUN_STATE_RECORDED_QOS = QosProfile(reliability='reliable', durability='transient_local',
+                                     history='keep_last', depth=RUN_STATE_QOS.depth)
 _TF_RECORDED_QOS = QosProfile(reliability='reliable', durability='transient_local',
                               history='keep_last', depth=TF_QOS.depth)
 
@@ -137,6 +139,8 @@ class RecorderNode(Participant):
             (TOPIC_TF, TFMessage, _TF_RECORDED_QOS, TF_QOS, self._on_tf),
             (TOPIC_TF_STATIC, TFMessage, _LATCHED_RECORDED_QOS, LATCHED_QOS,
              self._on_robot_description),      # latched too: at t = 0
+            (TOPIC_RUN_STATE, RunState, _RUN_STATE_RECORDED_QOS, RUN_STATE_QOS,
+             self._on_run_state),
         )
         self._names: dict[str, str] = {}
         # Before READY, every subscription has matched each publisher of the run's own
@@ -165,10 +169,11 @@ class RecorderNode(Participant):
                     1 for n in publishers if n in self._run_publishers):
                 return False
             # Publishers every run has: not yet in the graph is not yet matched. The
-            # coordinator publishes /clock; every muscle node (those whose t_0 states are
-            # in) publishes diagnostics, its last report at the very end; the controller
-            # that fes-sim run --controller starts free-running, stimulation.
-            if name == self._names[TOPIC_CLOCK]:
+            # coordinator publishes /clock and fes/run_state; every muscle node (those
+            # whose t_0 states are in) publishes diagnostics, its last report at the very
+            # end; the controller that fes-sim run --controller starts free-running,
+            # stimulation.
+            if name in (self._names[TOPIC_CLOCK], self._names[TOPIC_RUN_STATE]):
                 required = {self._coordinator} if self._coordinator is not None else set()
             elif name == self._names[TOPIC_DIAGNOSTICS]:
                 required = self._sources.get(self._names[TOPIC_MUSCLE_STATES], set())
@@ -180,6 +185,13 @@ class RecorderNode(Participant):
             if not required.issubset(publishers):
                 return False
         return True
+
+    def waiting_for(self, inputs_ready: bool) -> list[str]:
+        """Its ``wait_for_publishers`` not publishing yet, else what any participant says."""
+        topic = self._names[TOPIC_STIMULATION]
+        publishers = {info.node_name for info in self.get_publishers_info_by_topic(topic)}
+        return [f'publisher {n!r} on {topic}' for n in self._wait_for if n not in publishers] \
+            or super().waiting_for(inputs_ready)
 
     def _bind(self, name: str, handler: Any) -> Any:
         return lambda data: handler(name, data)
@@ -235,6 +247,16 @@ class RecorderNode(Participant):
             sec, nanosec = int.from_bytes(data[4:8], 'little', signed=True), \
                 int.from_bytes(data[8:12], 'little')
             self._write(topic, data, sec * NS_PER_S + nanosec)
+
+    def _on_run_state(self, topic: str, data: bytes) -> None:
+        # Every change, at the simulated time of its stamp (starting and running both
+        # at t = 0: no repeat to drop here).
+        try:
+            sec, nanosec, _ = header_of_cdr(data)
+        except ValueError:
+            self._on_unstamped(topic, data)
+            return
+        self._write(topic, data, sec * NS_PER_S + nanosec)
 
     def _on_unstamped(self, topic: str, data: bytes) -> None:
         self._write(topic, data, self.step_time.stamp_ns(self.core.k))

@@ -12,6 +12,9 @@ uint8 PROGRESS=1
 uint8 DONE=2
 # ERROR: the participant failed and holds; `message` says why.
 uint8 ERROR=3
+# WAITING: the participant is up (its code loaded and compiled) at t_0 of `step`
+# but not ready yet; `message` says what it waits for, reasons joined by "; ".
+uint8 WAITING=4
 
 # header.stamp: simulated time of `step` (s, sim clock);
 # header.frame_id: the participant's node name.
@@ -20,7 +23,8 @@ std_msgs/Header header
 uint32 epoch
 # Step index of header.stamp (count, no unit).
 uint64 step
-# One of READY, PROGRESS, DONE, ERROR.
+# One of READY, PROGRESS, DONE, ERROR, WAITING.
 uint8 kind
-# ERROR: the reason, naming the input or signal at fault (text, no unit).
+# ERROR: the reason, naming the input or signal at fault; WAITING: what the
+# participant waits for (text, no unit).
 string message
