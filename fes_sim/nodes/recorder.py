@@ -44,8 +44,9 @@ from fes_sim.cdr import Stamped
 from fes_sim.nodes._common import (control_subscription, declare, declare_scenario, declare_strings,
                                    exit_process, LATCHED_QOS, LOCKSTEP_QOS, MAX_WINDOW,
                                    MuscleStatesReader, parse_done_report, Participant,
-                                   run_node, RUN_STATE_QOS, TF_QOS, TOPIC_RUN_STATE, TOPIC_ACK, TOPIC_CLOCK, TOPIC_DIAGNOSTICS, TOPIC_JOINT_STATES,
-                                   TOPIC_MUSCLE_STATES, TOPIC_ROBOT_DESCRIPTION, TOPIC_STIMULATION,
+                                   run_node, RUN_STATE_QOS, TF_QOS, TOPIC_ACK, TOPIC_CLOCK,
+                                   TOPIC_DIAGNOSTICS, TOPIC_JOINT_STATES, TOPIC_MUSCLE_STATES,
+                                   TOPIC_ROBOT_DESCRIPTION, TOPIC_RUN_STATE, TOPIC_STIMULATION,
                                    TOPIC_TF, TOPIC_TF_STATIC, wall_time)
 from fes_sim.recording import McapWriter, QosProfile
 from fes_sim.recording.provenance import (attach_run, count_check, COUNTS_METADATA,

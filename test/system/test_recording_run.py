@@ -18,13 +18,14 @@ from pathlib import Path
 import subprocess
 import sys
 
-from fes_sim_msgs.msg import MuscleStates, Stimulation
+from fes_sim_msgs.msg import MuscleStates, RunState, Stimulation
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
@@ -36,7 +37,7 @@ from fes_sim import cli
 from fes_sim.recording import McapWriter, Recording
 from fes_sim.recording.analysis import plot_recording
 from fes_sim.recording.provenance import (COUNTS_METADATA, PARAMS_ATTACHMENT,
-                                          read_count_check, RUN_METADATA)
+                                          read_count_check, recorded_run, RUN_METADATA)
 from ros_helpers import wait_for  # noqa: I100
 
 REPO = Path(__file__).resolve().parents[2]
@@ -54,7 +55,8 @@ LIVE_TOPICS = {'/joint_states': JointState, '/fes/muscle_states': MuscleStates,
                '/fes/stimulation': Stimulation, '/robot_description': String,
                '/tf': TFMessage, '/tf_static': TFMessage}
 RECORDED_TOPICS = {'/joint_states', '/fes/muscle_states', '/fes/stimulation', '/clock',
-                   '/diagnostics', '/robot_description', '/tf', '/tf_static'}
+                   '/diagnostics', '/robot_description', '/tf', '/tf_static',
+                   '/fes/run_state'}
 
 
 def fes_sim(*args: str) -> subprocess.Popen:
@@ -166,6 +168,12 @@ def test_recorded_counts_equal_published_counts(live_run):
         assert rec.topics['/robot_description'].count == 1
         assert rec.topics['/tf'].count == N_STEPS // 20 + 1     # tf_rate 50 Hz by default
         assert rec.topics['/tf_static'].count == 1
+        states = [deserialize_message(bytes(p), RunState)
+                  for p in rec.raw_messages('/fes/run_state').payloads]
+    # Started paused, then resumed by the fixture; each change at its simulated time.
+    assert [s.state for s in states] == ['starting', 'paused', 'running', 'finished']
+    assert [s.header.stamp.sec * 10**9 + s.header.stamp.nanosec for s in states] == \
+        [0, 0, 0, int(round(float(DURATION_S) * 1e9))]
     summary = json.loads((out / 'summary.json').read_text())
     assert summary['recording']['counts'] == 'ok'
     assert summary['recording']['messages'] == sum(
@@ -251,6 +259,10 @@ def test_from_reproduces_the_recorded_data_as_a_bag_directory(live_run):
         assert again.attachments['scenario.yaml'].data == first.attachments['scenario.yaml'].data
         assert COUNTS_METADATA in again.metadata
         n_again = again.message_count
+        # Without --realtime-factor, the recorded pace (0.5) is kept.
+        pace = [s.parameters['realtime_factor'] for s in recorded_run(again).nodes
+                if s.name == 'coordinator']
+        assert pace == [0.5]
     with open(mcap_file, 'rb') as f:
         summary = make_reader(f).get_summary()
         assert {c.compression for c in summary.chunk_indexes} == {'lz4'}
@@ -276,8 +288,8 @@ def test_play_republishes_the_states_with_clock(live_run, ros_node):
         recorded = rec.raw_messages('/joint_states').payloads
         ticks = sorted(set(rec.raw_messages('/joint_states').log_time_ns)
                        | set(rec.raw_messages('/fes/muscle_states').log_time_ns))
-    # The delay is for DDS discovery; on a loaded 2-core machine it took more than 1.5 s.
-    player = fes_sim('play', str(path), '--rate', '0.5', '--delay', '4', '--quiet')
+    # The player waits for this node's subscriptions to match before the first message.
+    player = fes_sim('play', str(path), '--rate', '0.5', '--quiet')
     try:
         assert wait_for(lambda: player.poll() is not None, TIMEOUT_S, executor)
         code, stdout, stderr = finish(player)
