@@ -1,13 +1,14 @@
 # External closed-loop control: the internal stimulator is off and the muscles
 # take whatever a controller publishes on fes/stimulation, held from the next
 # step boundary on (free-running), switched off when a channel's latest command
-# is older than the timeout. Any ROS 2 node can connect at any time; run it at
-# wall-clock pace:
+# is older than the timeout. Any ROS 2 node can connect at any time; a
+# free-running scenario runs at real time unless --realtime-factor says otherwise:
 #
-#   fes-sim run config/external_control.yaml --realtime-factor 1
+#   fes-sim run config/external_control.yaml
 #   .venv/lib/fes_sim/pid_controller --ros-args -p scenario:=config/external_control.yaml
 #
-# (or `fes-sim run ... --controller` to start the example PID controller too).
+# (or `fes-sim run ... --controller` to start the example PID controller too;
+# examples/my_controller.py is a minimal controller to copy).
 name: external_control
 description: >-
   Standing, right knee free, left knee held; no internal protocol: an

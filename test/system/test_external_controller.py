@@ -1,0 +1,87 @@
+"""An external controller joins a free-running run: examples/my_controller.py, as a user runs it.
+
+The run waits for the controller (``wait_for_publishers``), so these tests do
+not depend on how long DDS discovery takes; the startup timeout counts from
+when the run's own nodes are up, never through their loading and compiling.
+"""
+import os
+from pathlib import Path
+import subprocess
+import sys
+
+import numpy as np
+from rclpy.serialization import deserialize_message
+
+from fes_sim.lockstep import header_of_cdr
+from fes_sim.recording import Recording
+
+REPO = Path(__file__).resolve().parents[2]
+EXTERNAL = REPO / 'config' / 'external_control.yaml'
+EXAMPLE = REPO / 'examples' / 'my_controller.py'
+RUN_TIMEOUT_S = 180
+WAIT_FOR_IT = ['--set', 'muscles.wait_for_publishers=[my_controller]',
+               '--set', 'recorder.wait_for_publishers=[my_controller]']
+
+
+def start(*command: str) -> subprocess.Popen:
+    return subprocess.Popen(list(command), cwd=REPO, env=dict(os.environ), text=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+
+
+def finish(process: subprocess.Popen, timeout: float) -> tuple[int, str, str]:
+    try:
+        out, err = process.communicate(timeout=timeout)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.communicate()
+    return process.returncode, out, err
+
+
+def test_a_controller_that_never_comes_is_named_within_the_startup_timeout(tmp_path):
+    run = start(sys.executable, '-m', 'fes_sim.cli', 'run', str(EXTERNAL), '--duration', '1',
+                '--output', str(tmp_path / 'run.mcap'), '--startup-timeout', '2', *WAIT_FOR_IT)
+    code, _, err = finish(run, RUN_TIMEOUT_S)
+    assert code == 1, err
+    assert 'Traceback' not in err
+    errors = [line for line in err.splitlines() if 'error' in line.lower()]
+    assert errors == ["fes-sim: error: the run did not start: waiting for publisher "
+                      "'my_controller' on /fes/stimulation (muscles, recorder wait for it) for "
+                      "2 s after every node was up (--startup-timeout)"], err
+    assert err.count('t = 0.000 / 1.000 s, starting') == 1, err
+    assert 'fes-sim run: external_control, 1 s simulated at real time' in err
+
+
+def test_the_example_controller_drives_the_knee_and_exits_when_the_run_ends(tmp_path):
+    out = tmp_path / 'run.mcap'
+    # Both at once: the run waits for the controller's publisher (up to 60 s here, for
+    # a loaded machine), the controller for the run.
+    run = start(sys.executable, '-m', 'fes_sim.cli', 'run', str(EXTERNAL), '--duration', '2',
+                '--output', str(out), '--quiet', '--startup-timeout', '60', *WAIT_FOR_IT)
+    example = start(sys.executable, str(EXAMPLE))
+    try:
+        code, _, err = finish(run, RUN_TIMEOUT_S)
+        assert code == 0, err
+        # The run is over: the example hears it on fes/run_state and exits by itself.
+        example_code, _, example_err = finish(example, 30)
+    finally:
+        if example.poll() is None:
+            example.kill()
+            example.communicate()
+    assert example_code == 0, example_err
+    assert 'the run is finished' in example_err and 'Traceback' not in example_err
+    with Recording.open(out) as rec:
+        assert rec.complete
+        stimulation = rec.raw_messages('/fes/stimulation').payloads
+        run_state = rec.raw_messages('/fes/run_state').payloads
+        joints = rec.joint_states()
+    senders = {header_of_cdr(bytes(p))[2] for p in stimulation}
+    assert senders == {'my_controller'}
+    assert len(stimulation) > 50         # one command per 20 ms of the 2 s run, nearly all
+    from fes_sim_msgs.msg import RunState
+    states = [deserialize_message(bytes(p), RunState).state for p in run_state]
+    assert states == ['starting', 'running', 'finished']
+    knee = joints.position[:, joints.index('right_knee')]
+    # From straight towards 0.3 rad (the example's P-D law settles near 0.15 rad).
+    assert abs(knee[0]) < 1e-9
+    assert 0.08 < np.mean(knee[joints.t > 1.0]) < 0.4
