@@ -134,6 +134,8 @@ class ControllerNode(Node):
         return msg.position[self._index]
 
     def _on_joint_state(self, msg: JointState) -> None:
+        if self._reported:
+            return          # the count went out: a command now would not be in it
         angle = self._angle(msg)
         if angle is None:
             return
@@ -173,7 +175,8 @@ class ControllerNode(Node):
         if self._pub is None:
             self._connect()
             return
-        if not self._running or self._latest is None or self._latest[0] == self._last_ns:
+        if not self._running or self._reported or self._latest is None or \
+                self._latest[0] == self._last_ns:
             return
         stamp_ns, angle = self._latest
         if self._last_ns is not None and stamp_ns < self._last_ns:
