@@ -531,6 +531,14 @@ class RecorderCore:
         return (k in self._joint and sum(self._muscles.get(k, {}).values()) >= self.n_muscles
                 and all(h >= k for h in self._horizon.values()))
 
+    def missing_inputs(self) -> list[str]:
+        """The outputs stamped t_0 not in yet (for a report of what it waits for)."""
+        missing = [] if 0 in self._joint else ['joint state stamped t = 0 s']
+        if sum(self._muscles.get(0, {}).values()) < self.n_muscles:
+            missing.append('muscle states stamped t = 0 s')
+        return missing + [f'Stimulation of lockstep source {s!r} stamped t = 0 s'
+                          for s, horizon in self._horizon.items() if horizon < 0]
+
     def ready_to_start(self) -> bool:
         """Whether every output stamped t_0 is in."""
         return self.k == 0 and self._has(0)
@@ -665,7 +673,9 @@ class CoordinatorCore:
                 if what and name not in self.ready:
                     waiters.setdefault(what, []).append(name)
         for name in self.names:
-            if name in self.external and name not in self.ready:
+            # A lockstep controller no participant names (they wait for its output).
+            if name in self.external and name not in self.ready and \
+                    not any(repr(name) in what for what in waiters):
                 waiters.setdefault(f'lockstep controller {name!r} (its Stimulation stamped '
                                    f't = 0)', [])
         parts = []

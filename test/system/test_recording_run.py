@@ -170,10 +170,14 @@ def test_recorded_counts_equal_published_counts(live_run):
         assert rec.topics['/tf_static'].count == 1
         states = [deserialize_message(bytes(p), RunState)
                   for p in rec.raw_messages('/fes/run_state').payloads]
-    # Started paused, then resumed by the fixture; each change at its simulated time.
-    assert [s.state for s in states] == ['starting', 'paused', 'running', 'finished']
-    assert [s.header.stamp.sec * 10**9 + s.header.stamp.nanosec for s in states] == \
-        [0, 0, 0, int(round(float(DURATION_S) * 1e9))]
+    # Started paused and resumed by the fixture, whose resume may come before every
+    # participant is ready (then the run never is paused); each change at its
+    # simulated time.
+    names = [s.state for s in states]
+    assert names in (['starting', 'paused', 'running', 'finished'],
+                     ['starting', 'running', 'finished'])
+    stamps = [s.header.stamp.sec * 10**9 + s.header.stamp.nanosec for s in states]
+    assert stamps == [0] * (len(states) - 1) + [int(round(float(DURATION_S) * 1e9))]
     summary = json.loads((out / 'summary.json').read_text())
     assert summary['recording']['counts'] == 'ok'
     assert summary['recording']['messages'] == sum(

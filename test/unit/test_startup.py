@@ -117,6 +117,30 @@ def test_a_lockstep_controller_not_there_is_named():
     core.update(0.5, DT)
     core.update(2.0, DT)
     assert core.phase == Phase.FAILED
-    assert "Stimulation of lockstep source 'ctl' stamped t = 0 s (muscles waits for it)" in \
+    assert core.failure[1] == ("waiting for Stimulation of lockstep source 'ctl' stamped "
+                               't = 0 s (muscles waits for it) for 1 s after every node was up')
+
+
+def test_a_lockstep_controller_nobody_names_is_named_by_the_coordinator():
+    core = CoordinatorCore(['muscles'], 100, external=['ctl'], startup_timeout_s=1.0, now=0.0)
+    core.on_ready('muscles', 0)
+    core.update(0.5, DT)
+    core.update(2.0, DT)
+    assert core.phase == Phase.FAILED
+    assert "waiting for lockstep controller 'ctl' (its Stimulation stamped t = 0)" in \
         core.failure[1]
-    assert "lockstep controller 'ctl'" in core.failure[1]
+
+
+def test_the_recorder_core_and_the_muscle_core_name_the_same_missing_input():
+    from fes_sim.lockstep import MuscleCore, RecorderCore
+    sc = scenario_with({'stimulator': False, 'mode': 'lockstep', 'source': 'ctl'})
+    muscles = MuscleCore(sc, lockstep_sources=['ctl'])
+    recorder = RecorderCore(sc, lockstep_sources=['ctl'])
+    assert muscles.missing_inputs() == ['joint state stamped t = 0 s',
+                                        "Stimulation of lockstep source 'ctl' stamped t = 0 s"]
+    assert recorder.missing_inputs() == ['joint state stamped t = 0 s',
+                                         'muscle states stamped t = 0 s',
+                                         "Stimulation of lockstep source 'ctl' stamped t = 0 s"]
+    recorder.put_joint_state(0)
+    recorder.put_stimulation('ctl', 0)
+    assert recorder.missing_inputs() == ['muscle states stamped t = 0 s']
