@@ -6,11 +6,14 @@ failure names what the participants wait for.
 """
 
 from dataclasses import replace
+import os
+import subprocess
+import sys
 
 import pytest
 
 from fes_sim.external import from_mapping as external_from_mapping
-from fes_sim.launcher import kernels_cached, NODE_KERNELS, start_line
+from fes_sim.launcher import NODE_KERNELS, start_line
 from fes_sim.lockstep import CoordinatorCore, Phase, STARTUP_TIMEOUT_S
 from fes_sim.paths import config_dir
 from fes_sim.ros_params import COORDINATOR, default_realtime_factor, layout
@@ -58,12 +61,15 @@ def test_the_start_line_says_the_pace_and_why():
         sc, layout(sc, realtime_factor=2.0), 'recorded')
 
 
-def test_the_kernels_of_the_nodes_are_numba_dispatchers_with_a_cache():
+def test_an_empty_numba_cache_is_told_apart_so_that_the_compile_is_announced(tmp_path):
     import importlib
-    for module, name in NODE_KERNELS:
-        kernel = getattr(importlib.import_module(module), name)
-        assert kernel._cache._cache_file is not None, (module, name)
-    assert kernels_cached() in (True, False)
+    for module, name in NODE_KERNELS:      # every kernel named is a cached numba function
+        assert getattr(importlib.import_module(module), name)._cache._cache_file is not None
+    # numba reads its cache directory when it is imported: a fresh process.
+    code = 'from fes_sim.launcher import kernels_cached; print(kernels_cached())'
+    run = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                         env={**os.environ, 'NUMBA_CACHE_DIR': str(tmp_path)}, check=True)
+    assert run.stdout.strip() == 'False'
 
 
 def test_startup_timeout_counts_from_when_every_node_is_up():
