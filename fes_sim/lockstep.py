@@ -50,8 +50,9 @@ NS_PER_S = 1_000_000_000
 # coordinator's 0.1 s update period, detected within 2 s [chosen: issue 4's bound].
 STALL_TIMEOUT_S = 1.5
 # Longest wait (s, wall) for the run to start once every participant is up (has
-# reported READY or WAITING: its code loaded and compiled) [chosen: issue bound of
-# 10 s; discovery of a controller on this host takes well under 2 s].
+# reported READY or WAITING: its code loaded and compiled) [chosen: discovery of a
+# controller on this host takes well under 2 s; a user waiting for a forgotten one
+# should hear of it within seconds].
 STARTUP_TIMEOUT_S = 10.0
 # Longest wait (s, wall) for every participant to come up at all: importing and, on a
 # first run, compiling the kernels (about 16 s on a 2-core machine, more when loaded).
