@@ -22,6 +22,7 @@ import sys
 from typing import Any, Optional
 
 from fes_sim_msgs.msg import RunState, StepAck, StepPermit, Stimulation
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
@@ -49,6 +50,9 @@ PROGRESS_LOG_S = 5.0
 # What the run waits for is printed once it has waited this long for the same thing
 # (s, wall): discovery alone takes a moment.
 WAITING_NOTE_S = 1.0
+# A run stopped before its end (SIGTERM): the longest wait for its subscribers to
+# acknowledge its final state (s, wall).
+RUN_STATE_FLUSH_S = 0.5
 
 
 class CoordinatorNode(Node):
@@ -341,10 +345,10 @@ class CoordinatorNode(Node):
     def destroy_node(self) -> None:
         """Stopped before the end (SIGTERM, Ctrl-C): external nodes hear that the run failed."""
         if self.core.phase not in (Phase.FINISHED, Phase.FAILED):
-            # Sent at once to every matched subscriber; no wait for their acknowledgements
-            # (they come with the writer's heartbeat, seconds later), which would hold up
-            # the stop.
+            # Destroyed at once, the writer would often take the message with it
+            # (seen); its subscribers acknowledge it within some 0.1-0.3 s.
             self._publish_run_state(RunState.FAILED, 'the run was stopped before its end')
+            self._run_state_pub.wait_for_all_acked(Duration(seconds=RUN_STATE_FLUSH_S))
         super().destroy_node()
 
     def _summary(self, now: float) -> dict[str, Any]:

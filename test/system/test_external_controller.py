@@ -6,14 +6,20 @@ when the run's own nodes are up, never through their loading and compiling.
 """
 import os
 from pathlib import Path
+import signal
 import subprocess
 import sys
 
+from fes_sim_msgs.msg import RunState
 import numpy as np
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 
 from fes_sim.lockstep import header_of_cdr
 from fes_sim.recording import Recording
+from ros_helpers import wait_for  # noqa: I100
 
 REPO = Path(__file__).resolve().parents[2]
 EXTERNAL = REPO / 'config' / 'external_control.yaml'
@@ -78,10 +84,43 @@ def test_the_example_controller_drives_the_knee_and_exits_when_the_run_ends(tmp_
     senders = {header_of_cdr(bytes(p))[2] for p in stimulation}
     assert senders == {'my_controller'}
     assert len(stimulation) > 50         # one command per 20 ms of the 2 s run, nearly all
-    from fes_sim_msgs.msg import RunState
     states = [deserialize_message(bytes(p), RunState).state for p in run_state]
     assert states == ['starting', 'running', 'finished']
     knee = joints.position[:, joints.index('right_knee')]
     # From straight towards 0.3 rad (the example's P-D law settles near 0.15 rad).
     assert abs(knee[0]) < 1e-9
     assert 0.08 < np.mean(knee[joints.t > 1.0]) < 0.4
+
+
+def test_the_example_controller_exits_when_the_run_is_stopped(tmp_path):
+    """Ctrl-C on fes-sim run: the coordinator says 'failed' before it goes, and the
+    example, which would otherwise wait for ever, exits by itself."""
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node('run_state_watcher', context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    states: list = []
+    node.create_subscription(RunState, 'fes/run_state', lambda m: states.append(m.state),
+                             QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                                        durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    run = start(sys.executable, '-m', 'fes_sim.cli', 'run', str(EXTERNAL), '--duration', '600',
+                '--quiet', '--startup-timeout', '60', WAIT_FOR_IT[0], WAIT_FOR_IT[1])
+    example = start(sys.executable, str(EXAMPLE))
+    try:
+        assert wait_for(lambda: 'running' in states or run.poll() is not None, RUN_TIMEOUT_S,
+                        executor), states
+        run.send_signal(signal.SIGINT)
+        code, _, err = finish(run, 30)
+        example_code, _, example_err = finish(example, 30)
+    finally:
+        for process in (run, example):
+            if process.poll() is None:
+                process.kill()
+                process.communicate()
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+    assert code == 130, err
+    assert example_code == 0, example_err
+    assert 'the run is failed the run was stopped before its end' in example_err
