@@ -11,6 +11,7 @@ PYTHON ?= python3.11
 VENV := .venv
 STAMPS := $(VENV)/.stamps
 MSG_BUILD_DIR := build/fes_sim_msgs
+# Paths and options for pytest; default: the whole suite under test/.
 PYTEST_ARGS ?=
 
 # Everything under msg_defs/, directories included, so that adding or
@@ -29,23 +30,27 @@ FES_SIM_INPUTS := setup.py setup.cfg package.xml resource/fes_sim config $(wildc
 setup: $(STAMPS)/fes_sim_msgs $(STAMPS)/tf2_msgs $(STAMPS)/fes_sim
 
 $(STAMPS)/deps: requirements.txt constraints.txt scripts/install_deps.sh scripts/fix_cmake_paths.sh
-	scripts/install_deps.sh $(PYTHON) $(VENV) requirements.txt constraints.txt
-	mkdir -p $(@D) && touch $@
+	@scripts/step.sh deps 'Python packages into .venv' \
+		scripts/install_deps.sh $(PYTHON) $(VENV) requirements.txt constraints.txt
+	@mkdir -p $(@D) && touch $@
 
 $(STAMPS)/fes_sim_msgs: $(STAMPS)/deps $(MSG_SOURCES) scripts/build_msgs.sh
-	scripts/build_msgs.sh $(VENV) msg_defs $(MSG_BUILD_DIR)
-	touch $@
+	@scripts/step.sh fes_sim_msgs 'fes_sim_msgs interfaces (rosidl, CMake)' \
+		scripts/build_msgs.sh $(VENV) msg_defs $(MSG_BUILD_DIR)
+	@touch $@
 
 $(STAMPS)/tf2_msgs: $(STAMPS)/deps $(TF2_MSG_SOURCES) scripts/build_msgs.sh
-	scripts/build_msgs.sh $(VENV) $(TF2_MSGS_DIR) build/tf2_msgs
-	touch $@
+	@scripts/step.sh tf2_msgs 'tf2_msgs/TFMessage (rosidl, CMake)' \
+		scripts/build_msgs.sh $(VENV) $(TF2_MSGS_DIR) build/tf2_msgs
+	@touch $@
 
 $(STAMPS)/fes_sim: $(STAMPS)/deps $(FES_SIM_INPUTS)
-	scripts/install_fes_sim.sh $(VENV)
-	touch $@
+	@scripts/step.sh fes_sim 'fes_sim itself (editable, ament layout)' \
+		scripts/install_fes_sim.sh $(VENV)
+	@touch $@
 
 test: setup
-	source scripts/env.sh && pytest test $(PYTEST_ARGS)
+	source scripts/env.sh && pytest $(or $(PYTEST_ARGS),test)
 
 demo: setup
 	@test -f fes_sim/cli.py || { echo 'make demo: fes_sim/cli.py does not exist yet, so `fes-sim demo` cannot run' >&2; exit 1; }
