@@ -185,8 +185,7 @@ CASES = {
     '`fes-sim run config/swing_up.yaml`, then SIGTERM': run_terminated,
 }
 # Cases whose fix is not on this branch yet.
-PENDING = {'`fes-sim play RUN.mcap`, then Ctrl-C':
-           'play SIGINT exit code lands with the play changes'}
+PENDING: dict = {}
 
 
 def _row_params():
