@@ -47,7 +47,7 @@ def test_the_final_report_of_a_slow_participant_is_recorded(tmp_path):
         spin(executor, 1.5, lambda: recorder.finished)
         report = DiagnosticArray(status=[DiagnosticStatus(
             name='muscles: stimulation guard', values=[KeyValue(key='rejected', value='55')])])
-        recorder._on_diagnostics('/diagnostics', serialize_message(report))
+        recorder._on_report('/diagnostics', serialize_message(report))
         recorder._on_ack(SimpleNamespace(kind=StepAck.DONE, frame_id='muscles',
                                          message=done_report({'/diagnostics': 1})))
         spin(executor, 5.0, lambda: recorder.finished)
