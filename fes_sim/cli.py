@@ -20,7 +20,7 @@ from fes_sim.recording import analysis
 
 
 def _progress(t: float, wall: float) -> None:
-    print(f'  t = {t:7.2f} s simulated, {t / wall if wall > 0 else float("inf"):6.0f}x '
+    print(f'  t = {t:7.2f} s simulated, {t / wall if wall > 0 else float("inf"):6.3g}x '
           'real time', file=sys.stderr)
 
 
@@ -38,7 +38,7 @@ def _simulate(args: argparse.Namespace) -> int:
         check_writable(args.plot, '--plot')
     result = engine.run(sc, args.duration, progress=_progress)
     print(f'{sc.name}: {result.t[-1]:g} s simulated in {result.wall_time_s:.3f} s '
-          f'({result.realtime_factor:.0f}x real time)')
+          f'({result.realtime_factor:.3g}x real time)')
     if args.plot:
         analysis.write_atomically(Path(args.plot),
                                   lambda tmp: figure5_from_result(result, tmp))
@@ -79,7 +79,7 @@ def _demo(args: argparse.Namespace) -> int:
              (muscles.force[:, columns], result.muscle['force']))
     difference = max(float(np.max(np.abs(got - want)) / np.max(np.abs(want)))
                      for got, want in pairs)
-    print(f'in-process engine: {result.realtime_factor:.0f}x real time; largest relative '
+    print(f'in-process engine: {result.realtime_factor:.3g}x real time; largest relative '
           f'difference from the co-simulation (joint angles, muscle forces): {difference:g}')
     analysis.write_atomically(out / 'muscle_demo.png', make_figure)
     print(f'wrote {out / "muscle_demo.png"} (twitch, unfused and fused tetanus)')

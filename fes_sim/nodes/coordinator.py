@@ -301,8 +301,9 @@ class CoordinatorNode(Node):
             self._close(now)
         elif core.phase == Phase.STARTING:
             self._show_start(now)
-        elif self._show_progress and now - self._last_progress >= (
+        elif self._show_progress and core.slowest > 0 and now - self._last_progress >= (
                 PROGRESS_TTY_S if self._tty else PROGRESS_LOG_S):
+            # Not at step 0: its line says "starting", shown once by _show_start.
             self._print_progress(now)
 
     def _show_start(self, now: float) -> None:

@@ -73,3 +73,17 @@ def test_an_unexpected_exception_in_a_node_ends_a_single_process_run_in_one_line
                                'float division by zero ('), err
     assert lines[0].endswith('test_scenarios.py:' + str(broken.__code__.co_firstlineno + 1)
                              + ' in broken)'), err
+
+
+def test_the_progress_line_shows_the_start_once(tmp_path):
+    # An empty numba cache: the nodes compile their kernels (some 15 s) while the
+    # coordinator waits for them, as in a first run.
+    env = {**os.environ, 'NUMBA_CACHE_DIR': str(tmp_path / 'numba')}
+    run = subprocess.run(
+        [sys.executable, '-m', 'fes_sim.cli', 'run', str(REPO / 'config' / 'swing_up.yaml'),
+         '--duration', '0.2'],
+        cwd=REPO, capture_output=True, text=True, timeout=300, env=env)
+    assert run.returncode == 0, run.stderr
+    assert 'compiling the muscle and body kernels' in run.stderr, run.stderr
+    assert run.stderr.count('t = 0.000 / 0.200 s, starting') == 1, run.stderr
+    assert 't = 0.200 / 0.200 s, ' in run.stderr, run.stderr
