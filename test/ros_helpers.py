@@ -26,3 +26,16 @@ def last_guard_counts(rec) -> dict:
             if status.name.endswith('stimulation guard'):
                 counts = {kv.key: kv.value for kv in status.values}
     return counts
+
+
+def tear_down(processes, executor, node, context) -> None:
+    """End a test that ran programs beside its own node: kill what still runs, then stop
+    the executor, the node and the test's private rclpy context."""
+    import rclpy
+    for process in processes:
+        if process.poll() is None:
+            process.kill()
+            process.communicate()
+    executor.shutdown()
+    node.destroy_node()
+    rclpy.try_shutdown(context=context)

@@ -19,7 +19,8 @@ from rclpy.serialization import deserialize_message
 
 from fes_sim.lockstep import header_of_cdr
 from fes_sim.recording import Recording
-from ros_helpers import wait_for  # noqa: I100
+from process_helpers import finish  # noqa: I100
+from ros_helpers import tear_down, wait_for
 
 REPO = Path(__file__).resolve().parents[2]
 EXTERNAL = REPO / 'config' / 'external_control.yaml'
@@ -34,14 +35,6 @@ def start(*command: str) -> subprocess.Popen:
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE)
 
 
-def finish(process: subprocess.Popen, timeout: float) -> tuple[int, str, str]:
-    try:
-        out, err = process.communicate(timeout=timeout)
-    finally:
-        if process.poll() is None:
-            process.kill()
-            process.communicate()
-    return process.returncode, out, err
 
 
 def test_a_controller_that_never_comes_is_named_within_the_startup_timeout(tmp_path):
@@ -114,13 +107,7 @@ def test_the_example_controller_exits_when_the_run_is_stopped(tmp_path):
         code, _, err = finish(run, 30)
         example_code, _, example_err = finish(example, 30)
     finally:
-        for process in (run, example):
-            if process.poll() is None:
-                process.kill()
-                process.communicate()
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown(context=context)
+        tear_down((run, example), executor, node, context)
     assert code == 130, err
     assert example_code == 0, example_err
     assert 'the run is failed the run was stopped before its end' in example_err

@@ -38,7 +38,8 @@ from fes_sim.recording import McapWriter, Recording
 from fes_sim.recording.analysis import plot_recording
 from fes_sim.recording.provenance import (COUNTS_METADATA, PARAMS_ATTACHMENT,
                                           read_count_check, recorded_run, RUN_METADATA)
-from ros_helpers import wait_for  # noqa: I100
+import process_helpers  # noqa: I100
+from ros_helpers import tear_down, wait_for  # noqa: I100
 
 REPO = Path(__file__).resolve().parents[2]
 DURATION_S = '0.2'
@@ -67,13 +68,7 @@ def fes_sim(*args: str) -> subprocess.Popen:
 
 def finish(process: subprocess.Popen, timeout_s: float = TIMEOUT_S) -> tuple:
     """(exit code, stdout, stderr) of ``process``; killed if it runs past ``timeout_s``."""
-    try:
-        out, err = process.communicate(timeout=timeout_s)
-    finally:
-        if process.poll() is None:
-            process.kill()
-            process.communicate()
-    return process.returncode, out, err
+    return process_helpers.finish(process, timeout_s)
 
 
 @pytest.fixture
@@ -125,12 +120,7 @@ def live_run(tmp_path_factory):
         assert code == 0, stderr
         executor.spin_once(timeout_sec=0.1)
     finally:
-        if process.poll() is None:
-            process.kill()
-            process.communicate()
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown(context=context)
+        tear_down((process,), executor, node, context)
     return out, out / 'run.mcap', received, stderr
 
 
