@@ -1,10 +1,10 @@
 """Bad input through the command line and into a running co-simulation (docs/bad_input.md).
 
-Each test is one row of the catalogue; its name carries the row number
-(rows 1-16, the stimulation guard, are in test/unit/test_guard.py; rows
-that existing tests already cover name those tests in the table). A row
-checks the exit code, that the message names the field, that there is no
-traceback, and that nothing is left half-written.
+Each test checks one row of the catalogue (the stimulation guard's rows
+are in test/unit/test_guard.py; rows that other tests already cover name
+those tests in the table). A row checks the exit code, that the message
+names the field, that there is no traceback, and that nothing is left
+half-written.
 """
 
 import math
@@ -142,7 +142,7 @@ def _run_with_messages(tmp_path, scenario_path, duration, messages, subscribers=
     return proc.returncode, err, out
 
 
-def test_row_17_bad_stimulation_into_a_free_running_run(tmp_path):
+def test_bad_stimulation_into_a_free_running_run_is_rejected_and_counted(tmp_path):
     q, h = 'right_quadriceps', 'right_hamstrings'
     nan, inf = math.nan, math.inf
     bad = 'bad_controller'
@@ -188,7 +188,7 @@ def test_row_17_bad_stimulation_into_a_free_running_run(tmp_path):
     assert muscles.f_c[:, muscles.index(q)].max() > 1.0
 
 
-def test_row_18_lockstep_stamp_far_ahead_rejected_in_a_run(tmp_path):
+def test_lockstep_stamp_far_ahead_is_rejected_in_a_run_that_goes_on_untouched(tmp_path):
     spoof = _stimulation('stimulator', 1000.0, ['right_quadriceps'], [500e-6], [0.1], [100.0])
     code, err, out = _run_with_messages(tmp_path, SWING_UP, 1.0, [spoof])
     assert 'Traceback' not in err
@@ -212,7 +212,7 @@ def test_row_18_lockstep_stamp_far_ahead_rejected_in_a_run(tmp_path):
     assert np.array_equal(joints.position, reference.position)   # the run is untouched
 
 
-def test_row_52_free_running_commands_stamped_zero_or_by_the_wall_clock_are_all_recorded(
+def test_free_running_commands_stamped_zero_or_by_the_wall_clock_are_all_recorded(
         tmp_path, capsys):
     """A controller that leaves its stamps at 0, or stamps with the wall clock: the
     muscles use every command, the recording holds every one, each at the simulated
@@ -252,20 +252,19 @@ def _deleted(key):
     return lambda data: data.pop(key)
 
 
-@pytest.mark.parametrize('row, change, message', [
-    (19, _deleted('duration'), "scenario: missing key 'duration'"),
-    (20, lambda d: d.update(duraton=d.pop('duration')),
+@pytest.mark.parametrize('change, message', [
+    (_deleted('duration'), "scenario: missing key 'duration'"),
+    (lambda d: d.update(duraton=d.pop('duration')),
      "scenario: unknown key 'duraton' (did you mean 'duration'?)"),
-    (21, lambda d: d.update(duration='long'),
+    (lambda d: d.update(duration='long'),
      "scenario.duration: must be a positive number, got 'long'"),
-    (22, lambda d: d.update(step=0.5), 'scenario.step: must be <= 0.01 s, got 0.5'),
-    (25, lambda d: d.update(external={'mode': 'lock'}), 'scenario.external.mode: must be one '
+    (lambda d: d.update(step=0.5), 'scenario.step: must be <= 0.01 s, got 0.5'),
+    (lambda d: d.update(external={'mode': 'lock'}), 'scenario.external.mode: must be one '
      "of ['free_running', 'lockstep'], got 'lock'"),
-    (26, lambda d: d['stimulation'][0].update(first=['right_hamstring']), 'right_hamstring'),
-], ids=['row19-missing-key', 'row20-misspelt-key', 'row21-wrong-type', 'row22-out-of-range',
-        'row25-bad-external', 'row26-unknown-channel-in-protocol'])
-def test_rows_19_26_bad_scenario_file_exits_2_naming_the_key(tmp_path, capsys, row, change,
-                                                               message):
+    (lambda d: d['stimulation'][0].update(first=['right_hamstring']), 'right_hamstring'),
+], ids=['missing-key', 'misspelt-key', 'wrong-type', 'out-of-range',
+        'bad-external', 'unknown-channel-in-protocol'])
+def test_bad_scenario_file_exits_2_naming_the_key(tmp_path, capsys, change, message):
     path = write_scenario(tmp_path, change)
     out = tmp_path / 'run.mcap'
     code, err = fes_sim(capsys, 'run', path, '--output', out)
@@ -274,7 +273,7 @@ def test_rows_19_26_bad_scenario_file_exits_2_naming_the_key(tmp_path, capsys, r
     assert not out.exists()                   # refused before any node started
 
 
-def test_row_23_malformed_yaml_exits_2_with_line_and_column(tmp_path, capsys):
+def test_malformed_yaml_exits_2_with_line_and_column(tmp_path, capsys):
     path = tmp_path / 'bad.yaml'
     path.write_text('name: x\nduration: [1.0\nmuscles: {}\n')
     code, err = fes_sim(capsys, 'run', path)
@@ -282,7 +281,7 @@ def test_row_23_malformed_yaml_exits_2_with_line_and_column(tmp_path, capsys):
     assert 'malformed YAML at line 3, column' in err and str(path) in err
 
 
-def test_row_24_missing_scenario_file_exits_2(tmp_path, capsys):
+def test_missing_scenario_file_exits_2(tmp_path, capsys):
     code, err = fes_sim(capsys, 'run', tmp_path / 'nowhere.yaml')
     assert code == 2
     assert 'cannot read' in err and 'nowhere.yaml' in err
@@ -291,13 +290,13 @@ def test_row_24_missing_scenario_file_exits_2(tmp_path, capsys):
 # ------------------------------------------------------------- command-line options
 
 @pytest.mark.parametrize('value', ['0', '-1', 'nan'])
-def test_row_27_bad_duration_exits_2(capsys, value):
+def test_bad_duration_exits_2(capsys, value):
     code, err = fes_sim(capsys, 'run', SWING_UP, '--duration', value)
     assert code == 2
     assert '--duration: must be > 0 s' in err
 
 
-def test_row_28_set_for_an_unknown_node_exits_2(capsys):
+def test_set_for_an_unknown_node_exits_2(capsys):
     code, err = fes_sim(capsys, 'run', SWING_UP, '--set', 'controler.target=0.4')
     assert code == 2
     assert "--set controler.target: no node 'controler' in this run" in err
@@ -305,7 +304,7 @@ def test_row_28_set_for_an_unknown_node_exits_2(capsys):
 
 # ------------------------------------------------------------- output paths
 
-def test_row_29_run_output_exists_is_refused_and_left_alone(tmp_path, capsys):
+def test_run_output_that_exists_is_refused_and_left_alone(tmp_path, capsys):
     out = tmp_path / 'run.mcap'
     out.write_bytes(b'precious')
     code, err = fes_sim(capsys, 'run', SWING_UP, '--output', out)
@@ -314,7 +313,7 @@ def test_row_29_run_output_exists_is_refused_and_left_alone(tmp_path, capsys):
     assert out.read_bytes() == b'precious'
 
 
-def test_row_30_run_output_exists_with_overwrite_is_accepted(tmp_path):
+def test_run_output_that_exists_is_accepted_with_overwrite(tmp_path):
     out = tmp_path / 'run.mcap'
     out.write_bytes(b'old')
     target, bag = launcher._recording_target(str(out), None, overwrite=True)
@@ -322,7 +321,7 @@ def test_row_30_run_output_exists_with_overwrite_is_accepted(tmp_path):
 
 
 @pytest.mark.parametrize('where', ['missing-dir', 'under-a-file'])
-def test_row_31_run_output_directory_unusable_exits_2(tmp_path, capsys, where):
+def test_run_output_in_an_unusable_directory_exits_2(tmp_path, capsys, where):
     (tmp_path / 'afile').write_text('x')
     parent = tmp_path / ('missing' if where == 'missing-dir' else 'afile')
     code, err = fes_sim(capsys, 'run', SWING_UP, '--output', parent / 'run.mcap')
@@ -331,7 +330,7 @@ def test_row_31_run_output_directory_unusable_exits_2(tmp_path, capsys, where):
         'does not exist' if where == 'missing-dir' else 'is not a directory') in err
 
 
-def test_row_32_run_output_is_a_directory_exits_2(tmp_path, capsys):
+def test_run_output_that_is_a_directory_exits_2(tmp_path, capsys):
     (tmp_path / 'runs.mcap').mkdir()
     code, err = fes_sim(capsys, 'run', SWING_UP, '--output', tmp_path / 'runs.mcap')
     assert code == 2
@@ -345,7 +344,7 @@ def sample(tmp_path):
     return path
 
 
-def test_row_33_export_over_an_existing_file_replaces_it_whole(sample, tmp_path, capsys):
+def test_export_over_an_existing_file_replaces_it_whole(sample, tmp_path, capsys):
     out = tmp_path / 'js.csv'
     out.write_text('old\n')
     code, err = fes_sim(capsys, 'export', sample, '-o', out, '--topic', '/joint_states')
@@ -354,7 +353,7 @@ def test_row_33_export_over_an_existing_file_replaces_it_whole(sample, tmp_path,
     assert_no_temporary_files(tmp_path)
 
 
-def test_row_34_export_to_an_unwritable_place_exits_2(sample, tmp_path, capsys):
+def test_export_to_an_unwritable_place_exits_2(sample, tmp_path, capsys):
     (tmp_path / 'afile').write_text('x')
     out = tmp_path / 'afile' / 'js.csv'
     code, err = fes_sim(capsys, 'export', sample, '-o', out)
@@ -363,7 +362,7 @@ def test_row_34_export_to_an_unwritable_place_exits_2(sample, tmp_path, capsys):
     assert (tmp_path / 'afile').read_text() == 'x'
 
 
-def test_row_35_plot_over_an_existing_file_replaces_it_whole(sample, tmp_path, capsys):
+def test_plot_over_an_existing_file_replaces_it_whole(sample, tmp_path, capsys):
     out = tmp_path / 'fig.png'
     out.write_text('old')
     code, err = fes_sim(capsys, 'plot', sample, '-o', out)
@@ -372,7 +371,7 @@ def test_row_35_plot_over_an_existing_file_replaces_it_whole(sample, tmp_path, c
     assert_no_temporary_files(tmp_path)
 
 
-def test_row_36_plot_to_an_unwritable_place_exits_2(sample, tmp_path, capsys):
+def test_plot_to_an_unwritable_place_exits_2(sample, tmp_path, capsys):
     (tmp_path / 'afile').write_text('x')
     out = tmp_path / 'afile' / 'fig.png'
     code, err = fes_sim(capsys, 'plot', sample, '-o', out)
@@ -380,14 +379,14 @@ def test_row_36_plot_to_an_unwritable_place_exits_2(sample, tmp_path, capsys):
     assert f'-o {out}: directory {tmp_path / "afile"} is not a directory' in err
 
 
-def test_row_37_demo_output_is_a_file_exits_2(tmp_path, capsys):
+def test_demo_output_that_is_a_file_exits_2(tmp_path, capsys):
     (tmp_path / 'afile').write_text('x')
     code, err = fes_sim(capsys, 'demo', '--output', tmp_path / 'afile')
     assert code == 2
     assert f'--output {tmp_path / "afile"}: is not a directory' in err
 
 
-def test_row_38_demo_replaces_existing_figures_whole(tmp_path, capsys):
+def test_demo_replaces_existing_figures_whole(tmp_path, capsys):
     (tmp_path / 'swing_up.png').write_text('old')
     code, err = fes_sim(capsys, 'demo', '--output', tmp_path)
     assert code == 0, err
@@ -407,7 +406,7 @@ def cut(sample, tmp_path):
     return path
 
 
-def test_row_42_info_of_a_cut_recording_summarises_it_warns_and_exits_2(cut, capsys):
+def test_info_of_a_cut_recording_summarises_it_warns_and_exits_2(cut, capsys):
     code = cli.main(['info', str(cut)])
     out, err = capsys.readouterr()
     assert code == 2, err
@@ -417,14 +416,14 @@ def test_row_42_info_of_a_cut_recording_summarises_it_warns_and_exits_2(cut, cap
                            'only its complete chunks were read')
 
 
-def test_row_43_plot_of_a_cut_recording_draws_its_complete_chunks(cut, tmp_path, capsys):
+def test_plot_of_a_cut_recording_draws_its_complete_chunks(cut, tmp_path, capsys):
     code, err = fes_sim(capsys, 'plot', cut, '-o', tmp_path / 'cut.png')
     assert code == 2
     assert 'warning: ' in err and 'is not finalised' in err
     assert (tmp_path / 'cut.png').stat().st_size > 10_000
 
 
-def test_row_44_export_of_a_cut_recording_has_its_complete_chunks(cut, sample, tmp_path,
+def test_export_of_a_cut_recording_has_its_complete_chunks(cut, sample, tmp_path,
                                                                   capsys):
     out = tmp_path / 'cut.csv'
     code, err = fes_sim(capsys, 'export', cut, '-o', out, '--topic', '/joint_states')
@@ -434,7 +433,7 @@ def test_row_44_export_of_a_cut_recording_has_its_complete_chunks(cut, sample, t
     assert 0 < rows < 300
 
 
-def test_row_46_cut_before_its_first_chunk_plot_and_export_exit_2(sample, tmp_path, capsys):
+def test_recording_cut_before_its_first_chunk_plot_and_export_exit_2(sample, tmp_path, capsys):
     path = tmp_path / 'head.mcap'
     path.write_bytes(sample.read_bytes()[:200])
     code, err = fes_sim(capsys, 'plot', path, '-o', tmp_path / 'x.png')

@@ -1,6 +1,6 @@
-"""Bad stimulation input (docs/bad_input.md rows 1-16): the guard and MuscleCore.put_stimulation.
+"""Bad stimulation input (docs/bad_input.md): the guard and MuscleCore.put_stimulation.
 
-Each test is one row of the catalogue; its name carries the row number. The
+Each test checks one row of the catalogue's stimulation table. The
 messages go through :meth:`fes_sim.lockstep.MuscleCore.put_stimulation`, the
 very call the muscle node makes for every ``fes/stimulation`` message, and
 the muscles are stepped afterwards to check that no state turns NaN.
@@ -64,12 +64,12 @@ def send_free(core: MuscleCore, channels, pw, i, f, k=0):
     return core.put_stimulation('controller', k, channels, pw, i, f)
 
 
-@pytest.mark.parametrize('row, field, value', [
-    (1, 'pulse_width', math.nan),
-    (2, 'intensity', math.inf),
-    (3, 'frequency', -math.inf),
-])
-def test_rows_01_03_non_finite_value_rejected(row, field, value):
+@pytest.mark.parametrize('field, value', [
+    ('pulse_width', math.nan),
+    ('intensity', math.inf),
+    ('frequency', -math.inf),
+], ids=['pulse_width-nan', 'intensity-inf', 'frequency-minus-inf'])
+def test_non_finite_value_is_rejected(field, value):
     core = free_core()
     values = dict(zip(('pulse_width', 'intensity', 'frequency'), GOOD))
     values[field] = value
@@ -84,7 +84,7 @@ def test_rows_01_03_non_finite_value_rejected(row, field, value):
     assert_finite(core)
 
 
-def test_row_04_negative_value_clamped_to_zero():
+def test_negative_value_is_clamped_to_zero():
     core = free_core()
     verdict = send_free(core, [Q], [-1e-4], [0.05], [40.0])
     assert verdict.accepted
@@ -95,12 +95,12 @@ def test_row_04_negative_value_clamped_to_zero():
     assert_finite(core)
 
 
-@pytest.mark.parametrize('row, index, value, top', [
-    (5, 0, 600e-6, 500e-6),     # pulse width beyond pw_max_s
-    (6, 1, 0.5, 0.1),           # intensity beyond i_max_a
-    (7, 2, 1000.0, 100.0),      # frequency beyond f_max_hz
-])
-def test_rows_05_07_value_beyond_limit_clamped_to_limit(row, index, value, top):
+@pytest.mark.parametrize('index, value, top', [
+    (0, 600e-6, 500e-6),     # pulse width beyond pw_max_s
+    (1, 0.5, 0.1),           # intensity beyond i_max_a
+    (2, 1000.0, 100.0),      # frequency beyond f_max_hz
+], ids=['pulse_width', 'intensity', 'frequency'])
+def test_value_beyond_its_limit_is_clamped_to_the_limit(index, value, top):
     core = free_core()
     values = list(GOOD)
     values[index] = value
@@ -115,7 +115,7 @@ def test_rows_05_07_value_beyond_limit_clamped_to_limit(row, index, value, top):
     assert np.all(core.muscles.f_c >= 0.0)
 
 
-def test_row_08_mismatched_array_lengths_rejected():
+def test_arrays_of_different_lengths_are_rejected():
     core = free_core()
     verdict = send_free(core, [Q, H], [300e-6], [0.05, 0.05], [40.0, 40.0])
     assert verdict.rejection == Rejection.LENGTH_MISMATCH
@@ -126,7 +126,7 @@ def test_row_08_mismatched_array_lengths_rejected():
     assert_finite(core)
 
 
-def test_row_09_unknown_channel_rejected_whole():
+def test_unknown_channel_rejects_the_whole_message():
     core = free_core()
     verdict = send_free(core, [Q, 'right_quads'], [300e-6] * 2, [0.05] * 2, [40.0] * 2)
     assert verdict.rejection == Rejection.UNKNOWN_CHANNEL
@@ -137,7 +137,7 @@ def test_row_09_unknown_channel_rejected_whole():
     assert_finite(core)
 
 
-def test_row_10_duplicated_channel_rejected():
+def test_channel_named_twice_is_rejected():
     core = free_core()
     verdict = send_free(core, [Q, Q], [300e-6, 100e-6], [0.05] * 2, [40.0] * 2)
     assert verdict.rejection == Rejection.DUPLICATE_CHANNEL
@@ -147,7 +147,7 @@ def test_row_10_duplicated_channel_rejected():
     assert ('rejected_duplicate_channel', '1') in core.counts.key_values()
 
 
-def test_row_11_empty_message_changes_nothing_and_is_no_keep_alive():
+def test_empty_message_changes_nothing_and_is_no_keep_alive():
     core = free_core(timeout_s=0.01)            # 10 steps
     assert send_free(core, [Q], *([v] for v in GOOD)).accepted
     step(core, 5)
@@ -164,7 +164,7 @@ def test_row_11_empty_message_changes_nothing_and_is_no_keep_alive():
     assert core.counts.accepted == 2 and core.counts.total_rejected == 0
 
 
-def test_row_12_lockstep_stamp_off_grid_rejected():
+def test_lockstep_stamp_off_the_step_grid_is_rejected():
     core = lockstep_core()
     verdict = core.put_stimulation('stimulator', None, [Q], *([v] for v in GOOD))
     assert verdict.rejection == Rejection.STAMP_OFF_GRID
@@ -175,7 +175,7 @@ def test_row_12_lockstep_stamp_off_grid_rejected():
     assert setting(core, Q) == (0.0, 0.0, 0.0)
 
 
-def test_row_13_lockstep_stamp_older_than_current_step_rejected():
+def test_lockstep_stamp_older_than_the_current_step_is_rejected():
     core = lockstep_core()
     step(core, 10)
     verdict = core.put_stimulation('stimulator', 4, [Q], *([v] for v in GOOD))
@@ -186,7 +186,7 @@ def test_row_13_lockstep_stamp_older_than_current_step_rejected():
     assert core.counts.rejected['stamp_late'] == 1
 
 
-def test_row_14_lockstep_stamp_far_ahead_rejected_and_muscles_still_wait():
+def test_lockstep_stamp_far_ahead_is_rejected_and_the_muscles_still_wait():
     core = lockstep_core()
     step(core, 2)
     verdict = core.put_stimulation('stimulator', 1_000_000, [Q], *([v] for v in GOOD))
@@ -205,7 +205,7 @@ def test_row_14_lockstep_stamp_far_ahead_rejected_and_muscles_still_wait():
 
 
 @pytest.mark.parametrize('k', [None, 10**9, 0], ids=['off-grid', 'far-future', 'old'])
-def test_row_15_free_running_stamp_not_used(k):
+def test_free_running_stamp_is_not_used(k):
     core = free_core()
     step(core, 20)
     verdict = send_free(core, [Q], *([v] for v in GOOD), k=k)
@@ -216,7 +216,7 @@ def test_row_15_free_running_stamp_not_used(k):
     assert core.counts.total_rejected == 0
 
 
-def test_row_16_lockstep_content_rejection_still_counts_as_that_steps_input():
+def test_rejected_lockstep_content_still_counts_as_that_steps_input():
     core = lockstep_core()
     verdict = core.put_stimulation('stimulator', 0, [Q], [math.nan], [0.05], [40.0])
     assert verdict.rejection == Rejection.NON_FINITE
