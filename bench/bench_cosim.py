@@ -8,11 +8,11 @@ Prints medians over repeats (these 2-core machines are noisy):
   nodes use;
 - ``fes-sim run`` of the swing-up with every node in its own process, 1 ms
   exchange step: wall time per step and its ratio to the cross-process round
-  trip (issue 4: at most 1.5), without and with the recorder. Each repeat
+  trip (target: at most 1.5), without and with the recorder. Each repeat
   measures the round trip right before its runs; the ratio is the median of
   the repeats' ratios (load changes between repeats move both sides alike);
 - ``fes-sim run --single-process``: real-time factor without and with the
-  recorder (issue 4: at least 10x), and the in-process engine's
+  recorder (target: at least 10x), and the in-process engine's
   (fes_sim.engine.run);
 - recording overhead: wall time with the recorder / without, both layouts;
 - scaling: cost per step with 4, 16 and 64 muscles (engine, one process,

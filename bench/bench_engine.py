@@ -2,7 +2,7 @@
 
 Runs each scenario after a warm-up (compilation and cache loading excluded),
 with the compiled loop (the default) and step by step in Python, which must
-give identical numbers. Target of issue 3: swing-up >= 100x real time.
+give identical numbers. Target: swing-up >= 100x real time.
 
     .venv/bin/python bench/bench_engine.py [--repeats N] [--json OUT.json]
 """

@@ -3,7 +3,7 @@
 Prints medians over repeats (these machines are noisy) of the compiled step
 through MuscleSet.step (what the engine and the nodes call), the bare kernel,
 and, measured in the same run, the same code interpreted (NUMBA_DISABLE_JIT=1,
-in a subprocess), with the targets of issue 2: 4 muscles <= 10 us, 64 <= 40 us.
+in a subprocess), with the targets: 4 muscles <= 10 us, 64 <= 40 us.
 
     .venv/bin/python bench/bench_muscle.py [--json OUT.json]
 """

@@ -47,7 +47,8 @@ from fes_sim.stimulation import TIME_TOL as STIMULATION_TIME_TOL
 
 NS_PER_S = 1_000_000_000
 # A permitted participant silent this long (s, wall) has stopped answering: with the
-# coordinator's 0.1 s update period, detected within 2 s [chosen: issue 4's bound].
+# coordinator's 0.1 s update period, detected within 2 s [chosen: a stalled run is
+# to be reported within 2 s].
 STALL_TIMEOUT_S = 1.5
 # Longest wait (s, wall) for the run to start once every participant is up (has
 # reported READY or WAITING: its code loaded and compiled) [chosen: discovery of a
@@ -58,9 +59,9 @@ STARTUP_TIMEOUT_S = 10.0
 # first run, compiling the kernels (about 16 s on a 2-core machine, more when loaded).
 LOAD_TIMEOUT_S = 120.0
 # Default and largest coordinator window (steps permitted ahead of the slowest
-# participant; permits grow in quanta of half of it) [chosen: 128 made the bursts
-# of a paced run that lags the wall clock too long for free-running controllers,
-# docs/benchmarks.md].
+# participant; permits grow in quanta of half of it) [chosen: 128 makes the catch-up
+# bursts of a paced run that lags the wall clock too long for free-running
+# controllers, whose commands then land further from their stamps].
 DEFAULT_WINDOW = 64
 # A stamp within this of a step boundary is on it (ns); stamps carry whole ns.
 _STAMP_TOL_NS = 1000

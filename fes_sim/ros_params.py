@@ -121,7 +121,7 @@ def layout(scenario: Scenario, *, muscle_nodes: int = 1, controller: bool = Fals
     controller: also start the example PID controller (named as the
     scenario's external source). realtime_factor: None for the scenario's
     pace (:func:`default_realtime_factor`). recorder: an output file for the recorder
-    node (issue 5), or None; recorder_options: more recorder parameters
+    node, or None; recorder_options: more recorder parameters
     (``compression``, ``bag_metadata``).
     """
     external = scenario.external

@@ -83,9 +83,9 @@ TF_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=LOCKSTEP_QOS.depth,
 # its subscribers to acknowledge its messages before it reports DONE and exits, so
 # that messages still in flight are delivered. Readers acknowledge on the writer's
 # heartbeat (every 3 s in Fast DDS), so the wait usually runs its course: a short
-# grace, not a proof of delivery. (A 50 ms heartbeat in the shipped profile made
-# the acknowledgements prompt, but slowed discovery under load: a test's external
-# node then often was not matched before a 2 s run ended.)
+# grace, not a proof of delivery. (A 50 ms heartbeat in the DDS profile would make
+# the acknowledgements prompt, but slows discovery under load: an external node
+# may then not be matched before a 2 s run ends.)
 FLUSH_WAIT_S = 0.3
 # At the end of a run a participant whose final report would otherwise be its only
 # message on a topic (the muscles' diagnostics) first waits at most this long (s,
@@ -346,7 +346,7 @@ def exit_process(code: int) -> None:
 
 class CountingPublisher(Publisher):
     """A publisher that counts what it sends (``count``): the recorder checks its file
-    against these counts (issue 5)."""
+    against these counts."""
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
@@ -702,8 +702,8 @@ def run_node(factory: Any, name: str, args: 'list[str] | None', *,
 
 
 # The end of a process's ROS (clean_up) that takes longer than this (s, wall) is cut
-# short: once, in a test run, Fast DDS busy-waited in destroy_participant for good
-# (holding the GIL, so that no Python code, signal handler or SIGTERM could end it).
+# short: Fast DDS can busy-wait in destroy_participant for good (holding the GIL,
+# so that no Python code, signal handler or SIGTERM can end it).
 CLEANUP_TIMEOUT_S = 5.0
 
 

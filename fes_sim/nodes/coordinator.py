@@ -348,8 +348,8 @@ class CoordinatorNode(Node):
     def destroy_node(self) -> None:
         """Stopped before the end (SIGTERM, Ctrl-C): external nodes hear that the run failed."""
         if self.core.phase not in (Phase.FINISHED, Phase.FAILED):
-            # Destroyed at once, the writer would often take the message with it
-            # (seen); its subscribers acknowledge it within some 0.1-0.3 s.
+            # Destroyed at once, the writer would often take the message with it;
+            # its subscribers acknowledge it within some 0.1-0.3 s.
             self._publish_run_state(RunState.FAILED, 'the run was stopped before its end')
             self._run_state_pub.wait_for_all_acked(Duration(seconds=RUN_STATE_FLUSH_S))
         super().destroy_node()

@@ -1,4 +1,4 @@
-"""Determinism of co-simulated runs (issue 6 section 4; docs/faults.md, "Determinism").
+"""Determinism of co-simulated runs (docs/faults.md, "Determinism").
 
 Three runs of the swing-up, every node its own process, and one with
 ``--single-process`` record byte-identical payloads on every topic, and the
@@ -9,9 +9,9 @@ same log and publish times (simulated time). What is normalised, and why:
   nodes of ``--single-process`` share one DDS participant) does not; the
   payloads are compared padded to 4 bytes, i.e. the bytes of every field.
 - Nothing else: no recorded field carries wall-clock time (every stamp is
-  simulated time; the recorder writes ``diagnostics`` and
-  ``robot_description``, which have no sim-time stamp of their own, at its
-  current simulated time).
+  simulated time; the recorder logs ``robot_description``, which has no
+  stamp, at 0 and ``diagnostics`` at its header stamp, the muscle node's
+  simulated time).
 
 The run is as fast as possible: with ``--realtime-factor`` the permits
 follow the wall clock, and with them the empty "no change" Stimulation

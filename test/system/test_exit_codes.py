@@ -184,7 +184,7 @@ CASES = {
     '`fes-sim play RUN.mcap`, then Ctrl-C': play_interrupted,
     '`fes-sim run config/swing_up.yaml`, then SIGTERM': run_terminated,
 }
-# Cases whose fix is not on this branch yet.
+# Cases known to fail (xfail), each with the reason.
 PENDING: dict = {}
 
 

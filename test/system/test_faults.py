@@ -1,4 +1,4 @@
-"""Faults during a co-simulated run (issue 6 section 3; docs/faults.md).
+"""Faults during a co-simulated run (docs/faults.md).
 
 Each test starts ``fes-sim run`` (every node its own process, recording to
 an MCAP file, paced at real time so that it is still running), waits until
