@@ -53,7 +53,7 @@ test: setup
 	source scripts/env.sh && pytest $(or $(PYTEST_ARGS),test)
 
 demo: setup
-	@test -f fes_sim/cli.py || { echo 'make demo: fes_sim/cli.py does not exist yet, so `fes-sim demo` cannot run' >&2; exit 1; }
+	@test -f fes_sim/cli/main.py || { echo 'make demo: fes_sim/cli/main.py does not exist yet, so `fes-sim demo` cannot run' >&2; exit 1; }
 	source scripts/env.sh && $(VENV)/bin/fes-sim demo --output out/
 
 bench: setup

@@ -23,14 +23,14 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'fes-sim = fes_sim.cli:console_main',
+            'fes-sim = fes_sim.cli.main:console_main',
             # The co-simulation's nodes (`ros2 run fes_sim <name>`).
-            'coordinator = fes_sim.nodes.coordinator:main',
-            'stimulator = fes_sim.nodes.stimulator:main',
-            'muscles = fes_sim.nodes.muscles:main',
-            'body = fes_sim.nodes.body:main',
-            'recorder = fes_sim.nodes.recorder:main',
-            'pid_controller = fes_sim.nodes.controller:main',
+            'coordinator = fes_sim.ros.nodes.coordinator:main',
+            'stimulator = fes_sim.ros.nodes.stimulator:main',
+            'muscles = fes_sim.ros.nodes.muscles:main',
+            'body = fes_sim.ros.nodes.body:main',
+            'recorder = fes_sim.ros.nodes.recorder:main',
+            'pid_controller = fes_sim.ros.nodes.controller:main',
         ],
     },
 )

@@ -31,7 +31,7 @@ RATE_HZ = 1000
 def generate(path: Path, minutes: float) -> int:
     """Write the synthetic recording to ``path``; return its message count.
 
-    Messages are filled into preallocated CDR layouts (fes_sim.cdr, checked
+    Messages are filled into preallocated CDR layouts (fes_sim.wire.cdr, checked
     once against rclpy.serialization.serialize_message, as the nodes publish
     them), with the signals computed a block of steps at a time.
     """
@@ -39,7 +39,7 @@ def generate(path: Path, minutes: float) -> int:
     from sensor_msgs.msg import JointState
 
     from fes_sim.body.urdf import JOINT_NAMES
-    from fes_sim.nodes._common import fixed_layout, MUSCLE_FIELDS
+    from fes_sim.ros.common import fixed_layout, MUSCLE_FIELDS
     from fes_sim.recording import McapWriter
 
     n = int(round(minutes * 60 * RATE_HZ))

@@ -13,7 +13,7 @@ Prints medians over repeats (these 2-core machines are noisy):
   the repeats' ratios (load changes between repeats move both sides alike);
 - ``fes-sim run --single-process``: real-time factor without and with the
   recorder (issue 4: at least 10x), and the in-process engine's
-  (fes_sim.engine.run);
+  (fes_sim.sim.engine.run);
 - recording overhead: wall time with the recorder / without, both layouts;
 - scaling: cost per step with 4, 16 and 64 muscles (engine, one process,
   separate processes; scenarios made by copying the swing-up's muscles), and
@@ -40,7 +40,7 @@ import time
 from typing import Any, Callable
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
-# Loopback-only DDS unless the caller chose otherwise (fes_sim.dds).
+# Loopback-only DDS unless the caller chose otherwise (fes_sim.ros.dds).
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 os.environ.setdefault('FASTRTPS_DEFAULT_PROFILES_FILE',
                       str(REPO_ROOT / 'config' / 'fastdds_localhost.xml'))
@@ -59,7 +59,7 @@ import threading
 import rclpy
 from rclpy.experimental import EventsExecutor
 from std_msgs.msg import Header
-from fes_sim.nodes._common import LOCKSTEP_QOS
+from fes_sim.ros.common import LOCKSTEP_QOS
 rclpy.init()
 node = rclpy.create_node('bench_cosim_echo')
 pong = node.create_publisher(Header, sys.argv[2], LOCKSTEP_QOS)
@@ -87,7 +87,7 @@ class _Pinger:
         from rclpy.serialization import serialize_message
         from std_msgs.msg import Header
 
-        from fes_sim.nodes._common import LOCKSTEP_QOS
+        from fes_sim.ros.common import LOCKSTEP_QOS
         import rclpy
         self.node = rclpy.create_node('bench_cosim_ping', context=context)
         self._pub = self.node.create_publisher(Header, PING_TOPIC, LOCKSTEP_QOS)
@@ -158,7 +158,7 @@ def rtt_in_process(n: int, repeats: int) -> float:
     from rclpy.experimental import EventsExecutor
     from std_msgs.msg import Header
 
-    from fes_sim.nodes._common import LOCKSTEP_QOS
+    from fes_sim.ros.common import LOCKSTEP_QOS
     context = rclpy.Context()
     rclpy.init(context=context)
     try:
@@ -272,7 +272,7 @@ def repeated(function: Callable[[], float], repeats: int, label: str = '') -> fl
 
 
 def engine_us_per_step(scenario: Path, repeats: int) -> float:
-    from fes_sim import engine
+    from fes_sim.sim import engine
     from fes_sim.scenario import load
     sc = load(scenario)
     engine.run(sc, duration_s=0.05)    # compile / load caches

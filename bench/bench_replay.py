@@ -30,7 +30,7 @@ import time
 import tracemalloc
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
-# Loopback-only DDS unless the caller chose otherwise (fes_sim.dds).
+# Loopback-only DDS unless the caller chose otherwise (fes_sim.ros.dds).
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 os.environ.setdefault('FASTRTPS_DEFAULT_PROFILES_FILE',
                       str(REPO_ROOT / 'config' / 'fastdds_localhost.xml'))
@@ -43,7 +43,7 @@ import sys, time
 import rclpy
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from fes_sim.recording.reader import Recording
-from fes_sim.replay import message_class
+from fes_sim.ros.player import message_class
 rclpy.init()
 node = rclpy.create_node('bench_replay_subscriber')
 counts = {}
@@ -106,7 +106,7 @@ def replay(path: Path, rate: float, seconds: float = 0.0) -> tuple:
     """
     import rclpy
     from fes_sim.recording import Recording
-    from fes_sim.replay import Player, plan_replay, play, schedule
+    from fes_sim.ros.player import Player, plan_replay, play, schedule
     child = subprocess.Popen([sys.executable, '-c', SUBSCRIBER, str(path)], cwd=REPO_ROOT,
                              stdout=subprocess.PIPE, text=True)
     assert child.stdout.readline().strip() == 'ready'

@@ -4,7 +4,7 @@ It drives the right knee of config/external_control.yaml towards 0.3 rad: the
 angle error, damped by the knee's velocity, sets the pulse width of the
 hamstrings (knee too straight) or of the quadriceps (knee too bent). Against
 gravity this law settles short of the target (about 0.15 rad); an integral
-term removes that (fes_sim/control.py, the PID of ``fes-sim run
+term removes that (fes_sim/stimulation/pid.py, the PID of ``fes-sim run
 --controller``). In one terminal, then another (both after ``source
 scripts/env.sh``, which also keeps DDS on this host):
 

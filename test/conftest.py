@@ -1,7 +1,7 @@
 """Session-wide set-up for every fes_sim test: DDS traffic stays on this host.
 
 This module runs before any test module is imported, and so before rclpy
-reads its environment. It forces loopback-only DDS settings (fes_sim.dds)
+reads its environment. It forces loopback-only DDS settings (fes_sim.ros.dds)
 whatever the calling shell has, and gives the session a DDS domain of its own
 so that parallel test sessions on one machine do not see each other's nodes.
 """

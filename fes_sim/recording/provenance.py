@@ -26,7 +26,7 @@ import yaml
 
 from fes_sim.paths import config_dir
 from fes_sim.recording.writer import McapWriter, SCENARIO_ATTACHMENT
-from fes_sim.ros_params import NodeSpec, parameter_document
+from fes_sim.ros.run_plan import NodeSpec, parameter_document
 
 PARAMS_ATTACHMENT = 'params.yaml'
 GEOMETRY_PREFIX = 'geometry/'
@@ -53,10 +53,11 @@ def nodes_from_json(text: str, where: str = 'nodes') -> list[NodeSpec]:
     if not specs:
         raise ValueError(f'{where}: no nodes')
     for spec in specs:
-        # The node list names modules to run: only fes_sim's own nodes.
-        if not re.fullmatch(r'fes_sim\.nodes\.[a-z][a-z_]*', spec.module):
+        # The node list names modules to run: only fes_sim's own nodes (fes_sim.nodes.*
+        # is their old path, in older recordings, still runnable).
+        if not re.fullmatch(r'fes_sim\.(ros\.)?nodes\.[a-z][a-z_]*', spec.module):
             raise ValueError(f'{where}: node {spec.name!r}: module {spec.module!r} is not a '
-                             f'fes_sim node (fes_sim.nodes.*)')
+                             f'fes_sim node (fes_sim.ros.nodes.*)')
     return specs
 
 

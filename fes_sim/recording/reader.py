@@ -11,7 +11,7 @@ The file is scanned record by record, so a recording whose writer was killed
 (no summary, a cut last chunk) reads up to its last complete chunk
 (:attr:`Recording.complete` is then False). A file that is not MCAP raises
 ValueError. Complete files are read through their message indexes; the
-payloads of a topic are then decoded in bulk by :mod:`fes_sim.recording.cdr`:
+payloads of a topic are then decoded in bulk by :mod:`fes_sim.wire.bulk_cdr`:
 messages sharing a layout (same length, names and array sizes) are decoded
 with strided numpy copies, the others one by one.
 
@@ -31,7 +31,7 @@ import zlib
 
 import numpy as np
 
-from fes_sim.recording import cdr
+from fes_sim.wire import bulk_cdr as cdr
 from fes_sim.recording.writer import ROSBAG2_METADATA, SCENARIO_ATTACHMENT, SCENARIO_METADATA
 
 MAGIC = b'\x89MCAP0\r\n'
@@ -524,7 +524,7 @@ def log_time_rank(log_times: np.ndarray) -> np.ndarray:
 
 
 class _TopicDecoder:
-    """Decode one topic chunk by chunk into its output arrays; see :mod:`fes_sim.recording.cdr`.
+    """Decode one topic chunk by chunk into its output arrays; see :mod:`fes_sim.wire.bulk_cdr`.
 
     rank: output row of each message in file order (:func:`log_time_rank`).
     names_field: for types with one name per column (JointState, MuscleStates),

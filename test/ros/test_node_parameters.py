@@ -1,6 +1,6 @@
 """Each node declares exactly the parameters, of the types, that ``--set`` is checked against.
 
-fes_sim.ros_params.NODE_PARAMETERS lets ``fes-sim run --set`` refuse a
+fes_sim.ros.run_plan.NODE_PARAMETERS lets ``fes-sim run --set`` refuse a
 setting before any process starts (without rclpy); this checks it against
 what every node really declares, built in process with a private context.
 """
@@ -11,7 +11,7 @@ import pytest
 import rclpy
 from rclpy.parameter import Parameter
 
-from fes_sim.ros_params import NODE_PARAMETERS, ParameterType
+from fes_sim.ros.run_plan import NODE_PARAMETERS, ParameterType
 
 CONFIG = Path(__file__).resolve().parents[2] / 'config'
 ROS_TYPES = {Parameter.Type.BOOL: ParameterType.BOOL,

@@ -17,8 +17,8 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.serialization import serialize_message
 
-from fes_sim.nodes._common import done_report
-from fes_sim.nodes.recorder import RecorderNode
+from fes_sim.ros.common import done_report
+from fes_sim.ros.nodes.recorder import RecorderNode
 from fes_sim.recording import Recording
 from fes_sim.recording.provenance import read_count_check
 

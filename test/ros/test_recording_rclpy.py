@@ -14,7 +14,8 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from fes_sim.body.urdf import JOINT_NAMES
-from fes_sim.recording import cdr, McapWriter, Recording
+from fes_sim.recording import McapWriter, Recording
+from fes_sim.wire import bulk_cdr as cdr
 
 MUSCLES = ['right_quadriceps', 'right_hamstrings', 'left_quadriceps', 'left_hamstrings']
 TYPES = {'/joint_states': JointState, '/muscle_states': MuscleStates,

@@ -21,7 +21,7 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 
 from fes_sim.recording import QosProfile as RecordedQos, Recording
-from fes_sim.replay import main_play, plan_replay, Player
+from fes_sim.ros.player import main_play, plan_replay, Player
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / 'unit'))
 from recording_samples import TOPICS, write_sample  # noqa: E402, I202
@@ -208,7 +208,7 @@ def test_cut_file_plays_its_complete_chunks_with_a_warning(tmp_path, capsys):
 def play_process(*args: str) -> subprocess.Popen:
     """``fes-sim play`` in a child process (its own signal handlers, as from a shell)."""
     env = {**os.environ, 'PYTHONPATH': str(REPO_ROOT)}
-    code = 'import sys; from fes_sim.replay import main_play; sys.exit(main_play(sys.argv[1:]))'
+    code = 'import sys; from fes_sim.ros.player import main_play; sys.exit(main_play(sys.argv[1:]))'
     return subprocess.Popen([sys.executable, '-c', code, *args], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, env=env, cwd=REPO_ROOT)
 

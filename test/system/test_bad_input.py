@@ -18,7 +18,9 @@ import numpy as np
 import pytest
 import yaml
 
-from fes_sim import cli, engine, launcher, scenario
+from fes_sim import cli, scenario
+from fes_sim.sim import engine
+from fes_sim.ros import launcher
 from fes_sim.recording import Recording
 
 REPO = Path(__file__).resolve().parents[2]

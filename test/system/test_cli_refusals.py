@@ -75,15 +75,16 @@ def test_a_set_of_the_declared_type_is_accepted(tmp_path, capsys):
     ('string array', [['a', 'b'], 'a'], [[1], 1.0]),
 ])
 def test_value_fits_the_declared_ros_type(kind, good, bad):
-    from fes_sim.ros_params import ParameterType, value_fits
+    from fes_sim.ros.run_plan import ParameterType, value_fits
     kind = ParameterType(kind)
     assert all(value_fits(kind, v) for v in good)
     assert not any(value_fits(kind, v) for v in bad)
 
 
 def test_every_node_module_of_a_run_has_its_parameters_listed():
-    from fes_sim import launcher, scenario
-    from fes_sim.ros_params import NODE_PARAMETERS
+    from fes_sim import scenario
+    from fes_sim.ros import launcher
+    from fes_sim.ros.run_plan import NODE_PARAMETERS
     for path in sorted(CONFIG.glob('*.yaml')):
         if path.name in ('muscles.yaml',):
             continue

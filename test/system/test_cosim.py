@@ -2,7 +2,7 @@
 
 Each test runs `fes-sim run` (or the nodes by hand) as a user would, records
 the run, and reads the recording back with fes_sim.recording. The in-process
-engine (fes_sim.engine.run) is the reference: the nodes call its step
+engine (fes_sim.sim.engine.run) is the reference: the nodes call its step
 functions in its order, so co-simulated signals must equal it to 1e-12
 relative (in practice they are bit-identical).
 """
@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 import yaml
 
-from fes_sim import engine
+from fes_sim.sim import engine
 from fes_sim.recording import Recording
 from fes_sim.scenario import from_mapping, load
 from ros_helpers import last_guard_counts, wait_for  # noqa: I100
@@ -263,7 +263,7 @@ def test_lockstep_controller_is_deterministic_and_tracks_its_target(tmp_path):
     assert len(payloads[0]) == 1501
     assert payloads[0] == payloads[1]
     t, angle = knee(outputs[0])
-    # The PID (fes_sim.control defaults) drives the knee from straight towards 0.3 rad.
+    # The PID (fes_sim.stimulation.pid defaults) drives the knee from straight towards 0.3 rad.
     assert abs(angle[0]) < 1e-9
     assert np.max(angle) > 0.15
     assert abs(angle[-1] - 0.3) < 0.1

@@ -15,7 +15,8 @@ import numpy as np
 import pytest
 import yaml
 
-from fes_sim import cli, engine, scenario
+from fes_sim import cli, scenario
+from fes_sim.sim import engine
 from fes_sim.recording import Recording
 from fes_sim.recording.provenance import read_count_check
 
@@ -57,7 +58,7 @@ def test_every_shipped_scenario_runs_as_a_cosimulation(tmp_path, path, mode):
 
 def test_an_unexpected_exception_in_a_node_ends_a_single_process_run_in_one_line(
         tmp_path, capfd, monkeypatch):
-    from fes_sim.nodes.body import BodyNode
+    from fes_sim.ros.nodes.body import BodyNode
 
     def broken(self, data):
         raise ZeroDivisionError('float division by zero')

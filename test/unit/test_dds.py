@@ -4,7 +4,7 @@ import xml.etree.ElementTree as ElementTree
 
 import pytest
 
-from fes_sim.dds import apply_localhost_defaults
+from fes_sim.ros.dds import apply_localhost_defaults
 
 
 def test_empty_environment_gets_loopback_only_settings():

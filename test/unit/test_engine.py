@@ -5,7 +5,8 @@ from functools import lru_cache
 import numpy as np
 import pytest
 
-from fes_sim import engine, scenario
+from fes_sim import scenario
+from fes_sim.sim import engine
 from fes_sim.body.passive import PassiveConfig
 from fes_sim.paths import config_dir
 

@@ -2,11 +2,11 @@
 
 import numpy as np
 
-from fes_sim.plots import figure5, stimulated_groups
+from fes_sim.cli.plots import figure5, stimulated_groups
 from fes_sim.recording import McapWriter, Recording
-from fes_sim.recording.analysis import controller_targets
+from fes_sim.cli.analysis import controller_targets
 from fes_sim.recording.provenance import nodes_json, RUN_FORMAT, RUN_METADATA
-from fes_sim.ros_params import NodeSpec
+from fes_sim.ros.run_plan import NodeSpec
 
 ON_A = np.array([0.0, 100.0, 100.0, 0.0, 0.0, 0.0])
 ON_B = np.array([0.0, 0.0, 0.0, 100.0, 100.0, 0.0])
@@ -46,14 +46,14 @@ def _recording(path, nodes):
 
 
 def test_controller_targets_come_from_the_recorded_node_parameters(tmp_path):
-    nodes = [NodeSpec('body', 'fes_sim.nodes.body', 'body', {}),
-             NodeSpec('pid_controller', 'fes_sim.nodes.controller', 'pid_controller',
+    nodes = [NodeSpec('body', 'fes_sim.ros.nodes.body', 'body', {}),
+             NodeSpec('pid_controller', 'fes_sim.ros.nodes.controller', 'pid_controller',
                       {'target': 0.4})]
     _recording(tmp_path / 'set.mcap', nodes)
     with Recording.open(tmp_path / 'set.mcap') as rec:
         assert controller_targets(rec) == {'right_knee': 0.4}
     _recording(tmp_path / 'default.mcap', nodes[:1] + [
-        NodeSpec('c', 'fes_sim.nodes.controller', 'pid_controller', {'joint': 'left_knee'})])
+        NodeSpec('c', 'fes_sim.ros.nodes.controller', 'pid_controller', {'joint': 'left_knee'})])
     with Recording.open(tmp_path / 'default.mcap') as rec:
         assert controller_targets(rec) == {'left_knee': 0.3}
     _recording(tmp_path / 'none.mcap', None)

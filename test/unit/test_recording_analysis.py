@@ -4,7 +4,7 @@ import pandas
 import pytest
 
 from fes_sim.recording import McapWriter, Recording
-from fes_sim.recording.analysis import (
+from fes_sim.cli.analysis import (
     export_paths, main_export, main_info, main_plot, plot_recording)
 import recording_samples as samples
 

@@ -4,12 +4,12 @@ import json
 
 import pytest
 
-from fes_sim.launcher import check_recording
+from fes_sim.ros.launcher import check_recording
 from fes_sim.recording import McapWriter, Recording
 from fes_sim.recording.provenance import (count_check, COUNTS_METADATA, counts_record,
                                           describe_check, nodes_from_json, nodes_json,
                                           read_count_check, recorded_run)
-from fes_sim.ros_params import NodeSpec
+from fes_sim.ros.run_plan import NodeSpec
 
 REPORTS = {'body': {'/joint_states': 3, '/robot_description': 1},
            'muscles': {'/fes/muscle_states': 3, '/diagnostics': 0},
@@ -82,7 +82,7 @@ def test_a_recording_without_counts_fails_the_run(tmp_path, capsys):
 
 
 def test_node_list_round_trips_and_names_only_fes_sim_nodes():
-    specs = [NodeSpec('coordinator', 'fes_sim.nodes.coordinator', 'coordinator',
+    specs = [NodeSpec('coordinator', 'fes_sim.ros.nodes.coordinator', 'coordinator',
                       {'duration': 0.2, 'participants': ['body']})]
     assert nodes_from_json(nodes_json(specs)) == specs
     bad = json.dumps([{'name': 'x', 'module': 'os', 'executable': 'x', 'parameters': {}}])

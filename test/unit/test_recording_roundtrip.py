@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 import yaml
 
-from fes_sim.recording import cdr, McapWriter, Recording
+from fes_sim.recording import McapWriter, Recording
+from fes_sim.wire import bulk_cdr as cdr
 from fes_sim.recording.schema import offered_qos_profiles_yaml, QosProfile, type_hash
 import recording_samples as samples
 
@@ -297,7 +298,7 @@ def test_reading_and_analysis_never_import_rclpy(sample):
 
     code = ('import sys\n'
             'from fes_sim.recording import Recording\n'
-            'from fes_sim.recording import analysis\n'
+            'from fes_sim.cli import analysis\n'
             f'rec = Recording.open({str(sample[0])!r})\n'
             'rec.decode()\n'
             'rec.to_frames()\n'

@@ -7,7 +7,7 @@ from mcap.stream_reader import breakup_chunk, StreamReader
 import pytest
 
 from fes_sim.recording import McapWriter, Recording
-from fes_sim.recording.analysis import main_export, main_info, main_plot
+from fes_sim.cli.analysis import main_export, main_info, main_plot
 import recording_samples as samples
 
 

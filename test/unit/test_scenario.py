@@ -6,7 +6,7 @@ import pytest
 
 from fes_sim import scenario
 from fes_sim.paths import config_dir
-from fes_sim.stimulation import expand, Schedule
+from fes_sim.stimulation.protocols import expand, Schedule
 
 BASE = scenario.read_yaml(config_dir() / 'swing_up.yaml')
 
@@ -105,7 +105,7 @@ def test_stimulator_skipping_ahead_hands_out_what_stepping_does(name):
     """StimulatorCore.advance(until=...) jumps over steps with nothing due: the same
     settings at the same steps as one step at a time (ramps and bursts off the grid too)."""
     from dataclasses import replace
-    from fes_sim.lockstep import StimulatorCore
+    from fes_sim.sim.lockstep import StimulatorCore
     s = scenario.load(config_dir() / name)
     blocks = [{'type': 'ramp', 'channels': [s.muscle_names[0]], 'start': 0.0123456,
                'duration': 0.05, 'pulse_width_start': 0.0, 'pulse_width_end': 3e-4,
@@ -131,7 +131,7 @@ def test_parameter_file_of_a_free_running_controller_run_has_no_yaml_aliases(tmp
     """Every node that waits for the controller gets its own list: YAML would write a shared
     one as an alias (&id001 / *id001), which rcl's parameter parser refuses."""
     import yaml
-    from fes_sim.ros_params import layout, write_parameter_file
+    from fes_sim.ros.run_plan import layout, write_parameter_file
     s = scenario.load(config_dir() / 'external_control.yaml')
     specs = layout(s, muscle_nodes=2, controller=True, recorder=str(tmp_path / 'run.mcap'))
     path = write_parameter_file(tmp_path / 'params.yaml', str(config_dir() / 'x.yaml'), specs)

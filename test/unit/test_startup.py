@@ -12,11 +12,11 @@ import sys
 
 import pytest
 
-from fes_sim.external import from_mapping as external_from_mapping
-from fes_sim.launcher import NODE_KERNELS, start_line
-from fes_sim.lockstep import CoordinatorCore, Phase, STARTUP_TIMEOUT_S
+from fes_sim.scenario.external import from_mapping as external_from_mapping
+from fes_sim.ros.launcher import NODE_KERNELS, start_line
+from fes_sim.sim.lockstep import CoordinatorCore, Phase, STARTUP_TIMEOUT_S
 from fes_sim.paths import config_dir
-from fes_sim.ros_params import COORDINATOR, default_realtime_factor, layout
+from fes_sim.ros.run_plan import COORDINATOR, default_realtime_factor, layout
 from fes_sim.scenario import load
 
 DT = 1e-3
@@ -66,7 +66,7 @@ def test_an_empty_numba_cache_is_told_apart_so_that_the_compile_is_announced(tmp
     for module, name in NODE_KERNELS:      # every kernel named is a cached numba function
         assert getattr(importlib.import_module(module), name)._cache._cache_file is not None
     # numba reads its cache directory when it is imported: a fresh process.
-    code = 'from fes_sim.launcher import kernels_cached; print(kernels_cached())'
+    code = 'from fes_sim.ros.launcher import kernels_cached; print(kernels_cached())'
     run = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
                          env={**os.environ, 'NUMBA_CACHE_DIR': str(tmp_path)}, check=True)
     assert run.stdout.strip() == 'False'
@@ -138,7 +138,7 @@ def test_a_lockstep_controller_nobody_names_is_named_by_the_coordinator():
 
 
 def test_the_recorder_core_and_the_muscle_core_name_the_same_missing_input():
-    from fes_sim.lockstep import MuscleCore, RecorderCore
+    from fes_sim.sim.lockstep import MuscleCore, RecorderCore
     sc = scenario_with({'stimulator': False, 'mode': 'lockstep', 'source': 'ctl'})
     muscles = MuscleCore(sc, lockstep_sources=['ctl'])
     recorder = RecorderCore(sc, lockstep_sources=['ctl'])

@@ -2,8 +2,9 @@
 
 import pytest
 
-from fes_sim import cli, validation
-from fes_sim.validation import around, Check
+from fes_sim import cli
+from fes_sim.cli import validate as validation
+from fes_sim.cli.validate import around, Check
 
 
 def test_a_value_at_the_band_ends_is_within_and_beyond_them_outside():

@@ -23,12 +23,12 @@ from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message, serialize_message
 
-from fes_sim.cdr import (decode_stamped, encode_stamped, Layout, Stamped, StampedTemplate,
+from fes_sim.wire.cdr import (decode_stamped, encode_stamped, Layout, Stamped, StampedTemplate,
                          STEP_ACK_FIELDS, STEP_PERMIT_FIELDS)
-from fes_sim.dds import apply_localhost_defaults
-from fes_sim.lockstep import DEFAULT_WINDOW, header_of_cdr, StepTime
+from fes_sim.ros.dds import apply_localhost_defaults
+from fes_sim.sim.lockstep import DEFAULT_WINDOW, header_of_cdr, StepTime
 from fes_sim.muscle.kernel import SIGNALS
-from fes_sim.ros_params import load_scenario
+from fes_sim.ros.run_plan import load_scenario
 from fes_sim.scenario import Scenario
 
 TOPIC_JOINT_STATES = 'joint_states'
@@ -171,7 +171,7 @@ def declare_scenario(node: Node) -> Scenario:
 def fixed_layout(msg_type: Any, frame_id: str, names: Sequence[str],
                  fields: Sequence[tuple[str, int]], names_field: str = 'name'
                  ) -> Optional[Layout]:
-    """A verified :class:`fes_sim.cdr.Layout` for messages of ``msg_type``, or None.
+    """A verified :class:`fes_sim.wire.cdr.Layout` for messages of ``msg_type``, or None.
 
     msg_type has ``header``, the string[] ``names_field`` and the float64[]
     ``fields``; the layout is checked against rclpy's own serializer with
@@ -480,7 +480,7 @@ class Participant(Node):
         """Whether the subscriptions that must not miss a message are matched (READY waits).
 
         Participants whose inputs all gate their steps need nothing here; the
-        recorder also takes topics that do not (:class:`fes_sim.nodes.recorder.RecorderNode`).
+        recorder also takes topics that do not (:class:`fes_sim.ros.nodes.recorder.RecorderNode`).
         """
         return True
 
@@ -594,7 +594,7 @@ class Participant(Node):
         self.send_ack(StepAck.ERROR, self.core.k, message)
 
 
-# The control messages go out and come in as CDR bytes (fes_sim.cdr.encode_stamped,
+# The control messages go out and come in as CDR bytes (fes_sim.wire.cdr.encode_stamped,
 # decode_stamped): the decoded message has frame_id, sec, nanosec and its fields.
 _CONTROL_FIELDS = {StepAck: STEP_ACK_FIELDS, StepPermit: STEP_PERMIT_FIELDS}
 
@@ -632,7 +632,7 @@ def wall_time() -> float:
 
 
 def init_ros(args: 'list[str] | None', name: str) -> None:
-    """rclpy.init(args) with fes_sim's loopback-only DDS defaults applied first (fes_sim.dds)."""
+    """rclpy.init(args) with fes_sim's loopback-only DDS defaults applied first (fes_sim.ros.dds)."""
     import rclpy
     try:
         apply_localhost_defaults()

@@ -1,7 +1,7 @@
 """Example external controller: a PID on a joint angle that modulates pulse width.
 
 Subscribes ``joint_states``, publishes ``fes_sim_msgs/Stimulation`` on
-``fes/stimulation`` with its node name as frame_id (:mod:`fes_sim.control`).
+``fes/stimulation`` with its node name as frame_id (:mod:`fes_sim.stimulation.pid`).
 
 - lockstep (``lockstep: true``; the scenario's ``external.mode: lockstep``
   with ``external.source`` = this node's name): one command per joint state,
@@ -26,10 +26,10 @@ from fes_sim_msgs.msg import RunState, StepAck, StepPermit, Stimulation
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from fes_sim.control import PidGains, PidStimulation, PidStimulationConfig
-from fes_sim.external import ControlMode
-from fes_sim.lockstep import NS_PER_S
-from fes_sim.nodes._common import (CONTROL_QOS, CountingPublisher, declare, declare_scenario,
+from fes_sim.stimulation.pid import PidGains, PidStimulation, PidStimulationConfig
+from fes_sim.scenario.external import ControlMode
+from fes_sim.sim.lockstep import NS_PER_S
+from fes_sim.ros.common import (CONTROL_QOS, CountingPublisher, declare, declare_scenario,
                                    done_report, exit_process, LOCKSTEP_QOS, run_node,
                                    RUN_STATE_QOS, TOPIC_ACK, TOPIC_JOINT_STATES, TOPIC_PERMIT,
                                    TOPIC_RUN_STATE, TOPIC_STIMULATION)

@@ -99,7 +99,7 @@ def figure5(path: 'str | Path', t_joint: np.ndarray, joints: Mapping[str, np.nda
 
 
 def figure5_from_result(result, path: 'str | Path') -> Sequence[str]:
-    """figure5 of an :class:`fes_sim.engine.Result`."""
+    """figure5 of an :class:`fes_sim.sim.engine.Result`."""
     knees = [n for n in ('right_knee', 'left_knee') if n in result.joint_names]
     return figure5(
         path, result.t, {k: result.joint(k) for k in knees},

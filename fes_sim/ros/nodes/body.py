@@ -25,9 +25,9 @@ from tf2_msgs.msg import TFMessage
 
 from fes_sim.body.kinematics import JointTransforms, tf_period_steps, WORLD_FRAME
 from fes_sim.body.urdf import human36_urdf, JOINT_NAMES
-from fes_sim.cdr import TransformsLayout
-from fes_sim.lockstep import BodyCore, StepTime
-from fes_sim.nodes._common import (declare, declare_scenario, exit_process, fixed_layout,
+from fes_sim.wire.cdr import TransformsLayout
+from fes_sim.sim.lockstep import BodyCore, StepTime
+from fes_sim.ros.common import (declare, declare_scenario, exit_process, fixed_layout,
                                    JOINT_FIELDS, LATCHED_QOS, LOCKSTEP_QOS, MuscleStatesReader,
                                    Participant, run_node, TF_QOS, TOPIC_JOINT_STATES,
                                    TOPIC_MUSCLE_STATES, TOPIC_ROBOT_DESCRIPTION, TOPIC_TF,
@@ -49,7 +49,7 @@ class BodyNode(Participant):
         self.step_time = StepTime(scenario.step_s)
         self.core = BodyCore(scenario)
         n = len(JOINT_NAMES)
-        # The joint state goes out as preallocated CDR bytes (fes_sim.cdr); the
+        # The joint state goes out as preallocated CDR bytes (fes_sim.wire.cdr); the
         # typed message is the fallback should the layout check fail.
         self._msg: Optional[JointState] = None      # only without a fixed layout
         self._layout = fixed_layout(JointState, self.get_name(), JOINT_NAMES,
@@ -115,7 +115,7 @@ class BodyNode(Participant):
         self._tf_free_transforms = self._tf.subset(self._tf_free)
         self._tf_rotations = self._tf_poses[1 if self._tf_base else 0:, 3:]
         self._set_tf_rotations()    # once now: its compiled code loads before the run
-        # /tf goes out as preallocated CDR bytes (fes_sim.cdr), checked here against
+        # /tf goes out as preallocated CDR bytes (fes_sim.wire.cdr), checked here against
         # rclpy's serializer; the typed message is the fallback.
         self._tf_layout: Optional[TransformsLayout] = TransformsLayout(
             [(t.header.frame_id, t.child_frame_id) for t in transforms])

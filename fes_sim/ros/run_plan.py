@@ -15,8 +15,8 @@ from typing import Any, Mapping, Optional, Sequence
 import numpy as np
 import yaml
 
-from fes_sim.external import ControlMode, INTERNAL_STIMULATOR
-from fes_sim.lockstep import DEFAULT_WINDOW, STALL_TIMEOUT_S
+from fes_sim.scenario.external import ControlMode, INTERNAL_STIMULATOR
+from fes_sim.sim.lockstep import DEFAULT_WINDOW, STALL_TIMEOUT_S
 from fes_sim.scenario import load, load_text, Scenario
 
 COORDINATOR = 'coordinator'
@@ -43,21 +43,21 @@ _B, _I, _D, _S, _SA = (ParameterType.BOOL, ParameterType.INTEGER, ParameterType.
 # __init__ (with descriptions, defaults and ranges); test/ros/test_node_parameters.py
 # checks that each node declares exactly these, so that the two cannot drift apart.
 NODE_PARAMETERS: dict[str, dict[str, ParameterType]] = {
-    'fes_sim.nodes.coordinator': {
+    'fes_sim.ros.nodes.coordinator': {
         'scenario': _S, 'participants': _SA, 'external_participants': _SA,
         'realtime_factor': _D, 'duration': _D, 'timeout': _D, 'startup_timeout': _D,
         'window': _I, 'start_paused': _B, 'progress': _B, 'summary_file': _S},
-    'fes_sim.nodes.stimulator': {'scenario': _S, 'enabled': _B},
-    'fes_sim.nodes.muscles': {
+    'fes_sim.ros.nodes.stimulator': {'scenario': _S, 'enabled': _B},
+    'fes_sim.ros.nodes.muscles': {
         'scenario': _S, 'muscles': _SA, 'stimulation_sources': _SA,
         'free_running_timeout': _D, 'body_node': _S, 'wait_for_publishers': _SA},
-    'fes_sim.nodes.body': {'scenario': _S, 'publish_robot_description': _B, 'tf_rate': _D},
-    'fes_sim.nodes.controller': {
+    'fes_sim.ros.nodes.body': {'scenario': _S, 'publish_robot_description': _B, 'tf_rate': _D},
+    'fes_sim.ros.nodes.controller': {
         'scenario': _S, 'lockstep': _B, 'rate': _D, 'joint': _S, 'target': _D,
         'flexor_channel': _S, 'extensor_channel': _S, 'pulse_width_max': _D,
         'intensity': _D, 'frequency': _D, 'kp': _D, 'ki': _D, 'kd': _D, 'stop_after': _D,
         'exit_on_done': _B},
-    'fes_sim.nodes.recorder': {
+    'fes_sim.ros.nodes.recorder': {
         'scenario': _S, 'output': _S, 'stimulation_sources': _SA, 'body_node': _S,
         'compression': _S, 'flush_interval': _D, 'chunk_size': _I, 'bag_metadata': _B,
         'reporters': _SA, 'wait_for_publishers': _SA, 'count_wait': _D, 'run_nodes': _S},
@@ -132,7 +132,7 @@ def layout(scenario: Scenario, *, muscle_nodes: int = 1, controller: bool = Fals
     specs: list[NodeSpec] = []
     if external.stimulator:
         participants.append(INTERNAL_STIMULATOR)
-        specs.append(NodeSpec(INTERNAL_STIMULATOR, 'fes_sim.nodes.stimulator', 'stimulator',
+        specs.append(NodeSpec(INTERNAL_STIMULATOR, 'fes_sim.ros.nodes.stimulator', 'stimulator',
                               {'enabled': True}))
     # A free-running controller started with the run is connected before it starts:
     # its first commands would otherwise be lost to a late discovery.
@@ -142,21 +142,21 @@ def layout(scenario: Scenario, *, muscle_nodes: int = 1, controller: bool = Fals
         else []
     for name, group in zip(muscle_names, groups):
         participants.append(name)
-        specs.append(NodeSpec(name, 'fes_sim.nodes.muscles', 'muscles',
+        specs.append(NodeSpec(name, 'fes_sim.ros.nodes.muscles', 'muscles',
                               {'muscles': group, 'body_node': BODY,
                                **({'wait_for_publishers': list(wait_for)} if wait_for else {})}))
     participants.append(BODY)
-    specs.append(NodeSpec(BODY, 'fes_sim.nodes.body', 'body', {}))
+    specs.append(NodeSpec(BODY, 'fes_sim.ros.nodes.body', 'body', {}))
     lockstep_external = [external.source] if external.mode == ControlMode.LOCKSTEP else []
     if controller:
-        specs.append(NodeSpec(external.source, 'fes_sim.nodes.controller', 'pid_controller',
+        specs.append(NodeSpec(external.source, 'fes_sim.ros.nodes.controller', 'pid_controller',
                               {'lockstep': external.mode == ControlMode.LOCKSTEP}))
     if recorder is not None:
         # The nodes whose published counts the recorder checks its file against.
         reporters = [p for p in participants] + [COORDINATOR] + \
             ([external.source] if controller else [])
         participants.append(RECORDER)
-        specs.append(NodeSpec(RECORDER, 'fes_sim.nodes.recorder', 'recorder',
+        specs.append(NodeSpec(RECORDER, 'fes_sim.ros.nodes.recorder', 'recorder',
                               {'output': str(recorder), 'reporters': reporters,
                                **({'wait_for_publishers': list(wait_for)} if wait_for else {}),
                                **(recorder_options or {})}))
@@ -171,7 +171,7 @@ def layout(scenario: Scenario, *, muscle_nodes: int = 1, controller: bool = Fals
         coordinator['external_participants'] = lockstep_external
     if summary_file:
         coordinator['summary_file'] = summary_file
-    return [NodeSpec(COORDINATOR, 'fes_sim.nodes.coordinator', 'coordinator',
+    return [NodeSpec(COORDINATOR, 'fes_sim.ros.nodes.coordinator', 'coordinator',
                      coordinator)] + specs
 
 

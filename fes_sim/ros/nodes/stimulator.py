@@ -10,9 +10,9 @@ from typing import Any, Optional
 
 from fes_sim_msgs.msg import Stimulation
 
-from fes_sim.cdr import Layout
-from fes_sim.lockstep import StepTime, StimulatorCore
-from fes_sim.nodes._common import (declare, declare_scenario, exit_process, fixed_layout,
+from fes_sim.wire.cdr import Layout
+from fes_sim.sim.lockstep import StepTime, StimulatorCore
+from fes_sim.ros.common import (declare, declare_scenario, exit_process, fixed_layout,
                                    LOCKSTEP_QOS, Participant, PROGRESS_EVERY, run_node,
                                    STIMULATION_FIELDS, TOPIC_STIMULATION)
 
@@ -32,7 +32,7 @@ class StimulatorNode(Participant):
         self._pub = self.create_publisher(Stimulation, TOPIC_STIMULATION, LOCKSTEP_QOS)
         self._msg = Stimulation()
         self._msg.header.frame_id = self.get_name()
-        # The messages go out as CDR bytes (fes_sim.cdr), one verified layout per set of
+        # The messages go out as CDR bytes (fes_sim.wire.cdr), one verified layout per set of
         # channels (a protocol has few); the typed message is the fallback.
         self._layouts: dict[tuple[str, ...], Optional[Layout]] = {}
         if not self.enabled:

@@ -2,7 +2,7 @@
 
 One argparse tree holds every subcommand (``fes-sim --help`` lists them).
 The recording tools (info, plot, export, play) keep parsers of their own in
-fes_sim.recording.analysis and fes_sim.replay, which also parse their
+fes_sim.cli.analysis and fes_sim.ros.player, which also parse their
 arguments here; they are registered in the tree so that they are listed.
 
 Exit codes: the table in README.md ("Exit codes"), checked by
@@ -16,7 +16,7 @@ from pathlib import Path
 import sys
 from typing import Any
 
-from fes_sim.recording import analysis
+from fes_sim.cli import analysis
 
 
 def _progress(t: float, wall: float) -> None:
@@ -25,9 +25,10 @@ def _progress(t: float, wall: float) -> None:
 
 
 def _simulate(args: argparse.Namespace) -> int:
-    from fes_sim import engine, scenario
+    from fes_sim import scenario
+    from fes_sim.sim import engine
     from fes_sim.paths import check_writable
-    from fes_sim.plots import figure5_from_result
+    from fes_sim.cli.plots import figure5_from_result
     sc = scenario.load(args.scenario)
     if args.duration is not None and not args.duration > 0.0:
         raise ValueError(f'--duration must be > 0, got {args.duration}')
@@ -50,8 +51,10 @@ def _demo(args: argparse.Namespace) -> int:
     """The main job: the swing-up as a ROS 2 co-simulation, recorded, plotted, checked."""
     import numpy as np
 
-    from fes_sim import engine, launcher, scenario
-    from fes_sim.muscle_demo import make_figure
+    from fes_sim import scenario
+    from fes_sim.sim import engine
+    from fes_sim.ros import launcher
+    from fes_sim.muscle.demo import make_figure
     from fes_sim.paths import check_writable, config_dir
     from fes_sim.recording import Recording
     out = Path(args.output)
@@ -119,7 +122,7 @@ def _calibrate(args: argparse.Namespace) -> int:
 
 
 def _validate(args: argparse.Namespace) -> int:
-    from fes_sim import validation
+    from fes_sim.cli import validate as validation
     return validation.main(['--strict'] if args.strict else [])
 
 
@@ -161,7 +164,7 @@ def _run_options(args: argparse.Namespace) -> dict:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from fes_sim import launcher
+    from fes_sim.ros import launcher
     if args.from_recording:
         return _run_from(args)
     if not args.scenario:
@@ -177,8 +180,8 @@ def _run(args: argparse.Namespace) -> int:
 
 def _run_from(args: argparse.Namespace) -> int:
     """``fes-sim run --from RUN.mcap``: the recorded run again; only what changes no data."""
-    from fes_sim import launcher
-    from fes_sim.lockstep import STALL_TIMEOUT_S
+    from fes_sim.ros import launcher
+    from fes_sim.sim.lockstep import STALL_TIMEOUT_S
     if args.scenario:
         raise ValueError(f'--from {args.from_recording}: re-runs the recorded scenario; do not '
                          f'also give {args.scenario}')
@@ -200,8 +203,8 @@ def _run_from(args: argparse.Namespace) -> int:
 
 
 def _params(args: argparse.Namespace) -> int:
-    from fes_sim import launcher
-    from fes_sim.ros_params import write_parameter_file
+    from fes_sim.ros import launcher
+    from fes_sim.ros.run_plan import write_parameter_file
     from fes_sim.scenario import load
     from fes_sim.paths import check_writable
     check_writable(args.output, '--output')
@@ -219,7 +222,7 @@ def _params(args: argparse.Namespace) -> int:
 
 
 def _add_run_arguments(parser: argparse.ArgumentParser, scenario_required: bool = True) -> None:
-    from fes_sim.lockstep import STALL_TIMEOUT_S, STARTUP_TIMEOUT_S
+    from fes_sim.sim.lockstep import STALL_TIMEOUT_S, STARTUP_TIMEOUT_S
     parser.add_argument('scenario', nargs=None if scenario_required else '?',
                         help='scenario YAML file (e.g. config/swing_up.yaml)')
     parser.add_argument('--duration', type=float, default=None,
@@ -230,7 +233,7 @@ def _add_run_arguments(parser: argparse.ArgumentParser, scenario_required: bool 
     parser.add_argument('--muscle-nodes', type=int, default=1,
                         help='split the muscles over this many muscle nodes (default 1)')
     parser.add_argument('--controller', action='store_true',
-                        help='also start the example PID controller (fes_sim.nodes.controller)')
+                        help='also start the example PID controller (fes_sim.ros.nodes.controller)')
     parser.add_argument('--timeout', type=float, default=STALL_TIMEOUT_S,
                         help='a participant silent this long (s, wall) ends the run '
                              f'(default {STALL_TIMEOUT_S:g})')
@@ -331,7 +334,7 @@ def build_parser() -> argparse.ArgumentParser:
     analysis.info_arguments(_add_command(sub, 'info'))
     analysis.plot_arguments(_add_command(sub, 'plot'))
     analysis.export_arguments(_add_command(sub, 'export'))
-    # play's options are fes_sim.replay's; here it is listed (its --help is its own).
+    # play's options are fes_sim.ros.player's; here it is listed (its --help is its own).
     _add_command(sub, 'play').add_argument('arguments', nargs=argparse.REMAINDER,
                                            help="RUN.mcap and play's options")
     urdf = _add_command(sub, 'urdf')
@@ -349,8 +352,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _analysis_tools() -> dict:
-    """Recording tools with parsers of their own (fes_sim.recording.analysis, fes_sim.replay)."""
-    from fes_sim import replay
+    """Recording tools with parsers of their own (fes_sim.cli.analysis, fes_sim.ros.player)."""
+    from fes_sim.ros import player as replay
     return {'info': analysis.main_info, 'plot': analysis.main_plot,
             'export': analysis.main_export, 'play': replay.main_play}
 
@@ -358,7 +361,7 @@ def _analysis_tools() -> dict:
 def main(argv: 'list[str] | None' = None) -> int:
     """Run the fes-sim command line; returns the exit code."""
     argv = sys.argv[1:] if argv is None else list(argv)
-    from fes_sim.dds import apply_localhost_defaults
+    from fes_sim.ros.dds import apply_localhost_defaults
     try:
         apply_localhost_defaults()      # before any ROS starts, here or in a child node
     except ValueError as err:

@@ -28,16 +28,16 @@ from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
-from fes_sim.lockstep import (CoordinatorCore, header_of_cdr, Phase, STALL_TIMEOUT_S,
+from fes_sim.sim.lockstep import (CoordinatorCore, header_of_cdr, Phase, STALL_TIMEOUT_S,
                               STARTUP_TIMEOUT_S, StepTime)
-from fes_sim.cdr import clock_cdr, Stamped, StampedTemplate, STEP_PERMIT_FIELDS
-from fes_sim.nodes._common import (CLOCK_QOS, CONTROL_QOS, control_subscription, declare,
+from fes_sim.wire.cdr import clock_cdr, Stamped, StampedTemplate, STEP_PERMIT_FIELDS
+from fes_sim.ros.common import (CLOCK_QOS, CONTROL_QOS, control_subscription, declare,
                                    declare_scenario, declare_strings, done_report,
                                    DONE_REPORT_WAIT_S, exit_process, LOCKSTEP_QOS,
                                    MAX_WINDOW, PROGRESS_EVERY, run_node, RUN_STATE_QOS,
                                    TOPIC_ACK, TOPIC_CLOCK, TOPIC_PERMIT, TOPIC_RUN_STATE,
                                    TOPIC_STIMULATION, wall_time)
-from fes_sim.ros_params import layout
+from fes_sim.ros.run_plan import layout
 
 # While a participant is behind the permit, the permit is sent again this often (s, wall).
 PERMIT_RESEND_S = 0.25
@@ -105,7 +105,7 @@ class CoordinatorNode(Node):
         self._permit_sent = 0.0
         self._permit_bytes = StampedTemplate(STEP_PERMIT_FIELDS, self.get_name())
         self._clock_msg = Clock()
-        # /clock goes out as CDR bytes (fes_sim.cdr.clock_cdr) if they are the serializer's.
+        # /clock goes out as CDR bytes (fes_sim.wire.cdr.clock_cdr) if they are the serializer's.
         probe = Clock()
         probe.clock.sec, probe.clock.nanosec = 12, 345678
         self._clock_raw = clock_cdr(12, 345678) == serialize_message(probe)
@@ -113,7 +113,7 @@ class CoordinatorNode(Node):
         self._clock_pub = self.create_publisher(Clock, TOPIC_CLOCK, CLOCK_QOS)
         self._clock_count = 0
         # At the end, the coordinator too reports what it published (/clock), for the
-        # recorder's check of its file (fes_sim.nodes.recorder).
+        # recorder's check of its file (fes_sim.ros.nodes.recorder).
         self._ack_pub = self.create_publisher(StepAck, TOPIC_ACK, CONTROL_QOS)
         self._run_state_pub = self.create_publisher(RunState, TOPIC_RUN_STATE, RUN_STATE_QOS)
         self._run_state = RunState()

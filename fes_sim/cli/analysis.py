@@ -23,15 +23,15 @@ import sys
 from typing import Callable, Optional, Sequence
 
 from fes_sim.paths import check_writable
-from fes_sim.recording import cdr
+from fes_sim.wire import bulk_cdr as cdr
 from fes_sim.recording.reader import Recording, require_pandas, STIMULATION, table_columns
 from fes_sim.recording.writer import SCENARIO_METADATA
 
 KNEES = ('right_knee', 'left_knee')
 PLOT_SUFFIXES = ('.png', '.svg', '.pdf')
 EXPORT_SUFFIXES = ('.csv', '.parquet')
-# The example PID controller's node module, as the run's node list names it.
-CONTROLLER_MODULE = 'fes_sim.nodes.controller'
+# The example PID controller's module; older recordings name it by its old path.
+CONTROLLER_MODULES = ('fes_sim.ros.nodes.controller', 'fes_sim.nodes.controller')
 
 
 def _size(n_bytes: int) -> str:
@@ -125,7 +125,7 @@ def plot_recording(rec: Recording, path: Path, joint_topic: Optional[str] = None
     each setting from the log time of its message (when it reached the run,
     :meth:`fes_sim.recording.reader.Stimulation.held`).
     """
-    from fes_sim.plots import figure5
+    from fes_sim.cli.plots import figure5
 
     path = Path(path)
     if path.suffix.lower() not in PLOT_SUFFIXES:
@@ -166,10 +166,10 @@ def controller_targets(rec: Recording) -> dict:
     """Joint name -> target angle (rad) of each example PID controller the run started.
 
     Read from the node parameters the recording stores; the controller's own
-    defaults (:class:`fes_sim.control.PidStimulationConfig`) fill in what the
+    defaults (:class:`fes_sim.stimulation.pid.PidStimulationConfig`) fill in what the
     run did not set. Empty for a recording without them.
     """
-    from fes_sim.control import PidStimulationConfig
+    from fes_sim.stimulation.pid import PidStimulationConfig
     from fes_sim.recording.provenance import RUN_METADATA, nodes_from_json
 
     run = rec.metadata.get(RUN_METADATA) or {}
@@ -180,7 +180,7 @@ def controller_targets(rec: Recording) -> dict:
     default = PidStimulationConfig()
     return {str(node.parameters.get('joint', default.joint)):
             float(node.parameters.get('target', default.target_rad))
-            for node in nodes if node.module == CONTROLLER_MODULE}
+            for node in nodes if node.module in CONTROLLER_MODULES}
 
 
 def export_paths(out: Path, topics: Sequence[str]) -> dict:

@@ -31,8 +31,8 @@ from fes_sim.body.urdf import JOINT_NAMES
 from fes_sim.muscle import kernel
 from fes_sim.muscle.model import MuscleSet
 from fes_sim.scenario import Scenario
-from fes_sim.stimulation import latest_per_channel, Schedule, Setting
-from fes_sim.stimulation import TIME_TOL as STIMULATION_TIME_TOL
+from fes_sim.stimulation.protocols import latest_per_channel, Schedule, Setting
+from fes_sim.stimulation.protocols import TIME_TOL as STIMULATION_TIME_TOL
 
 MUSCLE_SIGNALS = kernel.SIGNALS
 

@@ -1,7 +1,7 @@
 """``fes-sim run``: start a co-simulation's nodes, watch them, end them cleanly.
 
 What a ROS launch file would do (ROS launch is not installable here): every
-node as its own process (``python -m fes_sim.nodes.<node>`` with a generated
+node as its own process (``python -m fes_sim.ros.nodes.<node>`` with a generated
 parameter file), or all of them in one process on an EventsExecutor
 (``single_process``). The run ends when the coordinator ends it; a node that
 exits early or a coordinator failure ends it with an error naming the node.
@@ -20,9 +20,9 @@ import tempfile
 import time
 from typing import Any, Mapping, Optional, Sequence
 
-from fes_sim.ros_params import (check_overrides, COORDINATOR, layout, NodeSpec, RECORDER,
+from fes_sim.ros.run_plan import (check_overrides, COORDINATOR, layout, NodeSpec, RECORDER,
                                 write_parameter_file)
-from fes_sim.lockstep import STALL_TIMEOUT_S
+from fes_sim.sim.lockstep import STALL_TIMEOUT_S
 from fes_sim.paths import check_writable
 from fes_sim.scenario import load, Scenario
 
@@ -64,7 +64,7 @@ def build_specs(scenario: Scenario, *, output: Optional[str] = None,
     """The run's nodes with their parameters; ``overrides``: node name -> {parameter: value}.
 
     realtime_factor: None for the scenario's pace
-    (:func:`fes_sim.ros_params.default_realtime_factor`).
+    (:func:`fes_sim.ros.run_plan.default_realtime_factor`).
     compression, bag_dir: the recorder's chunk compression and whether it
     writes ``metadata.yaml`` beside its file.
     """
@@ -209,18 +209,18 @@ def run_single_process(scenario_path: Path, specs: Sequence[NodeSpec]) -> int:
     from rclpy.executors import ExternalShutdownException
     from rclpy.experimental import EventsExecutor
     from rclpy.parameter import Parameter
-    from fes_sim.nodes._common import clean_up, describe_unexpected, spin_until
-    from fes_sim.nodes.body import BodyNode
-    from fes_sim.nodes.controller import ControllerNode
-    from fes_sim.nodes.coordinator import CoordinatorNode
-    from fes_sim.nodes.muscles import MuscleNode
-    from fes_sim.nodes.recorder import RecorderNode
-    from fes_sim.nodes.stimulator import StimulatorNode
+    from fes_sim.ros.common import clean_up, describe_unexpected, spin_until
+    from fes_sim.ros.nodes.body import BodyNode
+    from fes_sim.ros.nodes.controller import ControllerNode
+    from fes_sim.ros.nodes.coordinator import CoordinatorNode
+    from fes_sim.ros.nodes.muscles import MuscleNode
+    from fes_sim.ros.nodes.recorder import RecorderNode
+    from fes_sim.ros.nodes.stimulator import StimulatorNode
 
-    classes = {'fes_sim.nodes.body': BodyNode, 'fes_sim.nodes.controller': ControllerNode,
-               'fes_sim.nodes.coordinator': CoordinatorNode,
-               'fes_sim.nodes.muscles': MuscleNode, 'fes_sim.nodes.recorder': RecorderNode,
-               'fes_sim.nodes.stimulator': StimulatorNode}
+    classes = {'fes_sim.ros.nodes.body': BodyNode, 'fes_sim.ros.nodes.controller': ControllerNode,
+               'fes_sim.ros.nodes.coordinator': CoordinatorNode,
+               'fes_sim.ros.nodes.muscles': MuscleNode, 'fes_sim.ros.nodes.recorder': RecorderNode,
+               'fes_sim.ros.nodes.stimulator': StimulatorNode}
     context = rclpy.Context()
     rclpy.init(context=context)
     nodes: list[Any] = []
@@ -332,7 +332,8 @@ def start_line(scenario: Scenario, specs: Sequence[NodeSpec], pace: str) -> str:
 
 
 # The compiled functions the nodes call (module, name): what they call is compiled into them.
-NODE_KERNELS = (('fes_sim.engine', '_muscle_side_joints'), ('fes_sim.engine', '_body_side_joints'),
+NODE_KERNELS = (('fes_sim.sim.engine', '_muscle_side_joints'),
+                ('fes_sim.sim.engine', '_body_side_joints'),
                 ('fes_sim.muscle.kernel', 'step'), ('fes_sim.muscle.kernel', 'signals_into'),
                 ('fes_sim.body.dynamics', '_joint_state_into'),
                 ('fes_sim.body.kinematics', '_quaternions_into'))

@@ -1,14 +1,14 @@
 """The lockstep co-simulation protocol without ROS: stamps, participant cores, coordinator.
 
-The ROS nodes (:mod:`fes_sim.nodes`) are thin shells around the classes here:
+The ROS nodes (:mod:`fes_sim.ros.nodes`) are thin shells around the classes here:
 they turn messages into the arrays these take and back. The cores call the
-engine's own step functions (:func:`fes_sim.engine.muscle_exchange_joints` and
-:func:`fes_sim.engine.body_exchange_joints`: the engine's two sides, with the
-36-joint state of the messages in and out; :meth:`fes_sim.stimulation.Schedule.due`)
+engine's own step functions (:func:`fes_sim.sim.engine.muscle_exchange_joints` and
+:func:`fes_sim.sim.engine.body_exchange_joints`: the engine's two sides, with the
+36-joint state of the messages in and out; :meth:`fes_sim.stimulation.protocols.Schedule.due`)
 in the engine's order, so a co-simulated run gives the numbers of
-:func:`fes_sim.engine.run`, bit for bit.
+:func:`fes_sim.sim.engine.run`, bit for bit.
 
-Protocol (Jacobi coupling of :mod:`fes_sim.engine`; docs/cosimulation.md):
+Protocol (Jacobi coupling of :mod:`fes_sim.sim.engine`; docs/cosimulation.md):
 
 - Every output is stamped with the simulated time t_k = k dt it represents
   and names its sender. At the start of a run (and after each reset) every
@@ -37,13 +37,13 @@ from typing import Iterable, Optional, Sequence
 import numpy as np
 
 from fes_sim.body.urdf import JOINT_NAMES
-from fes_sim.engine import body_exchange_joints, Coupling, muscle_exchange_joints
-from fes_sim.guard import check, GuardCounts, limits_of, Rejection, stamp_rejection, Verdict
+from fes_sim.sim.engine import body_exchange_joints, Coupling, muscle_exchange_joints
+from fes_sim.stimulation.guard import check, GuardCounts, limits_of, Rejection, stamp_rejection, Verdict
 from fes_sim.muscle.kernel import SIGNALS
 from fes_sim.muscle.model import MuscleSet
 from fes_sim.scenario import Scenario
-from fes_sim.stimulation import latest_per_channel, Schedule
-from fes_sim.stimulation import TIME_TOL as STIMULATION_TIME_TOL
+from fes_sim.stimulation.protocols import latest_per_channel, Schedule
+from fes_sim.stimulation.protocols import TIME_TOL as STIMULATION_TIME_TOL
 
 NS_PER_S = 1_000_000_000
 # A permitted participant silent this long (s, wall) has stopped answering: with the

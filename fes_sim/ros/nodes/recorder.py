@@ -46,9 +46,9 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from tf2_msgs.msg import TFMessage
 
-from fes_sim.lockstep import header_of_cdr, RecorderCore, StepTime
-from fes_sim.cdr import Stamped
-from fes_sim.nodes._common import (control_subscription, declare, declare_scenario,
+from fes_sim.sim.lockstep import header_of_cdr, RecorderCore, StepTime
+from fes_sim.wire.cdr import Stamped
+from fes_sim.ros.common import (control_subscription, declare, declare_scenario,
                                    declare_strings, DONE_REPORT_WAIT_S, exit_process,
                                    LATCHED_QOS, LOCKSTEP_QOS, MAX_WINDOW, MuscleStatesReader,
                                    parse_done_report, Participant, run_node, RUN_STATE_QOS,
@@ -61,7 +61,7 @@ from fes_sim.recording.provenance import (attach_run, count_check, COUNTS_METADA
                                           counts_record, describe_check)
 from fes_sim.recording.schema import CLOCK_QOS as CLOCK_RECORDED_QOS
 from fes_sim.recording.writer import DEFAULT_CHUNK_SIZE
-from fes_sim.ros_params import COORDINATOR, layout
+from fes_sim.ros.run_plan import COORDINATOR, layout
 
 COMPRESSIONS = ('zstd', 'lz4', 'none')
 # How often the end-of-run count check looks again (s, wall).

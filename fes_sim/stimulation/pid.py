@@ -1,6 +1,6 @@
 """Closed-loop stimulation: a PID on one joint angle that sets the pulse width of two channels.
 
-The example external controller (:mod:`fes_sim.nodes.controller`) is this
+The example external controller (:mod:`fes_sim.ros.nodes.controller`) is this
 module behind a ROS node. The error e = target - angle (rad) drives
 u = kp e + ki integral(e) + kd de/dt (s of pulse width); u > 0 stimulates the
 ``flexor`` channel with pulse width u, u < 0 the ``extensor`` with -u, both

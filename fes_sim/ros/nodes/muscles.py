@@ -8,7 +8,7 @@ share a scenario. Step k needs the joint state stamped t_k (from
 its stamp is not used, it holds from the next step boundary after it
 arrives, and a channel whose latest command was applied more than
 ``free_running_timeout`` simulated seconds ago is switched off. Every message
-passes the stimulation guard (:mod:`fes_sim.guard`) first; its counts go
+passes the stimulation guard (:mod:`fes_sim.stimulation.guard`) first; its counts go
 to ``diagnostics``. Publishes ``fes_sim_msgs/MuscleStates`` stamped t_k+1
 on ``fes/muscle_states``.
 """
@@ -23,8 +23,8 @@ from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 
 from fes_sim.body.urdf import JOINT_NAMES
-from fes_sim.lockstep import MuscleCore, StepTime
-from fes_sim.nodes._common import (declare, declare_scenario, declare_strings, exit_process,
+from fes_sim.sim.lockstep import MuscleCore, StepTime
+from fes_sim.ros.common import (declare, declare_scenario, declare_strings, exit_process,
                                    FINAL_MATCH_WAIT_S, fixed_layout, JOINT_FIELDS, LayoutReader, LOCKSTEP_QOS,
                                    MAX_WINDOW, MUSCLE_FIELDS, Participant, run_node,
                                    STIMULATION_FIELDS, TOPIC_DIAGNOSTICS, TOPIC_JOINT_STATES,
@@ -66,7 +66,7 @@ class MuscleNode(Participant):
         self.core = MuscleCore(scenario, names, sources, timeout, max_ahead_steps=MAX_WINDOW)
         n = len(self.core.names)
         # Muscle states go out as preallocated CDR bytes, joint states come in as
-        # bytes read in place (fes_sim.cdr); typed messages are the fallback.
+        # bytes read in place (fes_sim.wire.cdr); typed messages are the fallback.
         self._msg: Optional[MuscleStates] = None    # only without a fixed layout
         self._layout = fixed_layout(MuscleStates, self.get_name(), self.core.names,
                                     [(f, n) for f in MUSCLE_FIELDS])

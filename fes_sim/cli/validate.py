@@ -19,7 +19,8 @@ import sys
 
 import numpy as np
 
-from fes_sim import engine, scenario
+from fes_sim import scenario
+from fes_sim.sim import engine
 from fes_sim.muscle.calibration import command_metrics
 from fes_sim.muscle.params import muscle_params, Variant
 from fes_sim.paths import config_dir

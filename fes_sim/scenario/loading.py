@@ -11,8 +11,8 @@ A scenario is a YAML mapping (see ``config/swing_up.yaml``)::
                              # or an inline mapping with a 'muscles' key
     muscles:                 # name -> {type, variant, any MuscleParams override}
       right_quadriceps: {type: quadriceps, variant: new}
-    stimulation: [...]       # protocol blocks, fes_sim.stimulation
-    external: {...}          # optional: external controllers, fes_sim.external
+    stimulation: [...]       # protocol blocks, fes_sim.stimulation.protocols
+    external: {...}          # optional: external controllers, fes_sim.scenario.external
 
 Every key is checked: a missing, misspelt or ill-typed key raises ValueError
 naming it (with a suggestion for near misses), before anything runs.
@@ -28,12 +28,12 @@ import yaml
 
 from fes_sim.body.dynamics import BodyConfig
 from fes_sim.body.geometry import MuscleGeometry
-from fes_sim.external import ExternalControl
-from fes_sim.external import from_mapping as external_from_mapping
 from fes_sim.muscle.params import from_mapping as muscle_from_mapping
 from fes_sim.muscle.params import MuscleParams
 from fes_sim.paths import config_dir
-from fes_sim.stimulation import expand, Setting
+from fes_sim.scenario.external import ExternalControl
+from fes_sim.scenario.external import from_mapping as external_from_mapping
+from fes_sim.stimulation.protocols import expand, Setting
 
 TOP_KEYS = {'name', 'description', 'duration', 'step', 'body', 'geometry', 'muscles',
             'stimulation', 'external'}

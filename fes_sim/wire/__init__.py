@@ -1,0 +1,7 @@
+"""What goes over the wire: the CDR encoding of the messages fes_sim publishes.
+
+- :mod:`~fes_sim.wire.cdr`: templates and fixed layouts of the live messages the nodes send;
+- :mod:`~fes_sim.wire.bulk_cdr`: the field specs and bulk decoding of recorded messages.
+
+Pure Python and numpy: nothing here imports rclpy.
+"""
