@@ -262,7 +262,8 @@ def step_error_name(err: int) -> str:
 
 
 @njit(cache=True, nogil=True)
-def _joint_state_into(q, v, tau_free, tau_held, base_q, base_v, free, held, posture, dst):
+def joint_state_into_compiled(q, v, tau_free, tau_held, base_q, base_v, free, held, posture,
+                              dst):
     """Body.joint_state_into compiled."""
     for j in range(len(held)):
         dst[0, held[j]] = posture[held[j]]
@@ -477,8 +478,8 @@ class Body:
         :meth:`joint_positions` (rad), :meth:`joint_velocities` (rad/s), and
         the torques ``tau_free``, ``tau_held`` (N m) on the free and held joints.
         One compiled call: the body node fills its JointState with it."""
-        _joint_state_into(q, v, tau_free, tau_held, self._base_nq, self._base_nv,
-                          self.free_joint_index, self.held_joint_index, self._posture_rad, dst)
+        joint_state_into_compiled(q, v, tau_free, tau_held, self._base_nq, self._base_nv,
+                                   self.free_joint_index, self.held_joint_index, self._posture_rad, dst)
 
     # ---- dynamics ----
     def passive_torque(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:

@@ -34,7 +34,7 @@ from fes_sim.body.urdf import JOINT_NAMES
 
 
 @njit(cache=True, nogil=True)
-def _affine_kinematics(e0, a, q, v, base_q, base_v):
+def affine_kinematics(e0, a, q, v, base_q, base_v):
     """eps = e0 + A q_free, deps/dt = A v_free (constant moment arms), compiled.
 
     Tiny matrices: a compiled loop costs a fraction of two numpy matmul calls.
@@ -54,7 +54,7 @@ def _affine_kinematics(e0, a, q, v, base_q, base_v):
 
 
 @njit(cache=True, nogil=True)
-def _matvec(m, x):
+def matvec(m, x):
     """m @ x for small matrices, compiled."""
     out = np.zeros(m.shape[0])
     for i in range(m.shape[0]):
@@ -340,7 +340,7 @@ class BodyGeometry:
     def kinematics(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(eps, deps/dt), each (n_muscles,), from the Body's q (nq,) and v (nv,)."""
         if self._constant:
-            return _affine_kinematics(self._e0, self._a, q, v, self._base_nq, self._base_nv)
+            return affine_kinematics(self._e0, self._a, q, v, self._base_nq, self._base_nv)
         return self.geometry.kinematics(self.body.joint_positions(q),
                                         self.body.joint_velocities(v))
 
@@ -351,7 +351,7 @@ class BodyGeometry:
         q (the Body's, nq) is needed only for angle-dependent moment arms.
         """
         if self._constant:
-            return _matvec(self._r_free_t, forces_n), _matvec(self._r_held_t, forces_n)
+            return matvec(self._r_free_t, forces_n), matvec(self._r_held_t, forces_n)
         if q is None:
             raise ValueError('torques: q is needed for angle-dependent moment arms')
         tau = self.geometry.joint_torques(forces_n, self.body.joint_positions(q))

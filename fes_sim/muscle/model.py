@@ -117,7 +117,7 @@ class MuscleSet:
         code = kernel.step(self.state, self.table, self.pulse_width, self.intensity,
                            self.frequency, eps_arr, deps_arr, float(t0), float(dt), self.out)
         if code:
-            self._raise(code, t0, dt, eps_arr, deps_arr)
+            self.raise_step_error(code, t0, dt, eps_arr, deps_arr)
 
     def _as_input(self, field: str, data: Sequence[float]) -> np.ndarray:
         arr = data if isinstance(data, np.ndarray) and data.dtype == np.float64 else \
@@ -127,8 +127,9 @@ class MuscleSet:
                              f'got {arr.shape}')
         return arr
 
-    def _raise(self, code: int, t0: float, dt: float, eps: np.ndarray,
-               deps: np.ndarray) -> None:
+    def raise_step_error(self, code: int, t0: float, dt: float, eps: np.ndarray,
+                         deps: np.ndarray) -> None:
+        """Raise the ValueError that names what a failed compiled step (``code``) met."""
         row, field = kernel.decode_error(code)
         if field == 'time':
             raise ValueError(f'muscle step: t0 = {float(t0)!r} s and dt = {float(dt)!r} s '

@@ -335,7 +335,7 @@ def start_line(scenario: Scenario, specs: Sequence[NodeSpec], pace: str) -> str:
 NODE_KERNELS = (('fes_sim.sim.engine', '_muscle_side_joints'),
                 ('fes_sim.sim.engine', '_body_side_joints'),
                 ('fes_sim.muscle.kernel', 'step'), ('fes_sim.muscle.kernel', 'signals_into'),
-                ('fes_sim.body.dynamics', '_joint_state_into'),
+                ('fes_sim.body.dynamics', 'joint_state_into_compiled'),
                 ('fes_sim.body.kinematics', '_quaternions_into'))
 
 

@@ -25,8 +25,9 @@ from typing import Callable, Optional, Sequence
 from numba import njit
 import numpy as np
 
-from fes_sim.body.dynamics import _joint_state_into, Body, hinge_step, Integrator, step_error_name
-from fes_sim.body.geometry import _affine_kinematics, _matvec, BodyGeometry
+from fes_sim.body.dynamics import (Body, hinge_step, Integrator, joint_state_into_compiled,
+                                   step_error_name)
+from fes_sim.body.geometry import affine_kinematics, BodyGeometry, matvec
 from fes_sim.body.urdf import JOINT_NAMES
 from fes_sim.muscle import kernel
 from fes_sim.muscle.model import MuscleSet
@@ -127,7 +128,7 @@ class Coupling:
 def _muscle_side(state, table, pw, amp, freq, out, e0, a, q, v, base_q, base_v, t0, dt):
     """The muscle side compiled: eps, deps/dt from (q, v) (constant moment arms),
     then the muscle kernel in place. Returns the kernel's error code (0: ok)."""
-    eps, deps = _affine_kinematics(e0, a, q, v, base_q, base_v)
+    eps, deps = affine_kinematics(e0, a, q, v, base_q, base_v)
     return kernel.step(state, table, pw, amp, freq, eps, deps, t0, dt, out)
 
 
@@ -135,8 +136,8 @@ def _muscle_side(state, table, pw, amp, freq, out, e0, a, q, v, base_q, base_v, 
 def _body_side(forces, r_free_t, r_held_t, q, v, hinge_params, dt, substeps, rk4):
     """The body side compiled: joint torques of the forces (constant moment arms),
     then the hinge step. Returns (q, v, tau_free, tau_held, error code)."""
-    tau_free = _matvec(r_free_t, forces)
-    tau_held = _matvec(r_held_t, forces)
+    tau_free = matvec(r_free_t, forces)
+    tau_held = matvec(r_held_t, forces)
     q_new, v_new, err = hinge_step(q, v, tau_free, hinge_params, dt, substeps, rk4)
     return q_new, v_new, tau_free, tau_held, err
 
@@ -173,7 +174,7 @@ def _body_side_joints(forces, r_free_t, r_held_t, q, v, tau_free, tau_held, hing
     v[:] = v_new
     tau_free[:] = tf_new
     tau_held[:] = th_new
-    _joint_state_into(q, v, tau_free, tau_held, 0, 0, free, held, posture, joints)
+    joint_state_into_compiled(q, v, tau_free, tau_held, 0, 0, free, held, posture, joints)
     return 0
 
 
@@ -191,7 +192,7 @@ def muscle_exchange(muscles: MuscleSet, coupling: Coupling, rows: np.ndarray, t0
                             base_q, base_v, float(t0), float(dt))
         if code:
             eps, deps = coupling.geometry.kinematics(q, v)
-            muscles._raise(code, t0, dt, eps[rows], deps[rows])
+            muscles.raise_step_error(code, t0, dt, eps[rows], deps[rows])
         return
     eps, deps = coupling.geometry.kinematics(q, v)
     muscles.step(t0, dt, eps[rows], deps[rows])
@@ -215,7 +216,7 @@ def muscle_exchange_joints(muscles: MuscleSet, coupling: Coupling, rows: np.ndar
                                    float(dt), signals)
         if code:
             eps, deps = coupling.geometry.kinematics(*coupling.state_of_joints(joints))
-            muscles._raise(code, t0, dt, eps[rows], deps[rows])
+            muscles.raise_step_error(code, t0, dt, eps[rows], deps[rows])
         return
     muscle_exchange(muscles, coupling, rows, t0, dt, *coupling.state_of_joints(joints))
     muscles.signals_into(signals)
@@ -437,7 +438,7 @@ def run(scenario: Scenario, duration_s: Optional[float] = None,
                 cfg.integrator == Integrator.RK4, *ev, ev_next, q_log, v_log, tau_free_log,
                 tau_held_log, states, outs)
             if code:
-                muscles._raise(code, done * dt, dt, *engine.coupling.geometry.kinematics(q, v))
+                muscles.raise_step_error(code, done * dt, dt, *engine.coupling.geometry.kinematics(q, v))
             if err:
                 raise ValueError(f'engine: body step failed at t = {done * dt:g} s '
                                  '(non-finite state)')
