@@ -1,4 +1,4 @@
-"""Recordings of fes_sim runs: MCAP files as rosbag2 (Jazzy) writes them, and what ran.
+"""Recordings of fes_sim runs: MCAP as rosbag2 (Jazzy) writes it, what ran, how to replay it.
 
 Pure Python and numpy: nothing here imports rclpy. The writer takes messages
 already serialized (CDR bytes); the reader decodes the fixed-layout messages
@@ -7,7 +7,8 @@ fes_sim publishes into numpy arrays.
 - :mod:`~fes_sim.recording.schema`: ros2msg schema text, type hash, QoS YAML;
 - :mod:`~fes_sim.recording.writer`: :class:`McapWriter`;
 - :mod:`~fes_sim.recording.reader`: :class:`Recording` (also cut files);
-- :mod:`~fes_sim.recording.provenance`: what ran (nodes, parameters, message counts).
+- :mod:`~fes_sim.recording.provenance`: what ran (nodes, parameters, message counts);
+- :mod:`~fes_sim.recording.replay_plan`: what ``fes-sim play`` publishes, when, with which QoS.
 
 The CDR layouts and bulk decoding are :mod:`fes_sim.wire.bulk_cdr`; the
 commands ``info``, ``plot`` and ``export`` are :mod:`fes_sim.cli.analysis`.

@@ -21,7 +21,8 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 
 from fes_sim.recording import QosProfile as RecordedQos, Recording
-from fes_sim.ros.player import main_play, plan_replay, Player
+from fes_sim.recording.replay_plan import plan_replay
+from fes_sim.ros.player import main_play, Player
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / 'unit'))
 from recording_samples import TOPICS, write_sample  # noqa: E402, I202
