@@ -26,7 +26,7 @@ import yaml
 
 from fes_sim.paths import config_dir
 from fes_sim.recording.writer import McapWriter, SCENARIO_ATTACHMENT
-from fes_sim.ros.run_plan import NodeSpec, parameter_document
+from fes_sim.sim.run_nodes import NodeSpec, parameter_document
 
 PARAMS_ATTACHMENT = 'params.yaml'
 GEOMETRY_PREFIX = 'geometry/'

@@ -6,7 +6,6 @@ ros__parameters:`` for what every node shares, one section per node), so
 that each node also runs alone with ``--ros-args --params-file FILE``.
 """
 
-from dataclasses import dataclass, field
 import difflib
 from enum import Enum
 from pathlib import Path
@@ -17,6 +16,7 @@ import yaml
 
 from fes_sim.scenario.external import ControlMode, INTERNAL_STIMULATOR
 from fes_sim.sim.lockstep import DEFAULT_WINDOW, STALL_TIMEOUT_S
+from fes_sim.sim.run_nodes import NodeSpec, parameter_document
 from fes_sim.scenario import load, load_text, Scenario
 
 COORDINATOR = 'coordinator'
@@ -75,16 +75,6 @@ def load_scenario(spec: str) -> Scenario:
         if ':' not in spec:
             raise ValueError(f'scenario parameter: no file {spec!r}')
     return load_text(spec)
-
-
-@dataclass(frozen=True)
-class NodeSpec:
-    """One node of a run: its name, Python module (``python -m``) and parameters."""
-
-    name: str
-    module: str
-    executable: str
-    parameters: dict[str, Any] = field(default_factory=dict)
 
 
 def muscle_groups(scenario: Scenario, count: int) -> list[list[str]]:
@@ -229,18 +219,6 @@ def check_overrides(specs: Sequence[NodeSpec],
 _KIND_TEXT = {ParameterType.BOOL: 'bool (true or false)', ParameterType.INTEGER: 'integer',
               ParameterType.DOUBLE: 'double (a number)', ParameterType.STRING: 'string',
               ParameterType.STRING_ARRAY: 'string array ([a, b])'}
-
-
-def parameter_document(scenario_spec: str, specs: Sequence[NodeSpec]) -> dict[str, Any]:
-    """The ROS parameter file content for ``specs``; ``scenario_spec`` is shared by all."""
-    document: dict[str, Any] = {'/**': {'ros__parameters': {'scenario': scenario_spec}}}
-    for spec in specs:
-        # Empty lists are left out: rcl cannot type them; every list has a default.
-        parameters = {k: v for k, v in spec.parameters.items()
-                      if not (isinstance(v, list) and not v)}
-        if parameters:
-            document[f'/**/{spec.name}'] = {'ros__parameters': parameters}
-    return document
 
 
 def write_parameter_file(path: 'str | Path', scenario_spec: str,

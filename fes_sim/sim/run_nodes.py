@@ -1,0 +1,31 @@
+"""The nodes of a co-simulated run as plain data: who runs, from which module, with what.
+
+Pure: the launcher plans a run with these (:mod:`fes_sim.ros.run_plan`) and
+a recording keeps them as its provenance (:mod:`fes_sim.recording.provenance`),
+so neither needs the other.
+"""
+
+from dataclasses import dataclass, field
+from typing import Any, Sequence
+
+
+@dataclass(frozen=True)
+class NodeSpec:
+    """One node of a run: its name, Python module (``python -m``) and parameters."""
+
+    name: str
+    module: str
+    executable: str
+    parameters: dict[str, Any] = field(default_factory=dict)
+
+
+def parameter_document(scenario_spec: str, specs: Sequence[NodeSpec]) -> dict[str, Any]:
+    """The ROS parameter file content for ``specs``; ``scenario_spec`` is shared by all."""
+    document: dict[str, Any] = {'/**': {'ros__parameters': {'scenario': scenario_spec}}}
+    for spec in specs:
+        # Empty lists are left out: rcl cannot type them; every list has a default.
+        parameters = {k: v for k, v in spec.parameters.items()
+                      if not (isinstance(v, list) and not v)}
+        if parameters:
+            document[f'/**/{spec.name}'] = {'ros__parameters': parameters}
+    return document
