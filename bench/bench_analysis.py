@@ -39,8 +39,8 @@ def generate(path: Path, minutes: float) -> int:
     from sensor_msgs.msg import JointState
 
     from fes_sim.body.urdf import JOINT_NAMES
-    from fes_sim.ros.common import fixed_layout, MUSCLE_FIELDS
     from fes_sim.recording import McapWriter
+    from fes_sim.ros.common import fixed_layout, MUSCLE_FIELDS
 
     n = int(round(minutes * 60 * RATE_HZ))
     nj, nm = len(JOINT_NAMES), len(MUSCLES)

@@ -272,8 +272,8 @@ def repeated(function: Callable[[], float], repeats: int, label: str = '') -> fl
 
 
 def engine_us_per_step(scenario: Path, repeats: int) -> float:
-    from fes_sim.sim import engine
     from fes_sim.scenario import load
+    from fes_sim.sim import engine
     sc = load(scenario)
     engine.run(sc, duration_s=0.05)    # compile / load caches
     return repeated(lambda: sc.step_s / engine.run(sc).realtime_factor * 1e6, repeats,

@@ -14,8 +14,8 @@ import sys
 import numpy as np
 
 from fes_sim import scenario
-from fes_sim.sim import engine
 from fes_sim.paths import config_dir
+from fes_sim.sim import engine
 
 TARGET_SWING_UP_RTF = 100.0
 

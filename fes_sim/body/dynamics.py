@@ -479,7 +479,8 @@ class Body:
         the torques ``tau_free``, ``tau_held`` (N m) on the free and held joints.
         One compiled call: the body node fills its JointState with it."""
         joint_state_into_compiled(q, v, tau_free, tau_held, self._base_nq, self._base_nv,
-                                   self.free_joint_index, self.held_joint_index, self._posture_rad, dst)
+                                  self.free_joint_index, self.held_joint_index,
+                                  self._posture_rad, dst)
 
     # ---- dynamics ----
     def passive_torque(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:

@@ -23,9 +23,9 @@ import sys
 from typing import Callable, Optional, Sequence
 
 from fes_sim.paths import check_writable
-from fes_sim.wire import bulk_cdr as cdr
 from fes_sim.recording.reader import Recording, require_pandas, STIMULATION, table_columns
 from fes_sim.recording.writer import SCENARIO_METADATA
+from fes_sim.wire import bulk_cdr as cdr
 
 KNEES = ('right_knee', 'left_knee')
 PLOT_SUFFIXES = ('.png', '.svg', '.pdf')
@@ -169,8 +169,8 @@ def controller_targets(rec: Recording) -> dict:
     defaults (:class:`fes_sim.stimulation.pid.PidStimulationConfig`) fill in what the
     run did not set. Empty for a recording without them.
     """
-    from fes_sim.stimulation.pid import PidStimulationConfig
     from fes_sim.recording.provenance import RUN_METADATA, nodes_from_json
+    from fes_sim.stimulation.pid import PidStimulationConfig
 
     run = rec.metadata.get(RUN_METADATA) or {}
     try:

@@ -26,9 +26,9 @@ def _progress(t: float, wall: float) -> None:
 
 def _simulate(args: argparse.Namespace) -> int:
     from fes_sim import scenario
-    from fes_sim.sim import engine
-    from fes_sim.paths import check_writable
     from fes_sim.cli.plots import figure5_from_result
+    from fes_sim.paths import check_writable
+    from fes_sim.sim import engine
     sc = scenario.load(args.scenario)
     if args.duration is not None and not args.duration > 0.0:
         raise ValueError(f'--duration must be > 0, got {args.duration}')
@@ -52,11 +52,11 @@ def _demo(args: argparse.Namespace) -> int:
     import numpy as np
 
     from fes_sim import scenario
-    from fes_sim.sim import engine
-    from fes_sim.ros import launcher
     from fes_sim.muscle.demo import make_figure
     from fes_sim.paths import check_writable, config_dir
     from fes_sim.recording import Recording
+    from fes_sim.ros import launcher
+    from fes_sim.sim import engine
     out = Path(args.output)
     if out.exists() and not out.is_dir():
         raise ValueError(f'--output {out}: is not a directory')
@@ -203,10 +203,10 @@ def _run_from(args: argparse.Namespace) -> int:
 
 
 def _params(args: argparse.Namespace) -> int:
+    from fes_sim.paths import check_writable
     from fes_sim.ros import launcher
     from fes_sim.ros.run_plan import write_parameter_file
     from fes_sim.scenario import load
-    from fes_sim.paths import check_writable
     check_writable(args.output, '--output')
     path = Path(args.scenario).resolve()
     options = _run_options(args)
@@ -233,7 +233,8 @@ def _add_run_arguments(parser: argparse.ArgumentParser, scenario_required: bool 
     parser.add_argument('--muscle-nodes', type=int, default=1,
                         help='split the muscles over this many muscle nodes (default 1)')
     parser.add_argument('--controller', action='store_true',
-                        help='also start the example PID controller (fes_sim.ros.nodes.controller)')
+                        help='also start the example PID controller '
+                        '(fes_sim.ros.nodes.controller)')
     parser.add_argument('--timeout', type=float, default=STALL_TIMEOUT_S,
                         help='a participant silent this long (s, wall) ends the run '
                              f'(default {STALL_TIMEOUT_S:g})')

@@ -20,10 +20,10 @@ import sys
 import numpy as np
 
 from fes_sim import scenario
-from fes_sim.sim import engine
 from fes_sim.muscle.calibration import command_metrics
 from fes_sim.muscle.params import muscle_params, Variant
 from fes_sim.paths import config_dir
+from fes_sim.sim import engine
 
 PENDULUM_RELEASE_FROM_REST_RAD = 1.06
 PENDULUM_PEAKS_RAD = (0.94, 0.60, 0.38, 0.26)

@@ -31,8 +31,8 @@ import zlib
 
 import numpy as np
 
-from fes_sim.wire import bulk_cdr as cdr
 from fes_sim.recording.writer import ROSBAG2_METADATA, SCENARIO_ATTACHMENT, SCENARIO_METADATA
+from fes_sim.wire import bulk_cdr as cdr
 
 MAGIC = b'\x89MCAP0\r\n'
 JOINT_STATE = 'sensor_msgs/msg/JointState'

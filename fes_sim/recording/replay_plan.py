@@ -27,8 +27,7 @@ import time
 from typing import Any, Callable, Iterable, Iterator, Optional, Protocol, Sequence
 
 from fes_sim.recording.reader import CLOCK, RawMessage, Recording
-from fes_sim.recording.schema import (
-    DURATION_INFINITE, full_type_name, QosProfile, type_hash)
+from fes_sim.recording.schema import DURATION_INFINITE, full_type_name, QosProfile, type_hash
 
 CLOCK_TOPIC = '/clock'
 ROBOT_DESCRIPTION = 'robot_description'

@@ -23,13 +23,13 @@ from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message, serialize_message
 
-from fes_sim.wire.cdr import (decode_stamped, encode_stamped, Layout, Stamped, StampedTemplate,
-                         STEP_ACK_FIELDS, STEP_PERMIT_FIELDS)
-from fes_sim.ros.dds import apply_localhost_defaults
-from fes_sim.sim.lockstep import DEFAULT_WINDOW, header_of_cdr, StepTime
 from fes_sim.muscle.kernel import SIGNALS
+from fes_sim.ros.dds import apply_localhost_defaults
 from fes_sim.ros.run_plan import load_scenario
 from fes_sim.scenario import Scenario
+from fes_sim.sim.lockstep import DEFAULT_WINDOW, header_of_cdr, StepTime
+from fes_sim.wire.cdr import (decode_stamped, encode_stamped, Layout, Stamped, StampedTemplate,
+                              STEP_ACK_FIELDS, STEP_PERMIT_FIELDS)
 
 TOPIC_JOINT_STATES = 'joint_states'
 TOPIC_MUSCLE_STATES = 'fes/muscle_states'
@@ -632,7 +632,7 @@ def wall_time() -> float:
 
 
 def init_ros(args: 'list[str] | None', name: str) -> None:
-    """rclpy.init(args) with fes_sim's loopback-only DDS defaults applied first (fes_sim.ros.dds)."""
+    """rclpy.init(args) with fes_sim's loopback-only DDS defaults first (fes_sim.ros.dds)."""
     import rclpy
     try:
         apply_localhost_defaults()

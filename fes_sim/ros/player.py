@@ -48,10 +48,11 @@ import time
 from typing import Any, Callable, Iterator, Optional, Sequence
 
 from fes_sim.recording.reader import Recording
-from fes_sim.recording.replay_plan import (
-    check_rate, CLOCK_TOPIC, DEFAULT_WAIT_SUBSCRIBERS, DEFAULT_WAIT_TIMEOUT_S, Event, EventKind,
-    FLUSH_TIMEOUT_S, NODE_NAME, plan_replay, play, PLAYER_CLOCK_QOS, progress_line, ReplayPlan,
-    ReplayStats, schedule, SETTLE_S, StopFlag)
+from fes_sim.recording.replay_plan import (check_rate, CLOCK_TOPIC, DEFAULT_WAIT_SUBSCRIBERS,
+                                           DEFAULT_WAIT_TIMEOUT_S, Event, EventKind,
+                                           FLUSH_TIMEOUT_S, NODE_NAME, plan_replay, play,
+                                           PLAYER_CLOCK_QOS, progress_line, ReplayPlan,
+                                           ReplayStats, schedule, SETTLE_S, StopFlag)
 from fes_sim.recording.schema import QosProfile
 
 

@@ -6,9 +6,8 @@
 Pure: nothing here imports rclpy.
 """
 
-from fes_sim.scenario.loading import (DEFAULT_STEP_S, from_mapping, load, load_text,
-                                      MAX_STEP_S, parse_yaml, read_yaml, REQUIRED_KEYS,
-                                      Scenario, TOP_KEYS)
+from fes_sim.scenario.loading import (DEFAULT_STEP_S, from_mapping, load, load_text, MAX_STEP_S,
+                                      parse_yaml, read_yaml, REQUIRED_KEYS, Scenario, TOP_KEYS)
 
 __all__ = [
     'DEFAULT_STEP_S', 'MAX_STEP_S', 'REQUIRED_KEYS', 'Scenario', 'TOP_KEYS', 'from_mapping',

@@ -438,7 +438,8 @@ def run(scenario: Scenario, duration_s: Optional[float] = None,
                 cfg.integrator == Integrator.RK4, *ev, ev_next, q_log, v_log, tau_free_log,
                 tau_held_log, states, outs)
             if code:
-                muscles.raise_step_error(code, done * dt, dt, *engine.coupling.geometry.kinematics(q, v))
+                muscles.raise_step_error(code, done * dt, dt,
+                                         *engine.coupling.geometry.kinematics(q, v))
             if err:
                 raise ValueError(f'engine: body step failed at t = {done * dt:g} s '
                                  '(non-finite state)')

@@ -37,11 +37,12 @@ from typing import Iterable, Optional, Sequence
 import numpy as np
 
 from fes_sim.body.urdf import JOINT_NAMES
-from fes_sim.sim.engine import body_exchange_joints, Coupling, muscle_exchange_joints
-from fes_sim.stimulation.guard import check, GuardCounts, limits_of, Rejection, stamp_rejection, Verdict
 from fes_sim.muscle.kernel import SIGNALS
 from fes_sim.muscle.model import MuscleSet
 from fes_sim.scenario import Scenario
+from fes_sim.sim.engine import body_exchange_joints, Coupling, muscle_exchange_joints
+from fes_sim.stimulation.guard import (check, GuardCounts, limits_of, Rejection, stamp_rejection,
+                                       Verdict)
 from fes_sim.stimulation.protocols import latest_per_channel, Schedule
 from fes_sim.stimulation.protocols import TIME_TOL as STIMULATION_TIME_TOL
 

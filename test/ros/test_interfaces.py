@@ -169,7 +169,8 @@ def test_profile_loads_without_errors():
 def test_control_messages_packed_by_hand_match_the_serializer(frame_id, text):
     """StepAck / StepPermit go out and come in as bytes (fes_sim.wire.cdr): the same bytes as
     rclpy's serializer wherever a reader looks (not the padding), read back exactly."""
-    from fes_sim.wire.cdr import decode_stamped, encode_stamped, STEP_ACK_FIELDS, STEP_PERMIT_FIELDS
+    from fes_sim.wire.cdr import (decode_stamped, encode_stamped, STEP_ACK_FIELDS,
+                                  STEP_PERMIT_FIELDS)
     from fes_sim_msgs.msg import StepAck, StepPermit
 
     ack = StepAck(epoch=7, step=2 ** 40 + 3, kind=StepAck.ERROR, message=text)
@@ -196,7 +197,8 @@ def test_control_messages_packed_by_hand_match_the_serializer(frame_id, text):
 @pytest.mark.parametrize('frame_id', ['', 'abc', 'coordinator'])
 def test_control_message_templates_pack_what_the_encoder_does(frame_id):
     """The preallocated acks and permits (fes_sim.wire.cdr.StampedTemplate) of the nodes."""
-    from fes_sim.wire.cdr import encode_stamped, StampedTemplate, STEP_ACK_FIELDS, STEP_PERMIT_FIELDS
+    from fes_sim.wire.cdr import (encode_stamped, StampedTemplate, STEP_ACK_FIELDS,
+                                  STEP_PERMIT_FIELDS)
     from fes_sim_msgs.msg import StepPermit
 
     ack = StampedTemplate(STEP_ACK_FIELDS, frame_id)
@@ -255,7 +257,8 @@ def test_tf_layout_packs_what_the_serializer_does(frames):
 
 @pytest.mark.parametrize('sec, nanosec', [(0, 0), (12, 345678), (2**31 - 1, 999_999_999)])
 def test_clock_bytes_are_the_serializers(sec, nanosec):
-    """/clock goes out as bytes (fes_sim.wire.cdr.clock_cdr): the serializer's, read back exactly."""
+    """/clock goes out as bytes (fes_sim.wire.cdr.clock_cdr): the serializer's, read back
+    exactly."""
     from rosgraph_msgs.msg import Clock
     from fes_sim.wire.cdr import clock_cdr
 
@@ -269,8 +272,8 @@ def test_message_blocks_span_the_arrays_the_serializer_writes():
     """One (fields, n) view fills all the float64[] arrays of a MuscleStates / JointState."""
     import numpy as np
     from sensor_msgs.msg import JointState
-    from fes_sim.wire.cdr import Layout
     from fes_sim.ros.common import fixed_layout, JOINT_FIELDS, MUSCLE_FIELDS
+    from fes_sim.wire.cdr import Layout
 
     names = ['a', 'bb', 'ccc']
     layout = fixed_layout(MuscleStates, 'muscles', names, [(f, 3) for f in MUSCLE_FIELDS])
@@ -337,7 +340,8 @@ def test_stimulation_bytes_are_what_a_typed_publish_sends(context, executor, cha
 
 def test_every_truncated_control_message_is_refused():
     """Cut anywhere, an acknowledgement is refused with ValueError (never struct.error)."""
-    from fes_sim.wire.cdr import decode_stamped, encode_stamped, STEP_ACK_FIELDS, STEP_PERMIT_FIELDS
+    from fes_sim.wire.cdr import (decode_stamped, encode_stamped, STEP_ACK_FIELDS,
+                                  STEP_PERMIT_FIELDS)
     for fields, values in ((STEP_ACK_FIELDS, (1, 2, 3, 'a message')),
                            (STEP_PERMIT_FIELDS, (1, 2, 1e-3, 0))):
         data = encode_stamped(fields, 'muscles', 5, 6, values)

@@ -17,10 +17,10 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.serialization import serialize_message
 
-from fes_sim.ros.common import done_report
-from fes_sim.ros.nodes.recorder import RecorderNode
 from fes_sim.recording import Recording
 from fes_sim.recording.provenance import read_count_check
+from fes_sim.ros.common import done_report
+from fes_sim.ros.nodes.recorder import RecorderNode
 
 REPO = Path(__file__).resolve().parents[2]
 SWING_UP = REPO / 'config' / 'swing_up.yaml'

@@ -209,7 +209,8 @@ def test_cut_file_plays_its_complete_chunks_with_a_warning(tmp_path, capsys):
 def play_process(*args: str) -> subprocess.Popen:
     """``fes-sim play`` in a child process (its own signal handlers, as from a shell)."""
     env = {**os.environ, 'PYTHONPATH': str(REPO_ROOT)}
-    code = 'import sys; from fes_sim.ros.player import main_play; sys.exit(main_play(sys.argv[1:]))'
+    code = ('import sys; from fes_sim.ros.player import main_play; '
+            'sys.exit(main_play(sys.argv[1:]))')
     return subprocess.Popen([sys.executable, '-c', code, *args], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, env=env, cwd=REPO_ROOT)
 

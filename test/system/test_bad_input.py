@@ -19,9 +19,9 @@ import pytest
 import yaml
 
 from fes_sim import cli, scenario
-from fes_sim.sim import engine
-from fes_sim.ros import launcher
 from fes_sim.recording import Recording
+from fes_sim.ros import launcher
+from fes_sim.sim import engine
 
 REPO = Path(__file__).resolve().parents[2]
 CONFIG = REPO / 'config'

@@ -17,9 +17,9 @@ import numpy as np
 import pytest
 import yaml
 
-from fes_sim.sim import engine
 from fes_sim.recording import Recording
 from fes_sim.scenario import from_mapping, load
+from fes_sim.sim import engine
 from ros_helpers import last_guard_counts, wait_for  # noqa: I100
 
 REPO = Path(__file__).resolve().parents[2]

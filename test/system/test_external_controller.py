@@ -17,8 +17,8 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 
-from fes_sim.sim.lockstep import header_of_cdr
 from fes_sim.recording import Recording
+from fes_sim.sim.lockstep import header_of_cdr
 from process_helpers import finish  # noqa: I100
 from ros_helpers import tear_down, wait_for
 

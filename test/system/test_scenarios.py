@@ -16,9 +16,9 @@ import pytest
 import yaml
 
 from fes_sim import cli, scenario
-from fes_sim.sim import engine
 from fes_sim.recording import Recording
 from fes_sim.recording.provenance import read_count_check
+from fes_sim.sim import engine
 
 REPO = Path(__file__).resolve().parents[2]
 DURATION_S = 0.02

@@ -13,8 +13,8 @@ import numpy as np
 
 from fes_sim.body.urdf import JOINT_NAMES
 from fes_sim.recording import McapWriter
-from fes_sim.wire import bulk_cdr as cdr
 from fes_sim.recording.schema import CLOCK_QOS, QosProfile
+from fes_sim.wire import bulk_cdr as cdr
 
 MUSCLES = ('right_quadriceps', 'right_hamstrings', 'left_quadriceps', 'left_hamstrings')
 TOPICS = {'/joint_states': 'sensor_msgs/msg/JointState',

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from fes_sim import scenario
-from fes_sim.sim import engine
 from fes_sim.body.passive import PassiveConfig
 from fes_sim.paths import config_dir
+from fes_sim.sim import engine
 
 
 @lru_cache(maxsize=None)

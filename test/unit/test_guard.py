@@ -13,9 +13,9 @@ import pytest
 
 from fes_sim import scenario
 from fes_sim.body.urdf import JOINT_NAMES
-from fes_sim.stimulation.guard import Rejection
-from fes_sim.sim.lockstep import MuscleCore
 from fes_sim.paths import config_dir
+from fes_sim.sim.lockstep import MuscleCore
+from fes_sim.stimulation.guard import Rejection
 
 SWING_UP = scenario.load(config_dir() / 'swing_up.yaml')
 Q = 'right_quadriceps'

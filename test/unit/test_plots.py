@@ -2,9 +2,9 @@
 
 import numpy as np
 
+from fes_sim.cli.analysis import controller_targets
 from fes_sim.cli.plots import figure5, stimulated_groups
 from fes_sim.recording import McapWriter, Recording
-from fes_sim.cli.analysis import controller_targets
 from fes_sim.recording.provenance import nodes_json, RUN_FORMAT, RUN_METADATA
 from fes_sim.sim.run_nodes import NodeSpec
 

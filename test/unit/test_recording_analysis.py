@@ -3,9 +3,8 @@ import numpy as np
 import pandas
 import pytest
 
+from fes_sim.cli.analysis import export_paths, main_export, main_info, main_plot, plot_recording
 from fes_sim.recording import McapWriter, Recording
-from fes_sim.cli.analysis import (
-    export_paths, main_export, main_info, main_plot, plot_recording)
 import recording_samples as samples
 
 PANELS = ['knee angle Q (flexion positive)', 'muscle torque on the knees (flexion positive)',

@@ -6,8 +6,8 @@ from mcap.records import Channel, Chunk, Message
 from mcap.stream_reader import breakup_chunk, StreamReader
 import pytest
 
-from fes_sim.recording import McapWriter, Recording
 from fes_sim.cli.analysis import main_export, main_info, main_plot
+from fes_sim.recording import McapWriter, Recording
 import recording_samples as samples
 
 

@@ -11,10 +11,10 @@ import pytest
 
 from fes_sim.recording import McapWriter, offered_qos_profiles_yaml, QosProfile, RawMessage
 from fes_sim.recording import Recording
+from fes_sim.recording.replay_plan import (adapt_qos, Event, EventKind, parse_offered_qos,
+                                           plan_replay, play, progress_line, ReplayPlan,
+                                           ReplayStats, schedule)
 from fes_sim.recording.schema import CLOCK_QOS
-from fes_sim.recording.replay_plan import (
-    adapt_qos, Event, EventKind, parse_offered_qos, plan_replay, play, progress_line, ReplayPlan,
-    ReplayStats, schedule)
 from fes_sim.ros.player import main_play
 from recording_samples import clock, stimulation, TOPICS, write_sample
 

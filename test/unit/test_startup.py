@@ -12,12 +12,12 @@ import sys
 
 import pytest
 
-from fes_sim.scenario.external import from_mapping as external_from_mapping
-from fes_sim.ros.launcher import NODE_KERNELS, start_line
-from fes_sim.sim.lockstep import CoordinatorCore, Phase, STARTUP_TIMEOUT_S
 from fes_sim.paths import config_dir
+from fes_sim.ros.launcher import NODE_KERNELS, start_line
 from fes_sim.ros.run_plan import COORDINATOR, default_realtime_factor, layout
 from fes_sim.scenario import load
+from fes_sim.scenario.external import from_mapping as external_from_mapping
+from fes_sim.sim.lockstep import CoordinatorCore, Phase, STARTUP_TIMEOUT_S
 
 DT = 1e-3
 NODES = ['muscles', 'body', 'recorder']

@@ -25,13 +25,13 @@ from tf2_msgs.msg import TFMessage
 
 from fes_sim.body.kinematics import JointTransforms, tf_period_steps, WORLD_FRAME
 from fes_sim.body.urdf import human36_urdf, JOINT_NAMES
-from fes_sim.wire.cdr import TransformsLayout
-from fes_sim.sim.lockstep import BodyCore, StepTime
 from fes_sim.ros.common import (declare, declare_scenario, exit_process, fixed_layout,
-                                   JOINT_FIELDS, LATCHED_QOS, LOCKSTEP_QOS, MuscleStatesReader,
-                                   Participant, run_node, TF_QOS, TOPIC_JOINT_STATES,
-                                   TOPIC_MUSCLE_STATES, TOPIC_ROBOT_DESCRIPTION, TOPIC_TF,
-                                   TOPIC_TF_STATIC)
+                                JOINT_FIELDS, LATCHED_QOS, LOCKSTEP_QOS, MuscleStatesReader,
+                                Participant, run_node, TF_QOS, TOPIC_JOINT_STATES,
+                                TOPIC_MUSCLE_STATES, TOPIC_ROBOT_DESCRIPTION, TOPIC_TF,
+                                TOPIC_TF_STATIC)
+from fes_sim.sim.lockstep import BodyCore, StepTime
+from fes_sim.wire.cdr import TransformsLayout
 
 
 class BodyNode(Participant):

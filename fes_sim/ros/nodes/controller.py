@@ -26,13 +26,13 @@ from fes_sim_msgs.msg import RunState, StepAck, StepPermit, Stimulation
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from fes_sim.stimulation.pid import PidGains, PidStimulation, PidStimulationConfig
+from fes_sim.ros.common import (CONTROL_QOS, CountingPublisher, declare, declare_scenario,
+                                done_report, exit_process, LOCKSTEP_QOS, run_node, RUN_STATE_QOS,
+                                TOPIC_ACK, TOPIC_JOINT_STATES, TOPIC_PERMIT, TOPIC_RUN_STATE,
+                                TOPIC_STIMULATION)
 from fes_sim.scenario.external import ControlMode
 from fes_sim.sim.lockstep import NS_PER_S
-from fes_sim.ros.common import (CONTROL_QOS, CountingPublisher, declare, declare_scenario,
-                                   done_report, exit_process, LOCKSTEP_QOS, run_node,
-                                   RUN_STATE_QOS, TOPIC_ACK, TOPIC_JOINT_STATES, TOPIC_PERMIT,
-                                   TOPIC_RUN_STATE, TOPIC_STIMULATION)
+from fes_sim.stimulation.pid import PidGains, PidStimulation, PidStimulationConfig
 
 
 class ControllerNode(Node):

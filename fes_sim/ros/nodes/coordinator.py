@@ -28,16 +28,15 @@ from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
-from fes_sim.sim.lockstep import (CoordinatorCore, header_of_cdr, Phase, STALL_TIMEOUT_S,
-                              STARTUP_TIMEOUT_S, StepTime)
-from fes_sim.wire.cdr import clock_cdr, Stamped, StampedTemplate, STEP_PERMIT_FIELDS
 from fes_sim.ros.common import (CLOCK_QOS, CONTROL_QOS, control_subscription, declare,
-                                   declare_scenario, declare_strings, done_report,
-                                   DONE_REPORT_WAIT_S, exit_process, LOCKSTEP_QOS,
-                                   MAX_WINDOW, PROGRESS_EVERY, run_node, RUN_STATE_QOS,
-                                   TOPIC_ACK, TOPIC_CLOCK, TOPIC_PERMIT, TOPIC_RUN_STATE,
-                                   TOPIC_STIMULATION, wall_time)
+                                declare_scenario, declare_strings, done_report, DONE_REPORT_WAIT_S,
+                                exit_process, LOCKSTEP_QOS, MAX_WINDOW, PROGRESS_EVERY, run_node,
+                                RUN_STATE_QOS, TOPIC_ACK, TOPIC_CLOCK, TOPIC_PERMIT,
+                                TOPIC_RUN_STATE, TOPIC_STIMULATION, wall_time)
 from fes_sim.ros.run_plan import layout
+from fes_sim.sim.lockstep import (CoordinatorCore, header_of_cdr, Phase, STALL_TIMEOUT_S,
+                                  STARTUP_TIMEOUT_S, StepTime)
+from fes_sim.wire.cdr import clock_cdr, Stamped, StampedTemplate, STEP_PERMIT_FIELDS
 
 # While a participant is behind the permit, the permit is sent again this often (s, wall).
 PERMIT_RESEND_S = 0.25

@@ -23,13 +23,13 @@ from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 
 from fes_sim.body.urdf import JOINT_NAMES
-from fes_sim.sim.lockstep import MuscleCore, StepTime
 from fes_sim.ros.common import (declare, declare_scenario, declare_strings, exit_process,
-                                   FINAL_MATCH_WAIT_S, fixed_layout, JOINT_FIELDS, LayoutReader, LOCKSTEP_QOS,
-                                   MAX_WINDOW, MUSCLE_FIELDS, Participant, run_node,
-                                   STIMULATION_FIELDS, TOPIC_DIAGNOSTICS, TOPIC_JOINT_STATES,
-                                   TOPIC_MUSCLE_STATES, TOPIC_STIMULATION, wait_until_matched,
-                                   wall_time)
+                                FINAL_MATCH_WAIT_S, fixed_layout, JOINT_FIELDS, LayoutReader,
+                                LOCKSTEP_QOS, MAX_WINDOW, MUSCLE_FIELDS, Participant, run_node,
+                                STIMULATION_FIELDS, TOPIC_DIAGNOSTICS, TOPIC_JOINT_STATES,
+                                TOPIC_MUSCLE_STATES, TOPIC_STIMULATION, wait_until_matched,
+                                wall_time)
+from fes_sim.sim.lockstep import MuscleCore, StepTime
 
 
 # Guard problems of one kind are logged at most once per this long (s, wall).

@@ -46,22 +46,21 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from tf2_msgs.msg import TFMessage
 
-from fes_sim.sim.lockstep import header_of_cdr, RecorderCore, StepTime
-from fes_sim.wire.cdr import Stamped
-from fes_sim.ros.common import (control_subscription, declare, declare_scenario,
-                                   declare_strings, DONE_REPORT_WAIT_S, exit_process,
-                                   LATCHED_QOS, LOCKSTEP_QOS, MAX_WINDOW, MuscleStatesReader,
-                                   parse_done_report, Participant, run_node, RUN_STATE_QOS,
-                                   TF_QOS, TOPIC_ACK, TOPIC_CLOCK, TOPIC_DIAGNOSTICS,
-                                   TOPIC_JOINT_STATES, TOPIC_MUSCLE_STATES,
-                                   TOPIC_ROBOT_DESCRIPTION, TOPIC_RUN_STATE, TOPIC_STIMULATION,
-                                   TOPIC_TF, TOPIC_TF_STATIC, wall_time)
 from fes_sim.recording import McapWriter, QosProfile
-from fes_sim.recording.provenance import (attach_run, count_check, COUNTS_METADATA,
-                                          counts_record, describe_check)
+from fes_sim.recording.provenance import (attach_run, count_check, COUNTS_METADATA, counts_record,
+                                          describe_check)
 from fes_sim.recording.schema import CLOCK_QOS as CLOCK_RECORDED_QOS
 from fes_sim.recording.writer import DEFAULT_CHUNK_SIZE
+from fes_sim.ros.common import (control_subscription, declare, declare_scenario, declare_strings,
+                                DONE_REPORT_WAIT_S, exit_process, LATCHED_QOS, LOCKSTEP_QOS,
+                                MAX_WINDOW, MuscleStatesReader, parse_done_report, Participant,
+                                run_node, RUN_STATE_QOS, TF_QOS, TOPIC_ACK, TOPIC_CLOCK,
+                                TOPIC_DIAGNOSTICS, TOPIC_JOINT_STATES, TOPIC_MUSCLE_STATES,
+                                TOPIC_ROBOT_DESCRIPTION, TOPIC_RUN_STATE, TOPIC_STIMULATION,
+                                TOPIC_TF, TOPIC_TF_STATIC, wall_time)
 from fes_sim.ros.run_plan import COORDINATOR, layout
+from fes_sim.sim.lockstep import header_of_cdr, RecorderCore, StepTime
+from fes_sim.wire.cdr import Stamped
 
 COMPRESSIONS = ('zstd', 'lz4', 'none')
 # How often the end-of-run count check looks again (s, wall).
