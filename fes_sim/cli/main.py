@@ -181,7 +181,7 @@ def _run(args: argparse.Namespace) -> int:
 def _run_from(args: argparse.Namespace) -> int:
     """``fes-sim run --from RUN.mcap``: the recorded run again; only what changes no data."""
     from fes_sim.ros import launcher
-    from fes_sim.sim.lockstep import STALL_TIMEOUT_S
+    from fes_sim.sim.lockstep.step_time import STALL_TIMEOUT_S
     if args.scenario:
         raise ValueError(f'--from {args.from_recording}: re-runs the recorded scenario; do not '
                          f'also give {args.scenario}')
@@ -222,7 +222,7 @@ def _params(args: argparse.Namespace) -> int:
 
 
 def _add_run_arguments(parser: argparse.ArgumentParser, scenario_required: bool = True) -> None:
-    from fes_sim.sim.lockstep import STALL_TIMEOUT_S, STARTUP_TIMEOUT_S
+    from fes_sim.sim.lockstep.step_time import STALL_TIMEOUT_S, STARTUP_TIMEOUT_S
     parser.add_argument('scenario', nargs=None if scenario_required else '?',
                         help='scenario YAML file (e.g. config/swing_up.yaml)')
     parser.add_argument('--duration', type=float, default=None,

@@ -27,7 +27,8 @@ from fes_sim.muscle.kernel import SIGNALS
 from fes_sim.ros.dds import apply_localhost_defaults
 from fes_sim.ros.run_plan import load_scenario
 from fes_sim.scenario import Scenario
-from fes_sim.sim.lockstep import DEFAULT_WINDOW, header_of_cdr, StepTime
+from fes_sim.sim.lockstep.step_time import DEFAULT_WINDOW, StepTime
+from fes_sim.wire.cdr import header_of_cdr
 from fes_sim.wire.cdr import (decode_stamped, encode_stamped, Layout, Stamped, StampedTemplate,
                               STEP_ACK_FIELDS, STEP_PERMIT_FIELDS)
 

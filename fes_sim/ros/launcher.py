@@ -24,7 +24,7 @@ from fes_sim.paths import check_writable
 from fes_sim.ros.run_plan import (check_overrides, COORDINATOR, layout, RECORDER,
                                   write_parameter_file)
 from fes_sim.scenario import load, Scenario
-from fes_sim.sim.lockstep import STALL_TIMEOUT_S
+from fes_sim.sim.lockstep.step_time import STALL_TIMEOUT_S
 from fes_sim.sim.run_nodes import NodeSpec
 
 # Children still running this long after the end (or a stop request) are killed (s).

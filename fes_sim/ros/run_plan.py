@@ -16,7 +16,7 @@ import yaml
 
 from fes_sim.scenario import load, load_text, Scenario
 from fes_sim.scenario.external import ControlMode, INTERNAL_STIMULATOR
-from fes_sim.sim.lockstep import DEFAULT_WINDOW, STALL_TIMEOUT_S
+from fes_sim.sim.lockstep.step_time import DEFAULT_WINDOW, STALL_TIMEOUT_S
 from fes_sim.sim.run_nodes import NodeSpec, parameter_document
 
 COORDINATOR = 'coordinator'

@@ -6,7 +6,7 @@ stimulator:
 - rejected (nothing changes, the reason is logged and counted): arrays of
   different lengths, a non-finite value, a channel name that is not a muscle
   of the scenario, a channel named twice; and, from a lockstep source only
-  (:meth:`fes_sim.sim.lockstep.MuscleCore.put_stimulation`), a stamp off the step
+  (:meth:`fes_sim.sim.lockstep.cores.MuscleCore.put_stimulation`), a stamp off the step
   grid, older than the muscles' current step, or further ahead than any
   permit can reach (:func:`stamp_rejection`);
 - clamped (applied, with a warning): a value outside its channel's range,

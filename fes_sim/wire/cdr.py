@@ -421,3 +421,18 @@ def _decode_fields(fields: Sequence[tuple[str, str]], endian: str, data: bytes,
             value, at = data[at:at + value - 1].decode('utf-8', 'replace'), at + value
         values[name] = value
     return values
+
+
+def header_of_cdr(data: bytes) -> tuple[int, int, str]:
+    """(sec, nanosec, frame_id) of a serialized message whose first field is a std_msgs/Header.
+
+    Reads the CDR bytes directly (a few microseconds, no deserialization).
+    ValueError if the bytes are too short or not CDR.
+    """
+    if len(data) < 16:
+        raise ValueError(f'CDR message too short ({len(data)} bytes)')
+    endian = '<' if data[1] & 1 else '>'
+    sec, nanosec, length = struct.unpack_from(endian + 'iII', data, 4)
+    if length == 0 or 16 + length > len(data):
+        raise ValueError('CDR header: bad frame_id length')
+    return sec, nanosec, data[16:16 + length - 1].decode('utf-8', 'replace')

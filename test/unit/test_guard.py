@@ -1,7 +1,7 @@
 """Bad stimulation input (docs/bad_input.md rows 1-16): the guard and MuscleCore.put_stimulation.
 
 Each test is one row of the catalogue; its name carries the row number. The
-messages go through :meth:`fes_sim.sim.lockstep.MuscleCore.put_stimulation`, the
+messages go through :meth:`fes_sim.sim.lockstep.cores.MuscleCore.put_stimulation`, the
 very call the muscle node makes for every ``fes/stimulation`` message, and
 the muscles are stepped afterwards to check that no state turns NaN.
 """
@@ -14,7 +14,7 @@ import pytest
 from fes_sim import scenario
 from fes_sim.body.urdf import JOINT_NAMES
 from fes_sim.paths import config_dir
-from fes_sim.sim.lockstep import MuscleCore
+from fes_sim.sim.lockstep.cores import MuscleCore
 from fes_sim.stimulation.guard import Rejection
 
 SWING_UP = scenario.load(config_dir() / 'swing_up.yaml')

@@ -105,7 +105,7 @@ def test_stimulator_skipping_ahead_hands_out_what_stepping_does(name):
     """StimulatorCore.advance(until=...) jumps over steps with nothing due: the same
     settings at the same steps as one step at a time (ramps and bursts off the grid too)."""
     from dataclasses import replace
-    from fes_sim.sim.lockstep import StimulatorCore
+    from fes_sim.sim.lockstep.cores import StimulatorCore
     s = scenario.load(config_dir() / name)
     blocks = [{'type': 'ramp', 'channels': [s.muscle_names[0]], 'start': 0.0123456,
                'duration': 0.05, 'pulse_width_start': 0.0, 'pulse_width_end': 3e-4,

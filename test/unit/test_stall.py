@@ -1,6 +1,6 @@
 """Stall detection of the coordinator (docs/faults.md): the node that stopped is the one named."""
 
-from fes_sim.sim.lockstep import CoordinatorCore, Phase
+from fes_sim.sim.lockstep.coordinator import CoordinatorCore, Phase
 
 DT = 1e-3
 NODES = ['stimulator', 'muscles', 'body', 'recorder']

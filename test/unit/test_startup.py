@@ -17,7 +17,8 @@ from fes_sim.ros.launcher import NODE_KERNELS, start_line
 from fes_sim.ros.run_plan import COORDINATOR, default_realtime_factor, layout
 from fes_sim.scenario import load
 from fes_sim.scenario.external import from_mapping as external_from_mapping
-from fes_sim.sim.lockstep import CoordinatorCore, Phase, STARTUP_TIMEOUT_S
+from fes_sim.sim.lockstep.coordinator import CoordinatorCore, Phase
+from fes_sim.sim.lockstep.step_time import STARTUP_TIMEOUT_S
 
 DT = 1e-3
 NODES = ['muscles', 'body', 'recorder']
@@ -138,7 +139,7 @@ def test_a_lockstep_controller_nobody_names_is_named_by_the_coordinator():
 
 
 def test_the_recorder_core_and_the_muscle_core_name_the_same_missing_input():
-    from fes_sim.sim.lockstep import MuscleCore, RecorderCore
+    from fes_sim.sim.lockstep.cores import MuscleCore, RecorderCore
     sc = scenario_with({'stimulator': False, 'mode': 'lockstep', 'source': 'ctl'})
     muscles = MuscleCore(sc, lockstep_sources=['ctl'])
     recorder = RecorderCore(sc, lockstep_sources=['ctl'])

@@ -30,7 +30,8 @@ from fes_sim.ros.common import (declare, declare_scenario, exit_process, fixed_l
                                 Participant, run_node, TF_QOS, TOPIC_JOINT_STATES,
                                 TOPIC_MUSCLE_STATES, TOPIC_ROBOT_DESCRIPTION, TOPIC_TF,
                                 TOPIC_TF_STATIC)
-from fes_sim.sim.lockstep import BodyCore, StepTime
+from fes_sim.sim.lockstep.cores import BodyCore
+from fes_sim.sim.lockstep.step_time import StepTime
 from fes_sim.wire.cdr import TransformsLayout
 
 

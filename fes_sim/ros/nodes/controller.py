@@ -31,7 +31,7 @@ from fes_sim.ros.common import (CONTROL_QOS, CountingPublisher, declare, declare
                                 TOPIC_ACK, TOPIC_JOINT_STATES, TOPIC_PERMIT, TOPIC_RUN_STATE,
                                 TOPIC_STIMULATION)
 from fes_sim.scenario.external import ControlMode
-from fes_sim.sim.lockstep import NS_PER_S
+from fes_sim.sim.lockstep.step_time import NS_PER_S
 from fes_sim.stimulation.pid import PidGains, PidStimulation, PidStimulationConfig
 
 

@@ -34,8 +34,9 @@ from fes_sim.ros.common import (CLOCK_QOS, CONTROL_QOS, control_subscription, de
                                 RUN_STATE_QOS, TOPIC_ACK, TOPIC_CLOCK, TOPIC_PERMIT,
                                 TOPIC_RUN_STATE, TOPIC_STIMULATION, wall_time)
 from fes_sim.ros.run_plan import layout
-from fes_sim.sim.lockstep import (CoordinatorCore, header_of_cdr, Phase, STALL_TIMEOUT_S,
-                                  STARTUP_TIMEOUT_S, StepTime)
+from fes_sim.sim.lockstep.coordinator import CoordinatorCore, Phase
+from fes_sim.sim.lockstep.step_time import STALL_TIMEOUT_S, STARTUP_TIMEOUT_S, StepTime
+from fes_sim.wire.cdr import header_of_cdr
 from fes_sim.wire.cdr import clock_cdr, Stamped, StampedTemplate, STEP_PERMIT_FIELDS
 
 # While a participant is behind the permit, the permit is sent again this often (s, wall).

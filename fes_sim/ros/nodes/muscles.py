@@ -29,7 +29,8 @@ from fes_sim.ros.common import (declare, declare_scenario, declare_strings, exit
                                 STIMULATION_FIELDS, TOPIC_DIAGNOSTICS, TOPIC_JOINT_STATES,
                                 TOPIC_MUSCLE_STATES, TOPIC_STIMULATION, wait_until_matched,
                                 wall_time)
-from fes_sim.sim.lockstep import MuscleCore, StepTime
+from fes_sim.sim.lockstep.cores import MuscleCore
+from fes_sim.sim.lockstep.step_time import StepTime
 
 
 # Guard problems of one kind are logged at most once per this long (s, wall).

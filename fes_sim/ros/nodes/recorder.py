@@ -59,7 +59,9 @@ from fes_sim.ros.common import (control_subscription, declare, declare_scenario,
                                 TOPIC_ROBOT_DESCRIPTION, TOPIC_RUN_STATE, TOPIC_STIMULATION,
                                 TOPIC_TF, TOPIC_TF_STATIC, wall_time)
 from fes_sim.ros.run_plan import COORDINATOR, layout
-from fes_sim.sim.lockstep import header_of_cdr, RecorderCore, StepTime
+from fes_sim.sim.lockstep.cores import RecorderCore
+from fes_sim.sim.lockstep.step_time import StepTime
+from fes_sim.wire.cdr import header_of_cdr
 from fes_sim.wire.cdr import Stamped
 
 COMPRESSIONS = ('zstd', 'lz4', 'none')

@@ -13,7 +13,8 @@ from fes_sim_msgs.msg import Stimulation
 from fes_sim.ros.common import (declare, declare_scenario, exit_process, fixed_layout,
                                 LOCKSTEP_QOS, Participant, PROGRESS_EVERY, run_node,
                                 STIMULATION_FIELDS, TOPIC_STIMULATION)
-from fes_sim.sim.lockstep import StepTime, StimulatorCore
+from fes_sim.sim.lockstep.cores import StimulatorCore
+from fes_sim.sim.lockstep.step_time import StepTime
 from fes_sim.wire.cdr import Layout
 
 _UNKNOWN = object()
