@@ -24,6 +24,7 @@ import numpy as np
 
 from fes_sim.muscle import equations as eq
 from fes_sim.muscle.params import PARAM_COLUMNS
+from fes_sim.wire.fields import MUSCLE_SIGNALS
 
 # State matrix columns (n_muscles, N_STATE).
 K_C, F_C, EPS_C, T_LAST, T_PREV, T_NEXT, ALPHA, PW, AMP, FREQ = range(10)
@@ -240,11 +241,14 @@ def decode_error(code: int) -> tuple[int, str]:
     return code // _FIELD_SLOTS - 1, ERROR_FIELDS[code % _FIELD_SLOTS]
 
 
-# The signals a muscle publishes (fes_sim_msgs/MuscleStates float64[] fields, in
-# message order): (matrix, column), matrix 0 = state, 1 = out.
-SIGNALS = ('u', 'alpha', 'k_c', 'f_c', 'eps_c', 'eps', 'length', 'force')
-_SIGNAL_SOURCES = ((1, OUT_U), (0, ALPHA), (0, K_C), (0, F_C), (0, EPS_C), (1, OUT_EPS),
-                   (1, OUT_LENGTH), (1, OUT_FORCE))
+# The signals a muscle publishes, in the order of the fes_sim_msgs/MuscleStates
+# float64[] fields (defined once, in fes_sim.wire.fields), and where each is:
+# (matrix, column), matrix 0 = state, 1 = out.
+SIGNALS = MUSCLE_SIGNALS
+_SOURCE_OF_SIGNAL = {'u': (1, OUT_U), 'alpha': (0, ALPHA), 'k_c': (0, K_C), 'f_c': (0, F_C),
+                     'eps_c': (0, EPS_C), 'eps': (1, OUT_EPS), 'length': (1, OUT_LENGTH),
+                     'force': (1, OUT_FORCE)}
+_SIGNAL_SOURCES = tuple(_SOURCE_OF_SIGNAL[name] for name in SIGNALS)
 
 
 @njit(cache=True, nogil=True)

@@ -23,14 +23,13 @@ from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message, serialize_message
 
-from fes_sim.muscle.kernel import SIGNALS
 from fes_sim.ros.dds import apply_localhost_defaults
 from fes_sim.ros.run_plan import load_scenario
 from fes_sim.scenario import Scenario
 from fes_sim.sim.lockstep.step_time import DEFAULT_WINDOW, StepTime
-from fes_sim.wire.cdr import header_of_cdr
-from fes_sim.wire.cdr import (decode_stamped, encode_stamped, Layout, Stamped, StampedTemplate,
-                              STEP_ACK_FIELDS, STEP_PERMIT_FIELDS)
+from fes_sim.wire.cdr import (decode_stamped, encode_stamped, header_of_cdr, Layout, Stamped,
+                              StampedTemplate, STEP_ACK_FIELDS, STEP_PERMIT_FIELDS)
+from fes_sim.wire.fields import JOINT_SIGNALS, MUSCLE_SIGNALS, STIMULATION_SIGNALS
 
 TOPIC_JOINT_STATES = 'joint_states'
 TOPIC_MUSCLE_STATES = 'fes/muscle_states'
@@ -46,11 +45,11 @@ TOPIC_TF = '/tf'
 TOPIC_TF_STATIC = '/tf_static'
 
 # The float64[] fields of fes_sim_msgs/MuscleStates, in message order.
-MUSCLE_FIELDS = SIGNALS
+MUSCLE_FIELDS = MUSCLE_SIGNALS
 # The float64[] fields of sensor_msgs/JointState, in message order.
-JOINT_FIELDS = ('position', 'velocity', 'effort')
+JOINT_FIELDS = JOINT_SIGNALS
 # The float64[] fields of fes_sim_msgs/Stimulation (after string[] channel), in message order.
-STIMULATION_FIELDS = ('pulse_width', 'intensity', 'frequency')
+STIMULATION_FIELDS = STIMULATION_SIGNALS
 
 # Lockstep data: reliable, and deep enough to hold every message in flight
 # (at most the coordinator's window plus a few steps; window <= MAX_WINDOW).

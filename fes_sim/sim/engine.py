@@ -35,7 +35,6 @@ from fes_sim.scenario import Scenario
 from fes_sim.stimulation.protocols import latest_per_channel, Schedule, Setting
 from fes_sim.stimulation.protocols import TIME_TOL as STIMULATION_TIME_TOL
 
-MUSCLE_SIGNALS = kernel.SIGNALS
 
 
 def apply_settings(muscles: MuscleSet, settings: 'list[Setting]') -> None:
@@ -283,7 +282,7 @@ class Result:
     velocity: np.ndarray           # (n+1, 36) rad/s
     effort: np.ndarray             # (n+1, 36) N m, muscle torque
     muscle_names: tuple[str, ...]
-    muscle: dict[str, np.ndarray]  # signal -> (n+1, n_muscles), see MUSCLE_SIGNALS
+    muscle: dict[str, np.ndarray]  # signal -> (n+1, n_muscles), see wire.fields
     stimulation: dict[str, np.ndarray]  # pulse_width / intensity / frequency (n+1, n_muscles)
     wall_time_s: float
 

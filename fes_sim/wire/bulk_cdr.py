@@ -25,6 +25,8 @@ from typing import Union
 
 import numpy as np
 
+from fes_sim.wire.fields import JOINT_SIGNALS, MUSCLE_SIGNALS, STIMULATION_SIGNALS
+
 # Field kinds of the supported messages, in CDR order.
 INT32 = 'int32'
 UINT32 = 'uint32'
@@ -36,10 +38,6 @@ Fields = tuple[tuple[str, str], ...]
 
 HEADER_FIELDS: Fields = (('header.stamp.sec', INT32), ('header.stamp.nanosec', UINT32),
                          ('header.frame_id', STRING))
-# fes_sim_msgs/msg/MuscleStates arrays, in message order (units in the .msg file).
-MUSCLE_SIGNALS = ('u', 'alpha', 'k_c', 'f_c', 'eps_c', 'eps', 'length', 'force')
-JOINT_SIGNALS = ('position', 'velocity', 'effort')
-STIMULATION_SIGNALS = ('pulse_width', 'intensity', 'frequency')
 
 MESSAGE_FIELDS: dict[str, Fields] = {
     'sensor_msgs/msg/JointState': HEADER_FIELDS + (('name', STRINGS),) + tuple(

@@ -20,6 +20,7 @@ import yaml
 from fes_sim.recording import Recording
 from fes_sim.scenario import from_mapping, load
 from fes_sim.sim import engine
+from fes_sim.wire.fields import MUSCLE_SIGNALS
 from ros_helpers import last_guard_counts, wait_for  # noqa: I100
 
 REPO = Path(__file__).resolve().parents[2]
@@ -28,7 +29,6 @@ EXTERNAL = REPO / 'config' / 'external_control.yaml'
 LIB = Path(sys.prefix) / 'lib' / 'fes_sim'
 RUN_TIMEOUT_S = 120
 DURATION_S = 0.25
-MUSCLE_SIGNALS = ('u', 'alpha', 'k_c', 'f_c', 'eps_c', 'eps', 'length', 'force')
 RTOL = 1e-12
 
 

@@ -9,6 +9,7 @@ from fes_sim import scenario
 from fes_sim.body.passive import PassiveConfig
 from fes_sim.paths import config_dir
 from fes_sim.sim import engine
+from fes_sim.wire.fields import MUSCLE_SIGNALS
 
 
 @lru_cache(maxsize=None)
@@ -121,7 +122,7 @@ def test_exchange_sides_on_the_joint_state_equal_the_engine_step(compiled):
     tau_free, tau_held = coupling.geometry.torques(muscles.force)
     joints = np.zeros((3, 36))
     body.joint_state_into(q, v, tau_free, tau_held, joints)
-    signals = np.zeros((len(engine.MUSCLE_SIGNALS), len(rows)))
+    signals = np.zeros((len(MUSCLE_SIGNALS), len(rows)))
     schedule = engine.Schedule(s.stimulation)
     for k in range(300):
         t0 = k * s.step_s

@@ -1,0 +1,50 @@
+"""The message field tuples (fes_sim.wire.fields) agree with the .msg files and the kernel."""
+
+from pathlib import Path
+
+import numpy as np
+
+from fes_sim.muscle import kernel
+from fes_sim.wire import bulk_cdr, fields
+
+MSG_DIR = Path(__file__).resolve().parents[2] / 'msg_defs' / 'msg'
+
+
+def float_arrays(msg_file: Path) -> tuple:
+    """Names of the float64[] fields of a .msg file, in order."""
+    names = []
+    for line in msg_file.read_text(encoding='utf-8').splitlines():
+        words = line.split('#', 1)[0].split()
+        if len(words) == 2 and words[0] == 'float64[]':
+            names.append(words[1])
+    return tuple(names)
+
+
+def test_muscle_signals_are_the_float_arrays_of_muscle_states_msg():
+    assert fields.MUSCLE_SIGNALS == float_arrays(MSG_DIR / 'MuscleStates.msg')
+
+
+def test_stimulation_signals_are_the_float_arrays_of_stimulation_msg():
+    assert fields.STIMULATION_SIGNALS == float_arrays(MSG_DIR / 'Stimulation.msg')
+
+
+def test_the_kernel_and_the_codec_use_the_one_tuple():
+    assert kernel.SIGNALS is fields.MUSCLE_SIGNALS
+    assert bulk_cdr.MUSCLE_SIGNALS is fields.MUSCLE_SIGNALS
+    assert bulk_cdr.JOINT_SIGNALS is fields.JOINT_SIGNALS
+    assert bulk_cdr.STIMULATION_SIGNALS is fields.STIMULATION_SIGNALS
+
+
+def test_the_kernel_writes_each_signal_into_the_row_of_its_name():
+    """signals_into's row i is the quantity MUSCLE_SIGNALS[i] names."""
+    n = 2
+    state = np.arange(n * kernel.N_STATE, dtype=float).reshape(n, kernel.N_STATE)
+    out = 1000.0 + np.arange(n * kernel.N_OUT, dtype=float).reshape(n, kernel.N_OUT)
+    dst = np.full((len(kernel.SIGNALS), n), np.nan)
+    kernel.signals_into(state, out, dst)
+    expected = {'u': out[:, kernel.OUT_U], 'alpha': state[:, kernel.ALPHA],
+                'k_c': state[:, kernel.K_C], 'f_c': state[:, kernel.F_C],
+                'eps_c': state[:, kernel.EPS_C], 'eps': out[:, kernel.OUT_EPS],
+                'length': out[:, kernel.OUT_LENGTH], 'force': out[:, kernel.OUT_FORCE]}
+    for row, name in enumerate(fields.MUSCLE_SIGNALS):
+        np.testing.assert_array_equal(dst[row], expected[name], err_msg=name)
