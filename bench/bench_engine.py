@@ -13,8 +13,9 @@ import sys
 
 import numpy as np
 
-from fes_sim import engine, scenario
+from fes_sim import scenario
 from fes_sim.paths import config_dir
+from fes_sim.sim import engine
 
 TARGET_SWING_UP_RTF = 100.0
 

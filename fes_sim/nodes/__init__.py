@@ -1,5 +1,5 @@
-"""The ROS 2 nodes of the co-simulation, one per module, each runnable alone.
+"""Old import path of :mod:`fes_sim.ros.nodes`, kept for one release.
 
-coordinator, stimulator, muscles, body, controller (example PID) and, when
-fes_sim.recording exists, recorder. See docs/cosimulation.md.
+``python -m fes_sim.nodes.NAME`` still starts node NAME (and so do the module
+names recorded by older runs).
 """

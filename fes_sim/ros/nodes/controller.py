@@ -1,0 +1,229 @@
+"""Example external controller: a PID on a joint angle that modulates pulse width.
+
+Subscribes ``joint_states``, publishes ``fes_sim_msgs/Stimulation`` on
+``fes/stimulation`` with its node name as frame_id (:mod:`fes_sim.stimulation.pid`).
+
+- lockstep (``lockstep: true``; the scenario's ``external.mode: lockstep``
+  with ``external.source`` = this node's name): one command per joint state,
+  stamped with the joint state's stamp. This is the whole protocol a lockstep
+  controller needs: answer every JointState stamped t_k (repeats included)
+  with one Stimulation stamped t_k.
+- free-running: a wall-clock timer at ``rate`` Hz sends the command computed
+  from the latest joint state; the muscles hold it from their next step
+  boundary and switch a channel off if it goes stale.
+
+It exits (``exit_on_done``) when the coordinator ends the run: on its DONE
+permit, or when ``fes/run_state`` says finished or failed (which a node that
+missed the permit still gets: it is transient local).
+
+``stop_after`` (s, simulated; 0 = never) stops sending commands once the
+joint state passes that time, to see the stale-command timeout at work.
+"""
+
+from typing import Any, Optional
+
+from fes_sim_msgs.msg import RunState, StepAck, StepPermit, Stimulation
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+
+from fes_sim.ros.common import (CONTROL_QOS, CountingPublisher, declare, declare_scenario,
+                                done_report, exit_process, LOCKSTEP_QOS, run_node, RUN_STATE_QOS,
+                                TOPIC_ACK, TOPIC_JOINT_STATES, TOPIC_PERMIT, TOPIC_RUN_STATE,
+                                TOPIC_STIMULATION)
+from fes_sim.scenario.external import ControlMode
+from fes_sim.sim.lockstep.step_time import NS_PER_S
+from fes_sim.stimulation.pid import PidGains, PidStimulation, PidStimulationConfig
+
+
+class ControllerNode(Node):
+    """PID knee-angle controller (module docstring)."""
+
+    def __init__(self, node_name: str = 'controller', **kwargs: Any) -> None:
+        super().__init__(node_name, **kwargs)
+        self.finished = False
+        self.exit_code = 0
+        scenario = declare_scenario(self)
+        default = PidStimulationConfig()
+        lockstep_default = (scenario.external.mode == ControlMode.LOCKSTEP
+                            and scenario.external.source == self.get_name())
+        self._lockstep = declare(self, 'lockstep', lockstep_default,
+                                 'Answer every joint state (lockstep participant); false: '
+                                 'free-running at `rate`.')
+        rate = declare(self, 'rate', 50.0, 'Command rate when free-running (Hz, wall clock).',
+                       minimum=0.1, maximum=10000.0)
+        joint = declare(self, 'joint', default.joint, 'Joint whose angle is controlled.')
+        config = PidStimulationConfig(
+            joint=joint,
+            target_rad=declare(self, 'target', default.target_rad, 'Target angle (rad).'),
+            flexor=declare(self, 'flexor_channel', default.flexor,
+                           'Channel driven when the angle is below target.'),
+            extensor=declare(self, 'extensor_channel', default.extensor,
+                             'Channel driven when the angle is above target.'),
+            pw_max_s=declare(self, 'pulse_width_max', default.pw_max_s,
+                             'Largest pulse width sent (s).', minimum=0.0),
+            intensity_a=declare(self, 'intensity', default.intensity_a, 'Intensity (A).',
+                                minimum=0.0),
+            frequency_hz=declare(self, 'frequency', default.frequency_hz, 'Frequency (Hz).',
+                                 minimum=0.0),
+            gains=PidGains(kp=declare(self, 'kp', default.gains.kp, 'Proportional gain (s/rad).'),
+                           ki=declare(self, 'ki', default.gains.ki, 'Integral gain (s/(rad s)).'),
+                           kd=declare(self, 'kd', default.gains.kd,
+                                      'Derivative gain (s/(rad/s)).')))
+        self._stop_after = declare(self, 'stop_after', 0.0, 'Stop sending commands after this '
+                                   'simulated time (s; 0: never).', minimum=0.0)
+        self._exit_on_done = declare(self, 'exit_on_done', True,
+                                     'Exit when the coordinator ends the run.')
+        for channel in (config.flexor, config.extensor):
+            if channel not in scenario.muscle_names:
+                raise ValueError(f'controller: channel {channel!r} is not a scenario muscle')
+        self._pid = PidStimulation(config)
+        self._step_ns = scenario.step_s * NS_PER_S
+        self._joint = joint
+        self._index: Optional[int] = None
+        self._last_ns: Optional[int] = None
+        self._latest: Optional[tuple[int, float]] = None
+        self._msg = Stimulation()
+        self._msg.header.frame_id = self.get_name()
+        # Free-running, the publisher comes once this node hears the run (_connect):
+        # `fes-sim run --controller` waits for it, and so for both directions.
+        self._pub: Optional[CountingPublisher] = None
+        if self._lockstep:
+            self._create_publisher()
+        # Answers repeated for the start-up repeats of a joint state: not counted as
+        # published (the recorder keeps the first); the count goes out at the end.
+        self._repeats = 0
+        self._reported = False
+        # Free-running commands start with the run (the first permit): by then the
+        # recorder is ready, its subscriptions matched, and records every one.
+        self._running = False
+        self._ack_pub = self.create_publisher(StepAck, TOPIC_ACK, CONTROL_QOS)
+        self.create_subscription(JointState, TOPIC_JOINT_STATES, self._on_joint_state,
+                                 LOCKSTEP_QOS)
+        self._permit_sub = self.create_subscription(StepPermit, TOPIC_PERMIT, self._on_permit,
+                                                    CONTROL_QOS)
+        self._epoch = 0
+        self.create_subscription(RunState, TOPIC_RUN_STATE, self._on_run_state, RUN_STATE_QOS)
+        if not self._lockstep:
+            self.create_timer(1.0 / rate, self._on_timer)
+        self.get_logger().info(
+            f'{joint} to {config.target_rad:g} rad with {config.flexor} / {config.extensor}; '
+            + ('lockstep' if self._lockstep else f'free-running at {rate:g} Hz'))
+
+    def _create_publisher(self) -> None:
+        self._pub = self.create_publisher(Stimulation, TOPIC_STIMULATION, LOCKSTEP_QOS,
+                                          publisher_class=CountingPublisher)
+
+    def _connect(self) -> None:
+        """Free-running: publish stimulation once a joint state came in and the
+        coordinator's permits are matched. A controller discovered late in one
+        direction only (seen under load: 0.7 s) would otherwise be waited for by the
+        muscles and still send nothing until its own subscriptions matched."""
+        if self._pub is None and self._latest is not None and \
+                self._permit_sub.get_publisher_count() > 0:
+            self._create_publisher()
+
+    def _angle(self, msg: JointState) -> Optional[float]:
+        if self._index is None or self._index >= len(msg.name) or \
+                msg.name[self._index] != self._joint:
+            try:
+                self._index = list(msg.name).index(self._joint)
+            except ValueError:
+                return None
+        if self._index >= len(msg.position):
+            return None
+        return msg.position[self._index]
+
+    def _on_joint_state(self, msg: JointState) -> None:
+        if self._reported:
+            return          # the count went out: a command now would not be in it
+        angle = self._angle(msg)
+        if angle is None:
+            return
+        stamp_ns = msg.header.stamp.sec * NS_PER_S + msg.header.stamp.nanosec
+        if self._lockstep:
+            self._answer(stamp_ns, angle, msg.header.stamp)
+        else:
+            self._latest = (stamp_ns, angle)
+            self._connect()
+
+    def _answer(self, stamp_ns: int, angle: float, stamp: Any) -> None:
+        if self._last_ns is not None and stamp_ns == self._last_ns:
+            self._pub.publish(self._msg)          # the same step again (start-up repeats)
+            self._repeats += 1
+            return
+        if self._last_ns is not None and stamp_ns < self._last_ns:
+            self._pid.reset()                     # the simulation was reset
+            self._last_ns = None
+        self._send(stamp_ns, angle, stamp)
+
+    def _send(self, stamp_ns: int, angle: float, stamp: Any) -> None:
+        dt = 0.0 if self._last_ns is None else (stamp_ns - self._last_ns) / NS_PER_S
+        self._last_ns = stamp_ns
+        msg = self._msg
+        msg.header.stamp = stamp
+        if self._stop_after > 0.0 and stamp_ns / NS_PER_S >= self._stop_after:
+            if not self._lockstep:
+                return                            # silence: let the command go stale
+            msg.channel, msg.pulse_width, msg.intensity, msg.frequency = [], [], [], []
+        else:
+            channels, pw, amp, freq = self._pid.command(angle, dt)
+            msg.channel = list(channels)
+            msg.pulse_width, msg.intensity, msg.frequency = pw, amp, freq
+        self._pub.publish(msg)
+
+    def _on_timer(self) -> None:
+        if self._pub is None:
+            self._connect()
+            return
+        if not self._running or self._reported or self._latest is None or \
+                self._latest[0] == self._last_ns:
+            return
+        stamp_ns, angle = self._latest
+        if self._last_ns is not None and stamp_ns < self._last_ns:
+            self._pid.reset()
+            self._last_ns = None
+        sec, nanosec = divmod(stamp_ns, NS_PER_S)
+        stamp = self._msg.header.stamp
+        stamp.sec, stamp.nanosec = sec, nanosec
+        self._send(stamp_ns, angle, stamp)
+
+    def _report(self, step: int, stamp: Any) -> None:
+        """What this node published, for the recorder's check of its file (once)."""
+        if self._reported:
+            return
+        self._reported = True
+        ack = StepAck(epoch=self._epoch, step=step, kind=StepAck.DONE,
+                      message=done_report({self._pub.topic_name: self._pub.count - self._repeats}
+                                          if self._pub is not None else {}))
+        ack.header.frame_id = self.get_name()
+        ack.header.stamp = stamp
+        self._ack_pub.publish(ack)
+
+    def _on_run_state(self, msg: RunState) -> None:
+        if msg.state in (RunState.FINISHED, RunState.FAILED):
+            stamp = msg.header.stamp
+            self._report(int(round((stamp.sec * NS_PER_S + stamp.nanosec) / self._step_ns)),
+                         stamp)
+            if self._exit_on_done:
+                self.finished = True
+
+    def _on_permit(self, msg: StepPermit) -> None:
+        self._epoch = msg.epoch
+        if msg.command == StepPermit.DONE:
+            self._report(msg.step, msg.header.stamp)
+        if msg.command == StepPermit.ADVANCE:
+            self._running = True
+        elif msg.command == StepPermit.DONE and self._exit_on_done:
+            self.finished = True
+        elif msg.command == StepPermit.RESET:
+            self._running = False
+            self._pid.reset()
+            self._last_ns = None
+
+
+def main(args: 'list[str] | None' = None) -> int:
+    return run_node(ControllerNode, 'controller', args)
+
+
+if __name__ == '__main__':
+    exit_process(main())

@@ -1,0 +1,83 @@
+"""Stimulator node: the scenario's stimulation protocol on ``fes/stimulation``.
+
+It publishes one ``fes_sim_msgs/Stimulation`` stamped t_k with the settings
+due at each step boundary t_k where some are, and one at the last step
+the coordinator permits (empty arrays: no change), running ahead of the
+other participants; the muscle nodes wait for it at every step.
+"""
+
+from typing import Any, Optional
+
+from fes_sim_msgs.msg import Stimulation
+
+from fes_sim.ros.common import (declare, declare_scenario, exit_process, fixed_layout,
+                                LOCKSTEP_QOS, Participant, PROGRESS_EVERY, run_node,
+                                STIMULATION_FIELDS, TOPIC_STIMULATION)
+from fes_sim.sim.lockstep.cores import StimulatorCore
+from fes_sim.sim.lockstep.step_time import StepTime
+from fes_sim.wire.cdr import Layout
+
+_UNKNOWN = object()
+
+
+class StimulatorNode(Participant):
+    """Publishes the protocol's settings, one message per exchange step."""
+
+    def __init__(self, node_name: str = 'stimulator', **kwargs: Any) -> None:
+        super().__init__(node_name, **kwargs)
+        scenario = declare_scenario(self)
+        self.enabled = declare(self, 'enabled', True, 'Run the protocol; false: this node '
+                               'publishes nothing and takes no part in the run.')
+        self.step_time = StepTime(scenario.step_s)
+        self.core = StimulatorCore(scenario)
+        self._pub = self.create_publisher(Stimulation, TOPIC_STIMULATION, LOCKSTEP_QOS)
+        self._msg = Stimulation()
+        self._msg.header.frame_id = self.get_name()
+        # The messages go out as CDR bytes (fes_sim.wire.cdr), one verified layout per set of
+        # channels (a protocol has few); the typed message is the fallback.
+        self._layouts: dict[tuple[str, ...], Optional[Layout]] = {}
+        if not self.enabled:
+            self.get_logger().info('disabled: publishing nothing')
+            self.finished = True
+            return
+        self.start()
+
+    def advance_core(self) -> None:
+        # Straight to the next step that publishes (a change, a multiple of
+        # PROGRESS_EVERY or the permit): the steps between publish nothing.
+        k = self.core.k
+        self.core.advance(until=min(self.permit, (k // PROGRESS_EVERY + 1) * PROGRESS_EVERY))
+
+    def output_due(self) -> bool:
+        # Also every PROGRESS_EVERY steps, the quantum of the default permits:
+        # the same messages whether permits came one by one or several at once.
+        k = self.core.k
+        return bool(self.core.output.channels) or k >= self.permit or k % PROGRESS_EVERY == 0
+
+    def publish_output(self) -> None:
+        out = self.core.output
+        layout = self._layouts.get(out.channels, _UNKNOWN)
+        if layout is _UNKNOWN:
+            layout = self._layouts[out.channels] = fixed_layout(
+                Stimulation, self.get_name(), out.channels,
+                [(f, len(out.channels)) for f in STIMULATION_FIELDS], 'channel')
+        if layout is not None:
+            if out.channels:
+                layout.block(STIMULATION_FIELDS)[:] = (out.pulse_width, out.intensity,
+                                                       out.frequency)
+            self.publish_stamped(self._pub, layout, None)
+            return
+        msg = self._msg
+        msg.channel = list(out.channels)
+        msg.pulse_width = out.pulse_width
+        msg.intensity = out.intensity
+        msg.frequency = out.frequency
+        self.publish_stamped(self._pub, None, msg)
+
+
+def main(args: 'list[str] | None' = None) -> int:
+    return run_node(StimulatorNode, 'stimulator', args)
+
+
+if __name__ == '__main__':
+    exit_process(main())

@@ -1,0 +1,317 @@
+"""Replay a recording: ``fes-sim play RUN.mcap [--rate R] [--topics T ...] [--loop]``.
+
+The recorded topics are published again as the CDR bytes they were recorded
+with (rclpy publishers of the recorded type, ``publish(bytes)``), so
+subscribers receive exactly what the run sent, paced at R times the recorded
+log time against the wall clock (1 real time, 0 as fast as possible).
+``/clock`` (``rosgraph_msgs/msg/Clock``) carries the recorded log times (the
+simulated time when the recorder ran on sim time): one tick before the first
+message of each log time, so a ``use_sim_time`` node sees the time of a
+message before the message itself. A recorded ``/clock`` topic is not
+republished as such; its log times become ticks (also with ``--topics``).
+With ``--loop`` each pass starts again at the first message, and /clock jumps
+back to it.
+
+QoS follows the recorded offers (channel metadata ``offered_qos_profiles``)
+the way ``ros2 bag play`` adapts them: reliable if every offer was,
+transient local if every offer was, the largest depth. ``robot_description``
+is always reliable and transient local (latched), so RViz and Foxglove
+receive it when they connect late. Deadline, lifespan and liveliness are not
+copied: at another rate a recorded deadline would be missed, and a lifespan
+would drop the latched messages. /clock is reliable, depth 1, which both
+best-effort and reliable subscribers accept.
+
+The plan (topics, QoS, the schedule, the pacing loop) is pure and lives in
+:mod:`fes_sim.recording.replay_plan`; here is :class:`Player` (its own rclpy
+node, publishers only, no executor) and the command line.
+
+Before the first message the player waits (at most ``--wait-timeout``) until
+``--wait-subscribers`` nodes (default 1) subscribe to what it plays and
+every subscription the graph shows is matched by its publishers, so that a
+subscriber running before ``play`` starts receives every message: DDS
+discovery takes a moment (on a loaded 2-core machine more than a second),
+and a volatile subscription matched late never gets what went out before.
+
+:func:`main_play` is the command line. Exit codes: 0 played, 130 stopped by
+SIGINT (Ctrl-C), 143 by SIGTERM, 2 bad usage or bad input (not MCAP, an
+unknown topic, a rate < 0, a corrupt chunk), 1 other failure. A file cut off
+by a killed recorder plays up to its last complete chunk, with a warning.
+"""
+
+import argparse
+import math
+from pathlib import Path
+import signal
+import sys
+import threading
+import time
+from typing import Any, Callable, Iterator, Optional, Sequence
+
+from fes_sim.recording.reader import Recording
+from fes_sim.recording.replay_plan import (check_rate, CLOCK_TOPIC, DEFAULT_WAIT_SUBSCRIBERS,
+                                           DEFAULT_WAIT_TIMEOUT_S, Event, EventKind,
+                                           FLUSH_TIMEOUT_S, NODE_NAME, plan_replay, play,
+                                           PLAYER_CLOCK_QOS, progress_line, ReplayPlan,
+                                           ReplayStats, schedule, SETTLE_S, StopFlag)
+from fes_sim.recording.schema import QosProfile
+
+
+# -- node ------------------------------------------------------------------
+
+
+def rclpy_qos(profile: QosProfile) -> Any:
+    """Convert a :class:`QosProfile` to rclpy's (reliability, durability, history, depth)."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_ALL if profile.history == 'keep_all'
+        else HistoryPolicy.KEEP_LAST,
+        depth=max(profile.depth, 1),
+        reliability=ReliabilityPolicy.RELIABLE if profile.reliability == 'reliable'
+        else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if profile.durability == 'transient_local'
+        else DurabilityPolicy.VOLATILE)
+
+
+class Player:
+    """The ROS side of a replay: one publisher per topic of ``plan``, and /clock.
+
+    Publishers only: the node is never spun. context: an rclpy Context
+    already initialised (default: the global one).
+    """
+
+    def __init__(self, plan: ReplayPlan, context: Any = None,
+                 node_name: str = NODE_NAME) -> None:
+        import rclpy
+        from rosgraph_msgs.msg import Clock
+        self.plan = plan
+        self._node = rclpy.create_node(node_name, context=context,
+                                       start_parameter_services=False)
+        self._topic_pubs = {}
+        try:
+            for topic in plan.topics:
+                self._topic_pubs[topic.name] = self._node.create_publisher(
+                    topic.message_class, topic.name, rclpy_qos(topic.qos))
+            self._clock_pub = self._node.create_publisher(Clock, CLOCK_TOPIC,
+                                                          rclpy_qos(PLAYER_CLOCK_QOS))
+        except BaseException:
+            self._node.destroy_node()
+            raise
+        self._clock = Clock()
+
+    @property
+    def node(self) -> Any:
+        return self._node
+
+    @property
+    def publishers(self) -> dict:
+        """Topic name -> rclpy Publisher, /clock included."""
+        return {**self._topic_pubs, CLOCK_TOPIC: self._clock_pub}
+
+    def publish(self, event: Event) -> None:
+        """Publish one :class:`Event`: a /clock tick or the recorded bytes."""
+        if event.kind is EventKind.CLOCK:
+            self._clock.clock.sec, self._clock.clock.nanosec = divmod(event.log_time_ns,
+                                                                      1_000_000_000)
+            self._clock_pub.publish(self._clock)
+        else:
+            self._topic_pubs[event.topic].publish(event.payload)
+
+    def matched_subscribers(self) -> Optional[int]:
+        """Subscriber nodes of the played topics, if every subscription of theirs the graph
+        shows (with a QoS these publishers can serve) is matched; None while one is not."""
+        from rclpy.qos import qos_check_compatible, QoSCompatibility
+        nodes = set()
+        for topic, publisher in self.publishers.items():
+            infos = [info for info in self._node.get_subscriptions_info_by_topic(topic)
+                     if qos_check_compatible(publisher.qos_profile, info.qos_profile)[0]
+                     != QoSCompatibility.ERROR]
+            if publisher.get_subscription_count() < len(infos):
+                return None
+            nodes.update((info.node_namespace, info.node_name) for info in infos)
+        return len(nodes)
+
+    def wait_for_subscriber_nodes(self, count: int, timeout_s: float, stop: StopFlag) -> int:
+        """Wait until ``count`` subscriber nodes are matched on every topic they subscribe to
+        (:meth:`matched_subscribers`, steady for SETTLE_S), at most ``timeout_s`` (wall s) or
+        until ``stop``; return how many are."""
+        deadline = time.monotonic() + timeout_s
+        steady_since = None
+        while True:
+            now = time.monotonic()
+            matched = self.matched_subscribers()
+            if matched is not None and matched >= count:
+                steady_since = now if steady_since is None else steady_since
+                if now - steady_since >= SETTLE_S:
+                    return matched
+            else:
+                steady_since = None
+            if now > deadline or stop.wait(0.01):
+                return matched or 0
+
+    def wait_for_subscribers(self, timeout_s: float, stop: Optional[StopFlag] = None) -> bool:
+        """Wait until every publisher has a subscriber (or ``timeout_s`` wall s); return that."""
+        deadline = time.monotonic() + timeout_s
+        stop = stop or threading.Event()
+        while not all(p.get_subscription_count() for p in self.publishers.values()):
+            if time.monotonic() > deadline or stop.wait(0.01):
+                return False
+        return True
+
+    def run(self, recording: Recording, stop: StopFlag, delay_s: float = 0.0,
+            progress: Optional[Callable[[ReplayStats], None]] = None) -> ReplayStats:
+        """Replay ``recording`` as planned; stops early when ``stop`` is set."""
+        if delay_s > 0 and stop.wait(delay_s):
+            return ReplayStats(stopped=True)
+        plan = self.plan
+        read = plan.read_topics
+
+        def passes() -> Iterator[Event]:
+            return schedule(recording.iter_raw_messages(read), plan.rate, plan.start_ns,
+                            plan.tick_topics)
+        stats = play(passes, self.publish, stop, loop=plan.loop, progress=progress)
+        self.flush(0.0 if stop.is_set() else FLUSH_TIMEOUT_S)
+        return stats
+
+    def flush(self, timeout_s: float) -> None:
+        """Wait up to ``timeout_s`` (wall s) for reliable subscribers to acknowledge."""
+        from rclpy.duration import Duration
+        from rclpy.qos import ReliabilityPolicy
+        deadline = time.monotonic() + timeout_s
+        for publisher in self.publishers.values():
+            if publisher.qos_profile.reliability == ReliabilityPolicy.RELIABLE:
+                left = max(deadline - time.monotonic(), 0.0)
+                publisher.wait_for_all_acked(Duration(seconds=left))
+
+    def destroy(self) -> None:
+        self._node.destroy_node()
+
+
+# -- command line ----------------------------------------------------------
+
+
+def _ros_replay(recording: Recording, plan: ReplayPlan, prog: str, delay_s: float,
+                quiet: bool, stop: threading.Event, wait_subscribers: int = 0,
+                wait_timeout_s: float = 0.0) -> ReplayStats:
+    """Run a :class:`Player` in a context of its own until done or ``stop`` is set."""
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+    from rclpy.signals import SignalHandlerOptions
+    context = rclpy.Context()
+    player = None
+    stats = ReplayStats(stopped=True)
+    try:
+        rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
+        player = Player(plan, context=context)
+        if wait_subscribers > 0:
+            matched = player.wait_for_subscriber_nodes(wait_subscribers, wait_timeout_s, stop)
+            if matched < wait_subscribers and not stop.is_set():
+                print(f'{prog}: warning: {matched} of {wait_subscribers} subscriber nodes '
+                      f'after {wait_timeout_s:g} s (--wait-timeout); playing anyway',
+                      file=sys.stderr, flush=True)
+
+        def report(current: ReplayStats) -> None:
+            print(f'{prog}: {progress_line(current, plan)}', file=sys.stderr, flush=True)
+        stats = player.run(recording, stop, delay_s, None if quiet else report)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if player is not None:
+            player.destroy()
+        rclpy.try_shutdown(context=context)
+    return stats
+
+
+def _stop_on_signals() -> tuple[threading.Event, dict, list]:
+    """An Event that SIGINT and SIGTERM set, the handlers they replace, and the list of
+    the signals received."""
+    stop = threading.Event()
+    received: list[int] = []
+
+    def on_signal(signum: int, frame: Any) -> None:
+        received.append(signum)
+        # Not stop.set() here: the handler runs in the main thread, which may be
+        # inside stop.wait() holding the Event's (non-reentrant) lock: a deadlock.
+        threading.Thread(target=stop.set, daemon=True).start()
+    return stop, {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}, \
+        received
+
+
+def main_play(argv: Optional[Sequence[str]] = None) -> int:
+    """``fes-sim play RUN.mcap [--rate R] [--topics T ...] [--loop]``; returns the exit code."""
+    prog = 'fes-sim play'
+    parser = argparse.ArgumentParser(
+        prog=prog, description='Publish a recording again: its topics as recorded (same '
+        'bytes, type and QoS) and /clock from the recorded log times, paced against the '
+        'wall clock.')
+    parser.add_argument('recording', type=Path, help='the .mcap file (or its bag directory)')
+    parser.add_argument('--rate', '-r', type=float, default=1.0,
+                        help='speed against the wall clock: 1 real time (default), 2 twice '
+                        'as fast, 0 as fast as possible')
+    parser.add_argument('--topics', nargs='+', metavar='TOPIC',
+                        help='replay only these topics (default: all)')
+    parser.add_argument('--loop', '-l', action='store_true',
+                        help='start again at the end, until Ctrl-C')
+    parser.add_argument('--wait-subscribers', type=int, default=DEFAULT_WAIT_SUBSCRIBERS,
+                        metavar='N', help='before the first message, wait until N nodes '
+                        'subscribe to what is played and every subscription seen is matched '
+                        f'(default {DEFAULT_WAIT_SUBSCRIBERS}; 0: start at once)')
+    parser.add_argument('--wait-timeout', type=float, default=DEFAULT_WAIT_TIMEOUT_S,
+                        metavar='S', help='longest wait for them (wall s), then play anyway '
+                        f'(default {DEFAULT_WAIT_TIMEOUT_S:g})')
+    parser.add_argument('--delay', type=float, default=0.0, metavar='S',
+                        help='wall seconds to wait after that, before the first message '
+                        '(default 0)')
+    parser.add_argument('--quiet', '-q', action='store_true', help='no progress reports')
+    try:
+        args = parser.parse_args(list(sys.argv[1:] if argv is None else argv))
+    except SystemExit as stop:
+        # argparse has printed the usage and its message (exit 2) or the help (0).
+        return int(stop.code) if isinstance(stop.code, int) else 2
+    try:
+        check_rate(args.rate)
+        if not math.isfinite(args.delay) or args.delay < 0:
+            raise ValueError(f'--delay must be >= 0 (s), got {args.delay:g}')
+        if args.wait_subscribers < 0:
+            raise ValueError(f'--wait-subscribers must be >= 0, got {args.wait_subscribers}')
+        if not math.isfinite(args.wait_timeout) or args.wait_timeout < 0:
+            raise ValueError(f'--wait-timeout must be >= 0 (s), got {args.wait_timeout:g}')
+        with Recording.open(args.recording) as recording:
+            plan = plan_replay(recording, args.topics, args.rate, args.loop)
+            for warning in plan.warnings:
+                print(f'{prog}: warning: {warning}', file=sys.stderr)
+            pace = (f'{plan.rate:g}x real time, about {plan.wall_duration_s:.1f} s'
+                    if plan.rate > 0 else 'as fast as possible')
+            # From here on (the plan line), SIGINT and SIGTERM stop the replay cleanly,
+            # also while rclpy is still being imported and set up.
+            stop, previous, received = _stop_on_signals()
+            try:
+                if not args.quiet:
+                    print(f'{prog}: {plan.path}: {plan.message_count} messages on '
+                          f'{len(plan.topics)} topics and /clock, {plan.duration_s:.2f} s '
+                          f'recorded, {pace}{" per pass" if plan.loop else ""}',
+                          file=sys.stderr, flush=True)
+                stats = _ros_replay(recording, plan, prog, args.delay, args.quiet, stop,
+                                    args.wait_subscribers, args.wait_timeout)
+            finally:
+                for signum, handler in previous.items():
+                    signal.signal(signum, handler)
+    except ValueError as err:
+        print(f'{prog}: error: {err}', file=sys.stderr)
+        return 2
+    except (OSError, ImportError) as err:
+        print(f'{prog}: error: {err}', file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        # Before the player's own handlers are in place (opening the file, rclpy.init).
+        print(f'{prog}: interrupted', file=sys.stderr)
+        return 130
+    how = 'stopped after' if stats.stopped else 'played'
+    passes = f' in {stats.passes} passes' if plan.loop else ''
+    print(f'{how} {stats.messages} messages and {stats.ticks} /clock ticks{passes} in '
+          f'{stats.wall_s:.2f} s')
+    if received:
+        return 130 if received[0] == signal.SIGINT else 143
+    return 0
+
+
+__all__ = ['Player', 'main_play', 'rclpy_qos']
