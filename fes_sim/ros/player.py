@@ -12,14 +12,8 @@ republished as such; its log times become ticks (also with ``--topics``).
 With ``--loop`` each pass starts again at the first message, and /clock jumps
 back to it.
 
-QoS follows the recorded offers (channel metadata ``offered_qos_profiles``)
-the way ``ros2 bag play`` adapts them: reliable if every offer was,
-transient local if every offer was, the largest depth. ``robot_description``
-is always reliable and transient local (latched), so RViz and Foxglove
-receive it when they connect late. Deadline, lifespan and liveliness are not
-copied: at another rate a recorded deadline would be missed, and a lifespan
-would drop the latched messages. /clock is reliable, depth 1, which both
-best-effort and reliable subscribers accept.
+Each topic is offered with the QoS its recording offered, adapted as
+``ros2 bag play`` does (:mod:`fes_sim.recording.replay_plan` says how).
 
 The plan (topics, QoS, the schedule, the pacing loop) is pure and lives in
 :mod:`fes_sim.recording.replay_plan`; here is :class:`Player` (its own rclpy
