@@ -34,6 +34,25 @@
         <useBuiltinTransports>false</useBuiltinTransports>
       </rtps>
     </participant>
-
+    <!--
+      Writers whose last messages no lockstep step waits for: a run's nodes
+      exit right after them (the muscles' final guard report, the run's final
+      state, the last /tf), so these get a 50 ms heartbeat instead of Fast
+      DDS's 3 s. A reader then acknowledges, or asks again for, what it
+      missed within the participants' end-of-run wait (FLUSH_WAIT_S in
+      fes_sim/ros/common.py). rmw_fastrtps applies the data_writer profile
+      named after a publisher's topic; a namespaced run (__ns:=/sim1) keeps
+      the default heartbeat. Only these writers: a short heartbeat on every
+      writer slows discovery under load.
+    -->
+    <data_writer profile_name="/diagnostics">
+      <times><heartbeatPeriod><sec>0</sec><nanosec>50000000</nanosec></heartbeatPeriod></times>
+    </data_writer>
+    <data_writer profile_name="/fes/run_state">
+      <times><heartbeatPeriod><sec>0</sec><nanosec>50000000</nanosec></heartbeatPeriod></times>
+    </data_writer>
+    <data_writer profile_name="/tf">
+      <times><heartbeatPeriod><sec>0</sec><nanosec>50000000</nanosec></heartbeatPeriod></times>
+    </data_writer>
   </profiles>
 </dds>

@@ -82,10 +82,11 @@ TF_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=LOCKSTEP_QOS.depth,
 # At the end of a run a participant waits at most this long (s, wall, in all) for
 # its subscribers to acknowledge its messages before it reports DONE and exits, so
 # that messages still in flight are delivered. Readers acknowledge on the writer's
-# heartbeat (every 3 s in Fast DDS), so the wait usually runs its course: a short
-# grace, not a proof of delivery. (A 50 ms heartbeat in the DDS profile would make
-# the acknowledgements prompt, but slows discovery under load: an external node
-# may then not be matched before a 2 s run ends.)
+# heartbeat: every 3 s in Fast DDS by default, so for most writers the wait runs its
+# course (a grace, not a proof of delivery); the shipped profile
+# (config/fastdds_localhost.xml) gives the writers no step waits for (diagnostics,
+# fes/run_state, /tf) a 50 ms heartbeat, so that their last messages are
+# acknowledged, or sent again, within the wait.
 FLUSH_WAIT_S = 0.3
 # At the end of a run a participant whose final report would otherwise be its only
 # message on a topic (the muscles' diagnostics) first waits at most this long (s,
