@@ -44,9 +44,13 @@ def test_a_controller_that_never_comes_is_named_within_the_startup_timeout(tmp_p
     assert code == 1, err
     assert 'Traceback' not in err
     errors = [line for line in err.splitlines() if 'error' in line.lower()]
-    assert errors == ["fes-sim: error: the run did not start: waiting for publisher "
-                      "'my_controller' on /fes/stimulation (muscles, recorder wait for it) for "
-                      "2 s after every node was up (--startup-timeout)"], err
+    assert len(errors) == 1, err
+    # On a loaded machine the run's own nodes may not have heard each other yet
+    # after 2 s either: the line then names those waits too.
+    assert errors[0].startswith('fes-sim: error: the run did not start: waiting for '), err
+    assert "publisher 'my_controller' on /fes/stimulation (muscles, recorder wait for it)" \
+        in errors[0], err
+    assert errors[0].endswith(' for 2 s after every node was up (--startup-timeout)'), err
     assert err.count('t = 0.000 / 1.000 s, starting') == 1, err
     assert 'fes-sim run: external_control, 1 s simulated at real time' in err
 
