@@ -187,7 +187,7 @@ def _known_joint(name: str, where: str) -> None:
 
 def posture_angles(config: BodyConfig) -> dict[str, float]:
     """All 36 joint angles (rad) of the configured posture, by joint name."""
-    angles = {name: 0.0 for name in JOINT_NAMES}
+    angles = dict.fromkeys(JOINT_NAMES, 0.0)
     if config.posture == Posture.SEATED:
         for side in ('right', 'left'):
             angles[f'{side}_hip_flexion'] = 0.5 * math.pi

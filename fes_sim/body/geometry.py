@@ -35,7 +35,7 @@ from fes_sim.body.urdf import JOINT_NAMES
 
 @njit(cache=True, nogil=True)
 def affine_kinematics(e0, a, q, v, base_q, base_v):
-    """eps = e0 + A q_free, deps/dt = A v_free (constant moment arms), compiled.
+    """Compiled eps = e0 + A q_free, deps/dt = A v_free (constant moment arms).
 
     Tiny matrices: a compiled loop costs a fraction of two numpy matmul calls.
     """
@@ -55,7 +55,7 @@ def affine_kinematics(e0, a, q, v, base_q, base_v):
 
 @njit(cache=True, nogil=True)
 def matvec(m, x):
-    """m @ x for small matrices, compiled."""
+    """Compiled m @ x for small matrices."""
     out = np.zeros(m.shape[0])
     for i in range(m.shape[0]):
         acc = 0.0

@@ -37,7 +37,8 @@ def andersen_knee_ligament_moment(knee_flexion_rad: float) -> float:
 
     M = 6.09 exp(-33.94 (q + 0.13)) - 11.03 exp(-11.33 (2.40 - q)), q = knee
     flexion (rad) [Andersen 1999 thesis table G.2 / eq. 4.4, as coded in
-    antoinefalisse/3dpredictsim PassiveMomentsData.m, confirmed there]. It resists hyperextension (q < 0) and deep flexion (q > 2.4).
+    antoinefalisse/3dpredictsim PassiveMomentsData.m, confirmed there]. It resists
+    hyperextension (q < 0) and deep flexion (q > 2.4).
     """
     q = knee_flexion_rad
     return 6.09 * math.exp(-33.94 * (q + 0.13)) - 11.03 * math.exp(-11.33 * (2.40 - q))

@@ -157,10 +157,10 @@ def _run_options(args: argparse.Namespace) -> dict:
         raise ValueError(f'--startup-timeout: must be >= 0.1 s, got {args.startup_timeout}')
     if args.muscle_nodes < 1:
         raise ValueError(f'--muscle-nodes: must be >= 1, got {args.muscle_nodes}')
-    return dict(output=getattr(args, 'output', None), duration_s=args.duration,
-                realtime_factor=args.realtime_factor, muscle_nodes=args.muscle_nodes,
-                controller=args.controller, timeout_s=args.timeout,
-                startup_timeout_s=args.startup_timeout, overrides=_parse_sets(args.set))
+    return {'output': getattr(args, 'output', None), 'duration_s': args.duration,
+            'realtime_factor': args.realtime_factor, 'muscle_nodes': args.muscle_nodes,
+            'controller': args.controller, 'timeout_s': args.timeout,
+            'startup_timeout_s': args.startup_timeout, 'overrides': _parse_sets(args.set)}
 
 
 def _run(args: argparse.Namespace) -> int:

@@ -32,7 +32,7 @@ from scipy.optimize import brentq, least_squares
 
 from fes_sim.muscle.equations import recruitment_new
 from fes_sim.muscle.model import MuscleSet
-from fes_sim.muscle.params import MuscleParams, muscle_params, Variant
+from fes_sim.muscle.params import muscle_params, MuscleParams, Variant
 
 DT = 1e-3  # s, exchange step used by the protocols
 
@@ -79,7 +79,7 @@ def tetanus_plateau(p: MuscleParams, frequency_hz: float, duration_s: float = 2.
 
 
 def ripple(p: MuscleParams, frequency_hz: float, duration_s: float = 2.0) -> float:
-    """Steady ripple (max - min) / max of F_c over the last 0.3 s of a train."""
+    """Steady ripple of F_c over the last 0.3 s of a train: (max - min) / max."""
     tail = isometric_force(p, frequency_hz, duration_s)[-int(0.3 / DT):]
     return float((tail.max() - tail.min()) / tail.max())
 
@@ -160,8 +160,10 @@ def fit_recruitment(p: MuscleParams) -> tuple[float, float, float]:
     """(b, a_pw, a_i) of eq. 6 meeting the three threshold targets at c = RECRUITMENT_C."""
     def residuals(x: np.ndarray) -> list[float]:
         b, a_pw, a_i = np.exp(x)
-        alpha = lambda pw, i: recruitment_new(pw, i, p.pw_max_s, p.i_max_a, a_pw, a_i, b,
-                                              RECRUITMENT_C)
+
+        def alpha(pw, i):
+            return recruitment_new(pw, i, p.pw_max_s, p.i_max_a, a_pw, a_i, b, RECRUITMENT_C)
+
         return [alpha(p.pw_max_s, 0.020) - 0.05, alpha(p.pw_max_s, 0.060) - 0.95,
                 alpha(131e-6, p.i_max_a) - 0.05]
 
@@ -173,11 +175,14 @@ def fit_recruitment(p: MuscleParams) -> tuple[float, float, float]:
 def threshold(p: MuscleParams, which: str, level: float) -> float:
     """Input (s or A) where alpha reaches level along the pw (at i_max) or i (at pw_max) axis."""
     if which == 'pulse_width':
-        f = lambda x: recruitment_new(x, p.i_max_a, p.pw_max_s, p.i_max_a, p.rec_a_pw,
-                                      p.rec_a_i, p.rec_b, p.rec_c) - level
+        def f(x):
+            return recruitment_new(x, p.i_max_a, p.pw_max_s, p.i_max_a, p.rec_a_pw,
+                                   p.rec_a_i, p.rec_b, p.rec_c) - level
         return brentq(f, 0.0, p.pw_max_s)
-    f = lambda x: recruitment_new(p.pw_max_s, x, p.pw_max_s, p.i_max_a, p.rec_a_pw, p.rec_a_i,
-                                  p.rec_b, p.rec_c) - level
+
+    def f(x):
+        return recruitment_new(p.pw_max_s, x, p.pw_max_s, p.i_max_a, p.rec_a_pw, p.rec_a_i,
+                               p.rec_b, p.rec_c) - level
     return brentq(f, 0.0, p.i_max_a)
 
 

@@ -80,7 +80,8 @@ class MuscleParams:
             raise ValueError(f'muscle parameter u_m must be < 0 (relaxation), got {self.u_m}')
         for name in ('rec_a_pw', 'rec_a_i', 'rec_c'):
             if getattr(self, name) < 0.0:
-                raise ValueError(f'muscle parameter {name} must be >= 0, got {getattr(self, name)}')
+                raise ValueError(f'muscle parameter {name} must be >= 0, '
+                                 f'got {getattr(self, name)}')
         return self
 
 
@@ -140,7 +141,7 @@ DERIVED_COLUMNS = ('t_zero_rise_s', 't_zero_fall_s')
 
 
 def _smoothstep_inverse(level: float) -> float:
-    """x in [0, 1] with 3x^2 - 2x^3 = level (bisection to machine precision)."""
+    """The x in [0, 1] with 3x^2 - 2x^3 = level (bisection to machine precision)."""
     lo, hi = 0.0, 1.0
     for _ in range(80):
         mid = 0.5 * (lo + hi)
@@ -168,7 +169,7 @@ def pack(params: 'list[MuscleParams]') -> np.ndarray:
 
 
 def from_mapping(data: Mapping[str, Any], where: str = 'muscle') -> MuscleParams:
-    """MuscleParams from a configuration mapping with keys 'type', 'variant' and overrides."""
+    """Build MuscleParams from a configuration mapping: keys 'type', 'variant', overrides."""
     data = dict(data)
     kind = data.pop('type', 'quadriceps')
     variant = data.pop('variant', 'new')

@@ -83,7 +83,7 @@ class TopicInfo:
     """
 
     name: str
-    type: str
+    type: str  # noqa: A003 (the schema field and public API name)
     count: int
     channel_id: int
     message_encoding: str
@@ -226,7 +226,6 @@ class Stimulation(_Stamped):
     pulse_width: tuple
     intensity: tuple
     frequency: tuple
-
 
     def table(self) -> dict:
         """Tidy long table, one row per (message, channel): column name -> (n_rows,) array.
@@ -529,8 +528,8 @@ class _TopicDecoder:
     rank: output row of each message in file order (:func:`log_time_rank`).
     names_field: for types with one name per column (JointState, MuscleStates),
     the field naming the columns; the float arrays go straight into
-    (n_msgs, n_names) outputs, one per set of names, merged at the end. Otherwise (Stimulation) each layout's
-    arrays are kept as pieces.
+    (n_msgs, n_names) outputs, one per set of names, merged at the end. Otherwise
+    (Stimulation) each layout's arrays are kept as pieces.
     """
 
     def __init__(self, topic: str, fields: cdr.Fields, rank: np.ndarray,
@@ -705,7 +704,7 @@ class Recording:
         self._topics = self._topic_infos()
 
     @classmethod
-    def open(cls, path: PathLike, use_index: Optional[bool] = None,
+    def open(cls, path: PathLike, use_index: Optional[bool] = None,  # noqa: A003 (public API)
              verify_crc: bool = True) -> 'Recording':
         """Open ``path``; ValueError if it is missing, empty, or not MCAP.
 

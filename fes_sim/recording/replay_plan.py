@@ -83,7 +83,7 @@ class TopicPlan:
     """A topic to republish: recorded name, type, adapted QoS, message class."""
 
     name: str
-    type: str
+    type: str  # noqa: A003 (the message type name, public API)
     qos: QosProfile
     count: int
     message_class: Any = None

@@ -241,7 +241,10 @@ class LayoutReader:
 
 
 class MuscleStatesReader:
-    """Names and forces of serialized MuscleStates, read in place once a sender's layout is known."""
+    """Names and forces of serialized MuscleStates.
+
+    Read in place once a sender's layout is known.
+    """
 
     def __init__(self) -> None:
         self._reader = LayoutReader(MuscleStates, 'name', MUSCLE_FIELDS, _FORCE)
@@ -628,7 +631,6 @@ def wait_until_matched(publisher: Publisher, node: Node, timeout_s: float) -> bo
 def wall_time() -> float:
     """Wall clock for pacing and timeouts (s, monotonic)."""
     return time.monotonic()
-
 
 
 def init_ros(args: 'list[str] | None', name: str) -> None:

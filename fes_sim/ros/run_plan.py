@@ -143,7 +143,7 @@ def layout(scenario: Scenario, *, muscle_nodes: int = 1, controller: bool = Fals
                               {'lockstep': external.mode == ControlMode.LOCKSTEP}))
     if recorder is not None:
         # The nodes whose published counts the recorder checks its file against.
-        reporters = [p for p in participants] + [COORDINATOR] + \
+        reporters = list(participants) + [COORDINATOR] + \
             ([external.source] if controller else [])
         participants.append(RECORDER)
         specs.append(NodeSpec(RECORDER, 'fes_sim.ros.nodes.recorder', 'recorder',

@@ -36,7 +36,6 @@ from fes_sim.stimulation.protocols import latest_per_channel, Schedule, Setting
 from fes_sim.stimulation.protocols import TIME_TOL as STIMULATION_TIME_TOL
 
 
-
 def apply_settings(muscles: MuscleSet, settings: 'list[Setting]') -> None:
     """Hold the latest of ``settings`` per channel on the muscles."""
     latest = latest_per_channel(settings)
@@ -291,7 +290,7 @@ class Result:
         return self.position[:, self.joint_names.index(name)]
 
     def torque(self, name: str) -> np.ndarray:
-        """Muscle torque (N m) on one joint against t."""
+        """Muscle torque on one joint against t (N m)."""
         return self.effort[:, self.joint_names.index(name)]
 
     def signal(self, muscle: str, name: str) -> np.ndarray:

@@ -164,4 +164,3 @@ class GuardCounts:
         pairs += [(f'rejected_{k}', str(v)) for k, v in self.rejected.items()]
         pairs.append(('last_problem', self.last_problem))
         return pairs
-

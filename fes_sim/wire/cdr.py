@@ -134,7 +134,7 @@ class Layout:
         _STAMP.pack_into(self.template, self.stamp_offset, sec, nanosec)
 
     def stamped(self, sec: int, nanosec: int) -> bytes:
-        """The message (the template as filled in) stamped (sec, nanosec)."""
+        """The message (the template as filled in) with the stamp (sec, nanosec)."""
         _STAMP.pack_into(self.template, self.stamp_offset, sec, nanosec)
         return bytes(self.template)
 
@@ -264,7 +264,6 @@ class TransformsLayout:
         mask = _padding_mask(len(ours), self._padding)
         return np.array_equal(np.frombuffer(ours, dtype=np.uint8) & mask,
                               np.frombuffer(serialized, dtype=np.uint8) & mask)
-
 
 
 # ---------------------------------------------------------------- control messages

@@ -181,6 +181,7 @@ class BodyNode(Participant):
             return
         self.inputs_changed()
 
+
 def _set_transform(t: TransformStamped, sec: int, nanosec: int, pose: Any) -> None:
     """Stamp ``t`` and set its pose (tx, ty, tz (m), qx, qy, qz, qw)."""
     t.header.stamp.sec, t.header.stamp.nanosec = sec, nanosec

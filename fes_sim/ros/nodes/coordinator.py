@@ -3,8 +3,8 @@
 Participants report how far they got on ``fes/ack`` (every few steps and
 whenever they have used up their permit; lockstep controllers that do not
 speak the protocol are followed through the headers of their
-``fes/stimulation`` outputs, read as raw bytes); it grants ``fes/permit`` up to ``window`` steps ahead of
-the slowest (paced to ``realtime_factor`` times wall time when > 0),
+``fes/stimulation`` outputs, read as raw bytes); it grants ``fes/permit`` up
+to ``window`` steps ahead of the slowest (paced to ``realtime_factor`` times wall time when > 0),
 publishes ``/clock`` as steps complete, and ends the run at the end time.
 The run's state (``fes_sim_msgs/RunState``: starting, running, paused,
 finished, failed) goes out on ``fes/run_state`` at every change, reliable and
@@ -36,8 +36,7 @@ from fes_sim.ros.common import (CLOCK_QOS, CONTROL_QOS, control_subscription, de
 from fes_sim.ros.run_plan import layout
 from fes_sim.sim.lockstep.coordinator import CoordinatorCore, Phase
 from fes_sim.sim.lockstep.step_time import STALL_TIMEOUT_S, STARTUP_TIMEOUT_S, StepTime
-from fes_sim.wire.cdr import header_of_cdr
-from fes_sim.wire.cdr import clock_cdr, Stamped, StampedTemplate, STEP_PERMIT_FIELDS
+from fes_sim.wire.cdr import clock_cdr, header_of_cdr, Stamped, StampedTemplate, STEP_PERMIT_FIELDS
 
 # While a participant is behind the permit, the permit is sent again this often (s, wall).
 PERMIT_RESEND_S = 0.25
@@ -77,7 +76,7 @@ class CoordinatorNode(Node):
         realtime_factor = declare(self, 'realtime_factor', 0.0,
                                   'Simulated time per wall time; 0: as fast as possible.',
                                   minimum=0.0)
-        duration = declare(self, 'duration', 0.0, 'Simulated duration (s); 0: the scenario\'s.',
+        duration = declare(self, 'duration', 0.0, "Simulated duration (s); 0: the scenario's.",
                            minimum=0.0)
         timeout = declare(self, 'timeout', STALL_TIMEOUT_S, 'A permitted participant silent '
                           'this long ends the run (s, wall).', minimum=0.01)

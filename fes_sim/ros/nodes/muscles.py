@@ -165,7 +165,7 @@ class MuscleNode(Participant):
         else:
             try:
                 msg = deserialize_message(data, JointState)
-            except Exception as err:  # noqa: B902 (malformed bytes: whatever the deserializer raises)
+            except Exception as err:  # noqa: B902 (malformed: whatever deserializing raises)
                 self.get_logger().warning(f'joint state dropped: cannot deserialize: {err}',
                                           throttle_duration_sec=5.0)
                 return
@@ -248,6 +248,7 @@ class MuscleNode(Participant):
         self._diagnostics.header.stamp.sec, self._diagnostics.header.stamp.nanosec = \
             self.step_time.stamp(self.core.k)
         self._diagnostics_pub.publish(self._diagnostics)
+
 
 def main(args: 'list[str] | None' = None) -> int:
     return run_node(MuscleNode, 'muscles', args)

@@ -103,7 +103,7 @@ class RecorderNode(Participant):
                              'it holds this many bytes.', minimum=1024)
         self._bag_metadata = declare(self, 'bag_metadata', False, 'Also write metadata.yaml '
                                      '(rosbag2 bag format 9) beside the file at the end.')
-        default_reporters = [p for p in layout(scenario)[0].parameters['participants']] + \
+        default_reporters = list(layout(scenario)[0].parameters['participants']) + \
             [COORDINATOR]
         self._reporters = [r for r in declare_strings(
             self, 'reporters', default_reporters, 'Nodes that report their published '

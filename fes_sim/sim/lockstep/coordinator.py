@@ -11,6 +11,7 @@ from typing import Optional, Sequence
 from fes_sim.sim.lockstep.step_time import (DEFAULT_WINDOW, LOAD_TIMEOUT_S, STALL_TIMEOUT_S,
                                             STARTUP_TIMEOUT_S)
 
+
 class Phase(enum.Enum):
     """Where a coordinated run is."""
 

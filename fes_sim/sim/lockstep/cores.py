@@ -24,6 +24,7 @@ from fes_sim.stimulation.guard import (check, GuardCounts, limits_of, Rejection,
 from fes_sim.stimulation.protocols import latest_per_channel, Schedule
 from fes_sim.stimulation.protocols import TIME_TOL as STIMULATION_TIME_TOL
 
+
 class MuscleCore:
     """A muscle node's state: its muscles, buffered inputs, the guard.
 
@@ -156,12 +157,12 @@ class MuscleCore:
                                    f'{source!r} is not on the {self.time.dt:g} s step grid')
         if k != 0 and k < self.k:
             return stamp_rejection(Rejection.STAMP_LATE, f'stamp t = {self.time.t(k):.6g} s of '
-                                   f'lockstep source {source!r} is older than the muscles\' '
+                                   f"lockstep source {source!r} is older than the muscles' "
                                    f'step t = {now:.6g} s')
         if k > self.k + self.max_ahead_steps:
             return stamp_rejection(Rejection.STAMP_AHEAD, f'stamp t = {self.time.t(k):.6g} s '
                                    f'of lockstep source {source!r} is more than '
-                                   f'{self.max_ahead_steps} steps ahead of the muscles\' step '
+                                   f"{self.max_ahead_steps} steps ahead of the muscles' step "
                                    f't = {now:.6g} s')
         return None
 
