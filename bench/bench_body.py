@@ -54,7 +54,7 @@ def time_geometry(body: Body, geometry: MuscleGeometry, steps: int, repeats: int
 
 
 def measure(repeats: int = 7, steps: int = 20000, say=print) -> dict:
-    """us per call and real-time factor of each body case and of the muscle geometry."""
+    """Microseconds per call and real-time factor of each body case and of the muscle geometry."""
     cases = [
         ('right knee, RK4 (seed swing up)', BodyConfig(), steps),
         ('both knees, RK4', BodyConfig(free_joints=('right_knee', 'left_knee')), steps),

@@ -114,7 +114,7 @@ class _Pinger:
             self._executor.spin_once(timeout_sec=0.05)
 
     def round_trips(self, n: int) -> list[float]:
-        """n round-trip times (s)."""
+        """Times of n round trips (s)."""
         times = []
         for _ in range(n):
             expected = self._back + 1

@@ -1,4 +1,4 @@
-"""A minimal FES controller: copy this file to write your own.
+r"""A minimal FES controller: copy this file to write your own.
 
 It drives the right knee of config/external_control.yaml towards 0.3 rad: the
 angle error, damped by the knee's velocity, sets the pulse width of the
@@ -8,8 +8,8 @@ term removes that (fes_sim/stimulation/pid.py, the PID of ``fes-sim run
 --controller``). In one terminal, then another (both after ``source
 scripts/env.sh``, which also keeps DDS on this host):
 
-    fes-sim run config/external_control.yaml --output run.mcap \\
-        --set muscles.wait_for_publishers=[my_controller] \\
+    fes-sim run config/external_control.yaml --output run.mcap \
+        --set muscles.wait_for_publishers=[my_controller] \
         --set recorder.wait_for_publishers=[my_controller]
     python examples/my_controller.py
 

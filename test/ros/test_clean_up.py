@@ -28,9 +28,9 @@ def test_a_hanging_cleanup_ends_the_process_with_its_stacks():
 
 
 def test_a_normal_cleanup_leaves_no_watchdog_behind():
-    code = ("from fes_sim.ros import common\n"
-            "common.CLEANUP_TIMEOUT_S = 0.5\n"
-            "common.clean_up(None, [])\n"
+    code = ('from fes_sim.ros import common\n'
+            'common.CLEANUP_TIMEOUT_S = 0.5\n'
+            'common.clean_up(None, [])\n'
             "import time; time.sleep(1.5); print('still here')\n")
     run = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
                          timeout=30)

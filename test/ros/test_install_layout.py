@@ -5,6 +5,7 @@ import pathlib
 import sys
 
 from ament_index_python.packages import get_package_prefix, get_package_share_directory
+
 import fes_sim
 
 REPO_ROOT = pathlib.Path(__file__).resolve().parents[2]

@@ -16,7 +16,8 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message, serialize_message
 from std_msgs.msg import Header
-from ros_helpers import wait_for  # noqa: I100
+
+from ros_helpers import wait_for
 
 REPO_ROOT = pathlib.Path(__file__).resolve().parents[2]
 FASTDDS_NAMESPACE = {'dds': 'http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles'}
@@ -167,8 +168,11 @@ def test_profile_loads_without_errors():
 @pytest.mark.parametrize('frame_id', ['', 'a', 'ab', 'abc', 'muscles', 'coordinator', 'ns/body'])
 @pytest.mark.parametrize('text', ['', 'x', 'counts {"/tf": 76}'])
 def test_control_messages_packed_by_hand_match_the_serializer(frame_id, text):
-    """StepAck / StepPermit go out and come in as bytes (fes_sim.wire.cdr): the same bytes as
-    rclpy's serializer wherever a reader looks (not the padding), read back exactly."""
+    """Control messages StepAck / StepPermit go out and come in as bytes (fes_sim.wire.cdr).
+
+    The same bytes as rclpy's serializer wherever a reader looks (not the padding), read back
+    exactly.
+    """
     from fes_sim.wire.cdr import (decode_stamped, encode_stamped, STEP_ACK_FIELDS,
                                   STEP_PERMIT_FIELDS)
     from fes_sim_msgs.msg import StepAck, StepPermit

@@ -426,7 +426,7 @@ def test_plot_of_a_cut_recording_draws_its_complete_chunks(cut, tmp_path, capsys
 
 
 def test_export_of_a_cut_recording_has_its_complete_chunks(cut, sample, tmp_path,
-                                                                  capsys):
+                                                           capsys):
     out = tmp_path / 'cut.csv'
     code, err = fes_sim(capsys, 'export', cut, '-o', out, '--topic', '/joint_states')
     assert code == 2

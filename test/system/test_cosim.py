@@ -109,7 +109,8 @@ def test_nodes_started_by_hand_from_a_parameter_file(tmp_path, namespace):
         for name in names:
             children[name] = subprocess.Popen(
                 [str(LIB / name), '--ros-args', '-r', f'__node:={name}', '--params-file',
-                 str(params)] + (['-r', f'__ns:={namespace}'] if namespace else []), cwd=REPO, env=dict(os.environ),
+                 str(params)] + (['-r', f'__ns:={namespace}'] if namespace else []),
+                cwd=REPO, env=dict(os.environ),
                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         codes = {name: child.wait(timeout=RUN_TIMEOUT_S) for name, child in children.items()}
     finally:
@@ -117,7 +118,7 @@ def test_nodes_started_by_hand_from_a_parameter_file(tmp_path, namespace):
             if child.poll() is None:
                 child.kill()
                 child.wait()
-    assert codes == {name: 0 for name in names}, \
+    assert codes == dict.fromkeys(names, 0), \
         {name: child.stdout.read() for name, child in children.items()}
     assert_equals_engine(out)
     with Recording.open(out) as rec:

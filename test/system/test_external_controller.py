@@ -35,8 +35,6 @@ def start(*command: str) -> subprocess.Popen:
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE)
 
 
-
-
 def test_a_controller_that_never_comes_is_named_within_the_startup_timeout(tmp_path):
     run = start(sys.executable, '-m', 'fes_sim.cli', 'run', str(EXTERNAL), '--duration', '1',
                 '--output', str(tmp_path / 'run.mcap'), '--startup-timeout', '2', *WAIT_FOR_IT)
@@ -44,9 +42,9 @@ def test_a_controller_that_never_comes_is_named_within_the_startup_timeout(tmp_p
     assert code == 1, err
     assert 'Traceback' not in err
     errors = [line for line in err.splitlines() if 'error' in line.lower()]
-    assert errors == ["fes-sim: error: the run did not start: waiting for publisher "
+    assert errors == ['fes-sim: error: the run did not start: waiting for publisher '
                       "'my_controller' on /fes/stimulation (muscles, recorder wait for it) for "
-                      "2 s after every node was up (--startup-timeout)"], err
+                      '2 s after every node was up (--startup-timeout)'], err
     assert err.count('t = 0.000 / 1.000 s, starting') == 1, err
     assert 'fes-sim run: external_control, 1 s simulated at real time' in err
 

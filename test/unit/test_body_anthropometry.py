@@ -29,8 +29,9 @@ def test_stature_chain_sums_to_height():
 
 
 # Hand-copied from de Leva 1996 Table 4 (male), as HuMAnS Human 36 transcribes it
-# (sbarthelemy/arboris-python arboris/robots/human36.py): (segment, mass fraction, COM fraction from proximal joint,
-# length fraction of H, gyration fractions about (x, y, z)).
+# (sbarthelemy/arboris-python arboris/robots/human36.py): (segment, mass fraction,
+# COM fraction from proximal joint, length fraction of H, gyration fractions about
+# (x, y, z)).
 DE_LEVA = [
     ('right_shank', 0.0433, 0.4459, 0.2493, (0.255, 0.249, 0.103)),
     ('left_shank', 0.0433, 0.4459, 0.2493, (0.255, 0.249, 0.103)),

@@ -114,7 +114,7 @@ def test_eq3_lines_hand_values_and_consistency():
     # Line 3: 1e4 * (0.5 * 0.1 - 0.1 * 0.2) = 300.
     assert eq.series_force_rate(0.1, 0.2, 1e4, 0.5, 0.1) == pytest.approx(300.0)
     # Line 2 equals line 3 at the eq. 4 rate (the reason eq. 4 exists).
-    args = dict(deps=0.05, u=30.0, alpha=0.7, k_c=3000.0, f_c=150.0, f0=450.0)
+    args = {'deps': 0.05, 'u': 30.0, 'alpha': 0.7, 'k_c': 3000.0, 'f_c': 150.0, 'f0': 450.0}
     deps_c = eq.eps_c_rate(args['deps'], args['u'], args['alpha'], args['k_c'], args['f_c'],
                            args['f0'], 1e4, 0.492, 0.082)
     line2 = eq.contractile_force_rate(args['u'], deps_c, args['alpha'], args['k_c'],
@@ -125,7 +125,8 @@ def test_eq3_lines_hand_values_and_consistency():
 
 def test_eq5_total_force():
     assert eq.total_force(123.0, 0.3, 0.0, 1.0) == 123.0
-    assert eq.total_force(100.0, 0.1, 20.0, 2.0) == pytest.approx(100.0 + 10.0 * (math.exp(0.2) - 1))
+    assert eq.total_force(100.0, 0.1, 20.0, 2.0) == pytest.approx(
+        100.0 + 10.0 * (math.exp(0.2) - 1))
 
 
 def test_commands_phases_and_continuity():

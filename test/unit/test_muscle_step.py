@@ -1,4 +1,4 @@
-"""The compiled multi-muscle step: accuracy, physiology the seed claims, invariants, input checks."""
+"""Compiled multi-muscle step: accuracy, physiology the seed claims, invariants, input checks."""
 
 import numpy as np
 import pytest

@@ -35,7 +35,7 @@ class FakeWall:
     def is_set(self) -> bool:
         return self._set
 
-    def set(self) -> None:
+    def set(self) -> None:  # noqa: A003 (threading.Event interface)
         self._set = True
 
     def wait(self, timeout: float) -> bool:
