@@ -1,0 +1,99 @@
+"""The tree passes ament's lint: flake8 with ament_flake8's configuration.
+
+ament_flake8.ini (shipped by ros-jazzy-ament-flake8) sets the rules: 99
+columns, Google import order, single quotes, the builtins and comprehensions
+checks, and pep257 docstrings through flake8-docstrings with the codes that
+ament_pep257's "ament" convention ignores (D100-D107, D203, D212, D404).
+
+Two additions, both here so that the report names them:
+- APPLICATION_IMPORT_NAMES: imports are grouped standard library, third
+  party, then ours (fes_sim and the tests' helper modules); ament's file
+  names no package, so without it they would sort among the third-party
+  imports.
+- DOCSTRING_CODES_NOT_YET: in the files listed there, and only there, four
+  docstring summary-line rules are not checked yet: D205 (blank line after
+  the summary), D209 (closing quotes on their own line), D400 (summary ends
+  with a period), D401 (imperative mood). Passing them needs summaries
+  rewritten by hand (one line; "Return the ..." for "The ..."), not a
+  mechanical fix. Every other file, and every new one, is checked in full;
+  a file that passes leaves the list.
+"""
+
+import configparser
+from pathlib import Path
+import subprocess
+import sys
+
+import ament_flake8
+
+REPO = Path(__file__).resolve().parents[2]
+AMENT_CONFIG = Path(ament_flake8.__file__).parent / 'configuration' / 'ament_flake8.ini'
+# Everything that is ours; not third_party/, build/ or .venv/.
+PATHS = ('fes_sim', 'test', 'bench', 'examples', *sorted(
+    str(p.relative_to(REPO)) for p in (REPO / 'scripts').glob('*.py')))
+APPLICATION_IMPORT_NAMES = ('fes_sim', 'process_helpers', 'recording_samples', 'ros_helpers')
+DOCSTRING_CODES_NOT_YET = {
+    'bench/bench_cosim.py': 'D401',
+    'bench/bench_replay.py': 'D401',
+    'bench/run_all.py': 'D401',
+    'fes_sim/body/dynamics.py': 'D205,D209,D400,D401',
+    'fes_sim/body/kinematics.py': 'D205,D209,D400,D401',
+    'fes_sim/cli/main.py': 'D401',
+    'fes_sim/cli/validate.py': 'D401',
+    'fes_sim/muscle/calibration.py': 'D401',
+    'fes_sim/muscle/equations.py': 'D401',
+    'fes_sim/muscle/model.py': 'D205,D209,D400,D401',
+    'fes_sim/muscle/params.py': 'D401',
+    'fes_sim/muscle/reference.py': 'D401',
+    'fes_sim/paths.py': 'D401',
+    'fes_sim/recording/provenance.py': 'D401',
+    'fes_sim/ros/common.py': 'D205,D209,D400,D401',
+    'fes_sim/ros/launcher.py': 'D205,D209,D400,D401',
+    'fes_sim/ros/nodes/body.py': 'D401',
+    'fes_sim/ros/nodes/controller.py': 'D205,D209,D400,D401',
+    'fes_sim/ros/nodes/coordinator.py': 'D401',
+    'fes_sim/ros/nodes/muscles.py': 'D401',
+    'fes_sim/ros/nodes/recorder.py': 'D205,D209,D400,D401',
+    'fes_sim/ros/player.py': 'D205,D209,D400,D401',
+    'fes_sim/ros/run_plan.py': 'D401',
+    'fes_sim/scenario/loading.py': 'D401',
+    'fes_sim/sim/engine.py': 'D205,D209,D400,D401',
+    'fes_sim/sim/lockstep/coordinator.py': 'D205,D209,D400,D401',
+    'fes_sim/sim/lockstep/cores.py': 'D205,D209,D400,D401',
+    'fes_sim/sim/lockstep/step_time.py': 'D401',
+    'fes_sim/sim/run_nodes.py': 'D401',
+    'fes_sim/stimulation/guard.py': 'D401',
+    'fes_sim/stimulation/protocols.py': 'D401',
+    'fes_sim/wire/cdr.py': 'D205,D209,D400,D401',
+    'test/ros/test_interfaces.py': 'D205,D209,D400',
+    'test/ros_helpers.py': 'D205,D209,D400',
+    'test/system/test_bad_input.py': 'D205,D209,D400,D401',
+    'test/system/test_cli_refusals.py': 'D401',
+    'test/system/test_cosim.py': 'D205,D209,D400',
+    'test/system/test_external_controller.py': 'D205,D209,D400',
+    'test/system/test_faults.py': 'D205,D209,D400,D401',
+    'test/system/test_readme.py': 'D401',
+    'test/system/test_recording_run.py': 'D401',
+    'test/unit/test_engine.py': 'D205,D209,D400',
+    'test/unit/test_layering.py': 'D401',
+    'test/unit/test_recording_roundtrip.py': 'D205,D209,D400',
+    'test/unit/test_scenario.py': 'D205,D209,D400',
+    'test/unit/test_stall.py': 'D205,D209,D400',
+}
+
+
+def test_tree_passes_ament_flake8():
+    config = configparser.ConfigParser()
+    config.read(AMENT_CONFIG)
+    ament_ignore = [c.strip() for c in config['flake8']['extend-ignore'].split(',')]
+    command = [
+        sys.executable, '-m', 'flake8', '--config', str(AMENT_CONFIG),
+        '--application-import-names', ','.join(APPLICATION_IMPORT_NAMES),
+        '--extend-ignore', ','.join(ament_ignore),
+        '--per-file-ignores', ' '.join(f'{path}:{codes}' for path, codes
+                                       in DOCSTRING_CODES_NOT_YET.items()),
+        *PATHS,
+    ]
+    result = subprocess.run(command, cwd=REPO, capture_output=True, text=True, timeout=120)
+    report = (result.stdout + result.stderr).strip()
+    assert result.returncode == 0, f'flake8 (ament configuration) reports:\n{report}'
