@@ -114,7 +114,7 @@ class _Pinger:
             self._executor.spin_once(timeout_sec=0.05)
 
     def round_trips(self, n: int) -> list[float]:
-        """Times of n round trips (s)."""
+        """Measure the times of n round trips (s)."""
         times = []
         for _ in range(n):
             expected = self._back + 1
@@ -178,7 +178,7 @@ def rtt_in_process(n: int, repeats: int) -> float:
 # ---------------------------------------------------------------- co-simulation
 
 def scenario_with_muscles(n: int, directory: Path, duration_s: float) -> Path:
-    """The swing-up with n muscles (n a multiple of 4: copies of its four), as a file."""
+    """Write the swing-up with n muscles (n a multiple of 4: copies of its four) as a file."""
     import yaml
 
     from fes_sim.paths import config_dir

@@ -155,7 +155,7 @@ def replay(path: Path, rate: float, seconds: float = 0.0) -> tuple:
 
 def measure(seconds: float = 60.0, paced_seconds: float = 10.0, paced_rate: float = 1.0,
             say=print) -> dict:
-    """Reading and replay figures of one synthetic recording (module docstring)."""
+    """Measure reading and replay figures of one synthetic recording (module docstring)."""
     figures: dict = {'seconds': seconds}
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / 'run.mcap'

@@ -6,7 +6,7 @@ import tempfile
 
 
 def config_dir() -> Path:
-    """The shipped config/ directory (scenarios, muscle paths, DDS profile).
+    """Return the shipped config/ directory (scenarios, muscle paths, DDS profile).
 
     A source checkout (or editable install) has it beside the package; an
     installed package has it under share/fes_sim/config of its ament prefix.

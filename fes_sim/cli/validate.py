@@ -82,7 +82,7 @@ class Check:
         return 'within' if self.within else 'OUTSIDE'
 
     def shown(self) -> str:
-        """The model's values as printed."""
+        """Return the model's values as printed."""
         return ', '.join(f'{v:.{self.digits}f}' for v in self.values) + \
             (f' {self.unit}' if self.unit else '')
 
@@ -121,7 +121,7 @@ def checks() -> list[Check]:
 
 
 def format_table(found: 'list[Check]') -> str:
-    """The checks as a table: check, fes_sim, target, verdict."""
+    """Format the checks as a table: check, fes_sim, target, verdict."""
     rows = [('check', 'fes_sim', 'target', 'verdict')] + \
         [(c.name, c.shown(), c.target, c.verdict) for c in found]
     widths = [max(len(row[i]) for row in rows) for i in range(3)]

@@ -115,7 +115,7 @@ def fusion_frequency(p: MuscleParams) -> float:
 
 
 def command_metrics(p: MuscleParams) -> dict[str, float]:
-    """The three calibration figures of a parameter set."""
+    """Return the three calibration figures of a parameter set."""
     return {'twitch_ratio': twitch_peak(p) / tetanus_plateau(p, p.f_max_hz),
             'fusion_hz': fusion_frequency(p),
             'rise_s': rise_time(p)}

@@ -176,7 +176,7 @@ def pulse_activation(tau: float, t_c: float, t_tr: float, t_rise: float) -> floa
 @_jit
 def command_new(tau_last: float, tau_prev: float, u_p: float, u_m: float, t_c: float,
                 t_tr: float, t_rise: float) -> float:
-    """New continuous command u (1/s) (seed figure 4), from the two latest pulses.
+    """Return the new continuous command u (1/s) (seed figure 4) from the two latest pulses.
 
     u = U_m + (U_p - U_m) * a, with a = 1 - (1 - a_last)(1 - a_prev) combining the
     activation bumps of the latest and the previous pulse (tau_* < 0: no such

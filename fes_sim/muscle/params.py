@@ -141,7 +141,7 @@ DERIVED_COLUMNS = ('t_zero_rise_s', 't_zero_fall_s')
 
 
 def _smoothstep_inverse(level: float) -> float:
-    """The x in [0, 1] with 3x^2 - 2x^3 = level (bisection to machine precision)."""
+    """Return the x in [0, 1] with 3x^2 - 2x^3 = level (bisection to machine precision)."""
     lo, hi = 0.0, 1.0
     for _ in range(80):
         mid = 0.5 * (lo + hi)
@@ -153,7 +153,7 @@ def _smoothstep_inverse(level: float) -> float:
 
 
 def zero_crossings(p: MuscleParams) -> tuple[float, float]:
-    """Times (s) after an isolated pulse where the new command u crosses 0 (rise, fall)."""
+    """Return the times (s) after a lone pulse where the new command u crosses 0 (rise, fall)."""
     level = -p.u_m / (p.u_p - p.u_m)   # bump activation at which u = 0
     return (p.t_rise_s * _smoothstep_inverse(level),
             p.t_c_s + p.t_tr_s * _smoothstep_inverse(1.0 - level))

@@ -30,7 +30,7 @@ def rhs(t: float, y: np.ndarray, t_last: float, t_prev: float, alpha: float, dep
 
 
 def command_edges(p: MuscleParams, pulse_time: float) -> list[float]:
-    """Times (s) after a pulse where u(t) or its slope jumps."""
+    """Return the times (s) after a pulse where u(t) or its slope jumps."""
     offsets = [p.t_c_s, p.t_c_s + p.t_tr_s]
     if p.variant == Variant.NEW:
         offsets += [p.t_rise_s, *zero_crossings(p)]

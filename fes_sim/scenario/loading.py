@@ -90,7 +90,7 @@ def _load_geometry(spec: Any, base_dir: Path) -> MuscleGeometry:
 
 
 def read_yaml(path: 'str | Path', what: str = 'scenario') -> Any:
-    """Parsed YAML of a file; ValueError (not a traceback) if unreadable or malformed."""
+    """Parse the YAML of a file; ValueError (not a traceback) if unreadable or malformed."""
     try:
         text = Path(path).read_text(encoding='utf-8')
     except OSError as err:

@@ -20,7 +20,7 @@ class NodeSpec:
 
 
 def parameter_document(scenario_spec: str, specs: Sequence[NodeSpec]) -> dict[str, Any]:
-    """The ROS parameter file content for ``specs``; ``scenario_spec`` is shared by all."""
+    """Build the ROS parameter file content for ``specs``; ``scenario_spec`` is shared by all."""
     document: dict[str, Any] = {'/**': {'ros__parameters': {'scenario': scenario_spec}}}
     for spec in specs:
         # Empty lists are left out: rcl cannot type them; every list has a default.

@@ -87,7 +87,7 @@ def _reject(kind: Rejection, reason: str) -> Verdict:
 
 
 def stamp_rejection(kind: Rejection, reason: str) -> Verdict:
-    """A rejection for a message whose stamp, not content, is wrong (a STAMP_* kind)."""
+    """Build a rejection for a message whose stamp, not content, is wrong (a STAMP_* kind)."""
     if not kind.value.startswith('stamp_'):
         raise ValueError(f'stamp_rejection: {kind} is not a stamp rejection')
     return _reject(kind, reason)

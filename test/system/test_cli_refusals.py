@@ -18,7 +18,7 @@ EXTERNAL = CONFIG / 'external_control.yaml'
 
 
 def refused(capsys, *argv) -> str:
-    """The one-line error of a command that must be refused with exit 2."""
+    """Return the one-line error of a command that must be refused with exit 2."""
     code = cli.main([str(a) for a in argv])
     out, err = capsys.readouterr()
     assert code == 2, err

@@ -19,7 +19,7 @@ def python_blocks(text: str) -> list:
 
 @pytest.fixture(scope='module')
 def checkout(tmp_path_factory):
-    """A directory laid out like a checkout after `make demo`: config/ and a recording."""
+    """Lay out a directory like a checkout after `make demo`: config/ and a recording."""
     root = tmp_path_factory.mktemp('readme')
     (root / 'config').symlink_to(REPO / 'config')
     (root / 'out').mkdir()

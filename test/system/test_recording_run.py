@@ -125,7 +125,7 @@ def live_run(tmp_path_factory):
 
 
 def distinct(payloads: list) -> list:
-    """The payloads without the repeats of the t_0 output (identical bytes, in order)."""
+    """Return the payloads without the repeats of the t_0 output (identical bytes, in order)."""
     seen, out = set(), []
     for data in payloads:
         if data not in seen:

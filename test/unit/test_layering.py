@@ -28,7 +28,7 @@ ROS_LAYERS = ('fes_sim.ros', 'fes_sim.cli', 'fes_sim.nodes')
 
 
 def module_name(path: Path) -> str:
-    """The dotted name of the module at ``path`` under fes_sim/."""
+    """Return the dotted name of the module at ``path`` under fes_sim/."""
     parts = path.relative_to(PACKAGE.parent).with_suffix('').parts
     return '.'.join(parts[:-1] if parts[-1] == '__init__' else parts)
 
@@ -55,7 +55,7 @@ def within(module: str, layer: str) -> bool:
 
 
 def violations(source: str, module: str) -> list[str]:
-    """What the imports of ``module`` (its ``source``) break of the rule, one line each."""
+    """List what the imports of ``module`` (its ``source``) break of the rule, one line each."""
     found = []
     in_ros_layer = any(within(module, layer) for layer in ROS_LAYERS)
     for line, imported, name in imports_of(source, module):

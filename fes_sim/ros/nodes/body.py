@@ -140,7 +140,7 @@ class BodyNode(Participant):
         return out
 
     def _set_tf_rotations(self) -> None:
-        """The free joints' rotations at t_k into their /tf pose rows."""
+        """Write the free joints' rotations at t_k into their /tf pose rows."""
         self._tf_free_transforms.rotations(self.core.joint_state[0, self._tf_free],
                                            out=self._tf_rotations)
 

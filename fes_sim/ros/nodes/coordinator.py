@@ -345,7 +345,7 @@ class CoordinatorNode(Node):
             Path(self._summary_file).write_text(json.dumps(summary, indent=1) + '\n')
 
     def destroy_node(self) -> None:
-        """Stopped before the end (SIGTERM, Ctrl-C): external nodes hear that the run failed."""
+        """Tell external nodes that the run failed if stopped before the end (SIGTERM, Ctrl-C)."""
         if self.core.phase not in (Phase.FINISHED, Phase.FAILED):
             # Destroyed at once, the writer would often take the message with it;
             # its subscribers acknowledge it within some 0.1-0.3 s.

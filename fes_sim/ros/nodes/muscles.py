@@ -125,7 +125,7 @@ class MuscleNode(Participant):
             self._stimulation_sub.get_publisher_count() >= len(nodes)
 
     def waiting_for(self, inputs_ready: bool) -> list[str]:
-        """The inputs stamped t_0 not in yet and the ``wait_for_publishers`` not publishing."""
+        """List the inputs stamped t_0 not in yet, the ``wait_for_publishers`` not publishing."""
         missing = [] if inputs_ready else self.core.missing_inputs()
         topic = self._stimulation_sub.topic_name
         publishers = {info.node_name for info in self.get_publishers_info_by_topic(topic)}

@@ -36,7 +36,7 @@ class StepTime:
         self._tol_ns = min(_STAMP_TOL_NS, 0.25 * self._dt_ns)
 
     def t(self, k: int) -> float:
-        """Simulated time of step k (s), as the engine computes it."""
+        """Return the simulated time of step k (s), as the engine computes it."""
         return k * self.dt
 
     def stamp_ns(self, k: int) -> int:
