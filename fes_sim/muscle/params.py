@@ -80,7 +80,8 @@ class MuscleParams:
             raise ValueError(f'muscle parameter u_m must be < 0 (relaxation), got {self.u_m}')
         for name in ('rec_a_pw', 'rec_a_i', 'rec_c'):
             if getattr(self, name) < 0.0:
-                raise ValueError(f'muscle parameter {name} must be >= 0, got {getattr(self, name)}')
+                raise ValueError(f'muscle parameter {name} must be >= 0, '
+                                 f'got {getattr(self, name)}')
         return self
 
 
@@ -140,7 +141,7 @@ DERIVED_COLUMNS = ('t_zero_rise_s', 't_zero_fall_s')
 
 
 def _smoothstep_inverse(level: float) -> float:
-    """x in [0, 1] with 3x^2 - 2x^3 = level (bisection to machine precision)."""
+    """Return the x in [0, 1] with 3x^2 - 2x^3 = level (bisection to machine precision)."""
     lo, hi = 0.0, 1.0
     for _ in range(80):
         mid = 0.5 * (lo + hi)
@@ -152,7 +153,7 @@ def _smoothstep_inverse(level: float) -> float:
 
 
 def zero_crossings(p: MuscleParams) -> tuple[float, float]:
-    """Times (s) after an isolated pulse where the new command u crosses 0 (rise, fall)."""
+    """Return the times (s) after a lone pulse where the new command u crosses 0 (rise, fall)."""
     level = -p.u_m / (p.u_p - p.u_m)   # bump activation at which u = 0
     return (p.t_rise_s * _smoothstep_inverse(level),
             p.t_c_s + p.t_tr_s * _smoothstep_inverse(1.0 - level))
@@ -168,7 +169,7 @@ def pack(params: 'list[MuscleParams]') -> np.ndarray:
 
 
 def from_mapping(data: Mapping[str, Any], where: str = 'muscle') -> MuscleParams:
-    """MuscleParams from a configuration mapping with keys 'type', 'variant' and overrides."""
+    """Build MuscleParams from a configuration mapping: keys 'type', 'variant', overrides."""
     data = dict(data)
     kind = data.pop('type', 'quadriceps')
     variant = data.pop('variant', 'new')

@@ -35,8 +35,6 @@ def start(*command: str) -> subprocess.Popen:
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE)
 
 
-
-
 def test_a_controller_that_never_comes_is_named_within_the_startup_timeout(tmp_path):
     run = start(sys.executable, '-m', 'fes_sim.cli', 'run', str(EXTERNAL), '--duration', '1',
                 '--output', str(tmp_path / 'run.mcap'), '--startup-timeout', '2', *WAIT_FOR_IT)

@@ -125,7 +125,7 @@ class MuscleNode(Participant):
             self._stimulation_sub.get_publisher_count() >= len(nodes)
 
     def waiting_for(self, inputs_ready: bool) -> list[str]:
-        """The inputs stamped t_0 not in yet and the ``wait_for_publishers`` not publishing."""
+        """List the inputs stamped t_0 not in yet, the ``wait_for_publishers`` not publishing."""
         missing = [] if inputs_ready else self.core.missing_inputs()
         topic = self._stimulation_sub.topic_name
         publishers = {info.node_name for info in self.get_publishers_info_by_topic(topic)}
@@ -165,7 +165,7 @@ class MuscleNode(Participant):
         else:
             try:
                 msg = deserialize_message(data, JointState)
-            except Exception as err:  # noqa: B902 (malformed bytes: whatever the deserializer raises)
+            except Exception as err:  # noqa: B902 (malformed: whatever deserializing raises)
                 self.get_logger().warning(f'joint state dropped: cannot deserialize: {err}',
                                           throttle_duration_sec=5.0)
                 return
@@ -248,6 +248,7 @@ class MuscleNode(Participant):
         self._diagnostics.header.stamp.sec, self._diagnostics.header.stamp.nanosec = \
             self.step_time.stamp(self.core.k)
         self._diagnostics_pub.publish(self._diagnostics)
+
 
 def main(args: 'list[str] | None' = None) -> int:
     return run_node(MuscleNode, 'muscles', args)
