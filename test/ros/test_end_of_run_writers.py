@@ -27,7 +27,7 @@ from ros_helpers import wait_for  # noqa: I100
 # end-of-run wait would do, but a loaded machine delays the reader; still well
 # below the 3 s of the default heartbeat.
 ACK_BOUND_S = 1.0
-READER = textwrap.dedent('''
+READER = textwrap.dedent("""
     import time
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
@@ -42,7 +42,7 @@ READER = textwrap.dedent('''
     end = time.monotonic() + 60.0
     while time.monotonic() < end:
         rclpy.spin_once(node, timeout_sec=0.05)
-''')
+""")
 
 
 @pytest.mark.parametrize('topic, msg_type', [('diagnostics', DiagnosticArray),
