@@ -1,6 +1,7 @@
 """What the tests that spin rclpy themselves share (test/ is on sys.path: see conftest.py)."""
+import contextlib
 import time
-from typing import Callable
+from typing import Callable, Iterator
 
 
 def wait_for(predicate: Callable[[], bool], timeout_s: float, executor) -> bool:
@@ -39,3 +40,21 @@ def tear_down(processes, executor, node, context) -> None:
     executor.shutdown()
     node.destroy_node()
     rclpy.try_shutdown(context=context)
+
+
+@contextlib.contextmanager
+def private_node(name: str) -> Iterator[tuple]:
+    """(node, executor) on a private rclpy context of the test's own; all ended on exit."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node(name, context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    try:
+        yield node, executor
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)

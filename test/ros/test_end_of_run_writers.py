@@ -15,13 +15,11 @@ import textwrap
 from diagnostic_msgs.msg import DiagnosticArray
 from fes_sim_msgs.msg import RunState
 import pytest
-import rclpy
 from rclpy.duration import Duration
-from rclpy.executors import SingleThreadedExecutor
 from tf2_msgs.msg import TFMessage
 
 from fes_sim.ros.common import FLUSH_WAIT_S, RUN_STATE_QOS
-from ros_helpers import wait_for  # noqa: I100
+from ros_helpers import private_node, wait_for
 
 # Bound for the acknowledgement of one message (s, wall): the participants' own
 # end-of-run wait would do, but a loaded machine delays the reader; still well
@@ -51,20 +49,13 @@ READER = textwrap.dedent("""
 def test_the_last_message_of_an_end_of_run_writer_is_acknowledged_promptly(topic, msg_type):
     assert FLUSH_WAIT_S <= ACK_BOUND_S
     reader = subprocess.Popen([sys.executable, '-c', READER], env=dict(os.environ))
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    node = rclpy.create_node('end_of_run_writer', context=context)
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(node)
     try:
-        qos = RUN_STATE_QOS if msg_type is RunState else 10
-        publisher = node.create_publisher(msg_type, topic, qos)
-        assert wait_for(lambda: publisher.get_subscription_count() > 0, 30.0, executor)
-        publisher.publish(msg_type())
-        assert publisher.wait_for_all_acked(Duration(seconds=ACK_BOUND_S))
+        with private_node('end_of_run_writer') as (node, executor):
+            qos = RUN_STATE_QOS if msg_type is RunState else 10
+            publisher = node.create_publisher(msg_type, topic, qos)
+            assert wait_for(lambda: publisher.get_subscription_count() > 0, 30.0, executor)
+            publisher.publish(msg_type())
+            assert publisher.wait_for_all_acked(Duration(seconds=ACK_BOUND_S))
     finally:
         reader.kill()
         reader.wait()
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown(context=context)

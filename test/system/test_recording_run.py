@@ -39,7 +39,7 @@ from fes_sim.recording import McapWriter, Recording
 from fes_sim.recording.provenance import (COUNTS_METADATA, PARAMS_ATTACHMENT, read_count_check,
                                           recorded_run, RUN_METADATA)
 import process_helpers  # noqa: I100
-from ros_helpers import tear_down, wait_for  # noqa: I100
+from ros_helpers import private_node, tear_down, wait_for  # noqa: I100
 
 REPO = Path(__file__).resolve().parents[2]
 DURATION_S = '0.2'
@@ -73,17 +73,8 @@ def finish(process: subprocess.Popen, timeout_s: float = TIMEOUT_S) -> tuple:
 
 @pytest.fixture
 def ros_node():
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    node = rclpy.create_node('recording_test_subscriber', context=context)
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(node)
-    try:
+    with private_node('recording_test_subscriber') as (node, executor):
         yield node, executor
-    finally:
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown(context=context)
 
 
 @pytest.fixture(scope='module')
