@@ -2,9 +2,8 @@
 # (dorsiflexion) free, every other joint held. The quadriceps (vasti, rectus
 # femoris) extend the knee, then the hamstrings flex it back; the iliopsoas,
 # fully stimulated throughout, pulls the thigh up and the tibialis anterior
-# lifts the foot. There is no seat: the thigh is free to fall under gravity,
-# and it drops by some 60 deg as the shank swings up before the iliopsoas
-# lifts it again.
+# lifts the foot. The thigh rests on a seat (passive.seat): the seat holds it
+# up and never down, so the iliopsoas lifts it off.
 name: kick
 description: >-
   Seated, right hip, knee and ankle free; quadriceps then hamstrings, with
@@ -17,6 +16,7 @@ body:
   passive:
     damping_n_m_s_per_rad: 0.3
     knee_ligament: true
+    seat: true
 geometry: lower_limb.yaml
 muscles:
   right_vasti: {variant: new}
@@ -29,7 +29,7 @@ stimulation:
      pulse_width: 5.0e-4, intensity: 0.1, frequency: 30.0}
   - {type: train, channels: [right_tibialis_anterior], start: 0.1, duration: 1.2,
      pulse_width: 3.0e-4, intensity: 0.06, frequency: 30.0}
-  - {type: train, channels: [right_vasti, right_rectus_femoris], start: 0.1, duration: 0.4,
-     pulse_width: 3.0e-4, intensity: 0.04, frequency: 30.0}
-  - {type: train, channels: [right_hamstrings], start: 0.6, duration: 0.4,
-     pulse_width: 3.0e-4, intensity: 0.05, frequency: 30.0}
+  - {type: train, channels: [right_vasti, right_rectus_femoris], start: 0.1, duration: 0.5,
+     pulse_width: 4.0e-4, intensity: 0.05, frequency: 30.0}
+  - {type: train, channels: [right_hamstrings], start: 0.7, duration: 0.3,
+     pulse_width: 3.0e-4, intensity: 0.045, frequency: 30.0}

@@ -56,7 +56,7 @@ from scipy.special import ellipk
 
 from fes_sim.body.anthropometry import Anthropometry, DEFAULT_HEIGHT_M, DEFAULT_MASS_KG
 from fes_sim.body.passive import (andersen_knee_ligament_moment, PassiveConfig,
-                                  riener_edrich_knee_moment)
+                                  riener_edrich_knee_moment, seat_moment)
 from fes_sim.body.urdf import human36_urdf, JOINT_NAMES
 
 # Gravity (m/s^2): Pinocchio's default 9.81 (standard gravity is 9.80665).
@@ -140,6 +140,9 @@ class BodyConfig:
                 raise ValueError(f'{name} must be true or false, got {getattr(self, name)!r}')
         if not isinstance(self.passive, PassiveConfig):
             raise ValueError(f'passive must be a PassiveConfig, got {self.passive!r}')
+        if self.passive.seat and posture != Posture.SEATED:
+            raise ValueError(f'passive.seat: a seat needs posture seated, got '
+                             f'{posture.value!r}')
         return replace(self, posture=posture, integrator=integrator, joint_angles_rad=angles,
                        free_joints=free, substeps=int(self.substeps),
                        passive=self.passive.validated())
@@ -250,9 +253,10 @@ def knee_pendulum(anthropometry: Anthropometry, side: str = 'right',
 
 # ---- compiled independent-hinge step -----------------------------------------
 # Columns of the per-joint parameter matrix of hinge_step (Body.hinge_parameters).
+# _P_SEAT: 1 where a seat supports the joint (a hip flexion), at the angle _P_SEAT_Q (rad).
 (_P_INERTIA, _P_G_COS, _P_G_SIN, _P_DAMPING, _P_LIGAMENT, _P_RIENER, _P_RE_HIP, _P_RE_ANKLE,
- _P_RE_C) = range(9)
-_N_P = 9
+ _P_RE_C, _P_SEAT, _P_SEAT_Q) = range(11)
+_N_P = 11
 _STEP_ERRORS = ('', 'q', 'v', 'tau_muscle', 'result')
 
 
@@ -285,6 +289,8 @@ def _hinge_acceleration(q: float, v: float, tau: float, p: np.ndarray) -> float:
         t += andersen_knee_ligament_moment(q)
     if p[_P_RIENER] != 0.0:
         t += riener_edrich_knee_moment(p[_P_RE_HIP], q, p[_P_RE_ANKLE], p[_P_RE_C])
+    if p[_P_SEAT] != 0.0:
+        t += seat_moment(q, v, p[_P_SEAT_Q])
     return t / p[_P_INERTIA]
 
 
@@ -294,7 +300,7 @@ def hinge_step(q: np.ndarray, v: np.ndarray, tau: np.ndarray, params: np.ndarray
     """Advance independent hinges by dt (s); return (q_new, v_new, error code).
 
     Compiled kernel of :meth:`Body.step` on the fast path, callable from other
-    numba code: params is ``Body.hinge_parameters`` (n, 9); q, v, tau (n,) in
+    numba code: params is ``Body.hinge_parameters`` (n, 11); q, v, tau (n,) in
     rad, rad/s, N m; rk4 False selects semi-implicit Euler. Error codes: 0 ok,
     1 q, 2 v, 3 tau not finite, 4 result not finite.
     """
@@ -345,7 +351,7 @@ class Body:
     ``held_positions_rad`` (n_held,), ``free_joint_index`` and
     ``held_joint_index`` (their positions in JOINT_NAMES, int arrays),
     ``nq``, ``nv``, ``n_free``, ``uses_hinge_fast_path``, ``hinge_parameters``
-    (the packed (n_free, 9) matrix of :func:`hinge_step`, or None).
+    (the packed (n_free, 11) matrix of :func:`hinge_step`, or None).
     An ``anthropometry`` argument replaces the subject of config.height_m and
     config.mass_kg.
     """
@@ -400,6 +406,9 @@ class Body:
         for k, name in enumerate(self.free_joint_names):
             self._q0[self._base_nq + k] = angles[name]
         self._knees = self._knee_terms(angles)
+        # Per free hip flexion on a seat: (its index among the free joints, seated angle).
+        self._seats = ([(k, angles[n]) for k, n in enumerate(self.free_joint_names)
+                        if n.endswith('_hip_flexion')] if cfg.passive.seat else [])
         self._tau_buffer = np.zeros(self.nv)
 
         self.uses_hinge_fast_path = cfg.hinge_fast_path and self._independent_hinges()
@@ -456,6 +465,9 @@ class Body:
             params[k, _P_RIENER] = 1.0 if passive.riener_edrich else 0.0
             params[k, _P_RE_HIP] = hip
             params[k, _P_RE_ANKLE] = ankle
+        for k, seat in self._seats:
+            params[k, _P_SEAT] = 1.0
+            params[k, _P_SEAT_Q] = seat
         return params
 
     # ---- state ----
@@ -501,6 +513,8 @@ class Body:
                 out[k] += riener_edrich_knee_moment(
                     q[hip_i] if hip_i >= 0 else hip, knee,
                     q[ankle_i] if ankle_i >= 0 else ankle, passive.riener_edrich_c_per_deg)
+        for k, seat in self._seats:
+            out[k] += seat_moment(q[self._base_nq + k], v[self._base_nv + k], seat)
         return out
 
     def acceleration(self, q: np.ndarray, v: np.ndarray, tau_muscle: np.ndarray) -> np.ndarray:

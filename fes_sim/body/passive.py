@@ -1,4 +1,4 @@
-"""Passive joint moments (N m) of the body model: damping, knee ligaments, Riener-Edrich.
+"""Passive joint moments (N m) of the body model: damping, knee ligaments, Riener-Edrich, seat.
 
 Sign convention: a moment is positive in the joint's positive direction
 (:mod:`fes_sim.body.urdf`), so at the knee positive = flexion moment. Angles
@@ -28,6 +28,14 @@ DEFAULT_DAMPING_N_M_S_PER_RAD = 0.27
 # flexion; with 0.150 it still gives 0.46 N m at 20 deg.
 RIENER_EDRICH_C_PER_DEG = 1.50
 
+# Seat under the thighs (seated posture): a one-sided spring-damper on each free hip
+# flexion that holds the thigh at its seated angle [chosen by us: the default subject's
+# leg (thigh, shank and foot, posture seated) weighs 35.5 N m about the hip, which sinks
+# it into the seat by 1.0 deg; the damping is 0.86 of critical for that leg (inertia
+# about the hip 1.68 kg m^2); both from Pinocchio on the Human 36 body].
+SEAT_STIFFNESS_N_M_PER_RAD = 2000.0
+SEAT_DAMPING_N_M_S_PER_RAD = 100.0
+
 _RAD_TO_DEG = 180.0 / math.pi
 
 
@@ -42,6 +50,22 @@ def andersen_knee_ligament_moment(knee_flexion_rad: float) -> float:
     """
     q = knee_flexion_rad
     return 6.09 * math.exp(-33.94 * (q + 0.13)) - 11.03 * math.exp(-11.33 * (2.40 - q))
+
+
+@njit(cache=True, nogil=True)
+def seat_moment(hip_flexion_rad: float, hip_velocity_rad_s: float, seat_rad: float) -> float:
+    """Support moment of the seat on the hip (N m, flexion positive).
+
+    While the thigh is below the seat (hip flexion under ``seat_rad``, the
+    seated angle), k (seat - q) - c v with SEAT_STIFFNESS_N_M_PER_RAD and
+    SEAT_DAMPING_N_M_S_PER_RAD, clamped at 0: the seat pushes the thigh up and
+    never holds it down, so the leg lifts off freely.
+    """
+    depth = seat_rad - hip_flexion_rad
+    if depth <= 0.0:
+        return 0.0
+    return max(0.0, SEAT_STIFFNESS_N_M_PER_RAD * depth
+               - SEAT_DAMPING_N_M_S_PER_RAD * hip_velocity_rad_s)
 
 
 @njit(cache=True, nogil=True)
@@ -75,12 +99,15 @@ class PassiveConfig:
     (default off: it is a whole-joint fit that already contains the ligaments
     and, in the seated posture, pulls the shank 3.5 N m towards extension).
     riener_edrich_c_per_deg: its last exponent (1/deg).
+    seat: a seat under the thighs (posture seated only): :func:`seat_moment` on
+    each free hip flexion, at the hip's starting angle (default off).
     """
 
     damping_n_m_s_per_rad: float = DEFAULT_DAMPING_N_M_S_PER_RAD
     knee_ligament: bool = True
     riener_edrich: bool = False
     riener_edrich_c_per_deg: float = RIENER_EDRICH_C_PER_DEG
+    seat: bool = False
 
     @classmethod
     def off(cls) -> 'PassiveConfig':
@@ -94,7 +121,7 @@ class PassiveConfig:
             if (isinstance(value, bool) or not isinstance(value, (int, float))
                     or not math.isfinite(value) or value < 0.0):
                 raise ValueError(f'passive.{name} must be a finite number >= 0, got {value!r}')
-        for name in ('knee_ligament', 'riener_edrich'):
+        for name in ('knee_ligament', 'riener_edrich', 'seat'):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f'passive.{name} must be true or false, '
                                  f'got {getattr(self, name)!r}')

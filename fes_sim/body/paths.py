@@ -331,9 +331,13 @@ class DemarParameters:
     l0: float
 
     def overrides(self) -> dict[str, float]:
-        """Return the five values by the field names of fes_sim.muscle's MuscleParams."""
+        """Return the five values and the RK4 sub-step, by MuscleParams field names.
+
+        The sub-step is PATH_MUSCLE_H_MAX_S; the names are those of
+        fes_sim.muscle's MuscleParams.
+        """
         return {'f_m': self.f_m, 'k_m': self.k_m, 'k_s': self.k_s, 'l_c0': self.l_c0,
-                'l0': self.l0}
+                'l0': self.l0, 'h_max_s': PATH_MUSCLE_H_MAX_S}
 
 
 # ---- Compiled kernel -------------------------------------------------------------
@@ -1111,6 +1115,12 @@ SEED_L_C0_M = 0.082
 # Tendon strain at maximal isometric force (1): 3.3 % [Zajac 1989, Crit Rev Biomed Eng
 # 17:359, the generic tendon of Hill-type musculotendon models].
 TENDON_STRAIN_AT_F_MAX = 0.033
+# Largest RK4 sub-step of the lower-limb muscles' DEMAR model (s) [chosen: 1 ms, the
+# scenarios' exchange step, so one sub-step per step between pulses and command edges;
+# against h = 1e-5 s the force stays within 3e-6 of its peak and the joint angles within
+# 3e-6 rad on the 18-muscle, knee-extension and kick scenarios (test_engine_paths.py)].
+# The seed's muscles keep 0.5 ms (fes_sim.muscle.family).
+PATH_MUSCLE_H_MAX_S = 1e-3
 
 
 def demar_parameters(props: ScaledProperties) -> DemarParameters:
@@ -1287,11 +1297,21 @@ def path_strains(ints, floats, l0, position, velocity, eps, deps, moment_arms):
     JOINT_NAMES order; l0 (n_m,) m. Returns :func:`path_kinematics`'s status.
     """
     n_m = l0.shape[0]
-    lengths = np.empty(n_m)
-    rates = np.empty(n_m)
+    return path_strains_into(ints, floats, l0, position, velocity, eps, deps, moment_arms,
+                             np.empty(n_m), np.empty(n_m))
+
+
+@njit(cache=True, nogil=True)
+def path_strains_into(ints, floats, l0, position, velocity, eps, deps, moment_arms, lengths,
+                      rates):
+    """Write strains as :func:`path_strains` does, with the caller's work arrays.
+
+    The muscle lengths (m) and rates (m/s) go into ``lengths`` and ``rates``
+    (n_m,): no array is allocated, for a step loop.
+    """
     status = path_kinematics_packed(position, velocity, ints, floats, lengths, rates,
                                     moment_arms)
-    for i in range(n_m):
+    for i in range(l0.shape[0]):
         eps[i] = lengths[i] / l0[i] - 1.0
         deps[i] = rates[i] / l0[i]
     return status

@@ -28,7 +28,8 @@ import numpy as np
 from fes_sim.body.dynamics import (Body, hinge_step, Integrator, joint_state_into_compiled,
                                    step_error_name)
 from fes_sim.body.geometry import affine_kinematics, BodyGeometry, matvec
-from fes_sim.body.paths import arm_torques, BodyPaths, path_joint_torques, path_strains
+from fes_sim.body.paths import (arm_torques, BodyPaths, path_joint_torques, path_strains,
+                                path_strains_into)
 from fes_sim.body.urdf import JOINT_NAMES
 from fes_sim.muscle import kernel
 from fes_sim.muscle.model import MuscleSet
@@ -97,10 +98,11 @@ class Coupling:
         return cached[1]
 
     def state_of_joints(self, joints: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The body's (q, v) from the 36-joint state ``joints`` (rows position rad and
-        velocity rad/s, JOINT_NAMES order), the base (if any) at its initial pose (new arrays).
+        """Return the body's (q, v) of the 36-joint state ``joints`` (new arrays).
 
-        What the muscles need of a joint state: their kinematics read only the free joints.
+        ``joints``: rows position (rad) and velocity (rad/s), JOINT_NAMES order;
+        the base (if any) at its initial pose. What the muscles need of a joint
+        state: their kinematics read only the free joints.
         """
         position, velocity = joints[0], joints[1]
         if self._base_q == 0 and self._base_v == 0:
@@ -139,16 +141,21 @@ class Coupling:
 
 @njit(cache=True, nogil=True)
 def _muscle_side(state, table, pw, amp, freq, out, e0, a, q, v, base_q, base_v, t0, dt):
-    """The muscle side compiled: eps, deps/dt from (q, v) (constant moment arms),
-    then the muscle kernel in place. Returns the kernel's error code (0: ok)."""
+    """Advance the muscles compiled, constant moment arms; return the kernel's code.
+
+    eps, deps/dt from (q, v), then the muscle kernel in place; 0 is ok.
+    """
     eps, deps = affine_kinematics(e0, a, q, v, base_q, base_v)
     return kernel.step(state, table, pw, amp, freq, eps, deps, t0, dt, out)
 
 
 @njit(cache=True, nogil=True)
 def _body_side(forces, r_free_t, r_held_t, q, v, hinge_params, dt, substeps, rk4):
-    """The body side compiled: joint torques of the forces (constant moment arms),
-    then the hinge step. Returns (q, v, tau_free, tau_held, error code)."""
+    """Advance the body compiled, constant moment arms.
+
+    The joint torques of the forces, then the hinge step. Returns (q, v,
+    tau_free, tau_held, error code).
+    """
     tau_free = matvec(r_free_t, forces)
     tau_held = matvec(r_held_t, forces)
     q_new, v_new, err = hinge_step(q, v, tau_free, hinge_params, dt, substeps, rk4)
@@ -158,11 +165,13 @@ def _body_side(forces, r_free_t, r_held_t, q, v, hinge_params, dt, substeps, rk4
 @njit(cache=True, nogil=True)
 def _muscle_side_joints(state, table, pw, amp, freq, out, e0, a, joints, free, t0, dt, signals,
                         states):
-    """:func:`_muscle_side` fed by the 36-joint state (rows position, velocity; the free
-    joints at columns ``free``), then the published signals into ``signals``
-    (:func:`fes_sim.muscle.kernel.signals_into`) and every muscle's own states into the
-    flat ``states`` (:func:`fes_sim.muscle.kernel.model_states_into`). Returns the
-    kernel's error code."""
+    """Run :func:`_muscle_side` on the 36-joint state; return the kernel's error code.
+
+    ``joints``: rows position, velocity; the free joints at columns ``free``.
+    Then the published signals into ``signals``
+    (:func:`fes_sim.muscle.kernel.signals_into`) and every muscle's own states
+    into the flat ``states`` (:func:`fes_sim.muscle.kernel.model_states_into`).
+    """
     n = free.shape[0]
     q = np.empty(n)
     v = np.empty(n)
@@ -196,10 +205,13 @@ def _take_body_step(q_new, v_new, tf_new, th_new, err, q, v, tau_free, tau_held,
 @njit(cache=True, nogil=True)
 def _body_side_joints(forces, r_free_t, r_held_t, q, v, tau_free, tau_held, hinge_params, dt,
                       substeps, rk4, free, held, posture, joints):
-    """:func:`_body_side` in place (q, v, tau_free, tau_held get the new values; a
-    returned array would cost a Python object each), then the 36-joint state into
-    ``joints`` (as :meth:`fes_sim.body.dynamics.Body.joint_state_into`, fixed base).
-    Returns the error code (0: ok; then nothing was changed)."""
+    """Run :func:`_body_side` in place; return the error code (0: ok).
+
+    q, v, tau_free, tau_held get the new values (a returned array would cost a
+    Python object each), then the 36-joint state goes into ``joints`` (as
+    :meth:`fes_sim.body.dynamics.Body.joint_state_into`, fixed base). On an
+    error nothing is changed.
+    """
     q_new, v_new, tf_new, th_new, err = _body_side(forces, r_free_t, r_held_t, q, v,
                                                    hinge_params, dt, substeps, rk4)
     return _take_body_step(q_new, v_new, tf_new, th_new, err, q, v, tau_free, tau_held, free,
@@ -211,10 +223,13 @@ def _body_side_joints(forces, r_free_t, r_held_t, q, v, tau_free, tau_held, hing
 @njit(cache=True, nogil=True)
 def _path_muscle_side(state, table, pw, amp, freq, out, ints, floats, l0, rows, position,
                       velocity, t0, dt):
-    """The muscle side compiled for path geometry: eps, deps/dt of the muscles ``rows``
-    (positions in the scenario's list, l0 over all of them) from all 36 joint angles
-    and rates, then the muscle kernel in place. Returns the kernel's error code (0: ok;
-    paths that fail give non-finite eps, which the kernel refuses)."""
+    """Advance the muscles compiled, path geometry; return the kernel's error code.
+
+    eps, deps/dt of the muscles ``rows`` (positions in the scenario's list, l0
+    over all of them) from all 36 joint angles and rates, then the muscle
+    kernel in place. 0 is ok; paths that fail give non-finite eps, which the
+    kernel refuses.
+    """
     n_all = l0.shape[0]
     eps_all = np.empty(n_all)
     deps_all = np.empty(n_all)
@@ -233,9 +248,12 @@ def _path_muscle_side(state, table, pw, amp, freq, out, ints, floats, l0, rows, 
 @njit(cache=True, nogil=True)
 def _path_muscle_side_joints(state, table, pw, amp, freq, out, ints, floats, l0, rows, joints,
                              t0, dt, signals, states):
-    """:func:`_path_muscle_side` fed by the 36-joint state (rows position, velocity), then
-    the published signals into ``signals`` and the muscles' own states into ``states``
-    (as :func:`_muscle_side_joints`). Returns the kernel's error code."""
+    """Run :func:`_path_muscle_side` on the 36-joint state; return the kernel's code.
+
+    ``joints``: rows position, velocity. Then the published signals into
+    ``signals`` and the muscles' own states into ``states`` (as
+    :func:`_muscle_side_joints`).
+    """
     code = _path_muscle_side(state, table, pw, amp, freq, out, ints, floats, l0, rows,
                              np.ascontiguousarray(joints[0]), np.ascontiguousarray(joints[1]),
                              t0, dt)
@@ -256,8 +274,10 @@ def _path_positions(q, base_q, free, posture):
 
 @njit(cache=True, nogil=True)
 def _path_torques(forces, ints, floats, free, held, posture, q, base_q):
-    """Muscle torques (N m) on the free and held joints at the body's q (path moment
-    arms at q). Non-finite (nan) torques if the paths fail."""
+    """Return the muscle torques (N m) on the free and held joints at the body's q.
+
+    Path moment arms at q; non-finite (nan) torques if the paths fail.
+    """
     tau_free = np.empty(free.shape[0])
     tau_held = np.empty(held.shape[0])
     if path_joint_torques(ints, floats, forces, _path_positions(q, base_q, free, posture),
@@ -270,8 +290,11 @@ def _path_torques(forces, ints, floats, free, held, posture, q, base_q):
 @njit(cache=True, nogil=True)
 def _path_body_side(forces, ints, floats, free, held, posture, q, v, hinge_params, dt,
                     substeps, rk4):
-    """The body side compiled for path geometry on independent hinges: the joint
-    torques at q, then the hinge step. Returns (q, v, tau_free, tau_held, error code)."""
+    """Advance the body compiled, path geometry on independent hinges.
+
+    The joint torques at q, then the hinge step. Returns (q, v, tau_free,
+    tau_held, error code).
+    """
     tau_free, tau_held = _path_torques(forces, ints, floats, free, held, posture, q, 0)
     q_new, v_new, err = hinge_step(q, v, tau_free, hinge_params, dt, substeps, rk4)
     return q_new, v_new, tau_free, tau_held, err
@@ -280,8 +303,10 @@ def _path_body_side(forces, ints, floats, free, held, posture, q, v, hinge_param
 @njit(cache=True, nogil=True)
 def _path_body_side_joints(forces, ints, floats, free, held, posture, q, v, tau_free, tau_held,
                            hinge_params, dt, substeps, rk4, joints):
-    """:func:`_path_body_side` in place, then the 36-joint state into ``joints``.
-    Returns the error code (0: ok; then nothing was changed)."""
+    """Run :func:`_path_body_side` in place, then the 36-joint state into ``joints``.
+
+    Returns the error code (0: ok; on an error nothing is changed).
+    """
     q_new, v_new, tf_new, th_new, err = _path_body_side(forces, ints, floats, free, held,
                                                         posture, q, v, hinge_params, dt,
                                                         substeps, rk4)
@@ -292,9 +317,12 @@ def _path_body_side_joints(forces, ints, floats, free, held, posture, q, v, tau_
 def _path_muscle_exchange(muscles: MuscleSet, coupling: Coupling, rows: np.ndarray, t0: float,
                           dt: float, joints: np.ndarray, signals: 'np.ndarray | None',
                           states: 'np.ndarray | None' = None) -> None:
-    """:func:`muscle_exchange` on path geometry, from the 36-joint state ``joints`` (rows
-    position rad, velocity rad/s); also the signals at t0 + dt into ``signals`` and the
-    muscles' own states into ``states`` if ``signals`` is given."""
+    """Run :func:`muscle_exchange` on path geometry, from the 36-joint state ``joints``.
+
+    ``joints``: rows position (rad), velocity (rad/s). Also the signals at
+    t0 + dt into ``signals`` and the muscles' own states into ``states`` if
+    ``signals`` is given.
+    """
     ints, floats, l0 = coupling.path_terms[:3]
     rows = coupling.path_rows(rows)
     if signals is None:
@@ -314,8 +342,11 @@ def _path_muscle_exchange(muscles: MuscleSet, coupling: Coupling, rows: np.ndarr
 
 def _path_body_exchange(coupling: Coupling, q: np.ndarray, v: np.ndarray, forces: np.ndarray
                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """:func:`body_exchange` on path geometry: compiled on independent hinges, else the
-    compiled torques and the Body's own (Pinocchio) step."""
+    """Run :func:`body_exchange` on path geometry.
+
+    Compiled on independent hinges, else the compiled torques and the Body's
+    own (Pinocchio) step.
+    """
     ints, floats, _, free, held, posture, base_q, _ = coupling.path_terms
     body = coupling.body
     forces = np.ascontiguousarray(forces, dtype=float)
@@ -557,7 +588,7 @@ def _log_step(row, q, v, tau_free, tau_held, state, out, q_log, v_log, tf_log, t
 def _fused_steps(k_start, k_stop, dt, state, table, pw, amp, freq, out, q, v, e0, a,
                  r_free_t, r_held_t, hinge_params, substeps, rk4, ev_step, ev_row, ev_pw,
                  ev_amp, ev_freq, ev_next, q_log, v_log, tf_log, th_log, state_log, out_log):
-    """Steps k_start..k_stop-1 of :meth:`Engine.step`, composed in one compiled loop.
+    """Run steps k_start..k_stop-1 of :meth:`Engine.step` in one compiled loop.
 
     The same compiled sides as :func:`muscle_exchange` and :func:`body_exchange`
     in the same order, so the numbers equal the step-by-step path (and the
@@ -585,25 +616,36 @@ def _fused_path_steps(k_start, k_stop, dt, state, table, pw, amp, freq, out, q, 
                       l0, rows, free, held, posture, hinge_params, substeps, rk4, ev_step,
                       ev_row, ev_pw, ev_amp, ev_freq, ev_next, q_log, v_log, tf_log, th_log,
                       state_log, out_log):
-    """:func:`_fused_steps` on path geometry: the arithmetic of the compiled path sides of
-    :func:`muscle_exchange` and :func:`body_exchange` in the same order (equal numbers),
-    with the paths evaluated once per step for both (both sides read them at q_k).
-    Returns (steps done, muscle error code, body error code, next event, q, v)."""
+    """Run :func:`_fused_steps` on path geometry.
+
+    The arithmetic of the compiled path sides of :func:`muscle_exchange` and
+    :func:`body_exchange` in the same order (equal numbers), with the paths
+    evaluated once per step for both (both sides read them at q_k). Returns
+    (steps done, muscle error code, body error code, next event, q, v).
+    """
     n_all = l0.shape[0]
+    # Work arrays, allocated once for the chunk (the step writes every entry it reads).
+    position = posture.copy()
     velocity = np.zeros(posture.shape[0])
     eps_all = np.empty(n_all)
     deps_all = np.empty(n_all)
+    lengths = np.empty(n_all)
+    rates = np.empty(n_all)
     arms = np.zeros((n_all, posture.shape[0]))
     eps = np.empty(rows.shape[0])
     deps = np.empty(rows.shape[0])
+    forces = np.empty(out.shape[0])
+    tau_free = np.empty(free.shape[0])
+    tau_held = np.empty(held.shape[0])
     for k in range(k_start, k_stop):
         ev_next = _apply_events(k, ev_step, ev_row, ev_pw, ev_amp, ev_freq, ev_next, pw, amp,
                                 freq)
-        forces = out[:, kernel.OUT_FORCE].copy()
-        position = _path_positions(q, 0, free, posture)
+        forces[:] = out[:, kernel.OUT_FORCE]
         for j in range(free.shape[0]):
+            position[free[j]] = q[j]
             velocity[free[j]] = v[j]
-        status = path_strains(ints, floats, l0, position, velocity, eps_all, deps_all, arms)
+        status = path_strains_into(ints, floats, l0, position, velocity, eps_all, deps_all, arms,
+                                   lengths, rates)
         if status != 0:
             eps_all[:] = np.nan
         for i in range(rows.shape[0]):
@@ -612,8 +654,6 @@ def _fused_path_steps(k_start, k_stop, dt, state, table, pw, amp, freq, out, q, 
         code = kernel.step(state, table, pw, amp, freq, eps, deps, k * dt, dt, out)
         if code != 0:
             return k, code, 0, ev_next, q, v
-        tau_free = np.empty(free.shape[0])
-        tau_held = np.empty(held.shape[0])
         if status != 0:
             tau_free[:] = np.nan
             tau_held[:] = np.nan
@@ -628,7 +668,7 @@ def _fused_path_steps(k_start, k_stop, dt, state, table, pw, amp, freq, out, q, 
 
 
 def _event_arrays(engine: 'Engine') -> tuple[np.ndarray, ...]:
-    """The schedule as arrays: step index at which each setting applies, row, values."""
+    """Return the schedule as arrays: step index of each setting, row, values."""
     dt = engine.dt
     events = engine.schedule.events
     steps = np.empty(len(events), dtype=np.int64)
@@ -647,8 +687,10 @@ def _event_arrays(engine: 'Engine') -> tuple[np.ndarray, ...]:
 
 
 def can_fuse(engine: 'Engine') -> bool:
-    """Whether the compiled loop applies: fixed base hinges, and constant moment arms or
-    path geometry."""
+    """Return whether the compiled loop applies.
+
+    It does on fixed-base hinges with constant moment arms or path geometry.
+    """
     return engine.coupling.compiled or engine.coupling.path_fused
 
 

@@ -1,5 +1,6 @@
 """Passive knee moments against hand-computed values; each term switches off."""
 
+from dataclasses import replace
 import math
 
 import numpy as np
@@ -7,7 +8,8 @@ import pytest
 
 from fes_sim.body.dynamics import Body, BodyConfig
 from fes_sim.body.passive import (andersen_knee_ligament_moment, PassiveConfig,
-                                  riener_edrich_knee_moment)
+                                  riener_edrich_knee_moment, SEAT_DAMPING_N_M_S_PER_RAD,
+                                  seat_moment, SEAT_STIFFNESS_N_M_PER_RAD)
 
 
 def test_andersen_values():
@@ -63,3 +65,38 @@ def test_riener_edrich_uses_the_held_hip_and_ankle():
     q = np.array([0.5])
     assert body.passive_torque(q, np.zeros(1))[0] == pytest.approx(
         riener_edrich_knee_moment(0.4, 0.5, -0.2))
+
+
+def test_the_seat_pushes_the_thigh_up_below_its_angle_and_never_pulls():
+    seat = math.pi / 2
+    assert seat_moment(seat + 0.1, -5.0, seat) == 0.0              # above the seat: off
+    assert seat_moment(seat - 0.01, 0.0, seat) == pytest.approx(
+        SEAT_STIFFNESS_N_M_PER_RAD * 0.01, rel=1e-12)
+    # Sinking (v < 0) adds damping; lifting off fast is never held back.
+    assert seat_moment(seat - 0.01, -0.1, seat) == pytest.approx(
+        SEAT_STIFFNESS_N_M_PER_RAD * 0.01 + SEAT_DAMPING_N_M_S_PER_RAD * 0.1, rel=1e-12)
+    assert seat_moment(seat - 0.01, 10.0, seat) == 0.0
+
+
+@pytest.mark.parametrize('fast', [True, False])
+def test_a_free_hip_rests_on_the_seat_and_sinks_by_about_a_degree(fast):
+    cfg = BodyConfig(posture='seated', free_joints=('right_hip_flexion',),
+                     passive=PassiveConfig(seat=True), hinge_fast_path=fast)
+    body = Body(cfg)
+    assert body.uses_hinge_fast_path == fast
+    q, v = body.initial_state()
+    for _ in range(3000):                   # 3 s
+        q, v = body.step(q, v, np.zeros(1))
+    sink = math.degrees(math.pi / 2 - q[0])
+    assert 0.8 < sink < 1.2 and abs(v[0]) < 1e-3
+    # Without the seat the leg falls.
+    free = Body(replace(cfg, passive=PassiveConfig()))
+    q, v = free.initial_state()
+    for _ in range(300):
+        q, v = free.step(q, v, np.zeros(1))
+    assert math.degrees(math.pi / 2 - q[0]) > 20.0
+
+
+def test_a_seat_needs_the_seated_posture():
+    with pytest.raises(ValueError, match='passive.seat'):
+        BodyConfig(posture='standing', passive=PassiveConfig(seat=True)).validated()

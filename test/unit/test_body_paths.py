@@ -414,7 +414,7 @@ def test_demar_rule_keeps_the_seed_quadriceps_ratio_and_the_tendon_strain(geomet
         assert d.f_m / d.k_s == pytest.approx(TENDON_STRAIN_AT_F_MAX * s.tendon_slack_length_m)
         # eq. 4's denominator (k_s + k_c) l_c0 - F_c stays > 0 up to F_c = f_m, as for the seed.
         assert d.k_s * d.l_c0 > d.f_m
-        assert set(d.overrides()) == {'f_m', 'k_m', 'k_s', 'l_c0', 'l0'}
+        assert set(d.overrides()) == {'f_m', 'k_m', 'k_s', 'l_c0', 'l0', 'h_max_s'}
 
 
 def test_the_seed_muscles_file_is_unchanged():

@@ -60,6 +60,27 @@ def test_a_lower_limb_muscle_takes_the_per_muscle_values_of_the_path_file():
     assert list(sc.geometry.rest_length_m) == [p.l0 for p in sc.muscle_params]
 
 
+@pytest.mark.parametrize('name', ['knee_extension', 'kick'])
+def test_the_lower_limb_sub_step_keeps_force_and_angles_close_to_a_fine_integration(name):
+    """PATH_MUSCLE_H_MAX_S (1 ms) against RK4 sub-steps of 10 us: the bound its comment states."""
+    def run(h_max_s):
+        data = mapping(name)
+        for spec in data['muscles'].values():
+            spec.setdefault('params', {})['h_max_s'] = h_max_s
+        return engine.run(load(data), duration_s=0.6)
+
+    default = engine.run(load(mapping(name)), duration_s=0.6)
+    assert run(paths.PATH_MUSCLE_H_MAX_S).muscle['force'].tobytes() == \
+        default.muscle['force'].tobytes()
+    fine = run(1e-5)
+    peak = np.abs(fine.muscle['force']).max(axis=0)
+    active = peak > 1.0                 # N: the muscles stimulated in the first 0.6 s
+    assert active.sum() >= 2
+    error = np.abs(default.muscle['force'] - fine.muscle['force']).max(axis=0)
+    assert (error[active] / peak[active]).max() < 3e-6
+    assert np.abs(default.position - fine.position).max() < 3e-6
+
+
 def test_params_override_the_path_defaults_and_l0_is_the_strain_reference():
     data = mapping('knee_extension')
     data['muscles']['right_vasti']['params'] = {'f_m': 1000.0, 'l0': 0.3}
@@ -175,9 +196,11 @@ def test_the_kick_runs_on_the_general_body_step_and_moves_the_leg():
     r = engine.run(sc)
     knee = np.degrees(r.joint('right_knee'))
     t = r.t
-    assert knee[(t > 0.2) & (t < 0.5)].min() < 20.0     # the quadriceps extend the knee
-    assert knee[(t > 0.6) & (t < 1.0)].max() > 80.0     # then the hamstrings flex it
-    assert np.ptp(r.joint('right_hip_flexion')) > 0.1
+    assert knee[(t > 0.2) & (t < 0.7)].min() < 20.0     # the quadriceps extend the knee
+    assert knee[(t > 0.7) & (t < 1.1)].max() > 80.0     # then the hamstrings flex it
+    hip = np.degrees(r.joint('right_hip_flexion'))
+    assert hip.min() > 87.0             # the seat holds the thigh (it sinks about 1 deg)
+    assert hip.max() > 95.0             # the hip flexors lift it off
     assert np.ptp(r.joint('right_ankle_dorsiflexion')) > 0.1
     assert np.all(np.isfinite(r.position))
 
