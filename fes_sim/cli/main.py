@@ -153,6 +153,11 @@ def _validate(args: argparse.Namespace) -> int:
     return validation.main(['--strict'] if args.strict else [])
 
 
+def _identify(args: argparse.Namespace) -> int:
+    from fes_sim.cli import identify
+    return identify.run(args)
+
+
 def _parse_sets(items: 'list[str]') -> dict:
     """--set NODE.PARAMETER=VALUE (VALUE in YAML) -> {node: {parameter: value}}."""
     import yaml
@@ -304,6 +309,9 @@ COMMANDS = {
              'subject of the given height and mass.'),
     'calibrate': ('refit the muscle constants the paper does not publish',
                   'Refit the calibrated muscle constants (docs/calibration.md).'),
+    'identify': ('fit a muscle model to a recording or a CSV measurement, with uncertainty',
+                 'Fit parameters of one muscle to a measured force, joint torque or angle '
+                 '(docs/identification.md).'),
     'validate': ('compare the model with published targets',
                  'Compare the model with published validation targets '
                  '(docs/validation.md): each figure, its target and whether it is within.'),
@@ -388,6 +396,11 @@ def build_parser() -> argparse.ArgumentParser:
     urdf.set_defaults(func=_urdf)
     calibrate = _add_command(sub, 'calibrate')
     calibrate.set_defaults(func=_calibrate)
+    from fes_sim.cli import identify as identification
+    identify = sub.add_parser('identify', help=COMMANDS['identify'][0],
+                              description=identification.DESCRIPTION)
+    identification.add_arguments(identify)
+    identify.set_defaults(func=_identify)
     validate = _add_command(sub, 'validate')
     validate.add_argument('--strict', action='store_true',
                           help='exit 1 if a figure is outside its target band')

@@ -1,0 +1,16 @@
+"""Identification: fit a muscle model's parameters to a measured or recorded signal.
+
+Pure numerics (no rclpy). :func:`identify` fits parameters of one muscle of a
+scenario to a force, joint torque or joint angle trace and returns a
+:class:`FitResult` (the FIT.json fields: values, standard errors,
+correlations, rmse, r2, convergence, identifiability in words);
+:func:`fes_sim.identify.data.from_recording` and
+:func:`fes_sim.identify.data.from_csv` read the measurement. docs/identification.md
+describes the method, the protocol of config/identification.yaml and the
+synthetic recovery.
+"""
+
+from fes_sim.identify.fit import FitResult, identify
+from fes_sim.identify.simulate import parse_signal, Signal
+
+__all__ = ['FitResult', 'Signal', 'identify', 'parse_signal']
