@@ -19,13 +19,13 @@ DESCRIPTION = (
     'Fit parameters of one muscle of a scenario to a measured signal: the force of the '
     'muscle, a joint torque or a free joint angle, from a recording (its scenario and its '
     'recorded signal) or from a CSV file (time column in s and the signal column) beside '
-    'a scenario. Least squares (trust-region reflective, bounds) on the engine\'s step; '
+    "a scenario. Least squares (trust-region reflective, bounds) on the engine's step; "
     'standard errors and correlations from the Jacobian at the optimum. Exit 0 converged, '
     '1 not converged, 2 bad input (docs/identification.md).')
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """The options of ``fes-sim identify``."""
+    """Add the options of ``fes-sim identify`` to ``parser``."""
     parser.add_argument('recording', nargs='?', metavar='RUN.mcap',
                         help='a recording: its scenario and recorded signal (or --scenario and '
                         '--data)')
@@ -55,7 +55,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def summary(fit: Any) -> str:
-    """The fit as printed: values with standard errors, quality, identifiability."""
+    """Return the fit as printed: values with standard errors, quality, identifiability."""
     lines = [f'{fit.muscle} ({fit.model}), {fit.signal}: {fit.n_samples} samples, '
              f'{fit.evaluations} model runs, {fit.wall_time_s:.1f} s']
     width = max(len(n) for n in fit.params)
@@ -71,7 +71,7 @@ def summary(fit: Any) -> str:
 
 
 def _write_scenario(measurement: Any, fit: Any, target: Path) -> None:
-    """The scenario with the fitted values under the muscle's params; loaded back to check."""
+    """Write the scenario with the fitted values under the muscle's params; load it back."""
     import copy
 
     import yaml
@@ -96,7 +96,8 @@ def _write_scenario(measurement: Any, fit: Any, target: Path) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run ``fes-sim identify``; raises ValueError on bad input (exit 2)."""
     from fes_sim.cli.analysis import PLOT_SUFFIXES, write_atomically
-    from fes_sim.identify import data, identify, parse_signal
+    from fes_sim.identify import check_request, data, identify, parse_signal
+    from fes_sim.scenario import load
     from fes_sim.identify.parameters import parse_bounds, parse_starts
     from fes_sim.paths import check_writable
     if args.recording and (args.scenario or args.data):
@@ -118,7 +119,10 @@ def run(args: argparse.Namespace) -> int:
     if args.recording:
         measurement = data.from_recording(args.recording, args.muscle, signal)
     else:
-        measurement = data.from_csv(args.scenario, args.data, signal)
+        # The request is checked against the scenario before the data are read.
+        sc = load(args.scenario)
+        check_request(sc, args.muscle, names, start, bounds)
+        measurement = data.from_csv(sc, args.data, signal)
     fit = identify(measurement.scenario, args.muscle, measurement.t, measurement.y, names,
                    signal, start, bounds, args.starts, args.seed)
     print(summary(fit))

@@ -10,7 +10,7 @@ describes the method, the protocol of config/identification.yaml and the
 synthetic recovery.
 """
 
-from fes_sim.identify.fit import FitResult, identify
+from fes_sim.identify.fit import check_request, FitResult, identify
 from fes_sim.identify.simulate import parse_signal, Signal
 
-__all__ = ['FitResult', 'Signal', 'identify', 'parse_signal']
+__all__ = ['FitResult', 'check_request', 'Signal', 'identify', 'parse_signal']

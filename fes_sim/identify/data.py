@@ -68,16 +68,17 @@ def read_csv(path: 'str | Path', signal: Signal) -> tuple[np.ndarray, np.ndarray
     return np.array(t), np.array(y)
 
 
-def from_csv(scenario_path: 'str | Path', data_path: 'str | Path', signal: Signal
+def from_csv(scenario: 'Scenario | str | Path', data_path: 'str | Path', signal: Signal
              ) -> Measurement:
-    """The scenario file and the CSV measurement beside it."""
-    scenario = load(scenario_path)
+    """Return the scenario (or read its file) with the CSV measurement that goes with it."""
+    if not isinstance(scenario, Scenario):
+        scenario = load(scenario)
     t, y = read_csv(data_path, signal)
     return Measurement(scenario, t, y, str(data_path))
 
 
 def recorded_scenario(rec: object) -> Scenario:
-    """The scenario a recording ran (its attachment and geometry file)."""
+    """Return the scenario a recording ran (its attachment and geometry file)."""
     from fes_sim.recording.provenance import recorded_run
     recorded = recorded_run(rec)
     with tempfile.TemporaryDirectory(prefix='fes-sim-identify-') as workdir:
@@ -85,7 +86,7 @@ def recorded_scenario(rec: object) -> Scenario:
 
 
 def from_recording(path: 'str | Path', muscle: str, signal: Signal) -> Measurement:
-    """The scenario a recording ran, and its recorded ``signal`` (of ``muscle`` for force)."""
+    """Return the scenario a recording ran and its recorded ``signal`` (``muscle``'s force)."""
     from fes_sim.recording import Recording
     path = Path(path)
     if not path.exists():

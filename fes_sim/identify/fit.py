@@ -78,7 +78,7 @@ class FitResult:
         return self.data - self.fitted
 
     def to_json(self) -> dict[str, Any]:
-        """The FIT.json mapping (no traces; NaN and inf written as null)."""
+        """Return the FIT.json mapping (no traces; NaN and inf written as null)."""
         out = asdict(self)
         for key in ('t', 'data', 'fitted', 'fitted_params'):
             out.pop(key)
@@ -95,9 +95,9 @@ def _json_safe(value: Any) -> Any:
     return value
 
 
-def check_data(t: Any, y: Any, n_params: int, what: str = '--data') -> tuple[np.ndarray,
-                                                                            np.ndarray]:
-    """Times (s) and values as float arrays; ValueError naming what is wrong."""
+def check_data(t: Any, y: Any, n_params: int,
+               what: str = '--data') -> tuple[np.ndarray, np.ndarray]:
+    """Return times (s) and values as float arrays; ValueError naming what is wrong."""
     t = np.asarray(t, dtype=float).reshape(-1)
     y = np.asarray(y, dtype=float).reshape(-1)
     if t.shape != y.shape:
@@ -117,7 +117,7 @@ def check_data(t: Any, y: Any, n_params: int, what: str = '--data') -> tuple[np.
 
 def statistics(jac: np.ndarray, residuals: np.ndarray, scale: np.ndarray
                ) -> tuple[np.ndarray, np.ndarray, int]:
-    """(standard errors, correlation matrix, rank) from the Jacobian in optimiser units.
+    """Return (standard errors, correlation matrix, rank) from the Jacobian.
 
     jac (N, p): d residual / d x with parameter = x * scale.
     """
@@ -177,7 +177,7 @@ def identifiability_words(names: Sequence[str], values: np.ndarray, se: np.ndarr
 
 
 def _start_points(spec: FitSpec, starts: int, seed: int) -> list[np.ndarray]:
-    """The first start is the given one; the others are drawn inside the bounds."""
+    """Return the starting points: the given one, then points drawn inside the bounds."""
     scale = np.array(spec.scale)
     points = [np.array(spec.start) / scale]
     rng = np.random.default_rng(seed)
@@ -196,11 +196,20 @@ def _start_points(spec: FitSpec, starts: int, seed: int) -> list[np.ndarray]:
 
 
 def check_muscle(scenario: Scenario, muscle: str) -> None:
-    """ValueError naming ``muscle`` if the scenario has no muscle of that name."""
+    """Raise ValueError naming ``muscle`` if the scenario has no muscle of that name."""
     names = list(scenario.muscle_names)
     if muscle not in names:
         raise ValueError(f'--muscle {muscle!r}: not a muscle of the scenario'
                          f'{suggestion(str(muscle), names)}; muscles: {", ".join(names)}')
+
+
+def check_request(scenario: Scenario, muscle: str, fit: Sequence[str],
+                  start: 'Mapping[str, float] | None' = None,
+                  bounds: 'Mapping[str, tuple[float, float]] | None' = None) -> FitSpec:
+    """Return the fit's parameters, starts and bounds; ValueError names a bad one."""
+    check_muscle(scenario, muscle)
+    base = scenario.muscle_params[scenario.muscle_names.index(muscle)]
+    return build_spec(base, fit, start, bounds)
 
 
 def identify(scenario: Scenario, muscle: str, t: Any, y: Any, fit: Sequence[str],
@@ -218,12 +227,11 @@ def identify(scenario: Scenario, muscle: str, t: Any, y: Any, fit: Sequence[str]
     says why in ``message``.
     """
     began = time.perf_counter()
-    check_muscle(scenario, muscle)
     sig = parse_signal(signal) if isinstance(signal, str) else signal
     if isinstance(starts, bool) or not isinstance(starts, int) or starts < 1:
         raise ValueError(f'--starts: must be a whole number >= 1, got {starts!r}')
+    spec = check_request(scenario, muscle, fit, start, bounds)
     base = scenario.muscle_params[scenario.muscle_names.index(muscle)]
-    spec = build_spec(base, fit, start, bounds)
     t, y = check_data(t, y, len(spec.names))
     sim = simulator(scenario, muscle, sig, float(t[-1]))
     scale = np.array(spec.scale)

@@ -26,7 +26,7 @@ NEW_VARIANT_ONLY = ('t_rise', 'rec_a_pw', 'rec_a_i', 'rec_b', 'rec_c')
 
 
 def fittable(params: FamilyParams) -> list[str]:
-    """The names of the model parameters of ``params``' family (its RULES fields)."""
+    """Return the names of the model parameters of ``params``' family (its RULES)."""
     return list(type(params).RULES)
 
 
@@ -63,7 +63,7 @@ def _check_name(name: str, params: FamilyParams, option: str) -> None:
 def build_spec(params: FamilyParams, names: Sequence[str],
                start: 'Mapping[str, float] | None' = None,
                bounds: 'Mapping[str, tuple[float, float]] | None' = None) -> FitSpec:
-    """The fit of ``names`` of ``params``; ValueError naming a bad name, start or bound.
+    """Return the fit of ``names`` of ``params``; ValueError names a bad name, start or bound.
 
     start: values replacing the muscle's own as start; bounds: (low, high) per name
     (the others get the default bounds, module docstring).
@@ -124,7 +124,7 @@ def build_spec(params: FamilyParams, names: Sequence[str],
 
 
 def rule_words(rule: str) -> str:
-    """A RULES range in words ('must be > 0')."""
+    """Return a RULES range in words ('must be > 0')."""
     return {'>0': 'must be > 0', '>=0': 'must be >= 0', '<0': 'must be < 0',
             '<=0': 'must be <= 0'}.get(rule, 'is unrestricted')
 
@@ -145,7 +145,7 @@ def parse_assignments(items: 'Sequence[str] | None', option: str) -> dict[str, s
 
 
 def parse_number(text: str, option: str, name: str) -> float:
-    """A finite float from ``text``; ValueError naming the option and parameter."""
+    """Return the finite float ``text`` holds; ValueError names the option and parameter."""
     try:
         value = float(text)
     except ValueError:

@@ -73,7 +73,7 @@ def parse_signal(text: str) -> Signal:
 
 @njit(cache=True, nogil=True)
 def _force_loop(state, table, out, eps, deps, dt, n, ev_step, ev_pw, ev_amp, ev_freq, force):
-    """n exchange steps of one muscle; force[k] at t_k. Returns (steps done, error code)."""
+    """Run n exchange steps of one muscle, force[k] at t_k; return (steps done, error code)."""
     pw = np.zeros(1)
     amp = np.zeros(1)
     freq = np.zeros(1)
@@ -158,7 +158,7 @@ class WholeScenario:
         self.t = np.arange(n + 1) * scenario.step_s
 
     def trace(self, params: FamilyParams) -> np.ndarray:
-        """The signal at t_k, k = 0..n, with the muscle's parameters ``params``."""
+        """Return the signal at t_k, k = 0..n, with the muscle's parameters ``params``."""
         from fes_sim.sim import engine
         muscle_params = list(self.scenario.muscle_params)
         muscle_params[self.row] = params
@@ -173,7 +173,7 @@ class WholeScenario:
 
 def simulator(scenario: Scenario, muscle: str, signal: Signal, t_end_s: float
               ) -> 'MuscleAlone | WholeScenario':
-    """The fastest way to predict ``signal`` up to ``t_end_s`` (s) with the engine's numbers."""
+    """Return the fastest predictor of ``signal`` up to ``t_end_s`` (s), engine's numbers."""
     dt = scenario.step_s
     n = max(1, int(math.ceil(t_end_s / dt - 1e-9)))
     if signal.kind == 'angle':
@@ -191,7 +191,7 @@ def _free_joints(scenario: Scenario) -> Sequence[str]:
 
 
 def values_of(params: FamilyParams, names: Sequence[str]) -> dict[str, float]:
-    """The current values of the fields ``names`` of ``params``."""
+    """Return the current values of the fields ``names`` of ``params``."""
     return {name: float(getattr(params, name)) for name in names}
 
 
