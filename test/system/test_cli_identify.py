@@ -48,7 +48,7 @@ def write_csv(path: Path, t: np.ndarray, y: np.ndarray, column: str = 'force') -
 
 @pytest.fixture(scope='module')
 def measured(tmp_path_factory):
-    """A protocol scenario and the force its muscle gives with TRUE, as a CSV off the grid."""
+    """Write a protocol scenario and the force its muscle gives with TRUE, as a CSV."""
     directory = tmp_path_factory.mktemp('identify')
     path = short_protocol(directory)
     sc = scenario.load(path)
@@ -90,8 +90,8 @@ def test_a_csv_fit_writes_the_json_the_plot_and_a_scenario_that_runs(measured, t
 
 @pytest.mark.parametrize('change, message', [
     (['--fit', 'f_mm'], "demar has no parameter 'f_mm' (did you mean 'f_m'?)"),
-    (['--muscle', 'left_quadriceps'], "--muscle 'left_quadriceps': not a muscle of the "
-     "scenario"),
+    (['--muscle', 'left_quadriceps'],
+     "--muscle 'left_quadriceps': not a muscle of the scenario"),
     (['--signal', 'torque:right_knee'], "no column 'torque:right_knee' for --signal"),
     (['--bounds', 'f_m=900:100'], '--bounds: f_m needs LO < HI'),
     (['--fit', 'tau_fat'], 'tau_fat acts only with fatigue'),
