@@ -24,7 +24,7 @@ import numpy as np
 
 from fes_sim.body.urdf import JOINT_NAMES
 from fes_sim.muscle import kernel
-from fes_sim.muscle.family import FamilyParams
+from fes_sim.muscle.family import FamilyParams, suggestion
 from fes_sim.scenario import Scenario
 from fes_sim.stimulation.protocols import latest_per_channel, Schedule
 
@@ -65,7 +65,6 @@ def parse_signal(text: str) -> Signal:
     if not joint:
         raise ValueError(f'--signal {text!r}: {kind} needs a joint, {kind}:JOINT')
     if joint not in JOINT_NAMES:
-        from fes_sim.muscle.family import suggestion
         raise ValueError(f'--signal {text!r}: joint {joint!r} unknown'
                          f'{suggestion(joint, JOINT_NAMES)}')
     return Signal(kind, joint)
@@ -101,9 +100,6 @@ def channel_events(scenario: Scenario, muscle: str, n: int) -> tuple[np.ndarray,
     rows = []
     dt = scenario.step_s
     for k in range(n):
-        if schedule.next_time() > k * dt + 1.0:
-            # Nothing due for a while: skip ahead without asking every step.
-            continue
         due = latest_per_channel(schedule.due(k * dt))
         if muscle in due:
             s = due[muscle]

@@ -156,3 +156,12 @@ def test_a_recording_brings_its_scenario_and_its_signal(tmp_path):
                    '--fit', 'f_m')
     assert both.returncode == 2
     assert 'brings its own scenario and data' in both.stderr
+
+
+def test_identify_has_its_own_help():
+    run = fes_sim('identify', '--help')
+    assert run.returncode == 0
+    assert run.stdout.startswith('usage: fes-sim identify')
+    for option in ('--muscle', '--fit', '--signal', '--bounds', '--start', '--starts',
+                   '--plot', '--write-scenario'):
+        assert option in run.stdout, option

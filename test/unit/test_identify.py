@@ -227,3 +227,27 @@ def test_data_are_checked():
         identify(sc, MUSCLE, [0.0, 0.2, 0.1], [1.0, 2.0, 3.0], ['f_m'])
     with pytest.raises(ValueError, match='1 finite samples'):
         identify(sc, MUSCLE, [0.0, math.nan], [1.0, 2.0], ['f_m'])
+
+
+def test_the_package_is_callable_as_the_fit():
+    import fes_sim
+    sc = protocol(duration=2.0)
+    t, y = synthetic(sc, {'f_m': 450.0})
+    fit = fes_sim.identify(sc, MUSCLE, t, y, ['f_m'])
+    assert fit.params['f_m'] == pytest.approx(450.0, rel=1e-6)
+
+
+def test_a_free_knee_angle_identifies_the_muscle_that_moves_it():
+    data = copy.deepcopy(scenario.read_yaml(config_dir() / 'pendulum.yaml'))
+    data['duration'] = 1.5
+    data['stimulation'] = [{'type': 'train', 'channels': [MUSCLE], 'start': 0.2,
+                            'duration': 0.5, 'pulse_width': 4e-4, 'intensity': 0.08,
+                            'frequency': 40.0}]
+    data['body']['joint_angles_rad'] = {'right_knee': 1.2}
+    sc = scenario.from_mapping(data, config_dir())
+    t, y = synthetic(sc, {'f_m': 600.0}, 'angle:right_knee')
+    assert np.ptp(y) > 0.2            # the quadriceps swings the shank up
+    fit = identify(sc, MUSCLE, t, y, ['f_m'], signal='angle:right_knee')
+    assert fit.converged
+    assert fit.params['f_m'] == pytest.approx(600.0, rel=1e-4)
+    assert fit.unit == 'rad'
