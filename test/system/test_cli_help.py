@@ -8,7 +8,7 @@ import pytest
 from fes_sim import cli
 
 COMMANDS = ('demo', 'simulate', 'scan', 'run', 'params', 'info', 'plot', 'export', 'play',
-            'urdf', 'calibrate', 'validate')
+            'urdf', 'calibrate', 'validate', 'identify')
 
 
 def test_help_lists_every_command_with_a_description(capsys):
