@@ -65,8 +65,10 @@ class MuscleSet:
             raise ValueError(f'channel {name!r} unknown; known: {self.names}') from None
 
     def reset(self, eps: 'Sequence[float] | None' = None) -> None:
-        """Relax and rest every muscle (no force, stimulation off, no fatigue) at strain
-        ``eps`` (default 0), each as its family starts."""
+        """Relax and rest every muscle at strain ``eps`` (default 0).
+
+        No force, stimulation off, no fatigue: each muscle as its family starts.
+        """
         n = len(self.names)
         eps_arr = np.zeros(n) if eps is None else self._as_input('eps', eps)
         self.state[:] = kernel.initial_state(self.table, eps_arr)
@@ -191,8 +193,10 @@ class MuscleSet:
 
     @property
     def model_states(self) -> np.ndarray:
-        """Every muscle's own states, flat, labelled by :attr:`model_state_labels`
-        ((muscle, state, unit) each; a new array)."""
+        """Every muscle's own states, flat (a new array).
+
+        Labelled by :attr:`model_state_labels`: (muscle, state, unit) each.
+        """
         dst = np.empty(len(self.model_state_labels))
         kernel.model_states_into(self.state, self.table, dst)
         return dst
@@ -206,12 +210,14 @@ class MuscleSet:
         kernel.fatigue_into(self.out, dst)
 
     def signals_into(self, dst: np.ndarray) -> None:
-        """Write every published signal into ``dst`` (9, n): one row per name of
-        :data:`fes_sim.muscle.kernel.SIGNALS`, in that order (one compiled copy)."""
+        """Write every published signal into ``dst`` (9, n), one compiled copy.
+
+        One row per name of :data:`fes_sim.muscle.kernel.SIGNALS`, in that order.
+        """
         kernel.signals_into(self.state, self.out, dst)
 
     def snapshot(self) -> dict[str, np.ndarray]:
-        """Copies of every published signal, keyed as in fes_sim_msgs/MuscleStates."""
+        """Return copies of every published signal, keyed as in fes_sim_msgs/MuscleStates."""
         return {'u': self.u.copy(), 'alpha': self.alpha.copy(), 'k_c': self.k_c.copy(),
                 'f_c': self.f_c.copy(), 'eps_c': self.eps_c.copy(), 'eps': self.eps.copy(),
                 'length': self.length.copy(), 'force': self.force.copy(),

@@ -36,7 +36,7 @@ RUN_FORMAT = '1'
 
 
 def nodes_json(specs: Sequence[NodeSpec]) -> str:
-    """The ``fes_sim_run`` ``nodes`` value: every node of a run as compact JSON."""
+    """Return the ``fes_sim_run`` ``nodes`` value: every node of a run as compact JSON."""
     return json.dumps([{'name': s.name, 'module': s.module, 'executable': s.executable,
                         'parameters': s.parameters} for s in specs],
                       sort_keys=True, separators=(',', ':'))
@@ -128,7 +128,7 @@ class RecordedRun:
 
 
 def recorded_run(rec: Any) -> RecordedRun:
-    """The run stored in recording ``rec`` (a :class:`~fes_sim.recording.Recording`).
+    """Return the run stored in recording ``rec`` (a :class:`~fes_sim.recording.Recording`).
 
     ValueError naming what is missing when the recording cannot be run again.
     """
@@ -185,13 +185,13 @@ def count_check(recorded: Mapping[str, int], reports: Mapping[str, Mapping[str, 
 
 
 def counts_record(check: Mapping[str, Any]) -> dict:
-    """The ``message_counts`` metadata record (string values) of a :func:`count_check`."""
+    """Return the ``message_counts`` metadata record (string values) of a :func:`count_check`."""
     return {'status': check['status'], 'topics': json.dumps(check['topics'], sort_keys=True),
             'missing_reports': json.dumps(check['missing_reports'])}
 
 
 def read_count_check(rec: Any) -> Optional[dict]:
-    """The ``message_counts`` record of a recording, parsed (None if it has none)."""
+    """Return the ``message_counts`` record of a recording, parsed (None if it has none)."""
     record = rec.metadata.get(COUNTS_METADATA)
     if not record:
         return None

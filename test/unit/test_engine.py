@@ -106,8 +106,11 @@ def test_engine_matches_pendulum_period_without_passive_moments():
 
 @pytest.mark.parametrize('compiled', [True, False])
 def test_exchange_sides_on_the_joint_state_equal_the_engine_step(compiled):
-    """muscle_exchange_joints and body_exchange_joints (what the nodes call, with the
-    36-joint state in and out) give the engine's numbers exactly, compiled or not."""
+    """The exchange sides give the engine's numbers exactly, compiled or not.
+
+    muscle_exchange_joints and body_exchange_joints are what the nodes call,
+    with the 36-joint state in and out.
+    """
     from dataclasses import replace
     s = shipped('swing_up')
     if not compiled:

@@ -34,12 +34,7 @@ PATHS = ('fes_sim', 'test', 'bench', 'examples', *sorted(
 APPLICATION_IMPORT_NAMES = ('bench_cli', 'fes_sim', 'process_helpers', 'recording_samples',
                             'ros_helpers')
 DOCSTRING_CODES_NOT_YET = {
-    'fes_sim/muscle/model.py': 'D205,D209,D400,D401',
-    'fes_sim/recording/provenance.py': 'D401',
     'fes_sim/sim/engine.py': 'D205,D209,D400,D401',
-    'test/unit/test_engine.py': 'D205,D209,D400',
-    'test/unit/test_recording_roundtrip.py': 'D205,D209,D400',
-    'test/unit/test_scenario.py': 'D205,D209,D400',
 }
 
 

@@ -178,8 +178,11 @@ def test_layout_changes_decode_message_by_message(tmp_path):
 
 
 def test_changing_names_give_the_union_of_columns_with_nan_elsewhere(tmp_path):
-    """Several muscle nodes (or a JointState whose joints change): one row per message,
-    one column per name of any message, NaN where a message does not name it."""
+    """Names that change read back as one row per message, one column per name.
+
+    As from several muscle nodes, or a JointState whose joints change: NaN
+    where a message does not name a column.
+    """
     rng = np.random.default_rng(2)
     path = tmp_path / 'names.mcap'
     with McapWriter(path) as writer:
@@ -310,8 +313,10 @@ def test_reading_and_analysis_never_import_rclpy(sample):
 
 
 def test_a_stimulation_message_the_muscles_reject_is_kept_and_changes_nothing(tmp_path):
-    """Arrays of other lengths than the channels: recorded as sent, read back as sent;
-    the table pads the missing settings with NaN, held() skips the message."""
+    """Arrays of other lengths than the channels are recorded and read back as sent.
+
+    The table pads the missing settings with NaN; held() skips the message.
+    """
     fields = cdr.MESSAGE_FIELDS['fes_sim_msgs/msg/Stimulation']
     sent = [(0, ['a'], [1e-4], [0.05], [40.0]),
             (1, ['a', 'b'], [2e-4], [0.05, 0.05], [50.0, 50.0]),     # one pulse width short

@@ -187,8 +187,11 @@ def test_protocol_blocks_expand():
 
 @pytest.mark.parametrize('name', ['swing_up.yaml', 'isometric.yaml'])
 def test_stimulator_skipping_ahead_hands_out_what_stepping_does(name):
-    """StimulatorCore.advance(until=...) jumps over steps with nothing due: the same
-    settings at the same steps as one step at a time (ramps and bursts off the grid too)."""
+    """StimulatorCore.advance(until=...) jumps over steps with nothing due.
+
+    It hands out the same settings at the same steps as one step at a time
+    (ramps and bursts off the grid too).
+    """
     from dataclasses import replace
     from fes_sim.sim.lockstep.cores import StimulatorCore
     s = scenario.load(config_dir() / name)
@@ -213,8 +216,11 @@ def test_stimulator_skipping_ahead_hands_out_what_stepping_does(name):
 
 
 def test_parameter_file_of_a_free_running_controller_run_has_no_yaml_aliases(tmp_path):
-    """Every node that waits for the controller gets its own list: YAML would write a shared
-    one as an alias (&id001 / *id001), which rcl's parameter parser refuses."""
+    """Every node that waits for the controller gets its own list.
+
+    YAML would write a shared one as an alias (&id001 / *id001), which rcl's
+    parameter parser refuses.
+    """
     import yaml
     from fes_sim.ros.run_plan import layout, write_parameter_file
     s = scenario.load(config_dir() / 'external_control.yaml')
