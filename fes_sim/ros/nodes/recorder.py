@@ -1,81 +1,36 @@
 """Recorder node: every topic of the run into one MCAP file, as rosbag2 would write it.
 
-Subscribes as raw CDR (no deserialization) to ``joint_states``,
-``fes/muscle_states``, ``fes/stimulation``, ``/clock``, ``diagnostics``,
-``robot_description``, ``/tf``, ``/tf_static`` and ``fes/run_state`` and writes
-every message it receives, as received, with :class:`fes_sim.recording.McapWriter`,
-at the simulated time it stands for (:class:`fes_sim.sim.lockstep.recorder_rules.LogTimes`):
-its stamp if that is simulated time of this run, else the time the run had
-reached when it arrived; t = 0 for the two latched topics. So a run recorded
-twice gives the same log times, whatever the order of arrival.
-
-It is a lockstep participant: it reports progress to the coordinator only
-once it holds every output stamped up to that step, so the run can never
-outpace the recording, and nothing is lost. When the coordinator ends the
-run, every publisher reports on ``fes/ack`` how many messages it sent per
-topic; the recorder waits (at most ``count_wait`` wall seconds) until it
-holds that many, stores the comparison as metadata ``message_counts``
-(:mod:`fes_sim.recording.provenance`), warns of any difference (``fes-sim
-run`` then exits with 1) and finalises the file. Ctrl-C and SIGTERM finalise it too (without
-the count check); a killed recorder leaves a file readable up to its last
-flushed chunk: chunks close every ``flush_interval`` s of simulated time, or
-at 768 KiB.
-
-The scenario (and its geometry file), every node's parameters (parameter
-``run_nodes``, set by ``fes-sim run``) are stored in the file, so that
-``fes-sim run --from RUN.mcap`` runs it again.
+Subscribes to the topics of :data:`fes_sim.ros.recorded_topics.RECORDED_TOPICS`
+as raw CDR and writes every message as received, at the simulated time it
+stands for (:class:`fes_sim.sim.lockstep.recorder_rules.LogTimes`). A lockstep
+participant: it reports a step only once it holds every output stamped up to
+it, so the run never outpaces the recording. At the end it checks its file
+against the counts the publishers report on ``fes/ack`` and finalises it.
+Log times, the count check, stopping and crash safety: docs/recording.md.
 """
 
 from typing import Any, Optional
 
-from diagnostic_msgs.msg import DiagnosticArray
-from fes_sim_msgs.msg import MuscleStates, RunState, StepAck, Stimulation
-from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState
-from std_msgs.msg import String
-from tf2_msgs.msg import TFMessage
+from fes_sim_msgs.msg import StepAck
 
-from fes_sim.recording import QosProfile
-from fes_sim.recording.schema import CLOCK_QOS as CLOCK_RECORDED_QOS
-from fes_sim.ros.fast_io import MuscleStatesReader, type_name
+from fes_sim.ros.fast_io import MuscleStatesReader
 from fes_sim.ros.node_parameters import RECORDER_PARAMETERS
 from fes_sim.ros.params import declare_all
 from fes_sim.ros.participant import (control_subscription, DONE_REPORT_WAIT_S, parse_done_report,
                                      Participant)
 from fes_sim.ros.process import exit_process, run_node, wall_time
-from fes_sim.ros.qos import LATCHED_QOS, LOCKSTEP_QOS, MAX_WINDOW, RUN_STATE_QOS, TF_QOS
+from fes_sim.ros.qos import MAX_WINDOW
+from fes_sim.ros.recorded_topics import RecordedSubscriptions
 from fes_sim.ros.run_plan import COORDINATOR, layout
-from fes_sim.ros.topics import (TOPIC_ACK, TOPIC_CLOCK, TOPIC_DIAGNOSTICS, TOPIC_JOINT_STATES,
-                                TOPIC_MUSCLE_STATES, TOPIC_ROBOT_DESCRIPTION, TOPIC_RUN_STATE,
-                                TOPIC_STIMULATION, TOPIC_TF, TOPIC_TF_STATIC)
+from fes_sim.ros.topics import TOPIC_ACK, TOPIC_JOINT_STATES, TOPIC_MUSCLE_STATES
 from fes_sim.sim.lockstep.cores import RecorderCore
-from fes_sim.sim.lockstep.recorder_rules import (CountWait, LogTimes, open_recording,
-                                                 PublisherMatch, Rule, store_count_check)
+from fes_sim.sim.lockstep.recorder_rules import (close_recording, CountWait, LogTimes,
+                                                 open_recording, Rule, store_count_check)
 from fes_sim.sim.lockstep.step_time import StepTime
 from fes_sim.wire.cdr import Stamped
 
 # How often the end-of-run count check looks again (s, wall).
 COUNT_POLL_S = 0.01
-
-LOCKSTEP_RECORDED_QOS = QosProfile(reliability='reliable', durability='volatile',
-                                   history='keep_last', depth=LOCKSTEP_QOS.depth)
-LATCHED_RECORDED_QOS = QosProfile(reliability='reliable', durability='transient_local',
-                                  history='keep_last', depth=1)
-# Recorded topics: (topic, type, QoS in the file, QoS subscribed, log-time rule).
-RECORDED_TOPICS = (
-    (TOPIC_JOINT_STATES, JointState, LOCKSTEP_RECORDED_QOS, LOCKSTEP_QOS, Rule.JOINT_STATE),
-    (TOPIC_MUSCLE_STATES, MuscleStates, LOCKSTEP_RECORDED_QOS, LOCKSTEP_QOS, Rule.STAMPED),
-    (TOPIC_STIMULATION, Stimulation, LOCKSTEP_RECORDED_QOS, LOCKSTEP_QOS, Rule.LOCKSTEP),
-    (TOPIC_CLOCK, Clock, CLOCK_RECORDED_QOS, LOCKSTEP_QOS, Rule.CLOCK),
-    (TOPIC_DIAGNOSTICS, DiagnosticArray, QosProfile(), 10, Rule.REPORT),
-    (TOPIC_ROBOT_DESCRIPTION, String, LATCHED_RECORDED_QOS, LATCHED_QOS, Rule.LATCHED),
-    (TOPIC_TF, TFMessage, QosProfile(reliability='reliable', durability='transient_local',
-                                     history='keep_last', depth=TF_QOS.depth), TF_QOS, Rule.TF),
-    (TOPIC_TF_STATIC, TFMessage, LATCHED_RECORDED_QOS, LATCHED_QOS, Rule.LATCHED),
-    (TOPIC_RUN_STATE, RunState, QosProfile(reliability='reliable', durability='transient_local',
-                                           history='keep_last', depth=RUN_STATE_QOS.depth),
-     RUN_STATE_QOS, Rule.REPORT),
-)
 
 
 class RecorderNode(Participant):
@@ -84,7 +39,6 @@ class RecorderNode(Participant):
     def __init__(self, node_name: str = 'recorder', **kwargs: Any) -> None:
         super().__init__(node_name, **kwargs)
         scenario = self.scenario
-        spec = self.get_parameter('scenario').value
         reporters = list(layout(scenario)[0].parameters['participants']) + [COORDINATOR]
         p = declare_all(self, RECORDER_PARAMETERS, reporters=reporters,
                         stimulation_sources=scenario.external.lockstep_sources)
@@ -97,45 +51,30 @@ class RecorderNode(Participant):
         self._counts = CountWait(reporters, DONE_REPORT_WAIT_S, p.count_wait)
         self._muscle_reader = MuscleStatesReader()
         self._writer = open_recording(p.output, p.compression, p.chunk_size, p.flush_interval,
-                                      spec, scenario, p.run_nodes)
+                                      self.get_parameter('scenario').value, scenario,
+                                      p.run_nodes)
         self._count_timer: Any = None
         self.check: Optional[dict] = None
         control_subscription(self, StepAck, TOPIC_ACK, self._on_ack)
-        names = {topic: self.resolve_topic_name(topic) for topic, *_ in RECORDED_TOPICS}
+        self._recorded = RecordedSubscriptions(self, self._writer, self._on_message)
         # The coordinator publishes /clock in every run (its name: the reporters').
-        self._match = PublisherMatch(
+        self._match = self._recorded.publisher_match(
             set(reporters) | {p.body_node}, COORDINATOR if COORDINATOR in reporters else None,
-            p.wait_for_publishers, clock=names[TOPIC_CLOCK], run_state=names[TOPIC_RUN_STATE],
-            diagnostics=names[TOPIC_DIAGNOSTICS], muscle_states=names[TOPIC_MUSCLE_STATES],
-            stimulation=names[TOPIC_STIMULATION])
-        self._stimulation_topic = names[TOPIC_STIMULATION]
-        self._recorded_subs: list[tuple[str, Any]] = []
-        for topic, kind, recorded_qos, qos, rule in RECORDED_TOPICS:
-            self._writer.add_topic(names[topic], type_name(kind), recorded_qos)
-            subscription = self.create_subscription(
-                kind, topic, self._handler(names[topic], topic, rule), qos, raw=True)
-            self._recorded_subs.append((names[topic], subscription))
+            p.wait_for_publishers)
         self.get_logger().info(f'recording to {self._writer.path}')
         self.start()
 
     def subscriptions_matched(self) -> bool:
-        return self._match.matched(
-            ((name, subscription.get_publisher_count(),
-              [info.node_name for info in self.get_publishers_info_by_topic(name)])
-             for name, subscription in self._recorded_subs), self._times.senders)
+        return self._match.matched(self._recorded.graph(), self._times.senders)
 
     def waiting_for(self, inputs_ready: bool) -> list[str]:
         """List its ``wait_for_publishers`` not publishing yet, else what any participant does."""
-        topic = self._stimulation_topic
-        absent = self._match.not_publishing(
-            info.node_name for info in self.get_publishers_info_by_topic(topic))
+        topic = self._match.stimulation
+        absent = self._match.not_publishing(self._recorded.publishers(topic))
         return [f'publisher {n!r} on {topic}' for n in absent] or super().waiting_for(inputs_ready)
 
     def publish_output(self) -> None:
         """Publish nothing: the recorder's output is its progress (acknowledgements)."""
-
-    def _handler(self, name: str, topic: str, rule: Rule) -> Any:
-        return lambda data: self._on_message(name, topic, rule, data)
 
     def _on_message(self, name: str, topic: str, rule: Rule, data: bytes) -> None:
         log_ns, got = self._times.log_time(rule, name, data)
@@ -187,13 +126,9 @@ class RecorderNode(Participant):
         self.finish_done()
 
     def _close(self) -> None:
-        if not self._writer.closed:
-            self._writer.close()
-            if self._bag_metadata:
-                self._writer.write_bag_metadata_yaml()
-            status = f'; counts {self.check["status"]}' if self.check else ''
-            self.get_logger().info(f'wrote {self._writer.message_count} messages to '
-                                   f'{self._writer.path}{status}')
+        line = close_recording(self._writer, self._bag_metadata, self.check)
+        if line:
+            self.get_logger().info(line)
 
     def destroy_node(self) -> None:
         self._close()

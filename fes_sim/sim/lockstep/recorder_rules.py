@@ -5,7 +5,8 @@ The recorder node (:mod:`fes_sim.ros.nodes.recorder`) opens its file with
 :class:`LogTimes` and writes it at the log time returned; it asks
 :class:`PublisherMatch` whether its subscriptions have matched the run's
 publishers (from the ROS graph it reads) and :class:`CountWait` when the
-end-of-run count check (:func:`store_count_check`) is due.
+end-of-run count check (:func:`store_count_check`) is due, and finalises the file
+with :func:`close_recording`.
 All times ``now`` are wall seconds (time.monotonic()); log times are ns.
 """
 
@@ -196,7 +197,7 @@ class PublisherMatch:
         self._clock_like = (clock, run_state)
         self._diagnostics = diagnostics
         self._muscle_states = muscle_states
-        self._stimulation = stimulation
+        self.stimulation = stimulation     # the resolved name of the stimulation topic
 
     def matched(self, graph: Iterable[tuple[str, int, Sequence[str]]],
                 senders: 'dict[str, set[str]]') -> bool:
@@ -212,7 +213,7 @@ class PublisherMatch:
                 required = {self.coordinator} if self.coordinator is not None else set()
             elif topic == self._diagnostics:
                 required = senders.get(self._muscle_states, set())
-            elif topic == self._stimulation:
+            elif topic == self.stimulation:
                 # A free-running controller publishes once it hears the run (its node).
                 required = set(self.wait_for)
             else:
@@ -301,3 +302,18 @@ def store_count_check(writer: McapWriter, wait: CountWait,
     if not writer.closed:
         writer.add_metadata(COUNTS_METADATA, counts_record(check))
     return check, describe_check(check)
+
+
+def close_recording(writer: McapWriter, bag_metadata: bool, check: Optional[dict]) -> str:
+    """Finalise ``writer``'s file, and metadata.yaml beside it if ``bag_metadata``.
+
+    Returns the line to log (with the status of ``check``, the count check if
+    one was made), '' if the file was closed already.
+    """
+    if writer.closed:
+        return ''
+    writer.close()
+    if bag_metadata:
+        writer.write_bag_metadata_yaml()
+    status = f'; counts {check["status"]}' if check else ''
+    return f'wrote {writer.message_count} messages to {writer.path}{status}'

@@ -1,0 +1,103 @@
+"""The topics the recorder records, and its raw-CDR subscriptions to them.
+
+:data:`RECORDED_TOPICS` gives each topic its message type, the QoS it is
+subscribed with, the QoS the file stores for it (rosbag2's
+``offered_qos_profiles``, what playback offers) and the rule that gives its
+messages their log time (:class:`fes_sim.sim.lockstep.recorder_rules.Rule`).
+:class:`RecordedSubscriptions` subscribes a node to every one of them and
+reads from the ROS graph what
+:class:`~fes_sim.sim.lockstep.recorder_rules.PublisherMatch` decides on.
+"""
+
+from functools import partial
+from typing import Any, Callable, Iterable, Iterator, NamedTuple, Optional, Sequence
+
+from diagnostic_msgs.msg import DiagnosticArray
+from fes_sim_msgs.msg import MuscleStates, RunState, Stimulation
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import String
+from tf2_msgs.msg import TFMessage
+
+from fes_sim.recording import McapWriter, QosProfile
+from fes_sim.recording.schema import CLOCK_QOS as CLOCK_RECORDED_QOS
+from fes_sim.ros.fast_io import type_name
+from fes_sim.ros.qos import LATCHED_QOS, LOCKSTEP_QOS, RUN_STATE_QOS, TF_QOS
+from fes_sim.ros.topics import (TOPIC_CLOCK, TOPIC_DIAGNOSTICS, TOPIC_JOINT_STATES,
+                                TOPIC_MUSCLE_STATES, TOPIC_ROBOT_DESCRIPTION, TOPIC_RUN_STATE,
+                                TOPIC_STIMULATION, TOPIC_TF, TOPIC_TF_STATIC)
+from fes_sim.sim.lockstep.recorder_rules import PublisherMatch, Rule
+
+
+class RecordedTopic(NamedTuple):
+    """A topic the recorder records."""
+
+    topic: str                  # as subscribed: relative names resolve in the node's namespace
+    kind: Any                   # its message class
+    qos: Any                    # subscribed with (an rclpy QoSProfile or a depth)
+    recorded_qos: QosProfile    # stored in the file
+    rule: Rule                  # how its messages get their log time
+
+
+def offered(qos: QoSProfile) -> QosProfile:
+    """Return a reliable keep-last profile of :mod:`fes_sim.ros.qos` as the file stores it."""
+    latched = qos.durability == DurabilityPolicy.TRANSIENT_LOCAL
+    return QosProfile(reliability='reliable', durability='transient_local' if latched
+                      else 'volatile', history='keep_last', depth=qos.depth)
+
+
+RECORDED_TOPICS = (
+    RecordedTopic(TOPIC_JOINT_STATES, JointState, LOCKSTEP_QOS, offered(LOCKSTEP_QOS),
+                  Rule.JOINT_STATE),
+    RecordedTopic(TOPIC_MUSCLE_STATES, MuscleStates, LOCKSTEP_QOS, offered(LOCKSTEP_QOS),
+                  Rule.STAMPED),
+    RecordedTopic(TOPIC_STIMULATION, Stimulation, LOCKSTEP_QOS, offered(LOCKSTEP_QOS),
+                  Rule.LOCKSTEP),
+    # Subscribed deep enough to miss no tick; stored as use_sim_time nodes subscribe.
+    RecordedTopic(TOPIC_CLOCK, Clock, LOCKSTEP_QOS, CLOCK_RECORDED_QOS, Rule.CLOCK),
+    RecordedTopic(TOPIC_DIAGNOSTICS, DiagnosticArray, 10, QosProfile(), Rule.REPORT),
+    RecordedTopic(TOPIC_ROBOT_DESCRIPTION, String, LATCHED_QOS, offered(LATCHED_QOS),
+                  Rule.LATCHED),
+    RecordedTopic(TOPIC_TF, TFMessage, TF_QOS, offered(TF_QOS), Rule.TF),
+    RecordedTopic(TOPIC_TF_STATIC, TFMessage, LATCHED_QOS, offered(LATCHED_QOS), Rule.LATCHED),
+    RecordedTopic(TOPIC_RUN_STATE, RunState, RUN_STATE_QOS, offered(RUN_STATE_QOS), Rule.REPORT),
+)
+
+
+class RecordedSubscriptions:
+    """``node``'s raw-CDR subscriptions to every recorded topic, each a topic of ``writer``.
+
+    ``on_message(name, topic, rule, data)`` gets every message as received:
+    ``name`` is the resolved topic name (the file's), ``topic`` the table's.
+    """
+
+    def __init__(self, node: Node, writer: McapWriter,
+                 on_message: Callable[[str, str, Rule, bytes], None]) -> None:
+        self._node = node
+        self.names = {t.topic: node.resolve_topic_name(t.topic) for t in RECORDED_TOPICS}
+        self._subscriptions: list[tuple[str, Any]] = []
+        for t in RECORDED_TOPICS:
+            name = self.names[t.topic]
+            writer.add_topic(name, type_name(t.kind), t.recorded_qos)
+            self._subscriptions.append((name, node.create_subscription(
+                t.kind, t.topic, partial(on_message, name, t.topic, t.rule), t.qos, raw=True)))
+
+    def publisher_match(self, run_publishers: Iterable[str], coordinator: Optional[str],
+                        wait_for: Sequence[str]) -> PublisherMatch:
+        """Return the :class:`PublisherMatch` of these subscriptions (its topics resolved)."""
+        names = self.names
+        return PublisherMatch(
+            run_publishers, coordinator, wait_for, clock=names[TOPIC_CLOCK],
+            run_state=names[TOPIC_RUN_STATE], diagnostics=names[TOPIC_DIAGNOSTICS],
+            muscle_states=names[TOPIC_MUSCLE_STATES], stimulation=names[TOPIC_STIMULATION])
+
+    def publishers(self, name: str) -> list[str]:
+        """Return the node names of the publishers the graph shows on ``name`` (resolved)."""
+        return [info.node_name for info in self._node.get_publishers_info_by_topic(name)]
+
+    def graph(self) -> Iterator[tuple[str, int, list[str]]]:
+        """Yield (topic, publishers matched, :meth:`publishers`) of every subscription."""
+        for name, subscription in self._subscriptions:
+            yield name, subscription.get_publisher_count(), self.publishers(name)
