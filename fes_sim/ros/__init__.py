@@ -6,6 +6,8 @@
 - :mod:`~fes_sim.ros.fast_io`: messages as preallocated CDR bytes, verified at start-up;
 - :mod:`~fes_sim.ros.process`: a node process (spin, signals, clean-up, exit);
 - :mod:`~fes_sim.ros.participant`: the base class of the lockstep nodes;
+- :mod:`~fes_sim.ros.recorded_topics`: the recorder's topics and its subscriptions to them;
+- :mod:`~fes_sim.ros.coordinator_io`: the coordinator's services, run-state output, waits;
 - :mod:`~fes_sim.ros.common`: all of the above under one name;
 - :mod:`~fes_sim.ros.dds`: DDS defaults (localhost);
 - :mod:`~fes_sim.ros.run_plan`: the nodes of a run and their parameters (no rclpy);

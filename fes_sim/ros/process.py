@@ -121,6 +121,13 @@ def wait_until_matched(publisher: Publisher, node: Node, timeout_s: float) -> bo
     return True
 
 
+def write_stderr(text: str) -> None:
+    """Write ``text`` (if any) on stderr at once: progress lines redrawn in place."""
+    if text:
+        sys.stderr.write(text)
+        sys.stderr.flush()
+
+
 def wall_time() -> float:
     """Wall clock for pacing and timeouts (s, monotonic)."""
     return time.monotonic()

@@ -1,55 +1,37 @@
 """Coordinator node: owns simulated time; permits steps, paces, detects stalls, ends the run.
 
-Participants report how far they got on ``fes/ack`` (every few steps and
-whenever they have used up their permit; lockstep controllers that do not
-speak the protocol are followed through the headers of their
-``fes/stimulation`` outputs, read as raw bytes); it grants ``fes/permit`` up
-to ``window`` steps ahead of the slowest (paced to ``realtime_factor`` times wall time when > 0),
-publishes ``/clock`` as steps complete, and ends the run at the end time.
-The run's state (``fes_sim_msgs/RunState``: starting, running, paused,
-finished, failed) goes out on ``fes/run_state`` at every change, reliable and
-transient local, so that an external node learns when the run is over.
-A participant that is permitted to advance but publishes nothing new for
-``timeout`` wall seconds ends the run with an error naming it (exit code 1).
-
-Services (std_srvs/Trigger): ``fes/pause``, ``fes/resume``, ``fes/step``
-(one step while paused), ``fes/reset`` (back to t_0).
+Participants report their progress on ``fes/ack`` (lockstep controllers
+through the stamps of their ``fes/stimulation``); the coordinator grants
+``fes/permit`` up to ``window`` steps ahead of the slowest, publishes
+``/clock`` as steps complete and the run's state on ``fes/run_state``, and
+ends the run at its end time or when a participant stops answering. What is
+due is decided by :class:`fes_sim.sim.lockstep.run_control.RunControl`; the
+services ``fes/pause``, ``fes/resume``, ``fes/step`` and ``fes/reset`` are
+its (:class:`fes_sim.ros.coordinator_io.RunServices`). Protocol: docs/cosimulation.md.
 """
 
-import json
-from pathlib import Path
 import sys
 from typing import Any, Callable
 
 from fes_sim_msgs.msg import RunState, StepAck, StepPermit, Stimulation
-from rclpy.duration import Duration
 from rosgraph_msgs.msg import Clock
-from std_srvs.srv import Trigger
+
+from fes_sim.ros.coordinator_io import DONE_WAIT_S, FAILED_DONE_WAIT_S, RunServices, RunStateOutput
 
 from fes_sim.ros.fast_io import FastIO
 from fes_sim.ros.node_parameters import COORDINATOR_PARAMETERS
 from fes_sim.ros.params import declare_all
 from fes_sim.ros.participant import (control_subscription, CountingPublisher, done_ack,
-                                     DONE_REPORT_WAIT_S, PROGRESS_EVERY)
-from fes_sim.ros.process import exit_process, run_node, RunNode, wall_time
-from fes_sim.ros.qos import CLOCK_QOS, CONTROL_QOS, LOCKSTEP_QOS, RUN_STATE_QOS
+                                     PROGRESS_EVERY)
+from fes_sim.ros.process import exit_process, run_node, RunNode, wall_time, write_stderr
+from fes_sim.ros.qos import CLOCK_QOS, CONTROL_QOS, LOCKSTEP_QOS
 from fes_sim.ros.run_plan import layout
-from fes_sim.ros.topics import (TOPIC_ACK, TOPIC_CLOCK, TOPIC_PERMIT, TOPIC_RUN_STATE,
-                                TOPIC_STIMULATION)
+from fes_sim.ros.topics import TOPIC_ACK, TOPIC_CLOCK, TOPIC_PERMIT, TOPIC_STIMULATION
 from fes_sim.sim.lockstep.coordinator import CoordinatorCore, Phase
-from fes_sim.sim.lockstep.run_control import After, done_line, Reply, RunControl
-from fes_sim.sim.lockstep.run_report import RunReport
+from fes_sim.sim.lockstep.run_control import Reply, RunControl, update_period_s
+from fes_sim.sim.lockstep.run_report import RunReport, write_summary
 from fes_sim.sim.lockstep.step_time import StepTime
 from fes_sim.wire.cdr import clock_cdr, header_of_cdr, Stamped, StampedTemplate, STEP_PERMIT_FIELDS
-
-# How long to wait for participants to acknowledge the end (s, wall): the recorder
-# acknowledges last, once it holds every participant's counts (DONE_REPORT_WAIT_S at
-# most) and the messages they count (its count_wait, default 1 s).
-DONE_WAIT_S = DONE_REPORT_WAIT_S + 1.5
-FAILED_DONE_WAIT_S = 0.5
-# A run stopped before its end (SIGTERM): the longest wait for its subscribers to
-# acknowledge its final state (s, wall).
-RUN_STATE_FLUSH_S = 0.5
 
 
 class CoordinatorNode(RunNode):
@@ -64,45 +46,34 @@ class CoordinatorNode(RunNode):
         self._show_progress, self._summary_file = p.progress, p.summary_file
         self.step_time = StepTime(scenario.step_s)
         self.dt = scenario.step_s
-        n_steps = int(round((p.duration or scenario.duration_s) / self.dt))
         external = p.external_participants
-        protocol = [name for name in p.participants if name not in external]
-        realtime_factor = p.realtime_factor
-        self.core = CoordinatorCore(protocol, n_steps, external=external, window=p.window,
-                                    realtime_factor=realtime_factor, timeout_s=p.timeout,
-                                    startup_timeout_s=p.startup_timeout,
-                                    start_paused=p.start_paused, now=wall_time())
+        self.core = CoordinatorCore(
+            [name for name in p.participants if name not in external],
+            int(round((p.duration or scenario.duration_s) / self.dt)), external=external,
+            window=p.window, realtime_factor=p.realtime_factor, timeout_s=p.timeout,
+            startup_timeout_s=p.startup_timeout, start_paused=p.start_paused, now=wall_time())
         self._report = RunReport(self.core, self.dt, sys.stderr.isatty(), wall_time())
         self._control = RunControl(self.core, self._report, self.dt, clock_every=PROGRESS_EVERY,
                                    done_wait_s=DONE_WAIT_S, failed_done_wait_s=FAILED_DONE_WAIT_S)
+        # Permits and /clock go out as CDR bytes (fes_sim.wire.cdr).
         self._permit_bytes = StampedTemplate(STEP_PERMIT_FIELDS, self.get_name())
-        # /clock goes out as CDR bytes (fes_sim.wire.cdr.clock_cdr).
         FastIO.verify_clock()
         self._permit_pub = self.create_publisher(StepPermit, TOPIC_PERMIT, CONTROL_QOS)
-        # At the end, the coordinator too reports what it published (/clock and
-        # fes/run_state), for the recorder's check of its file (fes_sim.ros.nodes.recorder).
+        # At the end, the coordinator too reports what it published, for the recorder's check.
         self._clock_pub = self.create_publisher(Clock, TOPIC_CLOCK, CLOCK_QOS,
                                                 publisher_class=CountingPublisher)
         self._ack_pub = self.create_publisher(StepAck, TOPIC_ACK, CONTROL_QOS)
-        self._run_state_pub = self.create_publisher(RunState, TOPIC_RUN_STATE, RUN_STATE_QOS,
-                                                    publisher_class=CountingPublisher)
-        self._run_state = RunState()
-        self._run_state.header.frame_id = self.get_name()
+        self._run_state = RunStateOutput(self)
+        self._run_state_pub = self._run_state.publisher
         if external:
             # Lockstep controllers do not acknowledge: their outputs are their progress.
             self.create_subscription(Stimulation, TOPIC_STIMULATION, self._on_output,
                                      LOCKSTEP_QOS, raw=True)
         control_subscription(self, StepAck, TOPIC_ACK, self._on_ack)
-        for name in ('pause', 'resume', 'step', 'reset'):
-            action = getattr(self._control, name)
-            self.create_service(Trigger, f'fes/{name}', self._service(action))
-        period = 0.1 if realtime_factor == 0.0 else min(0.1, max(1e-3, self.dt / realtime_factor))
-        self._timer = self.create_timer(period, self._update)
-        self.get_logger().info(
-            f'{n_steps} steps of {self.dt:g} s; participants {list(protocol)}'
-            + (f', lockstep external {list(external)}' if external else '')
-            + (f'; real-time factor {realtime_factor:g}' if realtime_factor else
-               '; as fast as possible'))
+        self._run_services = RunServices(self, self._control, restart=self._restart,
+                                     update=self._update)
+        self._timer = self.create_timer(update_period_s(self.dt, p.realtime_factor), self._update)
+        self.get_logger().info(self._report.start_line(p.realtime_factor))
         self._publish_run_state()
 
     def _on_output(self, data: bytes) -> None:
@@ -120,18 +91,12 @@ class CoordinatorNode(RunNode):
             self._update()
 
     def _service(self, action: Callable[[float], Reply]) -> Any:
-        def handle(request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
-            reply = action(wall_time())
-            response.success, response.message = reply.success, reply.message
-            if reply.after == After.RESTART:
-                self._send_permit(StepPermit.RESET, 0)
-                self._publish_run_state()
-            if reply.log:
-                self.get_logger().info(reply.message)
-            if reply.after == After.UPDATE:
-                self._update()
-            return response
-        return handle
+        """Return the callback of the service that ``action`` (of RunControl) answers."""
+        return self._run_services.handler(action)
+
+    def _restart(self) -> None:
+        self._send_permit(StepPermit.RESET, 0)
+        self._publish_run_state()
 
     def _send_permit(self, command: int, k: int) -> None:
         sec, nanosec = self.step_time.stamp(k)
@@ -143,11 +108,7 @@ class CoordinatorNode(RunNode):
         """Publish the run's state on fes/run_state if it changed (stamped: the slowest's t)."""
         change = self._control.run_state_change(state, message)
         if change is not None:
-            msg = self._run_state
-            msg.state, msg.message = change
-            msg.header.stamp.sec, msg.header.stamp.nanosec = self.step_time.stamp(
-                self.core.slowest)
-            self._run_state_pub.publish(msg)
+            self._run_state.publish(*change, *self.step_time.stamp(self.core.slowest))
 
     def _update(self) -> None:
         now = wall_time()
@@ -170,7 +131,7 @@ class CoordinatorNode(RunNode):
         if core.phase in (Phase.FINISHED, Phase.FAILED):
             self._close(now)
         elif self._show_progress:
-            self._write_stderr(self._control.progress_text(now))
+            write_stderr(self._control.progress_text(now))
 
     def _close(self, now: float) -> None:
         self._publish_run_state()
@@ -179,28 +140,20 @@ class CoordinatorNode(RunNode):
             self.get_name(), self.core.epoch, self.core.slowest,
             *self.step_time.stamp(self.core.slowest),
             {p.topic_name: p.count for p in (self._clock_pub, self._run_state_pub)}))
-        self._control.close(now)
-        summary = self._report.summary(now)
-        if self._show_progress and not self.core.failed_to_start:
-            self._write_stderr(self._report.progress(now, final=True))
-        if self.exit_code == 0:
-            self.get_logger().info(done_line(summary))
+        progress, line, summary = self._control.end(now, self._show_progress,
+                                                    ok=self.exit_code == 0)
+        write_stderr(progress)
+        if line:
+            self.get_logger().info(line)
         if self._summary_file:
-            Path(self._summary_file).write_text(json.dumps(summary, indent=1) + '\n')
+            write_summary(self._summary_file, summary)
 
     def destroy_node(self) -> None:
         """Tell external nodes that the run failed if stopped before the end (SIGTERM, Ctrl-C)."""
         if self.core.phase not in (Phase.FINISHED, Phase.FAILED):
-            # Destroyed at once, the writer would often take the message with it;
-            # its subscribers acknowledge it within some 0.1-0.3 s.
             self._publish_run_state(RunState.FAILED, 'the run was stopped before its end')
-            self._run_state_pub.wait_for_all_acked(Duration(seconds=RUN_STATE_FLUSH_S))
+            self._run_state.flush()
         super().destroy_node()
-
-    def _write_stderr(self, text: str) -> None:
-        if text:
-            sys.stderr.write(text)
-            sys.stderr.flush()
 
 
 def main(args: 'list[str] | None' = None) -> int:

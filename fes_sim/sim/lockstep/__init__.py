@@ -5,6 +5,7 @@
 - :mod:`~fes_sim.sim.lockstep.coordinator`: the coordinator's core (permits, phases);
 - :mod:`~fes_sim.sim.lockstep.run_control`: the coordinator's services, /clock ticks,
   run state and end;
+- :mod:`~fes_sim.sim.lockstep.run_report`: what the coordinator tells its user;
 - :mod:`~fes_sim.sim.lockstep.recorder_rules`: the recorder's log times, publisher
   match and end-of-run count check.
 

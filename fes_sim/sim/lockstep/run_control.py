@@ -24,6 +24,15 @@ FAILED = 'failed'
 PERMIT_RESEND_S = 0.25
 
 
+def update_period_s(dt: float, realtime_factor: float) -> float:
+    """Return how often the coordinator looks at its core unprompted (s, wall).
+
+    Every 0.1 s as fast as possible (acknowledgements prompt it); paced, every
+    step's wall time (dt / realtime_factor), between 1 ms and 0.1 s.
+    """
+    return 0.1 if realtime_factor == 0.0 else min(0.1, max(1e-3, dt / realtime_factor))
+
+
 class After(enum.Enum):
     """What the coordinator does once a service has answered."""
 
@@ -187,6 +196,19 @@ class RunControl:
     def close(self, now: float) -> None:
         """Take note that the run is over and the DONE permit went out."""
         self.closing_since = now
+
+    def end(self, now: float, show_progress: bool, ok: bool) -> tuple[str, str, dict]:
+        """Close the run (:meth:`close`); return what it says: (stderr text, log line, summary).
+
+        stderr text: the final progress line if ``show_progress`` and the run
+        started, else ''; log line: :func:`done_line` if the run ended ``ok``,
+        else ''; summary: :meth:`RunReport.summary`.
+        """
+        self.close(now)
+        summary = self.report.summary(now)
+        progress = self.report.progress(now, final=True) \
+            if show_progress and not self.core.failed_to_start else ''
+        return progress, done_line(summary) if ok else '', summary
 
     def closing_over(self, now: float, failed: bool) -> bool:
         """Whether the coordinator may exit: every participant acknowledged, or waited enough."""

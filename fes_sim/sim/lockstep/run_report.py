@@ -4,6 +4,8 @@ Pure: the coordinator node passes its :class:`fes_sim.sim.lockstep.coordinator.C
 and the wall time (s) and writes the lines where they go (stderr).
 """
 
+import json
+from pathlib import Path
 from typing import Any, Optional
 
 from fes_sim.sim.lockstep.coordinator import CoordinatorCore
@@ -66,6 +68,15 @@ class RunReport:
                     f'{core.startup_timeout_s:g} s after every node was up (--startup-timeout)')
         return ''
 
+    def start_line(self, realtime_factor: float) -> str:
+        """Return the coordinator's log line at the start: steps, participants, pace."""
+        core = self.core
+        external = [n for n in core.names if n in core.external]
+        return (f'{core.n_steps} steps of {self.dt:g} s; participants {list(core.protocol)}'
+                + (f', lockstep external {external}' if external else '')
+                + (f'; real-time factor {realtime_factor:g}' if realtime_factor else
+                   '; as fast as possible'))
+
     def summary(self, now: float) -> dict[str, Any]:
         """Return the run's steps, times and failure, for ``fes-sim run --summary``."""
         core = self.core
@@ -77,3 +88,8 @@ class RunReport:
                 'realtime_factor': steps * self.dt / wall if wall > 0 else 0.0,
                 'failed_node': core.failure[0] if core.failure else '',
                 'failure': core.failure[1] if core.failure else ''}
+
+
+def write_summary(path: str, summary: dict[str, Any]) -> None:
+    """Write a run's :meth:`RunReport.summary` to ``path`` as JSON (``fes-sim run --summary``)."""
+    Path(path).write_text(json.dumps(summary, indent=1) + '\n')
