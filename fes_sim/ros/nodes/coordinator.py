@@ -71,7 +71,7 @@ class CoordinatorNode(RunNode):
                                      LOCKSTEP_QOS, raw=True)
         control_subscription(self, StepAck, TOPIC_ACK, self._on_ack)
         self._run_services = RunServices(self, self._control, restart=self._restart,
-                                     update=self._update)
+                                         update=self._update)
         self._timer = self.create_timer(update_period_s(self.dt, p.realtime_factor), self._update)
         self.get_logger().info(self._report.start_line(p.realtime_factor))
         self._publish_run_state()
