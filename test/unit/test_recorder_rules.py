@@ -8,9 +8,9 @@ import pytest
 from fes_sim.recording import QosProfile, Recording
 from fes_sim.recording.provenance import read_count_check
 from fes_sim.scenario import load
-from fes_sim.sim.lockstep.recorder_rules import (clock_stamp, CountWait, first_transform_header,
-                                                 LogTimes, open_recording, PublisherMatch, Rule,
-                                                 store_count_check)
+from fes_sim.sim.lockstep.recorder_rules import (clock_stamp, close_recording, CountWait,
+                                                 first_transform_header, LogTimes, open_recording,
+                                                 PublisherMatch, Rule, store_count_check)
 from fes_sim.sim.lockstep.step_time import StepTime
 from fes_sim.wire.cdr import clock_cdr, encode_stamped, STEP_ACK_FIELDS
 
@@ -156,3 +156,14 @@ def test_the_count_check_is_stored_in_the_file(tmp_path):
                         "node 'body' did not report its published counts"]
     with Recording.open(tmp_path / 'run.mcap') as rec:
         assert read_count_check(rec)['status'] == check['status']
+
+
+def test_closing_the_file_once_says_what_it_wrote(tmp_path):
+    writer = open_recording(str(tmp_path / 'run.mcap'), 'none', 1024, 1.0, str(SWING_UP),
+                            load(SWING_UP), '')
+    writer.add_topic('/clock', 'rosgraph_msgs/msg/Clock', QosProfile())
+    writer.write('/clock', clock_cdr(0, 0), 0)
+    line = close_recording(writer, bag_metadata=True, check={'status': 'ok'})
+    assert line == f'wrote 1 messages to {writer.path}; counts ok'
+    assert writer.closed and (tmp_path / 'metadata.yaml').is_file()
+    assert close_recording(writer, bag_metadata=True, check=None) == ''

@@ -4,7 +4,7 @@ import pytest
 
 from fes_sim.sim.lockstep.coordinator import AckKind, CoordinatorCore, Phase
 from fes_sim.sim.lockstep.run_control import (After, done_line, FAILED, PAUSED, PERMIT_RESEND_S,
-                                              RunControl, RUNNING, STARTING)
+                                              RunControl, RUNNING, STARTING, update_period_s)
 from fes_sim.sim.lockstep.run_report import RunReport
 
 DT = 1e-3
@@ -131,3 +131,30 @@ def test_the_done_line_and_bad_clock_period():
     with pytest.raises(ValueError, match='clock_every'):
         RunControl(core, RunReport(core, DT, False, 0.0), DT, clock_every=0, done_wait_s=1.0,
                    failed_done_wait_s=1.0)
+
+
+def test_the_end_of_a_finished_run_says_its_progress_done_line_and_summary():
+    run = control(n_steps=100)
+    start(run, 1.0)
+    run.core.progress.update({'muscles': 100, 'body': 100})
+    progress, line, summary = run.end(1.5, show_progress=True, ok=True)
+    assert run.closing_since == 1.5
+    assert progress == 'fes-sim: t = 0.100 / 0.100 s, 0.2x real time\n'
+    assert line == 'done: 0.1 s simulated in 0.500 s (0.2x real time, 5000 us per step)'
+    assert summary['steps'] == 100 and summary['status'] == 'finished'
+    assert run.end(1.5, show_progress=False, ok=False)[:2] == ('', '')
+
+
+def test_a_run_that_never_started_ends_without_a_progress_line():
+    run = control(startup_timeout_s=1.0)
+    run.core.up_since = 0.0
+    run.permit_due(5.0)
+    assert run.core.failed_to_start
+    assert run.end(5.0, show_progress=True, ok=False)[:2] == ('', '')
+
+
+def test_the_update_period_follows_the_pace_within_bounds():
+    assert update_period_s(1e-3, 0.0) == 0.1
+    assert update_period_s(1e-3, 0.5) == 2e-3
+    assert update_period_s(1e-3, 10.0) == 1e-3
+    assert update_period_s(0.5, 1.0) == 0.1

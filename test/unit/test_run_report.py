@@ -1,7 +1,10 @@
 """The coordinator's words to its user (RunReport): progress lines, waiting notes, the summary."""
 
+import json
+
 from fes_sim.sim.lockstep.coordinator import CoordinatorCore
-from fes_sim.sim.lockstep.run_report import PROGRESS_LOG_S, RunReport, WAITING_NOTE_S
+from fes_sim.sim.lockstep.run_report import (PROGRESS_LOG_S, RunReport, WAITING_NOTE_S,
+                                             write_summary)
 
 
 def test_the_summary_and_progress_line_of_a_run_of_known_progress():
@@ -37,3 +40,18 @@ def test_what_the_start_waits_for_is_told_once_after_a_while():
     note = report.waiting_note(WAITING_NOTE_S)
     assert "publisher 'c' on /fes/stimulation" in note and '--startup-timeout' in note
     assert report.waiting_note(WAITING_NOTE_S + 5.0) == ''
+
+
+def test_the_start_line_names_the_steps_participants_and_pace():
+    core = CoordinatorCore(['muscles', 'body'], 2000, external=['controller'])
+    report = RunReport(core, 1e-3, tty=False, now=0.0)
+    assert report.start_line(0.0) == ("2000 steps of 0.001 s; participants ['muscles', 'body'], "
+                                      "lockstep external ['controller']; as fast as possible")
+    alone = RunReport(CoordinatorCore(['body'], 10), 1e-3, tty=False, now=0.0)
+    assert alone.start_line(2.0) == "10 steps of 0.001 s; participants ['body']; real-time factor 2"
+
+
+def test_the_summary_file_is_the_summary_as_json(tmp_path):
+    summary = RunReport(CoordinatorCore(['body'], 10), 1e-3, tty=False, now=0.0).summary(0.0)
+    write_summary(str(tmp_path / 'summary.json'), summary)
+    assert json.loads((tmp_path / 'summary.json').read_text()) == summary
