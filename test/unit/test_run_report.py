@@ -48,7 +48,8 @@ def test_the_start_line_names_the_steps_participants_and_pace():
     assert report.start_line(0.0) == ("2000 steps of 0.001 s; participants ['muscles', 'body'], "
                                       "lockstep external ['controller']; as fast as possible")
     alone = RunReport(CoordinatorCore(['body'], 10), 1e-3, tty=False, now=0.0)
-    assert alone.start_line(2.0) == "10 steps of 0.001 s; participants ['body']; real-time factor 2"
+    assert alone.start_line(2.0) == \
+        "10 steps of 0.001 s; participants ['body']; real-time factor 2"
 
 
 def test_the_summary_file_is_the_summary_as_json(tmp_path):
