@@ -218,7 +218,7 @@ def run_single_process(scenario_path: Path, specs: Sequence[NodeSpec]) -> int:
     from rclpy.executors import ExternalShutdownException
     from rclpy.experimental import EventsExecutor
     from rclpy.parameter import Parameter
-    from fes_sim.ros.process import clean_up, describe_unexpected, spin_until
+    from fes_sim.ros.process import clean_up, describe_unexpected, RunNode, spin_until
     from fes_sim.ros.nodes.body import BodyNode
     from fes_sim.ros.nodes.controller import ControllerNode
     from fes_sim.ros.nodes.coordinator import CoordinatorNode
@@ -232,7 +232,7 @@ def run_single_process(scenario_path: Path, specs: Sequence[NodeSpec]) -> int:
                'fes_sim.ros.nodes.stimulator': StimulatorNode}
     context = rclpy.Context()
     rclpy.init(context=context)
-    nodes: list[Any] = []
+    nodes: list[RunNode] = []
     executor = None
     # rclpy installs no signal handlers for a context of its own: SIGTERM would
     # kill the process with the recording unfinished. Both signals set a flag
@@ -266,7 +266,7 @@ def run_single_process(scenario_path: Path, specs: Sequence[NodeSpec]) -> int:
             spin_until(executor, coordinator, lambda: coordinator.finished or bool(stop))
             deadline = time.monotonic() + STOP_GRACE_S
             while context.ok() and time.monotonic() < deadline and not stop and \
-                    not all(getattr(n, 'finished', True) for n in nodes):
+                    not all(n.finished for n in nodes):
                 executor.spin_once(timeout_sec=0.05)
         if stop:
             print(f'fes-sim run: {signal.Signals(stop[0]).name}: stopping every node',

@@ -34,7 +34,7 @@ class RunNode(Node):
 FINISH_CHECK_S = 0.025
 
 
-def spin_until_finished(executor: Executor, nodes: Sequence[Any]) -> None:
+def spin_until_finished(executor: Executor, nodes: Sequence[RunNode]) -> None:
     """Spin until one of ``nodes`` sets ``finished`` (the coordinator) or every one has.
 
     The callbacks run in the executor's own loop (spin_until_future_complete),
@@ -53,8 +53,8 @@ def spin_until_finished(executor: Executor, nodes: Sequence[Any]) -> None:
     previous = signal.signal(signal.SIGTERM, _request_stop)
     try:
         try:
-            spin_until(executor, nodes[0], lambda: bool(_stop_requested) or all(
-                getattr(n, 'finished', False) for n in nodes))
+            spin_until(executor, nodes[0],
+                       lambda: bool(_stop_requested) or all(n.finished for n in nodes))
         except RuntimeError:
             if context.ok():
                 raise

@@ -17,7 +17,6 @@ from fes_sim_msgs.msg import RunState, StepAck, StepPermit, Stimulation
 from rosgraph_msgs.msg import Clock
 
 from fes_sim.ros.coordinator_io import DONE_WAIT_S, FAILED_DONE_WAIT_S, RunServices, RunStateOutput
-
 from fes_sim.ros.fast_io import FastIO
 from fes_sim.ros.node_parameters import COORDINATOR_PARAMETERS
 from fes_sim.ros.params import declare_all
