@@ -12,6 +12,7 @@ Log times, the count check, stopping and crash safety: docs/recording.md.
 from typing import Any, Optional
 
 from fes_sim_msgs.msg import StepAck
+from rclpy.timer import Timer
 
 from fes_sim.ros.fast_io import MuscleStatesReader
 from fes_sim.ros.node_parameters import RECORDER_PARAMETERS
@@ -53,7 +54,7 @@ class RecorderNode(Participant):
         self._writer = open_recording(p.output, p.compression, p.chunk_size, p.flush_interval,
                                       self.get_parameter('scenario').value, scenario,
                                       p.run_nodes)
-        self._count_timer: Any = None
+        self._count_timer: Optional[Timer] = None
         self.check: Optional[dict] = None
         control_subscription(self, StepAck, TOPIC_ACK, self._on_ack)
         self._recorded = RecordedSubscriptions(self, self._writer, self._on_message)
