@@ -34,8 +34,11 @@ class RunNode(Node):
 FINISH_CHECK_S = 0.025
 
 
-def spin_until_finished(executor: Executor, nodes: Sequence[RunNode]) -> None:
+def spin_until_finished(executor: Executor, nodes: Sequence[Any]) -> None:
     """Spin until one of ``nodes`` sets ``finished`` (the coordinator) or every one has.
+
+    A node without ``finished`` (a plain rclpy Node; a :class:`RunNode` has
+    it) never finishes: it spins until a signal or an exception.
 
     The callbacks run in the executor's own loop (spin_until_future_complete),
     not one spin_once per message from Python; a wall timer on the first node
@@ -53,8 +56,8 @@ def spin_until_finished(executor: Executor, nodes: Sequence[RunNode]) -> None:
     previous = signal.signal(signal.SIGTERM, _request_stop)
     try:
         try:
-            spin_until(executor, nodes[0],
-                       lambda: bool(_stop_requested) or all(n.finished for n in nodes))
+            spin_until(executor, nodes[0], lambda: bool(_stop_requested) or all(
+                getattr(n, 'finished', False) for n in nodes))
         except RuntimeError:
             if context.ok():
                 raise
