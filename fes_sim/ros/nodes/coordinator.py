@@ -1,13 +1,10 @@
 """Coordinator node: owns simulated time; permits steps, paces, detects stalls, ends the run.
 
-Participants report their progress on ``fes/ack`` (lockstep controllers
-through the stamps of their ``fes/stimulation``); the coordinator grants
-``fes/permit`` up to ``window`` steps ahead of the slowest, publishes
-``/clock`` as steps complete and the run's state on ``fes/run_state``, and
-ends the run at its end time or when a participant stops answering. What is
-due is decided by :class:`fes_sim.sim.lockstep.run_control.RunControl`; the
-services ``fes/pause``, ``fes/resume``, ``fes/step`` and ``fes/reset`` are
-its (:class:`fes_sim.ros.coordinator_io.RunServices`). Protocol: docs/cosimulation.md.
+It takes progress from ``fes/ack`` (and from the stamps of a lockstep controller's
+``fes/stimulation``), asks :class:`fes_sim.sim.lockstep.run_control.RunControl` what is
+due and publishes it on ``fes/permit``, ``/clock`` and ``fes/run_state``; RunControl
+also answers the services ``fes/pause``, ``fes/resume``, ``fes/step`` and ``fes/reset``
+(:class:`fes_sim.ros.coordinator_io.RunServices`). Protocol: docs/cosimulation.md.
 """
 
 import sys
