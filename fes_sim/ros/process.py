@@ -37,6 +37,9 @@ FINISH_CHECK_S = 0.025
 def spin_until_finished(executor: Executor, nodes: Sequence[Any]) -> None:
     """Spin until one of ``nodes`` sets ``finished`` (the coordinator) or every one has.
 
+    A node without ``finished`` (a plain rclpy Node; a :class:`RunNode` has
+    it) never finishes: it spins until a signal or an exception.
+
     The callbacks run in the executor's own loop (spin_until_future_complete),
     not one spin_once per message from Python; a wall timer on the first node
     ends the loop once the run is over or a SIGTERM came (within
@@ -119,6 +122,13 @@ def wait_until_matched(publisher: Publisher, node: Node, timeout_s: float) -> bo
             return False
         time.sleep(0.005)
     return True
+
+
+def write_stderr(text: str) -> None:
+    """Write ``text`` (if any) on stderr at once: progress lines redrawn in place."""
+    if text:
+        sys.stderr.write(text)
+        sys.stderr.flush()
 
 
 def wall_time() -> float:

@@ -5,18 +5,11 @@ columns, Google import order, single quotes, the builtins and comprehensions
 checks, and pep257 docstrings through flake8-docstrings with the codes that
 ament_pep257's "ament" convention ignores (D100-D107, D203, D212, D404).
 
-Two additions, both here so that the report names them:
-- APPLICATION_IMPORT_NAMES: imports are grouped standard library, third
-  party, then ours (fes_sim, the tests' and the benchmarks' helper
-  modules); ament's file names no package, so without it they would sort
-  among the third-party imports.
-- DOCSTRING_CODES_NOT_YET: in the files listed there, and only there, four
-  docstring summary-line rules are not checked yet: D205 (blank line after
-  the summary), D209 (closing quotes on their own line), D400 (summary ends
-  with a period), D401 (imperative mood). Passing them needs summaries
-  rewritten by hand (one line; "Return the ..." for "The ..."), not a
-  mechanical fix. Every other file, and every new one, is checked in full;
-  a file that passes leaves the list.
+One addition, here so that the report names it: APPLICATION_IMPORT_NAMES:
+imports are grouped standard library, third party, then ours (fes_sim, the
+tests' and the benchmarks' helper modules); ament's file names no package,
+so without it they would sort among the third-party imports. Every file is
+checked in full.
 """
 
 import configparser
@@ -33,13 +26,6 @@ PATHS = ('fes_sim', 'test', 'bench', 'examples', *sorted(
     str(p.relative_to(REPO)) for p in (REPO / 'scripts').glob('*.py')))
 APPLICATION_IMPORT_NAMES = ('bench_cli', 'fes_sim', 'process_helpers', 'recording_samples',
                             'ros_helpers')
-DOCSTRING_CODES_NOT_YET = {
-    'fes_sim/muscle/model.py': 'D205,D209,D400,D401',
-    'fes_sim/recording/provenance.py': 'D401',
-    'test/unit/test_engine.py': 'D205,D209,D400',
-    'test/unit/test_recording_roundtrip.py': 'D205,D209,D400',
-    'test/unit/test_scenario.py': 'D205,D209,D400',
-}
 
 
 def test_tree_passes_ament_flake8():
@@ -50,8 +36,6 @@ def test_tree_passes_ament_flake8():
         sys.executable, '-m', 'flake8', '--config', str(AMENT_CONFIG),
         '--application-import-names', ','.join(APPLICATION_IMPORT_NAMES),
         '--extend-ignore', ','.join(ament_ignore),
-        '--per-file-ignores', ' '.join(f'{path}:{codes}' for path, codes
-                                       in DOCSTRING_CODES_NOT_YET.items()),
         *PATHS,
     ]
     result = subprocess.run(command, cwd=REPO, capture_output=True, text=True, timeout=120)
