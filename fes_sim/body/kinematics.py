@@ -93,6 +93,10 @@ def _quaternions_into(axes, angles, out):
     return True
 
 
+# The compiled function the body node's /tf output calls (fes_sim.ros.launcher checks the cache).
+TF_KERNELS = (_quaternions_into,)
+
+
 def tf_period_steps(rate_hz: float, step_s: float) -> int:
     """Exchange steps between two /tf samples at ``rate_hz`` (simulated time); 0 = off.
 

@@ -340,25 +340,20 @@ def start_line(scenario: Scenario, specs: Sequence[NodeSpec], pace: str) -> str:
     return f'fes-sim run: {scenario.name}, {duration:g} s simulated {speed} ({why})'
 
 
-# The compiled functions the nodes call (module, name): what they call is compiled into them.
-NODE_KERNELS = (('fes_sim.sim.engine', '_muscle_side_joints'),
-                ('fes_sim.sim.engine', '_body_side_joints'),
-                ('fes_sim.muscle.kernel', 'step'), ('fes_sim.muscle.kernel', 'signals_into'),
-                ('fes_sim.body.dynamics', 'joint_state_into_compiled'),
-                ('fes_sim.body.kinematics', '_quaternions_into'))
-
-
 def kernels_cached() -> bool:
-    """Whether numba's cache holds the kernels of :data:`NODE_KERNELS`.
+    """Whether numba's cache holds the compiled functions the nodes call.
 
-    Else the nodes compile them when they start (some 15 s).
+    Else the nodes compile them when they start (some 15 s):
+    ``fes_sim.sim.engine.NODE_KERNELS`` and ``fes_sim.body.kinematics.TF_KERNELS``.
     """
-    import importlib
     import pickle
-    for module, name in NODE_KERNELS:
-        kernel = getattr(importlib.import_module(module), name)
+
+    from fes_sim.body.kinematics import TF_KERNELS
+    from fes_sim.sim.engine import NODE_KERNELS
+    for kernel in NODE_KERNELS + TF_KERNELS:
         try:
-            # numba's own test: an index for this numba version and this source file.
+            # numba's own test (its cache internals, hence the broad fallback): an index
+            # for this numba version and this source file.
             if not kernel._cache._cache_file._load_index():
                 return False
         except (AttributeError, OSError, ValueError, EOFError, pickle.UnpicklingError):

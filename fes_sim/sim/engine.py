@@ -218,6 +218,12 @@ def _body_side_joints(forces, r_free_t, r_held_t, q, v, tau_free, tau_held, hing
                            held, posture, joints)
 
 
+# The compiled functions the nodes call on the constant-moment-arm geometry (what they call is
+# compiled into them): fes_sim.ros.launcher says so when numba's cache does not hold them yet.
+NODE_KERNELS = (_muscle_side_joints, _body_side_joints, kernel.step, kernel.signals_into,
+                joint_state_into_compiled)
+
+
 # ---- Path geometry (fes_sim.body.paths): moment arms that depend on every joint angle ----
 
 @njit(cache=True, nogil=True)

@@ -12,11 +12,13 @@ import sys
 
 import pytest
 
+from fes_sim.body.kinematics import TF_KERNELS
 from fes_sim.paths import config_dir
-from fes_sim.ros.launcher import NODE_KERNELS, start_line
+from fes_sim.ros.launcher import start_line
 from fes_sim.ros.run_plan import COORDINATOR, default_realtime_factor, layout
 from fes_sim.scenario import load
 from fes_sim.scenario.external import from_mapping as external_from_mapping
+from fes_sim.sim.engine import NODE_KERNELS
 from fes_sim.sim.lockstep.coordinator import CoordinatorCore, Phase
 from fes_sim.sim.lockstep.step_time import STARTUP_TIMEOUT_S
 
@@ -63,9 +65,8 @@ def test_the_start_line_says_the_pace_and_why():
 
 
 def test_an_empty_numba_cache_is_told_apart_so_that_the_compile_is_announced(tmp_path):
-    import importlib
-    for module, name in NODE_KERNELS:      # every kernel named is a cached numba function
-        assert getattr(importlib.import_module(module), name)._cache._cache_file is not None
+    for kernel in NODE_KERNELS + TF_KERNELS:     # every one is a cached numba function
+        assert kernel._cache._cache_file is not None
     # numba reads its cache directory when it is imported: a fresh process.
     code = 'from fes_sim.ros.launcher import kernels_cached; print(kernels_cached())'
     run = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
