@@ -143,6 +143,11 @@ def _scan(args: argparse.Namespace) -> int:
     return 0
 
 
+def _sweep(args: argparse.Namespace) -> int:
+    from fes_sim.cli import sweep
+    return sweep.main(args)
+
+
 def _calibrate(args: argparse.Namespace) -> int:
     from fes_sim.muscle import calibration
     return calibration.main([])
@@ -285,6 +290,12 @@ COMMANDS = {
              'Run a scenario in process (no ROS) once per angle of one held joint (deg) and '
              'print the peak muscle torque on it per angle (N m, signed; at the knee, '
              'negative extends); --output plots the curve.'),
+    'sweep': ('run every case of a sweep file on Dask: one row per case in a Parquet table',
+              'Run every case of a sweep file (a scenario, a grid or list of cases over its '
+              'keys, metrics) on the in-process engine, one Dask task per case, on an '
+              'embedded LocalCluster (one worker per core, on 127.0.0.1) or a running Dask '
+              'cluster (--scheduler), and write one row per case to a Parquet table '
+              '(docs/sweep.md).'),
     'run': ('run a scenario as a ROS 2 co-simulation, optionally recorded',
             'Run a scenario as a ROS 2 co-simulation: every node its own process (or one '
             'process with --single-process), in lockstep in simulated time, recorded to '
@@ -346,6 +357,9 @@ def build_parser() -> argparse.ArgumentParser:
     scan.add_argument('--duration', type=float, help='simulated seconds per run (default: file)')
     scan.add_argument('--output', '-o', metavar='FIG.png', help='plot the curve to this file')
     scan.set_defaults(func=_scan)
+    from fes_sim.cli.sweep import arguments as sweep_arguments
+    sweep_arguments(_add_command(sub, 'sweep'))
+    sub.choices['sweep'].set_defaults(func=_sweep)
     run = _add_command(sub, 'run')
     _add_run_arguments(run, scenario_required=False)
     run.add_argument('--from', dest='from_recording', default=None, metavar='RUN.mcap',

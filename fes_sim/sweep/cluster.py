@@ -1,0 +1,141 @@
+"""Sweeps on Dask: one case per task, on an embedded LocalCluster or a running cluster.
+
+The default cluster is a ``distributed.LocalCluster`` of one worker process
+per core, one thread each (the engine holds the GIL), every server of it (the
+scheduler, the nannies, the workers, their HTTP endpoints) bound to
+127.0.0.1. ``scheduler='tcp://HOST:PORT'`` joins a cluster started with
+``dask scheduler`` and ``dask worker`` instead; its workers need fes_sim
+installed (a case carries its scenario, geometry inlined, so no file of the
+sweep is read on a worker).
+
+Faults: a worker that dies loses nothing. The scheduler gives the cases it
+held to the other workers (a case that kills
+``distributed.scheduler.allowed-failures`` + 1 workers is reported as lost,
+an error row starting with :data:`fes_sim.sweep.results.LOST_PREFIX`), and a
+case's result goes to the client as soon as it is done, so a finished case is
+never run again; every case is a pure function of the sweep, so the table
+equals an undisturbed sweep's (``seconds`` aside).
+"""
+
+from contextlib import contextmanager
+import logging
+import os
+import time
+from typing import Any, Callable, Iterator, Optional
+
+import pandas as pd
+
+from fes_sim.sweep import results
+from fes_sim.sweep.case import run_case, warm_up
+from fes_sim.sweep.spec import CASE_COLUMN, ERROR_COLUMN, SweepSpec
+
+LOCALHOST = '127.0.0.1'
+# Wall time between two writes of the results while a sweep runs (s) [chosen: at most a
+# few seconds of cases to run again after an interruption, a few writes per minute].
+CHECKPOINT_EVERY_S = 10.0
+# Wait for a cluster by address (s) [chosen: a scheduler on a LAN answers within 1 s].
+CONNECT_TIMEOUT_S = 30.0
+
+
+def dashboard_note(client: Any) -> str:
+    """Where the cluster's dashboard is, or why there is none."""
+    try:
+        import bokeh  # noqa: F401 (only asks whether the dashboard can run here)
+        has_bokeh = True
+    except ImportError:
+        has_bokeh = False
+    services = client.scheduler_info().get('services', {})
+    if 'dashboard' in services and (has_bokeh or client.cluster is None):
+        return f'dashboard: {client.dashboard_link}'
+    if not has_bokeh:
+        return 'dashboard: none (it needs bokeh: pip install bokeh)'
+    return 'dashboard: none (the scheduler serves none)'
+
+
+@contextmanager
+def connect(scheduler: Optional[str] = None, workers: Optional[int] = None) -> Iterator[Any]:
+    """A ``distributed.Client``: of the cluster at ``scheduler``, or of a new LocalCluster
+    of ``workers`` processes (default: one per core) on 127.0.0.1, closed on exit."""
+    from distributed import Client, LocalCluster
+    if scheduler is not None:
+        if workers is not None:
+            raise ValueError('--workers: a cluster joined with --scheduler has its own workers')
+        try:
+            client = Client(scheduler, timeout=CONNECT_TIMEOUT_S)
+        except (OSError, TimeoutError) as err:
+            raise OSError(f'--scheduler {scheduler}: cannot connect: {err}') from None
+        try:
+            yield client
+        finally:
+            client.close()
+        return
+    n = (os.cpu_count() or 1) if workers is None else workers
+    if n < 1:
+        raise ValueError(f'--workers: must be >= 1, got {n}')
+    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host=LOCALHOST,
+                           dashboard_address=f'{LOCALHOST}:0', worker_dashboard_address=None,
+                           silence_logs=logging.ERROR)
+    try:
+        client = Client(cluster)
+        try:
+            yield client
+        finally:
+            client.close()
+    finally:
+        cluster.close()
+
+
+def run_sweep(spec: SweepSpec, *, scheduler: Optional[str] = None,
+              workers: Optional[int] = None, client: Any = None,
+              done: Optional[list[dict[str, Any]]] = None, output: Any = None,
+              progress: Optional[Callable[[int, int, float], None]] = None,
+              say: Callable[[str], None] = lambda line: None) -> pd.DataFrame:
+    """Run every case of ``spec`` not in ``done``; return the results table (every case).
+
+    client: a ``distributed.Client`` to use (else :func:`connect` to ``scheduler``
+    or a LocalCluster of ``workers``). done: rows already run
+    (:func:`fes_sim.sweep.results.completed`), kept as they are. output: a
+    Parquet file written every :data:`CHECKPOINT_EVERY_S` while the sweep runs,
+    on Ctrl-C, and at the end. progress(done, total, elapsed s) after each case;
+    say(line) for what the user should know (the cluster, its dashboard).
+    """
+    rows = {r[CASE_COLUMN]: r for r in done or []}
+    todo = [i for i in range(len(spec.cases)) if i not in rows]
+    if client is None:
+        with connect(scheduler, workers) as own:
+            return run_sweep(spec, client=own, done=list(rows.values()), output=output,
+                             progress=progress, say=say)
+    from distributed import as_completed
+    from distributed.scheduler import KilledWorker
+    n_workers = len(client.scheduler_info().get('workers', {}))
+    say(f'{len(todo)} cases to run ({len(rows)} already done) on {n_workers} workers at '
+        f'{client.scheduler.address}; {dashboard_note(client)}')
+    total = len(spec.cases)
+    start = time.perf_counter()
+    last_write = start
+    if todo:
+        client.run(warm_up, spec.base)
+    token = spec.token()
+    futures = [client.submit(run_case, spec.base, i, spec.cases[i], pure=False,
+                             key=f'fes-sim-case-{i}-{token}') for i in todo]
+    index_of = {f.key: i for f, i in zip(futures, todo)}
+    try:
+        for future in as_completed(futures):
+            i = index_of[future.key]
+            try:
+                rows[i] = future.result()
+            except KilledWorker as err:
+                rows[i] = {CASE_COLUMN: i, ERROR_COLUMN: f'{results.LOST_PREFIX}the case was '
+                           f'lost: {err}'}
+            future.release()
+            if progress is not None:
+                progress(len(rows), total, time.perf_counter() - start)
+            if output is not None and time.perf_counter() - last_write > CHECKPOINT_EVERY_S:
+                results.write(results.frame(spec, rows.values()), output)
+                last_write = time.perf_counter()
+    finally:
+        for future in futures:
+            future.cancel()
+        if output is not None:
+            results.write(results.frame(spec, rows.values()), output)
+    return results.frame(spec, rows.values())
