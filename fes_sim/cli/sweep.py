@@ -35,7 +35,7 @@ def arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def format_duration(seconds: float) -> str:
-    """'42 s', '3 min 05 s', '2 h 10 min'."""
+    """Return ``seconds`` as '42 s', '3 min 05 s' or '2 h 10 min'."""
     if not math.isfinite(seconds):
         return '?'
     s = int(round(seconds))
@@ -47,7 +47,7 @@ def format_duration(seconds: float) -> str:
 
 
 def progress_line(done: int, total: int, elapsed: float, started: int = 0) -> str:
-    """The progress bar: cases done of total, rate (cases/s) and time left.
+    """Return the progress bar: cases done of total, rate (cases/s) and time left.
 
     started: cases already done before this run (not in the rate).
     """

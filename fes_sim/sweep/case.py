@@ -15,7 +15,7 @@ from typing import Any, Mapping
 
 from fes_sim import scenario as scenarios
 from fes_sim.sim import engine
-from fes_sim.sweep.spec import (case_scenario, CASE_COLUMN, ERROR_COLUMN, SECONDS_COLUMN,
+from fes_sim.sweep.spec import (CASE_COLUMN, case_scenario, ERROR_COLUMN, SECONDS_COLUMN,
                                 SweepBase)
 
 # Simulated steps of the warm-up run (loads the engine's compiled functions from numba's
@@ -27,8 +27,11 @@ _warmed: set[str] = set()
 
 
 def warm_up(base: SweepBase) -> None:
-    """Run the sweep's scenario for a few steps once per process, so no case pays the
-    compilation or cache loading of the engine (its ``seconds`` are its own)."""
+    """Run the sweep's scenario for a few steps, once per process.
+
+    So no case pays the compilation or cache loading of the engine (its
+    ``seconds`` are its own).
+    """
     if base.token in _warmed:
         return
     _warmed.add(base.token)

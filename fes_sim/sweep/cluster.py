@@ -38,7 +38,7 @@ CONNECT_TIMEOUT_S = 30.0
 
 
 def dashboard_note(client: Any) -> str:
-    """Where the cluster's dashboard is, or why there is none."""
+    """Return where the cluster's dashboard is, or why there is none."""
     try:
         import bokeh  # noqa: F401 (only asks whether the dashboard can run here)
         has_bokeh = True
@@ -54,8 +54,11 @@ def dashboard_note(client: Any) -> str:
 
 @contextmanager
 def connect(scheduler: Optional[str] = None, workers: Optional[int] = None) -> Iterator[Any]:
-    """A ``distributed.Client``: of the cluster at ``scheduler``, or of a new LocalCluster
-    of ``workers`` processes (default: one per core) on 127.0.0.1, closed on exit."""
+    """Yield a ``distributed.Client``, closed on exit.
+
+    The client of the cluster at ``scheduler``, or of a new LocalCluster of
+    ``workers`` processes (default: one per core) on 127.0.0.1.
+    """
     from distributed import Client, LocalCluster
     if scheduler is not None:
         if workers is not None:
@@ -72,9 +75,12 @@ def connect(scheduler: Optional[str] = None, workers: Optional[int] = None) -> I
     n = (os.cpu_count() or 1) if workers is None else workers
     if n < 1:
         raise ValueError(f'--workers: must be >= 1, got {n}')
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host=LOCALHOST,
-                           dashboard_address=f'{LOCALHOST}:0', worker_dashboard_address=None,
-                           silence_logs=logging.ERROR)
+    import dask
+    # The statistical profiler samples each task's stack every 10 ms: CPU the cases need.
+    with dask.config.set({'distributed.worker.profile.enabled': False}):
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                               host=LOCALHOST, dashboard_address=f'{LOCALHOST}:0',
+                               worker_dashboard_address=None, silence_logs=logging.ERROR)
     try:
         client = Client(cluster)
         try:

@@ -59,12 +59,12 @@ class Metric:
     muscle: Optional[str] = None
 
     def of(self, result: Any) -> float:
-        """The metric of one run (a :class:`fes_sim.sim.engine.Result`)."""
+        """Return the metric of one run (a :class:`fes_sim.sim.engine.Result`)."""
         return REDUCTIONS[self.reduce](samples(result, self))
 
 
 def samples(result: Any, metric: Metric) -> np.ndarray:
-    """The signal ``metric`` reduces, every sample of ``result`` (ValueError if absent)."""
+    """Return the signal ``metric`` reduces, every sample of ``result`` (ValueError if absent)."""
     if metric.joint is not None:
         column = result.joint_names.index(metric.joint)
         table = {'angle': result.position, 'velocity': result.velocity,
@@ -79,7 +79,7 @@ def samples(result: Any, metric: Metric) -> np.ndarray:
 
 
 def muscle_signals(families: Sequence[Any]) -> list[str]:
-    """Every signal a muscle of one of ``families`` has (published, stimulation, own states)."""
+    """Return every signal a muscle of ``families`` has (published, stimulation, own states)."""
     own = [name for family in families for name, _, _ in kernel.model_states(family)]
     return list(dict.fromkeys([*MUSCLE_SIGNALS, *STIMULATION_SIGNALS, *own]))
 

@@ -23,7 +23,7 @@ LOST_PREFIX = 'sweep: '
 
 
 def frame(spec: SweepSpec, rows: Iterable[Mapping[str, Any]]) -> pd.DataFrame:
-    """The results table of ``rows`` (each from :func:`fes_sim.sweep.case.run_case`)."""
+    """Return the results table of ``rows`` (each from :func:`fes_sim.sweep.case.run_case`)."""
     records = []
     for row in sorted(rows, key=lambda r: r[CASE_COLUMN]):
         values = spec.cases[row[CASE_COLUMN]]
@@ -37,8 +37,10 @@ def frame(spec: SweepSpec, rows: Iterable[Mapping[str, Any]]) -> pd.DataFrame:
 
 
 def write(table: pd.DataFrame, path: 'str | Path') -> None:
-    """Write ``table`` to the Parquet file ``path`` atomically: the old file or the new
-    one, never half of one (OSError names ``path``)."""
+    """Write ``table`` to the Parquet file ``path`` atomically.
+
+    The old file or the new one, never half of one (OSError names ``path``).
+    """
     write_atomically(Path(path), lambda tmp: table.to_parquet(tmp, index=False))
 
 
@@ -52,7 +54,7 @@ def _same(a: Any, b: Any) -> bool:
 
 
 def completed(spec: SweepSpec, path: 'str | Path') -> list[dict[str, Any]]:
-    """The rows of an existing results file of this sweep that ``--resume`` keeps.
+    """Return the rows of an existing results file of this sweep that ``--resume`` keeps.
 
     Every row that ran or failed on its own; not the cases the cluster lost.
     ValueError if the file is not this sweep's (other columns, or a case's

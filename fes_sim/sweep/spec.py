@@ -76,16 +76,16 @@ class SweepSpec:
 
     @property
     def columns(self) -> list[str]:
-        """The results table's columns, in order."""
+        """Return the results table's columns, in order."""
         return [CASE_COLUMN, *self.keys, *(m.name for m in self.metrics), SECONDS_COLUMN,
                 ERROR_COLUMN]
 
     def case_scenario(self, index: int) -> dict[str, Any]:
-        """The scenario mapping of case ``index`` (what ``fes-sim simulate`` would run)."""
+        """Return the scenario mapping of case ``index`` (what ``fes-sim simulate`` runs)."""
         return case_scenario(self.base, self.cases[index])
 
     def token(self) -> str:
-        """A short digest of the whole sweep, cases included."""
+        """Return a short digest of the whole sweep, cases included."""
         return _digest([self.base.token, list(self.cases)])
 
 
@@ -95,7 +95,7 @@ def _digest(value: Any) -> str:
 
 
 def case_scenario(base: SweepBase, values: Mapping[str, Any]) -> dict[str, Any]:
-    """The scenario mapping of ``base`` with ``values`` (dotted key -> value) set."""
+    """Return the scenario mapping of ``base`` with ``values`` (dotted key -> value) set."""
     data = dict(base.scenario)
     if base.duration_s is not None:
         data['duration'] = base.duration_s
@@ -105,7 +105,7 @@ def case_scenario(base: SweepBase, values: Mapping[str, Any]) -> dict[str, Any]:
 
 
 def key_path(data: Mapping[str, Any], key: str) -> list[Any]:
-    """The steps of a dotted key: names, and indices where the scenario has a list."""
+    """Return the steps of a dotted key: names, and indices where the scenario has a list."""
     steps: list[Any] = []
     node: Any = data
     for part in key.split('.'):
@@ -120,7 +120,7 @@ def key_path(data: Mapping[str, Any], key: str) -> list[Any]:
 
 
 def set_path(data: Any, steps: list[Any], value: Any) -> Any:
-    """A copy of ``data`` with the value at ``steps`` replaced (copies along the path only)."""
+    """Return ``data`` with the value at ``steps`` replaced (copies along the path only)."""
     if not steps:
         return value
     head, rest = steps[0], steps[1:]
@@ -135,7 +135,7 @@ def set_path(data: Any, steps: list[Any], value: Any) -> Any:
 
 def _admitted(steps: list[Any], data: Mapping[str, Any], swept_models: Mapping[str, set]
               ) -> 'list[str] | None':
-    """The keys the scenario admits under ``steps``, or None if its checks do not list them."""
+    """Return the keys the scenario admits under ``steps`` (None: its checks list none)."""
     fixed = {(): scenarios.TOP_KEYS,
              ('body',): {f.name for f in fields(BodyConfig)} - {'dt_s'},   # dt_s is `step`
              ('body', 'joint_angles_rad'): set(JOINT_NAMES),
@@ -148,8 +148,8 @@ def _admitted(steps: list[Any], data: Mapping[str, Any], swept_models: Mapping[s
     if len(steps) == 2 and steps[0] == 'muscles':
         return list(MUSCLE_KEYS)
     if len(steps) == 3 and steps[0] == 'muscles' and steps[2] == 'params':
-        models = swept_models.get(steps[1]) or {(muscles.get(steps[1]) or {}).get('model',
-                                                                                 'demar')}
+        own = muscles.get(steps[1]) or {}
+        models = swept_models.get(steps[1]) or {own.get('model', 'demar')}
         names = [n for m in sorted(models) if m in FAMILIES for n in FAMILIES[m].settable()]
         return list(dict.fromkeys(names)) or None
     return None
@@ -227,7 +227,7 @@ def _cases(cases: Any) -> 'tuple[list[str], list[dict]]':
 
 
 def _inline_geometry(data: Mapping[str, Any], base_dir: Path) -> dict[str, Any]:
-    """``data`` with its geometry file read once (where the scenario's loader looks)."""
+    """Return ``data`` with its geometry file read once (where the scenario loader looks)."""
     name = data.get('geometry', 'muscles.yaml')
     if not isinstance(name, str):
         return dict(data)

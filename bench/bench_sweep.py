@@ -1,0 +1,105 @@
+"""Sweep throughput: cases per second on a Dask LocalCluster against one process, one run.
+
+A 200-case sweep of 1 s cases (config/knee_extension.yaml, 1 s simulated:
+the held knee angle over 25 values times the vasti's f_m over 8) runs
+``fes_sim.sweep.run_sweep`` on an embedded LocalCluster of one worker per
+core, and the same cases one after the other in this process
+(``fes_sim.sweep.run_case``, what each task runs). Both are warmed up first
+(the engine's compiled functions loaded once per process), the repeats
+interleave, and the two tables are checked equal (every metric, bit for
+bit). Target on the 2-core machine: the sweep >= 1.6x the cases per second
+of one process. Also reported: the cluster's start-up (processes, imports,
+warm-up) and the ratio with it counted (a 200-case sweep from nothing).
+
+    .venv/bin/python bench/bench_sweep.py [--repeats N] [--cases N] [--json OUT.json]
+"""
+
+import argparse
+import os
+import sys
+import time
+
+import numpy as np
+
+from bench_cli import write_json
+from fes_sim import sweep
+from fes_sim.paths import config_dir
+from fes_sim.sweep.case import warm_up
+
+TARGET_RATIO = 1.6
+
+
+def spec(cases: int = 200, duration_s: float = 1.0) -> sweep.SweepSpec:
+    """``cases`` cases of config/knee_extension.yaml: knee angle x vasti f_m, 1 s each."""
+    n_force = 8 if cases % 8 == 0 else 1
+    n_angle = cases // n_force
+    return sweep.from_mapping({
+        'scenario': 'knee_extension.yaml',
+        'grid': {'body.joint_angles_rad.right_knee':
+                 [float(a) for a in np.linspace(0.0, 1.6, n_angle)],
+                 'muscles.right_vasti.params.f_m':
+                 [float(f) for f in np.linspace(3000.0, 6500.0, n_force)]},
+        'metrics': {'peak_torque': {'signal': 'torque', 'joint': 'right_knee', 'reduce': 'min'},
+                    'peak_force': {'signal': 'force', 'muscle': 'right_vasti',
+                                   'reduce': 'max'}},
+        'duration': duration_s}, config_dir())
+
+
+def serial(s: sweep.SweepSpec) -> tuple[float, list]:
+    """Wall time (s) of every case one after the other here, and the rows."""
+    start = time.perf_counter()
+    rows = [sweep.run_case(s.base, i, s.cases[i]) for i in range(len(s.cases))]
+    return time.perf_counter() - start, rows
+
+
+def measure(repeats: int = 3, cases: int = 200, say=print) -> dict:
+    """Cases per second, Dask LocalCluster and one process; their ratio (median of repeats)."""
+    s = spec(cases)
+    n = len(s.cases)
+    workers = os.cpu_count() or 1
+    warm_up(s.base)
+    say(f'sweep of {n} cases of 1 s (knee_extension), LocalCluster of {workers} workers '
+        f'against one process; {repeats} repeats, interleaved')
+    start = time.perf_counter()
+    with sweep.connect(workers=workers) as client:
+        client.run(warm_up, s.base)
+        startup = time.perf_counter() - start
+        serial_s, dask_s, first = [], [], None
+        for r in range(repeats):
+            wall, rows = serial(s)
+            serial_s.append(wall)
+            t0 = time.perf_counter()
+            table = sweep.run_sweep(s, client=client)
+            dask_s.append(time.perf_counter() - t0)
+            reference = sweep.frame(s, rows)
+            metrics = [m.name for m in s.metrics]
+            if not (reference[metrics].equals(table[metrics]) and (table['error'] == '').all()):
+                raise RuntimeError('the sweep on Dask and the cases in one process differ')
+            first = first if first is not None else table
+            say(f'  repeat {r + 1}: one process {n / wall:6.1f} cases/s, Dask '
+                f'{n / dask_s[-1]:6.1f} cases/s ({wall / dask_s[-1]:.2f}x)')
+    one, many = float(np.median(serial_s)), float(np.median(dask_s))
+    ratio = one / many
+    with_startup = one / (many + startup)
+    verdict = 'met' if ratio >= TARGET_RATIO else 'NOT met'
+    say(f'one process {n / one:.1f} cases/s, LocalCluster {n / many:.1f} cases/s: '
+        f'{ratio:.2f}x (target >= {TARGET_RATIO:g}x: {verdict}); start-up {startup:.1f} s, '
+        f'counted: {with_startup:.2f}x')
+    return {'cases': n, 'workers': workers, 'serial_cases_per_s': n / one,
+            'dask_cases_per_s': n / many, 'ratio': ratio, 'startup_s': startup,
+            'ratio_with_startup': with_startup, 'target_ratio': TARGET_RATIO,
+            'case_seconds_median': float(first['seconds'].median())}
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--repeats', type=int, default=3)
+    parser.add_argument('--cases', type=int, default=200)
+    parser.add_argument('--json', help='write the figures to this JSON file')
+    args = parser.parse_args()
+    write_json(args.json, 'sweep', measure(args.repeats, args.cases))
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
