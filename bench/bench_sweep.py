@@ -20,6 +20,7 @@ import sys
 import time
 
 import numpy as np
+import psutil
 
 from bench_cli import write_json
 from fes_sim import sweep
@@ -45,11 +46,16 @@ def spec(cases: int = 200, duration_s: float = 1.0) -> sweep.SweepSpec:
         'duration': duration_s}, config_dir())
 
 
-def serial(s: sweep.SweepSpec) -> tuple[float, list]:
-    """Wall time (s) of every case one after the other here, and the rows."""
-    start = time.perf_counter()
+def serial(s: sweep.SweepSpec) -> tuple[float, float, list]:
+    """Return the wall and CPU time (s) of every case one after the other here, and the rows."""
+    start, cpu = time.perf_counter(), time.process_time()
     rows = [sweep.run_case(s.base, i, s.cases[i]) for i in range(len(s.cases))]
-    return time.perf_counter() - start, rows
+    return time.perf_counter() - start, time.process_time() - cpu, rows
+
+
+def cpu_seconds(pids: list) -> float:
+    """Return the CPU time (user + system, s) the processes ``pids`` have used."""
+    return sum(sum(psutil.Process(p).cpu_times()[:2]) for p in pids)
 
 
 def measure(repeats: int = 3, cases: int = 200, say=print) -> dict:
@@ -64,13 +70,17 @@ def measure(repeats: int = 3, cases: int = 200, say=print) -> dict:
     with sweep.connect(workers=workers) as client:
         client.run(warm_up, s.base)
         startup = time.perf_counter() - start
-        serial_s, dask_s, first = [], [], None
+        pids = list(client.run(os.getpid).values())
+        serial_s, dask_s, serial_cpu, dask_cpu, first = [], [], [], [], None
         for r in range(repeats):
-            wall, rows = serial(s)
+            wall, cpu, rows = serial(s)
             serial_s.append(wall)
-            t0 = time.perf_counter()
+            serial_cpu.append(cpu)
+            t0, here, there = time.perf_counter(), time.process_time(), cpu_seconds(pids)
             table = sweep.run_sweep(s, client=client)
             dask_s.append(time.perf_counter() - t0)
+            # This process runs the client and the LocalCluster's scheduler.
+            dask_cpu.append((time.process_time() - here, cpu_seconds(pids) - there))
             reference = sweep.frame(s, rows)
             metrics = [m.name for m in s.metrics]
             if not (reference[metrics].equals(table[metrics]) and (table['error'] == '').all()):
@@ -81,6 +91,14 @@ def measure(repeats: int = 3, cases: int = 200, say=print) -> dict:
     one, many = float(np.median(serial_s)), float(np.median(dask_s))
     ratio = one / many
     with_startup = one / (many + startup)
+    cpu_one = float(np.median(serial_cpu)) / n * 1e3
+    cpu_client = float(np.median([c for c, _ in dask_cpu])) / n * 1e3
+    cpu_workers = float(np.median([w for _, w in dask_cpu])) / n * 1e3
+    # What an otherwise idle machine allows: every core busy with the workers' CPU per case.
+    bound = min(workers, psutil.cpu_count() or 1) * cpu_one / (cpu_workers + cpu_client)
+    say(f'CPU per case: one process {cpu_one:.1f} ms; Dask workers {cpu_workers:.1f} ms + '
+        f'client and scheduler {cpu_client:.1f} ms: at most {bound:.2f}x on an idle machine; '
+        f'load average {os.getloadavg()[0]:.1f}')
     verdict = 'met' if ratio >= TARGET_RATIO else 'NOT met'
     say(f'one process {n / one:.1f} cases/s, LocalCluster {n / many:.1f} cases/s: '
         f'{ratio:.2f}x (target >= {TARGET_RATIO:g}x: {verdict}); start-up {startup:.1f} s, '
@@ -88,7 +106,10 @@ def measure(repeats: int = 3, cases: int = 200, say=print) -> dict:
     return {'cases': n, 'workers': workers, 'serial_cases_per_s': n / one,
             'dask_cases_per_s': n / many, 'ratio': ratio, 'startup_s': startup,
             'ratio_with_startup': with_startup, 'target_ratio': TARGET_RATIO,
-            'case_seconds_median': float(first['seconds'].median())}
+            'case_seconds_median': float(first['seconds'].median()),
+            'cpu_ms_per_case': {'one_process': cpu_one, 'dask_workers': cpu_workers,
+                                'dask_client_scheduler': cpu_client},
+            'idle_machine_bound': bound}
 
 
 def main() -> int:

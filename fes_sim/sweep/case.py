@@ -42,6 +42,11 @@ def warm_up(base: SweepBase) -> None:
         pass            # the scenario is the sweep's; its cases report what is wrong with it
 
 
+def shared(base: SweepBase) -> SweepBase:
+    """Return ``base``: the task that holds a sweep's shared part on a cluster."""
+    return base
+
+
 def run_case(base: SweepBase, index: int, values: Mapping[str, Any]) -> dict[str, Any]:
     """Run case ``index`` (its swept ``values``) and return its row (without the values).
 

@@ -18,7 +18,9 @@ equals an undisturbed sweep's (``seconds`` aside).
 """
 
 from contextlib import contextmanager
+import itertools
 import logging
+import math
 import os
 import time
 from typing import Any, Callable, Iterator, Optional
@@ -26,7 +28,7 @@ from typing import Any, Callable, Iterator, Optional
 import pandas as pd
 
 from fes_sim.sweep import results
-from fes_sim.sweep.case import run_case, warm_up
+from fes_sim.sweep.case import run_case, shared, warm_up
 from fes_sim.sweep.spec import CASE_COLUMN, ERROR_COLUMN, SweepSpec
 
 LOCALHOST = '127.0.0.1'
@@ -35,6 +37,39 @@ LOCALHOST = '127.0.0.1'
 CHECKPOINT_EVERY_S = 10.0
 # Wait for a cluster by address (s) [chosen: a scheduler on a LAN answers within 1 s].
 CONNECT_TIMEOUT_S = 30.0
+# Cases submitted and not yet done, per worker thread [chosen: enough that no worker waits
+# for its next case (measured: 1 in flight left 2 workers idle a third of the time on
+# 20 ms cases) and that cases go in chunks of 4 or more per graph, few enough that the
+# scheduler holds a bounded number of tasks].
+IN_FLIGHT_PER_THREAD = 8
+# Wall time between two countings of the workers (s) [chosen: a cluster that grows gets
+# cases for its new workers within seconds].
+RECOUNT_WORKERS_S = 5.0
+
+
+def _values(client: Any, futures: list) -> list:
+    """Return the rows of finished case futures, gathered at once; a KilledWorker for a lost case.
+
+    Any other error of a task is raised: run_case catches every failure of a case.
+    """
+    from distributed.scheduler import KilledWorker
+    try:
+        return client.gather(futures)
+    except KilledWorker:
+        pass
+    values = []
+    for future in futures:
+        try:
+            values.append(future.result())
+        except KilledWorker as err:
+            values.append(err)
+    return values
+
+
+def _threads(client: Any) -> int:
+    """Return the worker threads of the cluster (at least 1)."""
+    workers = client.scheduler_info().get('workers', {}).values()
+    return max(1, sum(int(w.get('nthreads', 1)) for w in workers))
 
 
 def dashboard_note(client: Any) -> str:
@@ -77,7 +112,9 @@ def connect(scheduler: Optional[str] = None, workers: Optional[int] = None) -> I
         raise ValueError(f'--workers: must be >= 1, got {n}')
     import dask
     # The statistical profiler samples each task's stack every 10 ms: CPU the cases need.
-    with dask.config.set({'distributed.worker.profile.enabled': False}):
+    # No queue on the scheduler: run_sweep keeps the cases in flight bounded itself.
+    with dask.config.set({'distributed.worker.profile.enabled': False,
+                          'distributed.scheduler.worker-saturation': math.inf}):
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                host=LOCALHOST, dashboard_address=f'{LOCALHOST}:0',
                                worker_dashboard_address=None, silence_logs=logging.ERROR)
@@ -112,36 +149,56 @@ def run_sweep(spec: SweepSpec, *, scheduler: Optional[str] = None,
             return run_sweep(spec, client=own, done=list(rows.values()), output=output,
                              progress=progress, say=say)
     from distributed import as_completed
-    from distributed.scheduler import KilledWorker
-    n_workers = len(client.scheduler_info().get('workers', {}))
-    say(f'{len(todo)} cases to run ({len(rows)} already done) on {n_workers} workers at '
-        f'{client.scheduler.address}; {dashboard_note(client)}')
+    say(f'{len(todo)} cases to run ({len(rows)} already done) on {_threads(client)} workers '
+        f'at {client.scheduler.address}; {dashboard_note(client)}')
     total = len(spec.cases)
-    start = time.perf_counter()
-    last_write = start
     if todo:
         client.run(warm_up, spec.base)
+    start = time.perf_counter()
+    last_write = start
     token = spec.token()
-    futures = [client.submit(run_case, spec.base, i, spec.cases[i], pure=False,
-                             key=f'fes-sim-case-{i}-{token}') for i in todo]
-    index_of = {f.key: i for f, i in zip(futures, todo)}
+    # The shared part once, as a task: every worker fetches it once, and it is computed
+    # again from its spec if the workers holding it die (scattered data would be lost).
+    base = client.submit(shared, spec.base, key=f'fes-sim-sweep-{token}', pure=False)
+    pending = iter(todo)
+    running: dict[str, tuple[int, Any]] = {}
+    finished = as_completed(loop=client.loop)
+    # The cluster's size, asked again now and then (each asking is a call to the scheduler).
+    threads = [_threads(client), time.monotonic()]
+
+    def top_up() -> None:
+        """Submit cases, in one graph, when no more than half the window is in flight."""
+        if time.monotonic() - threads[1] > RECOUNT_WORKERS_S:
+            threads[:] = [_threads(client), time.monotonic()]
+        window = IN_FLIGHT_PER_THREAD * threads[0]
+        if len(running) > window // 2:
+            return
+        chunk = list(itertools.islice(pending, window - len(running)))
+        if chunk:
+            futures = client.map(run_case, [base] * len(chunk), chunk,
+                                 [spec.cases[i] for i in chunk], pure=False,
+                                 key=[f'fes-sim-case-{i}-{token}' for i in chunk])
+            running.update((f.key, (i, f)) for i, f in zip(chunk, futures))
+            finished.update(futures)
+
     try:
-        for future in as_completed(futures):
-            i = index_of[future.key]
-            try:
-                rows[i] = future.result()
-            except KilledWorker as err:
-                rows[i] = {CASE_COLUMN: i, ERROR_COLUMN: f'{results.LOST_PREFIX}the case was '
-                           f'lost: {err}'}
-            future.release()
+        top_up()
+        for batch in finished.batches():
+            for future, value in zip(batch, _values(client, batch)):
+                i, _ = running.pop(future.key)
+                rows[i] = value if isinstance(value, dict) else {
+                    CASE_COLUMN: i, ERROR_COLUMN: f'{results.LOST_PREFIX}the case was lost: '
+                    f'{value}'}
+            for future in batch:
+                future.release()
+            top_up()
             if progress is not None:
                 progress(len(rows), total, time.perf_counter() - start)
             if output is not None and time.perf_counter() - last_write > CHECKPOINT_EVERY_S:
                 results.write(results.frame(spec, rows.values()), output)
                 last_write = time.perf_counter()
     finally:
-        for future in futures:
-            future.cancel()
+        client.cancel([f for _, f in running.values()] + [base])
         if output is not None:
             results.write(results.frame(spec, rows.values()), output)
     return results.frame(spec, rows.values())
