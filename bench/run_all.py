@@ -1,7 +1,7 @@
 """Every fes_sim benchmark in one run: their own output, one table, and a JSON file.
 
 Runs bench_muscle, bench_engine, bench_body, bench_paths, bench_analysis,
-bench_replay and bench_cosim (each figure measured in the same run as the figure it is
+bench_replay, bench_cosim and bench_sweep (each figure measured in the same run as the figure it is
 compared with), prints one table of the headline figures and writes every
 figure, with the machine (CPU model, cores, Python, load average before and
 after, date, commit), to ``out/bench.json``. ``make bench`` runs it.
@@ -40,6 +40,7 @@ SETTINGS: dict[str, tuple[dict[str, Any], dict[str, Any]]] = {
                      {'seconds': 3.0, 'paced_seconds': 1.0}),
     'bench_cosim': ({'repeats': 3, 'duration_s': 2.0},
                     {'repeats': 1, 'duration_s': 0.3, 'pings': 200}),
+    'bench_sweep': ({'repeats': 3, 'cases': 200}, {'repeats': 1, 'cases': 40}),
 }
 
 
@@ -144,10 +145,23 @@ def _rows_cosim(f: dict) -> list[tuple]:
     return rows
 
 
+def _rows_sweep(f: dict) -> list[tuple]:
+    cpu = f['cpu_ms_per_case']
+    return [(f'sweep, {f["cases"]} cases of 1 s, LocalCluster of {f["workers"]}',
+             f'{f["dask_cases_per_s"]:.1f} cases/s',
+             f'one process {f["serial_cases_per_s"]:.1f} cases/s: {f["ratio"]:.2f}x '
+             f'(target >= {f["target_ratio"]:g}x); start-up {f["startup_s"]:.1f} s, counted '
+             f'{f["ratio_with_startup"]:.2f}x'),
+            ('sweep, CPU per case', f'{cpu["one_process"]:.1f} ms one process',
+             f'Dask workers {cpu["dask_workers"]:.1f} ms + client and scheduler '
+             f'{cpu["dask_client_scheduler"]:.1f} ms')]
+
+
 ROWS: dict[str, Callable[[dict], list[tuple]]] = {
     'bench_muscle': _rows_muscle, 'bench_engine': _rows_engine, 'bench_body': _rows_body,
     'bench_paths': _rows_paths,
-    'bench_analysis': _rows_analysis, 'bench_replay': _rows_replay, 'bench_cosim': _rows_cosim}
+    'bench_analysis': _rows_analysis, 'bench_replay': _rows_replay, 'bench_cosim': _rows_cosim,
+    'bench_sweep': _rows_sweep}
 
 
 def table(results: dict[str, Any]) -> str:
