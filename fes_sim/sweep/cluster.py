@@ -46,6 +46,22 @@ IN_FLIGHT_PER_THREAD = 8
 # cases for its new workers within seconds].
 RECOUNT_WORKERS_S = 5.0
 
+# Dask settings of the embedded cluster. Its background work (measured idle on the 2-core
+# machine: client and scheduler 7 %, two workers 4.6 %, two nannies 13.6 % of a core, 25 %
+# in all; 7 % with these settings) takes CPU from the cases, so: no statistical profiler
+# (it samples each task's stack every 10 ms), the event-loop tick every 100 ms (20 ms),
+# the system monitor every 5 s (0.5 s), the memory monitor every 1 s (0.1 s; cases use
+# tens of MB), the client's view of the scheduler every 10 s (2 s). No queue on the
+# scheduler: run_sweep keeps the cases in flight bounded itself.
+LOCAL_CLUSTER_CONFIG = {
+    'distributed.worker.profile.enabled': False,
+    'distributed.admin.tick.interval': '100ms',
+    'distributed.admin.system-monitor.interval': '5s',
+    'distributed.worker.memory.monitor-interval': '1s',
+    'distributed.client.scheduler-info-interval': '10s',
+    'distributed.scheduler.worker-saturation': math.inf,
+}
+
 
 def _values(client: Any, futures: list) -> list:
     """Return the rows of finished case futures, gathered at once; a KilledWorker for a lost case.
@@ -111,20 +127,19 @@ def connect(scheduler: Optional[str] = None, workers: Optional[int] = None) -> I
     if n < 1:
         raise ValueError(f'--workers: must be >= 1, got {n}')
     import dask
-    # The statistical profiler samples each task's stack every 10 ms: CPU the cases need.
-    # No queue on the scheduler: run_sweep keeps the cases in flight bounded itself.
-    with dask.config.set({'distributed.worker.profile.enabled': False,
-                          'distributed.scheduler.worker-saturation': math.inf}):
+    with dask.config.set(LOCAL_CLUSTER_CONFIG):
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                host=LOCALHOST, dashboard_address=f'{LOCALHOST}:0',
                                worker_dashboard_address=None, silence_logs=logging.ERROR)
-    try:
-        client = Client(cluster)
         try:
-            yield client
-        finally:
-            client.close()
+            client = Client(cluster)
+        except BaseException:
+            cluster.close()
+            raise
+    try:
+        yield client
     finally:
+        client.close()
         cluster.close()
 
 
