@@ -42,6 +42,11 @@ CONNECT_TIMEOUT_S = 30.0
 # 20 ms cases) and that cases go in chunks of 4 or more per graph, few enough that the
 # scheduler holds a bounded number of tasks].
 IN_FLIGHT_PER_THREAD = 8
+# Wall time the client lets pass between gathering finished cases (s) [chosen: each
+# gather and each submission costs the client and the scheduler about as much CPU as
+# several cases' worth of messages; 0.1 s lets them serve several cases, while the
+# workers have seconds of cases in flight and the progress bar still moves smoothly].
+GATHER_EVERY_S = 0.1
 # Wall time between two countings of the workers (s) [chosen: a cluster that grows gets
 # cases for its new workers within seconds].
 RECOUNT_WORKERS_S = 5.0
@@ -198,7 +203,11 @@ def run_sweep(spec: SweepSpec, *, scheduler: Optional[str] = None,
 
     try:
         top_up()
-        for batch in finished.batches():
+        while not finished.is_empty():
+            batch = finished.next_batch(block=True)
+            # Let more cases finish, so that one gather and one graph serve several.
+            time.sleep(GATHER_EVERY_S)
+            batch += finished.next_batch(block=False)
             for future, value in zip(batch, _values(client, batch)):
                 i, _ = running.pop(future.key)
                 rows[i] = value if isinstance(value, dict) else {
