@@ -135,7 +135,7 @@ def connect(scheduler: Optional[str] = None, workers: Optional[int] = None) -> I
     with dask.config.set(LOCAL_CLUSTER_CONFIG):
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                host=LOCALHOST, dashboard_address=f'{LOCALHOST}:0',
-                               worker_dashboard_address=None, silence_logs=logging.ERROR)
+                               worker_dashboard_address=None, silence_logs=logging.CRITICAL)
         try:
             client = Client(cluster)
         except BaseException:

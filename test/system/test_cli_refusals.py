@@ -88,6 +88,8 @@ def test_every_node_module_of_a_run_has_its_parameters_listed():
     for path in sorted(CONFIG.glob('*.yaml')):
         if path.name in ('muscles.yaml', 'lower_limb.yaml'):   # muscle geometry, not scenarios
             continue
+        if path.name.startswith('sweep_'):                     # sweep files, not scenarios
+            continue
         specs = launcher.build_specs(scenario.load(path), output='x.mcap', controller=True)
         for spec in specs:
             declared = NODE_PARAMETERS[spec.module]
