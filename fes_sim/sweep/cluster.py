@@ -9,9 +9,9 @@ installed (a case carries its scenario, geometry inlined, so no file of the
 sweep is read on a worker).
 
 Faults: a worker that dies loses nothing. The scheduler gives the cases it
-held to the other workers (a case that kills
-``distributed.scheduler.allowed-failures`` + 1 workers is reported as lost,
-an error row starting with :data:`fes_sim.sweep.results.LOST_PREFIX`), and a
+held to the other workers (a case whose workers die more often than
+``distributed.scheduler.allowed-failures`` is reported as lost, an error row
+starting with :data:`fes_sim.sweep.results.LOST_PREFIX`), and a
 case's result goes to the client as soon as it is done, so a finished case is
 never run again; every case is a pure function of the sweep, so the table
 equals an undisturbed sweep's (``seconds`` aside).
@@ -38,9 +38,9 @@ CHECKPOINT_EVERY_S = 10.0
 # Wait for a cluster by address (s) [chosen: a scheduler on a LAN answers within 1 s].
 CONNECT_TIMEOUT_S = 30.0
 # Cases submitted and not yet done, per worker thread [chosen: enough that no worker waits
-# for its next case (measured: 1 in flight left 2 workers idle a third of the time on
-# 20 ms cases) and that cases go in chunks of 4 or more per graph, few enough that the
-# scheduler holds a bounded number of tasks].
+# for its next case (measured: with the scheduler's default queue, about one task per
+# worker, 200 tasks of 20 ms took 4 s on 2 workers, not 2 s) and that cases go in chunks
+# of half the window per graph, few enough that the scheduler holds a bounded number].
 IN_FLIGHT_PER_THREAD = 8
 # Wall time the client lets pass between gathering finished cases (s) [chosen: each
 # gather and each submission costs the client and the scheduler about as much CPU as
