@@ -11,7 +11,8 @@ bit). Target on the 2-core machine: the sweep >= 1.6x the cases per second
 of one process. Also reported: the cluster's start-up (processes, imports,
 warm-up) and the ratio with it counted (a 200-case sweep from nothing).
 
-    .venv/bin/python bench/bench_sweep.py [--repeats N] [--cases N] [--json OUT.json]
+    .venv/bin/python bench/bench_sweep.py [--repeats N] [--cases N] [--duration S]
+                                          [--json OUT.json]
 """
 
 import argparse
@@ -58,14 +59,15 @@ def cpu_seconds(pids: list) -> float:
     return sum(sum(psutil.Process(p).cpu_times()[:2]) for p in pids)
 
 
-def measure(repeats: int = 3, cases: int = 200, say=print) -> dict:
+def measure(repeats: int = 3, cases: int = 200, duration_s: float = 1.0,
+            say=print) -> dict:
     """Cases per second, Dask LocalCluster and one process; their ratio (median of repeats)."""
-    s = spec(cases)
+    s = spec(cases, duration_s)
     n = len(s.cases)
     workers = os.cpu_count() or 1
     warm_up(s.base)
-    say(f'sweep of {n} cases of 1 s (knee_extension), LocalCluster of {workers} workers '
-        f'against one process; {repeats} repeats, interleaved')
+    say(f'sweep of {n} cases of {duration_s:g} s (knee_extension), LocalCluster of {workers} '
+        f'workers against one process; {repeats} repeats, interleaved')
     start = time.perf_counter()
     with sweep.connect(workers=workers) as client:
         client.run(warm_up, s.base)
@@ -103,7 +105,7 @@ def measure(repeats: int = 3, cases: int = 200, say=print) -> dict:
     say(f'one process {n / one:.1f} cases/s, LocalCluster {n / many:.1f} cases/s: '
         f'{ratio:.2f}x (target >= {TARGET_RATIO:g}x: {verdict}); start-up {startup:.1f} s, '
         f'counted: {with_startup:.2f}x')
-    return {'cases': n, 'workers': workers, 'serial_cases_per_s': n / one,
+    return {'cases': n, 'duration_s': duration_s, 'workers': workers, 'serial_cases_per_s': n / one,
             'dask_cases_per_s': n / many, 'ratio': ratio, 'startup_s': startup,
             'ratio_with_startup': with_startup, 'target_ratio': TARGET_RATIO,
             'case_seconds_median': float(first['seconds'].median()),
@@ -116,9 +118,10 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--repeats', type=int, default=3)
     parser.add_argument('--cases', type=int, default=200)
+    parser.add_argument('--duration', type=float, default=1.0, help='simulated s per case')
     parser.add_argument('--json', help='write the figures to this JSON file')
     args = parser.parse_args()
-    write_json(args.json, 'sweep', measure(args.repeats, args.cases))
+    write_json(args.json, 'sweep', measure(args.repeats, args.cases, args.duration))
     return 0
 
 
