@@ -106,8 +106,8 @@ def measure(repeats: int = 3, cases: int = 200, duration_s: float = 1.0,
         f'{ratio:.2f}x (target >= {TARGET_RATIO:g}x: {verdict}); start-up {startup:.1f} s, '
         f'counted: {with_startup:.2f}x')
     return {'cases': n, 'duration_s': duration_s, 'workers': workers,
-            'serial_cases_per_s': n / one, 'dask_cases_per_s': n / many, 'ratio': ratio, 'startup_s': startup,
-            'ratio_with_startup': with_startup, 'target_ratio': TARGET_RATIO,
+            'serial_cases_per_s': n / one, 'dask_cases_per_s': n / many, 'ratio': ratio,
+            'startup_s': startup, 'ratio_with_startup': with_startup, 'target_ratio': TARGET_RATIO,
             'case_seconds_median': float(first['seconds'].median()),
             'cpu_ms_per_case': {'one_process': cpu_one, 'dask_workers': cpu_workers,
                                 'dask_client_scheduler': cpu_client},
