@@ -1,9 +1,9 @@
 """Every fes_sim benchmark in one run: their own output, one table, and a JSON file.
 
 Runs bench_muscle, bench_engine, bench_body, bench_paths, bench_analysis,
-bench_replay, bench_cosim and bench_identify (each figure measured in the same run as
-the figure it is compared with), prints one table of the headline figures and writes every
-figure, with the machine (CPU model, cores, Python, load average before and
+bench_replay, bench_cosim, bench_identify and bench_sweep (each figure measured in the
+same run as the figure it is compared with), prints one table of the headline figures and
+writes every figure, with the machine (CPU model, cores, Python, load average before and
 after, date, commit), to ``out/bench.json``. ``make bench`` runs it.
 
     .venv/bin/python bench/run_all.py [--json out/bench.json] [--quick] [--only NAME ...]
@@ -41,6 +41,7 @@ SETTINGS: dict[str, tuple[dict[str, Any], dict[str, Any]]] = {
     'bench_cosim': ({'repeats': 3, 'duration_s': 2.0},
                     {'repeats': 1, 'duration_s': 0.3, 'pings': 200}),
     'bench_identify': ({'repeats': 5}, {'repeats': 1}),
+    'bench_sweep': ({'repeats': 3, 'cases': 200}, {'repeats': 1, 'cases': 40}),
 }
 
 
@@ -151,6 +152,16 @@ def _rows_identify(f: dict) -> list[tuple]:
              f'max {v["max_s"]:.1f} s; {v["model_runs"]:.0f} model runs, '
              f'{v["ms_per_run"]:.1f} ms each; target < {v["target_s"]:g} s')
             for label, v in f.items()]
+def _rows_sweep(f: dict) -> list[tuple]:
+    cpu = f['cpu_ms_per_case']
+    return [(f'sweep, {f["cases"]} cases of 1 s, LocalCluster of {f["workers"]}',
+             f'{f["dask_cases_per_s"]:.1f} cases/s',
+             f'one process {f["serial_cases_per_s"]:.1f} cases/s: {f["ratio"]:.2f}x '
+             f'(target >= {f["target_ratio"]:g}x); start-up {f["startup_s"]:.1f} s, counted '
+             f'{f["ratio_with_startup"]:.2f}x'),
+            ('sweep, CPU per case', f'{cpu["one_process"]:.1f} ms one process',
+             f'Dask workers {cpu["dask_workers"]:.1f} ms + client and scheduler '
+             f'{cpu["dask_client_scheduler"]:.1f} ms')]
 
 
 ROWS: dict[str, Callable[[dict], list[tuple]]] = {
@@ -158,6 +169,7 @@ ROWS: dict[str, Callable[[dict], list[tuple]]] = {
     'bench_paths': _rows_paths,
     'bench_analysis': _rows_analysis, 'bench_replay': _rows_replay, 'bench_cosim': _rows_cosim,
     'bench_identify': _rows_identify}
+    'bench_sweep': _rows_sweep}
 
 
 def table(results: dict[str, Any]) -> str:

@@ -1,0 +1,228 @@
+"""Sweeps on Dask: one case per task, on an embedded LocalCluster or a running cluster.
+
+The default cluster is a ``distributed.LocalCluster`` of one worker process
+per core, one thread each (the engine holds the GIL), every server of it (the
+scheduler, the nannies, the workers, their HTTP endpoints) bound to
+127.0.0.1. ``scheduler='tcp://HOST:PORT'`` joins a cluster started with
+``dask scheduler`` and ``dask worker`` instead; its workers need fes_sim
+installed (a case carries its scenario, geometry inlined, so no file of the
+sweep is read on a worker).
+
+Faults: a worker that dies loses nothing. The scheduler gives the cases it
+held to the other workers (a case whose workers die more often than
+``distributed.scheduler.allowed-failures`` is reported as lost, an error row
+starting with :data:`fes_sim.sweep.results.LOST_PREFIX`), and a
+case's result goes to the client as soon as it is done, so a finished case is
+never run again; every case is a pure function of the sweep, so the table
+equals an undisturbed sweep's (``seconds`` aside).
+"""
+
+from contextlib import contextmanager
+import itertools
+import logging
+import math
+import os
+import time
+from typing import Any, Callable, Iterator, Optional
+
+import pandas as pd
+
+from fes_sim.sweep import results
+from fes_sim.sweep.case import run_case, shared, warm_up
+from fes_sim.sweep.spec import CASE_COLUMN, ERROR_COLUMN, SweepSpec
+
+LOCALHOST = '127.0.0.1'
+# Wall time between two writes of the results while a sweep runs (s) [chosen: at most a
+# few seconds of cases to run again after an interruption, a few writes per minute].
+CHECKPOINT_EVERY_S = 10.0
+# Wait for a cluster by address (s) [chosen: a scheduler on a LAN answers within 1 s].
+CONNECT_TIMEOUT_S = 30.0
+# Cases submitted and not yet done, per worker thread [chosen: enough that no worker waits
+# for its next case (measured: with the scheduler's default queue, about one task per
+# worker, 200 tasks of 20 ms took 4 s on 2 workers, not 2 s) and that cases go in chunks
+# of half the window per graph, few enough that the scheduler holds a bounded number].
+IN_FLIGHT_PER_THREAD = 8
+# Wall time the client lets pass between gathering finished cases (s) [chosen: each
+# gather and each submission costs the client and the scheduler about as much CPU as
+# several cases' worth of messages; 0.1 s lets them serve several cases, while the
+# workers have seconds of cases in flight and the progress bar still moves smoothly].
+GATHER_EVERY_S = 0.1
+# Wall time between two countings of the workers (s) [chosen: a cluster that grows gets
+# cases for its new workers within seconds].
+RECOUNT_WORKERS_S = 5.0
+
+# Dask settings of the embedded cluster. Its background work (measured idle on the 2-core
+# machine: client and scheduler 7 %, two workers 4.6 %, two nannies 13.6 % of a core, 25 %
+# in all; 7 % with these settings) takes CPU from the cases, so: no statistical profiler
+# (it samples each task's stack every 10 ms), the event-loop tick every 100 ms (20 ms),
+# the system monitor every 5 s (0.5 s), the memory monitor every 1 s (0.1 s; cases use
+# tens of MB), the client's view of the scheduler every 10 s (2 s). No queue on the
+# scheduler: run_sweep keeps the cases in flight bounded itself.
+LOCAL_CLUSTER_CONFIG = {
+    'distributed.worker.profile.enabled': False,
+    'distributed.admin.tick.interval': '100ms',
+    'distributed.admin.system-monitor.interval': '5s',
+    'distributed.worker.memory.monitor-interval': '1s',
+    'distributed.client.scheduler-info-interval': '10s',
+    'distributed.scheduler.worker-saturation': math.inf,
+}
+
+
+def _values(client: Any, futures: list) -> list:
+    """Return the rows of finished case futures, gathered at once; a KilledWorker for a lost case.
+
+    Any other error of a task is raised: run_case catches every failure of a case.
+    """
+    from distributed.scheduler import KilledWorker
+    try:
+        return client.gather(futures)
+    except KilledWorker:
+        pass
+    values = []
+    for future in futures:
+        try:
+            values.append(future.result())
+        except KilledWorker as err:
+            values.append(err)
+    return values
+
+
+def _threads(client: Any) -> int:
+    """Return the worker threads of the cluster (at least 1)."""
+    workers = client.scheduler_info().get('workers', {}).values()
+    return max(1, sum(int(w.get('nthreads', 1)) for w in workers))
+
+
+def dashboard_note(client: Any) -> str:
+    """Return where the cluster's dashboard is, or why there is none."""
+    try:
+        import bokeh  # noqa: F401 (only asks whether the dashboard can run here)
+        has_bokeh = True
+    except ImportError:
+        has_bokeh = False
+    services = client.scheduler_info().get('services', {})
+    if 'dashboard' in services and (has_bokeh or client.cluster is None):
+        return f'dashboard: {client.dashboard_link}'
+    if not has_bokeh:
+        return 'dashboard: none (it needs bokeh: pip install bokeh)'
+    return 'dashboard: none (the scheduler serves none)'
+
+
+@contextmanager
+def connect(scheduler: Optional[str] = None, workers: Optional[int] = None) -> Iterator[Any]:
+    """Yield a ``distributed.Client``, closed on exit.
+
+    The client of the cluster at ``scheduler``, or of a new LocalCluster of
+    ``workers`` processes (default: one per core) on 127.0.0.1.
+    """
+    from distributed import Client, LocalCluster
+    if scheduler is not None:
+        if workers is not None:
+            raise ValueError('--workers: a cluster joined with --scheduler has its own workers')
+        try:
+            client = Client(scheduler, timeout=CONNECT_TIMEOUT_S)
+        except (OSError, TimeoutError) as err:
+            raise OSError(f'--scheduler {scheduler}: cannot connect: {err}') from None
+        try:
+            yield client
+        finally:
+            client.close()
+        return
+    n = (os.cpu_count() or 1) if workers is None else workers
+    if n < 1:
+        raise ValueError(f'--workers: must be >= 1, got {n}')
+    import dask
+    with dask.config.set(LOCAL_CLUSTER_CONFIG):
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                               host=LOCALHOST, dashboard_address=f'{LOCALHOST}:0',
+                               worker_dashboard_address=None, silence_logs=logging.CRITICAL)
+        try:
+            client = Client(cluster)
+        except BaseException:
+            cluster.close()
+            raise
+    try:
+        yield client
+    finally:
+        client.close()
+        cluster.close()
+
+
+def run_sweep(spec: SweepSpec, *, scheduler: Optional[str] = None,
+              workers: Optional[int] = None, client: Any = None,
+              done: Optional[list[dict[str, Any]]] = None, output: Any = None,
+              progress: Optional[Callable[[int, int, float], None]] = None,
+              say: Callable[[str], None] = lambda line: None) -> pd.DataFrame:
+    """Run every case of ``spec`` not in ``done``; return the results table (every case).
+
+    client: a ``distributed.Client`` to use (else :func:`connect` to ``scheduler``
+    or a LocalCluster of ``workers``). done: rows already run
+    (:func:`fes_sim.sweep.results.completed`), kept as they are. output: a
+    Parquet file written every :data:`CHECKPOINT_EVERY_S` while the sweep runs,
+    on Ctrl-C, and at the end. progress(done, total, elapsed s) after each case;
+    say(line) for what the user should know (the cluster, its dashboard).
+    """
+    rows = {r[CASE_COLUMN]: r for r in done or []}
+    todo = [i for i in range(len(spec.cases)) if i not in rows]
+    if client is None:
+        with connect(scheduler, workers) as own:
+            return run_sweep(spec, client=own, done=list(rows.values()), output=output,
+                             progress=progress, say=say)
+    from distributed import as_completed
+    say(f'{len(todo)} cases to run ({len(rows)} already done) on {_threads(client)} workers '
+        f'at {client.scheduler.address}; {dashboard_note(client)}')
+    total = len(spec.cases)
+    if todo:
+        client.run(warm_up, spec.base)
+    start = time.perf_counter()
+    last_write = start
+    token = spec.token()
+    # The shared part once, as a task: every worker fetches it once, and it is computed
+    # again from its spec if the workers holding it die (scattered data would be lost).
+    base = client.submit(shared, spec.base, key=f'fes-sim-sweep-{token}', pure=False)
+    pending = iter(todo)
+    running: dict[str, tuple[int, Any]] = {}
+    finished = as_completed(loop=client.loop)
+    # The cluster's size, asked again now and then (each asking is a call to the scheduler).
+    threads = [_threads(client), time.monotonic()]
+
+    def top_up() -> None:
+        """Submit cases, in one graph, when no more than half the window is in flight."""
+        if time.monotonic() - threads[1] > RECOUNT_WORKERS_S:
+            threads[:] = [_threads(client), time.monotonic()]
+        window = IN_FLIGHT_PER_THREAD * threads[0]
+        if len(running) > window // 2:
+            return
+        chunk = list(itertools.islice(pending, window - len(running)))
+        if chunk:
+            futures = client.map(run_case, [base] * len(chunk), chunk,
+                                 [spec.cases[i] for i in chunk], pure=False,
+                                 key=[f'fes-sim-case-{i}-{token}' for i in chunk])
+            running.update((f.key, (i, f)) for i, f in zip(chunk, futures))
+            finished.update(futures)
+
+    try:
+        top_up()
+        while not finished.is_empty():
+            batch = finished.next_batch(block=True)
+            # Let more cases finish, so that one gather and one graph serve several.
+            time.sleep(GATHER_EVERY_S)
+            batch += finished.next_batch(block=False)
+            for future, value in zip(batch, _values(client, batch)):
+                i, _ = running.pop(future.key)
+                rows[i] = value if isinstance(value, dict) else {
+                    CASE_COLUMN: i, ERROR_COLUMN: f'{results.LOST_PREFIX}the case was lost: '
+                    f'{value}'}
+            for future in batch:
+                future.release()
+            top_up()
+            if progress is not None:
+                progress(len(rows), total, time.perf_counter() - start)
+            if output is not None and time.perf_counter() - last_write > CHECKPOINT_EVERY_S:
+                results.write(results.frame(spec, rows.values()), output)
+                last_write = time.perf_counter()
+    finally:
+        client.cancel([f for _, f in running.values()] + [base])
+        if output is not None:
+            results.write(results.frame(spec, rows.values()), output)
+    return results.frame(spec, rows.values())
