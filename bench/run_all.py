@@ -152,6 +152,8 @@ def _rows_identify(f: dict) -> list[tuple]:
              f'max {v["max_s"]:.1f} s; {v["model_runs"]:.0f} model runs, '
              f'{v["ms_per_run"]:.1f} ms each; target < {v["target_s"]:g} s')
             for label, v in f.items()]
+
+
 def _rows_sweep(f: dict) -> list[tuple]:
     cpu = f['cpu_ms_per_case']
     return [(f'sweep, {f["cases"]} cases of 1 s, LocalCluster of {f["workers"]}',
@@ -168,8 +170,7 @@ ROWS: dict[str, Callable[[dict], list[tuple]]] = {
     'bench_muscle': _rows_muscle, 'bench_engine': _rows_engine, 'bench_body': _rows_body,
     'bench_paths': _rows_paths,
     'bench_analysis': _rows_analysis, 'bench_replay': _rows_replay, 'bench_cosim': _rows_cosim,
-    'bench_identify': _rows_identify}
-    'bench_sweep': _rows_sweep}
+    'bench_identify': _rows_identify, 'bench_sweep': _rows_sweep}
 
 
 def table(results: dict[str, Any]) -> str:
