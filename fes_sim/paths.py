@@ -3,6 +3,7 @@
 import os
 from pathlib import Path
 import tempfile
+from typing import Callable
 
 
 def config_dir() -> Path:
@@ -48,3 +49,30 @@ def check_writable(path: 'str | Path', option: str, directory: bool = False) -> 
     os.close(handle)
     os.unlink(probe)
     return path
+
+
+def _temporary(target: Path) -> Path:
+    """Return a temporary name beside ``target``, same suffix (matplotlib picks the format)."""
+    return target.with_name(f'.{target.stem}.tmp{os.getpid()}{target.suffix}')
+
+
+def write_atomically(target: Path, write: Callable[[Path], object]) -> object:
+    """Return ``write(tmp)`` after renaming the file it wrote, beside ``target``, to ``target``.
+
+    OSError names ``target`` if the directory is missing or the writing fails;
+    no temporary file is left behind.
+    """
+    if not target.parent.is_dir():
+        raise OSError(f'{target.parent}: no such directory')
+    tmp = _temporary(target)
+    try:
+        try:
+            result = write(tmp)
+            os.replace(tmp, target)
+        except OSError as err:
+            # Name the file asked for, not the temporary one.
+            raise OSError(f'cannot write {target}: {err.strerror or err}') from None
+        return result
+    finally:
+        if tmp.exists():
+            tmp.unlink()

@@ -19,13 +19,12 @@ dots). Parquet alike.
 """
 
 import argparse
-import os
 from pathlib import Path
 import sys
-from typing import Callable, Optional, Sequence
+from typing import Optional, Sequence
 
 from fes_sim.cli.exit_codes import run_command
-from fes_sim.paths import check_writable
+from fes_sim.paths import check_writable, write_atomically
 from fes_sim.recording.reader import (MuscleStates, Recording, require_pandas, STIMULATION,
                                       table_columns)
 from fes_sim.recording.writer import SCENARIO_METADATA
@@ -91,33 +90,6 @@ def format_info(rec: Recording) -> str:
     if rec.metadata:
         lines.append(f'metadata:    {", ".join(rec.metadata)}')
     return '\n'.join(lines)
-
-
-def _temporary(target: Path) -> Path:
-    """Return a temporary name beside ``target``, same suffix (matplotlib picks the format)."""
-    return target.with_name(f'.{target.stem}.tmp{os.getpid()}{target.suffix}')
-
-
-def write_atomically(target: Path, write: Callable[[Path], object]) -> object:
-    """Return ``write(tmp)`` after renaming the file it wrote, beside ``target``, to ``target``.
-
-    OSError names ``target`` if the directory is missing or the writing fails;
-    no temporary file is left behind.
-    """
-    if not target.parent.is_dir():
-        raise OSError(f'{target.parent}: no such directory')
-    tmp = _temporary(target)
-    try:
-        try:
-            result = write(tmp)
-            os.replace(tmp, target)
-        except OSError as err:
-            # Name the file asked for, not the temporary one.
-            raise OSError(f'cannot write {target}: {err.strerror or err}') from None
-        return result
-    finally:
-        if tmp.exists():
-            tmp.unlink()
 
 
 def plot_recording(rec: Recording, path: Path, joint_topic: Optional[str] = None,
