@@ -1,0 +1,30 @@
+# The scenario of the Gymnasium task fes_sim/KneeTracking-v0 (docs/gym.md):
+# seated, thighs horizontal, the right shank hanging (knee flexed 90 deg) and
+# free; the right quadriceps and hamstrings, fatigue on, driven by a controller
+# only (no internal protocol). In the environment the agent sets their pulse
+# width every 20 ms; in the co-simulation a policy behind the controller node
+# does, in lockstep:
+#
+#   fes-sim run config/gym_knee_tracking.yaml --controller \
+#     --set controller.policy=fes_sim.gym.policy:PidPolicy
+name: gym_knee_tracking
+description: >-
+  Seated, right knee free from hanging; right quadriceps and hamstrings with
+  fatigue, driven by an external controller in lockstep.
+duration: 8.0            # s, one episode
+step: 1.0e-3             # s, exchange step
+body:
+  posture: seated
+  free_joints: [right_knee]
+  passive:
+    damping_n_m_s_per_rad: 0.3
+    knee_ligament: true
+geometry: lower_limb.yaml
+muscles:
+  right_vasti: {variant: new, fatigue: true}
+  right_rectus_femoris: {variant: new, fatigue: true}
+  right_hamstrings: {variant: new, fatigue: true}
+external:
+  stimulator: false        # no internal protocol
+  mode: lockstep           # one command per exchange step from the controller
+  source: controller

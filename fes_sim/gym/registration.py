@@ -1,0 +1,76 @@
+"""Registration of the fes_sim environments with Gymnasium.
+
+Gymnasium 1.x no longer reads the ``gymnasium.envs`` entry points that 0.26-0.29
+loaded at import (its plugin system was removed in 1.0): an id resolves only if
+the module that registers it was imported, or is named in the id
+(``gymnasium.make('fes_sim.gym:fes_sim/KneeTracking-v0')``). So that the bare id
+works in a fresh process, the install puts ``fes_sim-gymnasium.pth`` into
+site-packages; its one line calls :func:`install_import_hook` at interpreter
+start, which only adds a finder to ``sys.meta_path``: when (and if) Gymnasium is
+first imported, :func:`register_envs` runs right after it. The setup.py entry
+point serves Gymnasium 0.26-0.29, which still call it.
+
+Registration is cheap (string entry points): the environment module, the
+engine and numba load when the first environment is made.
+"""
+
+import importlib.abc
+import importlib.util
+import sys
+from types import ModuleType
+from typing import Any, Optional, Sequence
+
+ENV_IDS = ('fes_sim/KneeTracking-v0', 'fes_sim/KneeHold-v0')
+ENTRY_POINT = 'fes_sim.gym.env:FesEnv'
+# Control periods per episode of each task (duration / control period of
+# fes_sim.gym.tasks; test_gym checks they agree).
+MAX_EPISODE_STEPS = {'fes_sim/KneeTracking-v0': 400, 'fes_sim/KneeHold-v0': 6000}
+
+
+def register_envs() -> None:
+    """Register every id of :data:`ENV_IDS` not yet registered (idempotent)."""
+    import gymnasium
+    for env_id in ENV_IDS:
+        if env_id not in gymnasium.registry:
+            gymnasium.register(id=env_id, entry_point=ENTRY_POINT, kwargs={'task': env_id},
+                               max_episode_steps=MAX_EPISODE_STEPS[env_id])
+
+
+class _RegisterAfterImport(importlib.abc.Loader):
+    """Gymnasium's own loader, then :func:`register_envs`."""
+
+    def __init__(self, loader: importlib.abc.Loader) -> None:
+        self._loader = loader
+
+    def create_module(self, spec: Any) -> Optional[ModuleType]:
+        return self._loader.create_module(spec)
+
+    def exec_module(self, module: ModuleType) -> None:
+        self._loader.exec_module(module)
+        try:
+            register_envs()
+        except Exception as err:     # never break `import gymnasium` for anyone
+            print(f'fes_sim: the Gymnasium environments were not registered: {err}',
+                  file=sys.stderr)
+
+
+class GymnasiumImportHook(importlib.abc.MetaPathFinder):
+    """Finds nothing itself; on the first import of Gymnasium, wraps its loader."""
+
+    def find_spec(self, name: str, path: Optional[Sequence[str]],
+                  target: Optional[ModuleType] = None) -> Any:
+        if name != 'gymnasium':
+            return None
+        sys.meta_path.remove(self)       # once; and so find_spec below finds the real one
+        spec = importlib.util.find_spec(name)
+        if spec is not None and spec.loader is not None:
+            spec.loader = _RegisterAfterImport(spec.loader)
+        return spec
+
+
+def install_import_hook() -> None:
+    """Register the environments now if Gymnasium is imported, else when it is."""
+    if 'gymnasium' in sys.modules:
+        register_envs()
+    elif not any(isinstance(f, GymnasiumImportHook) for f in sys.meta_path):
+        sys.meta_path.insert(0, GymnasiumImportHook())
