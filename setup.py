@@ -1,9 +1,15 @@
 """Install fes_sim in the layout `ros2 run` expects (ament_python)."""
 from glob import glob
+import os
+import sysconfig
 
 from setuptools import find_packages, setup
 
 package_name = 'fes_sim'
+# site-packages relative to the install prefix: where fes_sim-gymnasium.pth goes,
+# which registers the Gymnasium environments when Gymnasium is imported
+# (fes_sim/gym/registration.py; Gymnasium 1.x reads no entry points).
+site_packages = os.path.relpath(sysconfig.get_path('purelib'), sysconfig.get_path('data'))
 
 setup(
     name=package_name,
@@ -14,6 +20,7 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config', glob('config/*')),
+        (site_packages, ['fes_sim/gym/fes_sim-gymnasium.pth']),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
@@ -32,5 +39,7 @@ setup(
             'recorder = fes_sim.ros.nodes.recorder:main',
             'pid_controller = fes_sim.ros.nodes.controller:main',
         ],
+        # Gymnasium 0.26-0.29 load these; 1.x through fes_sim-gymnasium.pth.
+        'gymnasium.envs': ['fes_sim = fes_sim.gym.registration:register_envs'],
     },
 )

@@ -14,7 +14,6 @@ Registration is cheap (string entry points): the environment module, the
 engine and numba load when the first environment is made.
 """
 
-import importlib.abc
 import importlib.util
 import sys
 from types import ModuleType
@@ -29,17 +28,20 @@ MAX_EPISODE_STEPS = {'fes_sim/KneeTracking-v0': 400, 'fes_sim/KneeHold-v0': 6000
 
 def register_envs() -> None:
     """Register every id of :data:`ENV_IDS` not yet registered (idempotent)."""
-    import gymnasium
+    # From the registration module: Gymnasium 0.26-0.29 call this from their own
+    # package's import, before `gymnasium.register` exists.
+    from gymnasium.envs.registration import register, registry
     for env_id in ENV_IDS:
-        if env_id not in gymnasium.registry:
-            gymnasium.register(id=env_id, entry_point=ENTRY_POINT, kwargs={'task': env_id},
-                               max_episode_steps=MAX_EPISODE_STEPS[env_id])
+        if env_id not in registry:
+            register(id=env_id, entry_point=ENTRY_POINT, kwargs={'task': env_id},
+                     max_episode_steps=MAX_EPISODE_STEPS[env_id])
 
 
-class _RegisterAfterImport(importlib.abc.Loader):
+# Plain classes, not importlib.abc's: this module loads at every interpreter start.
+class _RegisterAfterImport:
     """Gymnasium's own loader, then :func:`register_envs`."""
 
-    def __init__(self, loader: importlib.abc.Loader) -> None:
+    def __init__(self, loader: Any) -> None:
         self._loader = loader
 
     def create_module(self, spec: Any) -> Optional[ModuleType]:
@@ -54,7 +56,7 @@ class _RegisterAfterImport(importlib.abc.Loader):
                   file=sys.stderr)
 
 
-class GymnasiumImportHook(importlib.abc.MetaPathFinder):
+class GymnasiumImportHook:
     """Finds nothing itself; on the first import of Gymnasium, wraps its loader."""
 
     def find_spec(self, name: str, path: Optional[Sequence[str]],

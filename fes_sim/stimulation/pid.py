@@ -58,17 +58,18 @@ class PidStimulation:
         self._previous: 'float | None' = None
         self.output = 0.0
 
-    def command(self, angle_rad: float, dt: float) -> tuple[tuple[str, str], tuple[float, float],
-                                                            tuple[float, float],
-                                                            tuple[float, float]]:
+    def command(self, angle_rad: float, dt: float, target_rad: 'float | None' = None
+                ) -> tuple[tuple[str, str], tuple[float, float], tuple[float, float],
+                           tuple[float, float]]:
         """One control update from the measured angle; dt (s) since the previous one.
 
-        Returns (channels, pulse widths s, intensities A, frequencies Hz) for
-        a fes_sim_msgs/Stimulation message naming both channels.
+        target_rad: the target now (rad), for a moving target; None: the
+        configured ``target_rad``. Returns (channels, pulse widths s, intensities
+        A, frequencies Hz) for a fes_sim_msgs/Stimulation message naming both channels.
         """
         cfg = self.config
         gains = cfg.gains
-        error = cfg.target_rad - angle_rad
+        error = (cfg.target_rad if target_rad is None else target_rad) - angle_rad
         derivative = 0.0 if self._previous is None or dt <= 0.0 else \
             (error - self._previous) / dt
         self._previous = error
