@@ -49,7 +49,7 @@ class FesEnv(gymnasium.Env):
         self._params = list(self._stepper.muscles.params)
         layout = self.spaces
         self.action_space = spaces.Box(layout.action_low, layout.action_high, dtype=np.float64)
-        self.observation_space = spaces.Box(-np.inf, np.inf, shape=(layout.n_observation,),
+        self.observation_space = spaces.Box(layout.observation_low, layout.observation_high,
                                             dtype=np.float64)
         self._base_q = self._stepper.body.nq - self._stepper.body.n_free
         self._base_v = self._stepper.body.nv - self._stepper.body.n_free

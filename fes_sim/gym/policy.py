@@ -22,10 +22,12 @@ from fes_sim.stimulation.pid import PidGains, PidStimulation, PidStimulationConf
 
 Policy = Callable[[np.ndarray], Any]
 
-# Gains on the knee tasks at a 20 ms control period (lower_limb.yaml muscles):
-# tuned by us, the best return of a grid over kp, ki, kd on fes_sim/KneeTracking-v0
-# (seed 0; docs/gym.md gives the grid and the return).
-TASK_GAINS = PidGains(kp=1e-4, ki=3e-3, kd=1e-4)
+# Gains by the task's action, at a 20 ms control period on the lower_limb.yaml knee
+# muscles: tuned by us, the best return of a grid over kp, ki, kd (seed 0;
+# docs/gym.md gives the grids) on fes_sim/KneeTracking-v0 (pulse width) and
+# fes_sim/KneeHold-v0 (intensity). The output is a pulse width (s) either way.
+TASK_GAINS = {'pulse_width': PidGains(kp=1e-4, ki=3e-3, kd=1e-4),
+              'intensity': PidGains(kp=1e-4, ki=3e-4, kd=3e-5)}
 
 
 class PidPolicy:
@@ -35,17 +37,19 @@ class PidPolicy:
     observation), dt the task's control period; u > 0 drives the ``flexors``, u < 0
     the ``extensors``, clamped to pw_max_s. The action of a channel is its pulse
     width (s), or on an intensity task the same fraction of the channel's largest
-    intensity (|u| / pw_max_s of its upper bound). kp, ki, kd override ``gains``
-    (scalars, for sweeps).
+    intensity (|u| / pw_max_s of its upper bound). gains: default those of
+    :data:`TASK_GAINS` for the task's action; kp, ki, kd override them (scalars,
+    for sweeps).
     """
 
-    def __init__(self, spaces: TaskSpaces, gains: PidGains = TASK_GAINS,
+    def __init__(self, spaces: TaskSpaces, gains: Optional[PidGains] = None,
                  flexors: Sequence[str] = ('right_hamstrings',),
                  extensors: Sequence[str] = ('right_vasti', 'right_rectus_femoris'),
                  pw_max_s: float = PidStimulationConfig.pw_max_s,
                  kp: Optional[float] = None, ki: Optional[float] = None,
                  kd: Optional[float] = None) -> None:
         task = spaces.task
+        gains = TASK_GAINS[task.action] if gains is None else gains
         gains = PidGains(kp=gains.kp if kp is None else float(kp),
                          ki=gains.ki if ki is None else float(ki),
                          kd=gains.kd if kd is None else float(kd))
@@ -92,7 +96,7 @@ class PidPolicy:
 
 def load_policy(spec: str, spaces: TaskSpaces,
                 kwargs: 'Mapping[str, Any] | None' = None) -> Policy:
-    """The policy ``Factory(spaces, **kwargs)`` of ``spec`` = 'package.module:Factory'.
+    """Build the policy ``Factory(spaces, **kwargs)`` of ``spec`` = 'package.module:Factory'.
 
     ValueError names a malformed spec, a module or attribute not found, or a
     factory that did not return a callable.
@@ -123,8 +127,11 @@ def reset_policy(policy: Policy) -> None:
 
 @dataclass(frozen=True)
 class Evaluation:
-    """Outcome of :func:`evaluate_policy`: one return per episode, their mean, and the
-    rms tracking error (rad) over every control period of every episode."""
+    """Outcome of :func:`evaluate_policy`.
+
+    One return per episode, their mean, and the rms tracking error (rad) over
+    every control period of every episode.
+    """
 
     returns: tuple[float, ...]
     mean_return: float

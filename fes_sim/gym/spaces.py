@@ -11,6 +11,11 @@ Observation (float64), in this order (``observation_names``):
 - with ``observe_muscles``, per muscle (scenario order): ``MUSCLE.force`` (N),
   ``MUSCLE.fatigue`` (1, fraction of the rested maximal force left).
 
+Bounds (``observation_low``, ``observation_high``), generous on purpose [our
+choice]: angles and target +-pi rad (no hinge of the body turns half a turn),
+velocities +-100 rad/s (several times the fastest knee swing), forces -1 to
+1e5 N (rounding below 0; no muscle reaches 100 kN), fatigue -1 to 2.
+
 Action (float64), one value per channel of ``task.channels``: the pulse width
 (s) or the intensity (A), by ``task.action``, in [0, the guard's limit of the
 channel] (:class:`fes_sim.stimulation.guard.ChannelLimits`); a value outside is
@@ -97,6 +102,13 @@ class TaskSpaces:
             observation += [f'{m}.{kind}' for m in scenario.muscle_names
                             for kind in ('force', 'fatigue')]
         self.observation_names = tuple(observation)
+        bounds = {'angle': math.pi, 'velocity': 100.0, 'target': math.pi}
+        low = [-bounds[n.rsplit('.', 1)[-1]] for n in observation[:2 * len(free_joint_names) + 1]]
+        high = [-b for b in low]
+        for _ in scenario.muscle_names if task.observe_muscles else ():
+            low += [-1.0, -1.0]
+            high += [1e5, 2.0]
+        self.observation_low, self.observation_high = np.array(low), np.array(high)
         self._n_free = len(self.free_joint_names)
         self._inverse_high_sq = 1.0 / self.action_high ** 2
         self._clipped = np.zeros(len(task.channels))
@@ -108,9 +120,12 @@ class TaskSpaces:
     def observation(self, q_free: np.ndarray, v_free: np.ndarray, t_s: float,
                     force: 'np.ndarray | None' = None,
                     fatigue: 'np.ndarray | None' = None) -> np.ndarray:
-        """A new observation vector: free joints' angles q_free (rad) and velocities v_free
-        (rad/s) in the body's order, the target at t_s (s), and with ``observe_muscles``
-        every muscle's force (N) and fatigue (1)."""
+        """Return a new observation vector (module docstring).
+
+        q_free (rad), v_free (rad/s): the free joints in the body's order; t_s (s):
+        the time of the target; force (N), fatigue (1): every muscle's, read with
+        ``observe_muscles``.
+        """
         n = self._n_free
         obs = np.empty(len(self.observation_names))
         obs[0:2 * n:2] = q_free
@@ -122,7 +137,7 @@ class TaskSpaces:
         return obs
 
     def clip(self, action: 'np.ndarray | Sequence[float]') -> np.ndarray:
-        """The action clamped to its bounds (a scratch array, overwritten by the next call).
+        """Return the action clamped to its bounds (a scratch array: the next call reuses it).
 
         ValueError if it has the wrong shape or a non-finite value.
         """
@@ -155,8 +170,10 @@ class TaskSpaces:
 
     def command(self, action: 'np.ndarray | Sequence[float]'
                 ) -> tuple[tuple[str, ...], list[float], list[float], list[float]]:
-        """(channels, pulse widths s, intensities A, frequencies Hz) of an action, for a
-        fes_sim_msgs/Stimulation message (the setting :meth:`apply` writes)."""
+        """Return (channels, pulse widths s, intensities A, frequencies Hz) of an action.
+
+        For a fes_sim_msgs/Stimulation message: the setting :meth:`apply` writes.
+        """
         pw, amp, freq = self.setting(self.clip(action))
         return self.task.channels, pw.tolist(), amp.tolist(), freq.tolist()
 

@@ -59,10 +59,10 @@ def advance_compiled(k0, n, dt, state, table, pw, amp, freq, out, q, v, e0, a, r
 @njit(cache=True, nogil=True)
 def advance_path_compiled(k0, n, dt, state, table, pw, amp, freq, out, q, v, ints, floats, l0,
                           rows, free, held, posture, hinge_params, substeps, rk4):
-    """:func:`advance_compiled` on path geometry (free joints ``free`` of the 36, held
-    ones ``held`` at ``posture``; the muscles ``rows`` of the paths' list).
+    """Run :func:`advance_compiled` on path geometry.
 
-    Returns (steps done, muscle error code, body error code).
+    free: the free joints (of the 36), held: the held ones at ``posture``; rows:
+    the muscles' places in the paths' list. Returns (steps done, muscle error code, body error code).
     """
     n_all = l0.shape[0]
     n_m = rows.shape[0]

@@ -29,7 +29,7 @@ def _first_field(params: FamilyParams, names: Sequence[str]) -> 'str | None':
 
 
 def check_ranges(ranges: SubjectRanges) -> None:
-    """ValueError naming a range that is not 0 < low <= high."""
+    """Raise ValueError naming a range that is not 0 < low <= high."""
     for name in ('force_scale', 'fatigue_scale'):
         value = getattr(ranges, name)
         if len(value) != 2 or not all(np.isfinite(value)) or not 0.0 < value[0] <= value[1]:

@@ -81,7 +81,7 @@ class TaskConfig:
     subject: SubjectRanges = SubjectRanges()
 
     def scenario_path(self) -> str:
-        """The scenario file: as given if it exists as a path, else in config/."""
+        """Return the scenario file: in config/ if it is there, else as given."""
         path = config_dir() / self.scenario
         return self.scenario if not path.is_file() else str(path)
 
@@ -109,7 +109,7 @@ TASKS: dict[str, TaskConfig] = {
 
 def task_config(task: 'str | TaskConfig', overrides: 'Mapping[str, Any] | None' = None
                 ) -> TaskConfig:
-    """The task named ``task`` (an id of :data:`TASKS`) or given, with ``overrides``.
+    """Return the task named ``task`` (an id of :data:`TASKS`) or given, with ``overrides``.
 
     ValueError names an unknown task or field, or a field of the wrong kind.
     """

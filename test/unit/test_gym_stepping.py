@@ -1,0 +1,78 @@
+"""The environment's control-period stepping gives the engine's numbers exactly."""
+
+import numpy as np
+import pytest
+
+from fes_sim.gym.stepping import ControlStepper
+from fes_sim.scenario import load
+from fes_sim.sim.engine import Engine
+from fes_sim.stimulation.protocols import Schedule
+
+# (pulse width s, intensity A, frequency Hz) per muscle, one setting per 20 ms period.
+SETTINGS = [(4e-4, 0.08, 40.0), (0.0, 0.0, 0.0), (2e-4, 0.1, 50.0), (4.5e-4, 0.05, 30.0)]
+
+
+def engine_and_stepper(name: str) -> tuple[Engine, ControlStepper]:
+    scenario = load(f'config/{name}')
+    engine = Engine(scenario)
+    engine.schedule = Schedule([])       # the stimulation comes from outside, as in the env
+    return engine, ControlStepper(scenario)
+
+
+@pytest.mark.parametrize('name, compiled', [('gym_knee_tracking.yaml', 'path_compiled'),
+                                            ('swing_up.yaml', 'compiled')])
+def test_a_period_at_a_time_equals_the_engine_step_by_step(name, compiled):
+    engine, stepper = engine_and_stepper(name)
+    assert getattr(stepper, compiled)
+    n = len(stepper.muscles)
+    for period in range(12):
+        setting = [SETTINGS[(period + i) % len(SETTINGS)] for i in range(n)]
+        for muscles in (engine.muscles, stepper.muscles):
+            muscles.pulse_width[:] = [s[0] for s in setting]
+            muscles.intensity[:] = [s[1] for s in setting]
+            muscles.frequency[:] = [s[2] for s in setting]
+        for _ in range(20):
+            engine.step()
+        stepper.advance(20)
+        assert stepper.k == engine.k
+        np.testing.assert_array_equal(stepper.q, engine.q)
+        np.testing.assert_array_equal(stepper.v, engine.v)
+        np.testing.assert_array_equal(stepper.muscles.state, engine.muscles.state)
+        np.testing.assert_array_equal(stepper.muscles.out, engine.muscles.out)
+    assert abs(engine.q[-1] - stepper.body.initial_state()[0][-1]) > 0.01   # it moved
+
+
+def test_the_python_steps_of_other_scenarios_equal_the_compiled_ones():
+    _, compiled = engine_and_stepper('gym_knee_tracking.yaml')
+    _, stepped = engine_and_stepper('gym_knee_tracking.yaml')
+    stepped.compiled = stepped.path_compiled = False
+    for stepper in (compiled, stepped):
+        stepper.muscles.pulse_width[:] = 4e-4
+        stepper.muscles.intensity[:] = [0.08, 0.0, 0.0]
+        stepper.muscles.frequency[:] = 40.0
+        stepper.advance(100)
+    np.testing.assert_array_equal(compiled.q, stepped.q)
+    np.testing.assert_array_equal(compiled.muscles.state, stepped.muscles.state)
+
+
+def test_reset_starts_over_at_rest():
+    _, stepper = engine_and_stepper('gym_knee_tracking.yaml')
+    q0, v0 = stepper.q.copy(), stepper.v.copy()
+    state0 = stepper.muscles.state.copy()
+    stepper.muscles.pulse_width[:] = 4e-4
+    stepper.muscles.intensity[:] = 0.08
+    stepper.muscles.frequency[:] = 40.0
+    stepper.advance(50)
+    stepper.reset()
+    assert stepper.k == 0 and stepper.time_s == 0.0
+    np.testing.assert_array_equal(stepper.q, q0)
+    np.testing.assert_array_equal(stepper.v, v0)
+    np.testing.assert_array_equal(stepper.muscles.state, state0)
+    assert not stepper.muscles.pulse_width.any()
+
+
+def test_a_failing_step_names_the_input():
+    _, stepper = engine_and_stepper('gym_knee_tracking.yaml')
+    stepper.v[:] = np.nan
+    with pytest.raises(ValueError, match='deps|eps|not finite|non-finite'):
+        stepper.advance(5)
