@@ -62,7 +62,8 @@ def advance_path_compiled(k0, n, dt, state, table, pw, amp, freq, out, q, v, int
     """Run :func:`advance_compiled` on path geometry.
 
     free: the free joints (of the 36), held: the held ones at ``posture``; rows:
-    the muscles' places in the paths' list. Returns (steps done, muscle error code, body error code).
+    the muscles' places in the paths' list. Returns (steps done, muscle error code,
+    body error code).
     """
     n_all = l0.shape[0]
     n_m = rows.shape[0]

@@ -194,8 +194,8 @@ def test_the_pid_tracks_the_target_far_better_than_no_stimulation():
 
 def test_pid_policy_gains_as_scalars_and_its_channels_by_name():
     env = FesEnv()
-    policy = load_policy('fes_sim.gym.policy:PidPolicy', env.spaces, {'kp': 1e-3, 'ki': 0.0,
-                                                                       'kd': 0.0})
+    gains = {'kp': 1e-3, 'ki': 0.0, 'kd': 0.0}
+    policy = load_policy('fes_sim.gym.policy:PidPolicy', env.spaces, gains)
     obs, _ = env.reset(seed=0)                  # 1.571 rad, target 1.5: extend
     action = policy(obs)
     assert action[2] == 0.0 and action[0] == action[1] == pytest.approx(1e-3 * (obs[0] - 1.5))
