@@ -1,7 +1,7 @@
 """Every fes_sim benchmark in one run: their own output, one table, and a JSON file.
 
 Runs bench_muscle, bench_engine, bench_body, bench_paths, bench_analysis,
-bench_replay and bench_cosim (each figure measured in the same run as the figure it is
+bench_replay, bench_cosim and bench_gym (each figure measured in the same run as the figure it is
 compared with), prints one table of the headline figures and writes every
 figure, with the machine (CPU model, cores, Python, load average before and
 after, date, commit), to ``out/bench.json``. ``make bench`` runs it.
@@ -40,6 +40,7 @@ SETTINGS: dict[str, tuple[dict[str, Any], dict[str, Any]]] = {
                      {'seconds': 3.0, 'paced_seconds': 1.0}),
     'bench_cosim': ({'repeats': 3, 'duration_s': 2.0},
                     {'repeats': 1, 'duration_s': 0.3, 'pings': 200}),
+    'bench_gym': ({'repeats': 5, 'steps': 4000}, {'repeats': 1, 'steps': 400}),
 }
 
 
@@ -144,10 +145,16 @@ def _rows_cosim(f: dict) -> list[tuple]:
     return rows
 
 
+def _rows_gym(f: dict) -> list[tuple]:
+    import bench_gym
+    return bench_gym.rows(f)
+
+
 ROWS: dict[str, Callable[[dict], list[tuple]]] = {
     'bench_muscle': _rows_muscle, 'bench_engine': _rows_engine, 'bench_body': _rows_body,
     'bench_paths': _rows_paths,
-    'bench_analysis': _rows_analysis, 'bench_replay': _rows_replay, 'bench_cosim': _rows_cosim}
+    'bench_analysis': _rows_analysis, 'bench_replay': _rows_replay, 'bench_cosim': _rows_cosim,
+    'bench_gym': _rows_gym}
 
 
 def table(results: dict[str, Any]) -> str:
