@@ -1,7 +1,11 @@
-"""Example external controller: a PID on a joint angle that modulates pulse width.
+"""Example external controller: a PID on a joint angle that modulates pulse width, or a policy.
 
 Subscribes ``joint_states``, publishes ``fes_sim_msgs/Stimulation`` on
-``fes/stimulation`` with its node name as frame_id (:mod:`fes_sim.stimulation.pid`).
+``fes/stimulation`` with its node name as frame_id. What it computes
+(:mod:`fes_sim.ros.policy`): the PID of its parameters
+(:mod:`fes_sim.stimulation.pid`), or with ``policy:=package.module:Factory`` a
+policy of the Gymnasium task ``task`` (docs/gym.md), a new action every control
+period of the task and the same command answered in between.
 
 - lockstep (``lockstep: true``; the scenario's ``external.mode: lockstep``
   with ``external.source`` = this node's name): one command per joint state,
@@ -28,17 +32,17 @@ from sensor_msgs.msg import JointState
 from fes_sim.ros.node_parameters import CONTROLLER_PARAMETERS
 from fes_sim.ros.params import declare_all
 from fes_sim.ros.participant import CountingPublisher, done_ack
+from fes_sim.ros.policy import make_controller
 from fes_sim.ros.process import exit_process, run_node, RunNode
 from fes_sim.ros.qos import CONTROL_QOS, LOCKSTEP_QOS, RUN_STATE_QOS
 from fes_sim.ros.topics import (TOPIC_ACK, TOPIC_JOINT_STATES, TOPIC_PERMIT, TOPIC_RUN_STATE,
                                 TOPIC_STIMULATION)
 from fes_sim.scenario.external import ControlMode
 from fes_sim.sim.lockstep.step_time import NS_PER_S
-from fes_sim.stimulation.pid import PidGains, PidStimulation, PidStimulationConfig, StampedPid
 
 
 class ControllerNode(RunNode):
-    """PID knee-angle controller (module docstring)."""
+    """PID knee-angle controller, or a policy (module docstring)."""
 
     def __init__(self, node_name: str = 'controller', **kwargs: Any) -> None:
         super().__init__(node_name, **kwargs)
@@ -47,18 +51,10 @@ class ControllerNode(RunNode):
             scenario.external.mode == ControlMode.LOCKSTEP
             and scenario.external.source == self.get_name()))
         self._lockstep, self._exit_on_done = p.lockstep, p.exit_on_done
-        config = PidStimulationConfig(
-            joint=p.joint, target_rad=p.target, flexor=p.flexor_channel,
-            extensor=p.extensor_channel, pw_max_s=p.pulse_width_max, intensity_a=p.intensity,
-            frequency_hz=p.frequency, gains=PidGains(kp=p.kp, ki=p.ki, kd=p.kd))
-        for channel in (config.flexor, config.extensor):
-            if channel not in scenario.muscle_names:
-                raise ValueError(f'controller: channel {channel!r} is not a scenario muscle')
-        self._pid = StampedPid(PidStimulation(config), p.stop_after)
+        self._controller = make_controller(scenario, p)
         self._step_ns = scenario.step_s * NS_PER_S
-        self._joint = p.joint
-        self._index: Optional[int] = None
-        self._latest: Optional[tuple[int, float]] = None
+        self._latest: Optional[tuple[int, JointState]] = None
+        self._failed = False
         self._msg = Stimulation()
         self._msg.header.frame_id = self.get_name()
         # Free-running, the publisher comes once this node hears the run (_connect):
@@ -83,7 +79,7 @@ class ControllerNode(RunNode):
         if not self._lockstep:
             self.create_timer(1.0 / p.rate, self._on_timer)
         self.get_logger().info(
-            f'{p.joint} to {config.target_rad:g} rad with {config.flexor} / {config.extensor}; '
+            f'{self._controller.describe()}; '
             + ('lockstep' if self._lockstep else f'free-running at {p.rate:g} Hz'))
 
     def _create_publisher(self) -> None:
@@ -101,43 +97,41 @@ class ControllerNode(RunNode):
                 self._permit_sub.get_publisher_count() > 0:
             self._create_publisher()
 
-    def _angle(self, msg: JointState) -> Optional[float]:
-        if self._index is None or self._index >= len(msg.name) or \
-                msg.name[self._index] != self._joint:
-            try:
-                self._index = list(msg.name).index(self._joint)
-            except ValueError:
-                return None
-        if self._index >= len(msg.position):
+    def _command(self, stamp_ns: int, msg: JointState) -> 'tuple | None':
+        """The controller's command; None (and an error logged once) if it fails."""
+        try:
+            return self._controller.command(stamp_ns, msg.name, msg.position, msg.velocity)
+        except ValueError as err:
+            if not self._failed:
+                self._failed = True
+                self.get_logger().error(f'{err}; holding the last command')
             return None
-        return msg.position[self._index]
 
     def _on_joint_state(self, msg: JointState) -> None:
         if self._reported:
             return          # the count went out: a command now would not be in it
-        angle = self._angle(msg)
-        if angle is None:
+        if not self._controller.observes(msg.name, msg.position, msg.velocity):
             return
         stamp_ns = msg.header.stamp.sec * NS_PER_S + msg.header.stamp.nanosec
         if not self._lockstep:
-            self._latest = (stamp_ns, angle)
+            self._latest = (stamp_ns, msg)
             self._connect()
-        elif self._pid.is_repeat(stamp_ns):
+        elif self._controller.is_repeat(stamp_ns):
             self._pub.publish(self._msg)          # the same step again (start-up repeats)
             self._repeats += 1
         else:
             # Past stop_after: empty arrays (no change), still one answer per step.
-            self._publish(self._pid.command(stamp_ns, angle), msg.header.stamp)
+            self._publish(self._command(stamp_ns, msg), msg.header.stamp)
 
     def _on_timer(self) -> None:
         if self._pub is None:
             self._connect()
             return
         if not self._running or self._reported or self._latest is None or \
-                self._pid.is_repeat(self._latest[0]):
+                self._controller.is_repeat(self._latest[0]):
             return
-        stamp_ns, angle = self._latest
-        command = self._pid.command(stamp_ns, angle)
+        stamp_ns, joint_state = self._latest
+        command = self._command(stamp_ns, joint_state)
         if command is not None:                   # None: silence, the command goes stale
             stamp = self._msg.header.stamp
             stamp.sec, stamp.nanosec = divmod(stamp_ns, NS_PER_S)
@@ -178,7 +172,7 @@ class ControllerNode(RunNode):
             self._running = True
         elif msg.command == StepPermit.RESET:
             self._running = False
-            self._pid.reset()
+            self._controller.reset()
 
 
 def main(args: 'list[str] | None' = None) -> int:
