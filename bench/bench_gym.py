@@ -30,7 +30,7 @@ VECTOR_ENVS = 2                  # one per core of the reference machine
 
 
 def _steps_per_s(env: gymnasium.Env, steps: int, vector: int = 0) -> float:
-    """Steps per second of ``steps`` steps of ``env`` (vector: number of sub-envs)."""
+    """Return the steps per second of ``steps`` steps of ``env`` (vector: number of sub-envs)."""
     rng = np.random.default_rng(0)
     space = env.single_action_space if vector else env.action_space
     actions = rng.uniform(space.low, space.high, size=(steps, max(vector, 1), space.shape[0]))

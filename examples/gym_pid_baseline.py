@@ -29,9 +29,8 @@ def main() -> None:
     for env_id in ENV_IDS:
         env = gymnasium.make(env_id)      # registered when gymnasium was imported
         n = env.action_space.shape[0]
-        spec = env.spec
         env.close()
-        print(f'{env_id}: {spec.max_episode_steps} steps of '
+        print(f'{env_id}: {env.unwrapped.spaces.episode_periods} steps of '
               f'{env.unwrapped.task.control_period_s * 1e3:g} ms per episode, '
               f'{args.episodes} episodes from seed {args.seed}'
               f'{", random subjects" if args.randomise else ""}')

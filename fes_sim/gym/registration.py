@@ -21,20 +21,20 @@ from typing import Any, Optional, Sequence
 
 ENV_IDS = ('fes_sim/KneeTracking-v0', 'fes_sim/KneeHold-v0')
 ENTRY_POINT = 'fes_sim.gym.env:FesEnv'
-# Control periods per episode of each task (duration / control period of
-# fes_sim.gym.tasks; test_gym checks they agree).
-MAX_EPISODE_STEPS = {'fes_sim/KneeTracking-v0': 400, 'fes_sim/KneeHold-v0': 6000}
 
 
 def register_envs() -> None:
-    """Register every id of :data:`ENV_IDS` not yet registered (idempotent)."""
+    """Register every id of :data:`ENV_IDS` not yet registered (idempotent).
+
+    No ``max_episode_steps``: the environment truncates at its task's duration
+    itself, which ``gymnasium.make(id, duration_s=...)`` may change.
+    """
     # From the registration module: Gymnasium 0.26-0.29 call this from their own
     # package's import, before `gymnasium.register` exists.
     from gymnasium.envs.registration import register, registry
     for env_id in ENV_IDS:
         if env_id not in registry:
-            register(id=env_id, entry_point=ENTRY_POINT, kwargs={'task': env_id},
-                     max_episode_steps=MAX_EPISODE_STEPS[env_id])
+            register(id=env_id, entry_point=ENTRY_POINT, kwargs={'task': env_id})
 
 
 # Plain classes, not importlib.abc's: this module loads at every interpreter start.

@@ -162,7 +162,7 @@ CONTROLLER_PARAMETERS = (
           'never).', minimum=0.0),
     Param('exit_on_done', _B, True, 'Exit when the coordinator ends the run.'),
     Param('policy', _S, '', 'A policy instead of the PID: package.module:Factory, called '
-          'Factory(spaces) with the task\'s fes_sim.gym.spaces.TaskSpaces (empty: the PID).'),
+          "Factory(spaces) with the task's fes_sim.gym.spaces.TaskSpaces (empty: the PID)."),
     Param('task', _S, 'fes_sim/KneeTracking-v0', 'The Gymnasium task whose observations, '
           'actions and control period the policy has (fes_sim.gym.tasks.TASKS).'),
 )

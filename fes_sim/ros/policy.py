@@ -76,7 +76,7 @@ class JointPid:
 
     def command(self, stamp_ns: int, names: Sequence[str], positions: Sequence[float],
                 velocities: Sequence[float]) -> Optional[Command]:
-        """The command for a joint state that :meth:`observes` accepted (None: none)."""
+        """Return the command for a joint state that :meth:`observes` accepted (or None)."""
         return self.pid.command(stamp_ns, positions[self._index.rows(names)[0]])
 
 
@@ -106,7 +106,7 @@ class PolicyController:
     @classmethod
     def from_spec(cls, scenario: Scenario, task_id: str, spec: str,
                   stop_after_s: float = 0.0) -> 'PolicyController':
-        """The policy 'package.module:Factory' on the registered task ``task_id``."""
+        """Build the policy 'package.module:Factory' on the registered task ``task_id``."""
         task = task_config(task_id)
         controller = cls(scenario, task, None, stop_after_s, spec)
         controller.policy = load_policy(spec, controller.spaces)
@@ -135,7 +135,7 @@ class PolicyController:
 
     def command(self, stamp_ns: int, names: Sequence[str], positions: Sequence[float],
                 velocities: Sequence[float]) -> Optional[Command]:
-        """The held command, or a new one if a control period has passed since it.
+        """Return the held command, or a new one if a control period has passed since it.
 
         ValueError (naming the time) if the policy fails or gives a bad action.
         """
@@ -161,7 +161,7 @@ class PolicyController:
 
 
 def make_controller(scenario: Scenario, p: Any) -> 'JointPid | PolicyController':
-    """The node's controller from its parameters ``p`` (policy, task, the PID's)."""
+    """Build the node's controller from its parameters ``p`` (policy, task, the PID's)."""
     if p.policy:
         return PolicyController.from_spec(scenario, p.task, p.policy, p.stop_after)
     config = PidStimulationConfig(

@@ -14,7 +14,6 @@ import pytest
 from fes_sim.gym import ENV_IDS, evaluate_policy, register_envs
 from fes_sim.gym.env import FesEnv
 from fes_sim.gym.policy import load_policy, PidPolicy
-from fes_sim.gym.registration import MAX_EPISODE_STEPS
 from fes_sim.gym.subject import FATIGUE_FIELDS, STRENGTH_FIELDS
 from fes_sim.gym.tasks import Target, task_config, TASKS
 from fes_sim.stimulation.guard import limits_of
@@ -51,18 +50,12 @@ def test_the_ids_resolve_in_a_fresh_process_that_never_imports_fes_sim():
     code = ('import gymnasium\n'
             "env = gymnasium.make('fes_sim/KneeTracking-v0')\n"
             'obs, _ = env.reset(seed=0)\n'
-            'print(env.spec.id, env.spec.max_episode_steps, obs.shape)\n')
+            'print(env.spec.id, env.unwrapped.spaces.episode_periods, obs.shape)\n')
     done = subprocess.run([sys.executable, '-c', code], cwd='/', capture_output=True, text=True,
                           timeout=300, env={k: v for k, v in os.environ.items()
                                             if k != 'PYTHONPATH'})
     assert done.returncode == 0, done.stderr
     assert done.stdout.split() == ['fes_sim/KneeTracking-v0', '400', '(3,)']
-
-
-def test_episode_steps_of_the_registration_are_the_tasks_durations():
-    for env_id in ENV_IDS:
-        task = TASKS[env_id]
-        assert MAX_EPISODE_STEPS[env_id] == round(task.duration_s / task.control_period_s)
 
 
 def test_the_same_seed_and_actions_give_identical_observations():
@@ -153,11 +146,12 @@ def test_the_reward_is_the_documented_formula():
     assert obs[2] == pytest.approx(env.task.target.at(0.02)) and not terminated
 
 
-def test_an_episode_is_truncated_at_the_task_duration():
-    env = FesEnv(duration_s=0.1)
+@pytest.mark.parametrize('duration_s, steps', [(0.1, 5), (10.0, 500)])
+def test_an_episode_is_truncated_at_the_task_duration(duration_s, steps):
+    env = gymnasium.make(ENV_IDS[0], duration_s=duration_s)
     env.reset(seed=0)
-    flags = [env.step(np.zeros(3))[3] for _ in range(5)]
-    assert flags == [False] * 4 + [True]
+    flags = [env.step(np.zeros(3))[3] for _ in range(steps)]
+    assert flags == [False] * (steps - 1) + [True]
 
 
 def test_the_target_is_a_raised_cosine():

@@ -98,7 +98,7 @@ class ControllerNode(RunNode):
             self._create_publisher()
 
     def _command(self, stamp_ns: int, msg: JointState) -> 'tuple | None':
-        """The controller's command; None (and an error logged once) if it fails."""
+        """Return the controller's command; None (and an error logged once) if it fails."""
         try:
             return self._controller.command(stamp_ns, msg.name, msg.position, msg.velocity)
         except ValueError as err:
