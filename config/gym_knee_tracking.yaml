@@ -1,16 +1,17 @@
 # The scenario of the Gymnasium task fes_sim/KneeTracking-v0 (docs/gym.md):
 # seated, thighs horizontal, the right shank hanging (knee flexed 90 deg) and
-# free; the right quadriceps and hamstrings, fatigue on, driven by a controller
-# only (no internal protocol). In the environment the agent sets their pulse
-# width every 20 ms; in the co-simulation a policy behind the controller node
-# does, in lockstep:
+# free; the right quadriceps (vasti, rectus femoris) and hamstrings, fatigue on,
+# driven by a controller only (no internal protocol). In the environment the
+# agent sets their pulse width every 20 ms; in the co-simulation a policy behind
+# the controller node does, free-running at real time (a copy of this file with
+# `external.mode: lockstep` gives the environment's numbers exactly, docs/gym.md):
 #
 #   fes-sim run config/gym_knee_tracking.yaml --controller \
 #     --set controller.policy=fes_sim.gym.policy:PidPolicy
 name: gym_knee_tracking
 description: >-
-  Seated, right knee free from hanging; right quadriceps and hamstrings with
-  fatigue, driven by an external controller in lockstep.
+  Seated, right knee free from hanging; right vasti, rectus femoris and hamstrings with
+  fatigue, driven by an external controller.
 duration: 8.0            # s, one episode
 step: 1.0e-3             # s, exchange step
 body:
@@ -26,5 +27,6 @@ muscles:
   right_hamstrings: {variant: new, fatigue: true}
 external:
   stimulator: false        # no internal protocol
-  mode: lockstep           # one command per exchange step from the controller
+  mode: free_running       # the controller's latest command held (lockstep: docs/gym.md)
   source: controller
+  timeout: 0.2             # s, simulated: a silent channel is switched off after this

@@ -2,8 +2,9 @@
 
 By hand (no other node): a new action every control period, the same command
 answered in between, a reset when time goes back, a failing policy held. And
-against the co-simulation (``fes-sim run --controller``): the PID policy drives
-the knee through the same angles as in the environment.
+against the co-simulation (``fes-sim run --controller``): in lockstep the PID
+policy drives the knee through the same angles as in the environment;
+free-running (the shipped scenario) its commands drive the run.
 """
 from pathlib import Path
 import subprocess
@@ -21,6 +22,7 @@ from fes_sim.gym import register_envs
 from fes_sim.gym.policy import PidPolicy
 from fes_sim.recording import Recording
 from fes_sim.ros.nodes.controller import ControllerNode
+from fes_sim.wire.cdr import header_of_cdr
 
 REPO = Path(__file__).resolve().parents[2]
 SCENARIO = REPO / 'config' / 'gym_knee_tracking.yaml'
@@ -109,16 +111,28 @@ def test_a_bad_policy_parameter_is_refused_by_name(policy, message):
         start_node(policy)
 
 
-def test_the_pid_policy_drives_the_cosimulation_as_it_drives_the_environment(tmp_path):
-    out = tmp_path / 'run.mcap'
+def run_with_policy(scenario: Path, out: Path, duration_s: float):
+    """Run ``scenario`` with the controller node on the PID policy; return the recording's
+    joint states and the senders of its stimulation."""
     run = subprocess.run(
-        [sys.executable, '-m', 'fes_sim.cli', 'run', str(SCENARIO), '--controller', '--quiet',
-         '--duration', '0.5', '--output', str(out), '--set', f'controller.policy={PID}'],
-        cwd=REPO, capture_output=True, text=True, timeout=300)
+        [sys.executable, '-m', 'fes_sim.cli', 'run', str(scenario), '--controller', '--quiet',
+         '--duration', str(duration_s), '--output', str(out), '--set',
+         f'controller.policy={PID}'], cwd=REPO, capture_output=True, text=True, timeout=300)
     assert run.returncode == 0, run.stderr
     with Recording.open(out) as rec:
         assert rec.complete
-        joints = rec.joint_states()
+        senders = {header_of_cdr(bytes(p))[2]
+                   for p in rec.raw_messages('/fes/stimulation').payloads}
+        return rec.joint_states(), senders
+
+
+def test_the_pid_policy_drives_the_lockstep_cosimulation_as_it_drives_the_env(tmp_path):
+    lockstep = tmp_path / 'gym_knee_tracking_lockstep.yaml'
+    text = SCENARIO.read_text()
+    assert 'mode: free_running' in text
+    lockstep.write_text(text.replace('mode: free_running', 'mode: lockstep'))
+    joints, senders = run_with_policy(lockstep, tmp_path / 'run.mcap', 0.5)
+    assert senders == {'controller'}
     knee = joints.position[:, list(joints.names).index('right_knee')]
     register_envs()
     env = gymnasium.make('fes_sim/KneeTracking-v0')
@@ -132,3 +146,13 @@ def test_the_pid_policy_drives_the_cosimulation_as_it_drives_the_environment(tmp
     recorded = [knee[steps.index(20 * j)] for j in range(26)]
     assert recorded == angles                 # the same numbers, period by period
     assert abs(angles[-1] - angles[0]) > 0.02  # and the knee moved
+
+
+def test_the_pid_policy_drives_the_free_running_cosimulation(tmp_path):
+    joints, senders = run_with_policy(SCENARIO, tmp_path / 'run.mcap', 1.0)
+    assert senders == {'controller'}
+    knee = joints.position[:, list(joints.names).index('right_knee')]
+    # The target falls from 1.5 rad to 1.1 rad over the first second; unstimulated the
+    # shank swings between 1.57 and 1.69 rad. Free-running, the commands land a step or
+    # more after their joint state: the knee follows, later than in lockstep.
+    assert knee.min() < 1.45 and joints.t[-1] == pytest.approx(1.0)
