@@ -112,8 +112,10 @@ def test_a_bad_policy_parameter_is_refused_by_name(policy, message):
 
 
 def run_with_policy(scenario: Path, out: Path, duration_s: float):
-    """Run ``scenario`` with the controller node on the PID policy; return the recording's
-    joint states and the senders of its stimulation."""
+    """Run ``scenario`` with the controller node on the PID policy.
+
+    Returns the recording's joint states and the senders of its stimulation.
+    """
     run = subprocess.run(
         [sys.executable, '-m', 'fes_sim.cli', 'run', str(scenario), '--controller', '--quiet',
          '--duration', str(duration_s), '--output', str(out), '--set',
