@@ -1,10 +1,10 @@
 """Every fes_sim benchmark in one run: their own output, one table, and a JSON file.
 
 Runs bench_muscle, bench_engine, bench_body, bench_paths, bench_analysis,
-bench_replay, bench_cosim, bench_identify and bench_sweep (each figure measured in the
-same run as the figure it is compared with), prints one table of the headline figures and
-writes every figure, with the machine (CPU model, cores, Python, load average before and
-after, date, commit), to ``out/bench.json``. ``make bench`` runs it.
+bench_replay, bench_cosim, bench_identify, bench_sweep and bench_gym (each figure measured
+in the same run as the figure it is compared with), prints one table of the headline
+figures and writes every figure, with the machine (CPU model, cores, Python, load average
+before and after, date, commit), to ``out/bench.json``. ``make bench`` runs it.
 
     .venv/bin/python bench/run_all.py [--json out/bench.json] [--quick] [--only NAME ...]
 
@@ -42,6 +42,7 @@ SETTINGS: dict[str, tuple[dict[str, Any], dict[str, Any]]] = {
                     {'repeats': 1, 'duration_s': 0.3, 'pings': 200}),
     'bench_identify': ({'repeats': 5}, {'repeats': 1}),
     'bench_sweep': ({'repeats': 3, 'cases': 200}, {'repeats': 1, 'cases': 40}),
+    'bench_gym': ({'repeats': 5, 'steps': 4000}, {'repeats': 1, 'steps': 400}),
 }
 
 
@@ -166,11 +167,16 @@ def _rows_sweep(f: dict) -> list[tuple]:
              f'{cpu["dask_client_scheduler"]:.1f} ms')]
 
 
+def _rows_gym(f: dict) -> list[tuple]:
+    import bench_gym
+    return bench_gym.rows(f)
+
+
 ROWS: dict[str, Callable[[dict], list[tuple]]] = {
     'bench_muscle': _rows_muscle, 'bench_engine': _rows_engine, 'bench_body': _rows_body,
     'bench_paths': _rows_paths,
     'bench_analysis': _rows_analysis, 'bench_replay': _rows_replay, 'bench_cosim': _rows_cosim,
-    'bench_identify': _rows_identify, 'bench_sweep': _rows_sweep}
+    'bench_identify': _rows_identify, 'bench_sweep': _rows_sweep, 'bench_gym': _rows_gym}
 
 
 def table(results: dict[str, Any]) -> str:
