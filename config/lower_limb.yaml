@@ -50,6 +50,11 @@ source:
   tibia_length_m: 0.43
   # subtalar_r location in the talus frame: ankle centre to the calcaneus frame (m).
   talus_to_calcn_m: [-0.04877, -0.04195, 0.00792]
+  # ankle_r rotation1 axis (ankle_angle_r, dorsiflexion positive) in the tibia frame (unit
+  # vector); the talus frame is at ankle_r's location, tibia_length_m below the knee, with no
+  # offset or rotation (ankle_r's tibia_r_offset and talus_r_offset frames). Used by
+  # fes_sim.body.gait2392, the validation reference; fes_sim's own ankle is Human 36's.
+  ankle_axis: [-0.10501355, -0.17402245, 0.97912632]
   # knee_r translation1 (x) and translation2 (y): tibia origin in the femur frame (m),
   # SimmSplines of knee_angle_r (rad, negative in flexion).
   knee_translation:

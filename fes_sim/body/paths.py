@@ -684,7 +684,8 @@ def parse_source(data: Any) -> SourceModel:
     """Parse the ``source`` mapping of the lower-limb file; ValueError names the field."""
     keys = ('model', 'file', 'citation', 'mass_kg', 'hip_midpoint_m', 'hip_width_m',
             'tibia_length_m', 'talus_to_calcn_m', 'knee_translation')
-    data = _mapping('source', data, keys, keys[3:])
+    # ankle_axis: used only by fes_sim.body.gait2392 (the validation reference).
+    data = _mapping('source', data, keys + ('ankle_axis',), keys[3:])
     knee = _mapping('source.knee_translation', data['knee_translation'], ('x', 'y'), ('x', 'y'))
     mass = _number('source.mass_kg', data['mass_kg'])
     width = _number('source.hip_width_m', data['hip_width_m'])

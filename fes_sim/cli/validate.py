@@ -12,8 +12,9 @@ last column saying whether each figure is within its target band
 * the muscle calibration figures (docs/calibration.md);
 * the lower limb (config/lower_limb.yaml, docs/lower_limb.md): moment arms
   of the vasti, hamstrings, gastrocnemius and tibialis anterior against
-  published values, the knee-extension torque-angle peak, and the
-  gastrocnemius's dependence on the knee (:func:`lower_limb_checks`);
+  published values and against the source model's own curves (gait2392,
+  :func:`source_model_checks`), the knee-extension torque-angle peak, and
+  the gastrocnemius's dependence on the knee (:func:`lower_limb_checks`);
 * fatigue, Bickel et al. 2004's protocol (six pulses 70 ms apart, one train
   per second, 180 trains, quadriceps isometric): the last train's peak force
   44-67 % below the first's for every family with fatigue, below 2 % without.
@@ -210,6 +211,84 @@ def lower_limb_figures() -> dict[str, float]:
                 f'right_{m}', 0.0) for m in ('gastrocnemius', 'soleus')}}
 
 
+# Moment arms against the source model's own curves (fes_sim.body.gait2392: gait2392's
+# kinematics written out from its .osim data; Delp et al. 1990), over these angles (deg):
+# knee flexion 0-120 deg, ankle dorsiflexion -30 to +15 deg.
+SOURCE_KNEE_DEG = tuple(float(a) for a in range(0, 121, 5))
+SOURCE_ANKLE_DEG = tuple(float(a) for a in range(-30, 16, 3))
+# Knee muscles: fes_sim's paths on the source's leg lengths use the source's points,
+# splines and knee kinematics, so they must give its knee moment arms; the band is the
+# largest difference allowed (mm) [chosen: 1e4 times the central difference's numerical
+# error of about 1e-6 mm, and 50 times below the 0.5 mm that a 1 % error in a segment
+# scale or a point would make].
+SOURCE_KNEE_BAND_MM = 0.01
+# Ankle muscles: fes_sim turns the ankle about Human 36's dorsiflexion axis, gait2392
+# about its own oblique axis (about 12 deg away). The largest difference allowed, as a
+# fraction of the source's largest moment arm over the range [chosen: a quarter of the
+# 20 % between-subject spread of MOMENT_ARM_TOLERANCE, so that the model difference stays
+# small beside the data it is compared with].
+SOURCE_ANKLE_BAND_FRACTION = 0.05
+
+
+def source_model_differences() -> dict[str, tuple[float, float]]:
+    """Largest |fes_sim - gait2392| moment arm (mm) and largest |gait2392| arm (mm) per muscle.
+
+    Vasti and hamstrings at the knee over SOURCE_KNEE_DEG; gastrocnemius and
+    tibialis anterior at the ankle over SOURCE_ANKLE_DEG, knee straight.
+    fes_sim's arms are those of its path geometry on the source model's own
+    leg lengths (``PathGeometry.unscaled()``), the standing posture with only
+    that joint turned; gait2392's are central differences of its muscle
+    lengths in its own frames (:func:`fes_sim.body.gait2392.moment_arm`),
+    both in fes_sim's sign convention.
+    """
+    import math
+
+    from fes_sim.body import gait2392
+    from fes_sim.body.paths import PathGeometry, read_config
+    from fes_sim.body.urdf import JOINT_NAMES
+    config = read_config()
+    geometry = PathGeometry.from_config(config).unscaled()
+    out = {}
+    for muscle, joint, angles in (('vasti', 'knee', SOURCE_KNEE_DEG),
+                                  ('hamstrings', 'knee', SOURCE_KNEE_DEG),
+                                  ('gastrocnemius', 'ankle_dorsiflexion', SOURCE_ANKLE_DEG),
+                                  ('tibialis_anterior', 'ankle_dorsiflexion', SOURCE_ANKLE_DEG)):
+        name = f'right_{muscle}'
+        row, column = geometry.muscle_names.index(name), JOINT_NAMES.index(f'right_{joint}')
+        worst = largest = 0.0
+        for angle in angles:
+            q = np.zeros(len(JOINT_NAMES))
+            q[column] = math.radians(angle)
+            ours = float(geometry.moment_arms(q)[row, column])
+            source = gait2392.moment_arm(config, name, joint, math.radians(angle))
+            worst = max(worst, abs(ours - source))
+            largest = max(largest, abs(source))
+        out[muscle] = (1e3 * worst, 1e3 * largest)
+    return out
+
+
+def source_model_checks() -> list[Check]:
+    """Return the moment arms against gait2392's own curves (largest difference, mm)."""
+    found = []
+    knee = f'{SOURCE_KNEE_DEG[0]:.0f}-{SOURCE_KNEE_DEG[-1]:.0f} deg'
+    ankle = f'{SOURCE_ANKLE_DEG[0]:+.0f} to {SOURCE_ANKLE_DEG[-1]:+.0f} deg'
+    for muscle, (worst, largest) in source_model_differences().items():
+        label = muscle.replace('_', ' ')
+        if muscle in ('vasti', 'hamstrings'):
+            found.append(Check(f'lower limb: {label} knee moment arm vs gait2392, {knee}, '
+                               'largest difference',
+                               (worst,), ((0.0, SOURCE_KNEE_BAND_MM),), 'mm',
+                               f'< {SOURCE_KNEE_BAND_MM} mm (gait2392, Delp 1990)', digits=4))
+        else:
+            band = SOURCE_ANKLE_BAND_FRACTION * largest
+            found.append(Check(f'lower limb: {label} ankle moment arm vs gait2392, {ankle}, '
+                               'largest difference',
+                               (worst,), ((0.0, band),), 'mm',
+                               f'< {band:.1f} mm = {SOURCE_ANKLE_BAND_FRACTION:.0%} of '
+                               f'{largest:.1f} mm (gait2392, Delp 1990)', digits=2))
+    return found
+
+
 def lower_limb_checks() -> list[Check]:
     """Return the lower-limb figures beside their target bands (sources in docs/validation.md)."""
     tol = MOMENT_ARM_TOLERANCE
@@ -230,6 +309,7 @@ def lower_limb_checks() -> list[Check]:
               ((43.0, 56.0),), 'mm', '43-56 mm', digits=1),
         Check('lower limb: tibialis anterior ankle moment arm, +15 / -30 deg', tibialis,
               around((45.0, 29.0), tol), 'mm', '45, 29 mm' + band, digits=1),
+        *source_model_checks(),
         Check('lower limb: knee extension torque-angle peak', (figures['peak_angle_deg'],),
               (KNEE_PEAK_ANGLE_DEG,), 'deg', '30-75 deg', digits=0),
         Check('lower limb: peak knee extension torque', (figures['peak_torque_n_m'],),

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import yaml
 
+from fes_sim.body import gait2392
 from fes_sim.body.anthropometry import Anthropometry
 from fes_sim.body.geometry import MuscleGeometry
 from fes_sim.body.paths import (demar_parameters, fmm_spline, MUSCLES, path_kinematics,
@@ -475,47 +476,6 @@ def test_config_file_parses_as_plain_yaml():
     assert set(data) == {'source', 'muscles'}
 
 
-def source_frame_length(config, name, knee_angle):
-    """Length of a right-leg muscle computed in gait2392's own frames, hip and ankle at 0.
-
-    OpenSim's kinematics written out: pelvis frame; femur at the hip centre;
-    tibia at t(theta) + Rz(theta) in the femur (theta = knee_angle_r, negative
-    in flexion); calcaneus at the ankle centre plus the talus-calcaneus offset.
-    """
-    src = config['source']
-    muscle = config['muscles'][name]
-    hip = np.array([-0.0707, -0.0661, 0.0835])
-
-    def spline(data, t):
-        x, y = np.array(data['knots']), np.array(data['values'])
-        b, c, d = fmm_spline(x, y)
-        return spline_at(x, y, b, c, d, 0, len(x), t)[0]
-    knee_t = np.array([spline(src['knee_translation']['x'], knee_angle),
-                       spline(src['knee_translation']['y'], knee_angle), 0.0])
-    ct, st = math.cos(knee_angle), math.sin(knee_angle)
-    rz = np.array([[ct, -st, 0.0], [st, ct, 0.0], [0.0, 0.0, 1.0]])
-    xs = []
-    for p in muscle['points']:
-        if 'active_when' in p:
-            low, high = p['range_rad']
-            if not low <= knee_angle <= high:
-                continue
-        if 'moving_with' in p:
-            local = np.array([spline(p[axis], knee_angle) for axis in 'xyz'])
-        else:
-            local = np.array(p['location_m'])
-        if p['body'] == 'pelvis':
-            xs.append(local)
-        elif p['body'] == 'femur':
-            xs.append(hip + local)
-        elif p['body'] == 'tibia':
-            xs.append(hip + knee_t + rz @ local)
-        else:
-            ankle = np.array([0.0, -src['tibia_length_m'], 0.0])
-            xs.append(hip + knee_t + rz @ (ankle + np.array(src['talus_to_calcn_m']) + local))
-    return sum(float(np.linalg.norm(b - a)) for a, b in zip(xs, xs[1:]))
-
-
 @pytest.mark.parametrize('name', ['right_vasti', 'right_rectus_femoris', 'right_hamstrings',
                                   'right_biceps_femoris_short', 'right_gastrocnemius'])
 def test_unscaled_paths_reproduce_the_source_model_over_the_knee_range(geometry, name):
@@ -523,7 +483,8 @@ def test_unscaled_paths_reproduce_the_source_model_over_the_knee_range(geometry,
 
     The frame mapping, the knee translation and the moving and conditional
     points checked against the source kinematics written out in the source
-    frames (hip and ankle at 0, where Human 36's ankle axes do not matter).
+    frames (:mod:`fes_sim.body.gait2392`; hip and ankle at 0, where Human
+    36's ankle axes do not matter).
     Knee moment arm of the source: dL/dtheta by a central difference.
     """
     config = read_config()
@@ -533,10 +494,88 @@ def test_unscaled_paths_reproduce_the_source_model_over_the_knee_range(geometry,
     for deg in range(0, 121, 7):
         theta = -deg * DEG
         lengths, _, arms = unscaled.kinematics(posture(right_knee=deg))
-        assert lengths[row] == pytest.approx(source_frame_length(config, name, theta), abs=1e-12)
+        source = gait2392.muscle_length(config, name, theta)
+        assert lengths[row] == pytest.approx(source, abs=1e-12)
         if near_switch(unscaled, posture(right_knee=deg), 1e-4):
             continue
         # Ours: r = -dL/dq with q = -theta, so r = dL/dtheta.
-        slope = (source_frame_length(config, name, theta + h)
-                 - source_frame_length(config, name, theta - h)) / (2.0 * h)
+        slope = (gait2392.muscle_length(config, name, theta + h)
+                 - gait2392.muscle_length(config, name, theta - h)) / (2.0 * h)
         assert arms[row, j('right_knee')] == pytest.approx(slope, abs=1e-9)
+
+
+def test_source_moment_arm_is_the_central_difference_of_the_source_length():
+    """gait2392.moment_arm: r = -dL/dq in fes_sim's angles (knee flexion, dorsiflexion)."""
+    config = read_config()
+    h = 1e-4
+    for deg in (10.0, 50.0, 100.0):
+        q = deg * DEG
+        fd = (gait2392.muscle_length(config, 'right_vasti', -(q + h))
+              - gait2392.muscle_length(config, 'right_vasti', -(q - h))) / (2.0 * h)
+        assert gait2392.moment_arm(config, 'right_vasti', 'knee', q) == pytest.approx(
+            -fd, abs=1e-8)
+    for deg in (-30.0, 0.0, 15.0):
+        q = deg * DEG
+        fd = (gait2392.muscle_length(config, 'right_soleus', 0.0, q + h)
+              - gait2392.muscle_length(config, 'right_soleus', 0.0, q - h)) / (2.0 * h)
+        assert gait2392.moment_arm(config, 'right_soleus', 'ankle_dorsiflexion', q) == \
+            pytest.approx(-fd, abs=1e-8)
+    # At a conditional point's switch (hamstrings: knee_angle -0.558505 rad) the difference
+    # is one-sided, on the side away from the switch: finite, and of the active side's arm.
+    at = 0.558505
+    r = gait2392.moment_arm(config, 'right_hamstrings', 'knee', at + 1e-7)
+    assert r == pytest.approx(gait2392.moment_arm(config, 'right_hamstrings', 'knee', at + 1e-5),
+                              abs=1e-6)
+    assert 0.02 < r < 0.05
+
+
+def test_source_ankle_about_the_tibia_z_axis_is_ours():
+    """With gait2392's ankle axis replaced by the tibia's z axis, the source lengths are ours.
+
+    Human 36's dorsiflexion axis maps to the source tibia's z axis, so on
+    the source's leg lengths the whole ankle difference between fes_sim and
+    gait2392 is the ankle axis (1e-12 m, knee and ankle turned together).
+    """
+    config = copy.deepcopy(read_config())
+    config['source']['ankle_axis'] = [0.0, 0.0, 1.0]
+    unscaled = PathGeometry.from_config(config).unscaled()
+    for name in ('right_gastrocnemius', 'right_soleus', 'right_tibialis_anterior'):
+        for ankle_deg, knee_deg in ((15, 0), (0, 30), (-30, 0), (-10, 60), (20, 100)):
+            q = posture(right_ankle_dorsiflexion=ankle_deg, right_knee=knee_deg)
+            ours = unscaled.lengths(q)[m(unscaled, name)]
+            source = gait2392.muscle_length(config, name, -knee_deg * DEG, ankle_deg * DEG)
+            assert ours == pytest.approx(source, abs=1e-12), (name, ankle_deg, knee_deg)
+
+
+@pytest.mark.parametrize('name, source_mm, ours_mm', [
+    ('right_soleus', (-40.0, -45.3, -47.6), (-40.6, -46.4, -49.5)),
+    ('right_tibialis_anterior', (43.5, 42.0, 34.4), (47.7, 46.0, 37.8)),
+])
+def test_ankle_moment_arms_about_gait2392s_axis_are_the_documented_ones(geometry, name,
+                                                                        source_mm, ours_mm):
+    """docs/lower_limb.md "Frames and scaling": +15 / 0 / -30 deg, source's leg lengths (mm)."""
+    config = read_config()
+    unscaled = geometry.unscaled()
+    for deg, want_source, want_ours in zip((15.0, 0.0, -30.0), source_mm, ours_mm):
+        source = gait2392.moment_arm(config, name, 'ankle_dorsiflexion', deg * DEG)
+        ours = ankle_arm(unscaled, name, deg)
+        assert 1e3 * source == pytest.approx(want_source, abs=0.05)
+        assert 1e3 * ours == pytest.approx(want_ours, abs=0.05)
+
+
+def test_source_reference_names_bad_input():
+    config = read_config()
+    with pytest.raises(ValueError, match='joint'):
+        gait2392.moment_arm(config, 'right_vasti', 'hip_flexion', 0.0)
+    with pytest.raises(ValueError, match='right_tendon'):
+        gait2392.muscle_length(config, 'right_tendon')
+    with pytest.raises(ValueError, match='left_vasti'):
+        gait2392.muscle_length(config, 'left_vasti')
+    with pytest.raises(ValueError, match='knee_angle_rad'):
+        gait2392.muscle_length(config, 'right_vasti', math.nan)
+    with pytest.raises(ValueError, match='step_rad'):
+        gait2392.moment_arm(config, 'right_vasti', 'knee', 0.0, step_rad=0.0)
+    no_axis = copy.deepcopy(config)
+    del no_axis['source']['ankle_axis']
+    with pytest.raises(ValueError, match='source.ankle_axis'):
+        gait2392.muscle_length(no_axis, 'right_soleus')

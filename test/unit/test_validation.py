@@ -64,3 +64,26 @@ def test_the_fatigue_rows_give_every_family_within_bickel_2004(shipped_checks):
         assert '-0.00' not in off.shown()
     table = validation.format_table(list(rows.values()))
     assert '44-67 % (Bickel 2004)' in table
+
+
+def test_the_gait2392_rows_compare_four_muscles_and_the_knee_ones_are_within(shipped_checks):
+    """Moment arms against the source model's own curves: knee muscles equal, ankle ones near.
+
+    On the source's leg lengths the knee muscles use gait2392's kinematics, so
+    their largest difference is numerical (< 0.01 mm); the ankle muscles turn
+    about Human 36's ankle axis instead of gait2392's oblique one, which
+    shifts their arms by a few mm (2.77 mm gastrocnemius, 4.25 mm tibialis
+    anterior: outside the 5 % band, docs/validation.md).
+    """
+    rows = {c.name.split(': ')[1].split(' moment arm')[0]: c for c in shipped_checks
+            if 'vs gait2392' in c.name}
+    assert set(rows) == {'vasti knee', 'hamstrings knee', 'gastrocnemius ankle',
+                         'tibialis anterior ankle'}
+    for name in ('vasti knee', 'hamstrings knee'):
+        assert rows[name].within and rows[name].bands == ((0.0, 0.01),), rows[name]
+        assert rows[name].values[0] < 1e-4
+    for name in ('gastrocnemius ankle', 'tibialis anterior ankle'):
+        low, high = rows[name].bands[0]
+        assert low == 0.0 and 2.0 < high < 2.5
+        assert 1.0 < rows[name].values[0] < 6.0, rows[name]
+    assert '(gait2392, Delp 1990)' in validation.format_table(list(rows.values()))
