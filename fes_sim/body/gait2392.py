@@ -22,7 +22,7 @@ frames: x forward, y up, z right):
 - talus_r (ankle_r, a CustomJoint): origin at the ankle centre (0,
   -tibia_length, 0) in the tibia frame, rotated by ankle_angle_r
   (dorsiflexion positive) about the ankle axis ``ankle_axis`` (unit vector in
-  the tibia frame; gait2392's oblique ankle axis, about 12 deg off the
+  the tibia frame; gait2392's oblique ankle axis, 11.7 deg off the
   tibia's z axis);
 - calcn_r (subtalar_r): origin at ``talus_to_calcn_m`` in the talus frame;
   the subtalar angle 0.

@@ -219,11 +219,11 @@ SOURCE_ANKLE_DEG = tuple(float(a) for a in range(-30, 16, 3))
 # Knee muscles: fes_sim's paths on the source's leg lengths use the source's points,
 # splines and knee kinematics, so they must give its knee moment arms; the band is the
 # largest difference allowed (mm) [chosen: 1e4 times the central difference's numerical
-# error of about 1e-6 mm, and 50 times below the 0.5 mm that a 1 % error in a segment
-# scale or a point would make].
+# error of about 1e-6 mm, and 40 times below the 0.4 mm that a 1 % error in the femur
+# scale makes (the default subject's 6.7 % longer femur moves the vasti's by 2.75 mm)].
 SOURCE_KNEE_BAND_MM = 0.01
 # Ankle muscles: fes_sim turns the ankle about Human 36's dorsiflexion axis, gait2392
-# about its own oblique axis (about 12 deg away). The largest difference allowed, as a
+# about its own oblique axis (11.7 deg away). The largest difference allowed, as a
 # fraction of the source's largest moment arm over the range [chosen: a quarter of the
 # 20 % between-subject spread of MOMENT_ARM_TOLERANCE, so that the model difference stays
 # small beside the data it is compared with].

@@ -550,6 +550,7 @@ def test_source_ankle_about_the_tibia_z_axis_is_ours():
 @pytest.mark.parametrize('name, source_mm, ours_mm', [
     ('right_soleus', (-40.0, -45.3, -47.6), (-40.6, -46.4, -49.5)),
     ('right_tibialis_anterior', (43.5, 42.0, 34.4), (47.7, 46.0, 37.8)),
+    ('right_gastrocnemius', (-42.1, -46.3, -45.6), (-43.2, -48.0, -48.3)),
 ])
 def test_ankle_moment_arms_about_gait2392s_axis_are_the_documented_ones(geometry, name,
                                                                         source_mm, ours_mm):
