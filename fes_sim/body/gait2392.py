@@ -84,6 +84,24 @@ def _muscle(config: Mapping[str, Any], name: str) -> Mapping[str, Any]:
     return muscles[name]
 
 
+def ankle_axis(config: Mapping[str, Any]) -> np.ndarray:
+    """gait2392's ankle axis (unit vector, tibia frame) from ``source.ankle_axis``.
+
+    ValueError names the field if it is missing or not three finite numbers
+    of non-zero length.
+    """
+    value = config['source'].get('ankle_axis')
+    if value is None:
+        raise ValueError('source.ankle_axis is missing (gait2392 ankle_r axis in the tibia)')
+    try:
+        axis = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f'source.ankle_axis must be 3 numbers, got {value!r}') from None
+    if axis.shape != (3,) or not np.all(np.isfinite(axis)) or not np.linalg.norm(axis) > 0.0:
+        raise ValueError(f'source.ankle_axis must be 3 finite numbers, not all 0, got {value!r}')
+    return axis / np.linalg.norm(axis)
+
+
 def path_points(config: Mapping[str, Any], name: str, knee_angle_rad: float = 0.0,
                 ankle_angle_rad: float = 0.0) -> list[np.ndarray]:
     """Active points (m, source pelvis frame) of right-leg muscle ``name`` of the file.
@@ -92,19 +110,17 @@ def path_points(config: Mapping[str, Any], name: str, knee_angle_rad: float = 0.
     in flexion), ``ankle_angle_rad`` = ankle_angle_r (dorsiflexion positive).
     """
     src = config['source']
-    for field in ('knee_angle_rad', 'ankle_angle_rad'):
-        value = {'knee_angle_rad': knee_angle_rad, 'ankle_angle_rad': ankle_angle_rad}[field]
+    for field, value in (('knee_angle_rad', knee_angle_rad),
+                         ('ankle_angle_rad', ankle_angle_rad)):
         if not math.isfinite(value):
             raise ValueError(f'{field} must be finite, got {value!r}')
-    if 'ankle_axis' not in src:
-        raise ValueError('source.ankle_axis is missing (gait2392 ankle_r axis in the tibia)')
     coords = {'knee_angle': knee_angle_rad, 'ankle_angle': ankle_angle_rad, 'hip_flexion': 0.0}
     hip = np.asarray(src['hip_midpoint_m'], dtype=float) + [0.0, 0.0, 0.5 * src['hip_width_m']]
     knee_t = np.array([_spline(src['knee_translation']['x'], knee_angle_rad),
                        _spline(src['knee_translation']['y'], knee_angle_rad), 0.0])
     knee_r = _rotation((0.0, 0.0, 1.0), knee_angle_rad)
     ankle = np.array([0.0, -src['tibia_length_m'], 0.0])
-    ankle_r = _rotation(src['ankle_axis'], ankle_angle_rad)
+    ankle_r = _rotation(ankle_axis(config), ankle_angle_rad)
     calcn = np.asarray(src['talus_to_calcn_m'], dtype=float)
     out = []
     for p in _muscle(config, name)['points']:

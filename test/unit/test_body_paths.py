@@ -580,3 +580,7 @@ def test_source_reference_names_bad_input():
     del no_axis['source']['ankle_axis']
     with pytest.raises(ValueError, match='source.ankle_axis'):
         gait2392.muscle_length(no_axis, 'right_soleus')
+    for value in ([0.0, 0.0], [0.0, 0.0, 0.0], ['a', 0.0, 1.0]):
+        no_axis['source']['ankle_axis'] = value
+        with pytest.raises(ValueError, match='source.ankle_axis'):
+            gait2392.muscle_length(no_axis, 'right_soleus')
