@@ -178,8 +178,11 @@ def test_nodes_started_by_hand_from_a_parameter_file(tmp_path, namespace):
             if child.poll() is None:
                 child.kill()
                 child.wait()
-    assert codes == dict.fromkeys(names, 0), \
-        {name: child.stdout.read() for name, child in children.items()}
+    output = {name: child.stdout.read() for name, child in children.items()}
+    for name, code in codes.items():
+        if code != 0:       # the whole output (the assertion's report cuts it)
+            print(f'{name} exited {code}:\n{output[name]}')
+    assert codes == dict.fromkeys(names, 0), output
     assert_equals_engine(out)
     with Recording.open(out) as rec:
         topics = set(rec.topics)
