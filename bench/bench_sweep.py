@@ -54,6 +54,31 @@ def serial(s: sweep.SweepSpec) -> tuple[float, float, list]:
     return time.perf_counter() - start, time.process_time() - cpu, rows
 
 
+def busy(seconds: float) -> float:
+    """Spin on arithmetic for ``seconds`` of this thread's CPU time; return it (s)."""
+    end = time.thread_time() + seconds
+    x = 0.0
+    while time.thread_time() < end:
+        x += 1.0
+    return seconds
+
+
+def floor_ratio(client, seconds: float, n: int) -> float:
+    """Cases per second of ``n`` tasks of ``seconds`` of pure arithmetic: cluster / one process.
+
+    What Dask itself allows on this machine for tasks as long as a case, with
+    no fes_sim code (no memory traffic, no scenario): one task per case, as
+    the sweep submits them.
+    """
+    start = time.perf_counter()
+    for _ in range(n):
+        busy(seconds)
+    one = time.perf_counter() - start
+    start = time.perf_counter()
+    client.gather(client.map(busy, [seconds] * n, pure=False))
+    return one / (time.perf_counter() - start)
+
+
 def cpu_seconds(pids: list) -> float:
     """Return the CPU time (user + system, s) the processes ``pids`` have used."""
     return sum(sum(psutil.Process(p).cpu_times()[:2]) for p in pids)
@@ -90,6 +115,8 @@ def measure(repeats: int = 3, cases: int = 200, duration_s: float = 1.0,
             first = first if first is not None else table
             say(f'  repeat {r + 1}: one process {n / wall:6.1f} cases/s, Dask '
                 f'{n / dask_s[-1]:6.1f} cases/s ({wall / dask_s[-1]:.2f}x)')
+        case_cpu_s = float(np.median(serial_cpu)) / n
+        floor = float(np.median([floor_ratio(client, case_cpu_s, n) for _ in range(repeats)]))
     one, many = float(np.median(serial_s)), float(np.median(dask_s))
     ratio = one / many
     with_startup = one / (many + startup)
@@ -101,6 +128,8 @@ def measure(repeats: int = 3, cases: int = 200, duration_s: float = 1.0,
     say(f'CPU per case: one process {cpu_one:.1f} ms; Dask workers {cpu_workers:.1f} ms + '
         f'client and scheduler {cpu_client:.1f} ms: at most {bound:.2f}x on an idle machine; '
         f'load average {os.getloadavg()[0]:.1f}')
+    say(f'Dask alone, {n} tasks of {case_cpu_s * 1e3:.1f} ms of arithmetic (no fes_sim): '
+        f'{floor:.2f}x one process')
     verdict = 'met' if ratio >= TARGET_RATIO else 'NOT met'
     say(f'one process {n / one:.1f} cases/s, LocalCluster {n / many:.1f} cases/s: '
         f'{ratio:.2f}x (target >= {TARGET_RATIO:g}x: {verdict}); start-up {startup:.1f} s, '
@@ -111,7 +140,7 @@ def measure(repeats: int = 3, cases: int = 200, duration_s: float = 1.0,
             'case_seconds_median': float(first['seconds'].median()),
             'cpu_ms_per_case': {'one_process': cpu_one, 'dask_workers': cpu_workers,
                                 'dask_client_scheduler': cpu_client},
-            'idle_machine_bound': bound}
+            'idle_machine_bound': bound, 'dask_floor_ratio': floor}
 
 
 def main() -> int:

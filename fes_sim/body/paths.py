@@ -392,6 +392,37 @@ def _function_at(a, s, q):
     return a.s_offset[s] + a.s_gain[s] * value, a.s_gain[s] * a.s_sign[s] * slope
 
 
+class PathWork(NamedTuple):
+    """Work arrays of :func:`path_kinematics_into`, made by :func:`path_work`.
+
+    The joint frames (world): rot (n_j, 3, 3), org (n_j, 3), axw (n_j, 3) the
+    joint axes, dtr (n_j, 3) d origin / d q_j from the joint's translation;
+    per point of one muscle: xs (MAX_POINTS, 3) positions, dpos (MAX_POINTS,
+    3) slopes of moving points, idx (MAX_POINTS,) point indices; grad (n_j,)
+    dL/dq per chain joint; loc, dloc (3,) scratch.
+    """
+
+    rot: np.ndarray
+    org: np.ndarray
+    axw: np.ndarray
+    dtr: np.ndarray
+    xs: np.ndarray
+    dpos: np.ndarray
+    idx: np.ndarray
+    grad: np.ndarray
+    loc: np.ndarray
+    dloc: np.ndarray
+
+
+@njit(cache=True, nogil=True)
+def path_work(n_j):
+    """Return a :class:`PathWork` for ``n_j`` chain joints."""
+    return PathWork(np.empty((n_j, 3, 3)), np.empty((n_j, 3)), np.empty((n_j, 3)),
+                    np.zeros((n_j, 3)), np.empty((MAX_POINTS, 3)), np.empty((MAX_POINTS, 3)),
+                    np.empty(MAX_POINTS, dtype=np.int64), np.zeros(n_j), np.empty(3),
+                    np.empty(3))
+
+
 @njit(cache=True, nogil=True)
 def path_kinematics(q, v, a, lengths, dl_dt, moment_arms):
     """Muscle lengths, their rates and moment arms, in place; returns 0 (or 1: bad path).
@@ -403,13 +434,25 @@ def path_kinematics(q, v, a, lengths, dl_dt, moment_arms):
     points coincide (no direction; the path data are wrong), else 0.
     """
     n_j = a.j_q.shape[0]
-    rot = np.empty((n_j, 3, 3))
-    org = np.empty((n_j, 3))
-    axw = np.empty((n_j, 3))
-    dtr = np.zeros((n_j, 3))      # d origin / d q_j from the joint's translation, world
-    loc = np.empty(3)
-    dloc = np.empty(3)
-    for j in range(n_j):
+    return path_kinematics_into(q, v, a, np.arange(n_j), np.arange(a.m_start.shape[0] - 1),
+                                path_work(n_j), lengths, dl_dt, moment_arms)
+
+
+@njit(cache=True, nogil=True)
+def path_kinematics_into(q, v, a, joints, muscles, w, lengths, dl_dt, moment_arms):
+    """:func:`path_kinematics` for some joint frames and some muscles, in work arrays ``w``.
+
+    joints: the chain joints whose frames are computed into ``w`` (parents
+    before children; the others keep the frames ``w`` holds); muscles: the
+    muscles whose length, rate and moment arms are written (the others'
+    entries are left). Each muscle's numbers are those of
+    :func:`path_kinematics` (the same arithmetic) when ``w`` holds every
+    frame at q. Returns 1 if two consecutive active points coincide, else 0.
+    """
+    n_j = a.j_q.shape[0]
+    rot, org, axw, dtr, xs, dpos, idx, grad, loc, dloc = w
+    for jj in range(joints.shape[0]):
+        j = joints[jj]
         p = a.j_parent[j]
         for k in range(3):
             loc[k] = a.j_origin[j, k]
@@ -450,13 +493,9 @@ def path_kinematics(q, v, a, lengths, dl_dt, moment_arms):
                 rot[j, k, 0] = pk0 * r00 + pk1 * r10 + pk2 * r20
                 rot[j, k, 1] = pk0 * r01 + pk1 * r11 + pk2 * r21
                 rot[j, k, 2] = pk0 * r02 + pk1 * r12 + pk2 * r22
-    n_m = a.m_start.shape[0] - 1
-    xs = np.empty((MAX_POINTS, 3))
-    idx = np.empty(MAX_POINTS, dtype=np.int64)
-    dpos = np.empty((MAX_POINTS, 3))      # d local position / d q of a moving point, world
-    grad = np.zeros(n_j)
     status = 0
-    for m in range(n_m):
+    for mm in range(muscles.shape[0]):
+        m = muscles[mm]
         # Active points, their world positions and, for moving points, world slopes.
         n_act = 0
         for i in range(a.m_start[m], a.m_start[m + 1]):
@@ -532,6 +571,38 @@ def path_kinematics(q, v, a, lengths, dl_dt, moment_arms):
             rate += grad[j] * v[a.j_q[j]]
         dl_dt[m] = rate
     return status
+
+
+def moving_parts(arrays: PathArrays, free_columns: Sequence[int]
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """Return (chain joints, muscles) whose frames or paths move with the joints ``free_columns``.
+
+    free_columns: columns in JOINT_NAMES of the joints that move (the others
+    hold their angle). A joint frame moves if its own angle, a translation
+    spline's angle or its parent's frame does; a muscle moves if a point sits
+    in a moving frame, or its active range or a spline follows a moving
+    angle. The rest stay where they are: :func:`path_kinematics_into` needs
+    them computed once. Both int64 arrays, in order (parents first).
+    """
+    free = {int(c) for c in free_columns}
+
+    def follows(spline: int) -> bool:
+        return spline >= 0 and int(arrays.j_q[arrays.s_joint[spline]]) in free
+
+    moving = np.zeros(len(arrays.j_q), dtype=bool)
+    for j in range(len(arrays.j_q)):
+        parent = arrays.j_parent[j]
+        moving[j] = (int(arrays.j_q[j]) in free or any(follows(s) for s in arrays.j_trans[j])
+                     or (parent >= 0 and moving[parent]))
+    muscles = []
+    for m in range(len(arrays.m_start) - 1):
+        for i in range(arrays.m_start[m], arrays.m_start[m + 1]):
+            frame, cond = arrays.p_frame[i], arrays.p_cond[i]
+            if ((frame >= 0 and moving[frame]) or (cond >= 0 and int(arrays.j_q[cond]) in free)
+                    or any(follows(s) for s in arrays.p_spline[i])):
+                muscles.append(m)
+                break
+    return np.flatnonzero(moving).astype(np.int64), np.array(muscles, dtype=np.int64)
 
 
 @njit(cache=True, nogil=True)
@@ -1381,6 +1452,15 @@ class BodyPaths:
                            body.held_joint_index, body.joint_positions(q0),
                            body.nq - body.n_free, body.nv - body.n_free)
         self._q0 = q0
+
+    def moving_parts(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(chain joints, muscles) that the Body's free joints move, and the muscles they do not.
+
+        :func:`moving_parts` of the paths on the free joints; int64 arrays.
+        """
+        joints, muscles = moving_parts(self.paths.geometry.arrays, self.body.free_joint_index)
+        fixed = np.setdiff1d(np.arange(len(self.muscle_names)), muscles).astype(np.int64)
+        return joints, muscles, fixed
 
     def affine_terms(self) -> None:
         """None: path moment arms depend on the joint angles (no affine form)."""

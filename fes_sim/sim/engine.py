@@ -28,8 +28,8 @@ import numpy as np
 from fes_sim.body.dynamics import (Body, hinge_step, Integrator, joint_state_into_compiled,
                                    step_error_name)
 from fes_sim.body.geometry import affine_kinematics, BodyGeometry, matvec
-from fes_sim.body.paths import (arm_torques, BodyPaths, path_joint_torques, path_strains,
-                                path_strains_into)
+from fes_sim.body.paths import (arm_torques, BodyPaths, path_joint_torques,
+                                path_kinematics_into, path_strains, path_work, unpack)
 from fes_sim.body.urdf import JOINT_NAMES
 from fes_sim.muscle import kernel
 from fes_sim.muscle.model import MuscleSet
@@ -80,6 +80,9 @@ class Coupling:
                                cfg.substeps, cfg.integrator == Integrator.RK4)
         self._rows_cache: 'tuple | None' = None
         self._path_rows_cache: 'tuple | None' = None
+        self._moving_parts: 'tuple | None' = None
+        # Every muscle of the scenario, in its order (the rows of a MuscleSet of all of them).
+        self.all_rows = np.arange(len(scenario.muscle_names))
         body = self.body
         self._q0, self._v0 = body.initial_state()
         self._base_q = body.nq - body.n_free
@@ -88,6 +91,12 @@ class Coupling:
         # Where the 36-joint state puts the free and the held joints, the held posture (rad).
         self.joint_terms = (body.free_joint_index, body.held_joint_index,
                             body.joint_positions(self._q0))
+
+    def moving_parts(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Path geometry: :meth:`BodyPaths.moving_parts` (computed once)."""
+        if self._moving_parts is None:
+            self._moving_parts = self.geometry.moving_parts()
+        return self._moving_parts
 
     def path_rows(self, rows: np.ndarray) -> np.ndarray:
         """``rows`` as the int64 array the compiled path sides take (cached per rows object)."""
@@ -591,14 +600,18 @@ def _log_step(row, q, v, tau_free, tau_held, state, out, q_log, v_log, tf_log, t
 
 
 @njit(cache=True, nogil=True)
-def _fused_steps(k_start, k_stop, dt, state, table, pw, amp, freq, out, q, v, e0, a,
-                 r_free_t, r_held_t, hinge_params, substeps, rk4, ev_step, ev_row, ev_pw,
-                 ev_amp, ev_freq, ev_next, q_log, v_log, tf_log, th_log, state_log, out_log):
+def fused_steps(k_start, k_stop, dt, state, table, pw, amp, freq, out, q, v, e0, a,
+                r_free_t, r_held_t, hinge_params, substeps, rk4, ev_step, ev_row, ev_pw,
+                ev_amp, ev_freq, ev_next, q_log, v_log, tf_log, th_log, state_log, out_log,
+                log=True):
     """Run steps k_start..k_stop-1 of :meth:`Engine.step` in one compiled loop.
 
     The same compiled sides as :func:`muscle_exchange` and :func:`body_exchange`
     in the same order, so the numbers equal the step-by-step path (and the
     nodes) exactly; only the Python call overhead between steps is gone.
+    The schedule (ev_*: :func:`_event_arrays`; empty: the stimulation held in
+    pw, amp, freq) is applied from event ev_next on; the state after step k
+    goes into row k + 1 of the logs if ``log`` (else they are not touched).
     Returns (steps done, muscle error code, body error code, next event, q, v).
     """
     for k in range(k_start, k_stop):
@@ -612,25 +625,32 @@ def _fused_steps(k_start, k_stop, dt, state, table, pw, amp, freq, out, q, v, e0
                                                    hinge_params, dt, substeps, rk4)
         if err != 0:
             return k, 0, err, ev_next, q, v
-        _log_step(k + 1, q, v, tau_free, tau_held, state, out, q_log, v_log, tf_log, th_log,
-                  state_log, out_log)
+        if log:
+            _log_step(k + 1, q, v, tau_free, tau_held, state, out, q_log, v_log, tf_log, th_log,
+                      state_log, out_log)
     return k_stop, 0, 0, ev_next, q, v
 
 
 @njit(cache=True, nogil=True)
-def _fused_path_steps(k_start, k_stop, dt, state, table, pw, amp, freq, out, q, v, ints, floats,
-                      l0, rows, free, held, posture, hinge_params, substeps, rk4, ev_step,
-                      ev_row, ev_pw, ev_amp, ev_freq, ev_next, q_log, v_log, tf_log, th_log,
-                      state_log, out_log):
-    """Run :func:`_fused_steps` on path geometry.
+def fused_path_steps(k_start, k_stop, dt, state, table, pw, amp, freq, out, q, v, ints, floats,
+                     l0, rows, free, held, posture, moving_joints, moving_muscles, fixed_muscles,
+                     hinge_params, substeps, rk4, ev_step, ev_row, ev_pw, ev_amp, ev_freq,
+                     ev_next, q_log, v_log, tf_log, th_log, state_log, out_log, log=True):
+    """Run :func:`fused_steps` on path geometry.
 
     The arithmetic of the compiled path sides of :func:`muscle_exchange` and
     :func:`body_exchange` in the same order (equal numbers), with the paths
-    evaluated once per step for both (both sides read them at q_k). Returns
-    (steps done, muscle error code, body error code, next event, q, v).
+    evaluated once per step for both (both sides read them at q_k). The joint
+    frames and muscle paths that no free joint moves (``moving_parts``:
+    moving_joints, moving_muscles, fixed_muscles) are computed once per
+    chunk, the others each step: the same numbers, as the held joints keep
+    their angles. Returns (steps done, muscle error code, body error code,
+    next event, q, v).
     """
     n_all = l0.shape[0]
+    a = unpack(ints, floats)
     # Work arrays, allocated once for the chunk (the step writes every entry it reads).
+    work = path_work(a.j_q.shape[0])
     position = posture.copy()
     velocity = np.zeros(posture.shape[0])
     eps_all = np.empty(n_all)
@@ -643,6 +663,11 @@ def _fused_path_steps(k_start, k_stop, dt, state, table, pw, amp, freq, out, q, 
     forces = np.empty(out.shape[0])
     tau_free = np.empty(free.shape[0])
     tau_held = np.empty(held.shape[0])
+    for j in range(free.shape[0]):
+        position[free[j]] = q[j]
+        velocity[free[j]] = v[j]
+    fixed_status = path_kinematics_into(position, velocity, a, np.arange(a.j_q.shape[0]),
+                                        fixed_muscles, work, lengths, rates, arms)
     for k in range(k_start, k_stop):
         ev_next = _apply_events(k, ev_step, ev_row, ev_pw, ev_amp, ev_freq, ev_next, pw, amp,
                                 freq)
@@ -650,8 +675,11 @@ def _fused_path_steps(k_start, k_stop, dt, state, table, pw, amp, freq, out, q, 
         for j in range(free.shape[0]):
             position[free[j]] = q[j]
             velocity[free[j]] = v[j]
-        status = path_strains_into(ints, floats, l0, position, velocity, eps_all, deps_all, arms,
-                                   lengths, rates)
+        status = fixed_status | path_kinematics_into(position, velocity, a, moving_joints,
+                                                     moving_muscles, work, lengths, rates, arms)
+        for i in range(n_all):
+            eps_all[i] = lengths[i] / l0[i] - 1.0
+            deps_all[i] = rates[i] / l0[i]
         if status != 0:
             eps_all[:] = np.nan
         for i in range(rows.shape[0]):
@@ -668,8 +696,9 @@ def _fused_path_steps(k_start, k_stop, dt, state, table, pw, amp, freq, out, q, 
         q, v, err = hinge_step(q, v, tau_free, hinge_params, dt, substeps, rk4)
         if err != 0:
             return k, 0, err, ev_next, q, v
-        _log_step(k + 1, q, v, tau_free, tau_held, state, out, q_log, v_log, tf_log, th_log,
-                  state_log, out_log)
+        if log:
+            _log_step(k + 1, q, v, tau_free, tau_held, state, out, q_log, v_log, tf_log, th_log,
+                      state_log, out_log)
     return k_stop, 0, 0, ev_next, q, v
 
 
@@ -728,8 +757,8 @@ def _run_chunks(engine: 'Engine', n: int, dt: float, report_every: int, start: f
 def _fused_chunk(engine: 'Engine', dt: float, logs: tuple) -> Callable[..., tuple]:
     """Return the chunk function of :func:`_run_chunks` for the engine's geometry.
 
-    Path geometry runs :func:`_fused_path_steps`, constant moment arms
-    :func:`_fused_steps`; logs: (q, v, tau_free, tau_held, states, outs).
+    Path geometry runs :func:`fused_path_steps`, constant moment arms
+    :func:`fused_steps`; logs: (q, v, tau_free, tau_held, states, outs).
     """
     muscles, body = engine.muscles, engine.body
     ev = _event_arrays(engine)
@@ -740,18 +769,56 @@ def _fused_chunk(engine: 'Engine', dt: float, logs: tuple) -> Callable[..., tupl
     if engine.coupling.path_fused:
         ints, floats, l0, free, held, posture, _, _ = engine.coupling.path_terms
         rows = engine.coupling.path_rows(engine.rows)
+        parts = engine.coupling.moving_parts()
 
         def path_chunk(k0: int, k1: int, ev_next: int, q: np.ndarray, v: np.ndarray) -> tuple:
-            return _fused_path_steps(k0, k1, dt, *stimulation, q, v, ints, floats, l0, rows,
-                                     free, held, posture, body.hinge_parameters, cfg.substeps,
-                                     rk4, *ev, ev_next, *logs)
+            return fused_path_steps(k0, k1, dt, *stimulation, q, v, ints, floats, l0, rows,
+                                    free, held, posture, *parts, body.hinge_parameters,
+                                    cfg.substeps, rk4, *ev, ev_next, *logs)
         return path_chunk
     e0, a, r_free_t, r_held_t = engine.coupling.geometry.affine_terms()
 
     def arm_chunk(k0: int, k1: int, ev_next: int, q: np.ndarray, v: np.ndarray) -> tuple:
-        return _fused_steps(k0, k1, dt, *stimulation, q, v, e0, a, r_free_t, r_held_t,
-                            body.hinge_parameters, cfg.substeps, rk4, *ev, ev_next, *logs)
+        return fused_steps(k0, k1, dt, *stimulation, q, v, e0, a, r_free_t, r_held_t,
+                           body.hinge_parameters, cfg.substeps, rk4, *ev, ev_next, *logs)
     return arm_chunk
+
+
+# A schedule of no event and logs never written: the stimulation held in the muscles.
+_NO_EVENTS = (np.empty(0, dtype=np.int64), np.empty(0, dtype=np.int64), np.empty(0),
+              np.empty(0), np.empty(0))
+_NO_LOGS = (np.empty((1, 1)), np.empty((1, 1)), np.empty((1, 1)), np.empty((1, 1)),
+            np.empty((1, 1, 1)), np.empty((1, 1, 1)))
+
+
+def advance_held(coupling: Coupling, muscles: MuscleSet, k0: int, n: int, q: np.ndarray,
+                 v: np.ndarray) -> tuple:
+    """Run exchange steps k0..k0+n-1 in the compiled loop of :func:`run`, nothing logged.
+
+    The stimulation is the setting held in ``muscles`` (all of the scenario's,
+    in its order); the muscles advance in place. Needs :func:`can_fuse`.
+    Returns (steps done, muscle error code, body error code, q, v): on an
+    error, the state of the last step that succeeded.
+    """
+    body = coupling.body
+    cfg = body.config
+    dt = coupling.scenario.step_s
+    rk4 = cfg.integrator == Integrator.RK4
+    stimulation = (muscles.state, muscles.table, muscles.pulse_width, muscles.intensity,
+                   muscles.frequency, muscles.out)
+    if coupling.path_fused:
+        ints, floats, l0, free, held, posture, _, _ = coupling.path_terms
+        rows = coupling.path_rows(coupling.all_rows)
+        done, code, err, _, q, v = fused_path_steps(
+            k0, k0 + n, dt, *stimulation, q, v, ints, floats, l0, rows, free, held,
+            posture, *coupling.moving_parts(), body.hinge_parameters, cfg.substeps, rk4,
+            *_NO_EVENTS, 0, *_NO_LOGS, False)
+    else:
+        e0, a, r_free_t, r_held_t = coupling.geometry.affine_terms()
+        done, code, err, _, q, v = fused_steps(
+            k0, k0 + n, dt, *stimulation, q, v, e0, a, r_free_t, r_held_t,
+            body.hinge_parameters, cfg.substeps, rk4, *_NO_EVENTS, 0, *_NO_LOGS, False)
+    return done, code, err, q, v
 
 
 def run(scenario: Scenario, duration_s: Optional[float] = None,

@@ -10,6 +10,7 @@ import pytest
 from fes_sim import scenario
 from fes_sim.body import paths
 from fes_sim.body.anthropometry import Anthropometry
+from fes_sim.body.urdf import JOINT_NAMES
 from fes_sim.paths import config_dir
 from fes_sim.scenario import read_yaml
 from fes_sim.sim import engine
@@ -139,11 +140,47 @@ def test_every_lower_limb_muscle_runs_in_one_scenario():
 
 # ---- the engine: fused, step by step, the nodes' step functions ----
 
+def test_the_moving_parts_are_those_a_free_joint_moves():
+    geometry = paths.PathGeometry.from_yaml()
+    arrays = geometry.arrays
+    names = geometry.muscle_names
+    column = {n: i for i, n in enumerate(JOINT_NAMES)}
+    joints, muscles = paths.moving_parts(arrays, [column['left_ankle_dorsiflexion']])
+    assert sorted(names[m] for m in muscles) == ['left_gastrocnemius', 'left_soleus',
+                                                 'left_tibialis_anterior']
+    assert [JOINT_NAMES[arrays.j_q[j]] for j in joints][0] == 'left_ankle_dorsiflexion'
+    # A muscle's numbers do not depend on a joint it does not cross.
+    q = np.zeros(len(JOINT_NAMES))
+    out = [np.empty(len(names)), np.empty(len(names)), np.zeros((len(names), len(JOINT_NAMES)))]
+    paths.path_kinematics(q, q, arrays, *out)
+    q2 = q.copy()
+    q2[column['left_ankle_dorsiflexion']] = 0.4
+    out2 = [np.empty(len(names)), np.empty(len(names)), np.zeros((len(names), len(JOINT_NAMES)))]
+    paths.path_kinematics(q2, q, arrays, *out2)
+    fixed = [m for m in range(len(names)) if m not in muscles]
+    for a, b in zip(out, out2):
+        assert np.array_equal(a[fixed], b[fixed])
+        assert not np.array_equal(a[muscles], b[muscles]) or a is out[1]
+    assert paths.moving_parts(arrays, [])[1].size == 0
+
+
 def test_the_fused_path_loop_equals_the_step_by_step_engine():
+    """Also with muscles that no free joint moves (computed once per chunk)."""
     data = mapping('knee_extension')
     data['body']['free_joints'] = ['right_knee']
+    data['muscles'] = {n: {} for n in paths.PathGeometry.from_yaml().muscle_names}
+    data['stimulation'] = [{'type': 'train', 'channels': list(data['muscles']), 'start': 0.0,
+                            'duration': 0.3, 'pulse_width': 3e-4, 'intensity': 0.05,
+                            'frequency': 50.0}]
     sc = load(data)
+    coupling = engine.Engine(sc).coupling
     assert engine.can_fuse(engine.Engine(sc))
+    _, moving, fixed = coupling.moving_parts()
+    # The shank's muscles too: their points ride on frames the knee moves.
+    assert sorted(sc.muscle_names[i] for i in moving) == [
+        'right_biceps_femoris_short', 'right_gastrocnemius', 'right_hamstrings',
+        'right_rectus_femoris', 'right_soleus', 'right_tibialis_anterior', 'right_vasti']
+    assert len(fixed) == 11
     fused = engine.run(sc, duration_s=0.3)
     stepped = engine.run(sc, duration_s=0.3, fused=False)
     assert np.array_equal(fused.position, stepped.position)

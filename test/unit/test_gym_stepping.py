@@ -19,11 +19,11 @@ def engine_and_stepper(name: str) -> tuple[Engine, ControlStepper]:
     return engine, ControlStepper(scenario)
 
 
-@pytest.mark.parametrize('name, compiled', [('gym_knee_tracking.yaml', 'path_compiled'),
-                                            ('swing_up.yaml', 'compiled')])
-def test_a_period_at_a_time_equals_the_engine_step_by_step(name, compiled):
+@pytest.mark.parametrize('name, paths', [('gym_knee_tracking.yaml', True),
+                                         ('swing_up.yaml', False)])
+def test_a_period_at_a_time_equals_the_engine_step_by_step(name, paths):
     engine, stepper = engine_and_stepper(name)
-    assert getattr(stepper, compiled)
+    assert stepper.fused and stepper.coupling.path_fused == paths
     n = len(stepper.muscles)
     for period in range(12):
         setting = [SETTINGS[(period + i) % len(SETTINGS)] for i in range(n)]
@@ -45,7 +45,7 @@ def test_a_period_at_a_time_equals_the_engine_step_by_step(name, compiled):
 def test_the_python_steps_of_other_scenarios_equal_the_compiled_ones():
     _, compiled = engine_and_stepper('gym_knee_tracking.yaml')
     _, stepped = engine_and_stepper('gym_knee_tracking.yaml')
-    stepped.compiled = stepped.path_compiled = False
+    stepped.fused = False
     for stepper in (compiled, stepped):
         stepper.muscles.pulse_width[:] = 4e-4
         stepper.muscles.intensity[:] = [0.08, 0.0, 0.0]
