@@ -9,7 +9,9 @@ core, and the same cases one after the other in this process
 interleave, and the two tables are checked equal (every metric, bit for
 bit). Target on the 2-core machine: the sweep >= 1.6x the cases per second
 of one process. Also reported: the cluster's start-up (processes, imports,
-warm-up) and the ratio with it counted (a 200-case sweep from nothing).
+warm-up) and the ratio with it counted (a 200-case sweep from nothing), the
+ratio Dask itself gives to tasks of pure arithmetic as long as a case, and
+the sweep with ``cases_per_task=8`` (a task runs 8 cases).
 
     .venv/bin/python bench/bench_sweep.py [--repeats N] [--cases N] [--duration S]
                                           [--json OUT.json]
@@ -29,6 +31,9 @@ from fes_sim.paths import config_dir
 from fes_sim.sweep.case import warm_up
 
 TARGET_RATIO = 1.6
+# Cases per task of the batched sweep also timed [chosen: tasks of about 50 ms, where Dask's
+# own cost per task is a few per cent].
+CASES_PER_TASK = 8
 
 
 def spec(cases: int = 200, duration_s: float = 1.0) -> sweep.SweepSpec:
@@ -115,6 +120,13 @@ def measure(repeats: int = 3, cases: int = 200, duration_s: float = 1.0,
             first = first if first is not None else table
             say(f'  repeat {r + 1}: one process {n / wall:6.1f} cases/s, Dask '
                 f'{n / dask_s[-1]:6.1f} cases/s ({wall / dask_s[-1]:.2f}x)')
+        batched = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            table = sweep.run_sweep(s, client=client, cases_per_task=CASES_PER_TASK)
+            batched.append(time.perf_counter() - t0)
+            if not reference[metrics].equals(table[metrics]):
+                raise RuntimeError(f'the sweep of {CASES_PER_TASK} cases per task differs')
         case_cpu_s = float(np.median(serial_cpu)) / n
         floor = float(np.median([floor_ratio(client, case_cpu_s, n) for _ in range(repeats)]))
     one, many = float(np.median(serial_s)), float(np.median(dask_s))
@@ -130,6 +142,9 @@ def measure(repeats: int = 3, cases: int = 200, duration_s: float = 1.0,
         f'load average {os.getloadavg()[0]:.1f}')
     say(f'Dask alone, {n} tasks of {case_cpu_s * 1e3:.1f} ms of arithmetic (no fes_sim): '
         f'{floor:.2f}x one process')
+    per_task = one / float(np.median(batched))
+    say(f'--cases-per-task {CASES_PER_TASK}: {n / float(np.median(batched)):.1f} cases/s, '
+        f'{per_task:.2f}x one process')
     verdict = 'met' if ratio >= TARGET_RATIO else 'NOT met'
     say(f'one process {n / one:.1f} cases/s, LocalCluster {n / many:.1f} cases/s: '
         f'{ratio:.2f}x (target >= {TARGET_RATIO:g}x: {verdict}); start-up {startup:.1f} s, '
@@ -140,7 +155,8 @@ def measure(repeats: int = 3, cases: int = 200, duration_s: float = 1.0,
             'case_seconds_median': float(first['seconds'].median()),
             'cpu_ms_per_case': {'one_process': cpu_one, 'dask_workers': cpu_workers,
                                 'dask_client_scheduler': cpu_client},
-            'idle_machine_bound': bound, 'dask_floor_ratio': floor}
+            'idle_machine_bound': bound, 'dask_floor_ratio': floor,
+            'cases_per_task': CASES_PER_TASK, 'ratio_cases_per_task': per_task}
 
 
 def main() -> int:

@@ -46,6 +46,7 @@ configurations step with ``pinocchio.aba``. Both give the same numbers
 
 from dataclasses import dataclass, field, fields, replace
 import enum
+from functools import lru_cache
 import math
 from typing import Any, Mapping, Optional
 
@@ -340,6 +341,17 @@ def hinge_step(q: np.ndarray, v: np.ndarray, tau: np.ndarray, params: np.ndarray
     return q_out, v_out, 0
 
 
+@lru_cache(maxsize=16)
+def _full_model(anthropometry: Anthropometry, free_flyer: bool) -> Any:
+    """Return the Pinocchio model of the whole body (every joint), parsed once per subject.
+
+    Shared: callers take a ``copy()``.
+    """
+    xml = human36_urdf(anthropometry)
+    return (pin.buildModelFromXML(xml, pin.JointModelFreeFlyer()) if free_flyer
+            else pin.buildModelFromXML(xml))
+
+
 class Body:
     """The Human 36 body with its held and free joints; see the module docstring.
 
@@ -366,9 +378,7 @@ class Body:
         self._dt = cfg.dt_s
         self._substeps = cfg.substeps
         self._rk4 = cfg.integrator == Integrator.RK4
-        xml = human36_urdf(anthro)
-        full = (pin.buildModelFromXML(xml, pin.JointModelFreeFlyer()) if cfg.free_flyer
-                else pin.buildModelFromXML(xml))
+        full = _full_model(anthro, cfg.free_flyer).copy()
         full.gravity.linear = np.array([0.0, 0.0, -cfg.gravity_m_s2])
         self.full_model = full
         self._base_nq = 7 if cfg.free_flyer else 0

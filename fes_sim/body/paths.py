@@ -73,6 +73,7 @@ Sources of the data: ``config/lower_limb.yaml`` (OpenSim gait2392, Delp et al.
 1990, IEEE TBME 37:757).
 """
 
+import copy
 from dataclasses import dataclass, replace
 import math
 from pathlib import Path
@@ -901,6 +902,12 @@ def read_config(path: 'str | Path' = DEFAULT_CONFIG) -> Mapping[str, Any]:
     return data
 
 
+# Geometries built in this process, by (repr of the mapping, subject), oldest first, and how
+# many are kept [chosen: a sweep or a study uses a few subjects and muscle sets at a time].
+_BUILT: dict = {}
+BUILT_GEOMETRIES_KEPT = 16
+
+
 class PathGeometry:
     """Muscle paths of both legs, scaled to one subject, with a compiled evaluation.
 
@@ -936,13 +943,31 @@ class PathGeometry:
     @classmethod
     def from_config(cls, config: Mapping[str, Any],
                     anthropometry: Optional[Anthropometry] = None) -> 'PathGeometry':
-        """From the lower-limb mapping (``source`` and ``muscles``); ValueError names a field."""
+        """From the lower-limb mapping (``source`` and ``muscles``); ValueError names a field.
+
+        Built once per process for an equal mapping (by its ``repr``: the same
+        keys in the same order, the same values and types) and subject: the
+        result is shared, to be read and never changed (a sweep's cases, an
+        environment's episodes, the scaled and unscaled geometry of one
+        scenario build it again and again).
+        """
+        anthro = anthropometry if anthropometry is not None else Anthropometry.from_subject()
+        key = (repr(config), anthro)
+        built = _BUILT.get(key)
+        if built is None:
+            built = cls._from_config(copy.deepcopy(config), anthro)
+            _BUILT[key] = built
+            while len(_BUILT) > BUILT_GEOMETRIES_KEPT:
+                _BUILT.pop(next(iter(_BUILT)))
+        return built
+
+    @classmethod
+    def _from_config(cls, config: Mapping[str, Any], anthro: Anthropometry) -> 'PathGeometry':
         if not isinstance(config, Mapping):
             raise ValueError('lower-limb configuration must be a mapping')
         for key in ('source', 'muscles'):
             if key not in config:
                 raise ValueError(f'lower-limb configuration: {key} is missing')
-        anthro = anthropometry if anthropometry is not None else Anthropometry.from_subject()
         source = parse_source(config['source'])
         scales = SegmentScales.between(source, anthro)
         muscles = config['muscles']

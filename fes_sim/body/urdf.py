@@ -64,6 +64,7 @@ torso, {side}_scapula (massless), {side}_upper_arm, {side}_forearm,
 """
 
 from dataclasses import dataclass
+from functools import lru_cache
 import math
 from pathlib import Path
 from typing import Optional, Sequence
@@ -250,10 +251,12 @@ def joint_placements(anthropometry: Anthropometry) -> tuple[JointPlacement, ...]
     return tuple(out)
 
 
+@lru_cache(maxsize=16)
 def human36_urdf(anthropometry: Optional[Anthropometry] = None, name: str = 'human36') -> str:
     """URDF text of the body (default subject if ``anthropometry`` is None).
 
     Links and joints are written parents first, in ``JOINT_NAMES`` order.
+    Written once per process for each subject and name (the last 16 kept).
     """
     anthro = anthropometry if anthropometry is not None else Anthropometry.from_subject()
     h = anthro.height_m

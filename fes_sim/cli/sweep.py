@@ -1,7 +1,7 @@
 """``fes-sim sweep``: every case of a sweep file on Dask, one row each in a Parquet table.
 
     fes-sim sweep SWEEP.yaml -o RESULTS.parquet [--scheduler tcp://HOST:PORT]
-                  [--workers N] [--resume]
+                  [--workers N] [--resume] [--cases-per-task N]
 
 The sweep file and the output are checked before any worker starts (exit 2
 naming what is wrong). The progress bar goes to stderr: redrawn in place on a
@@ -32,6 +32,9 @@ def arguments(parser: argparse.ArgumentParser) -> None:
                         help='worker processes of the embedded cluster (default: one per core)')
     parser.add_argument('--resume', action='store_true',
                         help='keep the cases already in RESULTS and run only the others')
+    parser.add_argument('--cases-per-task', type=int, default=1, metavar='N',
+                        help='cases one Dask task runs one after the other (default 1; more '
+                        'amortise the cost of a task over short cases, same results)')
 
 
 def format_duration(seconds: float) -> str:
@@ -91,6 +94,8 @@ def main(args: argparse.Namespace) -> int:
     from fes_sim.paths import check_writable
     if args.workers is not None and args.workers < 1:
         raise ValueError(f'--workers: must be >= 1, got {args.workers}')
+    if args.cases_per_task < 1:
+        raise ValueError(f'--cases-per-task: must be >= 1, got {args.cases_per_task}')
     if args.workers is not None and args.scheduler is not None:
         raise ValueError('--workers: a cluster joined with --scheduler has its own workers')
     if args.scheduler is not None and '://' not in args.scheduler and ':' not in args.scheduler:
@@ -107,7 +112,8 @@ def main(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     table = sweep.run_sweep(spec, scheduler=args.scheduler, workers=args.workers, done=done,
                             output=args.output, progress=bar,
-                            say=lambda line: print(line, flush=True))
+                            say=lambda line: print(line, flush=True),
+                            cases_per_task=args.cases_per_task)
     wall = time.perf_counter() - start
     failed = int((table['error'] != '').sum())
     print(f'wrote {args.output}: {total} cases ({failed} failed) in {format_duration(wall)}')

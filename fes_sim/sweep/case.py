@@ -11,7 +11,7 @@ the very call ``fes-sim simulate`` makes on that scenario's file.
 
 import math
 import time
-from typing import Any, Mapping
+from typing import Any, Mapping, Sequence
 
 from fes_sim import scenario as scenarios
 from fes_sim.sim import engine
@@ -67,3 +67,9 @@ def run_case(base: SweepBase, index: int, values: Mapping[str, Any]) -> dict[str
     row[SECONDS_COLUMN] = time.perf_counter() - start
     row[ERROR_COLUMN] = error
     return row
+
+
+def run_cases(base: SweepBase, indices: Sequence[int],
+              values: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
+    """Run several cases one after the other (a task of ``--cases-per-task``); their rows."""
+    return [run_case(base, i, v) for i, v in zip(indices, values)]

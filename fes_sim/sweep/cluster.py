@@ -28,7 +28,7 @@ from typing import Any, Callable, Iterator, Optional
 import pandas as pd
 
 from fes_sim.sweep import results
-from fes_sim.sweep.case import run_case, shared, warm_up
+from fes_sim.sweep.case import run_case, run_cases, shared, warm_up
 from fes_sim.sweep.spec import CASE_COLUMN, ERROR_COLUMN, SweepSpec
 
 LOCALHOST = '127.0.0.1'
@@ -152,22 +152,29 @@ def run_sweep(spec: SweepSpec, *, scheduler: Optional[str] = None,
               workers: Optional[int] = None, client: Any = None,
               done: Optional[list[dict[str, Any]]] = None, output: Any = None,
               progress: Optional[Callable[[int, int, float], None]] = None,
-              say: Callable[[str], None] = lambda line: None) -> pd.DataFrame:
+              say: Callable[[str], None] = lambda line: None,
+              cases_per_task: int = 1) -> pd.DataFrame:
     """Run every case of ``spec`` not in ``done``; return the results table (every case).
 
     client: a ``distributed.Client`` to use (else :func:`connect` to ``scheduler``
     or a LocalCluster of ``workers``). done: rows already run
     (:func:`fes_sim.sweep.results.completed`), kept as they are. output: a
     Parquet file written every :data:`CHECKPOINT_EVERY_S` while the sweep runs,
-    on Ctrl-C, and at the end. progress(done, total, elapsed s) after each case;
+    on Ctrl-C, and at the end. progress(done, total, elapsed s) after each task;
     say(line) for what the user should know (the cluster, its dashboard).
+    cases_per_task: cases one task runs one after the other (default 1: a task
+    per case); more amortise Dask's own cost per task over cases of a few
+    milliseconds, the same numbers either way.
     """
+    if isinstance(cases_per_task, bool) or not isinstance(cases_per_task, int) \
+            or cases_per_task < 1:
+        raise ValueError(f'--cases-per-task: must be an integer >= 1, got {cases_per_task!r}')
     rows = {r[CASE_COLUMN]: r for r in done or []}
     todo = [i for i in range(len(spec.cases)) if i not in rows]
     if client is None:
         with connect(scheduler, workers) as own:
             return run_sweep(spec, client=own, done=list(rows.values()), output=output,
-                             progress=progress, say=say)
+                             progress=progress, say=say, cases_per_task=cases_per_task)
     from distributed import as_completed
     say(f'{len(todo)} cases to run ({len(rows)} already done) on {_threads(client)} workers '
         f'at {client.scheduler.address}; {dashboard_note(client)}')
@@ -180,8 +187,9 @@ def run_sweep(spec: SweepSpec, *, scheduler: Optional[str] = None,
     # The shared part once, as a task: every worker fetches it once, and it is computed
     # again from its spec if the workers holding it die (scattered data would be lost).
     base = client.submit(shared, spec.base, key=f'fes-sim-sweep-{token}', pure=False)
-    pending = iter(todo)
-    running: dict[str, tuple[int, Any]] = {}
+    # The tasks: groups of cases_per_task cases, in order.
+    pending = iter([todo[k:k + cases_per_task] for k in range(0, len(todo), cases_per_task)])
+    running: dict[str, tuple[list[int], Any]] = {}
     finished = as_completed(loop=client.loop)
     # The cluster's size, asked again now and then (each asking is a call to the scheduler).
     threads = [_threads(client), time.monotonic()]
@@ -194,11 +202,16 @@ def run_sweep(spec: SweepSpec, *, scheduler: Optional[str] = None,
         if len(running) > window // 2:
             return
         chunk = list(itertools.islice(pending, window - len(running)))
+        if chunk and cases_per_task == 1:
+            futures = client.map(run_case, [base] * len(chunk), [c[0] for c in chunk],
+                                 [spec.cases[c[0]] for c in chunk], pure=False,
+                                 key=[f'fes-sim-case-{c[0]}-{token}' for c in chunk])
+        elif chunk:
+            futures = client.map(run_cases, [base] * len(chunk), chunk,
+                                 [[spec.cases[i] for i in c] for c in chunk], pure=False,
+                                 key=[f'fes-sim-cases-{c[0]}-{c[-1]}-{token}' for c in chunk])
         if chunk:
-            futures = client.map(run_case, [base] * len(chunk), chunk,
-                                 [spec.cases[i] for i in chunk], pure=False,
-                                 key=[f'fes-sim-case-{i}-{token}' for i in chunk])
-            running.update((f.key, (i, f)) for i, f in zip(chunk, futures))
+            running.update((f.key, (c, f)) for c, f in zip(chunk, futures))
             finished.update(futures)
 
     try:
@@ -209,10 +222,12 @@ def run_sweep(spec: SweepSpec, *, scheduler: Optional[str] = None,
             time.sleep(GATHER_EVERY_S)
             batch += finished.next_batch(block=False)
             for future, value in zip(batch, _values(client, batch)):
-                i, _ = running.pop(future.key)
-                rows[i] = value if isinstance(value, dict) else {
-                    CASE_COLUMN: i, ERROR_COLUMN: f'{results.LOST_PREFIX}the case was lost: '
-                    f'{value}'}
+                cases, _ = running.pop(future.key)
+                values = value if isinstance(value, list) else [value] * len(cases)
+                for i, row in zip(cases, values):
+                    rows[i] = row if isinstance(row, dict) else {
+                        CASE_COLUMN: i, ERROR_COLUMN: f'{results.LOST_PREFIX}the case was '
+                        f'lost: {row}'}
             for future in batch:
                 future.release()
             top_up()

@@ -156,6 +156,7 @@ def test_a_misspelt_key_is_refused_before_anything_runs(tmp_path, capsys):
     (['--workers', '0'], '--workers: must be >= 1'),
     (['--workers', '2', '--scheduler', 'tcp://127.0.0.1:8786'], 'has its own workers'),
     (['--scheduler', 'nowhere'], "--scheduler 'nowhere': give an address"),
+    (['--cases-per-task', '0'], '--cases-per-task: must be >= 1'),
 ])
 def test_bad_options_are_refused_naming_them(tmp_path, capsys, args, message):
     assert cli.main(['sweep', str(SAMPLE), '-o', str(tmp_path / 'r.parquet'), *args]) == 2
@@ -203,6 +204,19 @@ def test_resume_runs_only_the_cases_not_in_results(tmp_path, dask_cluster):
     assert resumed.drop(columns='seconds').equals(full.drop(columns='seconds'))
     # The kept rows were not run again: their wall times are the first run's.
     assert resumed['seconds'].iloc[[0, 1, 5]].tolist() == full['seconds'].iloc[[0, 1, 5]].tolist()
+
+
+def test_several_cases_per_task_give_the_same_table(tmp_path, dask_cluster):
+    one = tmp_path / 'one.parquet'
+    code, _, stderr = run_sweep_command(SAMPLE, one, dask_cluster.address)
+    assert code == 0, stderr
+    three = tmp_path / 'three.parquet'
+    code, stdout, stderr = run_sweep_command(SAMPLE, three, dask_cluster.address,
+                                             '--cases-per-task', '3')
+    assert code == 0, stderr
+    assert f'wrote {three}: 8 cases (0 failed)' in stdout and '8/8 cases' in stderr
+    assert pd.read_parquet(three).drop(columns='seconds').equals(
+        pd.read_parquet(one).drop(columns='seconds'))
 
 
 def test_a_worker_killed_mid_sweep_loses_nothing(tmp_path, dask_cluster):
