@@ -10,7 +10,8 @@ interleave, and the two tables are checked equal (every metric, bit for
 bit). Target on the 2-core machine: the sweep >= 1.6x the cases per second
 of one process. Also reported: the cluster's start-up (processes, imports,
 warm-up) and the ratio with it counted (a 200-case sweep from nothing), the
-ratio Dask itself gives to tasks of pure arithmetic as long as a case, and
+ratios two plain processes and the LocalCluster give to tasks of pure
+arithmetic as long as a case (what the machine and what Dask allow), and
 the sweep with ``cases_per_task=8`` (a task runs 8 cases).
 
     .venv/bin/python bench/bench_sweep.py [--repeats N] [--cases N] [--duration S]
@@ -84,6 +85,25 @@ def floor_ratio(client, seconds: float, n: int) -> float:
     return one / (time.perf_counter() - start)
 
 
+def machine_ratio(seconds: float, n: int) -> float:
+    """Work per second of two processes against one, each running ``n`` tasks of ``busy``.
+
+    No Dask and no fes_sim: what the machine's two cores give at this moment
+    (on a virtual machine they may run at different speeds, and change).
+    """
+    import multiprocessing
+    context = multiprocessing.get_context('spawn')
+    with context.Pool(2) as pool:
+        pool.map(busy, [0.001] * 4)
+        start = time.perf_counter()
+        pool.map(busy, [seconds] * n, chunksize=n // 2 or 1)
+        two = time.perf_counter() - start
+    start = time.perf_counter()
+    for _ in range(n):
+        busy(seconds)
+    return (time.perf_counter() - start) / two
+
+
 def cpu_seconds(pids: list) -> float:
     """Return the CPU time (user + system, s) the processes ``pids`` have used."""
     return sum(sum(psutil.Process(p).cpu_times()[:2]) for p in pids)
@@ -129,6 +149,7 @@ def measure(repeats: int = 3, cases: int = 200, duration_s: float = 1.0,
                 raise RuntimeError(f'the sweep of {CASES_PER_TASK} cases per task differs')
         case_cpu_s = float(np.median(serial_cpu)) / n
         floor = float(np.median([floor_ratio(client, case_cpu_s, n) for _ in range(repeats)]))
+    machine = float(np.median([machine_ratio(case_cpu_s, n) for _ in range(repeats)]))
     one, many = float(np.median(serial_s)), float(np.median(dask_s))
     ratio = one / many
     with_startup = one / (many + startup)
@@ -140,8 +161,8 @@ def measure(repeats: int = 3, cases: int = 200, duration_s: float = 1.0,
     say(f'CPU per case: one process {cpu_one:.1f} ms; Dask workers {cpu_workers:.1f} ms + '
         f'client and scheduler {cpu_client:.1f} ms: at most {bound:.2f}x on an idle machine; '
         f'load average {os.getloadavg()[0]:.1f}')
-    say(f'Dask alone, {n} tasks of {case_cpu_s * 1e3:.1f} ms of arithmetic (no fes_sim): '
-        f'{floor:.2f}x one process')
+    say(f'{n} tasks of {case_cpu_s * 1e3:.1f} ms of arithmetic (no fes_sim): two processes '
+        f'without Dask {machine:.2f}x one process, on this LocalCluster {floor:.2f}x')
     per_task = one / float(np.median(batched))
     say(f'--cases-per-task {CASES_PER_TASK}: {n / float(np.median(batched)):.1f} cases/s, '
         f'{per_task:.2f}x one process')
@@ -156,6 +177,7 @@ def measure(repeats: int = 3, cases: int = 200, duration_s: float = 1.0,
             'cpu_ms_per_case': {'one_process': cpu_one, 'dask_workers': cpu_workers,
                                 'dask_client_scheduler': cpu_client},
             'idle_machine_bound': bound, 'dask_floor_ratio': floor,
+            'two_process_ratio': machine,
             'cases_per_task': CASES_PER_TASK, 'ratio_cases_per_task': per_task}
 
 

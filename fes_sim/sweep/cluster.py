@@ -20,7 +20,6 @@ equals an undisturbed sweep's (``seconds`` aside).
 from contextlib import contextmanager
 import itertools
 import logging
-import math
 import os
 import time
 from typing import Any, Callable, Iterator, Optional
@@ -37,9 +36,8 @@ LOCALHOST = '127.0.0.1'
 CHECKPOINT_EVERY_S = 10.0
 # Wait for a cluster by address (s) [chosen: a scheduler on a LAN answers within 1 s].
 CONNECT_TIMEOUT_S = 30.0
-# Cases submitted and not yet done, per worker thread [chosen: enough that no worker waits
-# for its next case (measured: with the scheduler's default queue, about one task per
-# worker, 200 tasks of 20 ms took 4 s on 2 workers, not 2 s) and that cases go in chunks
+# Tasks submitted and not yet done, per worker thread [chosen: enough that no worker waits
+# for its next task while the client gathers every GATHER_EVERY_S, tasks going in chunks
 # of half the window per graph, few enough that the scheduler holds a bounded number].
 IN_FLIGHT_PER_THREAD = 8
 # Wall time the client lets pass between gathering finished cases (s) [chosen: each
@@ -56,15 +54,17 @@ RECOUNT_WORKERS_S = 5.0
 # in all; 7 % with these settings) takes CPU from the cases, so: no statistical profiler
 # (it samples each task's stack every 10 ms), the event-loop tick every 100 ms (20 ms),
 # the system monitor every 5 s (0.5 s), the memory monitor every 1 s (0.1 s; cases use
-# tens of MB), the client's view of the scheduler every 10 s (2 s). No queue on the
-# scheduler: run_sweep keeps the cases in flight bounded itself.
+# tens of MB), the client's view of the scheduler every 10 s (2 s). The scheduler sends a
+# worker at most two tasks per thread (its queue keeps the rest), so that the workers end
+# together [measured: 200 cases of 7 ms, 8 per task, took 1.2-1.4 s on two workers, 1.6-1.7 s
+# with every task sent at once]; run_sweep keeps the tasks submitted bounded itself.
 LOCAL_CLUSTER_CONFIG = {
     'distributed.worker.profile.enabled': False,
     'distributed.admin.tick.interval': '100ms',
     'distributed.admin.system-monitor.interval': '5s',
     'distributed.worker.memory.monitor-interval': '1s',
     'distributed.client.scheduler-info-interval': '10s',
-    'distributed.scheduler.worker-saturation': math.inf,
+    'distributed.scheduler.worker-saturation': 2.0,
 }
 
 
