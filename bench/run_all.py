@@ -164,7 +164,11 @@ def _rows_sweep(f: dict) -> list[tuple]:
              f'{f["ratio_with_startup"]:.2f}x'),
             ('sweep, CPU per case', f'{cpu["one_process"]:.1f} ms one process',
              f'Dask workers {cpu["dask_workers"]:.1f} ms + client and scheduler '
-             f'{cpu["dask_client_scheduler"]:.1f} ms')]
+             f'{cpu["dask_client_scheduler"]:.1f} ms'),
+            (f'sweep, {f["cases_per_task"]} cases per task',
+             f'{f["ratio_cases_per_task"]:.2f}x one process',
+             f'tasks of arithmetic as long as a case: two processes '
+             f'{f["two_process_ratio"]:.2f}x, the LocalCluster {f["dask_floor_ratio"]:.2f}x')]
 
 
 def _rows_gym(f: dict) -> list[tuple]:

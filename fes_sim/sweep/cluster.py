@@ -218,9 +218,11 @@ def run_sweep(spec: SweepSpec, *, scheduler: Optional[str] = None,
         top_up()
         while not finished.is_empty():
             batch = finished.next_batch(block=True)
-            # Let more cases finish, so that one gather and one graph serve several.
-            time.sleep(GATHER_EVERY_S)
-            batch += finished.next_batch(block=False)
+            # Let more cases finish, so that one gather and one graph serve several (not
+            # once the last tasks are in: then nothing would come to wait for).
+            if len(running) > len(batch):
+                time.sleep(GATHER_EVERY_S)
+                batch += finished.next_batch(block=False)
             for future, value in zip(batch, _values(client, batch)):
                 cases, _ = running.pop(future.key)
                 values = value if isinstance(value, list) else [value] * len(cases)
