@@ -9,17 +9,24 @@ step in Python once, it is long); the lower limb (config/lower_limb.yaml):
 all 18 muscles stimulated with the right knee free (the compiled path loop)
 >= 100x, and the shipped knee_extension (knees held) and kick (hip, knee and
 ankle free: a chain, so the Body's general Pinocchio step, step by step).
+Also the parts of the 18-muscle step, each in a compiled loop of its own:
+the muscle kernel with every muscle stimulated at 50 Hz, and the paths of
+the muscles the free knee moves.
 
     .venv/bin/python bench/bench_engine.py [--repeats N] [--json OUT.json]
 """
 
 import argparse
 import sys
+import time
 
+from numba import njit
 import numpy as np
 
 from bench_cli import write_json
 from fes_sim import scenario
+from fes_sim.body.paths import path_kinematics_into, path_work, unpack
+from fes_sim.muscle import kernel
 from fes_sim.paths import config_dir
 from fes_sim.sim import engine
 
@@ -40,6 +47,50 @@ def lower_limb_scenario() -> scenario.Scenario:
                              'duration': 1.5, 'pulse_width': 3e-4, 'intensity': 0.05,
                              'frequency': 50.0}]}
     return scenario.from_mapping(data, config_dir())
+
+
+@njit(cache=False)
+def _kernel_loop(n, state, table, pw, amp, freq, eps, deps, dt, out):
+    for k in range(n):
+        kernel.step(state, table, pw, amp, freq, eps, deps, k * dt, dt, out)
+
+
+@njit(cache=False)
+def _paths_loop(n, ints, floats, position, velocity, free, joints, muscles, lengths, rates,
+                arms):
+    a = unpack(ints, floats)
+    work = path_work(a.j_q.shape[0])
+    for k in range(n):
+        position[free[0]] = 0.5 + 1e-6 * k
+        path_kinematics_into(position, velocity, a, joints, muscles, work, lengths, rates, arms)
+
+
+def step_parts(sc: scenario.Scenario, repeats: int, n: int = 2000) -> dict:
+    """Return the 18-muscle step's kernel (all stimulated) and moving paths, us per step."""
+    coupling = engine.Engine(sc).coupling
+    muscles = coupling.new_muscles()
+    m = len(muscles)
+    stim = (np.full(m, 3e-4), np.full(m, 0.05), np.full(m, 50.0))
+    ints, floats, _, free, _, posture, _, _ = coupling.path_terms
+    joints, moving, _ = coupling.moving_parts()
+    found: dict = {'kernel_us': [], 'moving_paths_us': []}
+    for r in range(repeats + 1):
+        state, out = muscles.state.copy(), muscles.out.copy()
+        start = time.perf_counter()
+        _kernel_loop(n, state, muscles.table, *stim, np.zeros(m), np.zeros(m), sc.step_s, out)
+        kernel_us = (time.perf_counter() - start) / n * 1e6
+        position = posture.copy()
+        arrays = (np.empty(m), np.empty(m), np.zeros((m, len(posture))))
+        start = time.perf_counter()
+        _paths_loop(n, ints, floats, position, np.zeros(len(posture)), free, joints, moving,
+                    *arrays)
+        paths_us = (time.perf_counter() - start) / n * 1e6
+        if r:                    # the first round compiles the loops
+            found['kernel_us'].append(kernel_us)
+            found['moving_paths_us'].append(paths_us)
+    return {'kernel_us': float(np.median(found['kernel_us'])),
+            'moving_paths_us': float(np.median(found['moving_paths_us'])),
+            'moving_muscles': int(len(moving)), 'muscles': m}
 
 
 def fatigue_scenarios() -> dict:
@@ -90,6 +141,12 @@ def measure(repeats: int = 5, say=print) -> dict:
     ok = figures['lower_limb_18']['fused_rtf'] >= TARGET_LOWER_LIMB_RTF
     say(f'18 lower-limb muscles target >= {TARGET_LOWER_LIMB_RTF:g}x: '
         f'{"met" if ok else "NOT met"}')
+    parts = step_parts(cases['lower_limb_18'], repeats)
+    figures['lower_limb_18'].update(parts)
+    say(f'lower_limb_18 step parts, each in a compiled loop: kernel of {parts["muscles"]} '
+        f'stimulated muscles {parts["kernel_us"]:.2f} us, paths of the '
+        f'{parts["moving_muscles"]} muscles the knee moves {parts["moving_paths_us"]:.2f} us '
+        f'(whole step {figures["lower_limb_18"]["us_per_step_fused"]:.2f} us)')
     return figures
 
 
