@@ -254,6 +254,7 @@ def knee_pendulum(anthropometry: Anthropometry, side: str = 'right',
 
 # ---- compiled independent-hinge step -----------------------------------------
 # Columns of the per-joint parameter matrix of hinge_step (Body.hinge_parameters).
+# _P_LIGAMENT: the factor on the knee ligament moment (0 = none: not a knee, or switched off).
 # _P_SEAT: 1 where a seat supports the joint (a hip flexion), at the angle _P_SEAT_Q (rad).
 (_P_INERTIA, _P_G_COS, _P_G_SIN, _P_DAMPING, _P_LIGAMENT, _P_RIENER, _P_RE_HIP, _P_RE_ANKLE,
  _P_RE_C, _P_SEAT, _P_SEAT_Q) = range(11)
@@ -287,7 +288,7 @@ def joint_state_into_compiled(q, v, tau_free, tau_held, base_q, base_v, free, he
 def _hinge_acceleration(q: float, v: float, tau: float, p: np.ndarray) -> float:
     t = tau - p[_P_G_COS] * math.cos(q) - p[_P_G_SIN] * math.sin(q) - p[_P_DAMPING] * v
     if p[_P_LIGAMENT] != 0.0:
-        t += andersen_knee_ligament_moment(q)
+        t += p[_P_LIGAMENT] * andersen_knee_ligament_moment(q)
     if p[_P_RIENER] != 0.0:
         t += riener_edrich_knee_moment(p[_P_RE_HIP], q, p[_P_RE_ANKLE], p[_P_RE_C])
     if p[_P_SEAT] != 0.0:
@@ -471,7 +472,7 @@ class Body:
         params[:, _P_DAMPING] = passive.damping_n_m_s_per_rad
         params[:, _P_RE_C] = passive.riener_edrich_c_per_deg
         for k, _hip_i, hip, _ankle_i, ankle in self._knees:
-            params[k, _P_LIGAMENT] = 1.0 if passive.knee_ligament else 0.0
+            params[k, _P_LIGAMENT] = passive.knee_ligament_scale if passive.knee_ligament else 0.0
             params[k, _P_RIENER] = 1.0 if passive.riener_edrich else 0.0
             params[k, _P_RE_HIP] = hip
             params[k, _P_RE_ANKLE] = ankle
@@ -518,7 +519,7 @@ class Body:
         for k, hip_i, hip, ankle_i, ankle in self._knees:
             knee = q[self._base_nq + k]
             if passive.knee_ligament:
-                out[k] += andersen_knee_ligament_moment(knee)
+                out[k] += passive.knee_ligament_scale * andersen_knee_ligament_moment(knee)
             if passive.riener_edrich:
                 out[k] += riener_edrich_knee_moment(
                     q[hip_i] if hip_i >= 0 else hip, knee,

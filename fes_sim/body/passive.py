@@ -95,6 +95,9 @@ class PassiveConfig:
 
     damping_n_m_s_per_rad: viscous moment -b v on every free joint (0 = off).
     knee_ligament: Andersen 1999 limit moment on each free knee.
+    knee_ligament_scale: a factor (1) on that moment: 1 as published, another
+    value a subject's own (``fes-sim identify``'s pendulum fit of damping and
+    ligament gives one).
     riener_edrich: Riener & Edrich 1999 passive knee moment on each free knee
     (default off: it is a whole-joint fit that already contains the ligaments
     and, in the seated posture, pulls the shank 3.5 N m towards extension).
@@ -105,6 +108,7 @@ class PassiveConfig:
 
     damping_n_m_s_per_rad: float = DEFAULT_DAMPING_N_M_S_PER_RAD
     knee_ligament: bool = True
+    knee_ligament_scale: float = 1.0
     riener_edrich: bool = False
     riener_edrich_c_per_deg: float = RIENER_EDRICH_C_PER_DEG
     seat: bool = False
@@ -116,7 +120,7 @@ class PassiveConfig:
 
     def validated(self) -> 'PassiveConfig':
         """Return self, or raise ValueError naming the bad field."""
-        for name in ('damping_n_m_s_per_rad', 'riener_edrich_c_per_deg'):
+        for name in ('damping_n_m_s_per_rad', 'riener_edrich_c_per_deg', 'knee_ligament_scale'):
             value = getattr(self, name)
             if (isinstance(value, bool) or not isinstance(value, (int, float))
                     or not math.isfinite(value) or value < 0.0):

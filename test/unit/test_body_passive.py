@@ -44,6 +44,10 @@ def test_riener_edrich_values():
      lambda q, v: andersen_knee_ligament_moment(q)),
     (PassiveConfig(damping_n_m_s_per_rad=0.0, knee_ligament=False, riener_edrich=True),
      lambda q, v: riener_edrich_knee_moment(math.pi / 2, q, 0.0)),
+    (PassiveConfig(damping_n_m_s_per_rad=0.0, knee_ligament_scale=0.25),
+     lambda q, v: 0.25 * andersen_knee_ligament_moment(q)),
+    (PassiveConfig(damping_n_m_s_per_rad=0.0, knee_ligament=False, knee_ligament_scale=0.25),
+     lambda q, v: 0.0),
 ])
 def test_each_passive_term_switches(passive, expected):
     for fast in (True, False):
@@ -100,3 +104,20 @@ def test_a_free_hip_rests_on_the_seat_and_sinks_by_about_a_degree(fast):
 def test_a_seat_needs_the_seated_posture():
     with pytest.raises(ValueError, match='passive.seat'):
         BodyConfig(posture='standing', passive=PassiveConfig(seat=True)).validated()
+
+
+@pytest.mark.parametrize('value', [-0.1, math.inf, math.nan, True, 'one'])
+def test_a_bad_ligament_scale_is_refused_naming_it(value):
+    with pytest.raises(ValueError, match='passive.knee_ligament_scale must be a finite number'):
+        PassiveConfig.from_mapping({'knee_ligament_scale': value})
+
+
+def test_the_ligament_scale_is_a_scenario_key():
+    from fes_sim import scenario
+    from fes_sim.paths import config_dir
+    data = scenario.read_yaml(config_dir() / 'pendulum.yaml')
+    data['body'].setdefault('passive', {})['knee_ligament_scale'] = 0.5
+    body = Body(scenario.from_mapping(data, config_dir()).body)
+    q = np.array([2.4])
+    assert body.passive_torque(q, np.zeros(1))[0] == pytest.approx(
+        0.5 * andersen_knee_ligament_moment(2.4), rel=1e-12)

@@ -17,10 +17,12 @@ def knee():
     return pendulum.Knee.of_scenario()
 
 
-def test_the_knee_alone_swings_as_the_engine_does(knee):
-    t, q, v = knee.swing(0.3, 1.0)
+@pytest.mark.parametrize('damping, scale', [(0.3, 1.0), (0.24, 0.4)])
+def test_the_knee_alone_swings_as_the_engine_does(knee, damping, scale):
+    t, q, v = knee.swing(damping, scale)
     data = copy.deepcopy(scenario.read_yaml(config_dir() / 'pendulum.yaml'))
     data['body']['joint_angles_rad'] = {'right_knee': knee.rest_rad - 1.06}
+    data['body']['passive'].update(damping_n_m_s_per_rad=damping, knee_ligament_scale=scale)
     result = engine.run(scenario.from_mapping(data, config_dir()))
     np.testing.assert_allclose(q, result.joint('right_knee'), rtol=0.0, atol=1e-12)
 
