@@ -219,7 +219,15 @@ def demar_rhs(u: float, alpha: float, deps: float, k_c: float, f_c: float, eps_c
     equal to the second line, and this form keeps F_c - k_s (L0 eps - L_c0 eps_c)
     invariant under any Runge-Kutta step.
     """
-    shape = force_length(eps_c, fl_width)
+    return demar_rhs_shaped(u, alpha, deps, k_c, f_c, force_length(eps_c, fl_width), k_m, f_m,
+                            k_s, l0, l_c0)
+
+
+@_jit
+def demar_rhs_shaped(u: float, alpha: float, deps: float, k_c: float, f_c: float, shape: float,
+                     k_m: float, f_m: float, k_s: float, l0: float,
+                     l_c0: float) -> tuple[float, float, float]:
+    """:func:`demar_rhs` with the force-length shape of eps_c given (:func:`force_length`)."""
     k0 = k_m * shape
     f0 = f_m * shape
     deps_c = eps_c_rate(deps, u, alpha, k_c, f_c, f0, k_s, l0, l_c0)

@@ -83,23 +83,24 @@ def _next_edge(t, s, p):
 
 
 @_inline
-def _rk4(t, h, s, p, deps, u_segment):
-    """One classical RK4 step of (k_c, F_c, eps_c) in place, no fatigue.
+def _rk4(t, h, s, p, deps, u_segment, u1, shape1):
+    """One classical RK4 step of (k_c, F_c, eps_c) in place, no fatigue; returns u at t + h.
 
     u_segment: the original command's constant value on this piece (its edges
     are jumps, so a stage on the piece's end must not see the next phase), or
     nan for the new command, which is continuous and evaluated at each stage.
+    u1, shape1: the command at t and the force-length shape of eps_c at t
+    (the caller has them from the previous step's end).
     """
     alpha = s[ALPHA]
     k_m, f_m, k_s, l0, l_c0, w = p[P_K_M], p[P_F_M], p[P_K_S], p[P_L0], p[P_L_C0], p[P_FL_WIDTH]
     k, f, e = s[K_C], s[F_C], s[EPS_C]
     if math.isnan(u_segment):
-        u1 = _u_at(t, s, p)
         u2 = _u_at(t + 0.5 * h, s, p)
         u4 = _u_at(t + h, s, p)
     else:
-        u1 = u2 = u4 = u_segment
-    dk1, df1, de1 = eq.demar_rhs(u1, alpha, deps, k, f, e, k_m, f_m, k_s, l0, l_c0, w)
+        u2 = u4 = u_segment
+    dk1, df1, de1 = eq.demar_rhs_shaped(u1, alpha, deps, k, f, shape1, k_m, f_m, k_s, l0, l_c0)
     dk2, df2, de2 = eq.demar_rhs(u2, alpha, deps, k + 0.5 * h * dk1, f + 0.5 * h * df1,
                                  e + 0.5 * h * de1, k_m, f_m, k_s, l0, l_c0, w)
     dk3, df3, de3 = eq.demar_rhs(u2, alpha, deps, k + 0.5 * h * dk2, f + 0.5 * h * df2,
@@ -109,22 +110,26 @@ def _rk4(t, h, s, p, deps, u_segment):
     s[K_C] = k + h / 6.0 * (dk1 + 2.0 * dk2 + 2.0 * dk3 + dk4)
     s[F_C] = f + h / 6.0 * (df1 + 2.0 * df2 + 2.0 * df3 + df4)
     s[EPS_C] = e + h / 6.0 * (de1 + 2.0 * de2 + 2.0 * de3 + de4)
+    return u4
 
 
 @_inline
-def _rk4_fatigue(t, h, s, p, deps, u_segment):
-    """One classical RK4 step of (k_c, F_c, eps_c, phi) in place: F_m, k_m scaled by phi."""
+def _rk4_fatigue(t, h, s, p, deps, u_segment, u1, shape1):
+    """One classical RK4 step of (k_c, F_c, eps_c, phi) in place: F_m, k_m scaled by phi.
+
+    As :func:`_rk4` (u1, shape1 at t given; returns u at t + h).
+    """
     alpha = s[ALPHA]
     k_m, f_m, k_s, l0, l_c0, w = p[P_K_M], p[P_F_M], p[P_K_S], p[P_L0], p[P_L_C0], p[P_FL_WIDTH]
     tau_fat, a_phi = p[P_TAU_FAT_PHI], p[P_ALPHA_PHI]
     k, f, e, ph = s[K_C], s[F_C], s[EPS_C], s[PHI]
     if math.isnan(u_segment):
-        u1 = _u_at(t, s, p)
         u2 = _u_at(t + 0.5 * h, s, p)
         u4 = _u_at(t + h, s, p)
     else:
-        u1 = u2 = u4 = u_segment
-    dk1, df1, de1 = eq.demar_rhs(u1, alpha, deps, k, f, e, k_m * ph, f_m * ph, k_s, l0, l_c0, w)
+        u2 = u4 = u_segment
+    dk1, df1, de1 = eq.demar_rhs_shaped(u1, alpha, deps, k, f, shape1, k_m * ph, f_m * ph, k_s,
+                                        l0, l_c0)
     dp1 = fitness_rate(ph, f, f_m, tau_fat, a_phi)
     k2, f2, e2, p2 = k + 0.5 * h * dk1, f + 0.5 * h * df1, e + 0.5 * h * de1, ph + 0.5 * h * dp1
     dk2, df2, de2 = eq.demar_rhs(u2, alpha, deps, k2, f2, e2, k_m * p2, f_m * p2, k_s, l0, l_c0,
@@ -142,13 +147,13 @@ def _rk4_fatigue(t, h, s, p, deps, u_segment):
     s[F_C] = f + h / 6.0 * (df1 + 2.0 * df2 + 2.0 * df3 + df4)
     s[EPS_C] = e + h / 6.0 * (de1 + 2.0 * de2 + 2.0 * de3 + de4)
     s[PHI] = ph + h / 6.0 * (dp1 + 2.0 * dp2 + 2.0 * dp3 + dp4)
+    return u4
 
 
 @_inline
-def _numerator(t, s, p, deps, u_segment, phi):
-    """Eq. 4 numerator at t for the current state (its sign is S)."""
-    u = u_segment if not math.isnan(u_segment) else _u_at(t, s, p)
-    f0 = p[P_F_M] * eq.force_length(s[EPS_C], p[P_FL_WIDTH])
+def _numerator(u, shape, s, p, deps, phi):
+    """Eq. 4 numerator for the current state (its sign is S), given u and eps_c's shape."""
+    f0 = p[P_F_M] * shape
     if phi != 1.0:
         f0 = phi * f0
     return eq.eps_c_numerator(deps, u, s[ALPHA], s[F_C], f0, p[P_K_S], p[P_L0])
@@ -164,7 +169,12 @@ def _integrate_piece(t, t_stop, s, p, deps, u_segment, fatigue):
     that RK4 keeps its order across it.
     """
     h_max = p[P_H_MAX]
-    n_start = _numerator(t, s, p, deps, u_segment, s[PHI])
+    w = p[P_FL_WIDTH]
+    # The command and eps_c's force-length shape at t: each step's end values are the next
+    # step's start values (the same numbers, computed once).
+    u_start = u_segment if not math.isnan(u_segment) else _u_at(t, s, p)
+    shape_start = eq.force_length(s[EPS_C], w)
+    n_start = _numerator(u_start, shape_start, s, p, deps, s[PHI])
     # A step that meets the kink is redone up to it (h_kink > 0). One RK4 call
     # site per variant of the step: each is inlined, and compiling them costs.
     h_kink = -1.0
@@ -176,10 +186,11 @@ def _integrate_piece(t, t_stop, s, p, deps, u_segment, fatigue):
             h = remaining / max(1, int(math.ceil(remaining / h_max - 1e-9)))
         k, f, e, ph = s[K_C], s[F_C], s[EPS_C], s[PHI]
         if fatigue:
-            _rk4_fatigue(t, h, s, p, deps, u_segment)
+            u_end = _rk4_fatigue(t, h, s, p, deps, u_segment, u_start, shape_start)
         else:
-            _rk4(t, h, s, p, deps, u_segment)
-        n_end = _numerator(t + h, s, p, deps, u_segment, s[PHI])
+            u_end = _rk4(t, h, s, p, deps, u_segment, u_start, shape_start)
+        shape_end = eq.force_length(s[EPS_C], w)
+        n_end = _numerator(u_end, shape_end, s, p, deps, s[PHI])
         if h_kink <= 0.0 and n_start * n_end < 0.0:
             h_cross = h * n_start / (n_start - n_end)
             if 1e-3 * h < h_cross < (1.0 - 1e-3) * h:
@@ -189,6 +200,8 @@ def _integrate_piece(t, t_stop, s, p, deps, u_segment, fatigue):
         h_kink = -1.0
         t += h
         n_start = n_end
+        u_start = u_end
+        shape_start = shape_end
 
 
 @_inline
