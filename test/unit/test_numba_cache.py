@@ -1,0 +1,61 @@
+"""numba's cache directory follows the sources: any change to them starts an empty one."""
+
+import os
+import time
+
+from numba.core import config
+
+from fes_sim import numba_cache
+from fes_sim.sim.engine import NODE_KERNELS
+
+
+def write_package(root, files):
+    for name, text in files.items():
+        path = root / name
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(text, encoding='utf-8')
+
+
+def test_the_fingerprint_changes_with_any_source_file(tmp_path):
+    write_package(tmp_path, {'a.py': 'X = 1\n', 'sub/b.py': 'Y = 2\n', 'notes.txt': 'n'})
+    first = numba_cache.fingerprint(tmp_path)
+    assert numba_cache.fingerprint(tmp_path) == first
+    (tmp_path / 'notes.txt').write_text('not a source file', encoding='utf-8')
+    assert numba_cache.fingerprint(tmp_path) == first
+    # A constant in a file without any compiled function: numba's own check would miss it.
+    (tmp_path / 'sub' / 'b.py').write_text('Y = 3\n', encoding='utf-8')
+    second = numba_cache.fingerprint(tmp_path)
+    assert second != first
+    (tmp_path / 'c.py').write_text('', encoding='utf-8')
+    assert numba_cache.fingerprint(tmp_path) not in (first, second)
+
+
+def test_this_process_caches_under_the_directory_of_its_sources():
+    target = numba_cache.cache_root() / numba_cache.fingerprint()
+    assert os.environ['NUMBA_CACHE_DIR'] == str(target) == config.CACHE_DIR
+    for kernel in NODE_KERNELS:
+        assert str(kernel._cache._cache_path).startswith(str(target))
+
+
+def test_a_cache_directory_the_user_sets_is_kept(monkeypatch, tmp_path):
+    monkeypatch.setenv('NUMBA_CACHE_DIR', str(tmp_path / 'mine'))
+    monkeypatch.delenv(numba_cache.ENV_MARK, raising=False)
+    assert numba_cache.configure() is None
+    assert os.environ['NUMBA_CACHE_DIR'] == str(tmp_path / 'mine')
+
+
+def test_a_new_source_version_gets_its_own_directory_and_old_ones_go(monkeypatch, tmp_path):
+    monkeypatch.setenv('XDG_CACHE_HOME', str(tmp_path))
+    monkeypatch.delenv('NUMBA_CACHE_DIR')
+    monkeypatch.setenv(numba_cache.ENV_MARK, '')
+    monkeypatch.setattr(config, 'CACHE_DIR', config.CACHE_DIR)
+    root = tmp_path / 'fes_sim' / 'numba'
+    for k in range(numba_cache.KEPT + 2):
+        old = root / f'old{k}'
+        old.mkdir(parents=True)
+        os.utime(old, (time.time() - 100 * (k + 1),) * 2)
+    target = numba_cache.configure()
+    assert target == root / numba_cache.fingerprint() and target.is_dir()
+    assert os.environ['NUMBA_CACHE_DIR'] == str(target) == config.CACHE_DIR
+    assert sorted(p.name for p in root.iterdir()) == sorted(
+        [target.name] + [f'old{k}' for k in range(numba_cache.KEPT)])
