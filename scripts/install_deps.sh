@@ -26,8 +26,9 @@ if (( ${#missing[@]} )); then
     exit 1
 fi
 
-if [[ ! -x $venv/bin/python ]]; then
-    "$python" -m venv "$venv"
+# A missing environment, or one whose creation was cut short (no pip yet): made anew.
+if [[ ! -x $venv/bin/python ]] || ! "$venv/bin/python" -m pip --version > /dev/null 2>&1; then
+    "$python" -m venv --clear "$venv"
 fi
 "$venv/bin/python" -m pip install --quiet --upgrade -c "$constraints" pip
 "$venv/bin/python" -m pip install --quiet -c "$constraints" -r "$requirements"
