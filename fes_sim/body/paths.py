@@ -1408,10 +1408,16 @@ def path_strains_into(ints, floats, l0, position, velocity, eps, deps, moment_ar
     """
     status = path_kinematics_packed(position, velocity, ints, floats, lengths, rates,
                                     moment_arms)
+    strains_of_lengths(l0, lengths, rates, eps, deps)
+    return status
+
+
+@njit(cache=True, nogil=True, inline='always')
+def strains_of_lengths(l0, lengths, rates, eps, deps):
+    """Write eps = L / L0 - 1 and deps/dt = (dL/dt) / L0 from lengths (m) and rates (m/s)."""
     for i in range(l0.shape[0]):
         eps[i] = lengths[i] / l0[i] - 1.0
         deps[i] = rates[i] / l0[i]
-    return status
 
 
 @njit(cache=True, nogil=True)

@@ -34,7 +34,7 @@ class ControlStepper:
         self.coupling = Coupling(scenario)
         self.body = self.coupling.body
         self.dt = scenario.step_s
-        self.rows = np.arange(len(scenario.muscle_names))
+        self.rows = self.coupling.all_rows
         self.fused = self.coupling.compiled or self.coupling.path_fused
         self.muscles = self.coupling.new_muscles()
         self.q, self.v = self.body.initial_state()

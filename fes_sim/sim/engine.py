@@ -29,7 +29,8 @@ from fes_sim.body.dynamics import (Body, hinge_step, Integrator, joint_state_int
                                    step_error_name)
 from fes_sim.body.geometry import affine_kinematics, BodyGeometry, matvec
 from fes_sim.body.paths import (arm_torques, BodyPaths, path_joint_torques,
-                                path_kinematics_into, path_strains, path_work, unpack)
+                                path_kinematics_into, path_strains, path_work,
+                                strains_of_lengths, unpack)
 from fes_sim.body.urdf import JOINT_NAMES
 from fes_sim.muscle import kernel
 from fes_sim.muscle.model import MuscleSet
@@ -555,7 +556,7 @@ class Engine:
         self.schedule = Schedule(scenario.stimulation)
         self.q, self.v = self.body.initial_state()
         self.muscles = self.coupling.new_muscles()
-        self.rows = np.arange(len(scenario.muscle_names))
+        self.rows = self.coupling.all_rows
         self.tau_free, self.tau_held = self.coupling.geometry.torques(self.muscles.force)
         self.k = 0
 
@@ -677,9 +678,7 @@ def fused_path_steps(k_start, k_stop, dt, state, table, pw, amp, freq, out, q, v
             velocity[free[j]] = v[j]
         status = fixed_status | path_kinematics_into(position, velocity, a, moving_joints,
                                                      moving_muscles, work, lengths, rates, arms)
-        for i in range(n_all):
-            eps_all[i] = lengths[i] / l0[i] - 1.0
-            deps_all[i] = rates[i] / l0[i]
+        strains_of_lengths(l0, lengths, rates, eps_all, deps_all)
         if status != 0:
             eps_all[:] = np.nan
         for i in range(rows.shape[0]):
