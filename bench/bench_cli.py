@@ -20,3 +20,12 @@ def repeats_and_steps_main(doc: str, measure: Callable[[int, int], Any], repeats
     parser.add_argument('--steps', type=int, default=steps)
     args = parser.parse_args()
     measure(args.repeats, args.steps)
+
+
+def repeats_main(doc: str, measure: Callable[[int], Any], key: str, repeats: int) -> None:
+    """Parse ``--repeats`` (default given) and ``--json``; write measure(repeats) under ``key``."""
+    parser = argparse.ArgumentParser(description=doc.splitlines()[0])
+    parser.add_argument('--repeats', type=int, default=repeats)
+    parser.add_argument('--json', help='write the figures to this JSON file')
+    args = parser.parse_args()
+    write_json(args.json, key, measure(args.repeats))

@@ -16,14 +16,13 @@ the muscles the free knee moves.
     .venv/bin/python bench/bench_engine.py [--repeats N] [--json OUT.json]
 """
 
-import argparse
 import sys
 import time
 
 from numba import njit
 import numpy as np
 
-from bench_cli import write_json
+from bench_cli import repeats_main
 from fes_sim import scenario
 from fes_sim.body.paths import path_kinematics_into, path_work, unpack
 from fes_sim.muscle import kernel
@@ -151,12 +150,7 @@ def measure(repeats: int = 5, say=print) -> dict:
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--repeats', type=int, default=5)
-    parser.add_argument('--json', help='write the figures to this JSON file')
-    args = parser.parse_args()
-    figures = measure(args.repeats)
-    write_json(args.json, 'engine', figures)
+    repeats_main(__doc__, measure, 'engine', repeats=5)
     return 0
 
 

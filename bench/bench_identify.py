@@ -17,13 +17,12 @@ per fit and the time per model run.
     .venv/bin/python bench/bench_identify.py [--repeats 5] [--json OUT.json]
 """
 
-import argparse
 import sys
 import time
 
 import numpy as np
 
-from bench_cli import write_json
+from bench_cli import repeats_main
 
 TARGET_S = 60.0
 NAMES = ('f_m', 'k_s', 'u_p', 'u_m', 't_c')
@@ -69,11 +68,7 @@ def measure(repeats: int = 5, say=print) -> dict:
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--repeats', type=int, default=5)
-    parser.add_argument('--json', help='write the figures to this JSON file')
-    args = parser.parse_args()
-    write_json(args.json, 'identify', measure(args.repeats))
+    repeats_main(__doc__, measure, 'identify', repeats=5)
     return 0
 
 

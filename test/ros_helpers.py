@@ -63,3 +63,24 @@ def private_node(name: str) -> Iterator[tuple]:
         executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown(context=context)
+
+
+@contextlib.contextmanager
+def node_on_private_context(node_class, name: str, **parameters) -> Iterator:
+    """Yield a ``node_class`` node on a private rclpy context, ``parameters`` overridden.
+
+    Node and context end on exit; the context also when the node refuses its parameters.
+    """
+    import rclpy
+    from rclpy.parameter import Parameter
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    try:
+        node = node_class(name, context=context, parameter_overrides=[
+            Parameter(key, value=value) for key, value in parameters.items()])
+        try:
+            yield node
+        finally:
+            node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)

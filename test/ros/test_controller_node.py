@@ -10,11 +10,10 @@ from types import SimpleNamespace
 from builtin_interfaces.msg import Time
 from fes_sim_msgs.msg import StepPermit
 import pytest
-import rclpy
-from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
 from fes_sim.ros.nodes.controller import ControllerNode
+from ros_helpers import node_on_private_context
 
 REPO = Path(__file__).resolve().parents[2]
 EXTERNAL = REPO / 'config' / 'external_control.yaml'
@@ -28,16 +27,9 @@ def joint_state(step_ms: int, knee: float) -> JointState:
 
 @pytest.fixture
 def controller():
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    node = ControllerNode('controller', context=context, parameter_overrides=[
-        Parameter('scenario', value=str(EXTERNAL)), Parameter('lockstep', value=True),
-        Parameter('stop_after', value=0.003)])
-    try:
+    with node_on_private_context(ControllerNode, 'controller', scenario=str(EXTERNAL),
+                                 lockstep=True, stop_after=0.003) as node:
         yield node
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown(context=context)
 
 
 def command(node: ControllerNode) -> tuple:

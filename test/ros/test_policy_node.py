@@ -14,8 +14,6 @@ from builtin_interfaces.msg import Time
 import gymnasium
 import numpy as np
 import pytest
-import rclpy
-from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
 from fes_sim.gym import register_envs
@@ -23,6 +21,7 @@ from fes_sim.gym.policy import PidPolicy
 from fes_sim.recording import Recording
 from fes_sim.ros.nodes.controller import ControllerNode
 from fes_sim.wire.cdr import header_of_cdr
+from ros_helpers import node_on_private_context
 
 REPO = Path(__file__).resolve().parents[2]
 SCENARIO = REPO / 'config' / 'gym_knee_tracking.yaml'
@@ -47,23 +46,16 @@ class NanPolicy:
         return np.full(self.n, np.nan)
 
 
-def start_node(policy: str):
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    node = ControllerNode('controller', context=context, parameter_overrides=[
-        Parameter('scenario', value=str(SCENARIO)), Parameter('lockstep', value=True),
-        Parameter('policy', value=policy)])
-    return node, context
+def controller_with(policy: str):
+    """Return the controller node on ``policy`` in lockstep, as a context manager."""
+    return node_on_private_context(ControllerNode, 'controller', scenario=str(SCENARIO),
+                                   lockstep=True, policy=policy)
 
 
 @pytest.fixture
 def controller():
-    node, context = start_node(PID)
-    try:
+    with controller_with(PID) as node:
         yield node
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown(context=context)
 
 
 def answer(node: ControllerNode) -> tuple:
@@ -93,22 +85,19 @@ def test_a_joint_state_without_velocities_is_ignored(controller):
 
 
 def test_a_failing_policy_is_logged_once_and_the_setting_held():
-    node, context = start_node(f'{__name__}:NanPolicy')
-    try:
+    with controller_with(f'{__name__}:NanPolicy') as node:
         for step in (0, 20, 40):
             node._on_joint_state(joint_state(step, 1.0))
             assert answer(node) == ([], [], [], [])         # empty: no change
         assert node._failed and node._pub.count == 3
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown(context=context)
 
 
 @pytest.mark.parametrize('policy, message', [('fes_sim.gym.policy', 'package.module:Factory'),
                                              ('fes_sim.gym.policy:Nothing', 'no callable')])
 def test_a_bad_policy_parameter_is_refused_by_name(policy, message):
     with pytest.raises(ValueError, match=message):
-        start_node(policy)
+        with controller_with(policy):
+            pass
 
 
 def run_with_policy(scenario: Path, out: Path, duration_s: float):
