@@ -18,7 +18,9 @@ def reliable(depth: int, latched: bool = False) -> QoSProfile:
 MAX_WINDOW = DEFAULT_WINDOW
 LOCKSTEP_QOS = reliable(2 * MAX_WINDOW)
 CONTROL_QOS = reliable(100)
-CLOCK_QOS = reliable(1)
+# /clock: deep like the lockstep data, so that a subscriber that lags (the recorder on a
+# loaded machine) still gets every tick (keep-last 1 overwrote unacknowledged ones).
+CLOCK_QOS = reliable(LOCKSTEP_QOS.depth)
 LATCHED_QOS = reliable(1, latched=True)
 # The run's state: a node that joins late gets the latest states (transient local);
 # deeper than one, so that a quick succession (starting, running) reaches every
