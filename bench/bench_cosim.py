@@ -183,7 +183,7 @@ def scenario_with_muscles(n: int, directory: Path, duration_s: float) -> Path:
     """Write the swing-up with n muscles (n a multiple of 4: copies of its four) as a file."""
     import yaml
 
-    from fes_sim.paths import config_dir
+    from fes_sim.files import config_dir
     if n % 4:
         raise ValueError(f'bench_cosim: muscle count must be a multiple of 4, got {n}')
     base = yaml.safe_load((config_dir() / 'swing_up.yaml').read_text())

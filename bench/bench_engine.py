@@ -25,8 +25,8 @@ import numpy as np
 from bench_cli import repeats_main
 from fes_sim import scenario
 from fes_sim.body.paths import path_kinematics_into, path_work, unpack
+from fes_sim.files import config_dir
 from fes_sim.muscle import kernel
-from fes_sim.paths import config_dir
 from fes_sim.sim import engine
 
 TARGET_SWING_UP_RTF = 100.0

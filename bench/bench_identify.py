@@ -34,7 +34,7 @@ def measure(repeats: int = 5, say=print) -> dict:
     from fes_sim import scenario
     from fes_sim.identify import identify, parse_signal
     from fes_sim.identify.simulate import simulator, with_values
-    from fes_sim.paths import config_dir
+    from fes_sim.files import config_dir
     sc = scenario.load(config_dir() / 'identification.yaml')
     base = sc.muscle_params[0]
     true = with_values(base, {n: getattr(base, n) * OFFSET for n in NAMES})

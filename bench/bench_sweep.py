@@ -28,7 +28,7 @@ import psutil
 
 from bench_cli import write_json
 from fes_sim import sweep
-from fes_sim.paths import config_dir
+from fes_sim.files import config_dir
 from fes_sim.sweep.case import warm_up
 
 TARGET_RATIO = 1.6

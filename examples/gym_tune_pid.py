@@ -27,8 +27,8 @@ import time
 import numpy as np
 import pandas as pd
 
+from fes_sim.files import write_atomically
 from fes_sim.gym.policy import TASK_GAINS
-from fes_sim.paths import write_atomically
 from fes_sim.sweep import connect
 
 PID = 'fes_sim.gym.policy:PidPolicy'

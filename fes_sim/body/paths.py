@@ -84,7 +84,7 @@ import numpy as np
 
 from fes_sim.body.anthropometry import Anthropometry
 from fes_sim.body.urdf import JOINT_NAMES, joint_placements
-from fes_sim.paths import config_dir
+from fes_sim.files import config_dir
 
 DEFAULT_CONFIG = config_dir() / 'lower_limb.yaml'
 SIDES = ('right', 'left')

@@ -24,7 +24,7 @@ import sys
 from typing import Optional, Sequence
 
 from fes_sim.cli.exit_codes import run_command
-from fes_sim.paths import check_writable, write_atomically
+from fes_sim.files import check_writable, write_atomically
 from fes_sim.recording.reader import (MuscleStates, Recording, require_pandas, STIMULATION,
                                       table_columns)
 from fes_sim.recording.writer import SCENARIO_METADATA

@@ -99,7 +99,7 @@ def run(args: argparse.Namespace) -> int:
     from fes_sim.identify import check_request, data, identify, parse_signal
     from fes_sim.scenario import load
     from fes_sim.identify.parameters import parse_bounds, parse_starts
-    from fes_sim.paths import check_writable
+    from fes_sim.files import check_writable
     if args.recording and (args.scenario or args.data):
         raise ValueError(f'{args.recording}: a recording brings its own scenario and data; '
                          f'do not also give --scenario or --data')

@@ -50,7 +50,7 @@ def _demo(args: argparse.Namespace) -> int:
 
     from fes_sim import scenario
     from fes_sim.muscle.demo import make_figure
-    from fes_sim.paths import check_writable, config_dir
+    from fes_sim.files import check_writable, config_dir
     from fes_sim.recording import Recording
     from fes_sim.ros import launcher
     from fes_sim.sim import engine
@@ -96,7 +96,7 @@ def _positive(option: str, value: float) -> float:
 def _urdf(args: argparse.Namespace) -> int:
     from fes_sim.body.anthropometry import Anthropometry
     from fes_sim.body.urdf import human36_urdf
-    from fes_sim.paths import check_writable
+    from fes_sim.files import check_writable
     height = _positive('--height', args.height)
     mass = _positive('--mass', args.mass)
     if args.output not in (None, '-'):
@@ -115,7 +115,7 @@ def _urdf(args: argparse.Namespace) -> int:
 
 def _check_figure(path: str, option: str) -> None:
     """Refuse a figure path (``option``) with an unknown suffix or that cannot be written."""
-    from fes_sim.paths import check_writable
+    from fes_sim.files import check_writable
     if Path(path).suffix.lower() not in analysis.PLOT_SUFFIXES:
         raise ValueError(f'{option} {path}: a figure is one of '
                          f'{", ".join(analysis.PLOT_SUFFIXES)}')
@@ -240,7 +240,7 @@ def _run_from(args: argparse.Namespace) -> int:
 
 
 def _params(args: argparse.Namespace) -> int:
-    from fes_sim.paths import check_writable
+    from fes_sim.files import check_writable
     from fes_sim.ros import launcher
     from fes_sim.ros.run_plan import write_parameter_file
     from fes_sim.scenario import load

@@ -91,7 +91,7 @@ class ProgressBar:
 def main(args: argparse.Namespace) -> int:
     """Run ``fes-sim sweep`` (the action of :func:`fes_sim.cli.exit_codes.run_command`)."""
     from fes_sim import sweep
-    from fes_sim.paths import check_writable
+    from fes_sim.files import check_writable
     if args.workers is not None and args.workers < 1:
         raise ValueError(f'--workers: must be >= 1, got {args.workers}')
     if args.cases_per_task < 1:

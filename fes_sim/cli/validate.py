@@ -28,10 +28,10 @@ import sys
 import numpy as np
 
 from fes_sim import scenario
+from fes_sim.files import config_dir
 from fes_sim.muscle.calibration import bickel_decline, command_metrics
 from fes_sim.muscle.models import FAMILY_NAMES, model_params
 from fes_sim.muscle.params import muscle_params, Variant
-from fes_sim.paths import config_dir
 from fes_sim.sim import engine
 
 PENDULUM_RELEASE_FROM_REST_RAD = 1.06

@@ -19,7 +19,7 @@ from dataclasses import dataclass, fields, replace
 import math
 from typing import Any, Mapping
 
-from fes_sim.paths import config_dir
+from fes_sim.files import config_dir
 
 ACTIONS = ('pulse_width', 'intensity')
 

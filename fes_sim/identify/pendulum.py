@@ -33,7 +33,7 @@ from scipy.optimize import least_squares
 
 from fes_sim import scenario
 from fes_sim.body.passive import andersen_knee_ligament_moment
-from fes_sim.paths import config_dir
+from fes_sim.files import config_dir
 
 RELEASE_FROM_REST_RAD = 1.06
 PEAKS_RAD = (0.94, 0.60, 0.38, 0.26)

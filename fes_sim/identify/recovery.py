@@ -20,9 +20,9 @@ from typing import Callable, Optional, Sequence
 import numpy as np
 
 from fes_sim import scenario
+from fes_sim.files import config_dir
 from fes_sim.identify.fit import identify
 from fes_sim.identify.simulate import parse_signal, simulator, with_values
-from fes_sim.paths import config_dir
 
 MUSCLE = 'right_quadriceps'
 # Parameters fitted per family: the five each family's protocol is meant to identify.

@@ -20,7 +20,7 @@ for the RMW's defaults).
 import os
 from typing import MutableMapping, Optional
 
-from fes_sim.paths import config_dir
+from fes_sim.files import config_dir
 
 OPT_IN_VARIABLE = 'FES_SIM_DDS'
 OPT_IN_VALUE = 'network'

@@ -20,7 +20,7 @@ import tempfile
 import time
 from typing import Any, Mapping, Optional, Sequence
 
-from fes_sim.paths import check_writable
+from fes_sim.files import check_writable
 from fes_sim.ros.run_plan import (check_overrides, COORDINATOR, layout, RECORDER,
                                   write_parameter_file)
 from fes_sim.scenario import load, Scenario

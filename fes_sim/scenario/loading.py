@@ -44,9 +44,9 @@ from fes_sim.body import paths as body_paths
 from fes_sim.body.anthropometry import Anthropometry
 from fes_sim.body.dynamics import BodyConfig
 from fes_sim.body.geometry import MuscleGeometry
+from fes_sim.files import config_dir
 from fes_sim.muscle.family import FamilyParams
 from fes_sim.muscle.models import from_mapping as muscle_from_mapping
-from fes_sim.paths import config_dir
 from fes_sim.scenario.external import ExternalControl
 from fes_sim.scenario.external import from_mapping as external_from_mapping
 from fes_sim.stimulation.protocols import expand, Setting

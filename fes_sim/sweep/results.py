@@ -14,7 +14,7 @@ from typing import Any, Iterable, Mapping
 import numpy as np
 import pandas as pd
 
-from fes_sim.paths import write_atomically
+from fes_sim.files import write_atomically
 from fes_sim.sweep.spec import CASE_COLUMN, ERROR_COLUMN, SECONDS_COLUMN, SweepSpec
 
 # Start of the error of a case the cluster lost (not the case's own failure):

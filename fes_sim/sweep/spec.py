@@ -33,9 +33,9 @@ from fes_sim import scenario as scenarios
 from fes_sim.body.dynamics import BodyConfig
 from fes_sim.body.passive import PassiveConfig
 from fes_sim.body.urdf import JOINT_NAMES
+from fes_sim.files import config_dir
 from fes_sim.muscle.family import suggestion
 from fes_sim.muscle.models import FAMILIES, MUSCLE_KEYS
-from fes_sim.paths import config_dir
 from fes_sim.sweep import metrics as sweep_metrics
 
 SWEEP_KEYS = ('scenario', 'grid', 'cases', 'metrics', 'duration', 'description')

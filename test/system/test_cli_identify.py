@@ -12,8 +12,8 @@ import pytest
 import yaml
 
 from fes_sim import cli, scenario
+from fes_sim.files import config_dir
 from fes_sim.identify import fit as fit_module
-from fes_sim.paths import config_dir
 from fes_sim.sim import engine
 
 REPO = Path(__file__).resolve().parents[2]

@@ -114,7 +114,7 @@ def test_a_bad_ligament_scale_is_refused_naming_it(value):
 
 def test_the_ligament_scale_is_a_scenario_key():
     from fes_sim import scenario
-    from fes_sim.paths import config_dir
+    from fes_sim.files import config_dir
     data = scenario.read_yaml(config_dir() / 'pendulum.yaml')
     data['body'].setdefault('passive', {})['knee_ligament_scale'] = 0.5
     body = Body(scenario.from_mapping(data, config_dir()).body)

@@ -7,7 +7,7 @@ import pytest
 
 from fes_sim import scenario
 from fes_sim.body.passive import PassiveConfig
-from fes_sim.paths import config_dir
+from fes_sim.files import config_dir
 from fes_sim.sim import engine
 from fes_sim.wire.fields import MUSCLE_SIGNALS
 

@@ -11,7 +11,7 @@ from fes_sim import scenario
 from fes_sim.body import paths
 from fes_sim.body.anthropometry import Anthropometry
 from fes_sim.body.urdf import JOINT_NAMES
-from fes_sim.paths import config_dir
+from fes_sim.files import config_dir
 from fes_sim.scenario import read_yaml
 from fes_sim.sim import engine
 from fes_sim.wire.fields import MUSCLE_SIGNALS

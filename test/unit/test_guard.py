@@ -13,7 +13,7 @@ import pytest
 
 from fes_sim import scenario
 from fes_sim.body.urdf import JOINT_NAMES
-from fes_sim.paths import config_dir
+from fes_sim.files import config_dir
 from fes_sim.sim.lockstep.cores import MuscleCore
 from fes_sim.stimulation.guard import Rejection
 

@@ -5,7 +5,7 @@ import math
 import pytest
 
 from fes_sim import scenario
-from fes_sim.paths import config_dir
+from fes_sim.files import config_dir
 from fes_sim.sim.lockstep.cores import (BodyCore, MuscleCore, ParticipantCore, RecorderCore,
                                         StimulatorCore)
 from fes_sim.sim.lockstep.guard_reporter import GuardReporter, Level

@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 
 from fes_sim import scenario
+from fes_sim.files import config_dir
 from fes_sim.identify import check_request, identify, parse_signal
 from fes_sim.identify import fit as fit_module
 from fes_sim.identify.parameters import build_spec, parse_bounds, parse_starts
 from fes_sim.identify.simulate import MuscleAlone, simulator, WholeScenario, with_values
-from fes_sim.paths import config_dir
 from fes_sim.sim import engine
 
 MUSCLE = 'right_quadriceps'

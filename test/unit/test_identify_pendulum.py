@@ -7,8 +7,8 @@ import pytest
 
 from fes_sim import scenario
 from fes_sim.cli import validate
+from fes_sim.files import config_dir
 from fes_sim.identify import pendulum
-from fes_sim.paths import config_dir
 from fes_sim.sim import engine
 
 

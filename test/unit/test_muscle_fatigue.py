@@ -5,10 +5,10 @@ import pytest
 import yaml
 
 from fes_sim import scenario
+from fes_sim.files import config_dir
 from fes_sim.muscle import kernel, layout, MuscleSet
 from fes_sim.muscle.calibration import bickel_decline, bickel_peaks
 from fes_sim.muscle.models import FAMILY_NAMES, model_params, SIGNAL_MEANING
-from fes_sim.paths import config_dir
 from fes_sim.sim import engine
 
 # Bickel 2004: peak torque of the last of 180 trains 44 % (able-bodied) to

@@ -77,7 +77,7 @@ def test_the_panels_follow_the_families_in_the_figure():
 def test_the_engines_figure_has_the_panels_of_its_families(tmp_path):
     from fes_sim import scenario
     from fes_sim.cli.plots import figure5_from_result
-    from fes_sim.paths import config_dir
+    from fes_sim.files import config_dir
     from fes_sim.sim import engine
     ding = engine.run(scenario.load(config_dir() / 'fatigue.yaml'), duration_s=0.05)
     titles = figure5_from_result(ding, tmp_path / 'ding.png')

@@ -5,7 +5,7 @@ import copy
 import pytest
 
 from fes_sim import scenario
-from fes_sim.paths import config_dir
+from fes_sim.files import config_dir
 from fes_sim.stimulation.protocols import expand, Schedule
 
 BASE = scenario.read_yaml(config_dir() / 'swing_up.yaml')

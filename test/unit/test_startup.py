@@ -13,7 +13,7 @@ import sys
 import pytest
 
 from fes_sim.body.kinematics import TF_KERNELS
-from fes_sim.paths import config_dir
+from fes_sim.files import config_dir
 from fes_sim.ros.launcher import start_line
 from fes_sim.ros.run_plan import COORDINATOR, default_realtime_factor, layout
 from fes_sim.scenario import load

@@ -8,7 +8,7 @@ import yaml
 
 from fes_sim import scenario, sweep
 from fes_sim.cli.sweep import format_duration, progress_line
-from fes_sim.paths import config_dir
+from fes_sim.files import config_dir
 from fes_sim.sim import engine
 from fes_sim.sweep.metrics import Metric, REDUCTIONS
 

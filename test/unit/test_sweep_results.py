@@ -6,7 +6,7 @@ import pandas as pd
 import pytest
 
 from fes_sim import sweep
-from fes_sim.paths import config_dir
+from fes_sim.files import config_dir
 
 SAMPLE = config_dir() / 'sweep_knee_extension.yaml'
 

@@ -5,7 +5,7 @@ import copy
 import pytest
 
 from fes_sim import sweep
-from fes_sim.paths import config_dir
+from fes_sim.files import config_dir
 from fes_sim.scenario import read_yaml
 
 SAMPLE = config_dir() / 'sweep_knee_extension.yaml'

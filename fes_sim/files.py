@@ -1,4 +1,4 @@
-"""Where the project's shipped files are, in a source checkout or an installed package."""
+"""Where the shipped files are, and how output files are written (checked, atomically)."""
 
 import os
 from pathlib import Path
