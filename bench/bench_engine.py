@@ -24,7 +24,7 @@ import numpy as np
 
 from bench_cli import repeats_main
 from fes_sim import scenario
-from fes_sim.body.paths import path_kinematics_into, path_work, unpack
+from fes_sim.body.paths.kernels import path_kinematics_into, path_work, unpack
 from fes_sim.files import config_dir
 from fes_sim.muscle import kernel
 from fes_sim.sim import engine
@@ -36,7 +36,7 @@ TARGET_LOWER_LIMB_RTF = 100.0
 
 def lower_limb_scenario() -> scenario.Scenario:
     """All 18 lower-limb muscles, seated, right knee free, every muscle at 50 Hz, 2 s."""
-    from fes_sim.body.paths import PathGeometry
+    from fes_sim.body.paths.geometry import PathGeometry
     names = list(PathGeometry.from_yaml().muscle_names)
     data = {'name': 'lower_limb_18', 'duration': 2.0,
             'body': {'posture': 'seated', 'free_joints': ['right_knee'],

@@ -1,7 +1,7 @@
 """Cost of the lower-limb muscle path geometry (18 muscles) per 1 ms step, in microseconds.
 
 Prints medians over repeats of the mean cost per call of
-:func:`fes_sim.body.paths.path_kinematics` (lengths, dL/dt and moment arms of
+:func:`fes_sim.body.paths.kernels.path_kinematics` (lengths, dL/dt and moment arms of
 all muscles at once), three ways: called from a compiled loop (as the engine's
 fused step would call it: no Python dispatch) and called from Python (one
 dispatch per call, with the packed arrays and with the tuple of arrays),
@@ -18,7 +18,8 @@ from numba import njit
 import numpy as np
 
 from bench_cli import repeats_and_steps_main
-from fes_sim.body.paths import path_kinematics, path_kinematics_packed, PathGeometry
+from fes_sim.body.paths.geometry import PathGeometry
+from fes_sim.body.paths.kernels import path_kinematics, path_kinematics_packed
 from fes_sim.body.urdf import JOINT_NAMES
 
 STEP_S = 1e-3

@@ -30,7 +30,7 @@ frames: x forward, y up, z right):
 Conditional points are on the path while their coordinate (hip flexion at
 0, knee_angle, ankle_angle in source signs) is in their closed range; moving
 points follow their splines of knee_angle. Splines are OpenSim's SimmSpline
-(:func:`fes_sim.body.paths.fmm_spline`), evaluated here in Python, linear
+(:func:`fes_sim.body.paths.spline.fmm_spline`), evaluated here in Python, linear
 beyond the knots.
 
 Moment arms (:func:`moment_arm`) are central differences of the length in
@@ -45,7 +45,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from fes_sim.body.paths import fmm_spline
+from fes_sim.body.paths.spline import fmm_spline
 
 # fes_sim joint (without side) -> (source coordinate, sign: fes_sim angle = sign * source angle).
 JOINTS = {'knee': ('knee_angle', -1.0), 'ankle_dorsiflexion': ('ankle_angle', 1.0)}
@@ -148,7 +148,7 @@ def muscle_length(config: Mapping[str, Any], name: str, knee_angle_rad: float = 
                   ankle_angle_rad: float = 0.0) -> float:
     """Muscle-tendon length (m) of right-leg muscle ``name`` in gait2392's own kinematics.
 
-    ``config``: the lower-limb file as read (:func:`fes_sim.body.paths.read_config`);
+    ``config``: the lower-limb file as read (:func:`fes_sim.body.paths.config.read_config`);
     angles in the source's coordinates (see :func:`path_points`).
     """
     xs = path_points(config, name, knee_angle_rad, ankle_angle_rad)

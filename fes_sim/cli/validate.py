@@ -172,7 +172,7 @@ def moment_arms_mm(muscle: str, joint: str, angles_deg: 'tuple[float, ...]',
     """
     import math
 
-    from fes_sim.body.paths import PathGeometry
+    from fes_sim.body.paths.geometry import PathGeometry
     from fes_sim.body.urdf import JOINT_NAMES
     geometry = PathGeometry.from_yaml()
     row, column = geometry.muscle_names.index(muscle), JOINT_NAMES.index(joint)
@@ -244,7 +244,8 @@ def source_model_differences() -> dict[str, tuple[float, float]]:
     import math
 
     from fes_sim.body import gait2392
-    from fes_sim.body.paths import PathGeometry, read_config
+    from fes_sim.body.paths.config import read_config
+    from fes_sim.body.paths.geometry import PathGeometry
     from fes_sim.body.urdf import JOINT_NAMES
     config = read_config()
     geometry = PathGeometry.from_config(config).unscaled()

@@ -1,7 +1,8 @@
 """Scenarios: a YAML file read and validated into a :class:`Scenario`, and its external block.
 
 - :mod:`~fes_sim.scenario.loading`: :func:`load`, :func:`load_text`, :func:`from_mapping`;
-- :mod:`~fes_sim.scenario.external`: who sends the stimulation (``external:``).
+- :mod:`~fes_sim.scenario.external`: who sends the stimulation (``external:``);
+- :mod:`~fes_sim.scenario.path_muscles`: the DEMAR constants of a path geometry's muscles.
 
 Pure: nothing here imports rclpy.
 """

@@ -24,7 +24,7 @@ with a ``source`` key) gives muscle paths on the segments
 (:mod:`fes_sim.body.paths`), scaled to the subject of ``body``: there
 ``type`` is optional and, if given, is the muscle's name without its side
 (``right_vasti``: ``vasti``); each muscle's f_m, k_m, k_s, l_c0 and l0 default
-to the per-muscle values of :func:`fes_sim.body.paths.demar_parameters`
+to the per-muscle values of :func:`fes_sim.scenario.path_muscles.demar_parameters`
 (l0: the standing path length), other families' l0 to the standing path
 length, and ``params`` overrides any of them.
 
@@ -40,15 +40,18 @@ from typing import Any, Mapping
 
 import yaml
 
-from fes_sim.body import paths as body_paths
 from fes_sim.body.anthropometry import Anthropometry
 from fes_sim.body.dynamics import BodyConfig
 from fes_sim.body.geometry import MuscleGeometry
+from fes_sim.body.paths.binding import MusclePaths
+from fes_sim.body.paths.config import select
+from fes_sim.body.paths.geometry import PathGeometry
 from fes_sim.files import config_dir
 from fes_sim.muscle.family import FamilyParams
 from fes_sim.muscle.models import from_mapping as muscle_from_mapping
 from fes_sim.scenario.external import ExternalControl
 from fes_sim.scenario.external import from_mapping as external_from_mapping
+from fes_sim.scenario.path_muscles import default_parameters
 from fes_sim.stimulation.protocols import expand, Setting
 
 TOP_KEYS = {'name', 'description', 'duration', 'step', 'body', 'geometry', 'muscles',
@@ -69,7 +72,7 @@ class Scenario:
     body: BodyConfig
     muscle_names: tuple[str, ...]
     muscle_params: tuple[FamilyParams, ...]   # any family's dataclass, one per muscle
-    geometry: 'MuscleGeometry | body_paths.MusclePaths'
+    geometry: 'MuscleGeometry | MusclePaths'
     stimulation: tuple[Setting, ...]
     data: Mapping[str, Any] = field(repr=False, default_factory=dict)
     external: ExternalControl = field(default_factory=ExternalControl)
@@ -138,7 +141,7 @@ def _seed_muscles(config: Mapping[str, Any], names: 'list[str]', muscles: Mappin
 
 
 def _path_muscles(config: Mapping[str, Any], names: 'list[str]', muscles: Mapping[str, Any],
-                  body: BodyConfig) -> 'tuple[body_paths.MusclePaths, list[FamilyParams]]':
+                  body: BodyConfig) -> 'tuple[MusclePaths, list[FamilyParams]]':
     """Muscles of a path geometry file (lower_limb.yaml): geometry and parameters.
 
     The paths scaled to the subject, the parameters with the per-muscle
@@ -151,10 +154,9 @@ def _path_muscles(config: Mapping[str, Any], names: 'list[str]', muscles: Mappin
             raise ValueError(f'scenario.muscles.{n}: no muscle path of that name in the '
                              f'geometry; known: {known}{_suggest(n, set(known))}')
     try:
-        geometry = body_paths.PathGeometry.from_config(
-            body_paths.select(config, names),
-            Anthropometry.from_subject(body.height_m, body.mass_kg))
-        defaults = body_paths.default_parameters(geometry)
+        geometry = PathGeometry.from_config(
+            select(config, names), Anthropometry.from_subject(body.height_m, body.mass_kg))
+        defaults = default_parameters(geometry)
     except ValueError as err:
         raise ValueError(f'scenario.geometry: {err}') from None
     params = []
@@ -175,7 +177,7 @@ def _path_muscles(config: Mapping[str, Any], names: 'list[str]', muscles: Mappin
                 else {'l0': default.l0})
         spec['params'] = {**base, **own}
         params.append(muscle_from_mapping(spec, where))
-    return body_paths.MusclePaths(geometry, [p.l0 for p in params]), params
+    return MusclePaths(geometry, [p.l0 for p in params]), params
 
 
 def read_yaml(path: 'str | Path', what: str = 'scenario') -> Any:

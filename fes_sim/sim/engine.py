@@ -28,9 +28,9 @@ import numpy as np
 from fes_sim.body.dynamics import (Body, hinge_step, Integrator, joint_state_into_compiled,
                                    step_error_name)
 from fes_sim.body.geometry import affine_kinematics, BodyGeometry, matvec
-from fes_sim.body.paths import (arm_torques, BodyPaths, path_joint_torques,
-                                path_kinematics_into, path_strains, path_work,
-                                strains_of_lengths, unpack)
+from fes_sim.body.paths.binding import BodyPaths
+from fes_sim.body.paths.kernels import (arm_torques, path_joint_torques, path_kinematics_into,
+                                        path_strains, path_work, strains_of_lengths, unpack)
 from fes_sim.body.urdf import JOINT_NAMES
 from fes_sim.muscle import kernel
 from fes_sim.muscle.model import MuscleSet

@@ -11,13 +11,20 @@ import yaml
 from fes_sim.body import gait2392
 from fes_sim.body.anthropometry import Anthropometry
 from fes_sim.body.geometry import MuscleGeometry
-from fes_sim.body.paths import (demar_parameters, fmm_spline, MUSCLES, path_kinematics,
-                                path_kinematics_packed, path_torques, PathGeometry, read_config,
-                                reference_kinematics, SEED_F_M_N, SEED_K_M_N_PER_M,
-                                SEED_L_C0_M, spline_at, TENDON_STRAIN_AT_F_MAX)
+from fes_sim.body.paths.config import read_config
+from fes_sim.body.paths.geometry import PathGeometry
+from fes_sim.body.paths.kernels import (path_joint_torques, path_kinematics,
+                                        path_kinematics_packed)
+from fes_sim.body.paths.spline import fmm_spline, spline_at
 from fes_sim.body.urdf import JOINT_NAMES
+from fes_sim.scenario.path_muscles import (demar_parameters, SEED_F_M_N, SEED_K_M_N_PER_M,
+                                           SEED_L_C0_M, TENDON_STRAIN_AT_F_MAX)
+from path_reference import reference_kinematics
 
 ROOT = Path(__file__).resolve().parents[2]
+# The muscles of the lower-limb file, per side, as ``{side}_{name}``.
+MUSCLES = ('vasti', 'rectus_femoris', 'hamstrings', 'biceps_femoris_short',
+           'gluteus_maximus', 'iliopsoas', 'gastrocnemius', 'soleus', 'tibialis_anterior')
 DEG = math.pi / 180.0
 # Ranges of the random postures (rad), within the nominal ranges of motion.
 RANGES = {'hip_flexion': (-0.3, 1.8), 'hip_rotation': (-0.5, 0.5), 'hip_adduction': (-0.4, 0.3),
@@ -340,9 +347,13 @@ def test_packed_call_equals_the_tuple_call(geometry):
 def test_compiled_torques_are_the_transposed_moment_arms_times_forces(geometry):
     q = posture(right_knee=40, right_hip_flexion=30, left_ankle_dorsiflexion=-10)
     forces = np.linspace(100.0, 1800.0, len(geometry.muscle_names))
-    tau = np.empty(len(JOINT_NAMES))
-    path_torques(geometry.moment_arms(q), forces, tau)
-    np.testing.assert_allclose(tau, geometry.joint_torques(forces, q), rtol=1e-12, atol=1e-12)
+    columns = np.arange(len(JOINT_NAMES), dtype=np.int64)
+    free, held = columns[::2].copy(), columns[1::2].copy()
+    tau_free, tau_held = np.empty(len(free)), np.empty(len(held))
+    assert path_joint_torques(*geometry.packed, forces, q, free, held, tau_free, tau_held) == 0
+    tau = geometry.joint_torques(forces, q)
+    np.testing.assert_allclose(tau_free, tau[free], rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(tau_held, tau[held], rtol=1e-12, atol=1e-12)
     # Vasti alone extend the knee: negative (flexion-positive) knee torque.
     only_vasti = np.zeros(len(geometry.muscle_names))
     only_vasti[m(geometry, 'right_vasti')] = 1000.0

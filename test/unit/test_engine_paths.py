@@ -8,11 +8,14 @@ import numpy as np
 import pytest
 
 from fes_sim import scenario
-from fes_sim.body import paths
 from fes_sim.body.anthropometry import Anthropometry
+from fes_sim.body.paths.binding import MusclePaths
+from fes_sim.body.paths.geometry import PathGeometry
+from fes_sim.body.paths.kernels import moving_parts, path_kinematics
 from fes_sim.body.urdf import JOINT_NAMES
 from fes_sim.files import config_dir
 from fes_sim.scenario import read_yaml
+from fes_sim.scenario.path_muscles import default_parameters, PATH_MUSCLE_H_MAX_S
 from fes_sim.sim import engine
 from fes_sim.wire.fields import MUSCLE_SIGNALS
 
@@ -51,10 +54,10 @@ def knee_curve() -> tuple[tuple[float, float], ...]:
 
 def test_a_lower_limb_muscle_takes_the_per_muscle_values_of_the_path_file():
     sc = scenario.load(config_dir() / 'knee_extension.yaml')
-    assert isinstance(sc.geometry, paths.MusclePaths)
-    geometry = paths.PathGeometry.from_yaml(anthropometry=Anthropometry.from_subject(
+    assert isinstance(sc.geometry, MusclePaths)
+    geometry = PathGeometry.from_yaml(anthropometry=Anthropometry.from_subject(
         sc.body.height_m, sc.body.mass_kg))
-    expected = dict(zip(geometry.muscle_names, paths.default_parameters(geometry)))
+    expected = dict(zip(geometry.muscle_names, default_parameters(geometry)))
     for name, p in zip(sc.muscle_names, sc.muscle_params):
         for key, value in expected[name].overrides().items():
             assert getattr(p, key) == pytest.approx(value, rel=1e-12), (name, key)
@@ -71,7 +74,7 @@ def test_the_lower_limb_sub_step_keeps_force_and_angles_close_to_a_fine_integrat
         return engine.run(load(data), duration_s=0.6)
 
     default = engine.run(load(mapping(name)), duration_s=0.6)
-    assert run(paths.PATH_MUSCLE_H_MAX_S).muscle['force'].tobytes() == \
+    assert run(PATH_MUSCLE_H_MAX_S).muscle['force'].tobytes() == \
         default.muscle['force'].tobytes()
     fine = run(1e-5)
     peak = np.abs(fine.muscle['force']).max(axis=0)
@@ -89,7 +92,7 @@ def test_params_override_the_path_defaults_and_l0_is_the_strain_reference():
     vasti = sc.muscle_params[0]
     assert vasti.f_m == 1000.0 and vasti.l0 == 0.3
     r = engine.run(sc, duration_s=0.01)
-    lengths = paths.PathGeometry.from_yaml().lengths(r.position[0])
+    lengths = PathGeometry.from_yaml().lengths(r.position[0])
     assert r.signal('right_vasti', 'eps')[0] == pytest.approx(lengths[0] / 0.3 - 1.0)
 
 
@@ -129,7 +132,7 @@ def test_a_muscle_not_in_the_path_file_is_refused_with_a_suggestion():
 
 def test_every_lower_limb_muscle_runs_in_one_scenario():
     data = mapping('knee_extension')
-    data['muscles'] = {n: {} for n in paths.PathGeometry.from_yaml().muscle_names}
+    data['muscles'] = {n: {} for n in PathGeometry.from_yaml().muscle_names}
     data['stimulation'] = [{'type': 'train', 'channels': list(data['muscles']), 'start': 0.0,
                             'duration': 0.2, 'pulse_width': 5e-4, 'intensity': 0.1,
                             'frequency': 50.0}]
@@ -141,34 +144,34 @@ def test_every_lower_limb_muscle_runs_in_one_scenario():
 # ---- the engine: fused, step by step, the nodes' step functions ----
 
 def test_the_moving_parts_are_those_a_free_joint_moves():
-    geometry = paths.PathGeometry.from_yaml()
+    geometry = PathGeometry.from_yaml()
     arrays = geometry.arrays
     names = geometry.muscle_names
     column = {n: i for i, n in enumerate(JOINT_NAMES)}
-    joints, muscles = paths.moving_parts(arrays, [column['left_ankle_dorsiflexion']])
+    joints, muscles = moving_parts(arrays, [column['left_ankle_dorsiflexion']])
     assert sorted(names[m] for m in muscles) == ['left_gastrocnemius', 'left_soleus',
                                                  'left_tibialis_anterior']
     assert [JOINT_NAMES[arrays.j_q[j]] for j in joints][0] == 'left_ankle_dorsiflexion'
     # A muscle's numbers do not depend on a joint it does not cross.
     q = np.zeros(len(JOINT_NAMES))
     out = [np.empty(len(names)), np.empty(len(names)), np.zeros((len(names), len(JOINT_NAMES)))]
-    paths.path_kinematics(q, q, arrays, *out)
+    path_kinematics(q, q, arrays, *out)
     q2 = q.copy()
     q2[column['left_ankle_dorsiflexion']] = 0.4
     out2 = [np.empty(len(names)), np.empty(len(names)), np.zeros((len(names), len(JOINT_NAMES)))]
-    paths.path_kinematics(q2, q, arrays, *out2)
+    path_kinematics(q2, q, arrays, *out2)
     fixed = [m for m in range(len(names)) if m not in muscles]
     for a, b in zip(out, out2):
         assert np.array_equal(a[fixed], b[fixed])
         assert not np.array_equal(a[muscles], b[muscles]) or a is out[1]
-    assert paths.moving_parts(arrays, [])[1].size == 0
+    assert moving_parts(arrays, [])[1].size == 0
 
 
 def test_the_fused_path_loop_equals_the_step_by_step_engine():
     """Also with muscles that no free joint moves (computed once per chunk)."""
     data = mapping('knee_extension')
     data['body']['free_joints'] = ['right_knee']
-    data['muscles'] = {n: {} for n in paths.PathGeometry.from_yaml().muscle_names}
+    data['muscles'] = {n: {} for n in PathGeometry.from_yaml().muscle_names}
     data['stimulation'] = [{'type': 'train', 'channels': list(data['muscles']), 'start': 0.0,
                             'duration': 0.3, 'pulse_width': 3e-4, 'intensity': 0.05,
                             'frequency': 50.0}]

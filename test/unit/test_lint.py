@@ -24,8 +24,8 @@ AMENT_CONFIG = Path(ament_flake8.__file__).parent / 'configuration' / 'ament_fla
 # Everything that is ours; not third_party/, build/ or .venv/.
 PATHS = ('fes_sim', 'test', 'bench', 'examples', *sorted(
     str(p.relative_to(REPO)) for p in (REPO / 'scripts').glob('*.py')))
-APPLICATION_IMPORT_NAMES = ('bench_cli', 'fes_sim', 'process_helpers', 'recording_samples',
-                            'ros_helpers')
+APPLICATION_IMPORT_NAMES = ('bench_cli', 'fes_sim', 'path_reference', 'process_helpers',
+                            'recording_samples', 'ros_helpers')
 
 
 def test_tree_passes_ament_flake8():
