@@ -26,10 +26,11 @@
 # (path) + semiten + bifemlh; gluteus_maximus = glut_max2 (path) + glut_max1
 # + glut_max3; iliopsoas = psoas (path) + iliacus; gastrocnemius = med_gas
 # (path) + lat_gas. The others are single source muscles.
-# Scaling with the subject (fes_sim.body.paths.PathGeometry.scaled_properties):
-# forces times (M / source mass_kg)^(2/3); fibre and tendon slack lengths
-# times the ratio of the path length at the standing posture, subject /
-# source. The DEMAR parameters per muscle follow fes_sim.body.paths.demar_parameters.
+# Scaling with the subject (PathGeometry.scaled_properties of
+# fes_sim.body.paths.geometry): forces times (M / source mass_kg)^(2/3); fibre
+# and tendon slack lengths times the ratio of the path length at the standing
+# posture, subject / source. The DEMAR parameters per muscle follow
+# fes_sim.scenario.path_muscles.demar_parameters.
 # The seed's four muscles stay in config/muscles.yaml.
 
 source:
