@@ -23,7 +23,7 @@ from pathlib import Path
 import sys
 from typing import Optional, Sequence
 
-from fes_sim.cli.exit_codes import run_command
+from fes_sim.exit_codes import run_command
 from fes_sim.files import check_writable, write_atomically
 from fes_sim.recording.reader import (MuscleStates, Recording, require_pandas, STIMULATION,
                                       table_columns)

@@ -13,7 +13,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from fes_sim.cli.exit_codes import BAD_INPUT, FAILED, SUCCESS
+from fes_sim.exit_codes import BAD_INPUT, FAILED, SUCCESS
 
 DESCRIPTION = (
     'Fit parameters of one muscle of a scenario to a measured signal: the force of the '

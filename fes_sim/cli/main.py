@@ -17,7 +17,7 @@ import sys
 from typing import Any
 
 from fes_sim.cli import analysis
-from fes_sim.cli.exit_codes import run_command
+from fes_sim.exit_codes import run_command
 
 
 def _progress(t: float, wall: float) -> None:

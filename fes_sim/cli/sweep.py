@@ -89,7 +89,7 @@ class ProgressBar:
 
 
 def main(args: argparse.Namespace) -> int:
-    """Run ``fes-sim sweep`` (the action of :func:`fes_sim.cli.exit_codes.run_command`)."""
+    """Run ``fes-sim sweep`` (the action of :func:`fes_sim.exit_codes.run_command`)."""
     from fes_sim import sweep
     from fes_sim.files import check_writable
     if args.workers is not None and args.workers < 1:

@@ -10,7 +10,10 @@ fes_sim publishes into numpy arrays.
   :mod:`~fes_sim.recording.scan` (the MCAP record scanner),
   :mod:`~fes_sim.recording.decode` (bulk decoding of a topic) and
   :mod:`~fes_sim.recording.tables` (the result types);
+- :mod:`~fes_sim.recording.run_nodes`: the nodes of a run as plain data;
 - :mod:`~fes_sim.recording.provenance`: what ran (nodes, parameters, message counts);
+- :mod:`~fes_sim.recording.run_file`: the recorder's file (opened with its run, the count
+  check stored, closed);
 - :mod:`~fes_sim.recording.replay_plan`: what ``fes-sim play`` publishes, when, with which QoS.
 
 The CDR codec (message specs, layouts) is :mod:`fes_sim.wire.cdr`; the

@@ -25,8 +25,8 @@ from typing import Any, Mapping, Optional, Sequence
 import yaml
 
 from fes_sim.files import config_dir
+from fes_sim.recording.run_nodes import NodeSpec, parameter_document
 from fes_sim.recording.writer import McapWriter, SCENARIO_ATTACHMENT
-from fes_sim.sim.run_nodes import NodeSpec, parameter_document
 
 PARAMS_ATTACHMENT = 'params.yaml'
 GEOMETRY_PREFIX = 'geometry/'

@@ -21,11 +21,11 @@ import time
 from typing import Any, Mapping, Optional, Sequence
 
 from fes_sim.files import check_writable
+from fes_sim.recording.run_nodes import NodeSpec
 from fes_sim.ros.run_plan import (check_overrides, COORDINATOR, layout, RECORDER,
                                   write_parameter_file)
 from fes_sim.scenario import load, Scenario
 from fes_sim.sim.lockstep.step_time import STALL_TIMEOUT_S
-from fes_sim.sim.run_nodes import NodeSpec
 
 # Children still running this long after the end (or a stop request) are killed (s).
 STOP_GRACE_S = 4.0

@@ -41,7 +41,7 @@ import threading
 import time
 from typing import Any, Callable, Iterator, Optional, Sequence
 
-from fes_sim.cli.exit_codes import INTERRUPTED, run_command, SUCCESS, TERMINATED
+from fes_sim.exit_codes import INTERRUPTED, run_command, SUCCESS, TERMINATED
 from fes_sim.recording.reader import Recording
 from fes_sim.recording.replay_plan import (check_rate, CLOCK_TOPIC, DEFAULT_WAIT_SUBSCRIBERS,
                                            DEFAULT_WAIT_TIMEOUT_S, Event, EventKind,

@@ -13,11 +13,11 @@ from typing import Any, Mapping, Optional, Sequence
 import numpy as np
 import yaml
 
+from fes_sim.recording.run_nodes import NodeSpec, parameter_document
 from fes_sim.ros.node_parameters import NODE_TABLES, ParameterType, SCENARIO, value_fits
 from fes_sim.scenario import load, load_text, Scenario
 from fes_sim.scenario.external import ControlMode, INTERNAL_STIMULATOR
 from fes_sim.sim.lockstep.step_time import DEFAULT_WINDOW, STALL_TIMEOUT_S
-from fes_sim.sim.run_nodes import NodeSpec, parameter_document
 
 COORDINATOR = 'coordinator'
 BODY = 'body'

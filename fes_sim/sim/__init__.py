@@ -2,8 +2,7 @@
 
 - :mod:`~fes_sim.sim.engine`: a whole run in one process;
 - :mod:`~fes_sim.sim.lockstep`: step time, the node cores and the coordinator's core,
-  the same step functions as the engine, so the co-simulation equals it bit for bit;
-- :mod:`~fes_sim.sim.run_nodes`: the nodes of a run as plain data.
+  the same step functions as the engine, so the co-simulation equals it bit for bit.
 
 Pure: nothing here imports rclpy.
 """

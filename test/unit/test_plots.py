@@ -6,7 +6,7 @@ from fes_sim.cli.analysis import controller_targets
 from fes_sim.cli.plots import figure5, stimulated_groups
 from fes_sim.recording import McapWriter, Recording
 from fes_sim.recording.provenance import nodes_json, RUN_FORMAT, RUN_METADATA
-from fes_sim.sim.run_nodes import NodeSpec
+from fes_sim.recording.run_nodes import NodeSpec
 
 ON_A = np.array([0.0, 100.0, 100.0, 0.0, 0.0, 0.0])
 ON_B = np.array([0.0, 0.0, 0.0, 100.0, 100.0, 0.0])

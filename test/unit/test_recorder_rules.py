@@ -1,20 +1,11 @@
 """The recorder's rules without ROS: log times, matched publishers, the end-of-run count wait."""
 
-from pathlib import Path
 import struct
 
-import pytest
-
-from fes_sim.recording import QosProfile, Recording
-from fes_sim.recording.provenance import read_count_check
-from fes_sim.scenario import load
-from fes_sim.sim.lockstep.recorder_rules import (clock_stamp, close_recording, CountWait,
-                                                 first_transform_header, LogTimes, open_recording,
-                                                 PublisherMatch, Rule, store_count_check)
+from fes_sim.sim.lockstep.recorder_rules import (clock_stamp, CountWait, first_transform_header,
+                                                 LogTimes, PublisherMatch, Rule)
 from fes_sim.sim.lockstep.step_time import StepTime
 from fes_sim.wire.cdr import clock_cdr, encode_stamped, STEP_ACK_FIELDS
-
-SWING_UP = Path(__file__).resolve().parents[2] / 'config' / 'swing_up.yaml'
 
 MS = 1_000_000      # ns
 
@@ -129,41 +120,3 @@ def test_the_count_check_waits_for_every_report_then_for_the_messages():
     assert not wait.due(10.5, {'/diagnostics': 1})
     assert wait.due(10.6, {'/diagnostics': 2})
     assert not wait.due(11.4, {'/diagnostics': 1}) and wait.due(11.5, {'/diagnostics': 1})
-
-
-def test_the_file_is_refused_for_a_bad_compression_or_a_missing_directory(tmp_path):
-    scenario = load(SWING_UP)
-    with pytest.raises(ValueError, match="compression: 'gzip' is not one of"):
-        open_recording(str(tmp_path / 'run.mcap'), 'gzip', 1024, 1.0, str(SWING_UP), scenario,
-                       '')
-    with pytest.raises(ValueError, match='directory of .* does not exist'):
-        open_recording(str(tmp_path / 'no' / 'run.mcap'), 'none', 1024, 1.0, str(SWING_UP),
-                       scenario, '')
-    assert not (tmp_path / 'run.mcap').exists()
-
-
-def test_the_count_check_is_stored_in_the_file(tmp_path):
-    writer = open_recording(str(tmp_path / 'run.mcap'), 'none', 1024, 1.0, str(SWING_UP),
-                            load(SWING_UP), '')
-    writer.add_topic('/clock', 'rosgraph_msgs/msg/Clock', QosProfile())
-    writer.write('/clock', clock_cdr(0, 0), 0)
-    wait = CountWait(['coordinator', 'body'], report_wait_s=1.0, count_wait_s=1.0)
-    wait.reports['coordinator'] = {'/clock': 2}
-    check, problems = store_count_check(writer, wait, {})
-    writer.close()
-    assert check['status'] != 'ok'
-    assert problems == ['/clock: 1 messages recorded, 2 published',
-                        "node 'body' did not report its published counts"]
-    with Recording.open(tmp_path / 'run.mcap') as rec:
-        assert read_count_check(rec)['status'] == check['status']
-
-
-def test_closing_the_file_once_says_what_it_wrote(tmp_path):
-    writer = open_recording(str(tmp_path / 'run.mcap'), 'none', 1024, 1.0, str(SWING_UP),
-                            load(SWING_UP), '')
-    writer.add_topic('/clock', 'rosgraph_msgs/msg/Clock', QosProfile())
-    writer.write('/clock', clock_cdr(0, 0), 0)
-    line = close_recording(writer, bag_metadata=True, check={'status': 'ok'})
-    assert line == f'wrote 1 messages to {writer.path}; counts ok'
-    assert writer.closed and (tmp_path / 'metadata.yaml').is_file()
-    assert close_recording(writer, bag_metadata=True, check=None) == ''

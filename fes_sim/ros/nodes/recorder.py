@@ -14,6 +14,7 @@ from typing import Any, Optional
 from fes_sim_msgs.msg import StepAck
 from rclpy.timer import Timer
 
+from fes_sim.recording.run_file import close_recording, open_recording, store_count_check
 from fes_sim.ros.fast_io import MuscleStatesReader
 from fes_sim.ros.node_parameters import RECORDER_PARAMETERS
 from fes_sim.ros.params import declare_all
@@ -25,8 +26,7 @@ from fes_sim.ros.recorded_topics import RecordedSubscriptions
 from fes_sim.ros.run_plan import COORDINATOR, layout
 from fes_sim.ros.topics import TOPIC_ACK, TOPIC_JOINT_STATES, TOPIC_MUSCLE_STATES
 from fes_sim.sim.lockstep.cores import RecorderCore
-from fes_sim.sim.lockstep.recorder_rules import (close_recording, CountWait, LogTimes,
-                                                 open_recording, Rule, store_count_check)
+from fes_sim.sim.lockstep.recorder_rules import CountWait, LogTimes, Rule
 from fes_sim.sim.lockstep.step_time import StepTime
 from fes_sim.wire.cdr import Stamped
 
@@ -52,8 +52,8 @@ class RecorderNode(Participant):
         self._counts = CountWait(reporters, DONE_REPORT_WAIT_S, p.count_wait)
         self._muscle_reader = MuscleStatesReader()
         self._writer = open_recording(p.output, p.compression, p.chunk_size, p.flush_interval,
-                                      self.get_parameter('scenario').value, scenario,
-                                      p.run_nodes)
+                                      self.get_parameter('scenario').value, scenario.name,
+                                      scenario.description, p.run_nodes)
         self._count_timer: Optional[Timer] = None
         self.check: Optional[dict] = None
         control_subscription(self, StepAck, TOPIC_ACK, self._on_ack)
@@ -118,7 +118,8 @@ class RecorderNode(Participant):
         if self.finished or not self._counts.due(wall_time(), self._writer.counts):
             return
         self.destroy_timer(self._count_timer)
-        self.check, problems = store_count_check(self._writer, self._counts, self._times.senders)
+        self.check, problems = store_count_check(self._writer, self._counts.reports,
+                                                 self._counts.reporters, self._times.senders)
         # The recorder still exits 0 (as every participant that got DONE): fes-sim run
         # reads the check from the file and fails the run on a mismatch.
         for line in problems:

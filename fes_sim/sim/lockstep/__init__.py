@@ -7,7 +7,7 @@
   run state and end;
 - :mod:`~fes_sim.sim.lockstep.run_report`: what the coordinator tells its user;
 - :mod:`~fes_sim.sim.lockstep.recorder_rules`: the recorder's log times, publisher
-  match and end-of-run count check.
+  match and when its end-of-run count check is due.
 
 The ROS nodes (:mod:`fes_sim.ros.nodes`) are thin shells around the classes here:
 they turn messages into the arrays these take and back. The cores call the

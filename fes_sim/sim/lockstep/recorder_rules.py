@@ -1,28 +1,20 @@
-"""The recorder's rules without ROS: log times, matched publishers, its file, the count check.
+"""The recorder's rules without ROS: log times, matched publishers, when to check the counts.
 
-The recorder node (:mod:`fes_sim.ros.nodes.recorder`) opens its file with
-:func:`open_recording`, passes each message it receives, as CDR bytes, to
-:class:`LogTimes` and writes it at the log time returned; it asks
-:class:`PublisherMatch` whether its subscriptions have matched the run's
-publishers (from the ROS graph it reads) and :class:`CountWait` when the
-end-of-run count check (:func:`store_count_check`) is due, and finalises the file
-with :func:`close_recording`.
+The recorder node (:mod:`fes_sim.ros.nodes.recorder`) passes each message it
+receives, as CDR bytes, to :class:`LogTimes` and writes it at the log time
+returned; it asks :class:`PublisherMatch` whether its subscriptions have
+matched the run's publishers (from the ROS graph it reads) and
+:class:`CountWait` when the end-of-run count check is due. Its file (opening,
+the count check stored, closing) is :mod:`fes_sim.recording.run_file`.
 All times ``now`` are wall seconds (time.monotonic()); log times are ns.
 """
 
 import enum
-from pathlib import Path
 import struct
 from typing import Callable, Iterable, Optional, Sequence
 
-from fes_sim.recording import McapWriter
-from fes_sim.recording.provenance import (attach_run, count_check, COUNTS_METADATA, counts_record,
-                                          describe_check)
-from fes_sim.scenario import Scenario
 from fes_sim.sim.lockstep.step_time import StepTime
 from fes_sim.wire.cdr import header_of_cdr
-
-COMPRESSIONS = ('zstd', 'lz4', 'none')
 
 
 class Rule(enum.Enum):
@@ -262,58 +254,3 @@ class CountWait:
             for topic, n in counts.items() if topic in recorded)
         return complete or (now - self._reported_since >= self.count_wait_s if reported
                             else now - self.done_since >= self.report_wait_s)
-
-
-def open_recording(output: str, compression: str, chunk_size: int, flush_interval_s: float,
-                   scenario_spec: str, scenario: Scenario, run_nodes: str) -> McapWriter:
-    """Open the run's MCAP file at ``output``, the scenario and the run's nodes stored in it.
-
-    compression: one of COMPRESSIONS; chunk_size: bytes; flush_interval_s: a
-    chunk closes once it spans this much simulated time (s); scenario_spec:
-    the ``scenario`` parameter; run_nodes: the run's nodes (JSON, '' when
-    unknown). ValueError naming the parameter for a bad compression or a
-    directory that does not exist.
-    """
-    if compression not in COMPRESSIONS:
-        raise ValueError(f'recorder parameter compression: {compression!r} is not one of '
-                         f'{list(COMPRESSIONS)}')
-    path = Path(output)
-    if path.parent and not path.parent.is_dir():
-        raise ValueError(f'recorder: directory of {output!r} does not exist')
-    writer = McapWriter(path, compression=compression, chunk_size=chunk_size,
-                        flush_interval_ms=flush_interval_s * 1e3)
-    try:
-        attach_run(writer, scenario_spec, scenario.name, scenario.description, run_nodes)
-    except BaseException:
-        writer.close()
-        raise
-    return writer
-
-
-def store_count_check(writer: McapWriter, wait: CountWait,
-                      senders: 'dict[str, set[str]]') -> tuple[dict, list[str]]:
-    """Compare the file's counts with the reported ones; store the check (if still open).
-
-    Returns the check (:func:`fes_sim.recording.provenance.count_check`) and
-    one line per problem; senders: topic -> senders seen (:attr:`LogTimes.senders`).
-    """
-    check = count_check(writer.counts, wait.reports, {t: sorted(s) for t, s in senders.items()},
-                        list(wait.reporters))
-    if not writer.closed:
-        writer.add_metadata(COUNTS_METADATA, counts_record(check))
-    return check, describe_check(check)
-
-
-def close_recording(writer: McapWriter, bag_metadata: bool, check: Optional[dict]) -> str:
-    """Finalise ``writer``'s file, and metadata.yaml beside it if ``bag_metadata``.
-
-    Returns the line to log (with the status of ``check``, the count check if
-    one was made), '' if the file was closed already.
-    """
-    if writer.closed:
-        return ''
-    writer.close()
-    if bag_metadata:
-        writer.write_bag_metadata_yaml()
-    status = f'; counts {check["status"]}' if check else ''
-    return f'wrote {writer.message_count} messages to {writer.path}{status}'

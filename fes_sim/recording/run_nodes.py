@@ -1,8 +1,9 @@
 """The nodes of a co-simulated run as plain data: who runs, from which module, with what.
 
-Pure: the launcher plans a run with these (:mod:`fes_sim.ros.run_plan`) and
-a recording keeps them as its provenance (:mod:`fes_sim.recording.provenance`),
-so neither needs the other.
+A recording keeps them as its provenance (:mod:`fes_sim.recording.provenance`)
+and ``fes-sim run --from`` starts them again; the launcher plans a run with
+them (:mod:`fes_sim.ros.run_plan`). They live with the recording so that
+reading a recording needs neither the ROS layer nor the simulation.
 """
 
 from dataclasses import dataclass, field
