@@ -8,19 +8,21 @@ from setuptools import find_packages, setup
 package_name = 'fes_sim'
 # site-packages relative to the install prefix: where fes_sim-gymnasium.pth goes,
 # which registers the Gymnasium environments when Gymnasium is imported
-# (fes_sim/gym/registration.py; Gymnasium 1.x reads no entry points).
+# (fes_sim_gymnasium.py; Gymnasium 1.x reads no entry points).
 site_packages = os.path.relpath(sysconfig.get_path('purelib'), sysconfig.get_path('data'))
 
 setup(
     name=package_name,
     version='0.1.0',
     packages=find_packages(exclude=['test', 'test.*']),
+    # The Gymnasium hook, beside the package: the .pth imports it at every start.
+    py_modules=['fes_sim_gymnasium'],
     package_data={package_name: ['py.typed']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config', glob('config/*')),
-        (site_packages, ['fes_sim/gym/fes_sim-gymnasium.pth']),
+        (site_packages, ['fes_sim-gymnasium.pth']),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
@@ -40,6 +42,6 @@ setup(
             'pid_controller = fes_sim.ros.nodes.controller:main',
         ],
         # Gymnasium 0.26-0.29 load these; 1.x through fes_sim-gymnasium.pth.
-        'gymnasium.envs': ['fes_sim = fes_sim.gym.registration:register_envs'],
+        'gymnasium.envs': ['fes_sim = fes_sim_gymnasium:register_envs'],
     },
 )

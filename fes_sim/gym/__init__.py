@@ -1,10 +1,10 @@
 """Gymnasium environments for learning FES controllers (docs/gym.md).
 
 ``gymnasium.make('fes_sim/KneeTracking-v0')`` and ``'fes_sim/KneeHold-v0'``:
-:mod:`fes_sim.gym.registration` registers them when Gymnasium is imported
-(after ``pip install``; no ``import fes_sim`` needed). Importing this package
-stays cheap: it registers the ids; the environment, the engine and numba load
-with the first environment made.
+the module ``fes_sim_gymnasium`` (beside this package) registers them when
+Gymnasium is imported (after ``pip install``; no ``import fes_sim`` needed).
+Importing this package stays cheap: it registers the ids; the environment,
+the engine and numba load with the first environment made.
 
 - :mod:`~fes_sim.gym.tasks`: the tasks (scenario, action, target, reward);
 - :mod:`~fes_sim.gym.spaces`: observation and action layout, shared with the ROS node;
@@ -17,7 +17,7 @@ with the first environment made.
 
 from typing import Any
 
-from fes_sim.gym.registration import ENV_IDS, register_envs
+from fes_sim_gymnasium import ENV_IDS, register_envs
 
 __all__ = ['ENV_IDS', 'evaluate_policy', 'register_envs']
 

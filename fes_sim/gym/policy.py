@@ -151,7 +151,7 @@ def evaluate_policy(env_id: str, policy: 'str | Policy', seed: int = 0, episodes
     """
     import gymnasium
 
-    from fes_sim.gym.registration import register_envs
+    from fes_sim_gymnasium import register_envs
     if not isinstance(episodes, int) or episodes < 1:
         raise ValueError(f'episodes: must be a whole number >= 1, got {episodes!r}')
     register_envs()

@@ -3,8 +3,10 @@
 import math
 import os
 from pathlib import Path
+import shutil
 import subprocess
 import sys
+import sysconfig
 
 import gymnasium
 from gymnasium.utils.env_checker import check_env
@@ -56,6 +58,23 @@ def test_the_ids_resolve_in_a_fresh_process_that_never_imports_fes_sim():
                                             if k != 'PYTHONPATH'})
     assert done.returncode == 0, done.stderr
     assert done.stdout.split() == ['fes_sim/KneeTracking-v0', '400', '(3,)']
+
+
+def test_the_pth_file_imports_nothing_of_fes_sim_and_registers_with_gymnasium(tmp_path):
+    # The repository's .pth in a site directory of its own, the installed one left out
+    # (-S): at start it loads only the hook; Gymnasium's import registers the ids.
+    shutil.copy(REPO / 'fes_sim-gymnasium.pth', tmp_path)
+    code = ('import site, sys\n'
+            f'sys.path.append({sysconfig.get_path("purelib")!r})\n'
+            f'site.addsitedir({str(tmp_path)!r})\n'
+            "print(sorted(m for m in sys.modules if m.startswith('fes_sim')))\n"
+            'import gymnasium\n'
+            "print(sorted(i for i in gymnasium.registry if i.startswith('fes_sim/')))\n"
+            "print('fes_sim' in sys.modules)\n")
+    done = subprocess.run([sys.executable, '-S', '-c', code], cwd='/', capture_output=True,
+                          text=True, timeout=300, env={**os.environ, 'PYTHONPATH': str(REPO)})
+    assert done.returncode == 0 and not done.stderr, done.stderr
+    assert done.stdout.splitlines() == ["['fes_sim_gymnasium']", str(sorted(ENV_IDS)), 'False']
 
 
 def test_the_same_seed_and_actions_give_identical_observations():

@@ -6,8 +6,8 @@ checks, and pep257 docstrings through flake8-docstrings with the codes that
 ament_pep257's "ament" convention ignores (D100-D107, D203, D212, D404).
 
 One addition, here so that the report names it: APPLICATION_IMPORT_NAMES:
-imports are grouped standard library, third party, then ours (fes_sim, the
-tests' and the benchmarks' helper modules); ament's file names no package,
+imports are grouped standard library, third party, then ours (fes_sim, its
+Gymnasium hook, the tests' and the benchmarks' helper modules); ament's file names no package,
 so without it they would sort among the third-party imports. Every file is
 checked in full.
 """
@@ -22,10 +22,10 @@ import ament_flake8
 REPO = Path(__file__).resolve().parents[2]
 AMENT_CONFIG = Path(ament_flake8.__file__).parent / 'configuration' / 'ament_flake8.ini'
 # Everything that is ours; not third_party/, build/ or .venv/.
-PATHS = ('fes_sim', 'test', 'bench', 'examples', *sorted(
+PATHS = ('fes_sim', 'fes_sim_gymnasium.py', 'test', 'bench', 'examples', *sorted(
     str(p.relative_to(REPO)) for p in (REPO / 'scripts').glob('*.py')))
-APPLICATION_IMPORT_NAMES = ('bench_cli', 'fes_sim', 'process_helpers', 'recording_samples',
-                            'ros_helpers')
+APPLICATION_IMPORT_NAMES = ('bench_cli', 'fes_sim', 'fes_sim_gymnasium', 'process_helpers',
+                            'recording_samples', 'ros_helpers')
 
 
 def test_tree_passes_ament_flake8():

@@ -1,4 +1,4 @@
-"""Registration of the fes_sim environments with Gymnasium.
+"""Registration of the fes_sim environments with Gymnasium, without importing fes_sim.
 
 Gymnasium 1.x no longer reads the ``gymnasium.envs`` entry points that 0.26-0.29
 loaded at import (its plugin system was removed in 1.0): an id resolves only if
@@ -10,14 +10,21 @@ start, which only adds a finder to ``sys.meta_path``: when (and if) Gymnasium is
 first imported, :func:`register_envs` runs right after it. The setup.py entry
 point serves Gymnasium 0.26-0.29, which still call it.
 
-Registration is cheap (string entry points): the environment module, the
-engine and numba load when the first environment is made.
+A module of its own beside the ``fes_sim`` package, on the standard library
+alone: every Python process of the environment imports it, and importing
+``fes_sim`` would configure numba's cache (:mod:`fes_sim.numba_cache`).
+Registration is cheap (string entry points): fes_sim, the environment module,
+the engine and numba load when the first environment is made.
+:mod:`fes_sim.gym` imports it too, so ``import fes_sim.gym`` registers the ids.
 """
 
+# No typing import (annotations stay unevaluated): it would cost more than the rest.
+from __future__ import annotations
+
+import importlib.machinery
 import importlib.util
 import sys
 from types import ModuleType
-from typing import Any, Optional, Sequence
 
 ENV_IDS = ('fes_sim/KneeTracking-v0', 'fes_sim/KneeHold-v0')
 ENTRY_POINT = 'fes_sim.gym.env:FesEnv'
@@ -29,7 +36,7 @@ def register_envs() -> None:
     No ``max_episode_steps``: the environment truncates at its task's duration
     itself, which ``gymnasium.make(id, duration_s=...)`` may change.
     """
-    # From the registration module: Gymnasium 0.26-0.29 call this from their own
+    # From gymnasium.envs.registration: Gymnasium 0.26-0.29 call this from their own
     # package's import, before `gymnasium.register` exists.
     from gymnasium.envs.registration import register, registry
     for env_id in ENV_IDS:
@@ -41,10 +48,10 @@ def register_envs() -> None:
 class _RegisterAfterImport:
     """Gymnasium's own loader, then :func:`register_envs`."""
 
-    def __init__(self, loader: Any) -> None:
+    def __init__(self, loader: importlib.machinery.SourceFileLoader) -> None:
         self._loader = loader
 
-    def create_module(self, spec: Any) -> Optional[ModuleType]:
+    def create_module(self, spec: importlib.machinery.ModuleSpec) -> ModuleType | None:
         return self._loader.create_module(spec)
 
     def exec_module(self, module: ModuleType) -> None:
@@ -59,8 +66,8 @@ class _RegisterAfterImport:
 class GymnasiumImportHook:
     """Finds nothing itself; on the first import of Gymnasium, wraps its loader."""
 
-    def find_spec(self, name: str, path: Optional[Sequence[str]],
-                  target: Optional[ModuleType] = None) -> Any:
+    def find_spec(self, name: str, path: list[str] | None,
+                  target: ModuleType | None = None) -> importlib.machinery.ModuleSpec | None:
         if name != 'gymnasium':
             return None
         sys.meta_path.remove(self)       # once; and so find_spec below finds the real one
