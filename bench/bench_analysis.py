@@ -40,7 +40,8 @@ def generate(path: Path, minutes: float) -> int:
 
     from fes_sim.body.urdf import JOINT_NAMES
     from fes_sim.recording import McapWriter
-    from fes_sim.ros.common import fixed_layout, MUSCLE_FIELDS
+    from fes_sim.ros.fast_io import fixed_layout
+    from fes_sim.ros.topics import MUSCLE_FIELDS
     from fes_sim.wire.cdr import MODEL_STATE_FIELDS, model_state_constants
 
     n = int(round(minutes * 60 * RATE_HZ))

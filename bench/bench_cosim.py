@@ -61,7 +61,7 @@ import threading
 import rclpy
 from rclpy.experimental import EventsExecutor
 from std_msgs.msg import Header
-from fes_sim.ros.common import LOCKSTEP_QOS
+from fes_sim.ros.qos import LOCKSTEP_QOS
 rclpy.init()
 node = rclpy.create_node('bench_cosim_echo')
 pong = node.create_publisher(Header, sys.argv[2], LOCKSTEP_QOS)
@@ -89,7 +89,7 @@ class _Pinger:
         from rclpy.serialization import serialize_message
         from std_msgs.msg import Header
 
-        from fes_sim.ros.common import LOCKSTEP_QOS
+        from fes_sim.ros.qos import LOCKSTEP_QOS
         import rclpy
         self.node = rclpy.create_node('bench_cosim_ping', context=context)
         self._pub = self.node.create_publisher(Header, PING_TOPIC, LOCKSTEP_QOS)
@@ -160,7 +160,7 @@ def rtt_in_process(n: int, repeats: int) -> float:
     from rclpy.experimental import EventsExecutor
     from std_msgs.msg import Header
 
-    from fes_sim.ros.common import LOCKSTEP_QOS
+    from fes_sim.ros.qos import LOCKSTEP_QOS
     context = rclpy.Context()
     rclpy.init(context=context)
     try:

@@ -40,7 +40,7 @@
       state, the last /tf), so these get a 50 ms heartbeat instead of Fast
       DDS's 3 s. A reader then acknowledges, or asks again for, what it
       missed within the participants' end-of-run wait (FLUSH_WAIT_S in
-      fes_sim/ros/common.py). rmw_fastrtps applies the data_writer profile
+      fes_sim/ros/participant.py). rmw_fastrtps applies the data_writer profile
       named after a publisher's topic; a namespaced run (__ns:=/sim1) keeps
       the default heartbeat. Only these writers: a short heartbeat on every
       writer slows discovery under load.

@@ -28,14 +28,15 @@ from fes_sim.files import check_writable, write_atomically
 from fes_sim.recording.reader import (MuscleStates, Recording, require_pandas, STIMULATION,
                                       table_columns)
 from fes_sim.recording.writer import SCENARIO_METADATA
-from fes_sim.wire import bulk_cdr as cdr
+from fes_sim.wire import cdr
 from fes_sim.wire.fields import split_model_state_label
 
 KNEES = ('right_knee', 'left_knee')
 PLOT_SUFFIXES = ('.png', '.svg', '.pdf')
 EXPORT_SUFFIXES = ('.csv', '.parquet')
-# The example PID controller's module; older recordings name it by its old path.
-CONTROLLER_MODULES = ('fes_sim.ros.nodes.controller', 'fes_sim.nodes.controller')
+# The example PID controller's executable (`ros2 run fes_sim pid_controller`), as a
+# recording's node list names it.
+CONTROLLER_EXECUTABLE = 'pid_controller'
 
 
 def _size(n_bytes: int) -> str:
@@ -63,7 +64,8 @@ def format_info(rec: Recording) -> str:
         lines.append(f'time:        {rec.start_ns * 1e-9:.3f} s to {rec.end_ns * 1e-9:.3f} s '
                      f'(log time), duration {rec.duration_s:.3f} s')
     lines.append(f'messages:    {rec.message_count}')
-    from fes_sim.recording.provenance import describe_check, read_count_check, RUN_METADATA
+    from fes_sim.recording.provenance import (check_runnable, describe_check, nodes_from_json,
+                                              read_count_check, RUN_METADATA)
     check = read_count_check(rec)
     if check is not None:
         problems = describe_check(check)
@@ -71,7 +73,12 @@ def format_info(rec: Recording) -> str:
                                         if check['status'] == 'ok' else check['status']))
         lines.extend(f'             {line}' for line in problems)
     if RUN_METADATA in rec.metadata:
-        lines.append(f're-run:      fes-sim run --from {rec.path}')
+        try:
+            check_runnable(nodes_from_json(rec.metadata[RUN_METADATA].get('nodes', '')),
+                           RUN_METADATA)
+            lines.append(f're-run:      fes-sim run --from {rec.path}')
+        except ValueError as err:
+            lines.append(f're-run:      not possible: {err}')
     topics = list(rec.topics.values())
     if topics:
         width_name = max(len('topic'), *(len(t.name) for t in topics))
@@ -177,7 +184,7 @@ def controller_targets(rec: Recording) -> dict:
     default = PidStimulationConfig()
     return {str(node.parameters.get('joint', default.joint)):
             float(node.parameters.get('target', default.target_rad))
-            for node in nodes if node.module in CONTROLLER_MODULES}
+            for node in nodes if node.executable == CONTROLLER_EXECUTABLE}
 
 
 def export_paths(out: Path, topics: Sequence[str]) -> dict:

@@ -9,7 +9,7 @@ The recorder node stores, beside the messages:
   parameter file ``fes-sim params`` writes (``scenario: scenario.yaml``);
 - metadata ``fes_sim_run``: ``nodes``, a JSON list of every node of the run
   (name, Python module, executable, parameters), which ``fes-sim run --from``
-  starts again;
+  starts again (:func:`check_runnable`: fes_sim's own nodes only);
 - metadata ``message_counts``, at the end of the run: per topic the messages
   recorded and the messages its publishers report having sent (their DONE
   acknowledgements), and ``status``: ``ok`` (every count equal), ``mismatch``
@@ -33,6 +33,8 @@ GEOMETRY_PREFIX = 'geometry/'
 RUN_METADATA = 'fes_sim_run'
 COUNTS_METADATA = 'message_counts'
 RUN_FORMAT = '1'
+# The modules of fes_sim's nodes: what a recorded node list may name to run again.
+NODE_MODULE = r'fes_sim\.ros\.nodes\.[a-z][a-z_]*'
 
 
 def nodes_json(specs: Sequence[NodeSpec]) -> str:
@@ -52,13 +54,21 @@ def nodes_from_json(text: str, where: str = 'nodes') -> list[NodeSpec]:
         raise ValueError(f'{where}: not a list of nodes ({err})') from None
     if not specs:
         raise ValueError(f'{where}: no nodes')
-    for spec in specs:
-        # The node list names modules to run: only fes_sim's own nodes (fes_sim.nodes.*
-        # is their old path, in older recordings, still runnable).
-        if not re.fullmatch(r'fes_sim\.(ros\.)?nodes\.[a-z][a-z_]*', spec.module):
-            raise ValueError(f'{where}: node {spec.name!r}: module {spec.module!r} is not a '
-                             f'fes_sim node (fes_sim.ros.nodes.*)')
     return specs
+
+
+def check_runnable(specs: Sequence[NodeSpec], where: str = 'nodes') -> None:
+    """Refuse to run a recorded node list that names a module other than fes_sim's nodes.
+
+    The list names the modules ``fes-sim run --from`` starts (``python -m``):
+    only fes_sim's own nodes, ``fes_sim.ros.nodes.*``, are. ValueError naming
+    ``where``, the node and its module. Reading the list needs no such check.
+    """
+    for spec in specs:
+        if not re.fullmatch(NODE_MODULE, spec.module):
+            raise ValueError(f'{where}: node {spec.name!r}: module {spec.module!r} is not a '
+                             f'fes_sim node (fes_sim.ros.nodes.*): not run; run its scenario '
+                             f'(attachment {SCENARIO_ATTACHMENT}) with fes-sim run instead')
 
 
 def geometry_file(scenario_text: str, scenario_path: Optional[Path]) -> Optional[tuple]:

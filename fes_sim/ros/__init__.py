@@ -8,7 +8,6 @@
 - :mod:`~fes_sim.ros.participant`: the base class of the lockstep nodes;
 - :mod:`~fes_sim.ros.recorded_topics`: the recorder's topics and its subscriptions to them;
 - :mod:`~fes_sim.ros.coordinator_io`: the coordinator's services, run-state output, waits;
-- :mod:`~fes_sim.ros.common`: all of the above under one name;
 - :mod:`~fes_sim.ros.dds`: DDS defaults (localhost);
 - :mod:`~fes_sim.ros.run_plan`: the nodes of a run and their parameters (no rclpy);
 - :mod:`~fes_sim.ros.launcher`: ``fes-sim run`` (processes or one process);

@@ -473,9 +473,10 @@ def rerun(recording: 'str | Path', *, single_process: bool = False,
     """
     import shutil
     from fes_sim.recording import Recording
-    from fes_sim.recording.provenance import recorded_run
+    from fes_sim.recording.provenance import check_runnable, recorded_run, RUN_METADATA
     with Recording.open(recording) as rec:
         recorded = recorded_run(rec)
+    check_runnable(recorded.nodes, f'{recording}: {RUN_METADATA} nodes')
     target, bag = _recording_target(output, bag_dir, overwrite)
     workdir = Path(tempfile.mkdtemp(prefix='fes-sim-from-'))
     try:

@@ -1,16 +1,25 @@
 """What a recording keeps of its run: the message-count check and the stored node list (no ROS)."""
 
 import json
+from pathlib import Path
 
+import numpy as np
 import pytest
 
+from fes_sim import cli
+from fes_sim.cli.analysis import controller_targets
+from fes_sim.identify.data import recorded_scenario
 from fes_sim.recording import McapWriter, Recording
-from fes_sim.recording.provenance import (count_check, COUNTS_METADATA, counts_record,
-                                          describe_check, nodes_from_json, nodes_json,
-                                          read_count_check, recorded_run)
+from fes_sim.recording.provenance import (check_runnable, count_check, COUNTS_METADATA,
+                                          counts_record, describe_check, nodes_from_json,
+                                          nodes_json, read_count_check, recorded_run,
+                                          RUN_FORMAT, RUN_METADATA)
 from fes_sim.recording.run_nodes import NodeSpec
 from fes_sim.ros.launcher import check_recording
+import recording_samples as samples
 
+SWING_UP = Path(__file__).resolve().parents[2] / 'config' / 'swing_up.yaml'
+MS = 1_000_000      # ns
 REPORTS = {'body': {'/joint_states': 3, '/robot_description': 1},
            'muscles': {'/fes/muscle_states': 3, '/diagnostics': 0},
            'coordinator': {'/clock': 2}}
@@ -81,15 +90,69 @@ def test_a_recording_without_counts_fails_the_run(tmp_path, capsys):
     assert 'the recorder did not finish' in capsys.readouterr().err
 
 
-def test_node_list_round_trips_and_names_only_fes_sim_nodes():
+def test_node_list_round_trips_and_only_fes_sim_nodes_run():
     specs = [NodeSpec('coordinator', 'fes_sim.ros.nodes.coordinator', 'coordinator',
                       {'duration': 0.2, 'participants': ['body']})]
     assert nodes_from_json(nodes_json(specs)) == specs
-    bad = json.dumps([{'name': 'x', 'module': 'os', 'executable': 'x', 'parameters': {}}])
-    with pytest.raises(ValueError, match="module 'os' is not a fes_sim node"):
-        nodes_from_json(bad)
+    check_runnable(specs)
+    other = nodes_from_json(json.dumps([{'name': 'x', 'module': 'os', 'executable': 'x',
+                                         'parameters': {}}]))
+    with pytest.raises(ValueError, match="node 'x': module 'os' is not a fes_sim node"):
+        check_runnable(other, 'run.mcap')
     with pytest.raises(ValueError, match='not a list of nodes'):
         nodes_from_json('{"name": 1}')
+    with pytest.raises(ValueError, match='no nodes'):
+        nodes_from_json('[]')
+
+
+# The node list of an older fes_sim's recording, whose nodes were the modules
+# fes_sim.nodes.NAME; a PID controller among them.
+OLDER_NODES = [
+    NodeSpec('coordinator', 'fes_sim.nodes.coordinator', 'coordinator',
+             {'duration': 0.4, 'participants': ['body', 'muscles']}),
+    NodeSpec('body', 'fes_sim.nodes.body', 'body', {}),
+    NodeSpec('controller', 'fes_sim.nodes.controller', 'pid_controller',
+             {'joint': 'right_knee', 'target': 0.5}),
+]
+
+
+def test_an_older_recording_whose_nodes_are_gone_reads_but_does_not_run(tmp_path, capsys):
+    """What a user does with such a recording works; running its nodes again does not.
+
+    Its messages, scenario, node parameters, count check, plot targets and the
+    scenario that ``fes-sim identify`` fits read as from any recording: none of
+    that runs a module the list names. ``fes-sim run --from`` would start the
+    modules it names, which are not fes_sim's nodes: it refuses before anything
+    starts, naming the node and the module, and says to run the scenario
+    instead; ``fes-sim info`` says the same in place of offering the re-run.
+    """
+    path = tmp_path / 'older.mcap'
+    writer = McapWriter(path)
+    writer.add_scenario('swing_up', SWING_UP.read_text(), 'the swing-up')
+    writer.add_topic('/joint_states', samples.TOPICS['/joint_states'])
+    rng = np.random.default_rng(0)
+    for k in range(50):
+        writer.write('/joint_states', samples.joint_state(k * MS, rng), k * MS)
+    writer.add_metadata(RUN_METADATA, {'format': RUN_FORMAT, 'nodes': nodes_json(OLDER_NODES)})
+    writer.add_metadata(COUNTS_METADATA, counts_record(count_check(
+        writer.counts, {'body': {'/joint_states': 50}}, {}, ['body'])))
+    writer.close()
+    with Recording.open(path) as rec:
+        assert rec.joint_states().t.size == 50
+        assert recorded_run(rec).nodes == tuple(OLDER_NODES)
+        assert read_count_check(rec)['topics']['/joint_states']['published'] == 50
+        assert controller_targets(rec) == {'right_knee': 0.5}
+        assert recorded_scenario(rec).name == 'swing_up'
+    assert cli.main(['info', str(path)]) == 0
+    out = capsys.readouterr().out
+    refusal = ("node 'coordinator': module 'fes_sim.nodes.coordinator' is not a fes_sim node "
+               '(fes_sim.ros.nodes.*): not run; run its scenario (attachment scenario.yaml) '
+               'with fes-sim run instead')
+    assert 'scenario:    swing_up' in out and 're-run:      not possible: ' in out
+    assert refusal in out and 'fes-sim run --from' not in out
+    assert cli.main(['run', '--from', str(path)]) == 2
+    err = capsys.readouterr().err
+    assert refusal in err and str(path) in err and 'Traceback' not in err
 
 
 def test_recorded_run_names_what_is_missing(tmp_path):

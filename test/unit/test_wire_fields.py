@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from fes_sim.muscle import kernel
-from fes_sim.wire import bulk_cdr, cdr, fields
+from fes_sim.wire import cdr, fields
 
 MSG_DIR = Path(__file__).resolve().parents[2] / 'msg_defs' / 'msg'
 
@@ -58,11 +58,6 @@ def test_the_kernel_and_the_codec_use_the_one_tuple():
         per_name = tuple(f for f, kind in spec if kind == cdr.FLOATS and
                          f != fields.MODEL_STATE_VALUE)
         assert per_name == signals
-    # The recording-side module of the codec re-exports the same objects.
-    assert bulk_cdr.MESSAGE_FIELDS is cdr.MESSAGE_FIELDS
-    assert bulk_cdr.MUSCLE_SIGNALS is fields.MUSCLE_SIGNALS
-    assert bulk_cdr.JOINT_SIGNALS is fields.JOINT_SIGNALS
-    assert bulk_cdr.STIMULATION_SIGNALS is fields.STIMULATION_SIGNALS
 
 
 def test_the_kernel_writes_each_signal_into_the_row_of_its_name():

@@ -1,6 +1,0 @@
-"""Old import path of :mod:`fes_sim.ros.nodes.coordinator`, kept for one release."""
-
-from fes_sim.ros.nodes.coordinator import main
-
-if __name__ == '__main__':
-    main()
