@@ -8,7 +8,7 @@ also answers the services ``fes/pause``, ``fes/resume``, ``fes/step`` and ``fes/
 """
 
 import sys
-from typing import Any, Callable
+from typing import Any
 
 from fes_sim_msgs.msg import RunState, StepAck, StepPermit, Stimulation
 from rosgraph_msgs.msg import Clock
@@ -24,7 +24,7 @@ from fes_sim.ros.qos import CLOCK_QOS, CONTROL_QOS, LOCKSTEP_QOS
 from fes_sim.ros.run_plan import layout
 from fes_sim.ros.topics import TOPIC_ACK, TOPIC_CLOCK, TOPIC_PERMIT, TOPIC_STIMULATION
 from fes_sim.sim.lockstep.coordinator import CoordinatorCore, Phase
-from fes_sim.sim.lockstep.run_control import Reply, RunControl, update_period_s
+from fes_sim.sim.lockstep.run_control import RunControl, update_period_s
 from fes_sim.sim.lockstep.run_report import RunReport, write_summary
 from fes_sim.sim.lockstep.step_time import StepTime
 from fes_sim.wire.cdr import clock_cdr, header_of_cdr, Stamped, StampedTemplate, STEP_PERMIT_FIELDS
@@ -85,10 +85,6 @@ class CoordinatorNode(RunNode):
         if self.core.on_ack(msg.frame_id, msg.kind, msg.epoch, int(msg.step), msg.message,
                             wall_time()):
             self._update()
-
-    def _service(self, action: Callable[[float], Reply]) -> Any:
-        """Return the callback of the service that ``action`` (of RunControl) answers."""
-        return self._run_services.handler(action)
 
     def _restart(self) -> None:
         self._send_permit(StepPermit.RESET, 0)
