@@ -23,7 +23,7 @@ TF2_MSG_SOURCES := $(shell find $(TF2_MSGS_DIR))
 # fes_sim itself is an editable install: code edits need no reinstall. What
 # does: its metadata and entry points, and the data files it lays out.
 FES_SIM_INPUTS := setup.py setup.cfg package.xml resource/fes_sim config $(wildcard config/*) \
-	scripts/install_fes_sim.sh scripts/link_ament_layout.py
+	fes_sim-gymnasium.pth scripts/install_fes_sim.sh scripts/link_ament_layout.py
 
 .PHONY: setup test demo bench clean
 
@@ -53,7 +53,6 @@ test: setup
 	source scripts/env.sh && pytest $(or $(PYTEST_ARGS),test)
 
 demo: setup
-	@test -f fes_sim/cli/main.py || { echo 'make demo: fes_sim/cli/main.py does not exist yet, so `fes-sim demo` cannot run' >&2; exit 1; }
 	source scripts/env.sh && $(VENV)/bin/fes-sim demo --output out/
 
 bench: setup
