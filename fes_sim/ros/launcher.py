@@ -21,11 +21,11 @@ import time
 from typing import Any, Mapping, Optional, Sequence
 
 from fes_sim.files import check_writable
+from fes_sim.recording.run_nodes import NodeSpec
 from fes_sim.ros.run_plan import (check_overrides, COORDINATOR, layout, RECORDER,
                                   write_parameter_file)
 from fes_sim.scenario import load, Scenario
 from fes_sim.sim.lockstep.step_time import STALL_TIMEOUT_S
-from fes_sim.sim.run_nodes import NodeSpec
 
 # Children still running this long after the end (or a stop request) are killed (s).
 STOP_GRACE_S = 4.0
@@ -473,9 +473,10 @@ def rerun(recording: 'str | Path', *, single_process: bool = False,
     """
     import shutil
     from fes_sim.recording import Recording
-    from fes_sim.recording.provenance import recorded_run
+    from fes_sim.recording.provenance import check_runnable, recorded_run, RUN_METADATA
     with Recording.open(recording) as rec:
         recorded = recorded_run(rec)
+    check_runnable(recorded.nodes, f'{recording}: {RUN_METADATA} nodes')
     target, bag = _recording_target(output, bag_dir, overwrite)
     workdir = Path(tempfile.mkdtemp(prefix='fes-sim-from-'))
     try:
