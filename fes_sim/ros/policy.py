@@ -26,12 +26,11 @@ from fes_sim.gym.policy import load_policy, reset_policy
 from fes_sim.gym.spaces import TaskSpaces
 from fes_sim.gym.tasks import task_config, TaskConfig
 from fes_sim.scenario import Scenario
+from fes_sim.sim.lockstep.controller import Command
 from fes_sim.sim.lockstep.step_time import StepTime
 from fes_sim.stimulation.pid import PidGains, PidStimulation, PidStimulationConfig, StampedPid
 
 _NS_PER_S = 1_000_000_000
-
-Command = tuple[Sequence[str], Sequence[float], Sequence[float], Sequence[float]]
 
 
 class _JointIndex:

@@ -13,6 +13,7 @@ import pytest
 from sensor_msgs.msg import JointState
 
 from fes_sim.ros.nodes.controller import ControllerNode
+from fes_sim.sim.lockstep.coordinator import PermitCommand
 from ros_helpers import node_on_private_context
 
 REPO = Path(__file__).resolve().parents[2]
@@ -42,7 +43,7 @@ def test_one_answer_per_step_repeats_uncounted_and_a_reset_starts_over(controlle
     first = command(controller)
     assert first[0] == ['right_hamstrings', 'right_quadriceps'] and first[1][0] > 0.0
     controller._on_joint_state(joint_state(0, 0.0))          # a start-up repeat
-    assert controller._pub.count == 2 and controller._repeats == 1
+    assert controller._pub.count == 2 and controller.core.repeats == 1
     controller._on_joint_state(joint_state(1, 0.01))
     assert command(controller)[2] == 1_000_000 and command(controller)[1] != first[1]
     controller._on_permit(SimpleNamespace(epoch=1, step=0, command=StepPermit.RESET,
@@ -53,7 +54,7 @@ def test_one_answer_per_step_repeats_uncounted_and_a_reset_starts_over(controlle
     assert command(controller)[:2] == ([], []) and controller._pub.count == 5
     controller._on_permit(SimpleNamespace(epoch=1, step=3, command=StepPermit.DONE,
                                           header=SimpleNamespace(stamp=Time(nanosec=3_000_000))))
-    assert controller._reported and controller.finished
+    assert controller.core.reported and controller.finished
     controller._on_joint_state(joint_state(4, 0.0))          # after the report: nothing
     assert controller._pub.count == 5
 
@@ -62,3 +63,8 @@ def test_a_joint_state_without_the_controlled_joint_is_ignored(controller):
     controller._on_joint_state(JointState(name=['left_knee'], position=[0.1]))
     controller._on_joint_state(JointState(name=['right_knee'], position=[]))
     assert controller._pub.count == 0
+
+
+def test_the_pure_permit_commands_are_the_message_constants():
+    assert {command.name: command.value for command in PermitCommand} == {
+        name: getattr(StepPermit, name) for name in ('ADVANCE', 'RESET', 'DONE')}

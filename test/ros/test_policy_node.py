@@ -74,7 +74,7 @@ def test_a_new_action_every_control_period_and_the_same_command_in_between(contr
     controller._on_joint_state(joint_state(20, 1.2))        # the next period: a new action
     assert answer(controller) != first and answer(controller)[1][2] > 0.0
     controller._on_joint_state(joint_state(20, 1.2))        # a start-up repeat
-    assert controller._repeats == 1 and controller._pub.count == 22
+    assert controller.core.repeats == 1 and controller._pub.count == 22
     controller._on_joint_state(joint_state(0, 1.4))         # back in time: starts over
     assert answer(controller) == first
 
@@ -89,7 +89,7 @@ def test_a_failing_policy_is_logged_once_and_the_setting_held():
         for step in (0, 20, 40):
             node._on_joint_state(joint_state(step, 1.0))
             assert answer(node) == ([], [], [], [])         # empty: no change
-        assert node._failed and node._pub.count == 3
+        assert node.core.failed and node._pub.count == 3
 
 
 @pytest.mark.parametrize('policy, message', [('fes_sim.gym.policy', 'package.module:Factory'),

@@ -38,11 +38,16 @@ from fes_sim.ros.qos import CONTROL_QOS, LOCKSTEP_QOS, RUN_STATE_QOS
 from fes_sim.ros.topics import (TOPIC_ACK, TOPIC_JOINT_STATES, TOPIC_PERMIT, TOPIC_RUN_STATE,
                                 TOPIC_STIMULATION)
 from fes_sim.scenario.external import ControlMode
+from fes_sim.sim.lockstep.controller import ControllerCore, JointSample, Reply, ReplyKind
+from fes_sim.sim.lockstep.coordinator import PermitCommand
 from fes_sim.sim.lockstep.step_time import NS_PER_S
 
 
 class ControllerNode(RunNode):
-    """PID knee-angle controller, or a policy (module docstring)."""
+    """PID knee-angle controller, or a policy (module docstring).
+
+    What to answer and when is its :class:`fes_sim.sim.lockstep.controller.ControllerCore`.
+    """
 
     def __init__(self, node_name: str = 'controller', **kwargs: Any) -> None:
         super().__init__(node_name, **kwargs)
@@ -50,37 +55,27 @@ class ControllerNode(RunNode):
         p = declare_all(self, CONTROLLER_PARAMETERS, lockstep=(
             scenario.external.mode == ControlMode.LOCKSTEP
             and scenario.external.source == self.get_name()))
-        self._lockstep, self._exit_on_done = p.lockstep, p.exit_on_done
-        self._controller = make_controller(scenario, p)
-        self._step_ns = scenario.step_s * NS_PER_S
-        self._latest: Optional[tuple[int, JointState]] = None
-        self._failed = False
+        self._exit_on_done = p.exit_on_done
+        self.core = ControllerCore(make_controller(scenario, p), p.lockstep, scenario.step_s,
+                                   self.get_logger().error)
         self._msg = Stimulation()
         self._msg.header.frame_id = self.get_name()
         # Free-running, the publisher comes once this node hears the run (_connect):
         # `fes-sim run --controller` waits for it, and so for both directions.
         self._pub: Optional[CountingPublisher] = None
-        if self._lockstep:
+        if p.lockstep:
             self._create_publisher()
-        # Answers repeated for the start-up repeats of a joint state: not counted as
-        # published (the recorder keeps the first); the count goes out at the end.
-        self._repeats = 0
-        self._reported = False
-        # Free-running commands start with the run (the first permit): by then the
-        # recorder is ready, its subscriptions matched, and records every one.
-        self._running = False
         self._ack_pub = self.create_publisher(StepAck, TOPIC_ACK, CONTROL_QOS)
         self.create_subscription(JointState, TOPIC_JOINT_STATES, self._on_joint_state,
                                  LOCKSTEP_QOS)
         self._permit_sub = self.create_subscription(StepPermit, TOPIC_PERMIT, self._on_permit,
                                                     CONTROL_QOS)
-        self._epoch = 0
         self.create_subscription(RunState, TOPIC_RUN_STATE, self._on_run_state, RUN_STATE_QOS)
-        if not self._lockstep:
+        if not p.lockstep:
             self.create_timer(1.0 / p.rate, self._on_timer)
         self.get_logger().info(
-            f'{self._controller.describe()}; '
-            + ('lockstep' if self._lockstep else f'free-running at {p.rate:g} Hz'))
+            f'{self.core.controller.describe()}; '
+            + ('lockstep' if p.lockstep else f'free-running at {p.rate:g} Hz'))
 
     def _create_publisher(self) -> None:
         self._pub = self.create_publisher(Stimulation, TOPIC_STIMULATION, LOCKSTEP_QOS,
@@ -93,86 +88,62 @@ class ControllerNode(RunNode):
         0.7 s) would otherwise be waited for by the muscles and still send
         nothing until its own subscriptions matched.
         """
-        if self._pub is None and self._latest is not None and \
+        if self._pub is None and self.core.latest is not None and \
                 self._permit_sub.get_publisher_count() > 0:
             self._create_publisher()
 
-    def _command(self, stamp_ns: int, msg: JointState) -> 'tuple | None':
-        """Return the controller's command; None (and an error logged once) if it fails."""
-        try:
-            return self._controller.command(stamp_ns, msg.name, msg.position, msg.velocity)
-        except ValueError as err:
-            if not self._failed:
-                self._failed = True
-                self.get_logger().error(f'{err}; holding the last command')
-            return None
-
     def _on_joint_state(self, msg: JointState) -> None:
-        if self._reported:
-            return          # the count went out: a command now would not be in it
-        if not self._controller.observes(msg.name, msg.position, msg.velocity):
-            return
-        stamp_ns = msg.header.stamp.sec * NS_PER_S + msg.header.stamp.nanosec
-        if not self._lockstep:
-            self._latest = (stamp_ns, msg)
+        stamp = msg.header.stamp
+        reply = self.core.on_joint_state(JointSample(
+            stamp.sec * NS_PER_S + stamp.nanosec, msg.name, msg.position, msg.velocity))
+        if not self.core.lockstep:
             self._connect()
-        elif self._controller.is_repeat(stamp_ns):
-            self._pub.publish(self._msg)          # the same step again (start-up repeats)
-            self._repeats += 1
-        else:
-            # Past stop_after: empty arrays (no change), still one answer per step.
-            self._publish(self._command(stamp_ns, msg), msg.header.stamp)
+        elif reply is not None:
+            self._publish(reply)
 
     def _on_timer(self) -> None:
         if self._pub is None:
             self._connect()
             return
-        if not self._running or self._reported or self._latest is None or \
-                self._controller.is_repeat(self._latest[0]):
-            return
-        stamp_ns, joint_state = self._latest
-        command = self._command(stamp_ns, joint_state)
-        if command is not None:                   # None: silence, the command goes stale
-            stamp = self._msg.header.stamp
-            stamp.sec, stamp.nanosec = divmod(stamp_ns, NS_PER_S)
-            self._publish(command, stamp)
+        reply = self.core.on_timer()
+        if reply is not None:
+            self._publish(reply)
 
-    def _publish(self, command: 'tuple | None', stamp: Any) -> None:
+    def _publish(self, reply: Reply) -> None:
         msg = self._msg
-        msg.header.stamp = stamp
-        channels, pw, amp, freq = command if command is not None else ([], [], [], [])
-        msg.channel = list(channels)
-        msg.pulse_width, msg.intensity, msg.frequency = pw, amp, freq
+        if reply.kind is ReplyKind.COMMAND:
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(reply.stamp_ns, NS_PER_S)
+            channels, pw, amp, freq = reply.command if reply.command is not None else \
+                ([], [], [], [])
+            msg.channel = list(channels)
+            msg.pulse_width, msg.intensity, msg.frequency = pw, amp, freq
         self._pub.publish(msg)
 
     def _report(self, step: int, stamp: Any) -> None:
-        """Report what this node published, for the recorder's check of its file (once)."""
-        if not self._reported:
-            self._reported = True
-            counts = {self._pub.topic_name: self._pub.count - self._repeats} \
-                if self._pub is not None else {}
-            self._ack_pub.publish(done_ack(self.get_name(), self._epoch, step, stamp.sec,
-                                           stamp.nanosec, counts))
+        """Report what this node published, for the recorder's check of its file."""
+        counts = {self._pub.topic_name: self._pub.count - self.core.repeats} \
+            if self._pub is not None else {}
+        self._ack_pub.publish(done_ack(self.get_name(), self.core.epoch, step, stamp.sec,
+                                       stamp.nanosec, counts))
 
     def _on_run_state(self, msg: RunState) -> None:
         if msg.state in (RunState.FINISHED, RunState.FAILED):
             stamp = msg.header.stamp
-            self._report(int(round((stamp.sec * NS_PER_S + stamp.nanosec) / self._step_ns)),
-                         stamp)
+            step = self.core.on_run_over(stamp.sec * NS_PER_S + stamp.nanosec)
+            if step is not None:
+                self._report(step, stamp)
             if self._exit_on_done:
                 self.finished = True
 
     def _on_permit(self, msg: StepPermit) -> None:
-        self._epoch = msg.epoch
-        if msg.command == StepPermit.DONE:
+        try:
+            command = PermitCommand(msg.command)
+        except ValueError:
+            return              # not a command of this protocol's version
+        if self.core.on_permit(msg.epoch, command):
             self._report(msg.step, msg.header.stamp)
-            if self._exit_on_done:
-                self.finished = True
-        elif msg.command == StepPermit.ADVANCE:
-            self._running = True
-        elif msg.command == StepPermit.RESET:
-            self._running = False
-            self._controller.reset()
+        if command is PermitCommand.DONE and self._exit_on_done:
+            self.finished = True
 
 
 def main(args: 'list[str] | None' = None) -> int:

@@ -21,7 +21,8 @@ from sensor_msgs.msg import JointState
 from fes_sim.body.urdf import JOINT_NAMES
 from fes_sim.ros.fast_io import FastIO, LayoutReader, muscle_states_layout, sender_of
 from fes_sim.ros.guard_diagnostics import GuardDiagnostics
-from fes_sim.ros.params import declare, declare_strings
+from fes_sim.ros.node_parameters import MUSCLES_PARAMETERS
+from fes_sim.ros.params import declare_all
 from fes_sim.ros.participant import Participant
 from fes_sim.ros.process import exit_process, run_node
 from fes_sim.ros.qos import LOCKSTEP_QOS, MAX_WINDOW
@@ -40,23 +41,14 @@ class MuscleNode(Participant):
     def __init__(self, node_name: str = 'muscles', **kwargs: Any) -> None:
         super().__init__(node_name, **kwargs)
         scenario = self.scenario
-        names = declare_strings(self, 'muscles', scenario.muscle_names,
-                                'Muscles this node owns (default: all of the scenario).')
-        sources = declare_strings(
-            self, 'stimulation_sources', scenario.external.lockstep_sources,
-            'Nodes whose Stimulation is awaited at every step (default from the scenario: '
-            'the stimulator if enabled, the external controller in lockstep mode).')
-        timeout = declare(self, 'free_running_timeout', scenario.external.timeout_s,
-                          'A channel whose latest free-running command is older than this is '
-                          'switched off (s, simulated; 0: never).', minimum=0.0)
-        self._body_node = declare(self, 'body_node', 'body',
-                                  'Node name of the body, whose joint states drive the step.')
-        self._wait_for = declare_strings(
-            self, 'wait_for_publishers', [], 'Free-running stimulation sources (node names) '
-            'that must be connected before the run starts (default: none; fes-sim run '
-            '--controller sets its controller).')
+        p = declare_all(self, MUSCLES_PARAMETERS, muscles=scenario.muscle_names,
+                        stimulation_sources=scenario.external.lockstep_sources,
+                        free_running_timeout=scenario.external.timeout_s)
+        self._body_node = p.body_node
+        self._wait_for = p.wait_for_publishers
         self.step_time = StepTime(scenario.step_s)
-        self.core = MuscleCore(scenario, names, sources, timeout, max_ahead_steps=MAX_WINDOW)
+        self.core = MuscleCore(scenario, p.muscles, p.stimulation_sources,
+                               p.free_running_timeout, max_ahead_steps=MAX_WINDOW)
         # Muscle states go out as preallocated CDR bytes, joint states come in as bytes
         # read in place (fes_sim.ros.fast_io): the signals, one row each, are a view
         # spanning the arrays of the outgoing bytes, the model states a view of
@@ -85,7 +77,8 @@ class MuscleNode(Participant):
                                                          raw=True)
         self.get_logger().info(
             f'muscles {list(self.core.names)}; waiting every step for stimulation from '
-            f'{list(self.core.sources) or "nobody"}; free-running timeout {timeout:g} s'
+            f'{list(self.core.sources) or "nobody"}; free-running timeout '
+            f'{self.core.timeout_s:g} s'
             + (f'; starts once {self._wait_for} publish stimulation' if self._wait_for else ''))
         self.start()
 

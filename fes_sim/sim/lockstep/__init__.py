@@ -3,6 +3,8 @@
 - :mod:`~fes_sim.sim.lockstep.step_time`: step index <-> stamp, the protocol's timeouts;
 - :mod:`~fes_sim.sim.lockstep.cores`: the muscle, body, stimulator and recorder cores;
 - :mod:`~fes_sim.sim.lockstep.coordinator`: the coordinator's core (permits, phases);
+- :mod:`~fes_sim.sim.lockstep.controller`: the example controller's core (what it
+  answers, when, its end-of-run report);
 - :mod:`~fes_sim.sim.lockstep.run_control`: the coordinator's services, /clock ticks,
   run state and end;
 - :mod:`~fes_sim.sim.lockstep.run_report`: what the coordinator tells its user;

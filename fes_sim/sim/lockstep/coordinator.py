@@ -31,6 +31,14 @@ class AckKind(enum.IntEnum):
     WAITING = 4     # up at t_0, not ready: ``message`` says what it waits for
 
 
+class PermitCommand(enum.IntEnum):
+    """What a permit says (the constants of fes_sim_msgs/StepPermit ``command``)."""
+
+    ADVANCE = 0     # outputs up to the permitted step may be published
+    RESET = 1       # back to t_0
+    DONE = 2        # the run is over
+
+
 class CoordinatorCore:
     """Bookkeeping of the coordinator: progress, permits, pacing, stall detection.
 
