@@ -106,7 +106,8 @@ def replay(path: Path, rate: float, seconds: float = 0.0) -> tuple:
     """
     import rclpy
     from fes_sim.recording import Recording
-    from fes_sim.ros.player import Player, plan_replay, play, schedule
+    from fes_sim.recording.replay_plan import plan_replay, play, schedule
+    from fes_sim.ros.player import Player
     child = subprocess.Popen([sys.executable, '-c', SUBSCRIBER, str(path)], cwd=REPO_ROOT,
                              stdout=subprocess.PIPE, text=True)
     assert child.stdout.readline().strip() == 'ready'

@@ -95,11 +95,11 @@ def _write_scenario(measurement: Any, fit: Any, target: Path) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``fes-sim identify``; raises ValueError on bad input (exit 2)."""
-    from fes_sim.cli.analysis import PLOT_SUFFIXES, write_atomically
+    from fes_sim.cli.common import PLOT_SUFFIXES
+    from fes_sim.files import check_writable, write_atomically
     from fes_sim.identify import check_request, data, identify, parse_signal
-    from fes_sim.scenario import load
     from fes_sim.identify.parameters import parse_bounds, parse_starts
-    from fes_sim.files import check_writable
+    from fes_sim.scenario import load
     if args.recording and (args.scenario or args.data):
         raise ValueError(f'{args.recording}: a recording brings its own scenario and data; '
                          f'do not also give --scenario or --data')

@@ -8,12 +8,17 @@ knee of ``config/knee_extension.yaml`` this is the torque-angle curve of an
 isometric dynamometer.
 """
 
+import argparse
 from dataclasses import dataclass
 import math
 from pathlib import Path
 from typing import Any, Mapping, Optional, Sequence
 
-import numpy as np
+from fes_sim.cli.common import check_duration, check_figure
+
+DESCRIPTION = ('Run a scenario in process (no ROS) once per angle of one held joint (deg) and '
+               'print the peak muscle torque on it per angle (N m, signed; at the knee, '
+               'negative extends); --output plots the curve.')
 
 
 @dataclass(frozen=True)
@@ -46,6 +51,8 @@ def scan(data: Mapping[str, Any], joint: str, angles_deg: Sequence[float],
 
     ValueError if the joint is unknown or free in the scenario.
     """
+    import numpy as np
+
     from fes_sim import scenario
     from fes_sim.body.urdf import JOINT_NAMES
     from fes_sim.sim import engine
@@ -74,18 +81,39 @@ def format_points(joint: str, points: Sequence[ScanPoint]) -> str:
     return '\n'.join(lines)
 
 
-def plot_points(joint: str, points: Sequence[ScanPoint], title: str, path: Path) -> None:
-    """Draw the curve (angle in deg, peak torque in N m) to ``path``."""
-    import matplotlib
-    matplotlib.use('Agg')
-    from matplotlib import pyplot as plt
-    fig, ax = plt.subplots(figsize=(6, 4))
-    ax.plot([p.angle_deg for p in points], [p.peak_torque_n_m for p in points], 'o-')
-    ax.axhline(0.0, color='0.6', linewidth=0.8)
-    ax.set_xlabel(f'{joint} (deg)')
-    ax.set_ylabel('peak muscle torque (N m)')
-    ax.set_title(title)
-    ax.grid(True, alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the arguments of ``fes-sim scan`` to ``parser``."""
+    parser.add_argument('scenario', help='scenario YAML file, e.g. config/knee_extension.yaml')
+    parser.add_argument('--joint', required=True, help='the held joint to scan, e.g. right_knee')
+    parser.add_argument('--from', dest='start', type=float, required=True, metavar='DEG',
+                        help='first angle (deg)')
+    parser.add_argument('--to', dest='stop', type=float, required=True, metavar='DEG',
+                        help='last angle (deg)')
+    parser.add_argument('--step', type=float, default=10.0, metavar='DEG',
+                        help='angle step (deg, default 10)')
+    parser.add_argument('--duration', type=float,
+                        help='simulated seconds per run (default: file)')
+    parser.add_argument('--output', '-o', metavar='FIG.png', help='plot the curve to this file')
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the scan of ``args``; print the table, plot it with --output."""
+    from fes_sim.cli.figures import torque_angle_figure
+    from fes_sim.files import write_atomically
+    from fes_sim.scenario import read_yaml
+    check_duration(args.duration)
+    if args.output:
+        check_figure(args.output, '--output')
+    data = read_yaml(args.scenario)
+    if not isinstance(data, dict):
+        raise ValueError(f'scenario {args.scenario}: must be a mapping of keys')
+    points = scan(data, args.joint, angles(args.start, args.stop, args.step),
+                  Path(args.scenario).parent, args.duration)
+    print(format_points(args.joint, points))
+    if args.output:
+        title = f'{data.get("name", Path(args.scenario).stem)}: {args.joint}'
+        write_atomically(Path(args.output), lambda tmp: torque_angle_figure(
+            args.joint, [p.angle_deg for p in points], [p.peak_torque_n_m for p in points],
+            title, tmp))
+        print(f'wrote {args.output}')
+    return 0

@@ -15,11 +15,16 @@ import sys
 import time
 from typing import TextIO
 
+DESCRIPTION = ('Run every case of a sweep file (a scenario, a grid or list of cases over its '
+               'keys, metrics) on the in-process engine, one Dask task per case, on an '
+               'embedded LocalCluster (one worker per core, on 127.0.0.1) or a running Dask '
+               'cluster (--scheduler), and write one row per case to a Parquet table '
+               '(docs/sweep.md).')
 BAR_WIDTH = 30          # characters of the bar
 REDRAW_EVERY_S = 0.2    # s, fastest redraw on a terminal [chosen: smooth, not flickering]
 
 
-def arguments(parser: argparse.ArgumentParser) -> None:
+def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the options of ``fes-sim sweep`` to ``parser``."""
     parser.add_argument('sweep', metavar='SWEEP.yaml',
                         help='sweep file, e.g. config/sweep_knee_extension.yaml')
@@ -88,8 +93,8 @@ class ProgressBar:
             print(line, file=self.stream, flush=True)
 
 
-def main(args: argparse.Namespace) -> int:
-    """Run ``fes-sim sweep`` (the action of :func:`fes_sim.cli.exit_codes.run_command`)."""
+def run(args: argparse.Namespace) -> int:
+    """Run ``fes-sim sweep``: check the file and the options, run every case, write the table."""
     from fes_sim import sweep
     from fes_sim.files import check_writable
     if args.workers is not None and args.workers < 1:

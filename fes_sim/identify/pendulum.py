@@ -5,7 +5,7 @@ rest, flexion peaks 0.94, 0.60, 0.38, 0.26 rad from rest and first periods
 1.10, 1.10, 1.09 s (one published trace). What is published is these seven
 figures, not the trace itself, so the fit is to them: residuals are the
 relative differences of the model's peaks and periods from the published
-ones, the figures :func:`fes_sim.cli.validate.pendulum_figures` measures.
+ones, the figures :func:`fes_sim.cli.validation.pendulum_figures` measures.
 
 The model is the shipped config/pendulum.yaml: the default subject's shank
 and foot as a rigid pendulum about the knee (inertia, gravity moment and rest

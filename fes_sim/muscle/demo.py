@@ -1,11 +1,12 @@
-"""Isometric muscle demo: twitch, unfused and fused tetanus of both DEMAR variants, as a figure.
+"""Isometric muscle demo data: twitch, unfused and fused tetanus of both DEMAR variants.
 
 Runs the compiled muscle step on an isometric quadriceps (eps = 0, full
-recruitment) and draws the command u(t), the two recruitment functions and
-F_c, k_c, eps_c against time.
+recruitment), and evaluates the command u(t) after two pulses and the two
+recruitment functions; ``fes-sim demo`` draws them
+(:func:`fes_sim.cli.figures.muscle_demo_figure`).
 """
 
-from pathlib import Path
+from typing import Sequence
 
 import numpy as np
 
@@ -18,6 +19,10 @@ DURATION = 1.0       # s
 # (label, frequency Hz, pulses or None for a continuous train)
 PROTOCOLS = (('twitch', 10.0, 1), ('10 Hz (unfused)', 10.0, None),
              ('25 Hz (fusion)', 25.0, None), ('50 Hz (fused)', 50.0, None))
+# The pulses of the command curve (s).
+COMMAND_PULSES_S = (0.0, 0.05)
+# Intensities of the eq. 6 recruitment curves (A).
+RECRUITMENT_INTENSITIES_A = (0.03, 0.05, 0.07, 0.1)
 
 
 def isometric_run(variant: Variant, frequency: float, n_pulses: 'int | None') -> dict:
@@ -41,68 +46,34 @@ def isometric_run(variant: Variant, frequency: float, n_pulses: 'int | None') ->
     return out
 
 
-def make_figure(path: Path) -> Path:
-    """Draw the demo figure to path (PNG or SVG by suffix) and return it."""
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
+def isometric_runs() -> dict:
+    """(variant, protocol label) -> :func:`isometric_run` of every variant and protocol."""
+    return {(v, label): isometric_run(v, f, n) for v in Variant for label, f, n in PROTOCOLS}
 
-    runs = {(v, label): isometric_run(v, f, n) for v in Variant for label, f, n in PROTOCOLS}
-    fig, axes = plt.subplots(3, 2, figsize=(12, 11), constrained_layout=True)
-    fig.suptitle('DEMAR muscle model, isometric quadriceps '
-                 '(Eckert et al. 2009, Table 1; command constants calibrated)')
 
-    ax = axes[0, 0]
-    tau = np.linspace(-0.005, 0.12, 2000)
-    for v, style in ((Variant.ORIGINAL, '-'), (Variant.NEW, '--')):
-        p = muscle_params('quadriceps', v)
-        pulses = np.array([0.0, 0.05])
-        u = []
-        for t in tau:
-            fired = pulses[pulses <= t]
-            last = t - fired[-1] if fired.size else -1.0
-            prev = t - fired[-2] if fired.size > 1 else -1.0
-            u.append(eq.command(int(v), last, prev, p.u_p, p.u_m, p.t_c, p.t_tr,
-                                p.t_rise))
-        ax.plot(tau * 1e3, u, style, label=f'{v.name.lower()} (fig. {2 if v == 0 else 4})')
-    ax.set(title='command u(t), pulses at 0 and 50 ms', xlabel='time (ms)', ylabel='u (1/s)')
-    ax.legend()
+def command_curve(variant: Variant, t_s: Sequence[float]) -> list[float]:
+    """Return the command u (1/s) of the quadriceps at the times ``t_s`` (s) after the pulses."""
+    p = muscle_params('quadriceps', variant)
+    pulses = np.array(COMMAND_PULSES_S)
+    u = []
+    for t in t_s:
+        fired = pulses[pulses <= t]
+        last = t - fired[-1] if fired.size else -1.0
+        prev = t - fired[-2] if fired.size > 1 else -1.0
+        u.append(eq.command(int(variant), last, prev, p.u_p, p.u_m, p.t_c, p.t_tr, p.t_rise))
+    return u
 
-    ax = axes[0, 1]
+
+def recruitment_curves(n: int = 200) -> tuple[np.ndarray, list[float], dict[float, list[float]]]:
+    """Recruitment alpha (1) of the new-variant quadriceps over ``n`` pulse widths.
+
+    Returns the pulse widths (s, 0 to pw_max), eq. 1's alpha (pulse width
+    only) and intensity (A, RECRUITMENT_INTENSITIES_A) -> eq. 6's alpha.
+    """
     p = muscle_params('quadriceps', Variant.NEW)
-    pw = np.linspace(0.0, p.pw_max_s, 200)
-    ax.plot(pw * 1e6, [eq.recruitment_original(x, p.pw_max_s) for x in pw], 'k-',
-            label='eq. 1 (original, pw only)')
-    for i in (0.03, 0.05, 0.07, 0.1):
-        ax.plot(pw * 1e6, [eq.recruitment_new(x, i, p.pw_max_s, p.i_max_a, p.rec_a_pw,
-                                              p.rec_a_i, p.rec_b, p.rec_c) for x in pw],
-                '--', label=f'eq. 6 (new), i = {i * 1e3:.0f} mA')
-    ax.set(title='recruitment', xlabel='pulse width (us)', ylabel='alpha (1)')
-    ax.legend(fontsize=8)
-
-    for col, v in enumerate(Variant):
-        ax = axes[1, col]
-        for label, _, _ in PROTOCOLS:
-            run = runs[(v, label)]
-            ax.plot(run['t'], run['f_c'], label=label)
-        ax.set(title=f'F_c, {v.name.lower()} model', xlabel='time (s)',
-               ylabel='contractile force F_c (N)')
-        ax.legend(fontsize=8)
-
-    ax = axes[2, 0]
-    ax2 = axes[2, 1]
-    for v, style in ((Variant.ORIGINAL, '-'), (Variant.NEW, '--')):
-        for label, _, _ in PROTOCOLS[2:]:
-            run = runs[(v, label)]
-            ax.plot(run['t'], run['k_c'], style, label=f'{v.name.lower()}, {label}')
-            ax2.plot(run['t'], run['eps_c'], style, label=f'{v.name.lower()}, {label}')
-    ax.set(title='active stiffness', xlabel='time (s)', ylabel='k_c (N/m)')
-    ax2.set(title='contractile element strain', xlabel='time (s)', ylabel='eps_c (1)')
-    ax.legend(fontsize=8)
-    ax2.legend(fontsize=8)
-    for a in axes.flat:
-        a.grid(alpha=0.3)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    pw = np.linspace(0.0, p.pw_max_s, n)
+    original = [eq.recruitment_original(x, p.pw_max_s) for x in pw]
+    new = {i: [eq.recruitment_new(x, i, p.pw_max_s, p.i_max_a, p.rec_a_pw, p.rec_a_i,
+                                  p.rec_b, p.rec_c) for x in pw]
+           for i in RECRUITMENT_INTENSITIES_A}
+    return pw, original, new

@@ -14,7 +14,8 @@ fes_sim publishes into numpy arrays.
 - :mod:`~fes_sim.recording.replay_plan`: what ``fes-sim play`` publishes, when, with which QoS.
 
 The CDR codec (message specs, layouts) is :mod:`fes_sim.wire.cdr`; the
-commands ``info``, ``plot`` and ``export`` are :mod:`fes_sim.cli.analysis`.
+commands ``info``, ``plot`` and ``export`` are :mod:`fes_sim.cli.info`,
+:mod:`fes_sim.cli.plot` and :mod:`fes_sim.cli.export`.
 """
 
 from fes_sim.recording.reader import (

@@ -1,4 +1,4 @@
-"""Replay a recording: ``fes-sim play RUN.mcap [--rate R] [--topics T ...] [--loop]``.
+"""Replay a recording over ROS 2: what ``fes-sim play`` (:mod:`fes_sim.cli.play`) runs.
 
 The recorded topics are published again as the CDR bytes they were recorded
 with (rclpy publishers of the recorded type, ``publish(bytes)``), so
@@ -17,7 +17,8 @@ Each topic is offered with the QoS its recording offered, adapted as
 
 The plan (topics, QoS, the schedule, the pacing loop) is pure and lives in
 :mod:`fes_sim.recording.replay_plan`; here is :class:`Player` (its own rclpy
-node, publishers only, no executor) and the command line.
+node, publishers only, no executor), :func:`ros_replay` (a Player in an rclpy
+context of its own) and :func:`stop_on_signals`.
 
 Before the first message the player waits (at most ``--wait-timeout``) until
 ``--wait-subscribers`` nodes (default 1) subscribe to what it plays and
@@ -26,28 +27,19 @@ subscriber running before ``play`` starts receives every message: DDS
 discovery takes a moment (on a loaded 2-core machine more than a second),
 and a volatile subscription matched late never gets what went out before.
 
-:func:`main_play` is the command line. Exit codes: 0 played, 130 stopped by
-SIGINT (Ctrl-C), 143 by SIGTERM, 2 bad usage or bad input (not MCAP, an
-unknown topic, a rate < 0, a corrupt chunk), 1 other failure. A file cut off
-by a killed recorder plays up to its last complete chunk, with a warning.
 """
 
-import argparse
-import math
-from pathlib import Path
 import signal
 import sys
 import threading
 import time
-from typing import Any, Callable, Iterator, Optional, Sequence
+from typing import Any, Callable, Iterator, Optional
 
-from fes_sim.cli.exit_codes import INTERRUPTED, run_command, SUCCESS, TERMINATED
 from fes_sim.recording.reader import Recording
-from fes_sim.recording.replay_plan import (check_rate, CLOCK_TOPIC, DEFAULT_WAIT_SUBSCRIBERS,
-                                           DEFAULT_WAIT_TIMEOUT_S, Event, EventKind,
-                                           FLUSH_TIMEOUT_S, NODE_NAME, plan_replay, play,
-                                           PLAYER_CLOCK_QOS, progress_line, ReplayPlan,
-                                           ReplayStats, schedule, SETTLE_S, StopFlag)
+from fes_sim.recording.replay_plan import (CLOCK_TOPIC, Event, EventKind, FLUSH_TIMEOUT_S,
+                                           NODE_NAME, play, PLAYER_CLOCK_QOS, progress_line,
+                                           ReplayPlan, ReplayStats, schedule, SETTLE_S,
+                                           StopFlag)
 from fes_sim.recording.schema import QosProfile
 
 
@@ -186,13 +178,18 @@ class Player:
         self._node.destroy_node()
 
 
-# -- command line ----------------------------------------------------------
+# -- a replay in a context of its own ------------------------------------
 
 
-def _ros_replay(recording: Recording, plan: ReplayPlan, prog: str, delay_s: float,
-                quiet: bool, stop: threading.Event, wait_subscribers: int = 0,
-                wait_timeout_s: float = 0.0) -> ReplayStats:
-    """Run a :class:`Player` in a context of its own until done or ``stop`` is set."""
+def ros_replay(recording: Recording, plan: ReplayPlan, prog: str, delay_s: float,
+               quiet: bool, stop: threading.Event, wait_subscribers: int = 0,
+               wait_timeout_s: float = 0.0) -> ReplayStats:
+    """Run a :class:`Player` in a context of its own until done or ``stop`` is set.
+
+    It first waits for ``wait_subscribers`` subscriber nodes (at most
+    ``wait_timeout_s``, wall s; a warning under ``prog`` if fewer came), then
+    ``delay_s``; progress reports go to stderr unless ``quiet``.
+    """
     import rclpy
     from rclpy.executors import ExternalShutdownException
     from rclpy.signals import SignalHandlerOptions
@@ -221,7 +218,7 @@ def _ros_replay(recording: Recording, plan: ReplayPlan, prog: str, delay_s: floa
     return stats
 
 
-def _stop_on_signals() -> tuple[threading.Event, dict, list]:
+def stop_on_signals() -> tuple[threading.Event, dict, list]:
     """Return an Event that SIGINT and SIGTERM set, the handlers they replace, the signals.
 
     The last is the list of the signals received.
@@ -238,75 +235,4 @@ def _stop_on_signals() -> tuple[threading.Event, dict, list]:
         received
 
 
-def main_play(argv: Optional[Sequence[str]] = None) -> int:
-    """``fes-sim play RUN.mcap [--rate R] [--topics T ...] [--loop]``; returns the exit code."""
-    prog = 'fes-sim play'
-    parser = argparse.ArgumentParser(
-        prog=prog, description='Publish a recording again: its topics as recorded (same '
-        'bytes, type and QoS) and /clock from the recorded log times, paced against the '
-        'wall clock.')
-    parser.add_argument('recording', type=Path, help='the .mcap file (or its bag directory)')
-    parser.add_argument('--rate', '-r', type=float, default=1.0,
-                        help='speed against the wall clock: 1 real time (default), 2 twice '
-                        'as fast, 0 as fast as possible')
-    parser.add_argument('--topics', nargs='+', metavar='TOPIC',
-                        help='replay only these topics (default: all)')
-    parser.add_argument('--loop', '-l', action='store_true',
-                        help='start again at the end, until Ctrl-C')
-    parser.add_argument('--wait-subscribers', type=int, default=DEFAULT_WAIT_SUBSCRIBERS,
-                        metavar='N', help='before the first message, wait until N nodes '
-                        'subscribe to what is played and every subscription seen is matched '
-                        f'(default {DEFAULT_WAIT_SUBSCRIBERS}; 0: start at once)')
-    parser.add_argument('--wait-timeout', type=float, default=DEFAULT_WAIT_TIMEOUT_S,
-                        metavar='S', help='longest wait for them (wall s), then play anyway '
-                        f'(default {DEFAULT_WAIT_TIMEOUT_S:g})')
-    parser.add_argument('--delay', type=float, default=0.0, metavar='S',
-                        help='wall seconds to wait after that, before the first message '
-                        '(default 0)')
-    parser.add_argument('--quiet', '-q', action='store_true', help='no progress reports')
-    return run_command(prog, lambda args: _play(prog, args), parser=parser, argv=argv)
-
-
-def _play(prog: str, args: argparse.Namespace) -> int:
-    """Play the recording of ``args``; the exit code (errors: :func:`run_command`'s).
-
-    Ctrl-C before the player's own handlers are in place (opening the file,
-    rclpy.init) is run_command's KeyboardInterrupt.
-    """
-    check_rate(args.rate)
-    if not math.isfinite(args.delay) or args.delay < 0:
-        raise ValueError(f'--delay must be >= 0 (s), got {args.delay:g}')
-    if args.wait_subscribers < 0:
-        raise ValueError(f'--wait-subscribers must be >= 0, got {args.wait_subscribers}')
-    if not math.isfinite(args.wait_timeout) or args.wait_timeout < 0:
-        raise ValueError(f'--wait-timeout must be >= 0 (s), got {args.wait_timeout:g}')
-    with Recording.open(args.recording) as recording:
-        plan = plan_replay(recording, args.topics, args.rate, args.loop)
-        for warning in plan.warnings:
-            print(f'{prog}: warning: {warning}', file=sys.stderr)
-        pace = (f'{plan.rate:g}x real time, about {plan.wall_duration_s:.1f} s'
-                if plan.rate > 0 else 'as fast as possible')
-        # From here on (the plan line), SIGINT and SIGTERM stop the replay cleanly,
-        # also while rclpy is still being imported and set up.
-        stop, previous, received = _stop_on_signals()
-        try:
-            if not args.quiet:
-                print(f'{prog}: {plan.path}: {plan.message_count} messages on '
-                      f'{len(plan.topics)} topics and /clock, {plan.duration_s:.2f} s '
-                      f'recorded, {pace}{" per pass" if plan.loop else ""}',
-                      file=sys.stderr, flush=True)
-            stats = _ros_replay(recording, plan, prog, args.delay, args.quiet, stop,
-                                args.wait_subscribers, args.wait_timeout)
-        finally:
-            for signum, handler in previous.items():
-                signal.signal(signum, handler)
-    how = 'stopped after' if stats.stopped else 'played'
-    passes = f' in {stats.passes} passes' if plan.loop else ''
-    print(f'{how} {stats.messages} messages and {stats.ticks} /clock ticks{passes} in '
-          f'{stats.wall_s:.2f} s')
-    if received:
-        return INTERRUPTED if received[0] == signal.SIGINT else TERMINATED
-    return SUCCESS
-
-
-__all__ = ['Player', 'main_play', 'rclpy_qos']
+__all__ = ['Player', 'rclpy_qos', 'ros_replay', 'stop_on_signals']

@@ -20,9 +20,10 @@ from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 
+from fes_sim import cli
 from fes_sim.recording import QosProfile as RecordedQos, Recording
 from fes_sim.recording.replay_plan import plan_replay
-from fes_sim.ros.player import main_play, Player
+from fes_sim.ros.player import Player
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / 'unit'))
 from recording_samples import TOPICS, write_sample  # noqa: E402, I202
@@ -199,7 +200,8 @@ def test_cut_file_plays_its_complete_chunks_with_a_warning(tmp_path, capsys):
     # Also cut inside a chunk: the last, partial record is left out.
     with open(path, 'ab') as stream:
         stream.write(b'\x06' + (10**6).to_bytes(8, 'little') + b'\x00' * 40)
-    assert main_play([str(path), '--rate', '0', '--wait-subscribers', '0', '--quiet']) == 0
+    assert cli.main(['play', str(path), '--rate', '0', '--wait-subscribers', '0',
+                     '--quiet']) == 0
     out, err = capsys.readouterr()
     assert 'warning:' in err and 'not finalised' in err and 'Traceback' not in err
     assert out.startswith(f'played {readable} messages')
@@ -209,8 +211,8 @@ def test_cut_file_plays_its_complete_chunks_with_a_warning(tmp_path, capsys):
 def play_process(*args: str) -> subprocess.Popen:
     """``fes-sim play`` in a child process (its own signal handlers, as from a shell)."""
     env = {**os.environ, 'PYTHONPATH': str(REPO_ROOT)}
-    code = ('import sys; from fes_sim.ros.player import main_play; '
-            'sys.exit(main_play(sys.argv[1:]))')
+    code = ('import sys; from fes_sim.cli import main; '
+            "sys.exit(main(['play', *sys.argv[1:]]))")
     return subprocess.Popen([sys.executable, '-c', code, *args], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, env=env, cwd=REPO_ROOT)
 

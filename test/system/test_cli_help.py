@@ -12,9 +12,7 @@ COMMANDS = ('demo', 'simulate', 'scan', 'run', 'params', 'info', 'plot', 'export
 
 
 def test_help_lists_every_command_with_a_description(capsys):
-    with pytest.raises(SystemExit) as stop:
-        cli.main(['--help'])
-    assert stop.value.code == 0
+    assert cli.main(['--help']) == 0
     out = capsys.readouterr().out
     listing = out.split('COMMAND', 2)[2]
     for command in COMMANDS:
@@ -25,9 +23,7 @@ def test_help_lists_every_command_with_a_description(capsys):
 
 
 def test_an_invalid_command_names_every_command(capsys):
-    with pytest.raises(SystemExit) as stop:
-        cli.main(['bogus'])
-    assert stop.value.code == 2
+    assert cli.main(['bogus']) == 2
     err = capsys.readouterr().err
     assert "invalid choice: 'bogus'" in err
     assert all(f"'{command}'" in err for command in COMMANDS)
@@ -42,3 +38,16 @@ def test_each_command_has_its_own_help_with_a_description(command):
     assert usage.startswith(f'usage: fes-sim {command}')
     assert description.strip() and not description.startswith(('positional', 'options'))
     assert '``' not in run.stdout
+
+
+def test_help_imports_no_command_module_and_no_numerics():
+    code = ('import sys\n'
+            'from fes_sim import cli\n'
+            'from fes_sim.cli.main import COMMANDS\n'
+            "assert cli.main(['--help']) == 0\n"
+            "heavy = ('numpy', 'matplotlib', 'rclpy', 'pinocchio', 'dask')\n"
+            "print(sorted(m for m in sys.modules if m.split('.')[0] in heavy\n"
+            "             or m.startswith('fes_sim.cli.') and m.split('.')[2] in COMMANDS))\n")
+    run = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                         timeout=120, check=True)
+    assert run.stdout.splitlines()[-1] == '[]'

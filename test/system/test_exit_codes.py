@@ -56,9 +56,7 @@ def validate_strict(tmp_path, capsys):
 
 
 def unknown_command(tmp_path, capsys):
-    with pytest.raises(SystemExit) as stop:
-        cli.main(['simulte', str(SWING_UP)])
-    return [stop.value.code]
+    return [cli.main(['simulte', str(SWING_UP)])]
 
 
 def misspelt_scenario(tmp_path, capsys):

@@ -34,7 +34,7 @@ from tf2_msgs.msg import TFMessage
 import yaml
 
 from fes_sim import cli
-from fes_sim.cli.analysis import plot_recording
+from fes_sim.cli.plot import plot_recording
 from fes_sim.recording import McapWriter, Recording
 from fes_sim.recording.provenance import (COUNTS_METADATA, PARAMS_ATTACHMENT, read_count_check,
                                           recorded_run, RUN_METADATA)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from fes_sim import scenario
-from fes_sim.cli import validate
+from fes_sim.cli import validation
 from fes_sim.files import config_dir
 from fes_sim.identify import pendulum
 from fes_sim.sim import engine
@@ -30,7 +30,7 @@ def test_the_knee_alone_swings_as_the_engine_does(knee, damping, scale):
 def test_the_figures_are_those_fes_sim_validate_prints(knee):
     t, q, v = knee.swing(0.3, 1.0)
     peaks, periods = pendulum.figures(t, q - knee.rest_rad, v)
-    shown = validate.pendulum_figures()
+    shown = validation.pendulum_figures()
     np.testing.assert_allclose(peaks, shown['peaks_rad'], atol=1e-12)
     np.testing.assert_allclose(periods, shown['periods_s'], atol=1e-12)
 

@@ -2,8 +2,8 @@
 
 import numpy as np
 
-from fes_sim.cli.analysis import controller_targets
-from fes_sim.cli.plots import figure5, stimulated_groups
+from fes_sim.cli.figures import figure5, stimulated_groups
+from fes_sim.cli.plot import controller_targets
 from fes_sim.recording import McapWriter, Recording
 from fes_sim.recording.provenance import nodes_json, RUN_FORMAT, RUN_METADATA
 from fes_sim.sim.run_nodes import NodeSpec
@@ -62,7 +62,7 @@ def test_controller_targets_come_from_the_recorded_node_parameters(tmp_path):
 
 
 def test_the_panels_follow_the_families_in_the_figure():
-    from fes_sim.cli.plots import COMMON_PANELS, DING_PANELS, MUSCLE_PANELS, panels_for
+    from fes_sim.cli.figures import COMMON_PANELS, DING_PANELS, MUSCLE_PANELS, panels_for
     t = np.zeros(3)
     demar = {k: t for k in ('force', 'fatigue', 'k_c', 'f_c', 'eps_c', 'phi')}
     ding = {k: t for k in ('force', 'fatigue', 'k_c', 'f_c', 'eps_c', 'c_n', 'a', 'km', 'tau1')}
@@ -76,7 +76,7 @@ def test_the_panels_follow_the_families_in_the_figure():
 
 def test_the_engines_figure_has_the_panels_of_its_families(tmp_path):
     from fes_sim import scenario
-    from fes_sim.cli.plots import figure5_from_result
+    from fes_sim.cli.figures import figure5_from_result
     from fes_sim.files import config_dir
     from fes_sim.sim import engine
     ding = engine.run(scenario.load(config_dir() / 'fatigue.yaml'), duration_s=0.05)

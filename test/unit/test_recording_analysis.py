@@ -3,7 +3,9 @@ import numpy as np
 import pandas
 import pytest
 
-from fes_sim.cli.analysis import export_paths, main_export, main_info, main_plot, plot_recording
+from fes_sim import cli
+from fes_sim.cli.export import export_paths
+from fes_sim.cli.plot import plot_recording
 from fes_sim.recording import McapWriter, Recording
 import recording_samples as samples
 
@@ -24,7 +26,7 @@ def sample(tmp_path_factory):
 
 def test_info_lists_topics_counts_duration_scenario(sample, capsys):
     path, counts = sample
-    assert main_info([str(path)]) == 0
+    assert cli.main(['info', str(path)]) == 0
     out = capsys.readouterr().out
     assert 'scenario:    sample_swing' in out
     assert 'duration 0.299 s' in out and 'complete' in out
@@ -47,7 +49,7 @@ def test_plot_has_the_figure_5_panels(sample, tmp_path):
 def test_plot_command_writes_png_beside_the_recording(sample, capsys):
     path, _ = sample
     target = path.with_suffix('.png')
-    assert main_plot([str(path)]) == 0
+    assert cli.main(['plot', str(path)]) == 0
     assert target.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
     assert target.stat().st_size > 20_000
     assert f'wrote {target}' in capsys.readouterr().out
@@ -60,7 +62,7 @@ def test_plot_command_writes_png_beside_the_recording(sample, capsys):
 def test_plot_bad_input_exits_2(sample, tmp_path, capsys, argv_tail, message):
     path, _ = sample
     argv_tail = [str(tmp_path / a) if a.endswith('.jpg') else a for a in argv_tail]
-    assert main_plot([str(path), *argv_tail]) == 2
+    assert cli.main(['plot', str(path), *argv_tail]) == 2
     assert message in capsys.readouterr().err
     assert list(tmp_path.iterdir()) == []
 
@@ -71,14 +73,14 @@ def test_plot_needs_muscle_states(tmp_path, capsys):
     with McapWriter(path) as writer:
         writer.add_topic('/joint_states', samples.TOPICS['/joint_states'])
         writer.write('/joint_states', samples.joint_state(0, rng), 0)
-    assert main_plot([str(path)]) == 2
+    assert cli.main(['plot', str(path)]) == 2
     assert 'no fes_sim_msgs/msg/MuscleStates topic' in capsys.readouterr().err
 
 
 def test_export_csv_one_file_per_topic(sample, tmp_path, capsys):
     path, counts = sample
     out = tmp_path / 'out.csv'
-    assert main_export([str(path), '-o', str(out)]) == 0
+    assert cli.main(['export', str(path), '-o', str(out)]) == 0
     expected = export_paths(out, list(samples.TOPICS))
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
         p.name for p in expected.values())
@@ -114,7 +116,7 @@ def test_export_csv_one_file_per_topic(sample, tmp_path, capsys):
 def test_export_parquet_single_topic(sample, tmp_path):
     path, counts = sample
     out = tmp_path / 'muscles.parquet'
-    assert main_export([str(path), '-o', str(out), '--topic', 'muscle_states']) == 0
+    assert cli.main(['export', str(path), '-o', str(out), '--topic', 'muscle_states']) == 0
     frame = pandas.read_parquet(out)
     assert len(frame) == counts['/muscle_states']
     assert [p.name for p in tmp_path.iterdir()] == ['muscles.parquet']
@@ -136,7 +138,7 @@ def test_export_errors(sample, tmp_path, capsys, argv_tail, code, message):
     path, _ = sample
     argv_tail = [str(tmp_path / a) if a.startswith(('out', 'missing')) else a
                  for a in argv_tail]
-    assert main_export([str(path), *argv_tail]) == code
+    assert cli.main(['export', str(path), *argv_tail]) == code
     err = capsys.readouterr().err
     assert message in err and 'Traceback' not in err
     assert list(tmp_path.iterdir()) == []

@@ -301,11 +301,11 @@ def test_reading_and_analysis_never_import_rclpy(sample):
 
     code = ('import sys\n'
             'from fes_sim.recording import Recording\n'
-            'from fes_sim.cli import analysis\n'
+            'from fes_sim import cli\n'
             f'rec = Recording.open({str(sample[0])!r})\n'
             'rec.decode()\n'
             'rec.to_frames()\n'
-            'assert analysis.main_info([rec.path.as_posix()]) == 0\n'
+            "assert cli.main(['info', rec.path.as_posix()]) == 0\n"
             "print(sorted(m for m in ('rclpy', 'matplotlib') if m in sys.modules))\n")
     out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
                          check=True).stdout

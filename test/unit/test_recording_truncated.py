@@ -6,7 +6,7 @@ from mcap.records import Channel, Chunk, Message
 from mcap.stream_reader import breakup_chunk, StreamReader
 import pytest
 
-from fes_sim.cli.analysis import main_export, main_info, main_plot
+from fes_sim import cli
 from fes_sim.recording import McapWriter, Recording
 import recording_samples as samples
 
@@ -91,7 +91,7 @@ def test_cut_before_the_first_chunk_has_no_topics(tmp_path):
     cut.write_bytes(full.read_bytes()[:first.chunk_start_offset + 20])
     with Recording.open(cut) as rec:
         assert rec.topics == {} and rec.message_count == 0 and not rec.complete
-    assert main_info([str(cut)]) == 2    # summarised, with a warning: it is cut
+    assert cli.main(['info', str(cut)]) == 2    # summarised, with a warning: it is cut
 
 
 def test_cut_in_the_magic_is_not_mcap(tmp_path):
@@ -119,20 +119,20 @@ def test_not_mcap_is_a_clear_error(tmp_path, content, message):
         Recording.open(empty_dir)
 
 
-@pytest.mark.parametrize('main, extra', [
-    (main_info, []), (main_plot, []), (main_export, ['-o', 'out.csv'])])
-def test_tools_exit_2_without_traceback_on_non_mcap(tmp_path, capsys, main, extra):
+@pytest.mark.parametrize('command, extra', [
+    ('info', []), ('plot', []), ('export', ['-o', 'out.csv'])])
+def test_tools_exit_2_without_traceback_on_non_mcap(tmp_path, capsys, command, extra):
     path = tmp_path / 'notes.mcap'
     path.write_text('just text\n')
     extra = [str(tmp_path / e) if e.endswith('.csv') else e for e in extra]
-    assert main([str(path), *extra]) == 2
+    assert cli.main([command, str(path), *extra]) == 2
     err = capsys.readouterr().err
     assert 'not an MCAP file' in err and 'Traceback' not in err
     assert err.count('\n') == 1
     assert sorted(p.name for p in tmp_path.iterdir()) == ['notes.mcap']
 
 
-@pytest.mark.parametrize('main', [main_info, main_plot, main_export])
-def test_tools_exit_2_on_bad_usage(main, capsys):
-    assert main([]) == 2
+@pytest.mark.parametrize('command', ['info', 'plot', 'export'])
+def test_tools_exit_2_on_bad_usage(command, capsys):
+    assert cli.main([command]) == 2
     assert 'usage:' in capsys.readouterr().err

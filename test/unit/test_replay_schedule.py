@@ -9,13 +9,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from fes_sim import cli
 from fes_sim.recording import McapWriter, offered_qos_profiles_yaml, QosProfile, RawMessage
 from fes_sim.recording import Recording
 from fes_sim.recording.replay_plan import (adapt_qos, Event, EventKind, parse_offered_qos,
                                            plan_replay, play, progress_line, ReplayPlan,
                                            ReplayStats, schedule)
 from fes_sim.recording.schema import CLOCK_QOS
-from fes_sim.ros.player import main_play
 from recording_samples import clock, stimulation, TOPICS, write_sample
 
 MS = 1_000_000
@@ -350,15 +350,15 @@ def test_clock_ticks_of_a_sample_are_its_log_times(sample):
     (lambda p: write_sample(p, n_steps=5), ['--rate', '-1'], '--rate must be >= 0'),
     (lambda p: write_sample(p, n_steps=5), ['--delay', '-1'], '--delay must be >= 0'),
 ])
-def test_main_play_bad_input_exit_2_one_line(tmp_path, capsys, make, args, message):
+def test_play_bad_input_exit_2_one_line(tmp_path, capsys, make, args, message):
     path = tmp_path / 'in.mcap'
     make(path)
-    assert main_play([str(path), *args]) == 2
+    assert cli.main(['play', str(path), *args]) == 2
     err = capsys.readouterr().err
     assert err.startswith('fes-sim play: error: ') and message in err
     assert err.count('\n') == 1 and 'Traceback' not in err
 
 
-def test_main_play_bad_usage_exit_2(capsys):
-    assert main_play(['--rate', 'fast']) == 2
+def test_play_bad_usage_exit_2(capsys):
+    assert cli.main(['play', '--rate', 'fast']) == 2
     assert 'usage: fes-sim play' in capsys.readouterr().err

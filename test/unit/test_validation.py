@@ -3,8 +3,8 @@
 import pytest
 
 from fes_sim import cli
-from fes_sim.cli import validate as validation
-from fes_sim.cli.validate import around, Check
+from fes_sim.cli import validation
+from fes_sim.cli.validation import around, Check
 
 
 def test_a_value_at_the_band_ends_is_within_and_beyond_them_outside():

@@ -1,10 +1,15 @@
-"""Figure 5 of Eckert et al. (2009) from arrays: knee angle, torques, k_c, F_c, eps_c over time.
+"""The figures of the command line, drawn with matplotlib (imported when one is drawn).
 
-Shared by the engine demo and the recording analysis (``fes-sim plot``), so a
-co-simulated recording and an in-process run look the same. The recording's
-figure has the panels of the families it holds (:func:`panels_for`): force
-and fatigue of every muscle, k_c, F_c and eps_c of the DEMAR muscles, CN, A,
-Km and tau1 of the Ding-form muscles (ding2003, ding2007, hmed2018).
+- :func:`figure5`: figure 5 of Eckert et al. (2009) from arrays: knee angle,
+  torques, k_c, F_c, eps_c over time. Shared by ``fes-sim simulate --plot``
+  (:func:`figure5_from_result`) and ``fes-sim plot`` of a recording, so a
+  co-simulated recording and an in-process run look the same. A recording's
+  figure has the panels of the families it holds (:func:`panels_for`): force
+  and fatigue of every muscle, k_c, F_c and eps_c of the DEMAR muscles, CN,
+  A, Km and tau1 of the Ding-form muscles (ding2003, ding2007, hmed2018).
+- :func:`muscle_demo_figure`: the isometric quadriceps of ``fes-sim demo``
+  (data: :mod:`fes_sim.muscle.demo`).
+- :func:`torque_angle_figure`: the curve of ``fes-sim scan``.
 """
 
 from pathlib import Path
@@ -167,3 +172,84 @@ def figure5_from_result(result, path: 'str | Path') -> Sequence[str]:
         stimulation={m: result.stimulation['frequency'][:, i]
                      for i, m in enumerate(result.muscle_names)},
         panels=panels_for(signals))
+
+
+def muscle_demo_figure(path: Path) -> Path:
+    """Draw the isometric muscle demo (:mod:`fes_sim.muscle.demo`) to ``path``; return it.
+
+    Command u(t) after two pulses and the recruitment functions, then F_c of
+    a twitch, 10, 25 and 50 Hz trains of each DEMAR variant, and k_c and
+    eps_c of the fused trains. PNG or SVG by suffix.
+    """
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    from fes_sim.muscle import demo
+    from fes_sim.muscle.params import Variant
+
+    runs = demo.isometric_runs()
+    fig, axes = plt.subplots(3, 2, figsize=(12, 11), constrained_layout=True)
+    fig.suptitle('DEMAR muscle model, isometric quadriceps '
+                 '(Eckert et al. 2009, Table 1; command constants calibrated)')
+
+    ax = axes[0, 0]
+    tau = np.linspace(-0.005, 0.12, 2000)
+    for v, style in ((Variant.ORIGINAL, '-'), (Variant.NEW, '--')):
+        ax.plot(tau * 1e3, demo.command_curve(v, tau), style,
+                label=f'{v.name.lower()} (fig. {2 if v == 0 else 4})')
+    ax.set(title='command u(t), pulses at 0 and 50 ms', xlabel='time (ms)', ylabel='u (1/s)')
+    ax.legend()
+
+    ax = axes[0, 1]
+    pw, original, new = demo.recruitment_curves()
+    ax.plot(pw * 1e6, original, 'k-', label='eq. 1 (original, pw only)')
+    for i, alpha in new.items():
+        ax.plot(pw * 1e6, alpha, '--', label=f'eq. 6 (new), i = {i * 1e3:.0f} mA')
+    ax.set(title='recruitment', xlabel='pulse width (us)', ylabel='alpha (1)')
+    ax.legend(fontsize=8)
+
+    for col, v in enumerate(Variant):
+        ax = axes[1, col]
+        for label, _, _ in demo.PROTOCOLS:
+            run = runs[(v, label)]
+            ax.plot(run['t'], run['f_c'], label=label)
+        ax.set(title=f'F_c, {v.name.lower()} model', xlabel='time (s)',
+               ylabel='contractile force F_c (N)')
+        ax.legend(fontsize=8)
+
+    ax = axes[2, 0]
+    ax2 = axes[2, 1]
+    for v, style in ((Variant.ORIGINAL, '-'), (Variant.NEW, '--')):
+        for label, _, _ in demo.PROTOCOLS[2:]:
+            run = runs[(v, label)]
+            ax.plot(run['t'], run['k_c'], style, label=f'{v.name.lower()}, {label}')
+            ax2.plot(run['t'], run['eps_c'], style, label=f'{v.name.lower()}, {label}')
+    ax.set(title='active stiffness', xlabel='time (s)', ylabel='k_c (N/m)')
+    ax2.set(title='contractile element strain', xlabel='time (s)', ylabel='eps_c (1)')
+    ax.legend(fontsize=8)
+    ax2.legend(fontsize=8)
+    for a in axes.flat:
+        a.grid(alpha=0.3)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def torque_angle_figure(joint: str, angles_deg: Sequence[float],
+                        peak_torques_n_m: Sequence[float], title: str, path: Path) -> None:
+    """Draw a scan's curve, peak muscle torque (N m) against the held angle (deg), to ``path``."""
+    import matplotlib
+    matplotlib.use('Agg')
+    from matplotlib import pyplot as plt
+    fig, ax = plt.subplots(figsize=(6, 4))
+    ax.plot(angles_deg, peak_torques_n_m, 'o-')
+    ax.axhline(0.0, color='0.6', linewidth=0.8)
+    ax.set_xlabel(f'{joint} (deg)')
+    ax.set_ylabel('peak muscle torque (N m)')
+    ax.set_title(title)
+    ax.grid(True, alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)

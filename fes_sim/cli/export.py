@@ -1,0 +1,109 @@
+"""``fes-sim export RUN.mcap -o OUT.csv|OUT.parquet [--topic T ...]``: tidy tables of a recording.
+
+One tidy table per topic (time columns, then one column per signal, e.g.
+``position.right_knee``, ``fatigue.right_quadriceps``, then for MuscleStates
+one column per own state of a muscle, ``right_quadriceps/c_n [1]``;
+Stimulation as one row per message and channel). With one topic, ``-o
+OUT.csv`` writes OUT.csv; with several, each topic goes to
+``OUT.<topic>.csv`` (``/joint_states`` -> ``OUT.joint_states.csv``, slashes
+inside a name become dots). Parquet alike. Each file is written under a
+temporary name beside its target and renamed.
+
+Exit codes: 0, 2 bad input (not an MCAP file, an unknown topic or format,
+an output that cannot be written, refused before the recording is read; a
+cut recording, with a warning), 1 any other failure (pandas or pyarrow
+missing).
+"""
+
+import argparse
+from pathlib import Path
+import sys
+from typing import Optional, Sequence, TYPE_CHECKING
+
+from fes_sim.cli.common import warn_if_cut
+from fes_sim.files import check_writable, write_atomically
+
+if TYPE_CHECKING:
+    from fes_sim.recording.reader import Recording
+
+DESCRIPTION = ('Export tidy tables (time + one column per signal) of a recording. '
+               'One topic: OUT itself; several: OUT.<topic>.<ext>.')
+EXPORT_SUFFIXES = ('.csv', '.parquet')
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the arguments of ``fes-sim export`` to ``parser``."""
+    parser.add_argument('recording', type=Path, help='the .mcap file')
+    parser.add_argument('-o', '--output', type=Path, required=True,
+                        help='OUT.csv or OUT.parquet')
+    parser.add_argument('--topic', action='append', dest='topics',
+                        help='topic to export (repeat; default: every decodable topic)')
+
+
+def export_paths(out: Path, topics: Sequence[str]) -> dict:
+    """Topic -> output file: ``out`` for a single topic, else ``OUT.<topic>.<suffix>``."""
+    if len(topics) == 1:
+        return {topics[0]: out}
+    paths = {}
+    for topic in topics:
+        slug = topic.strip('/').replace('/', '.') or 'root'
+        paths[topic] = out.with_name(f'{out.stem}.{slug}{out.suffix}')
+    return paths
+
+
+def export_recording(rec: 'Recording', out: Path,
+                     topics: Optional[Sequence[str]] = None) -> dict:
+    """Write each topic's tidy table to CSV or Parquet (by ``out``'s suffix); return topic -> path.
+
+    topics: default every topic this reader decodes. Raises ValueError for an
+    unknown suffix or topic, ImportError if pandas (or pyarrow for Parquet)
+    is missing.
+    """
+    out = Path(out)
+    suffix = out.suffix.lower()
+    if suffix not in EXPORT_SUFFIXES:
+        raise ValueError(f'{out}: export format {out.suffix!r} is not one of '
+                         f'{list(EXPORT_SUFFIXES)}')
+    from fes_sim.recording.reader import require_pandas, table_columns
+    from fes_sim.wire.bulk_cdr import MESSAGE_FIELDS
+    pandas = require_pandas()
+    if suffix == '.parquet':
+        try:
+            import pyarrow  # noqa: F401
+        except ImportError:
+            raise ImportError('pyarrow is not installed: Parquet export needs it '
+                              '(.venv/bin/pip install pyarrow); CSV works without it') from None
+    if topics is None:
+        names = [t.name for t in rec.topics.values() if t.type in MESSAGE_FIELDS]
+        if not names:
+            raise ValueError(f'{rec.path}: no topic of a type this tool decodes '
+                             f'({sorted(MESSAGE_FIELDS)})')
+    else:
+        names = [rec.topic(t).name for t in topics]
+    decoded = rec.decode(names)
+    paths = export_paths(out, names)
+    for name, target in paths.items():
+        frame = pandas.DataFrame(table_columns(decoded[name]), copy=False)
+        if suffix == '.csv':
+            write_atomically(target, lambda tmp: frame.to_csv(tmp, index=False))
+        else:
+            write_atomically(target, lambda tmp: frame.to_parquet(tmp, index=False))
+    return paths
+
+
+def run(args: argparse.Namespace) -> int:
+    """Write the tables of ``args.recording``; print each file written."""
+    from fes_sim.recording.reader import Recording
+    from fes_sim.wire.bulk_cdr import MESSAGE_FIELDS
+    check_writable(args.output, '-o')
+    with Recording.open(args.recording) as rec:
+        skipped = [f'{t.name} ({t.type})' for t in rec.topics.values()
+                   if t.type not in MESSAGE_FIELDS]
+        paths = export_recording(rec, args.output, args.topics)
+        counts = {name: len(rec.decode([name])[name]) for name in paths}
+        for name, path in paths.items():
+            print(f'wrote {path} ({name}, {counts[name]} messages)')
+        if skipped and args.topics is None:
+            print(f'skipped (type not decoded): {", ".join(skipped)}')
+        sys.stdout.flush()
+        return warn_if_cut('fes-sim export', rec)
