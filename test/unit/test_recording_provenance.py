@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from fes_sim import cli
-from fes_sim.cli.analysis import controller_targets
+from fes_sim.cli.plot import controller_targets
 from fes_sim.identify.data import recorded_scenario
 from fes_sim.recording import McapWriter, Recording
 from fes_sim.recording.provenance import (check_runnable, count_check, COUNTS_METADATA,
