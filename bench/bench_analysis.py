@@ -31,7 +31,7 @@ RATE_HZ = 1000
 def generate(path: Path, minutes: float) -> int:
     """Write the synthetic recording to ``path``; return its message count.
 
-    Messages are filled into preallocated CDR layouts (fes_sim.wire.cdr, checked
+    Messages are filled into preallocated CDR layouts (fes_sim.wire.messages, checked
     once against rclpy.serialization.serialize_message, as the nodes publish
     them), with the signals computed a block of steps at a time.
     """
@@ -41,7 +41,7 @@ def generate(path: Path, minutes: float) -> int:
     from fes_sim.body.urdf import JOINT_NAMES
     from fes_sim.recording import McapWriter
     from fes_sim.ros.common import fixed_layout, MUSCLE_FIELDS
-    from fes_sim.wire.cdr import MODEL_STATE_FIELDS, model_state_constants
+    from fes_sim.wire.messages import MODEL_STATE_FIELDS, model_state_constants
 
     n = int(round(minutes * 60 * RATE_HZ))
     nj, nm = len(JOINT_NAMES), len(MUSCLES)

@@ -28,8 +28,8 @@ from fes_sim.files import check_writable, write_atomically
 from fes_sim.recording.reader import (MuscleStates, Recording, require_pandas, STIMULATION,
                                       table_columns)
 from fes_sim.recording.writer import SCENARIO_METADATA
-from fes_sim.wire import bulk_cdr as cdr
 from fes_sim.wire.fields import split_model_state_label
+from fes_sim.wire.messages import MESSAGE_FIELDS
 
 KNEES = ('right_knee', 'left_knee')
 PLOT_SUFFIXES = ('.png', '.svg', '.pdf')
@@ -211,10 +211,10 @@ def export_recording(rec: Recording, out: Path, topics: Optional[Sequence[str]] 
             raise ImportError('pyarrow is not installed: Parquet export needs it '
                               '(.venv/bin/pip install pyarrow); CSV works without it') from None
     if topics is None:
-        names = [t.name for t in rec.topics.values() if t.type in cdr.MESSAGE_FIELDS]
+        names = [t.name for t in rec.topics.values() if t.type in MESSAGE_FIELDS]
         if not names:
             raise ValueError(f'{rec.path}: no topic of a type this tool decodes '
-                             f'({sorted(cdr.MESSAGE_FIELDS)})')
+                             f'({sorted(MESSAGE_FIELDS)})')
     else:
         names = [rec.topic(t).name for t in topics]
     decoded = rec.decode(names)
@@ -307,7 +307,7 @@ def main_export(argv: Optional[Sequence[str]] = None) -> int:
         check_writable(args.output, '-o')
         with Recording.open(args.recording) as rec:
             skipped = [f'{t.name} ({t.type})' for t in rec.topics.values()
-                       if t.type not in cdr.MESSAGE_FIELDS]
+                       if t.type not in MESSAGE_FIELDS]
             paths = export_recording(rec, args.output, args.topics)
             counts = {name: len(rec.decode([name])[name]) for name in paths}
             for name, path in paths.items():

@@ -13,7 +13,7 @@ fes_sim publishes into numpy arrays.
 - :mod:`~fes_sim.recording.provenance`: what ran (nodes, parameters, message counts);
 - :mod:`~fes_sim.recording.replay_plan`: what ``fes-sim play`` publishes, when, with which QoS.
 
-The CDR codec (message specs, layouts) is :mod:`fes_sim.wire.cdr`; the
+The CDR codec is :mod:`fes_sim.wire` (message specs: :mod:`fes_sim.wire.messages`); the
 commands ``info``, ``plot`` and ``export`` are :mod:`fes_sim.cli.analysis`.
 """
 

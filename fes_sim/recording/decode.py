@@ -1,10 +1,10 @@
-"""Bulk decoding of a recorded topic into arrays, on the one CDR codec (:mod:`fes_sim.wire.cdr`).
+"""Bulk decoding of a recorded topic into arrays, on the one CDR codec (:mod:`fes_sim.wire`).
 
 A :class:`TopicDecoder` is fed the Message records of its topic block by
 block (:meth:`TopicDecoder.feed`); messages sharing a layout (same length,
-names and array sizes, :class:`fes_sim.wire.cdr.MessageLayout`) are matched
+names and array sizes, :class:`fes_sim.wire.layout.MessageLayout`) are matched
 and decoded with strided numpy copies, the others one by one
-(:func:`fes_sim.wire.cdr.decode_message`). :func:`assemble` turns a finished
+(:func:`fes_sim.wire.layout.decode_message`). :func:`assemble` turns a finished
 decoder into the topic's result type (:mod:`fes_sim.recording.tables`).
 """
 
@@ -16,9 +16,11 @@ import numpy as np
 from fes_sim.recording.scan import gather, message_records
 from fes_sim.recording.tables import (CLOCK, Clock, Decoded, JOINT_STATE, JointStates,
                                       MUSCLE_STATES, MuscleStates, Stimulation)
-from fes_sim.wire import cdr
 from fes_sim.wire.fields import (MODEL_STATE_NAME, MODEL_STATE_UNIT, MODEL_STATE_VALUE,
                                  STIMULATION_SIGNALS)
+from fes_sim.wire.layout import decode_message, layout_of
+from fes_sim.wire.messages import MESSAGE_FIELDS, MUSCLE_STATES_V1_FIELDS
+from fes_sim.wire.primitives import Fields, FLOATS, INT32, STRING, STRINGS, UINT32
 
 # The labelled float64[] fields of the decoded types: field -> (labels field, units field).
 LABELLED = {MODEL_STATE_VALUE: (MODEL_STATE_NAME, MODEL_STATE_UNIT)}
@@ -36,17 +38,17 @@ def _schema_fields(schema_text: str) -> set:
     return names
 
 
-def fields_of(type_name: str, schema_text: str = '') -> cdr.Fields:
+def fields_of(type_name: str, schema_text: str = '') -> Fields:
     """Return the field spec to decode a recorded topic of ``type_name`` with.
 
     A MuscleStates topic whose schema (the MCAP's ros2msg text) has no ``fatigue``
     field was recorded before MuscleStates had fatigue and the model states: it is
-    decoded with that spec (:data:`fes_sim.wire.cdr.MUSCLE_STATES_V1_FIELDS`).
+    decoded with that spec (:data:`fes_sim.wire.messages.MUSCLE_STATES_V1_FIELDS`).
     """
     if type_name == MUSCLE_STATES and schema_text and \
             'fatigue' not in _schema_fields(schema_text):
-        return cdr.MUSCLE_STATES_V1_FIELDS
-    return cdr.MESSAGE_FIELDS[type_name]
+        return MUSCLE_STATES_V1_FIELDS
+    return MESSAGE_FIELDS[type_name]
 
 
 # Fewer rows than this in a group are decoded one by one (numpy's per-call
@@ -96,7 +98,7 @@ class TopicDecoder:
     (Stimulation) each layout's arrays are kept as pieces.
     """
 
-    def __init__(self, topic: str, fields: cdr.Fields, rank: np.ndarray,
+    def __init__(self, topic: str, fields: Fields, rank: np.ndarray,
                  names_field: Optional[str], labelled: Optional[dict] = None) -> None:
         self.topic = topic
         self.fields = fields
@@ -111,8 +113,8 @@ class TopicDecoder:
         self.log_time = np.zeros(n, dtype=np.int64)
         self.publish_time = np.zeros(n, dtype=np.int64)
         self.scalars = {f: np.zeros(n, dtype=np.int64) for f, kind in fields
-                        if kind in (cdr.INT32, cdr.UINT32)}
-        self.all_floats = [f for f, kind in fields if kind == cdr.FLOATS]
+                        if kind in (INT32, UINT32)}
+        self.all_floats = [f for f, kind in fields if kind == FLOATS]
         self.float_fields = [f for f in self.all_floats if f not in self.labelled]
         self.arrays: dict = {}           # names -> field -> (n, len(names)); then merged
         # labelled field -> labels ((label, unit) each) -> [(n, len(labels)), rows, first row]
@@ -166,13 +168,16 @@ class TopicDecoder:
                         return
                     subset = rows[pending]
             what = f'{where}: {self.topic} message {int(index[pending[0]])}'
-            known.append(cdr.layout_of(rows[pending[0]].tobytes(), self.fields, what))
+            layout = layout_of(rows[pending[0]].tobytes(), self.fields, what)
+            if layout is None:
+                break           # big endian: decoded one by one
+            known.append(layout)
             tried += 1
         for k in pending:
             what = f'{where}: {self.topic} message {int(index[k])}'
-            values = cdr.decode_message(rows[k].tobytes(), self.fields, what)
+            values = decode_message(rows[k].tobytes(), self.fields, what)
             strings = {f: values[f] for f, kind in self.fields
-                       if kind in (cdr.STRING, cdr.STRINGS)}
+                       if kind in (STRING, STRINGS)}
             scalars = {f: np.array([values[f]], dtype=np.int64) for f in self.scalars}
             arrays = {f: values[f].reshape(1, -1) for f in self.all_floats}
             self._emit(index[k:k + 1], strings, scalars, arrays)

@@ -40,7 +40,7 @@ from fes_sim.recording.tables import (Attachment, CLOCK, Clock, Decoded, JOINT_S
                                       RawMessages, require_pandas, STIMULATION, Stimulation,
                                       table_columns, TopicInfo)
 from fes_sim.recording.writer import ROSBAG2_METADATA, SCENARIO_ATTACHMENT, SCENARIO_METADATA
-from fes_sim.wire.cdr import MESSAGE_FIELDS
+from fes_sim.wire.messages import MESSAGE_FIELDS
 
 # Names of the reader's result types and helpers, importable from here.
 __all__ = ['Attachment', 'CLOCK', 'Clock', 'Decoded', 'JOINT_STATE', 'JointStates', 'MAGIC',

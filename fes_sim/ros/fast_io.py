@@ -13,24 +13,24 @@ from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 
 from fes_sim.ros.topics import MUSCLE_FIELDS
-from fes_sim.wire.cdr import (clock_cdr, Fields, FLOATS, header_of_cdr, Layout,
-                              model_state_constants, MODEL_STATE_FIELDS, STRINGS,
-                              TransformsLayout)
+from fes_sim.wire.messages import (clock_layout, header_of_cdr, model_state_constants,
+                                   MODEL_STATE_FIELDS, NamedArraysLayout, TransformsLayout)
+from fes_sim.wire.primitives import Fields, FLOATS, STRINGS
 
 
 def fixed_layout(msg_type: Any, frame_id: str, names: Sequence[str],
                  fields: Sequence[tuple[str, int]], names_field: str = 'name',
                  tail: Fields = (), tail_constants: Optional[Mapping[str, object]] = None
-                 ) -> Optional[Layout]:
-    """Return a verified :class:`fes_sim.wire.cdr.Layout` for ``msg_type``, or None.
+                 ) -> Optional[NamedArraysLayout]:
+    """Return a verified :class:`fes_sim.wire.messages.NamedArraysLayout` of ``msg_type``.
 
     msg_type has ``header``, the string[] ``names_field``, the float64[]
     ``fields`` and then the ``tail`` fields (string[] and float64[], constant
     parts ``tail_constants``); the layout is checked against rclpy's own
-    serializer with distinct values.
+    serializer with distinct values: None if they differ.
     """
     tail_constants = dict(tail_constants or {})
-    layout = Layout(frame_id, names, fields, tail, tail_constants)
+    layout = NamedArraysLayout(frame_id, names, fields, tail, tail_constants)
     msg = msg_type()
     msg.header.frame_id = frame_id
     msg.header.stamp.sec, msg.header.stamp.nanosec = 12, 345678
@@ -63,7 +63,7 @@ class FastIO:
 
     Messages ``Header header, string[] <names_field>, float64[] <fields>...``,
     then the ``tail`` fields with their constant parts ``tail_constants``
-    (:class:`fes_sim.wire.cdr.Layout`): written or read in place, one entry
+    (:class:`fes_sim.wire.messages.NamedArraysLayout`): written or read in place, one entry
     per name in every field of ``fields``.
 
     The layout of ``names`` is verified on construction against rclpy's own
@@ -84,17 +84,17 @@ class FastIO:
         if layout is None:
             raise LayoutMismatch(
                 f'{type_name(msg_type)}: the preallocated CDR bytes of {len(names)} '
-                f'{names_field} entries differ from what rclpy serializes (fes_sim.wire.cdr '
+                f'{names_field} entries differ from what rclpy serializes (fes_sim.wire '
                 'does not match the installed message definition)')
         self._layouts = {names: layout}
         self.names = names
 
-    def layout(self, names: Optional[Sequence[str]] = None) -> Layout:
+    def layout(self, names: Optional[Sequence[str]] = None) -> NamedArraysLayout:
         """Return the layout of ``names`` (default: those verified on construction)."""
         names = self.names if names is None else tuple(names)
         layout = self._layouts.get(names)
         if layout is None:
-            layout = self._layouts[names] = Layout(
+            layout = self._layouts[names] = NamedArraysLayout(
                 self.frame_id, names, [(f, len(names)) for f in self._fields], self._tail,
                 self._tail_constants)
         return layout
@@ -121,16 +121,16 @@ class FastIO:
 
     @staticmethod
     def verify_clock() -> None:
-        """Check :func:`fes_sim.wire.cdr.clock_cdr` against rclpy's serializer."""
+        """Check :func:`fes_sim.wire.messages.clock_layout` against rclpy's serializer."""
         probe = Clock()
         probe.clock.sec, probe.clock.nanosec = 12, 345678
-        if clock_cdr(12, 345678) != serialize_message(probe):
+        if clock_layout().pack((12, 345678)) != serialize_message(probe):
             raise LayoutMismatch('rosgraph_msgs/msg/Clock: the preallocated CDR bytes differ '
                                  'from what rclpy serializes')
 
 
 def muscle_states_layout(frame_id: str, names: Sequence[str],
-                         labels: Sequence[tuple[str, str, str]]) -> Layout:
+                         labels: Sequence[tuple[str, str, str]]) -> NamedArraysLayout:
     """Return the verified layout of the MuscleStates of muscles ``names``.
 
     labels: their own states, (muscle, state, unit) each
@@ -166,7 +166,7 @@ class LayoutReader:
         self._names_field = names_field
         self._fields = tuple(fields)
         self._read_fields = tuple(read_fields)
-        self._layouts: dict[tuple[str, tuple[str, ...]], Optional[Layout]] = {}
+        self._layouts: dict[tuple[str, tuple[str, ...]], Optional[NamedArraysLayout]] = {}
 
     def read(self, data: bytes) -> tuple[str, int, int, tuple[str, ...], Sequence[np.ndarray]]:
         """(frame_id, sec, nanosec, names, the arrays of ``read_fields``) of one message.

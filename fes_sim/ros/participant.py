@@ -12,8 +12,8 @@ from fes_sim.ros.process import RunNode, wall_time
 from fes_sim.ros.qos import CONTROL_QOS
 from fes_sim.ros.topics import TOPIC_ACK, TOPIC_PERMIT
 from fes_sim.sim.lockstep.step_time import StepTime
-from fes_sim.wire.cdr import (decode_stamped, encode_stamped, Layout, Stamped, StampedTemplate,
-                              STEP_ACK_FIELDS, STEP_PERMIT_FIELDS)
+from fes_sim.wire.messages import (decode_stamped, encode_stamped, NamedArraysLayout, Stamped,
+                                   stamped_layout, STEP_ACK_FIELDS, STEP_PERMIT_FIELDS)
 
 if TYPE_CHECKING:   # the cores load the engine: not for the coordinator's process
     from fes_sim.sim.lockstep.cores import ParticipantCore
@@ -116,7 +116,7 @@ class Participant(RunNode):
         self._counting: list[CountingPublisher] = []
         self._repeats: dict[str, int] = {}
         self._ack_pub = self.create_publisher(StepAck, TOPIC_ACK, CONTROL_QOS)
-        self._ack_bytes = StampedTemplate(STEP_ACK_FIELDS, self.get_name())   # message ''
+        self._ack_bytes = stamped_layout(STEP_ACK_FIELDS, self.get_name())   # message ''
         self._permit_sub = control_subscription(self, StepPermit, TOPIC_PERMIT, self._on_permit)
         self._resend_timer = self.create_timer(START_RESEND_S, self._on_resend_timer)
 
@@ -145,7 +145,7 @@ class Participant(RunNode):
         self.publish_output()
         self._send_ready()
 
-    def publish_stamped(self, publisher: Publisher, layout: Layout) -> None:
+    def publish_stamped(self, publisher: Publisher, layout: NamedArraysLayout) -> None:
         """Publish the output stamped t_k: the bytes of its ``layout``, already filled in.
 
         ``layout`` comes from :class:`fes_sim.ros.fast_io.FastIO`.
@@ -155,7 +155,7 @@ class Participant(RunNode):
     def send_ack(self, kind: int, k: int, message: str = '') -> None:
         sec, nanosec = self.step_time.stamp(k)
         self._ack_pub.publish(
-            self._ack_bytes.pack(sec, nanosec, (self._epoch, k, kind)) if not message else
+            self._ack_bytes.pack((sec, nanosec, self._epoch, k, kind)) if not message else
             encode_stamped(STEP_ACK_FIELDS, self.get_name(), sec, nanosec,
                            (self._epoch, k, kind, message)))
         self._last_ack_wall = wall_time()
@@ -302,7 +302,7 @@ class Participant(RunNode):
         self.send_ack(StepAck.ERROR, self.core.k, message)
 
 
-# The control messages go out and come in as CDR bytes (fes_sim.wire.cdr.encode_stamped,
+# The control messages go out and come in as CDR bytes (fes_sim.wire.messages.stamped_layout,
 # decode_stamped): the decoded message has frame_id, sec, nanosec and its fields.
 _CONTROL_FIELDS = {StepAck: STEP_ACK_FIELDS, StepPermit: STEP_PERMIT_FIELDS}
 

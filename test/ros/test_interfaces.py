@@ -152,13 +152,13 @@ def test_profile_loads_without_errors():
 @pytest.mark.parametrize('frame_id', ['', 'a', 'ab', 'abc', 'muscles', 'coordinator', 'ns/body'])
 @pytest.mark.parametrize('text', ['', 'x', 'counts {"/tf": 76}'])
 def test_control_messages_packed_by_hand_match_the_serializer(frame_id, text):
-    """Control messages StepAck / StepPermit go out and come in as bytes (fes_sim.wire.cdr).
+    """Control messages StepAck / StepPermit go out and come in as bytes (fes_sim.wire.messages).
 
     The same bytes as rclpy's serializer wherever a reader looks (not the padding), read back
     exactly.
     """
-    from fes_sim.wire.cdr import (decode_stamped, encode_stamped, STEP_ACK_FIELDS,
-                                  STEP_PERMIT_FIELDS)
+    from fes_sim.wire.messages import (decode_stamped, encode_stamped, STEP_ACK_FIELDS,
+                                       STEP_PERMIT_FIELDS)
     from fes_sim_msgs.msg import StepAck, StepPermit
 
     ack = StepAck(epoch=7, step=2 ** 40 + 3, kind=StepAck.ERROR, message=text)
@@ -184,18 +184,18 @@ def test_control_messages_packed_by_hand_match_the_serializer(frame_id, text):
 
 @pytest.mark.parametrize('frame_id', ['', 'abc', 'coordinator'])
 def test_control_message_templates_pack_what_the_encoder_does(frame_id):
-    """The preallocated acks and permits (fes_sim.wire.cdr.StampedTemplate) of the nodes."""
-    from fes_sim.wire.cdr import (encode_stamped, StampedTemplate, STEP_ACK_FIELDS,
-                                  STEP_PERMIT_FIELDS)
+    """The preallocated acks and permits (fes_sim.wire.messages.stamped_layout) of the nodes."""
+    from fes_sim.wire.messages import (encode_stamped, stamped_layout, STEP_ACK_FIELDS,
+                                       STEP_PERMIT_FIELDS)
     from fes_sim_msgs.msg import StepPermit
 
-    ack = StampedTemplate(STEP_ACK_FIELDS, frame_id)
-    permit = StampedTemplate(STEP_PERMIT_FIELDS, frame_id)
+    ack = stamped_layout(STEP_ACK_FIELDS, frame_id)
+    permit = stamped_layout(STEP_PERMIT_FIELDS, frame_id)
     for sec, nanosec, epoch, step, code in ((0, 0, 0, 0, 0), (3, 999_999_999, 2, 2 ** 40, 3),
                                             (-1, 5, 2 ** 32 - 1, 17, 1)):
-        assert ack.pack(sec, nanosec, (epoch, step, code)) == encode_stamped(
+        assert ack.pack((sec, nanosec, epoch, step, code)) == encode_stamped(
             STEP_ACK_FIELDS, frame_id, sec, nanosec, (epoch, step, code, ''))
-        packed = permit.pack(sec, nanosec, (epoch, step, 1e-3, code % 3))
+        packed = permit.pack((sec, nanosec, epoch, step, 1e-3, code % 3))
         assert packed == encode_stamped(STEP_PERMIT_FIELDS, frame_id, sec, nanosec,
                                         (epoch, step, 1e-3, code % 3))
         msg = deserialize_message(packed, StepPermit)
@@ -207,7 +207,7 @@ def test_control_message_templates_pack_what_the_encoder_does(frame_id):
                                   b'\x00\x01\x00\x00' + b'\x00' * 8 + b'\xff\xff\x00\x00abc',
                                   b'garbage garbage garbage'])
 def test_malformed_control_messages_are_refused(data):
-    from fes_sim.wire.cdr import decode_stamped, STEP_ACK_FIELDS
+    from fes_sim.wire.messages import decode_stamped, STEP_ACK_FIELDS
     with pytest.raises(ValueError):
         decode_stamped(STEP_ACK_FIELDS, data)
 
@@ -217,10 +217,10 @@ def test_malformed_control_messages_are_refused(data):
     [('world', 'pelvis'), ('pelvis', 'abdomen'), ('ab', 'c')],
     [('', 'x'), ('abc', 'abcd')]])
 def test_tf_layout_packs_what_the_serializer_does(frames):
-    """/tf goes out as bytes (fes_sim.wire.cdr.TransformsLayout): rclpy reads them back exactly."""
+    """/tf goes out as bytes (wire.messages.TransformsLayout): rclpy reads them back exactly."""
     from geometry_msgs.msg import TransformStamped
     from tf2_msgs.msg import TFMessage
-    from fes_sim.wire.cdr import TransformsLayout
+    from fes_sim.wire.messages import transform_header_of_cdr, TransformsLayout
 
     layout = TransformsLayout(frames)
     poses = [[0.25 * i - 1.5 + j for j in range(7)] for i in range(len(frames))]
@@ -234,6 +234,7 @@ def test_tf_layout_packs_what_the_serializer_does(frames):
          t.transform.rotation.w) = pose
         msg.transforms.append(t)
     assert layout.verify(serialize_message(msg), 3, 999_000_001, poses)
+    assert transform_header_of_cdr(serialize_message(msg)) == (3, 999_000_001, frames[0][0])
     assert deserialize_message(layout.pack(3, 999_000_001, poses), TFMessage) == msg
     # Another stamp and pose into the same buffer: the new values, not the old.
     moved = [[p + 10.0 for p in pose] for pose in poses]
@@ -245,14 +246,16 @@ def test_tf_layout_packs_what_the_serializer_does(frames):
 
 @pytest.mark.parametrize('sec, nanosec', [(0, 0), (12, 345678), (2**31 - 1, 999_999_999)])
 def test_clock_bytes_are_the_serializers(sec, nanosec):
-    """/clock goes out as the serializer's bytes (wire.cdr.clock_cdr), read back exactly."""
+    """/clock goes out as the serializer's bytes (messages.clock_layout), read back exactly."""
     from rosgraph_msgs.msg import Clock
-    from fes_sim.wire.cdr import clock_cdr
+    from fes_sim.wire.messages import clock_layout, clock_of_cdr
 
     msg = Clock()
     msg.clock.sec, msg.clock.nanosec = sec, nanosec
-    assert clock_cdr(sec, nanosec) == serialize_message(msg)
-    assert deserialize_message(clock_cdr(sec, nanosec), Clock) == msg
+    ours = clock_layout().pack((sec, nanosec))
+    assert ours == serialize_message(msg)
+    assert deserialize_message(ours, Clock) == msg
+    assert clock_of_cdr(serialize_message(msg)) == (sec, nanosec)
 
 
 def test_message_blocks_span_the_arrays_the_serializer_writes():
@@ -261,7 +264,7 @@ def test_message_blocks_span_the_arrays_the_serializer_writes():
     from sensor_msgs.msg import JointState
     from fes_sim.ros.fast_io import fixed_layout, muscle_states_layout
     from fes_sim.ros.topics import JOINT_FIELDS, MUSCLE_FIELDS
-    from fes_sim.wire.cdr import Layout
+    from fes_sim.wire.messages import NamedArraysLayout
 
     names = ['a', 'bb', 'ccc']
     labels = [('a', 'phi', '1'), ('bb', 'c_n', '1'), ('bb', 'a', 'N/s')]
@@ -288,7 +291,7 @@ def test_message_blocks_span_the_arrays_the_serializer_writes():
     block = joints.read_block(data, JOINT_FIELDS[:2])
     assert block.tolist() == [[1.0, 2.0, 3.0], [4.0, 5.0, 6.0]]
     assert not block.flags.writeable
-    uneven = Layout('x', names, [('u', 3), ('v', 2)])
+    uneven = NamedArraysLayout('x', names, [('u', 3), ('v', 2)])
     with pytest.raises(ValueError, match='not one regular block'):
         uneven.block(('u', 'v'))
 
@@ -298,7 +301,7 @@ def test_message_blocks_span_the_arrays_the_serializer_writes():
 def test_stimulation_bytes_are_what_a_typed_publish_sends(context, executor, channels):
     """The stimulator publishes the very CDR bytes a typed publish puts on the wire.
 
-    It packs them with fes_sim.wire.cdr.Layout; they match also for an empty
+    It packs them with fes_sim.wire.messages.NamedArraysLayout; they match also for an empty
     message, where serialize_message leaves 8 more bytes (which rosbags' reader
     refuses).
     """
@@ -338,8 +341,8 @@ def test_stimulation_bytes_are_what_a_typed_publish_sends(context, executor, cha
 
 def test_every_truncated_control_message_is_refused():
     """Cut anywhere, an acknowledgement is refused with ValueError (never struct.error)."""
-    from fes_sim.wire.cdr import (decode_stamped, encode_stamped, STEP_ACK_FIELDS,
-                                  STEP_PERMIT_FIELDS)
+    from fes_sim.wire.messages import (decode_stamped, encode_stamped, STEP_ACK_FIELDS,
+                                       STEP_PERMIT_FIELDS)
     for fields, values in ((STEP_ACK_FIELDS, (1, 2, 3, 'a message')),
                            (STEP_PERMIT_FIELDS, (1, 2, 1e-3, 0))):
         data = encode_stamped(fields, 'muscles', 5, 6, values)

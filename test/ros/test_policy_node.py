@@ -20,7 +20,7 @@ from fes_sim.gym import register_envs
 from fes_sim.gym.policy import PidPolicy
 from fes_sim.recording import Recording
 from fes_sim.ros.nodes.controller import ControllerNode
-from fes_sim.wire.cdr import header_of_cdr
+from fes_sim.wire.messages import header_of_cdr
 from ros_helpers import node_on_private_context
 
 REPO = Path(__file__).resolve().parents[2]

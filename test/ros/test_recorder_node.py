@@ -25,7 +25,7 @@ from fes_sim.ros.nodes.recorder import RecorderNode
 from fes_sim.ros.participant import done_report
 from fes_sim.ros.topics import TOPIC_DIAGNOSTICS, TOPIC_MUSCLE_STATES
 from fes_sim.sim.lockstep.recorder_rules import Rule
-from fes_sim.wire.cdr import encode_stamped, STEP_ACK_FIELDS
+from fes_sim.wire.messages import encode_stamped, STEP_ACK_FIELDS
 
 REPO = Path(__file__).resolve().parents[2]
 SWING_UP = REPO / 'config' / 'swing_up.yaml'

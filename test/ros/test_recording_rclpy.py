@@ -15,7 +15,9 @@ from sensor_msgs.msg import JointState
 
 from fes_sim.body.urdf import JOINT_NAMES
 from fes_sim.recording import McapWriter, Recording
-from fes_sim.wire import bulk_cdr as cdr
+from fes_sim.wire.fields import MUSCLE_SIGNALS
+from fes_sim.wire.layout import decode_message, encode_message
+from fes_sim.wire.messages import MESSAGE_FIELDS
 
 MUSCLES = ['right_quadriceps', 'right_hamstrings', 'left_quadriceps', 'left_hamstrings']
 TYPES = {'/joint_states': JointState, '/muscle_states': MuscleStates,
@@ -45,7 +47,7 @@ def messages(n: int, rng: np.random.Generator):
         ms = MuscleStates()
         ms.header.stamp = stamp(t_ns)
         ms.name = MUSCLES
-        for signal in cdr.MUSCLE_SIGNALS:
+        for signal in MUSCLE_SIGNALS:
             setattr(ms, signal, rng.normal(size=4))
         yield '/muscle_states', t_ns, ms
         yield '/clock', t_ns, Clock(clock=stamp(t_ns))
@@ -93,7 +95,7 @@ def test_payloads_and_rclpy_decoding_round_trip(recording):
             assert np.isnan(js.velocity[i]).all()
     for i, data in enumerate(written['/muscle_states']):
         msg = deserialize_message(data, MuscleStates)
-        for signal in cdr.MUSCLE_SIGNALS:
+        for signal in MUSCLE_SIGNALS:
             assert ms.signal(signal)[i].tolist() == list(getattr(msg, signal))
     for i, data in enumerate(written['/stimulation']):
         msg = deserialize_message(data, Stimulation)
@@ -127,6 +129,6 @@ def test_mcap_ros2_decodes_every_message_like_rclpy(recording):
 @pytest.mark.parametrize('topic', list(TYPES))
 def test_encode_message_is_what_rclpy_reads(topic):
     (_, _, msg), = [m for m in messages(1, np.random.default_rng(1)) if m[0] == topic]
-    fields = cdr.MESSAGE_FIELDS[TYPE_NAMES[topic]]
-    values = cdr.decode_message(serialize_message(msg), fields)
-    assert deserialize_message(cdr.encode_message(values, fields), TYPES[topic]) == msg
+    fields = MESSAGE_FIELDS[TYPE_NAMES[topic]]
+    values = decode_message(serialize_message(msg), fields)
+    assert deserialize_message(encode_message(values, fields), TYPES[topic]) == msg

@@ -18,7 +18,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 
 from fes_sim.recording import Recording
-from fes_sim.wire.cdr import header_of_cdr
+from fes_sim.wire.messages import header_of_cdr
 from process_helpers import finish  # noqa: I100
 from ros_helpers import tear_down, wait_for
 

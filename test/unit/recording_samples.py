@@ -1,4 +1,4 @@
-"""Small recordings for the recording tests, serialized without rclpy (fes_sim.wire.cdr).
+"""Small recordings for the recording tests, serialized without rclpy (fes_sim.wire).
 
 ``write_sample`` writes JointState (36 joints), MuscleStates (4 muscles),
 Clock at 1 kHz and Stimulation every 10 ms with a changing set of channels,
@@ -14,7 +14,9 @@ import numpy as np
 from fes_sim.body.urdf import JOINT_NAMES
 from fes_sim.recording import McapWriter
 from fes_sim.recording.schema import CLOCK_QOS, QosProfile
-from fes_sim.wire import cdr
+from fes_sim.wire.fields import MUSCLE_SIGNALS
+from fes_sim.wire.layout import encode_message
+from fes_sim.wire.messages import MESSAGE_FIELDS, model_state_constants
 
 MUSCLES = ('right_quadriceps', 'right_hamstrings', 'left_quadriceps', 'left_hamstrings')
 TOPICS = {'/joint_states': 'sensor_msgs/msg/JointState',
@@ -39,32 +41,32 @@ def stamp(t_ns: int) -> dict:
 def joint_state(t_ns: int, rng: np.random.Generator, names=JOINT_NAMES,
                 empty_velocity: bool = False, frame_id: str = '') -> bytes:
     n = len(names)
-    return cdr.encode_message(
+    return encode_message(
         {**stamp(t_ns), 'header.frame_id': frame_id, 'name': names,
          'position': rng.normal(size=n), 'velocity': [] if empty_velocity else rng.normal(size=n),
-         'effort': rng.normal(size=n)}, cdr.MESSAGE_FIELDS[TOPICS['/joint_states']])
+         'effort': rng.normal(size=n)}, MESSAGE_FIELDS[TOPICS['/joint_states']])
 
 
 def muscle_states(t_ns: int, rng: np.random.Generator) -> bytes:
     values = {**stamp(t_ns), 'name': MUSCLES}
-    values.update({s: rng.random(len(MUSCLES)) for s in cdr.MUSCLE_SIGNALS})
-    values.update(cdr.model_state_constants(MODEL_STATES))
+    values.update({s: rng.random(len(MUSCLES)) for s in MUSCLE_SIGNALS})
+    values.update(model_state_constants(MODEL_STATES))
     values['state_value'] = rng.random(len(MODEL_STATES))
-    return cdr.encode_message(values, cdr.MESSAGE_FIELDS[TOPICS['/muscle_states']])
+    return encode_message(values, MESSAGE_FIELDS[TOPICS['/muscle_states']])
 
 
 def stimulation(t_ns: int, channels, rng: np.random.Generator) -> bytes:
     k = len(channels)
-    return cdr.encode_message(
+    return encode_message(
         {**stamp(t_ns), 'channel': channels, 'pulse_width': rng.uniform(0, 5e-4, k),
          'intensity': rng.uniform(0, 0.1, k), 'frequency': rng.choice([0.0, 50.0, 100.0], k)},
-        cdr.MESSAGE_FIELDS[TOPICS['/stimulation']])
+        MESSAGE_FIELDS[TOPICS['/stimulation']])
 
 
 def clock(t_ns: int) -> bytes:
     sec, nanosec = divmod(t_ns, 1_000_000_000)
-    return cdr.encode_message({'clock.sec': sec, 'clock.nanosec': nanosec},
-                              cdr.MESSAGE_FIELDS[TOPICS['/clock']])
+    return encode_message({'clock.sec': sec, 'clock.nanosec': nanosec},
+                          MESSAGE_FIELDS[TOPICS['/clock']])
 
 
 def write_sample(path: Path, n_steps: int = 400, compression: str = 'zstd',

@@ -96,7 +96,7 @@ def test_every_module_keeps_to_the_layer_rule(path):
 @pytest.mark.parametrize('module, source, broken', [
     ('fes_sim.sim.engine', 'import rclpy\n', 'imports rclpy outside'),
     ('fes_sim.muscle.kernel', 'def f():\n    from rclpy.node import Node\n', 'rclpy.node'),
-    ('fes_sim.wire.cdr', 'from fes_sim_msgs.msg import MuscleStates\n', 'fes_sim_msgs.msg'),
+    ('fes_sim.wire.layout', 'from fes_sim_msgs.msg import MuscleStates\n', 'fes_sim_msgs.msg'),
     ('fes_sim.recording.reader', 'from fes_sim.ros import common\n', 'fes_sim.ros.common'),
     ('fes_sim.recording.reader', 'from fes_sim.ros.run_plan import layout\n', 'run_plan'),
     ('fes_sim.recording.reader', 'from ..ros import dds\n', 'fes_sim.ros.dds'),
@@ -112,7 +112,7 @@ def test_a_module_that_breaks_the_rule_is_named(module, source, broken):
 @pytest.mark.parametrize('module, source', [
     ('fes_sim.ros.nodes.body', 'import rclpy\nfrom fes_sim_msgs.msg import MuscleStates\n'),
     ('fes_sim.cli.main', 'def f():\n    from rclpy.node import Node\n'),
-    ('fes_sim.recording.reader', 'from fes_sim.wire import bulk_cdr\nimport numpy\n'),
+    ('fes_sim.recording.reader', 'from fes_sim.wire import layout\nimport numpy\n'),
     ('fes_sim.sim.engine', 'from fes_sim.body.geometry import matvec\n'),
     ('fes_sim.nodes.body', 'from fes_sim.ros.nodes.body import main\n'),
 ])

@@ -8,11 +8,11 @@ import pytest
 from fes_sim.recording import QosProfile, Recording
 from fes_sim.recording.provenance import read_count_check
 from fes_sim.scenario import load
-from fes_sim.sim.lockstep.recorder_rules import (clock_stamp, close_recording, CountWait,
-                                                 first_transform_header, LogTimes, open_recording,
-                                                 PublisherMatch, Rule, store_count_check)
+from fes_sim.sim.lockstep.recorder_rules import (close_recording, CountWait, LogTimes,
+                                                 open_recording, PublisherMatch, Rule,
+                                                 store_count_check)
 from fes_sim.sim.lockstep.step_time import StepTime
-from fes_sim.wire.cdr import clock_cdr, encode_stamped, STEP_ACK_FIELDS
+from fes_sim.wire.messages import clock_layout, encode_stamped, STEP_ACK_FIELDS
 
 SWING_UP = Path(__file__).resolve().parents[2] / 'config' / 'swing_up.yaml'
 
@@ -28,6 +28,11 @@ def tf_bytes(sender: str, step_ms: int) -> bytes:
     """Return a TFMessage whose one transform is stamped step_ms ms (count, header)."""
     data = stamped(sender, step_ms)
     return data[:4] + struct.pack('<I', 1) + data[4:]
+
+
+def clock(sec: int, nanosec: int) -> bytes:
+    """Return a rosgraph_msgs/Clock's bytes."""
+    return clock_layout().pack((sec, nanosec))
 
 
 def times(recorded_k: int = 0) -> LogTimes:
@@ -76,7 +81,7 @@ def test_start_up_repeats_of_a_t0_output_are_written_once():
 
 def test_clock_reports_and_latched_topics():
     log = times(recorded_k=4)
-    assert log.log_time(Rule.CLOCK, '/clock', clock_cdr(0, 3 * MS)) == (3 * MS, None)
+    assert log.log_time(Rule.CLOCK, '/clock', clock(0, 3 * MS)) == (3 * MS, None)
     assert log.log_time(Rule.CLOCK, '/clock', b'\0\1') == (0, None)
     report = stamped('muscles', 2)
     assert log.log_time(Rule.REPORT, '/diagnostics', report) == (2 * MS, None)
@@ -85,11 +90,19 @@ def test_clock_reports_and_latched_topics():
     assert log.log_time(Rule.LATCHED, '/robot_description', b'anything') == (0, None)
 
 
-def test_the_header_readers_of_clock_and_tf():
-    assert clock_stamp(clock_cdr(-1, 5)) == (-1, 5) and clock_stamp(b'') is None
-    assert first_transform_header(tf_bytes('world', 1)) == (0, MS, 'world')
+def test_clock_and_tf_stamps_of_either_byte_order_are_log_times():
+    log = times(recorded_k=4)
+    big_endian_clock = b'\0\0\0\0' + struct.pack('>iI', 0, 2 * MS)
+    assert log.log_time(Rule.CLOCK, '/clock', big_endian_clock) == (2 * MS, None)
+    little = tf_bytes('world', 3)
+    big_endian_tf = b'\0\0\0\0' + struct.pack('>IiII', 1, 0, 3 * MS, 6) + b'world\0'
+    assert log.log_time(Rule.TF, '/tf', little) == (3 * MS, None)
+    assert log.log_time(Rule.TF, '/tf', big_endian_tf) == (3 * MS, None)
+    # No transform, or not a TFMessage: logged at arrival.
     empty = b'\0\1\0\0' + struct.pack('<I', 0)
-    assert first_transform_header(empty) is None and first_transform_header(b'') is None
+    assert log.log_time(Rule.TF, '/tf', empty) == (0, None)
+    assert log.log_time(Rule.TF, '/tf', little[:12]) == (0, None)
+    assert log.log_time(Rule.TF, '/tf', b'') == (0, None)
 
 
 def match(**options) -> PublisherMatch:
@@ -146,7 +159,7 @@ def test_the_count_check_is_stored_in_the_file(tmp_path):
     writer = open_recording(str(tmp_path / 'run.mcap'), 'none', 1024, 1.0, str(SWING_UP),
                             load(SWING_UP), '')
     writer.add_topic('/clock', 'rosgraph_msgs/msg/Clock', QosProfile())
-    writer.write('/clock', clock_cdr(0, 0), 0)
+    writer.write('/clock', clock(0, 0), 0)
     wait = CountWait(['coordinator', 'body'], report_wait_s=1.0, count_wait_s=1.0)
     wait.reports['coordinator'] = {'/clock': 2}
     check, problems = store_count_check(writer, wait, {})
@@ -162,7 +175,7 @@ def test_closing_the_file_once_says_what_it_wrote(tmp_path):
     writer = open_recording(str(tmp_path / 'run.mcap'), 'none', 1024, 1.0, str(SWING_UP),
                             load(SWING_UP), '')
     writer.add_topic('/clock', 'rosgraph_msgs/msg/Clock', QosProfile())
-    writer.write('/clock', clock_cdr(0, 0), 0)
+    writer.write('/clock', clock(0, 0), 0)
     line = close_recording(writer, bag_metadata=True, check={'status': 'ok'})
     assert line == f'wrote 1 messages to {writer.path}; counts ok'
     assert writer.closed and (tmp_path / 'metadata.yaml').is_file()

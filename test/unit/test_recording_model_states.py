@@ -5,7 +5,10 @@ import pytest
 
 from fes_sim.recording import McapWriter, Recording
 from fes_sim.recording.decode import fields_of
-from fes_sim.wire import cdr
+from fes_sim.wire.fields import MUSCLE_SIGNALS
+from fes_sim.wire.layout import decode_message, encode_message
+from fes_sim.wire.messages import MESSAGE_FIELDS, MUSCLE_STATES_V1_FIELDS
+from fes_sim.wire.primitives import FLOATS
 import recording_samples as samples
 
 MUSCLE_STATES = 'fes_sim_msgs/msg/MuscleStates'
@@ -30,7 +33,7 @@ def test_fatigue_and_model_states_read_back_by_name_with_units(tmp_path):
     assert values.shape == (len(payloads), len(samples.MODEL_STATES))
     assert muscles.fatigue_recorded
     for i, data in enumerate(payloads):
-        message = cdr.decode_message(data, cdr.MESSAGE_FIELDS[MUSCLE_STATES])
+        message = decode_message(data, MESSAGE_FIELDS[MUSCLE_STATES])
         assert np.array_equal(muscles.fatigue[i], message['fatigue'])
         assert np.array_equal(values[i], message['state_value'])
     assert unit == '1' and np.array_equal(c_n, values[:, names.index('right_hamstrings/c_n')])
@@ -39,7 +42,7 @@ def test_fatigue_and_model_states_read_back_by_name_with_units(tmp_path):
 def test_a_recording_from_before_fatigue_opens_with_fatigue_all_one(tmp_path):
     path = tmp_path / 'old.mcap'
     rng = np.random.default_rng(1)
-    spec = cdr.MUSCLE_STATES_V1_FIELDS
+    spec = MUSCLE_STATES_V1_FIELDS
     assert fields_of(MUSCLE_STATES, V1_SCHEMA) is spec
     writer = McapWriter(path)
     writer.add_topic('/muscle_states', MUSCLE_STATES, schema_text=V1_SCHEMA,
@@ -47,9 +50,9 @@ def test_a_recording_from_before_fatigue_opens_with_fatigue_all_one(tmp_path):
     sent = []
     for k in range(20):     # enough for the bulk path and the one-by-one path
         values = {**samples.stamp(k * 1_000_000), 'name': samples.MUSCLES,
-                  **{f: rng.random(4) for f, kind in spec if kind == cdr.FLOATS}}
+                  **{f: rng.random(4) for f, kind in spec if kind == FLOATS}}
         sent.append(values)
-        writer.write('/muscle_states', cdr.encode_message(values, spec), k * 1_000_000)
+        writer.write('/muscle_states', encode_message(values, spec), k * 1_000_000)
     writer.close()
     with Recording.open(path) as rec:
         muscles = rec.muscle_states()
@@ -70,8 +73,8 @@ def test_a_message_whose_state_arrays_disagree_is_refused(tmp_path):
     writer.add_topic('/muscle_states', MUSCLE_STATES)
     values = {**samples.stamp(0), 'name': ('m',), 'state_name': ('m/a', 'm/b'),
               'state_unit': ('1', '1'), 'state_value': [1.0],
-              **{s: [0.0] for s in cdr.MUSCLE_SIGNALS}}
-    writer.write('/muscle_states', cdr.encode_message(values, cdr.MESSAGE_FIELDS[MUSCLE_STATES]),
+              **{s: [0.0] for s in MUSCLE_SIGNALS}}
+    writer.write('/muscle_states', encode_message(values, MESSAGE_FIELDS[MUSCLE_STATES]),
                  0)
     writer.close()
     with Recording.open(path) as rec, pytest.raises(ValueError, match='state_value has 1 values'):

@@ -9,7 +9,9 @@ import yaml
 
 from fes_sim.recording import McapWriter, Recording
 from fes_sim.recording.schema import offered_qos_profiles_yaml, QosProfile, type_hash
-from fes_sim.wire import cdr
+from fes_sim.wire.fields import JOINT_SIGNALS, MUSCLE_SIGNALS, STIMULATION_SIGNALS
+from fes_sim.wire.layout import encode_message
+from fes_sim.wire.messages import MESSAGE_FIELDS
 import recording_samples as samples
 
 
@@ -99,7 +101,7 @@ def test_every_message_decodes_with_mcap_ros2_and_matches_bulk_decoder(sample):
         assert target.publish_time_ns[i] == publish_time
         if topic == '/joint_states':
             assert js.names == tuple(msg.name) and js.frame_id == msg.header.frame_id
-            for signal in cdr.JOINT_SIGNALS:
+            for signal in JOINT_SIGNALS:
                 values = list(getattr(msg, signal))
                 if values:
                     assert js.__dict__[signal][i].tolist() == values
@@ -107,11 +109,11 @@ def test_every_message_decodes_with_mcap_ros2_and_matches_bulk_decoder(sample):
                     assert np.isnan(js.__dict__[signal][i]).all()
         elif topic == '/muscle_states':
             assert ms.names == tuple(msg.name)
-            for signal in cdr.MUSCLE_SIGNALS:
+            for signal in MUSCLE_SIGNALS:
                 assert ms.signal(signal)[i].tolist() == list(getattr(msg, signal))
         else:
             assert st.channels[i] == tuple(msg.channel)
-            for signal in cdr.STIMULATION_SIGNALS:
+            for signal in STIMULATION_SIGNALS:
                 assert getattr(st, signal)[i].tolist() == list(getattr(msg, signal))
     assert counters == {t: len(p) for t, p in payloads.items()}
     assert np.isnan(js.velocity[::7]).all() and not np.isnan(js.velocity[1::7]).any()
@@ -317,7 +319,7 @@ def test_a_stimulation_message_the_muscles_reject_is_kept_and_changes_nothing(tm
 
     The table pads the missing settings with NaN; held() skips the message.
     """
-    fields = cdr.MESSAGE_FIELDS['fes_sim_msgs/msg/Stimulation']
+    fields = MESSAGE_FIELDS['fes_sim_msgs/msg/Stimulation']
     sent = [(0, ['a'], [1e-4], [0.05], [40.0]),
             (1, ['a', 'b'], [2e-4], [0.05, 0.05], [50.0, 50.0]),     # one pulse width short
             (2, ['a'], [3e-4], [0.05], [60.0])]
@@ -329,7 +331,7 @@ def test_a_stimulation_message_the_muscles_reject_is_kept_and_changes_nothing(tm
                       'header.frame_id': 'controller', 'channel': channels,
                       'pulse_width': np.array(pw), 'intensity': np.array(i),
                       'frequency': np.array(f)}
-            writer.write('/fes/stimulation', cdr.encode_message(values, fields), k * 10**6)
+            writer.write('/fes/stimulation', encode_message(values, fields), k * 10**6)
     with Recording.open(path) as rec:
         st = rec.stimulation()
     assert st.channels == (('a',), ('a', 'b'), ('a',))

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from fes_sim.muscle import kernel
-from fes_sim.wire import bulk_cdr, cdr, fields
+from fes_sim.wire import fields, messages
+from fes_sim.wire.primitives import FLOATS
 
 MSG_DIR = Path(__file__).resolve().parents[2] / 'msg_defs' / 'msg'
 
@@ -37,12 +38,12 @@ def test_muscle_signals_are_the_float_arrays_of_muscle_states_msg():
 
 def test_the_muscle_states_spec_is_the_msg_file_in_order():
     """Every field of MuscleStates.msg after the header, with its kind, in order."""
-    spec = cdr.MESSAGE_FIELDS['fes_sim_msgs/msg/MuscleStates']
+    spec = messages.MESSAGE_FIELDS['fes_sim_msgs/msg/MuscleStates']
     assert tuple((kind, name) for name, kind in spec if not name.startswith('header.')) == \
         msg_fields(MSG_DIR / 'MuscleStates.msg')[1:]
     # The spec of recordings made before fatigue and the model states.
-    assert cdr.MUSCLE_STATES_V1_FIELDS == spec[:len(cdr.HEADER_FIELDS) + 1 + 8]
-    assert 'fatigue' not in dict(cdr.MUSCLE_STATES_V1_FIELDS)
+    assert messages.MUSCLE_STATES_V1_FIELDS == spec[:len(messages.HEADER_FIELDS) + 1 + 8]
+    assert 'fatigue' not in dict(messages.MUSCLE_STATES_V1_FIELDS)
 
 
 def test_stimulation_signals_are_the_float_arrays_of_stimulation_msg():
@@ -54,15 +55,10 @@ def test_the_kernel_and_the_codec_use_the_one_tuple():
     for type_name, signals in (('sensor_msgs/msg/JointState', fields.JOINT_SIGNALS),
                                ('fes_sim_msgs/msg/MuscleStates', fields.MUSCLE_SIGNALS),
                                ('fes_sim_msgs/msg/Stimulation', fields.STIMULATION_SIGNALS)):
-        spec = cdr.MESSAGE_FIELDS[type_name]
-        per_name = tuple(f for f, kind in spec if kind == cdr.FLOATS and
+        spec = messages.MESSAGE_FIELDS[type_name]
+        per_name = tuple(f for f, kind in spec if kind == FLOATS and
                          f != fields.MODEL_STATE_VALUE)
         assert per_name == signals
-    # The recording-side module of the codec re-exports the same objects.
-    assert bulk_cdr.MESSAGE_FIELDS is cdr.MESSAGE_FIELDS
-    assert bulk_cdr.MUSCLE_SIGNALS is fields.MUSCLE_SIGNALS
-    assert bulk_cdr.JOINT_SIGNALS is fields.JOINT_SIGNALS
-    assert bulk_cdr.STIMULATION_SIGNALS is fields.STIMULATION_SIGNALS
 
 
 def test_the_kernel_writes_each_signal_into_the_row_of_its_name():

@@ -27,7 +27,8 @@ from fes_sim.sim.lockstep.coordinator import CoordinatorCore, Phase
 from fes_sim.sim.lockstep.run_control import Reply, RunControl, update_period_s
 from fes_sim.sim.lockstep.run_report import RunReport, write_summary
 from fes_sim.sim.lockstep.step_time import StepTime
-from fes_sim.wire.cdr import clock_cdr, header_of_cdr, Stamped, StampedTemplate, STEP_PERMIT_FIELDS
+from fes_sim.wire.messages import (clock_layout, header_of_cdr, Stamped, stamped_layout,
+                                   STEP_PERMIT_FIELDS)
 
 
 class CoordinatorNode(RunNode):
@@ -51,8 +52,9 @@ class CoordinatorNode(RunNode):
         self._report = RunReport(self.core, self.dt, sys.stderr.isatty(), wall_time())
         self._control = RunControl(self.core, self._report, self.dt, clock_every=PROGRESS_EVERY,
                                    done_wait_s=DONE_WAIT_S, failed_done_wait_s=FAILED_DONE_WAIT_S)
-        # Permits and /clock go out as CDR bytes (fes_sim.wire.cdr).
-        self._permit_bytes = StampedTemplate(STEP_PERMIT_FIELDS, self.get_name())
+        # Permits and /clock go out as CDR bytes (fes_sim.wire.messages).
+        self._permit_bytes = stamped_layout(STEP_PERMIT_FIELDS, self.get_name())
+        self._clock_bytes = clock_layout()
         FastIO.verify_clock()
         self._permit_pub = self.create_publisher(StepPermit, TOPIC_PERMIT, CONTROL_QOS)
         # At the end, the coordinator too reports what it published, for the recorder's check.
@@ -96,8 +98,8 @@ class CoordinatorNode(RunNode):
 
     def _send_permit(self, command: int, k: int) -> None:
         sec, nanosec = self.step_time.stamp(k)
-        self._permit_pub.publish(self._permit_bytes.pack(sec, nanosec,
-                                                         (self.core.epoch, k, self.dt, command)))
+        self._permit_pub.publish(self._permit_bytes.pack(
+            (sec, nanosec, self.core.epoch, k, self.dt, command)))
         self._control.permit_sent = wall_time()
 
     def _publish_run_state(self, state: str = '', message: str = '') -> None:
@@ -117,7 +119,7 @@ class CoordinatorNode(RunNode):
             self._send_permit(StepPermit.ADVANCE, core.permit)
         self._publish_run_state()
         for k in self._control.clock_ticks():
-            self._clock_pub.publish(clock_cdr(*self.step_time.stamp(k)))
+            self._clock_pub.publish(self._clock_bytes.pack(self.step_time.stamp(k)))
         if core.phase == Phase.FAILED:
             self.exit_code = 1
             if not core.failed_to_start:

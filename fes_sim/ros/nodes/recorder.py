@@ -28,7 +28,7 @@ from fes_sim.sim.lockstep.cores import RecorderCore
 from fes_sim.sim.lockstep.recorder_rules import (close_recording, CountWait, LogTimes,
                                                  open_recording, Rule, store_count_check)
 from fes_sim.sim.lockstep.step_time import StepTime
-from fes_sim.wire.cdr import Stamped
+from fes_sim.wire.messages import Stamped
 
 # How often the end-of-run count check looks again (s, wall).
 COUNT_POLL_S = 0.01

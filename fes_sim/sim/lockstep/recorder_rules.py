@@ -12,7 +12,6 @@ All times ``now`` are wall seconds (time.monotonic()); log times are ns.
 
 import enum
 from pathlib import Path
-import struct
 from typing import Callable, Iterable, Optional, Sequence
 
 from fes_sim.recording import McapWriter
@@ -20,7 +19,7 @@ from fes_sim.recording.provenance import (attach_run, count_check, COUNTS_METADA
                                           describe_check)
 from fes_sim.scenario import Scenario
 from fes_sim.sim.lockstep.step_time import StepTime
-from fes_sim.wire.cdr import header_of_cdr
+from fes_sim.wire.messages import clock_of_cdr, header_of_cdr, transform_header_of_cdr
 
 COMPRESSIONS = ('zstd', 'lz4', 'none')
 
@@ -35,28 +34,6 @@ class Rule(enum.Enum):
     REPORT = 'report'             # its header stamp, never a repeat (diagnostics, run state)
     LATCHED = 'latched'           # t = 0 (robot_description, /tf_static)
     TF = 'tf'                     # the stamp of its first transform
-
-
-def first_transform_header(data: bytes) -> 'tuple[int, int, str] | None':
-    """Return (sec, nanosec, frame_id) of the first transform of a serialized TFMessage.
-
-    None if it has none or the bytes are not a TFMessage's.
-    """
-    try:
-        count = struct.unpack_from('<I' if data[1] & 1 else '>I', data, 4)[0]
-        # Without the sequence length, the first TransformStamped starts where a
-        # header-first message's header does (4-byte alignment is kept).
-        return header_of_cdr(data[:4] + data[8:]) if count else None
-    except (IndexError, struct.error, ValueError):
-        return None
-
-
-def clock_stamp(data: bytes) -> 'tuple[int, int] | None':
-    """Return (sec, nanosec) of a serialized rosgraph_msgs/Clock, None if too short."""
-    if len(data) < 12:
-        return None
-    return (int.from_bytes(data[4:8], 'little', signed=True),
-            int.from_bytes(data[8:12], 'little'))
 
 
 class LogTimes:
@@ -128,8 +105,10 @@ class LogTimes:
         if rule == Rule.LATCHED:
             return 0, None
         if rule == Rule.CLOCK:
-            stamp = clock_stamp(data)
-            return self._at(self.step_of(*stamp) if stamp is not None else None), None
+            try:
+                return self._at(self.step_of(*clock_of_cdr(data))), None
+            except ValueError:
+                return self.arrival_ns(), None
         if rule == Rule.REPORT:
             # Every message written, none a repeat: the muscle nodes stamp their reports,
             # the coordinator each change of state (starting and running both at t = 0),
@@ -139,7 +118,10 @@ class LogTimes:
             except ValueError:
                 return self.arrival_ns(), None
         if rule == Rule.TF:
-            header = first_transform_header(data)
+            try:
+                header = transform_header_of_cdr(data)
+            except ValueError:
+                header = None
             k = self.step_of(*header[:2]) if header is not None else None
             if k is None:
                 return self.arrival_ns(), None
