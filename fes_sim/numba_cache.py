@@ -15,14 +15,19 @@ processes it starts (nodes, Dask workers), unless the environment sets it
 already (then the user's directory is used as it is), under
 ``$XDG_CACHE_HOME/fes_sim/numba/`` (default ``~/.cache``), and removes the
 directories of other sources there beyond the :data:`KEPT` most recent.
+
+:func:`kernels_cached` tells from the cache directory's files whether
+compiled functions are there already (``fes-sim run`` says that the nodes
+compile theirs when they are not: the start would look hung).
 """
 
 import hashlib
+import inspect
 import os
 from pathlib import Path
 import shutil
 import sys
-from typing import Optional
+from typing import Any, Iterable, Optional
 
 PACKAGE = Path(__file__).resolve().parent
 # Cache directories of other source versions kept besides the current one [chosen: a few
@@ -84,3 +89,54 @@ def configure() -> Optional[Path]:
         from numba.core import config
         config.CACHE_DIR = str(target)
     return target
+
+
+def _index_name(py_func: Any) -> str:
+    """Return the name of numba's index file of a function cached by numba.
+
+    ``<module file stem>.<qualname>-<first line>.py<major><minor><abiflags>.nbi``;
+    its compiled versions are ``<same stem>.<n>.nbc`` beside it.
+    """
+    stem = Path(inspect.getfile(py_func)).stem
+    qualname = py_func.__qualname__.replace('<', '').replace('>', '')
+    return (f'{stem}.{qualname}-{py_func.__code__.co_firstlineno}.py{sys.version_info[0]}'
+            f'{sys.version_info[1]}{getattr(sys, "abiflags", "")}.nbi')
+
+
+def kernel_cached(kernel: Any, cache_dir: Optional[str] = None) -> bool:
+    """Whether numba's cache holds compiled code of ``kernel`` (a ``cache=True`` function).
+
+    That is an index file of this numba version for the function, written
+    after its source file last changed, with a compiled version beside it.
+    cache_dir: numba's cache directory (default: the one it uses,
+    ``NUMBA_CACHE_DIR``); without one, the ``__pycache__`` beside the source.
+    A function whose index is found nowhere is not cached: it compiles when
+    first called.
+    """
+    import numba
+    from numba.core import config
+    py_func = kernel.py_func
+    source = Path(inspect.getfile(py_func))
+    name = _index_name(py_func)
+    root = cache_dir if cache_dir is not None else config.CACHE_DIR
+    # numba keeps a source directory's functions in <directory name>_<hash of its path>.
+    candidates = (Path(root).glob(f'{source.parent.name}_*/{name}') if root
+                  else [source.parent / '__pycache__' / name])
+    version = numba.__version__.encode()
+    for index in candidates:
+        try:
+            if index.stat().st_mtime < source.stat().st_mtime:
+                continue
+            with index.open('rb') as f:
+                header = f.read(64)           # starts with the numba version, pickled
+        except OSError:
+            continue
+        data = index.name[:-len('.nbi')]
+        if version in header and any(index.parent.glob(f'{data}.*.nbc')):
+            return True
+    return False
+
+
+def kernels_cached(kernels: Iterable[Any], cache_dir: Optional[str] = None) -> bool:
+    """Whether numba's cache holds every one of ``kernels`` (:func:`kernel_cached`)."""
+    return all(kernel_cached(kernel, cache_dir) for kernel in kernels)

@@ -93,7 +93,7 @@ def _quaternions_into(axes, angles, out):
     return True
 
 
-# The compiled function the body node's /tf output calls (fes_sim.ros.launcher checks the cache).
+# The compiled function the body node's /tf output calls (fes-sim run checks numba's cache).
 TF_KERNELS = (_quaternions_into,)
 
 

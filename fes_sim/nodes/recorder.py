@@ -1,6 +1,6 @@
 """Old import path of :mod:`fes_sim.ros.nodes.recorder`, kept for one release."""
 
-from fes_sim.ros.nodes.recorder import main
+from fes_sim.ros.nodes.recorder import main, NODE_CLASS  # noqa: F401 (single process)
 
 if __name__ == '__main__':
     main()

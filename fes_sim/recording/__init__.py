@@ -11,6 +11,7 @@ fes_sim publishes into numpy arrays.
   :mod:`~fes_sim.recording.decode` (bulk decoding of a topic) and
   :mod:`~fes_sim.recording.tables` (the result types);
 - :mod:`~fes_sim.recording.provenance`: what ran (nodes, parameters, message counts);
+- :mod:`~fes_sim.recording.run_check`: after a run, whether its file holds every message;
 - :mod:`~fes_sim.recording.replay_plan`: what ``fes-sim play`` publishes, when, with which QoS.
 
 The CDR codec is :mod:`fes_sim.wire` (message specs: :mod:`fes_sim.wire.messages`); the

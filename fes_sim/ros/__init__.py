@@ -10,8 +10,11 @@
 - :mod:`~fes_sim.ros.coordinator_io`: the coordinator's services, run-state output, waits;
 - :mod:`~fes_sim.ros.common`: all of the above under one name;
 - :mod:`~fes_sim.ros.dds`: DDS defaults (localhost);
-- :mod:`~fes_sim.ros.run_plan`: the nodes of a run and their parameters (no rclpy);
-- :mod:`~fes_sim.ros.launcher`: ``fes-sim run`` (processes or one process);
+- :mod:`~fes_sim.ros.run_plan`: the nodes of a run and their parameters, a re-run's too
+  (no rclpy);
+- :mod:`~fes_sim.ros.launcher`: ``fes-sim run``: plan, start, check the recording;
+- :mod:`~fes_sim.ros.supervise`: every node its own process, watched (no rclpy);
+- :mod:`~fes_sim.ros.single_process`: every node in one process, on one executor;
 - :mod:`~fes_sim.ros.player`: ``fes-sim play``;
 - :mod:`~fes_sim.ros.nodes`: one module per node.
 """

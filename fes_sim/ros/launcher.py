@@ -1,57 +1,25 @@
-"""``fes-sim run``: start a co-simulation's nodes, watch them, end them cleanly.
+"""``fes-sim run``: plan a co-simulation's nodes, start them, check the recording.
 
-What a ROS launch file would do (ROS launch is not installable here): every
-node as its own process (``python -m fes_sim.ros.nodes.<node>`` with a generated
-parameter file), or all of them in one process on an EventsExecutor
-(``single_process``). The run ends when the coordinator ends it; a node that
-exits early or a coordinator failure ends it with an error naming the node.
-On Ctrl-C / SIGTERM every child is asked to stop (SIGTERM), and any left
-after ``STOP_GRACE_S`` is killed; none outlives the launcher (children also get
-SIGTERM if the launcher dies).
+The nodes of a run (:func:`build_specs`; :func:`rerun` those of a recorded
+run, :func:`fes_sim.ros.run_plan.rerun_specs`) run each as its own process
+(:func:`fes_sim.ros.supervise.run_processes`) or all in one process
+(:func:`fes_sim.ros.single_process.run_single_process`); afterwards the
+recorder's message-count check of its file decides the exit code
+(:func:`fes_sim.recording.run_check.check_recording`).
 """
 
-import ctypes
 import os
 from pathlib import Path
-import signal
-import subprocess
 import sys
 import tempfile
-import time
 from typing import Any, Mapping, Optional, Sequence
 
 from fes_sim.files import check_writable
 from fes_sim.ros.run_plan import (check_overrides, COORDINATOR, layout, RECORDER,
-                                  write_parameter_file)
+                                  rerun_specs)
 from fes_sim.scenario import load, Scenario
 from fes_sim.sim.lockstep.step_time import STALL_TIMEOUT_S
 from fes_sim.sim.run_nodes import NodeSpec
-
-# Children still running this long after the end (or a stop request) are killed (s).
-STOP_GRACE_S = 4.0
-# After a failure (a node died): a node blocked in rclpy's C++ code (a DDS write to
-# the peer that died, say) takes SIGTERM only when it returns; kill it sooner, so
-# that the run ends within 2 s (docs/faults.md).
-FAILED_STOP_GRACE_S = 1.5
-_POLL_S = 0.05
-_PR_SET_PDEATHSIG = 1
-
-
-def _die_with_parent() -> None:
-    """In the child, before exec: get SIGTERM when the launcher dies (Linux)."""
-    try:
-        ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
-    except (OSError, AttributeError):
-        pass
-
-
-def describe_exit(code: int) -> str:
-    if code < 0:
-        try:
-            return f'signal {signal.Signals(-code).name}'
-        except ValueError:
-            return f'signal {-code}'
-    return f'exit code {code}'
 
 
 def build_specs(scenario: Scenario, *, output: Optional[str] = None,
@@ -96,213 +64,6 @@ def with_run_nodes(specs: Sequence[NodeSpec]) -> list[NodeSpec]:
             if s.name == RECORDER else s for s in own]
 
 
-class _Stop(Exception):
-    pass
-
-
-def _install_stop_handlers() -> dict:
-    def handler(signum: int, frame: Any) -> None:
-        raise _Stop(signum)
-    previous = {}
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        previous[sig] = signal.signal(sig, handler)
-    return previous
-
-
-def run_processes(scenario_path: Path, specs: Sequence[NodeSpec],
-                  env: Optional[Mapping[str, str]] = None) -> int:
-    """Each node in its own process; returns the exit code of the run."""
-    workdir = Path(tempfile.mkdtemp(prefix='fes-sim-run-'))
-    params = write_parameter_file(workdir / 'params.yaml', str(scenario_path), specs)
-    children: dict[str, subprocess.Popen] = {}
-    previous = _install_stop_handlers()
-    code = 0
-    try:
-        try:
-            # Participants first: the coordinator waits for them anyway.
-            for spec in sorted(specs, key=lambda s: s.name == COORDINATOR):
-                command = [sys.executable, '-m', spec.module, '--ros-args',
-                           '-r', f'__node:={spec.name}', '--params-file', str(params)]
-                children[spec.name] = subprocess.Popen(
-                    command, env=dict(env) if env is not None else None,
-                    start_new_session=True, preexec_fn=_die_with_parent)
-            code = _watch(children)
-            _stop_all(children, settle=code == 0,
-                      grace_s=STOP_GRACE_S if code == 0 else FAILED_STOP_GRACE_S)
-        except _Stop as stop:
-            print(f'fes-sim run: {signal.Signals(stop.args[0]).name}: stopping every node',
-                  file=sys.stderr, flush=True)
-            code = 130 if stop.args[0] == signal.SIGINT else 143
-            signal.signal(signal.SIGINT, signal.SIG_IGN)
-            signal.signal(signal.SIGTERM, signal.SIG_IGN)
-            _stop_all(children, settle=False)
-    finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
-        for path in workdir.iterdir():
-            path.unlink()
-        workdir.rmdir()
-    return code
-
-
-def _watch(children: Mapping[str, subprocess.Popen]) -> int:
-    coordinator = children[COORDINATOR]
-    while True:
-        for name, child in children.items():
-            code = child.poll()
-            # Exit code 0 is a participant that got the coordinator's DONE (or, if
-            # not, the coordinator soon reports it as silent).
-            if code is None or code == 0 or name == COORDINATOR:
-                continue
-            if coordinator.poll() is None:
-                print(f'fes-sim run: error: node {name!r} ended before the run did '
-                      f'({describe_exit(code)})', file=sys.stderr, flush=True)
-                return 1
-        code = coordinator.poll()
-        if code is not None:
-            if code < 0:
-                print(f'fes-sim run: error: node {COORDINATOR!r} ended ({describe_exit(code)})',
-                      file=sys.stderr, flush=True)
-                return 1
-            if code != 0:
-                _report_stopped(children)
-            return code
-        time.sleep(_POLL_S)
-
-
-def _report_stopped(children: Mapping[str, subprocess.Popen]) -> None:
-    """Name the nodes stopped by a signal (SIGSTOP, Ctrl-Z).
-
-    A stopped node can hold a DDS shared-memory lock that blocks others too,
-    which then look silent as well.
-    """
-    for name, child in children.items():
-        try:
-            stat = Path(f'/proc/{child.pid}/stat').read_text()
-        except OSError:
-            continue
-        if stat.rsplit(')', 1)[-1].split()[0] in ('T', 't'):
-            print(f'fes-sim run: node {name!r} was stopped by a signal (SIGSTOP?)',
-                  file=sys.stderr, flush=True)
-
-
-def _stop_all(children: Mapping[str, subprocess.Popen], settle: bool,
-              grace_s: float = STOP_GRACE_S) -> None:
-    """Interrupt every node still running, then kill what is left after ``grace_s``.
-
-    With ``settle``, a node first gets a moment to exit by itself.
-    """
-    deadline = time.monotonic() + grace_s
-    # Participants that got the coordinator's DONE exit by themselves within moments.
-    while settle and time.monotonic() < deadline - grace_s / 2 and \
-            any(c.poll() is None for c in children.values()):
-        time.sleep(_POLL_S)
-    for child in children.values():
-        if child.poll() is None:
-            # rclpy turns SIGTERM into a clean shutdown (ExternalShutdownException
-            # out of spin_once); SIGINT would raise KeyboardInterrupt anywhere.
-            child.send_signal(signal.SIGTERM)
-            child.send_signal(signal.SIGCONT)     # a stopped node handles it too
-    while time.monotonic() < deadline and any(c.poll() is None for c in children.values()):
-        time.sleep(_POLL_S)
-    for name, child in children.items():
-        if child.poll() is None:
-            print(f'fes-sim run: node {name!r} did not stop; killed', file=sys.stderr)
-            child.kill()
-        child.wait()
-
-
-def run_single_process(scenario_path: Path, specs: Sequence[NodeSpec]) -> int:
-    """Every node in this process, on one EventsExecutor; returns the exit code of the run."""
-    import rclpy
-    from rclpy.executors import ExternalShutdownException
-    from rclpy.experimental import EventsExecutor
-    from rclpy.parameter import Parameter
-    from fes_sim.ros.process import clean_up, describe_unexpected, RunNode, spin_until
-    from fes_sim.ros.nodes.body import BodyNode
-    from fes_sim.ros.nodes.controller import ControllerNode
-    from fes_sim.ros.nodes.coordinator import CoordinatorNode
-    from fes_sim.ros.nodes.muscles import MuscleNode
-    from fes_sim.ros.nodes.recorder import RecorderNode
-    from fes_sim.ros.nodes.stimulator import StimulatorNode
-
-    classes = {'fes_sim.ros.nodes.body': BodyNode, 'fes_sim.ros.nodes.controller': ControllerNode,
-               'fes_sim.ros.nodes.coordinator': CoordinatorNode,
-               'fes_sim.ros.nodes.muscles': MuscleNode, 'fes_sim.ros.nodes.recorder': RecorderNode,
-               'fes_sim.ros.nodes.stimulator': StimulatorNode}
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    nodes: list[RunNode] = []
-    executor = None
-    # rclpy installs no signal handlers for a context of its own: SIGTERM would
-    # kill the process with the recording unfinished. Both signals set a flag
-    # that the loops below check between callbacks (never an exception inside
-    # one, e.g. in the middle of writing a message).
-    stop: list[int] = []
-
-    def on_signal(signum: int, frame: Any) -> None:
-        stop.append(signum)
-    previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
-    building: Optional[str] = None      # the node being built
-    try:
-        for spec in specs:
-            values = {'scenario': str(scenario_path), **spec.parameters}
-            overrides = [Parameter(k, value=v) for k, v in values.items()
-                         if not (isinstance(v, list) and not v)]
-            building = spec.name
-            nodes.append(classes[spec.module](spec.name, context=context,
-                                              parameter_overrides=overrides))
-            building = None
-            if stop:
-                break
-        if not stop:
-            executor = EventsExecutor(context=context)
-            for node in nodes:
-                executor.add_node(node)
-            coordinator = next(n for n in nodes if n.get_name() == COORDINATOR)
-            # The run's callbacks dispatched by the executor's own loop, not one
-            # spin_once per message from Python (a few us each, several messages a
-            # step), until the run is over or a signal came.
-            spin_until(executor, coordinator, lambda: coordinator.finished or bool(stop))
-            deadline = time.monotonic() + STOP_GRACE_S
-            while context.ok() and time.monotonic() < deadline and not stop and \
-                    not all(n.finished for n in nodes):
-                executor.spin_once(timeout_sec=0.05)
-        if stop:
-            print(f'fes-sim run: {signal.Signals(stop[0]).name}: stopping every node',
-                  file=sys.stderr, flush=True)
-            return 130 if stop[0] == signal.SIGINT else 143
-        return coordinator.exit_code
-    except (KeyboardInterrupt, ExternalShutdownException):
-        print('fes-sim run: interrupted', file=sys.stderr)
-        return 130
-    except Exception as err:  # noqa: B902 (a bug in a node: reported in one line)
-        if building is not None and isinstance(err, (ValueError, OSError)):
-            raise       # a bad parameter: fes-sim run's error line, as for any bad input
-        name = building or _node_of(err, nodes) or '?'
-        print(f'fes-sim run: error: node {name!r}: {describe_unexpected(err)}',
-              file=sys.stderr, flush=True)
-        return 1
-    finally:
-        # The recorder first: its file is finished before anything else could hang.
-        clean_up(executor, sorted(nodes, key=lambda n: not isinstance(n, RecorderNode)),
-                 context)
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
-
-
-def _node_of(err: BaseException, nodes: Sequence[Any]) -> Optional[str]:
-    """Name of the node of ``nodes`` whose method raised ``err`` (the innermost), or None."""
-    name = None
-    tb = err.__traceback__
-    while tb is not None:
-        owner = tb.tb_frame.f_locals.get('self')
-        if any(owner is node for node in nodes):
-            name = owner.get_name()
-        tb = tb.tb_next
-    return name
-
-
 def run(scenario_path: 'str | Path', *, single_process: bool = False,
         env: Optional[Mapping[str, str]] = None, **options: Any) -> int:
     """Run a scenario file as a co-simulation (options: :func:`build_specs`).
@@ -338,27 +99,6 @@ def start_line(scenario: Scenario, specs: Sequence[NodeSpec], pace: str) -> str:
         other = '0 for as fast as possible' if factor else '1 for real time'
         why = f'the default of {kind}; --realtime-factor {other}'
     return f'fes-sim run: {scenario.name}, {duration:g} s simulated {speed} ({why})'
-
-
-def kernels_cached() -> bool:
-    """Whether numba's cache holds the compiled functions the nodes call.
-
-    Else the nodes compile them when they start (some 15 s):
-    ``fes_sim.sim.engine.NODE_KERNELS`` and ``fes_sim.body.kinematics.TF_KERNELS``.
-    """
-    import pickle
-
-    from fes_sim.body.kinematics import TF_KERNELS
-    from fes_sim.sim.engine import NODE_KERNELS
-    for kernel in NODE_KERNELS + TF_KERNELS:
-        try:
-            # numba's own test (its cache internals, hence the broad fallback): an index
-            # for this numba version and this source file.
-            if not kernel._cache._cache_file._load_index():
-                return False
-        except (AttributeError, OSError, ValueError, EOFError, pickle.UnpicklingError):
-            return False
-    return True
 
 
 def _recording_target(output: Optional[str], bag_dir: 'str | Path | None',
@@ -401,57 +141,23 @@ def _dispatch(path: Path, specs: Sequence[NodeSpec], single_process: bool,
     if output:
         # A bag directory is made only now, once everything has been checked.
         Path(output).parent.mkdir(exist_ok=True)
-    if progress and not kernels_cached():
-        # The nodes compile them before they report ready: the start looks hung otherwise.
-        print('fes-sim run: compiling the muscle and body kernels (first run only, ~15 s)...',
-              file=sys.stderr, flush=True)
+    if progress:
+        from fes_sim.body.kinematics import TF_KERNELS
+        from fes_sim.numba_cache import kernels_cached
+        from fes_sim.sim.engine import NODE_KERNELS
+        if not kernels_cached(NODE_KERNELS + TF_KERNELS):
+            # The nodes compile them before they report ready: the start looks hung otherwise.
+            print('fes-sim run: compiling the muscle and body kernels (first run only, ~15 s)...',
+                  file=sys.stderr, flush=True)
     if single_process:
+        from fes_sim.ros.single_process import run_single_process
         code = run_single_process(path, specs)
     else:
+        from fes_sim.ros.supervise import run_processes
         code = run_processes(path, specs, env if env is not None else os.environ)
     if output and code == 0:
+        from fes_sim.recording.run_check import check_recording
         code = check_recording(Path(output), summary_file)
-    return code
-
-
-def check_recording(path: Path, summary_file: str = '') -> int:
-    """After a run: the recorder's message-count check of ``path``; returns the exit code.
-
-    0 when every topic's recorded count equals its published count (warnings
-    for topics that could not be checked); 1, with an error, for a count that
-    differs, a file without the check (the recorder did not finish) or that
-    cannot be read. Adds a ``recording`` entry to the summary file.
-    """
-    from fes_sim.recording import Recording
-    from fes_sim.recording.provenance import describe_check, read_count_check
-    try:
-        with Recording.open(path, use_index=True) as rec:
-            check = read_count_check(rec)
-            messages = rec.message_count
-            complete = rec.complete
-    except ValueError as err:
-        check, messages, complete = None, 0, False
-        print(f'fes-sim run: error: recording {path}: {err}', file=sys.stderr)
-    problems = describe_check(check) if check is not None else []
-    code = 0
-    if check is None or not complete:
-        code = 1
-        print(f'fes-sim run: error: recording {path} is not finalised or has no message '
-              f'counts: the recorder did not finish', file=sys.stderr)
-    elif check['status'] == 'mismatch':
-        code = 1
-        for line in problems:
-            print(f'fes-sim run: error: recording {path}: {line}', file=sys.stderr)
-    else:
-        for line in problems:
-            print(f'fes-sim run: warning: recording {path}: {line}', file=sys.stderr)
-    if summary_file and Path(summary_file).is_file():
-        import json
-        summary = json.loads(Path(summary_file).read_text())
-        summary['recording'] = {'path': str(path), 'messages': messages,
-                                'counts': check['status'] if check else 'missing',
-                                'problems': problems}
-        Path(summary_file).write_text(json.dumps(summary, indent=1) + '\n')
     return code
 
 
@@ -464,12 +170,9 @@ def rerun(recording: 'str | Path', *, single_process: bool = False,
     """Run again the run recorded in ``recording`` (``fes-sim run --from``).
 
     The recorded scenario (and geometry file) and every node's recorded
-    parameters; only where the new recording goes (``output`` / ``bag_dir``;
-    none: no recorder), the summary, progress, and the pacing
-    (``realtime_factor``, ``timeout_s``, ``startup_timeout_s``) may change, none of which changes
-    the data. The recorder keeps its recorded compression unless given. A
-    run started paused (``start_paused``) runs through: when it was resumed
-    by hand is not recorded.
+    parameters, as :func:`fes_sim.ros.run_plan.rerun_specs` changes them:
+    only where the new recording goes (``output`` / ``bag_dir``; none: no
+    recorder), the summary, progress, and the pacing.
     """
     import shutil
     from fes_sim.recording import Recording
@@ -481,34 +184,13 @@ def rerun(recording: 'str | Path', *, single_process: bool = False,
     try:
         path = recorded.write_files(workdir)
         load(path)
-        specs = []
-        for spec in recorded.nodes:
-            parameters = dict(spec.parameters)
-            if spec.name == RECORDER:
-                if target is None:
-                    continue
-                parameters.update(output=target, bag_metadata=bag)
-                if compression is not None:
-                    parameters['compression'] = compression
-            elif spec.name == COORDINATOR:
-                parameters['progress'] = bool(progress)
-                # Pauses and resumes by hand are not recorded: the re-run runs through.
-                parameters.pop('start_paused', None)
-                parameters.pop('summary_file', None)
-                if summary_file:
-                    parameters['summary_file'] = summary_file
-                if target is None:
-                    parameters['participants'] = [p for p in parameters.get('participants', [])
-                                                  if p != RECORDER]
-                if realtime_factor is not None:
-                    parameters['realtime_factor'] = float(realtime_factor)
-                if timeout_s is not None:
-                    parameters['timeout'] = float(timeout_s)
-                if startup_timeout_s is not None:
-                    parameters['startup_timeout'] = float(startup_timeout_s)
-            specs.append(NodeSpec(spec.name, spec.module, spec.executable, parameters))
-        if not any(s.name == COORDINATOR for s in specs):
-            raise ValueError(f'{recording}: the recorded run has no {COORDINATOR!r} node')
+        try:
+            specs = rerun_specs(recorded.nodes, output=target, bag_metadata=bag,
+                                compression=compression, progress=progress,
+                                summary_file=summary_file, realtime_factor=realtime_factor,
+                                timeout_s=timeout_s, startup_timeout_s=startup_timeout_s)
+        except ValueError as err:
+            raise ValueError(f'{recording}: {err}') from None
         if progress:
             print(start_line(load(path), specs,
                              'recorded' if realtime_factor is None else 'given'),

@@ -1,7 +1,8 @@
 """A scenario as ROS parameters: the ``scenario`` parameter and the node layout of a run.
 
 No rclpy here: this module decides which nodes a run has, with which
-parameters, and writes them as a ROS 2 parameter file (``/**:
+parameters (:func:`layout`; those of a recorded run started again,
+:func:`rerun_specs`), and writes them as a ROS 2 parameter file (``/**:
 ros__parameters:`` for what every node shares, one section per node), so
 that each node also runs alone with ``--ros-args --params-file FILE``.
 """
@@ -181,3 +182,49 @@ def write_parameter_file(path: 'str | Path', scenario_spec: str,
                           default_flow_style=None, width=99)
     path.write_text(header + text, encoding='utf-8')
     return path
+
+
+def rerun_specs(recorded: Sequence[NodeSpec], *, output: Optional[str], bag_metadata: bool,
+                compression: Optional[str] = None, progress: bool = True,
+                summary_file: str = '', realtime_factor: Optional[float] = None,
+                timeout_s: Optional[float] = None,
+                startup_timeout_s: Optional[float] = None) -> list[NodeSpec]:
+    """Return the nodes of a recorded run to run again (``fes-sim run --from``).
+
+    Every node with its recorded parameters; only where the new recording
+    goes (``output``, a file, ``bag_metadata`` beside it; None: no
+    recorder), the summary, progress and the pacing (``realtime_factor``,
+    ``timeout_s``, ``startup_timeout_s``) change, none of which changes the
+    data. The recorder keeps its recorded compression unless given. A run
+    started paused (``start_paused``) runs through: when it was resumed by
+    hand is not recorded. ValueError if the recorded run has no coordinator.
+    """
+    specs = []
+    for spec in recorded:
+        parameters = dict(spec.parameters)
+        if spec.name == RECORDER:
+            if output is None:
+                continue
+            parameters.update(output=output, bag_metadata=bag_metadata)
+            if compression is not None:
+                parameters['compression'] = compression
+        elif spec.name == COORDINATOR:
+            parameters['progress'] = bool(progress)
+            # Pauses and resumes by hand are not recorded: the re-run runs through.
+            parameters.pop('start_paused', None)
+            parameters.pop('summary_file', None)
+            if summary_file:
+                parameters['summary_file'] = summary_file
+            if output is None:
+                parameters['participants'] = [p for p in parameters.get('participants', [])
+                                              if p != RECORDER]
+            if realtime_factor is not None:
+                parameters['realtime_factor'] = float(realtime_factor)
+            if timeout_s is not None:
+                parameters['timeout'] = float(timeout_s)
+            if startup_timeout_s is not None:
+                parameters['startup_timeout'] = float(startup_timeout_s)
+        specs.append(NodeSpec(spec.name, spec.module, spec.executable, parameters))
+    if not any(s.name == COORDINATOR for s in specs):
+        raise ValueError(f'the recorded run has no {COORDINATOR!r} node')
+    return specs

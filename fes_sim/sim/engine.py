@@ -229,7 +229,8 @@ def _body_side_joints(forces, r_free_t, r_held_t, q, v, tau_free, tau_held, hing
 
 
 # The compiled functions the nodes call on the constant-moment-arm geometry (what they call is
-# compiled into them): fes_sim.ros.launcher says so when numba's cache does not hold them yet.
+# compiled into them): fes-sim run says so when numba's cache does not hold them yet
+# (fes_sim.numba_cache.kernels_cached).
 NODE_KERNELS = (_muscle_side_joints, _body_side_joints, kernel.step, kernel.signals_into,
                 joint_state_into_compiled)
 

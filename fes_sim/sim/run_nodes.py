@@ -11,7 +11,11 @@ from typing import Any, Sequence
 
 @dataclass(frozen=True)
 class NodeSpec:
-    """One node of a run: its name, Python module (``python -m``) and parameters."""
+    """One node of a run: its name, Python module (``python -m``) and parameters.
+
+    The module also names the node's class (``NODE_CLASS``), which a run in
+    one process builds (:mod:`fes_sim.ros.single_process`).
+    """
 
     name: str
     module: str

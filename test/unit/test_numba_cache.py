@@ -1,8 +1,12 @@
-"""numba's cache directory follows the sources: any change to them starts an empty one."""
+"""numba's cache directory follows the sources, and its files tell what it holds."""
 
+import importlib.util
 import os
+import subprocess
+import sys
 import time
 
+import numba
 from numba.core import config
 
 from fes_sim import numba_cache
@@ -59,3 +63,56 @@ def test_a_new_source_version_gets_its_own_directory_and_old_ones_go(monkeypatch
     assert os.environ['NUMBA_CACHE_DIR'] == str(target) == config.CACHE_DIR
     assert sorted(p.name for p in root.iterdir()) == sorted(
         [target.name] + [f'old{k}' for k in range(numba_cache.KEPT)])
+
+
+KERNEL_SOURCE = """
+from numba import njit
+
+
+@njit(cache=True)
+def twice(x):
+    return 2.0 * x
+"""
+
+
+def load_module(path, name):
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_a_compiled_function_is_told_cached_from_the_cache_files(monkeypatch, tmp_path):
+    """Not cached before its first call; cached once compiled; not once its source changes."""
+    cache = tmp_path / 'cache'
+    monkeypatch.setattr(config, 'CACHE_DIR', str(cache))   # numba reads it per function
+    source = tmp_path / 'sources' / 'kernel_module.py'
+    write_package(source.parent, {source.name: KERNEL_SOURCE})
+    module = load_module(source, 'kernel_module_cached')
+    assert not numba_cache.kernels_cached([module.twice])
+    assert module.twice(1.5) == 3.0                          # compiles and saves it
+    assert numba_cache.kernels_cached([module.twice])
+    assert numba_cache.kernels_cached([module.twice], str(cache))
+    assert not numba_cache.kernels_cached([module.twice], str(tmp_path / 'elsewhere'))
+    # An index another numba version wrote: numba would compile again.
+    (index,) = cache.rglob('*.nbi')
+    written = index.read_bytes()
+    index.write_bytes(written.replace(numba.__version__.encode(), b'0' * len(numba.__version__)))
+    assert not numba_cache.kernels_cached([module.twice])
+    index.write_bytes(written)
+    assert numba_cache.kernels_cached([module.twice])
+    # Written after the cache: numba would compile again, and so it is not cached.
+    later = time.time() + 10.0
+    os.utime(source, (later, later))
+    assert not numba_cache.kernels_cached([module.twice])
+
+
+def test_an_empty_cache_is_told_apart_so_that_the_compile_is_announced(tmp_path):
+    """The nodes' kernels in a fresh process with an empty cache directory: not cached."""
+    code = ('from fes_sim.body.kinematics import TF_KERNELS\n'
+            'from fes_sim.numba_cache import kernels_cached\n'
+            'from fes_sim.sim.engine import NODE_KERNELS\n'
+            'print(kernels_cached(NODE_KERNELS + TF_KERNELS))\n')
+    run = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                         env={**os.environ, 'NUMBA_CACHE_DIR': str(tmp_path)}, check=True)
+    assert run.stdout.strip() == 'False'

@@ -8,7 +8,7 @@ from fes_sim.recording import McapWriter, Recording
 from fes_sim.recording.provenance import (count_check, COUNTS_METADATA, counts_record,
                                           describe_check, nodes_from_json, nodes_json,
                                           read_count_check, recorded_run)
-from fes_sim.ros.launcher import check_recording
+from fes_sim.recording.run_check import check_recording
 from fes_sim.sim.run_nodes import NodeSpec
 
 REPORTS = {'body': {'/joint_states': 3, '/robot_description': 1},

@@ -6,19 +6,14 @@ failure names what the participants wait for.
 """
 
 from dataclasses import replace
-import os
-import subprocess
-import sys
 
 import pytest
 
-from fes_sim.body.kinematics import TF_KERNELS
 from fes_sim.files import config_dir
 from fes_sim.ros.launcher import start_line
 from fes_sim.ros.run_plan import COORDINATOR, default_realtime_factor, layout
 from fes_sim.scenario import load
 from fes_sim.scenario.external import from_mapping as external_from_mapping
-from fes_sim.sim.engine import NODE_KERNELS
 from fes_sim.sim.lockstep.coordinator import CoordinatorCore, Phase
 from fes_sim.sim.lockstep.step_time import STARTUP_TIMEOUT_S
 
@@ -62,16 +57,6 @@ def test_the_start_line_says_the_pace_and_why():
         sc, layout(sc, realtime_factor=0.0), 'given')
     assert 'at 2x real time (as recorded)' in start_line(
         sc, layout(sc, realtime_factor=2.0), 'recorded')
-
-
-def test_an_empty_numba_cache_is_told_apart_so_that_the_compile_is_announced(tmp_path):
-    for kernel in NODE_KERNELS + TF_KERNELS:     # every one is a cached numba function
-        assert kernel._cache._cache_file is not None
-    # numba reads its cache directory when it is imported: a fresh process.
-    code = 'from fes_sim.ros.launcher import kernels_cached; print(kernels_cached())'
-    run = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
-                         env={**os.environ, 'NUMBA_CACHE_DIR': str(tmp_path)}, check=True)
-    assert run.stdout.strip() == 'False'
 
 
 def test_startup_timeout_counts_from_when_every_node_is_up():

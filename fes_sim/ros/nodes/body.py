@@ -93,6 +93,10 @@ class BodyNode(Participant):
         self.inputs_changed()
 
 
+# The node this module runs, for a run in one process (fes_sim.ros.single_process).
+NODE_CLASS = BodyNode
+
+
 def main(args: 'list[str] | None' = None) -> int:
     return run_node(BodyNode, 'body', args)
 

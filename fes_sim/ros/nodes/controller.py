@@ -175,6 +175,10 @@ class ControllerNode(RunNode):
             self._controller.reset()
 
 
+# The node this module runs, for a run in one process (fes_sim.ros.single_process).
+NODE_CLASS = ControllerNode
+
+
 def main(args: 'list[str] | None' = None) -> int:
     return run_node(ControllerNode, 'controller', args)
 

@@ -154,6 +154,10 @@ class CoordinatorNode(RunNode):
         super().destroy_node()
 
 
+# The node this module runs, for a run in one process (fes_sim.ros.single_process).
+NODE_CLASS = CoordinatorNode
+
+
 def main(args: 'list[str] | None' = None) -> int:
     return run_node(CoordinatorNode, 'coordinator', args, interrupted_code=130)
 

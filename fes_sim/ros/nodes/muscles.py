@@ -149,6 +149,10 @@ class MuscleNode(Participant):
             self.inputs_changed()
 
 
+# The node this module runs, for a run in one process (fes_sim.ros.single_process).
+NODE_CLASS = MuscleNode
+
+
 def main(args: 'list[str] | None' = None) -> int:
     return run_node(MuscleNode, 'muscles', args)
 

@@ -136,6 +136,10 @@ class RecorderNode(Participant):
         super().destroy_node()
 
 
+# The node this module runs, for a run in one process (fes_sim.ros.single_process).
+NODE_CLASS = RecorderNode
+
+
 def main(args: 'list[str] | None' = None) -> int:
     return run_node(RecorderNode, 'recorder', args, errors=(ValueError, OSError))
 

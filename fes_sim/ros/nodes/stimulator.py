@@ -61,6 +61,10 @@ class StimulatorNode(Participant):
         self.publish_stamped(self._pub, layout)
 
 
+# The node this module runs, for a run in one process (fes_sim.ros.single_process).
+NODE_CLASS = StimulatorNode
+
+
 def main(args: 'list[str] | None' = None) -> int:
     return run_node(StimulatorNode, 'stimulator', args)
 

@@ -1,0 +1,32 @@
+"""A run in one process builds the node classes the run plan's modules name."""
+
+import pytest
+
+from fes_sim.files import config_dir
+from fes_sim.ros.node_parameters import NODE_TABLES
+from fes_sim.ros.process import RunNode
+from fes_sim.ros.run_plan import layout
+from fes_sim.ros.single_process import node_class
+from fes_sim.scenario import load
+from fes_sim.sim.run_nodes import NodeSpec
+
+
+def test_every_node_of_a_run_plan_is_built_from_its_module():
+    specs = layout(load(config_dir() / 'swing_up.yaml'), controller=True, recorder='run.mcap')
+    assert {s.module for s in specs} == set(NODE_TABLES)
+    for spec in specs:
+        cls = node_class(spec)
+        assert issubclass(cls, RunNode) and cls.__module__ == spec.module
+
+
+@pytest.mark.parametrize('name', ['body', 'muscles', 'coordinator', 'recorder'])
+def test_the_module_names_of_older_recordings_give_the_same_classes(name):
+    old = NodeSpec(name, f'fes_sim.nodes.{name}', name)
+    assert node_class(old) is node_class(NodeSpec(name, f'fes_sim.ros.nodes.{name}', name))
+
+
+@pytest.mark.parametrize('module, why', [('fes_sim.ros.nodes.nothing', 'no module'),
+                                         ('fes_sim.ros.qos', 'names no node class')])
+def test_a_module_without_a_node_class_is_refused_naming_the_node(module, why):
+    with pytest.raises(ValueError, match=f"node 'x': .*{why}"):
+        node_class(NodeSpec('x', module, 'x'))
