@@ -65,7 +65,7 @@ def export_recording(rec: 'Recording', out: Path,
         raise ValueError(f'{out}: export format {out.suffix!r} is not one of '
                          f'{list(EXPORT_SUFFIXES)}')
     from fes_sim.recording.reader import require_pandas, table_columns
-    from fes_sim.wire.cdr import MESSAGE_FIELDS
+    from fes_sim.wire.messages import MESSAGE_FIELDS
     pandas = require_pandas()
     if suffix == '.parquet':
         try:
@@ -94,7 +94,7 @@ def export_recording(rec: 'Recording', out: Path,
 def run(args: argparse.Namespace) -> int:
     """Write the tables of ``args.recording``; print each file written."""
     from fes_sim.recording.reader import Recording
-    from fes_sim.wire.cdr import MESSAGE_FIELDS
+    from fes_sim.wire.messages import MESSAGE_FIELDS
     check_writable(args.output, '-o')
     with Recording.open(args.recording) as rec:
         skipped = [f'{t.name} ({t.type})' for t in rec.topics.values()

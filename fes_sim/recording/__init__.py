@@ -14,9 +14,10 @@ fes_sim publishes into numpy arrays.
 - :mod:`~fes_sim.recording.provenance`: what ran (nodes, parameters, message counts);
 - :mod:`~fes_sim.recording.run_file`: the recorder's file (opened with its run, the count
   check stored, closed);
+- :mod:`~fes_sim.recording.run_check`: after a run, whether its file holds every message;
 - :mod:`~fes_sim.recording.replay_plan`: what ``fes-sim play`` publishes, when, with which QoS.
 
-The CDR codec (message specs, layouts) is :mod:`fes_sim.wire.cdr`; the
+The CDR codec is :mod:`fes_sim.wire` (message specs: :mod:`fes_sim.wire.messages`); the
 commands ``info``, ``plot`` and ``export`` are :mod:`fes_sim.cli.info`,
 :mod:`fes_sim.cli.plot` and :mod:`fes_sim.cli.export`.
 """

@@ -199,7 +199,7 @@ def test_the_gymnasium_hook_imports_only_the_standard_library():
     # rclpy and the message packages outside the ROS layer
     ('fes_sim.sim.engine', 'import rclpy\n', 'imports rclpy outside'),
     ('fes_sim.muscle.kernel', 'def f():\n    from rclpy.node import Node\n', 'rclpy.node'),
-    ('fes_sim.wire.cdr', 'from fes_sim_msgs.msg import MuscleStates\n', 'fes_sim_msgs.msg'),
+    ('fes_sim.wire.layout', 'from fes_sim_msgs.msg import MuscleStates\n', 'fes_sim_msgs.msg'),
     # upward
     ('fes_sim.muscle.kernel', 'from fes_sim.sim.engine import run\n',
      'layer muscle may not import sim (fes_sim.sim.engine)'),
@@ -237,7 +237,7 @@ def test_a_layer_not_in_the_table_is_named():
 @pytest.mark.parametrize('module, source', [
     ('fes_sim.ros.nodes.body', 'import rclpy\nfrom fes_sim_msgs.msg import MuscleStates\n'),
     ('fes_sim.cli.main', 'def f():\n    from rclpy.node import Node\n'),
-    ('fes_sim.recording.reader', 'from fes_sim.wire import cdr\nimport numpy\n'),
+    ('fes_sim.recording.reader', 'from fes_sim.wire import layout\nimport numpy\n'),
     ('fes_sim.recording.reader', 'from . import scan\nfrom .decode import topic_arrays\n'),
     ('fes_sim.sim.engine', 'from fes_sim.body.geometry import matvec\n'),
     ('fes_sim.sim.engine', 'from fes_sim import scenario\nimport fes_sim\n'),

@@ -2,10 +2,9 @@
 
 import struct
 
-from fes_sim.sim.lockstep.recorder_rules import (clock_stamp, CountWait, first_transform_header,
-                                                 LogTimes, PublisherMatch, Rule)
+from fes_sim.sim.lockstep.recorder_rules import CountWait, LogTimes, PublisherMatch, Rule
 from fes_sim.sim.lockstep.step_time import StepTime
-from fes_sim.wire.cdr import clock_cdr, encode_stamped, STEP_ACK_FIELDS
+from fes_sim.wire.messages import clock_layout, encode_stamped, STEP_ACK_FIELDS
 
 MS = 1_000_000      # ns
 
@@ -19,6 +18,11 @@ def tf_bytes(sender: str, step_ms: int) -> bytes:
     """Return a TFMessage whose one transform is stamped step_ms ms (count, header)."""
     data = stamped(sender, step_ms)
     return data[:4] + struct.pack('<I', 1) + data[4:]
+
+
+def clock(sec: int, nanosec: int) -> bytes:
+    """Return a rosgraph_msgs/Clock's bytes."""
+    return clock_layout().pack((sec, nanosec))
 
 
 def times(recorded_k: int = 0) -> LogTimes:
@@ -67,7 +71,7 @@ def test_start_up_repeats_of_a_t0_output_are_written_once():
 
 def test_clock_reports_and_latched_topics():
     log = times(recorded_k=4)
-    assert log.log_time(Rule.CLOCK, '/clock', clock_cdr(0, 3 * MS)) == (3 * MS, None)
+    assert log.log_time(Rule.CLOCK, '/clock', clock(0, 3 * MS)) == (3 * MS, None)
     assert log.log_time(Rule.CLOCK, '/clock', b'\0\1') == (0, None)
     report = stamped('muscles', 2)
     assert log.log_time(Rule.REPORT, '/diagnostics', report) == (2 * MS, None)
@@ -76,11 +80,19 @@ def test_clock_reports_and_latched_topics():
     assert log.log_time(Rule.LATCHED, '/robot_description', b'anything') == (0, None)
 
 
-def test_the_header_readers_of_clock_and_tf():
-    assert clock_stamp(clock_cdr(-1, 5)) == (-1, 5) and clock_stamp(b'') is None
-    assert first_transform_header(tf_bytes('world', 1)) == (0, MS, 'world')
+def test_clock_and_tf_stamps_of_either_byte_order_are_log_times():
+    log = times(recorded_k=4)
+    big_endian_clock = b'\0\0\0\0' + struct.pack('>iI', 0, 2 * MS)
+    assert log.log_time(Rule.CLOCK, '/clock', big_endian_clock) == (2 * MS, None)
+    little = tf_bytes('world', 3)
+    big_endian_tf = b'\0\0\0\0' + struct.pack('>IiII', 1, 0, 3 * MS, 6) + b'world\0'
+    assert log.log_time(Rule.TF, '/tf', little) == (3 * MS, None)
+    assert log.log_time(Rule.TF, '/tf', big_endian_tf) == (3 * MS, None)
+    # No transform, or not a TFMessage: logged at arrival.
     empty = b'\0\1\0\0' + struct.pack('<I', 0)
-    assert first_transform_header(empty) is None and first_transform_header(b'') is None
+    assert log.log_time(Rule.TF, '/tf', empty) == (0, None)
+    assert log.log_time(Rule.TF, '/tf', little[:12]) == (0, None)
+    assert log.log_time(Rule.TF, '/tf', b'') == (0, None)
 
 
 def match(**options) -> PublisherMatch:

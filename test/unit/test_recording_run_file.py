@@ -7,7 +7,7 @@ import pytest
 from fes_sim.recording import QosProfile, Recording
 from fes_sim.recording.provenance import read_count_check
 from fes_sim.recording.run_file import close_recording, open_recording, store_count_check
-from fes_sim.wire.cdr import clock_cdr
+from fes_sim.wire.messages import clock_layout
 
 SWING_UP = Path(__file__).resolve().parents[2] / 'config' / 'swing_up.yaml'
 
@@ -35,7 +35,7 @@ def test_the_scenario_is_stored_in_the_file(tmp_path):
 def test_the_count_check_is_stored_in_the_file(tmp_path):
     writer = open_file(tmp_path / 'run.mcap')
     writer.add_topic('/clock', 'rosgraph_msgs/msg/Clock', QosProfile())
-    writer.write('/clock', clock_cdr(0, 0), 0)
+    writer.write('/clock', clock_layout().pack((0, 0)), 0)
     check, problems = store_count_check(writer, {'coordinator': {'/clock': 2}},
                                         ['coordinator', 'body'], {})
     writer.close()
@@ -49,7 +49,7 @@ def test_the_count_check_is_stored_in_the_file(tmp_path):
 def test_closing_the_file_once_says_what_it_wrote(tmp_path):
     writer = open_file(tmp_path / 'run.mcap')
     writer.add_topic('/clock', 'rosgraph_msgs/msg/Clock', QosProfile())
-    writer.write('/clock', clock_cdr(0, 0), 0)
+    writer.write('/clock', clock_layout().pack((0, 0)), 0)
     line = close_recording(writer, bag_metadata=True, check={'status': 'ok'})
     assert line == f'wrote 1 messages to {writer.path}; counts ok'
     assert writer.closed and (tmp_path / 'metadata.yaml').is_file()

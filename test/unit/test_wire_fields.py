@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from fes_sim.muscle import kernel
-from fes_sim.wire import cdr, fields
+from fes_sim.wire import fields, messages
+from fes_sim.wire.primitives import FLOATS
 
 MSG_DIR = Path(__file__).resolve().parents[2] / 'msg_defs' / 'msg'
 
@@ -37,12 +38,12 @@ def test_muscle_signals_are_the_float_arrays_of_muscle_states_msg():
 
 def test_the_muscle_states_spec_is_the_msg_file_in_order():
     """Every field of MuscleStates.msg after the header, with its kind, in order."""
-    spec = cdr.MESSAGE_FIELDS['fes_sim_msgs/msg/MuscleStates']
+    spec = messages.MESSAGE_FIELDS['fes_sim_msgs/msg/MuscleStates']
     assert tuple((kind, name) for name, kind in spec if not name.startswith('header.')) == \
         msg_fields(MSG_DIR / 'MuscleStates.msg')[1:]
     # The spec of recordings made before fatigue and the model states.
-    assert cdr.MUSCLE_STATES_V1_FIELDS == spec[:len(cdr.HEADER_FIELDS) + 1 + 8]
-    assert 'fatigue' not in dict(cdr.MUSCLE_STATES_V1_FIELDS)
+    assert messages.MUSCLE_STATES_V1_FIELDS == spec[:len(messages.HEADER_FIELDS) + 1 + 8]
+    assert 'fatigue' not in dict(messages.MUSCLE_STATES_V1_FIELDS)
 
 
 def test_stimulation_signals_are_the_float_arrays_of_stimulation_msg():
@@ -54,8 +55,8 @@ def test_the_kernel_and_the_codec_use_the_one_tuple():
     for type_name, signals in (('sensor_msgs/msg/JointState', fields.JOINT_SIGNALS),
                                ('fes_sim_msgs/msg/MuscleStates', fields.MUSCLE_SIGNALS),
                                ('fes_sim_msgs/msg/Stimulation', fields.STIMULATION_SIGNALS)):
-        spec = cdr.MESSAGE_FIELDS[type_name]
-        per_name = tuple(f for f, kind in spec if kind == cdr.FLOATS and
+        spec = messages.MESSAGE_FIELDS[type_name]
+        per_name = tuple(f for f, kind in spec if kind == FLOATS and
                          f != fields.MODEL_STATE_VALUE)
         assert per_name == signals
 

@@ -146,6 +146,10 @@ class ControllerNode(RunNode):
             self.finished = True
 
 
+# The node this module runs, for a run in one process (fes_sim.ros.single_process).
+NODE_CLASS = ControllerNode
+
+
 def main(args: 'list[str] | None' = None) -> int:
     return run_node(ControllerNode, 'controller', args)
 

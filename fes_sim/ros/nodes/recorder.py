@@ -28,7 +28,7 @@ from fes_sim.ros.topics import TOPIC_ACK, TOPIC_JOINT_STATES, TOPIC_MUSCLE_STATE
 from fes_sim.sim.lockstep.cores import RecorderCore
 from fes_sim.sim.lockstep.recorder_rules import CountWait, LogTimes, Rule
 from fes_sim.sim.lockstep.step_time import StepTime
-from fes_sim.wire.cdr import Stamped
+from fes_sim.wire.messages import Stamped
 
 # How often the end-of-run count check looks again (s, wall).
 COUNT_POLL_S = 0.01
@@ -135,6 +135,10 @@ class RecorderNode(Participant):
     def destroy_node(self) -> None:
         self._close()
         super().destroy_node()
+
+
+# The node this module runs, for a run in one process (fes_sim.ros.single_process).
+NODE_CLASS = RecorderNode
 
 
 def main(args: 'list[str] | None' = None) -> int:
