@@ -39,7 +39,9 @@ fixed axis. Its equation is then exactly I dv/dt = tau - G0 cos q - G1 sin q
 + tau_passive, with I (kg m^2) the constant mass-matrix diagonal and G0, G1
 (N m) the generalized gravity at q = 0 and q = pi/2, all read from the
 Pinocchio model at build time (the mass matrix is diagonal and constant there,
-so there are no Coriolis terms). That step is compiled with numba. Other
+so there are no Coriolis terms). That step is compiled with numba
+(:func:`hinge_step`; ``Body.compiled_dynamics`` holds it as the engine's
+compiled loops take it, :mod:`fes_sim.body.compiled_step`). Other
 configurations step with ``pinocchio.aba``. Both give the same numbers
 (tests compare them).
 """
@@ -56,6 +58,7 @@ import pinocchio as pin
 from scipy.special import ellipk
 
 from fes_sim.body.anthropometry import Anthropometry, DEFAULT_HEIGHT_M, DEFAULT_MASS_KG
+from fes_sim.body.compiled_step import BodyStep, CompiledDynamics
 from fes_sim.body.passive import (andersen_knee_ligament_moment, PassiveConfig,
                                   riener_edrich_knee_moment, seat_moment)
 from fes_sim.body.urdf import human36_urdf, JOINT_NAMES
@@ -342,6 +345,10 @@ def hinge_step(q: np.ndarray, v: np.ndarray, tau: np.ndarray, params: np.ndarray
     return q_out, v_out, 0
 
 
+# The hinge step as compiled loops take it (fes_sim.body.compiled_step).
+HINGE_STEP = BodyStep('hinge', hinge_step)
+
+
 @lru_cache(maxsize=16)
 def _full_model(anthropometry: Anthropometry, free_flyer: bool) -> Any:
     """Return the Pinocchio model of the whole body (every joint), parsed once per subject.
@@ -364,7 +371,10 @@ class Body:
     ``held_positions_rad`` (n_held,), ``free_joint_index`` and
     ``held_joint_index`` (their positions in JOINT_NAMES, int arrays),
     ``nq``, ``nv``, ``n_free``, ``uses_hinge_fast_path``, ``hinge_parameters``
-    (the packed (n_free, 11) matrix of :func:`hinge_step`, or None).
+    (the packed (n_free, 11) matrix of :func:`hinge_step`, or None),
+    ``compiled_dynamics`` (the compiled step that :meth:`step` runs and
+    compiled loops take, :class:`fes_sim.body.compiled_step.CompiledDynamics`;
+    None: :meth:`step` runs ``pinocchio.aba`` from Python).
     An ``anthropometry`` argument replaces the subject of config.height_m and
     config.mass_kg.
     """
@@ -425,8 +435,12 @@ class Body:
         self.uses_hinge_fast_path = cfg.hinge_fast_path and self._independent_hinges()
         self._hinge_params = self._build_hinge_params() if self.uses_hinge_fast_path else None
         self.hinge_parameters = self._hinge_params
+        self.compiled_dynamics: Optional[CompiledDynamics] = None
         if self.uses_hinge_fast_path:
-            self.step = self._step_hinges  # type: ignore[method-assign]
+            self.compiled_dynamics = CompiledDynamics(HINGE_STEP, self._hinge_params, cfg.dt_s,
+                                                      cfg.substeps, self._rk4)
+        if self.compiled_dynamics is not None:
+            self.step = self._step_compiled  # type: ignore[method-assign]
 
     # ---- construction helpers ----
     def _independent_hinges(self) -> bool:
@@ -568,12 +582,13 @@ class Body:
             raise ValueError('body step: result is not finite (tau_muscle too large for dt?)')
         return q, v
 
-    def _step_hinges(self, q: np.ndarray, v: np.ndarray, tau_muscle: np.ndarray,
-                     dt: Optional[float] = None) -> tuple[np.ndarray, np.ndarray]:
-        """Advance (q, v) by dt like :meth:`step`, with the compiled hinge kernel."""
-        q_new, v_new, err = hinge_step(q, v, tau_muscle, self._hinge_params,
-                                       self._dt if dt is None else dt, self._substeps,
-                                       self._rk4)
+    def _step_compiled(self, q: np.ndarray, v: np.ndarray, tau_muscle: np.ndarray,
+                       dt: Optional[float] = None) -> tuple[np.ndarray, np.ndarray]:
+        """Advance (q, v) by dt like :meth:`step`, with the compiled dynamics."""
+        dynamics = self.compiled_dynamics
+        q_new, v_new, err = dynamics.step.function(q, v, tau_muscle, dynamics.params,
+                                                   self._dt if dt is None else dt,
+                                                   dynamics.substeps, dynamics.rk4)
         if err:
             raise ValueError(f'body step: {step_error_name(err)} is not finite')
         return q_new, v_new

@@ -2,12 +2,11 @@
 
 :class:`ControlStepper` holds what :class:`fes_sim.sim.engine.Engine` holds (the
 coupling, the muscles, the body state q, v) and advances it by a whole control
-period per call. Where the engine's compiled loop applies
-(:func:`fes_sim.sim.engine.can_fuse`: constant moment arms or path geometry on
-independent hinges), the period runs in it, through
-:func:`fes_sim.sim.engine.advance_held` (the stimulation held, nothing logged);
-any other scenario steps through :func:`~fes_sim.sim.engine.muscle_exchange`
-and :func:`~fes_sim.sim.engine.body_exchange`. Either way the numbers equal
+period per call. Where the coupling has a fused compiled loop
+(``Coupling.fused``: the body's dynamics compiled), the period runs in it,
+through :func:`fes_sim.sim.engine.advance_held` (the stimulation held,
+nothing logged); any other scenario steps through the coupling's
+``muscle_exchange`` and ``body_exchange``. Either way the numbers equal
 :meth:`Engine.step` exactly (test/unit/test_gym_stepping.py).
 """
 
@@ -18,7 +17,8 @@ import numpy as np
 from fes_sim.muscle.family import FamilyParams
 from fes_sim.muscle.model import MuscleSet
 from fes_sim.scenario import Scenario
-from fes_sim.sim.engine import advance_held, body_exchange, Coupling, muscle_exchange
+from fes_sim.sim.coupling import couple
+from fes_sim.sim.engine import advance_held
 
 
 class ControlStepper:
@@ -31,11 +31,11 @@ class ControlStepper:
 
     def __init__(self, scenario: Scenario) -> None:
         self.scenario = scenario
-        self.coupling = Coupling(scenario)
+        self.coupling = couple(scenario)
         self.body = self.coupling.body
         self.dt = scenario.step_s
         self.rows = self.coupling.all_rows
-        self.fused = self.coupling.compiled or self.coupling.path_fused
+        self.fused = self.coupling.fused
         self.muscles = self.coupling.new_muscles()
         self.q, self.v = self.body.initial_state()
         self.k = 0
@@ -75,11 +75,12 @@ class ControlStepper:
                 raise ValueError(f'body step failed at t = {done * self.dt:g} s '
                                  '(non-finite state)')
             return
+        coupling = self.coupling
         for _ in range(n):
             forces = muscles.force.copy()
-            muscle_exchange(muscles, self.coupling, self.rows, self.k * self.dt, self.dt,
-                            self.q, self.v)
-            self.q, self.v, _, _ = body_exchange(self.coupling, self.q, self.v, forces)
+            coupling.muscle_exchange(muscles, self.rows, self.k * self.dt, self.dt, self.q,
+                                     self.v)
+            self.q, self.v, _, _ = coupling.body_exchange(self.q, self.v, forces)
             self.k += 1
 
     @property

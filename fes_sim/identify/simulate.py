@@ -112,8 +112,8 @@ class MuscleAlone:
     """The force of one muscle of a scenario with no free joint, over n exchange steps."""
 
     def __init__(self, scenario: Scenario, muscle: str, n: int) -> None:
-        from fes_sim.sim.engine import Coupling
-        coupling = Coupling(scenario)
+        from fes_sim.sim.coupling import couple
+        coupling = couple(scenario)
         if coupling.body.n_free:
             raise ValueError('identify: the muscle alone needs every joint held (the scenario '
                              f'frees {", ".join(coupling.free_joint_names)})')

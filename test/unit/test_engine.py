@@ -116,8 +116,8 @@ def test_exchange_sides_on_the_joint_state_equal_the_engine_step(compiled):
     if not compiled:
         s = replace(s, body=replace(s.body, hinge_fast_path=False))
     reference = engine.Engine(s)
-    coupling = engine.Coupling(s)
-    assert coupling.compiled is compiled and reference.coupling.compiled is compiled
+    coupling = engine.couple(s)
+    assert coupling.fused is compiled and reference.coupling.fused is compiled
     muscles = coupling.new_muscles()
     rows = np.arange(len(s.muscle_names))
     body = coupling.body
@@ -153,7 +153,7 @@ def test_exchange_sides_on_the_joint_state_equal_the_engine_step(compiled):
 
 def test_body_exchange_on_the_joint_state_changes_nothing_when_it_fails():
     s = shipped('swing_up')
-    coupling = engine.Coupling(s)
+    coupling = engine.couple(s)
     q, v = coupling.body.initial_state()
     tau_free, tau_held = coupling.geometry.torques(np.zeros(len(s.muscle_names)))
     joints = np.full((3, 36), 7.0)

@@ -199,9 +199,9 @@ def test_the_nodes_step_functions_equal_the_engine(name):
     sc = scenario.load(config_dir() / f'{name}.yaml')
     n = 120
     reference = engine.run(sc, duration_s=n * sc.step_s)
-    body_side = engine.Coupling(sc)
+    body_side = engine.couple(sc)
     groups = [np.arange(0, 2), np.arange(2, len(sc.muscle_names))]
-    sides = [engine.Coupling(sc) for _ in groups]
+    sides = [engine.couple(sc) for _ in groups]
     muscles = [c.new_muscles([sc.muscle_names[i] for i in rows])
                for c, rows in zip(sides, groups)]
     schedule = engine.Schedule(sc.stimulation)

@@ -5,6 +5,7 @@ import pytest
 
 from fes_sim.gym.stepping import ControlStepper
 from fes_sim.scenario import load
+from fes_sim.sim.coupling.paths import PathCoupling
 from fes_sim.sim.engine import Engine
 from fes_sim.stimulation.protocols import Schedule
 
@@ -23,7 +24,7 @@ def engine_and_stepper(name: str) -> tuple[Engine, ControlStepper]:
                                          ('swing_up.yaml', False)])
 def test_a_period_at_a_time_equals_the_engine_step_by_step(name, paths):
     engine, stepper = engine_and_stepper(name)
-    assert stepper.fused and stepper.coupling.path_fused == paths
+    assert stepper.fused and isinstance(stepper.coupling, PathCoupling) == paths
     n = len(stepper.muscles)
     for period in range(12):
         setting = [SETTINGS[(period + i) % len(SETTINGS)] for i in range(n)]

@@ -11,11 +11,11 @@
 
 The ROS nodes (:mod:`fes_sim.ros.nodes`) are thin shells around the classes here:
 they turn messages into the arrays these take and back. The cores call the
-engine's own step functions (:func:`fes_sim.sim.engine.muscle_exchange_joints` and
-:func:`fes_sim.sim.engine.body_exchange_joints`: the engine's two sides, with the
-36-joint state of the messages in and out; :meth:`fes_sim.stimulation.protocols.Schedule.due`)
-in the engine's order, so a co-simulated run gives the numbers of
-:func:`fes_sim.sim.engine.run`, bit for bit.
+engine's own step functions (their coupling's ``muscle_exchange_joints`` and
+``body_exchange_joints``, :class:`fes_sim.sim.coupling.protocol.Coupling`: the
+engine's two sides, with the 36-joint state of the messages in and out;
+:meth:`fes_sim.stimulation.protocols.Schedule.due`) in the engine's order, so a
+co-simulated run gives the numbers of :func:`fes_sim.sim.engine.run`, bit for bit.
 
 Protocol (Jacobi coupling of :mod:`fes_sim.sim.engine`; docs/cosimulation.md):
 

@@ -1,10 +1,10 @@
 """The participant cores of the lockstep protocol: muscles, body, stimulator, recorder.
 
 Each core holds a participant's state between steps and calls the engine's
-own step function (:func:`fes_sim.sim.engine.muscle_exchange_joints`,
-:func:`fes_sim.sim.engine.body_exchange_joints`) once every input stamped t_k
-is in; the ROS nodes (:mod:`fes_sim.ros.nodes`) turn messages into the arrays
-these take and back. The protocol is in :mod:`fes_sim.sim.lockstep`.
+own step function (its coupling's ``muscle_exchange_joints`` or
+``body_exchange_joints``, :class:`fes_sim.sim.coupling.protocol.Coupling`)
+once every input stamped t_k is in; the ROS nodes (:mod:`fes_sim.ros.nodes`)
+turn messages into the arrays these take and back. The protocol is in :mod:`fes_sim.sim.lockstep`.
 """
 
 from dataclasses import dataclass
@@ -17,7 +17,7 @@ from fes_sim.body.urdf import JOINT_NAMES
 from fes_sim.muscle.kernel import SIGNALS
 from fes_sim.muscle.model import MuscleSet
 from fes_sim.scenario import Scenario
-from fes_sim.sim.engine import body_exchange_joints, Coupling, muscle_exchange_joints
+from fes_sim.sim.coupling import couple, Coupling
 from fes_sim.sim.lockstep.step_time import DEFAULT_WINDOW, StepTime
 from fes_sim.stimulation.guard import (check, GuardCounts, limits_of, Rejection, stamp_rejection,
                                        Verdict)
@@ -69,7 +69,7 @@ class MuscleCore:
         # No permit reaches further than the coordinator's window beyond the
         # slowest participant, and these muscles are never behind the slowest.
         self.max_ahead_steps = max_ahead_steps
-        self.coupling = coupling if coupling is not None else Coupling(scenario)
+        self.coupling = coupling if coupling is not None else couple(scenario)
         names = list(scenario.muscle_names if names is None or len(names) == 0 else names)
         for name in names:
             if name not in scenario.muscle_names:
@@ -114,9 +114,10 @@ class MuscleCore:
             body = self.coupling.body
             joints = np.stack([body.joint_positions(body.initial_state()[0]),
                                body.joint_velocities(body.initial_state()[1])])
-        muscle_exchange_joints(scratch, self.coupling, self.rows, 0.0, self.time.dt, joints,
-                               np.zeros_like(self.signals) if signals is None else signals,
-                               np.zeros_like(self.states) if states is None else states)
+        self.coupling.muscle_exchange_joints(
+            scratch, self.rows, 0.0, self.time.dt, joints,
+            np.zeros_like(self.signals) if signals is None else signals,
+            np.zeros_like(self.states) if states is None else states)
 
     def bind_signals(self, dst: np.ndarray, states: 'np.ndarray | None' = None) -> None:
         """Keep the muscle states at t_k in ``dst`` (len(SIGNALS), n) from now on.
@@ -267,8 +268,8 @@ class MuscleCore:
                     self.muscles.set_stimulation([name], [0.0], [0.0], [0.0])
                     del self._free_since[name]
                     self.switched_off.append(name)
-        muscle_exchange_joints(self.muscles, self.coupling, self.rows, t0, self.time.dt,
-                               self._joint.pop(k), self.signals, self.states)
+        self.coupling.muscle_exchange_joints(self.muscles, self.rows, t0, self.time.dt,
+                                             self._joint.pop(k), self.signals, self.states)
         self.k = k + 1
 
 
@@ -277,7 +278,7 @@ class BodyCore:
 
     def __init__(self, scenario: Scenario, coupling: 'Coupling | None' = None) -> None:
         self.scenario = scenario
-        self.coupling = coupling if coupling is not None else Coupling(scenario)
+        self.coupling = coupling if coupling is not None else couple(scenario)
         self.body = self.coupling.body
         self.time = StepTime(scenario.step_s)
         self.n_muscles = len(scenario.muscle_names)
@@ -309,14 +310,15 @@ class BodyCore:
         Nothing of this body changes.
         """
         q, v = self.body.initial_state()
-        tau_free, tau_held = self.coupling.geometry.torques(np.zeros(self.n_muscles))
-        body_exchange_joints(self.coupling, q, v, np.zeros(self.n_muscles), tau_free, tau_held,
-                             joint_state)
+        tau_free, tau_held = self.coupling.geometry.torques(np.zeros(self.n_muscles), q)
+        self.coupling.body_exchange_joints(q, v, np.zeros(self.n_muscles), tau_free, tau_held,
+                                           joint_state)
 
     def reset(self) -> None:
         """Back to t_0: the initial posture at rest, nothing buffered."""
         self.q, self.v = self.body.initial_state()
-        self.tau_free, self.tau_held = self.coupling.geometry.torques(np.zeros(self.n_muscles))
+        self.tau_free, self.tau_held = self.coupling.geometry.torques(np.zeros(self.n_muscles),
+                                                                      self.q)
         self._fill_joint_state()
         self.k = 0
         self._forces: dict[str, dict[int, tuple[np.ndarray, np.ndarray]]] = {}
@@ -391,8 +393,8 @@ class BodyCore:
             entry = buffer.pop(k, None)
             if entry is not None:
                 forces[entry[0]] = entry[1]
-        body_exchange_joints(self.coupling, self.q, self.v, forces, self.tau_free,
-                             self.tau_held, self.joint_state)
+        self.coupling.body_exchange_joints(self.q, self.v, forces, self.tau_free,
+                                           self.tau_held, self.joint_state)
         self.k = k + 1
 
     def _fill_joint_state(self) -> None:
