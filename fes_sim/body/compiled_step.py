@@ -117,8 +117,7 @@ class CompiledDynamics:
     """A Body's compiled dynamics: its step and the step's fixed arguments.
 
     params: the step's parameters; dt_s (s), substeps, rk4 as in the module
-    docstring; base_q, base_v: the entries of q and v before the free joints
-    (a floating base: 7 and 6; fixed: 0).
+    docstring.
     """
 
     step: BodyStep
@@ -126,5 +125,3 @@ class CompiledDynamics:
     dt_s: float
     substeps: int
     rk4: bool
-    base_q: int = 0
-    base_v: int = 0

@@ -3,8 +3,9 @@
 It is the reference the co-simulation reproduces, and the fast path for sweeps
 and tests. It calls the very step functions the nodes call: the methods of
 the scenario's coupling (:mod:`fes_sim.sim.coupling`, chosen once from the
-muscle geometry and the body's dynamics), ``muscle_exchange`` (muscle node)
-and ``body_exchange`` (body node).
+muscle geometry and the body's dynamics), ``muscle_exchange`` and
+``body_exchange``, whose ``*_joints`` forms the muscle and body nodes call
+with the same arithmetic.
 
 Coupling scheme (one exchange step k, from t_k to t_k+1 = t_k + dt), a
 parallel (Jacobi) co-simulation with zero-order hold:

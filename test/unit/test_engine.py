@@ -165,6 +165,27 @@ def test_body_exchange_on_the_joint_state_changes_nothing_when_it_fails():
         np.testing.assert_array_equal(a, b)
 
 
+def test_polynomial_moment_arms_with_only_a_constant_term_give_the_constant_arm_run():
+    """Polynomial moment arms run (step by step); c0 alone is the constant arm, to rounding."""
+    import yaml
+    data = scenario.read_yaml(config_dir() / 'swing_up.yaml')
+    geometry = yaml.safe_load((config_dir() / 'muscles.yaml').read_text(encoding='utf-8'))
+    for muscle in geometry['muscles'].values():
+        for joint in muscle['joints'].values():
+            joint['moment_arm_m'] = [joint['moment_arm_m'], 0.0]
+    data['geometry'] = geometry
+    polynomial = scenario.from_mapping(data, config_dir())
+    assert not engine.can_fuse(engine.Engine(polynomial))
+    got = engine.run(polynomial, duration_s=0.3)
+    expected = engine.run(shipped('swing_up'), duration_s=0.3)
+    np.testing.assert_allclose(got.position, expected.position, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(got.effort, expected.effort, rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(got.muscle['force'], expected.muscle['force'], rtol=1e-9,
+                               atol=1e-9)
+    knee = expected.joint('right_knee')
+    assert np.ptp(knee) > 1e-3 and expected.muscle['force'].max() > 1.0   # it moved
+
+
 # The seed scenarios' numbers, bit for bit: sha256 (first 32 hex digits) of the
 # engine's position, velocity, effort, force, f_c and eps_c arrays, as the
 # engine gave them before the path geometry (lower_limb.yaml) was added.
