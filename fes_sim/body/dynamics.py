@@ -19,7 +19,8 @@ M(q) dv/dt + C(q, v) v + G(q) = tau_muscle + tau_passive(q, v)
 
 Integrators, per exchange step dt split in ``substeps`` equal steps h:
 - RK4 (default): classical fourth order on (q, v); for the free-flyer base the
-  stages compose with ``pinocchio.integrate`` in the local tangent space.
+  stages compose in the local tangent space (the SE(3) exponential, as
+  ``pinocchio.integrate``).
 - semi-implicit (symplectic) Euler: v += h a(q, v); q += h v. First order,
   its energy error stays bounded instead of drifting.
 Measured accuracy (seated right-knee pendulum released from horizontal, about
@@ -33,17 +34,25 @@ Measured accuracy (seated right-knee pendulum released from horizontal, about
 Relative energy error is |E(t) - E(0)| / (E(0) - E_rest), E_rest the potential
 energy at the hanging equilibrium. ENERGY_DRIFT_BOUND_10S holds these bounds.
 
-Hot path: when the base is fixed and no free joint is an ancestor of another
-(e.g. one knee, or both knees), each free joint moves a rigid subtree about a
-fixed axis. Its equation is then exactly I dv/dt = tau - G0 cos q - G1 sin q
-+ tau_passive, with I (kg m^2) the constant mass-matrix diagonal and G0, G1
-(N m) the generalized gravity at q = 0 and q = pi/2, all read from the
-Pinocchio model at build time (the mass matrix is diagonal and constant there,
-so there are no Coriolis terms). That step is compiled with numba
-(:func:`hinge_step`; ``Body.compiled_dynamics`` holds it as the engine's
-compiled loops take it, :mod:`fes_sim.body.compiled_step`). Other
-configurations step with ``pinocchio.aba``. Both give the same numbers
-(tests compare them).
+Compiled steps, chosen once when the Body is built (``Body.compiled_dynamics``,
+the :class:`fes_sim.body.compiled_step.CompiledDynamics` that :meth:`Body.step`
+runs and the engine's compiled loops take):
+
+- :data:`HINGE_STEP` (:func:`hinge_step`), when the base is fixed and no free
+  joint is an ancestor of another (e.g. one knee, or both knees): each free
+  joint moves a rigid subtree about a fixed axis. Its equation is then
+  exactly I dv/dt = tau - G0 cos q - G1 sin q + tau_passive, with I (kg m^2)
+  the constant mass-matrix diagonal and G0, G1 (N m) the generalized gravity
+  at q = 0 and q = pi/2, all read from the Pinocchio model at build time (the
+  mass matrix is diagonal and constant there, so there are no Coriolis terms).
+- :data:`fes_sim.body.tree.TREE_STEP` otherwise: the articulated-body
+  algorithm over the reduced model, fixed or floating base, compiled.
+
+With ``BodyConfig.compiled`` false, ``Body.compiled_dynamics`` is None and
+:meth:`Body.step` is :meth:`Body.reference_step`: the same equations
+integrated with ``pinocchio.aba`` called from Python, the reference the tests
+compare both compiled steps with (and the slow path the benchmarks compare
+them to).
 """
 
 from dataclasses import dataclass, field, fields, replace
@@ -61,6 +70,10 @@ from fes_sim.body.anthropometry import Anthropometry, DEFAULT_HEIGHT_M, DEFAULT_
 from fes_sim.body.compiled_step import BodyStep, CompiledDynamics
 from fes_sim.body.passive import (andersen_knee_ligament_moment, PassiveConfig,
                                   riener_edrich_knee_moment, seat_moment)
+from fes_sim.body.tree import (body_point, N_PASSIVE, PASSIVE_DAMPING, PASSIVE_LIGAMENT,
+                               PASSIVE_RE_ANKLE, PASSIVE_RE_ANKLE_Q, PASSIVE_RE_C,
+                               PASSIVE_RE_HIP, PASSIVE_RE_HIP_Q, PASSIVE_RIENER, PASSIVE_SEAT,
+                               PASSIVE_SEAT_Q, tree_parameters, TREE_STEP)
 from fes_sim.body.urdf import human36_urdf, JOINT_NAMES
 
 # Gravity (m/s^2): Pinocchio's default 9.81 (standard gravity is 9.80665).
@@ -96,6 +109,9 @@ class BodyConfig:
     free_joints: joints that move; every other joint is held at its posture
     angle. seated_knee_flexion_rad: both knees in the seated posture, before
     overrides. hinge_fast_path: allow the compiled independent-hinge step.
+    compiled: step with compiled dynamics (the hinge step where it applies,
+    the tree step otherwise); false: ``pinocchio.aba`` from Python, the
+    reference (module docstring).
     """
 
     posture: Posture = Posture.STANDING
@@ -111,6 +127,7 @@ class BodyConfig:
     substeps: int = 1
     passive: PassiveConfig = field(default_factory=PassiveConfig)
     hinge_fast_path: bool = True
+    compiled: bool = True
 
     def validated(self) -> 'BodyConfig':
         """Return a normalised copy (enums, tuples), or raise ValueError naming the field."""
@@ -139,7 +156,7 @@ class BodyConfig:
             _known_joint(name, 'free_joints')
         if len(set(free)) != len(free):
             raise ValueError(f'free_joints lists a joint twice: {list(free)}')
-        for name in ('free_flyer', 'hinge_fast_path'):
+        for name in ('free_flyer', 'hinge_fast_path', 'compiled'):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f'{name} must be true or false, got {getattr(self, name)!r}')
         if not isinstance(self.passive, PassiveConfig):
@@ -373,8 +390,9 @@ class Body:
     ``nq``, ``nv``, ``n_free``, ``uses_hinge_fast_path``, ``hinge_parameters``
     (the packed (n_free, 11) matrix of :func:`hinge_step`, or None),
     ``compiled_dynamics`` (the compiled step that :meth:`step` runs and
-    compiled loops take, :class:`fes_sim.body.compiled_step.CompiledDynamics`;
-    None: :meth:`step` runs ``pinocchio.aba`` from Python).
+    compiled loops take, :class:`fes_sim.body.compiled_step.CompiledDynamics`:
+    the hinge step or the tree step; None when ``config.compiled`` is false:
+    :meth:`step` is :meth:`reference_step`, ``pinocchio.aba`` from Python).
     An ``anthropometry`` argument replaces the subject of config.height_m and
     config.mass_kg.
     """
@@ -432,15 +450,21 @@ class Body:
                         if n.endswith('_hip_flexion')] if cfg.passive.seat else [])
         self._tau_buffer = np.zeros(self.nv)
 
-        self.uses_hinge_fast_path = cfg.hinge_fast_path and self._independent_hinges()
+        self.uses_hinge_fast_path = (cfg.compiled and cfg.hinge_fast_path
+                                     and self._independent_hinges())
         self._hinge_params = self._build_hinge_params() if self.uses_hinge_fast_path else None
         self.hinge_parameters = self._hinge_params
+        self._tree_params: Optional[tuple] = None
         self.compiled_dynamics: Optional[CompiledDynamics] = None
         if self.uses_hinge_fast_path:
             self.compiled_dynamics = CompiledDynamics(HINGE_STEP, self._hinge_params, cfg.dt_s,
                                                       cfg.substeps, self._rk4)
-        if self.compiled_dynamics is not None:
-            self.step = self._step_compiled  # type: ignore[method-assign]
+        elif cfg.compiled:
+            self.compiled_dynamics = CompiledDynamics(TREE_STEP, self.tree_parameters(),
+                                                      cfg.dt_s, cfg.substeps, self._rk4)
+        # Chosen once: step is the compiled step or the reference, never a branch per call.
+        self.step = (self._step_compiled if self.compiled_dynamics is not None  # type: ignore
+                     else self.reference_step)
 
     # ---- construction helpers ----
     def _independent_hinges(self) -> bool:
@@ -495,6 +519,40 @@ class Body:
             params[k, _P_SEAT_Q] = seat
         return params
 
+    def tree_parameters(self) -> tuple:
+        """Return the params of :func:`fes_sim.body.tree.tree_step` for this body (built once).
+
+        Also for a body on the hinge step or the reference (tests compare them).
+        """
+        if self._tree_params is None:
+            n = self.n_free
+            passive = np.zeros((n, N_PASSIVE))
+            passive_idx = np.full((n, 2), -1, dtype=np.int64)
+            cfg = self.config.passive
+            passive[:, PASSIVE_DAMPING] = cfg.damping_n_m_s_per_rad
+            passive[:, PASSIVE_RE_C] = cfg.riener_edrich_c_per_deg
+            for k, hip_i, hip, ankle_i, ankle in self._knees:
+                passive[k, PASSIVE_LIGAMENT] = (cfg.knee_ligament_scale if cfg.knee_ligament
+                                                else 0.0)
+                passive[k, PASSIVE_RIENER] = 1.0 if cfg.riener_edrich else 0.0
+                passive[k, PASSIVE_RE_HIP] = hip
+                passive[k, PASSIVE_RE_ANKLE] = ankle
+                passive_idx[k, PASSIVE_RE_HIP_Q] = hip_i
+                passive_idx[k, PASSIVE_RE_ANKLE_Q] = ankle_i
+            for k, seat in self._seats:
+                passive[k, PASSIVE_SEAT] = 1.0
+                passive[k, PASSIVE_SEAT_Q] = seat
+            self._tree_params = tree_parameters(self.model, passive, passive_idx)
+        return self._tree_params
+
+    def body_point(self, frame: str, point_m: Any = (0.0, 0.0, 0.0)) -> tuple[int, np.ndarray]:
+        """Return (body index, position (3,) m in its frame) of a point fixed in link ``frame``.
+
+        The body index of :mod:`fes_sim.body.tree` (-1: the point does not
+        move); see :func:`fes_sim.body.tree.body_point`.
+        """
+        return body_point(self.model, frame, point_m)
+
     # ---- state ----
     def initial_state(self) -> tuple[np.ndarray, np.ndarray]:
         """(q0, v0): the posture at rest, shapes (nq,) and (nv,)."""
@@ -543,7 +601,7 @@ class Body:
         return out
 
     def acceleration(self, q: np.ndarray, v: np.ndarray, tau_muscle: np.ndarray) -> np.ndarray:
-        """dv/dt (nv,) from pinocchio.aba with muscle + passive torques."""
+        """dv/dt (nv,) from pinocchio.aba with muscle + passive torques (the reference)."""
         tau = self._tau_buffer
         tau[self._base_nv:] = tau_muscle + self.passive_torque(q, v)
         return pin.aba(self.model, self._data, q, v, tau)
@@ -551,6 +609,16 @@ class Body:
     def step(self, q: np.ndarray, v: np.ndarray, tau_muscle: np.ndarray,
              dt: Optional[float] = None) -> tuple[np.ndarray, np.ndarray]:
         """Advance (q, v) by dt (s, default config.dt_s) under tau_muscle (n_free,), N m.
+
+        Returns new arrays (q_new, v_new). ValueError names a non-finite input
+        or result. The Body replaces this method when it is built: the
+        compiled step (``compiled_dynamics``), or :meth:`reference_step`.
+        """
+        return self.reference_step(q, v, tau_muscle, dt)
+
+    def reference_step(self, q: np.ndarray, v: np.ndarray, tau_muscle: np.ndarray,
+                       dt: Optional[float] = None) -> tuple[np.ndarray, np.ndarray]:
+        """Advance (q, v) like :meth:`step` with ``pinocchio.aba`` from Python (the reference).
 
         Returns new arrays (q_new, v_new). ValueError names a non-finite input.
         """

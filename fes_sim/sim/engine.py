@@ -116,8 +116,9 @@ class Engine:
 def can_fuse(engine: Engine) -> bool:
     """Return whether the compiled loop applies (``Coupling.fused``).
 
-    It does where the body's dynamics are compiled (independent hinges on a
-    fixed base), on constant moment arms or muscle paths.
+    It does where the body's dynamics are compiled (the hinge or the tree
+    step, unless ``body.compiled`` is false), on constant moment arms or
+    muscle paths.
     """
     return engine.coupling.fused
 
@@ -170,8 +171,8 @@ def run(scenario: Scenario, duration_s: Optional[float] = None,
     if fused is None:
         fused = can_fuse(engine)
     elif fused and not can_fuse(engine):
-        raise ValueError('engine: this scenario cannot use the compiled loop (free flyer, '
-                         'chained free joints or polynomial moment arms)')
+        raise ValueError('engine: this scenario cannot use the compiled loop (body.compiled '
+                         'false, or polynomial moment arms)')
     dt = scenario.step_s
     n = scenario.n_steps if duration_s is None else int(round(duration_s / dt))
     muscles = engine.muscles

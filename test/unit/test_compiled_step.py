@@ -71,10 +71,11 @@ def test_a_body_step_called_from_python_runs_its_function():
         q, v, tau, body.hinge_parameters, dynamics.dt_s, dynamics.substeps, dynamics.rk4)[0])
 
 
-def test_a_body_without_independent_hinges_has_no_compiled_dynamics():
+def test_a_body_without_independent_hinges_steps_with_the_tree_and_without_compiled_none():
     config = BodyConfig(free_joints=('right_knee',))
-    assert Body(replace(config, hinge_fast_path=False)).compiled_dynamics is None
-    assert Body(replace(config, free_flyer=True)).compiled_dynamics is None
+    assert Body(replace(config, hinge_fast_path=False)).compiled_dynamics.step.name == 'tree'
+    assert Body(replace(config, free_flyer=True)).compiled_dynamics.step.name == 'tree'
+    assert Body(replace(config, compiled=False)).compiled_dynamics is None
 
 
 def test_a_step_name_names_one_function():

@@ -104,17 +104,20 @@ def test_engine_matches_pendulum_period_without_passive_moments():
     assert np.all(np.isfinite(knee))
 
 
-@pytest.mark.parametrize('compiled', [True, False])
-def test_exchange_sides_on_the_joint_state_equal_the_engine_step(compiled):
-    """The exchange sides give the engine's numbers exactly, compiled or not.
+@pytest.mark.parametrize('dynamics', ['hinge', 'tree', 'python'])
+def test_exchange_sides_on_the_joint_state_equal_the_engine_step(dynamics):
+    """The exchange sides give the engine's numbers exactly, for each body dynamics.
 
     muscle_exchange_joints and body_exchange_joints are what the nodes call,
     with the 36-joint state in and out.
     """
     from dataclasses import replace
     s = shipped('swing_up')
-    if not compiled:
+    if dynamics == 'tree':
         s = replace(s, body=replace(s.body, hinge_fast_path=False))
+    elif dynamics == 'python':
+        s = replace(s, body=replace(s.body, compiled=False))
+    compiled = dynamics != 'python'
     reference = engine.Engine(s)
     coupling = engine.couple(s)
     assert coupling.fused is compiled and reference.coupling.fused is compiled

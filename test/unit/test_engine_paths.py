@@ -229,10 +229,10 @@ def test_the_nodes_step_functions_equal_the_engine(name):
     assert np.array_equal(got, reference.muscle['force'][n])
 
 
-def test_the_kick_runs_on_the_general_body_step_and_moves_the_leg():
+def test_the_kick_runs_on_the_tree_step_and_moves_the_leg():
     sc = scenario.load(config_dir() / 'kick.yaml')
     e = engine.Engine(sc)
-    assert not e.body.uses_hinge_fast_path and not engine.can_fuse(e)
+    assert e.body.compiled_dynamics.step.name == 'tree' and engine.can_fuse(e)
     r = engine.run(sc)
     knee = np.degrees(r.joint('right_knee'))
     t = r.t

@@ -2,8 +2,8 @@
 
 :class:`CouplingBase` holds the scenario, its body, the muscle geometry
 bound to it and the index arrays both sides use. :class:`PythonBodySide`
-is the body side of a coupling whose body has no compiled dynamics (a free
-flyer, a chain of free joints without the tree step): the coupling's
+is the body side of a coupling whose body has no compiled dynamics
+(``body.compiled`` false: ``pinocchio.aba`` from Python): the coupling's
 compiled torques, then :meth:`fes_sim.body.dynamics.Body.step` from Python;
 no fused loop. :func:`take_body_step` is the compiled tail of every
 compiled ``*_body_side_joints``.
@@ -110,8 +110,8 @@ class PythonBodySide:
                     q: np.ndarray, v: np.ndarray, events: tuple = (), ev_next: int = 0,
                     logs: tuple = (), log: bool = False) -> tuple:
         """No compiled loop for this coupling (``fused`` is False): ValueError."""
-        raise ValueError('engine: this scenario cannot use the compiled loop (free flyer, '
-                         'chained free joints or polynomial moment arms)')
+        raise ValueError('engine: this scenario cannot use the compiled loop (body.compiled '
+                         'false, or polynomial moment arms)')
 
 
 @njit(cache=True, nogil=True, inline='always')
