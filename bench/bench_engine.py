@@ -11,7 +11,10 @@ all 18 muscles stimulated with the right knee free (the compiled path loop)
 ankle free: a chain, so the Body's general Pinocchio step, step by step).
 Also the parts of the 18-muscle step, each in a compiled loop of its own:
 the muscle kernel with every muscle stimulated at 50 Hz, and the paths of
-the muscles the free knee moves.
+the muscles the free knee moves. And the scenarios on the compiled tree
+dynamics (chains of free joints, a floating base: :mod:`fes_sim.body.tree`)
+side by side with the same scenario stepped with ``pinocchio.aba`` from
+Python (``body.compiled: false``), with their ratio: kick >= 100x real time.
 
     .venv/bin/python bench/bench_engine.py [--repeats N] [--json OUT.json]
 """
@@ -32,6 +35,8 @@ from fes_sim.sim import engine
 TARGET_SWING_UP_RTF = 100.0
 TARGET_FATIGUE_RTF = 100.0
 TARGET_LOWER_LIMB_RTF = 100.0
+# Scenarios on the tree dynamics and their real-time targets (x) [project targets].
+TREE_TARGETS_RTF = {'kick': 100.0}
 
 
 def lower_limb_scenario() -> scenario.Scenario:
@@ -92,6 +97,33 @@ def step_parts(sc: scenario.Scenario, repeats: int, n: int = 2000) -> dict:
             'moving_muscles': int(len(moving)), 'muscles': m}
 
 
+def tree_dynamics(repeats: int, say=print) -> dict:
+    """Return the tree-dynamics scenarios' real-time factors, compiled and via Pinocchio.
+
+    Compiled: the engine's fused loop on the tree step (median of
+    ``repeats``); Pinocchio: the same scenario with ``body.compiled: false``
+    (``pinocchio.aba`` from Python, one run: it is slow).
+    """
+    from dataclasses import replace
+    say('tree dynamics in the engine: compiled vs pinocchio.aba from Python')
+    say(f'{"scenario":>17} {"sim s":>6} {"compiled x":>11} {"pinocchio x":>12} {"ratio":>7} '
+        f'{"target":>7}')
+    figures = {}
+    for name, target in TREE_TARGETS_RTF.items():
+        sc = scenario.load(config_dir() / f'{name}.yaml')
+        slow = replace(sc, body=replace(sc.body, compiled=False))
+        engine.run(sc, duration_s=0.05)
+        engine.run(slow, duration_s=0.05)
+        compiled = float(np.median([engine.run(sc).realtime_factor for _ in range(repeats)]))
+        python = engine.run(slow).realtime_factor
+        met = 'met' if compiled >= target else 'NOT met'
+        say(f'{name:>17} {sc.duration_s:>6g} {compiled:>11.0f} {python:>12.1f} '
+            f'{compiled / python:>6.0f}x {target:>5g}x {met}')
+        figures[name] = {'compiled_rtf': compiled, 'pinocchio_rtf': python,
+                         'ratio': compiled / python, 'target_rtf': target}
+    return figures
+
+
 def fatigue_scenarios() -> dict:
     """config/fatigue.yaml with each muscle model family (fatigue on), by label."""
     from fes_sim.muscle.models import FAMILY_NAMES
@@ -146,6 +178,7 @@ def measure(repeats: int = 5, say=print) -> dict:
         f'stimulated muscles {parts["kernel_us"]:.2f} us, paths of the '
         f'{parts["moving_muscles"]} muscles the knee moves {parts["moving_paths_us"]:.2f} us '
         f'(whole step {figures["lower_limb_18"]["us_per_step_fused"]:.2f} us)')
+    figures['tree_dynamics'] = tree_dynamics(repeats, say)
     return figures
 
 

@@ -92,7 +92,11 @@ def _rows_engine(f: dict) -> list[tuple]:
              f'step by step in Python {v["python_rtf"]:.0f}x; {v["us_per_step_fused"]:.2f} us '
              'per step' + ('; target >= 100x' if name in ('swing_up', 'lower_limb_18') or
                            name.startswith('fatigue') else ''))
-            for name, v in f.items()] + [
+            for name, v in f.items() if name != 'tree_dynamics'] + [
+        (f'engine {name}, tree dynamics', f'{v["compiled_rtf"]:.0f}x real time',
+         f'pinocchio.aba from Python {v["pinocchio_rtf"]:.1f}x ({v["ratio"]:.0f}x faster); '
+         f'target >= {v["target_rtf"]:g}x')
+        for name, v in f.get('tree_dynamics', {}).items()] + [
         ('engine lower_limb_18, its parts', f'kernel {v["kernel_us"]:.2f} us',
          f'paths of the {v["moving_muscles"]} muscles the knee moves {v["moving_paths_us"]:.2f} '
          f'us; each in a compiled loop of its own')

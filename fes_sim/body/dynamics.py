@@ -68,12 +68,15 @@ from scipy.special import ellipk
 
 from fes_sim.body.anthropometry import Anthropometry, DEFAULT_HEIGHT_M, DEFAULT_MASS_KG
 from fes_sim.body.compiled_step import BodyStep, CompiledDynamics
+from fes_sim.body.contact import (contact_force, contact_substeps, ContactConfig, foot_link,
+                                  foot_rotation_effective_mass_kg)
 from fes_sim.body.passive import (andersen_knee_ligament_moment, PassiveConfig,
                                   riener_edrich_knee_moment, seat_moment)
 from fes_sim.body.tree import (body_point, N_PASSIVE, PASSIVE_DAMPING, PASSIVE_LIGAMENT,
                                PASSIVE_RE_ANKLE, PASSIVE_RE_ANKLE_Q, PASSIVE_RE_C,
                                PASSIVE_RE_HIP, PASSIVE_RE_HIP_Q, PASSIVE_RIENER, PASSIVE_SEAT,
-                               PASSIVE_SEAT_Q, tree_parameters, TREE_STEP)
+                               PASSIVE_SEAT_Q, tree_foot_wrenches, tree_parameters,
+                               TREE_STEP)
 from fes_sim.body.urdf import human36_urdf, JOINT_NAMES
 
 # Gravity (m/s^2): Pinocchio's default 9.81 (standard gravity is 9.80665).
@@ -111,7 +114,15 @@ class BodyConfig:
     overrides. hinge_fast_path: allow the compiled independent-hinge step.
     compiled: step with compiled dynamics (the hinge step where it applies,
     the tree step otherwise); false: ``pinocchio.aba`` from Python, the
-    reference (module docstring).
+    reference (module docstring). free_flyer: the pelvis is a 6-DOF free
+    flyer. pelvis_vertical: the pelvis slides along the world's vertical,
+    held horizontal and in rotation (a standing frame or parallel bars that
+    stop the body falling over and carry none of its weight); at most one
+    of the two. contact: the foot-floor contact (:mod:`fes_sim.body.contact`;
+    None: no floor), which needs a moving base; a free flyer on a floor
+    starts pitched so that the right foot is flat. drop_height_m: with a
+    floor, the initial height of the lowest contact point above it (m; 0:
+    touching).
     """
 
     posture: Posture = Posture.STANDING
@@ -128,6 +139,9 @@ class BodyConfig:
     passive: PassiveConfig = field(default_factory=PassiveConfig)
     hinge_fast_path: bool = True
     compiled: bool = True
+    pelvis_vertical: bool = False
+    contact: Optional[ContactConfig] = None
+    drop_height_m: float = 0.0
 
     def validated(self) -> 'BodyConfig':
         """Return a normalised copy (enums, tuples), or raise ValueError naming the field."""
@@ -156,9 +170,21 @@ class BodyConfig:
             _known_joint(name, 'free_joints')
         if len(set(free)) != len(free):
             raise ValueError(f'free_joints lists a joint twice: {list(free)}')
-        for name in ('free_flyer', 'hinge_fast_path', 'compiled'):
+        for name in ('free_flyer', 'hinge_fast_path', 'compiled', 'pelvis_vertical'):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f'{name} must be true or false, got {getattr(self, name)!r}')
+        if self.free_flyer and self.pelvis_vertical:
+            raise ValueError('free_flyer and pelvis_vertical: choose one base')
+        contact = self.contact
+        if contact is not None:
+            if not isinstance(contact, ContactConfig):
+                raise ValueError(f'contact must be a ContactConfig, got {contact!r}')
+            contact = contact.validated()
+            if not (self.free_flyer or self.pelvis_vertical):
+                raise ValueError('contact: feet on the floor need a moving base '
+                                 '(free_flyer or pelvis_vertical true)')
+        if _finite('drop_height_m', self.drop_height_m) < 0.0:
+            raise ValueError(f'drop_height_m must be >= 0, got {self.drop_height_m!r}')
         if not isinstance(self.passive, PassiveConfig):
             raise ValueError(f'passive must be a PassiveConfig, got {self.passive!r}')
         if self.passive.seat and posture != Posture.SEATED:
@@ -166,7 +192,8 @@ class BodyConfig:
                              f'{posture.value!r}')
         return replace(self, posture=posture, integrator=integrator, joint_angles_rad=angles,
                        free_joints=free, substeps=int(self.substeps),
-                       passive=self.passive.validated())
+                       passive=self.passive.validated(), contact=contact,
+                       drop_height_m=float(self.drop_height_m))
 
     @classmethod
     def from_mapping(cls, data: Mapping[str, Any]) -> 'BodyConfig':
@@ -181,6 +208,18 @@ class BodyConfig:
             values[key] = value
         if 'passive' in values:
             values['passive'] = PassiveConfig.from_mapping(values['passive'])
+        if 'contact' in values:
+            # true: the floor with the default constants; a mapping: ContactConfig keys.
+            spec = values['contact']
+            if spec is True:
+                values['contact'] = ContactConfig()
+            elif spec is None or spec is False:
+                values['contact'] = None
+            elif isinstance(spec, Mapping):
+                values['contact'] = ContactConfig.from_mapping(spec)
+            else:
+                raise ValueError(f'contact must be true, false or a mapping of contact '
+                                 f'constants, got {spec!r}')
         if 'free_joints' in values and isinstance(values['free_joints'], (list, tuple)):
             values['free_joints'] = tuple(values['free_joints'])
         return cls(**values).validated()
@@ -367,14 +406,18 @@ HINGE_STEP = BodyStep('hinge', hinge_step)
 
 
 @lru_cache(maxsize=16)
-def _full_model(anthropometry: Anthropometry, free_flyer: bool) -> Any:
+def _full_model(anthropometry: Anthropometry, base: str) -> Any:
     """Return the Pinocchio model of the whole body (every joint), parsed once per subject.
 
-    Shared: callers take a ``copy()``.
+    base: 'fixed', 'free_flyer' or 'vertical' (the pelvis on a vertical
+    prismatic joint). Shared: callers take a ``copy()``.
     """
     xml = human36_urdf(anthropometry)
-    return (pin.buildModelFromXML(xml, pin.JointModelFreeFlyer()) if free_flyer
-            else pin.buildModelFromXML(xml))
+    if base == 'free_flyer':
+        return pin.buildModelFromXML(xml, pin.JointModelFreeFlyer())
+    if base == 'vertical':
+        return pin.buildModelFromXML(xml, pin.JointModelPZ())
+    return pin.buildModelFromXML(xml)
 
 
 class Body:
@@ -407,27 +450,36 @@ class Body:
         self._dt = cfg.dt_s
         self._substeps = cfg.substeps
         self._rk4 = cfg.integrator == Integrator.RK4
-        full = _full_model(anthro, cfg.free_flyer).copy()
+        base = ('free_flyer' if cfg.free_flyer else 'vertical' if cfg.pelvis_vertical
+                else 'fixed')
+        full = _full_model(anthro, base).copy()
         full.gravity.linear = np.array([0.0, 0.0, -cfg.gravity_m_s2])
         self.full_model = full
-        self._base_nq = 7 if cfg.free_flyer else 0
-        self._base_nv = 6 if cfg.free_flyer else 0
+        self._base_nq, self._base_nv = {'free_flyer': (7, 6), 'vertical': (1, 1),
+                                        'fixed': (0, 0)}[base]
+        # Index of the pelvis height in q (the world's z), or -1 with a fixed base.
+        self.base_height_index = {'free_flyer': 2, 'vertical': 0, 'fixed': -1}[base]
 
         angles = posture_angles(cfg)
         self._posture_rad = np.array([angles[n] for n in JOINT_NAMES])
         q_full = pin.neutral(full)
-        if cfg.free_flyer:
-            # Pelvis origin at standing hip height above z = 0 (no floor contact is modelled).
-            q_full[2] = anthro.leg_length_m
         for name in JOINT_NAMES:
             q_full[full.joints[full.getJointId(name)].idx_q] = angles[name]
+        if cfg.free_flyer and cfg.contact is not None:
+            q_full[3:7] = self._level_foot_orientation(full, q_full)
+        if self.base_height_index >= 0:
+            # Pelvis origin at standing hip height above z = 0; with a floor, at the height
+            # where the lowest contact point is drop_height_m above it.
+            q_full[self.base_height_index] = (
+                anthro.leg_length_m if cfg.contact is None
+                else cfg.drop_height_m - self._lowest_contact_point(full, q_full, anthro))
         free = set(cfg.free_joints)
         lock_ids = [full.getJointId(n) for n in JOINT_NAMES if n not in free]
         model = pin.buildReducedModel(full, lock_ids, q_full) if lock_ids else full.copy()
         model.gravity.linear = np.array([0.0, 0.0, -cfg.gravity_m_s2])
         self.model = model
         self._data = model.createData()
-        first = 2 if cfg.free_flyer else 1
+        first = 2 if self._base_nq else 1
         self.free_joint_names: tuple[str, ...] = tuple(model.names[first:])
         self.held_joint_names: tuple[str, ...] = tuple(n for n in JOINT_NAMES if n not in free)
         self.held_positions_rad = np.array([angles[n] for n in self.held_joint_names])
@@ -440,8 +492,7 @@ class Body:
         self.held_joint_index = np.array([JOINT_NAMES.index(n) for n in self.held_joint_names],
                                          dtype=np.int64)
         self._q0 = pin.neutral(model)
-        if cfg.free_flyer:
-            self._q0[:7] = q_full[:7]
+        self._q0[:self._base_nq] = q_full[:self._base_nq]
         for k, name in enumerate(self.free_joint_names):
             self._q0[self._base_nq + k] = angles[name]
         self._knees = self._knee_terms(angles)
@@ -455,20 +506,99 @@ class Body:
         self._hinge_params = self._build_hinge_params() if self.uses_hinge_fast_path else None
         self.hinge_parameters = self._hinge_params
         self._tree_params: Optional[tuple] = None
+        self._contact_terms = self._contact_points() if cfg.contact is not None else None
+        self.substeps = self._substeps = self._contact_substeps()
         self.compiled_dynamics: Optional[CompiledDynamics] = None
         if self.uses_hinge_fast_path:
             self.compiled_dynamics = CompiledDynamics(HINGE_STEP, self._hinge_params, cfg.dt_s,
-                                                      cfg.substeps, self._rk4)
+                                                      self._substeps, self._rk4)
         elif cfg.compiled:
             self.compiled_dynamics = CompiledDynamics(TREE_STEP, self.tree_parameters(),
-                                                      cfg.dt_s, cfg.substeps, self._rk4)
+                                                      cfg.dt_s, self._substeps, self._rk4)
         # Chosen once: step is the compiled step or the reference, never a branch per call.
         self.step = (self._step_compiled if self.compiled_dynamics is not None  # type: ignore
                      else self.reference_step)
 
     # ---- construction helpers ----
+    @staticmethod
+    def _level_foot_orientation(full: Any, q_full: np.ndarray) -> np.ndarray:
+        """Return the base quaternion (x, y, z, w) that levels the right foot's sole.
+
+        A free flyer on a floor starts pitched (about the world's y) so that
+        the right foot is flat: a posture with the ankles dorsiflexed leans
+        the whole body forward over its feet.
+        """
+        data = full.createData()
+        q = q_full.copy()
+        q[3:7] = (0.0, 0.0, 0.0, 1.0)
+        pin.framesForwardKinematics(full, data, q)
+        rotation = data.oMf[full.getFrameId(foot_link('right'))].rotation
+        pitch = math.atan2(rotation[0, 2], rotation[2, 2])
+        return np.array([0.0, math.sin(-0.5 * pitch), 0.0, math.cos(-0.5 * pitch)])
+
+    def _lowest_contact_point(self, full: Any, q_full: np.ndarray,
+                              anthro: Anthropometry) -> float:
+        """Return the lowest contact point's height (m) at q_full, base height 0."""
+        data = full.createData()
+        q = q_full.copy()
+        q[self.base_height_index] = 0.0
+        pin.framesForwardKinematics(full, data, q)
+        lowest = math.inf
+        for side in ('right', 'left'):
+            placement = data.oMf[full.getFrameId(foot_link(side))]
+            for point in self.config.contact.foot_points_m(anthro, side):
+                lowest = min(lowest, float(placement.act(point)[2]))
+        return lowest
+
+    def _contact_points(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                                       np.ndarray]:
+        """Return the floor contact's arrays: per point body, point (m), foot; per foot frame.
+
+        (bodies (m,), points in the bodies' frames (m, 3) m, foot of each point
+        (m,) 0 right 1 left, each foot frame's body (2,) and origin in it (2, 3) m.)
+        """
+        contact = self.config.contact
+        bodies, points, feet, foot_bodies, origins = [], [], [], [], []
+        for f, side in enumerate(('right', 'left')):
+            link = foot_link(side)
+            b, origin = body_point(self.model, link)
+            foot_bodies.append(b)
+            origins.append(origin)
+            for point in contact.foot_points_m(self.anthropometry, side):
+                b, local = body_point(self.model, link, point)
+                bodies.append(b)
+                points.append(local)
+                feet.append(f)
+        return (np.array(bodies, dtype=np.int64), np.array(points), np.array(feet, dtype=np.int64),
+                np.array(foot_bodies, dtype=np.int64), np.array(origins))
+
+    def _contact_substeps(self) -> int:
+        """Return the body's substeps: config.substeps, more if the floor contact needs them.
+
+        The rule of :func:`fes_sim.body.contact.contact_substeps`: the
+        effective mass of a contact point is the whole body's share if no leg
+        joint is free (the body moves as one), else that of a foot turning
+        about its ankle (:func:`fes_sim.body.contact.foot_rotation_effective_mass_kg`,
+        the smaller over dorsiflexion and, if free, inversion): the lightest
+        part that moves a contact point, so a bound on the others.
+        """
+        cfg = self.config
+        if cfg.contact is None:
+            return cfg.substeps
+        legs = [n for n in self.free_joint_names if n.startswith(('right_', 'left_'))
+                and ('hip' in n or 'knee' in n or 'ankle' in n)]
+        effective = None
+        if legs:
+            axes = ['dorsiflexion'] + (['inversion'] if any('inversion' in n for n in legs)
+                                       else [])
+            effective = min(foot_rotation_effective_mass_kg(cfg.contact, self.anthropometry, a)
+                            for a in axes)
+        return max(cfg.substeps, contact_substeps(cfg.dt_s, cfg.contact,
+                                                  self.anthropometry.mass_kg, effective,
+                                                  gravity_m_s2=max(cfg.gravity_m_s2, 1e-9)))
+
     def _independent_hinges(self) -> bool:
-        if self.config.free_flyer:
+        if self._base_nq:
             return False
         ids = {self.full_model.getJointId(n) for n in self.free_joint_names}
         for jid in ids:
@@ -542,8 +672,31 @@ class Body:
             for k, seat in self._seats:
                 passive[k, PASSIVE_SEAT] = 1.0
                 passive[k, PASSIVE_SEAT_Q] = seat
-            self._tree_params = tree_parameters(self.model, passive, passive_idx)
+            contact = (() if self._contact_terms is None else
+                       (self._contact_terms[0], self._contact_terms[1],
+                        self.config.contact.params()))
+            self._tree_params = tree_parameters(self.model, passive, passive_idx, *contact)
         return self._tree_params
+
+    @property
+    def has_floor(self) -> bool:
+        """Whether the feet meet a floor (``config.contact``)."""
+        return self._contact_terms is not None
+
+    def contact_wrenches(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Return the floor's wrench on each foot at every state: (n, 2, 6), feet right, left.
+
+        q (n, nq), v (n, nv): states (rows). Per foot: the force (N) and its
+        moment (N m) about the foot frame's origin (the ankle centre), both
+        in world axes (z up). Zeros without a floor.
+        """
+        q = np.atleast_2d(np.asarray(q, dtype=float))
+        v = np.atleast_2d(np.asarray(v, dtype=float))
+        out = np.zeros((q.shape[0], 2, 6))
+        if self._contact_terms is not None:
+            _, _, feet, foot_bodies, origins = self._contact_terms
+            tree_foot_wrenches(q, v, self.tree_parameters(), feet, foot_bodies, origins, out)
+        return out
 
     def body_point(self, frame: str, point_m: Any = (0.0, 0.0, 0.0)) -> tuple[int, np.ndarray]:
         """Return (body index, position (3,) m in its frame) of a point fixed in link ``frame``.
@@ -601,10 +754,29 @@ class Body:
         return out
 
     def acceleration(self, q: np.ndarray, v: np.ndarray, tau_muscle: np.ndarray) -> np.ndarray:
-        """dv/dt (nv,) from pinocchio.aba with muscle + passive torques (the reference)."""
+        """dv/dt (nv,) from pinocchio.aba: muscle + passive torques, floor contact (reference)."""
         tau = self._tau_buffer
         tau[self._base_nv:] = tau_muscle + self.passive_torque(q, v)
-        return pin.aba(self.model, self._data, q, v, tau)
+        if self._contact_terms is None:
+            return pin.aba(self.model, self._data, q, v, tau)
+        return pin.aba(self.model, self._data, q, v, tau, self._contact_forces(q, v))
+
+    def _contact_forces(self, q: np.ndarray, v: np.ndarray) -> list:
+        """Return the floor contact as Pinocchio's fext: per joint, in its frame, about its origin."""
+        model, data = self.model, self._data
+        pin.forwardKinematics(model, data, q, v)
+        law = self.config.contact.params()
+        fext = [pin.Force.Zero() for _ in range(model.njoints)]
+        bodies, points = self._contact_terms[:2]
+        for b, local in zip(bodies, points):
+            if b < 0:
+                continue
+            placement, twist = data.oMi[int(b) + 1], data.v[int(b) + 1]
+            position = placement.act(local)
+            velocity = placement.rotation @ (twist.linear + np.cross(twist.angular, local))
+            force_local = placement.rotation.T @ contact_force(position, velocity, law)
+            fext[int(b) + 1] += pin.Force(force_local, np.cross(local, force_local))
+        return fext
 
     def step(self, q: np.ndarray, v: np.ndarray, tau_muscle: np.ndarray,
              dt: Optional[float] = None) -> tuple[np.ndarray, np.ndarray]:

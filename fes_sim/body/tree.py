@@ -36,10 +36,12 @@ n_bodies, n_free = free joints:
  k    name         shape, dtype        content
 ====  ===========  ==================  ================================================
  0    parent       (n,) int64          parent body, -1 = the world
- 1    kind         (n,) int64          JOINT_REVOLUTE (0) or JOINT_FREE_FLYER (1)
+ 1    kind         (n,) int64          JOINT_REVOLUTE (0), JOINT_FREE_FLYER (1) or
+                                       JOINT_PRISMATIC (2)
  2    idx_q        (n,) int64          first index of the joint in q
  3    idx_v        (n,) int64          first index of the joint in v
- 4    axis         (n, 3) float64      unit axis of a revolute joint, in its frame
+ 4    axis         (n, 3) float64      unit axis of a revolute or prismatic joint, in
+                                       its frame
  5    place_rot    (n, 3, 3) float64   joint placement in the parent frame: rotation
  6    place_pos    (n, 3) float64      and position (m) of the joint frame
  7    mass         (n,) float64        body mass (kg)
@@ -51,7 +53,8 @@ n_bodies, n_free = free joints:
  12   passive_idx  (n_free, 2) int64   q index of the hip and ankle of a knee's
                                        Riener-Edrich moment, -1 = held (angle in
                                        PASSIVE_RE_HIP / PASSIVE_RE_ANKLE)
- 13   dims         (4,) int64          nq, nv, base_nq (7 or 0), base_nv (6 or 0)
+ 13   dims         (4,) int64          nq, nv, base_nq, base_nv (7, 6: free flyer;
+                                       1, 1: prismatic base; 0, 0: fixed)
  14   contact_body (m,) int64          body of each floor contact point (m may be 0)
  15   contact_pt   (m, 3) float64      the point (m) in its body's frame
  16   contact      (5,) float64        the contact law's constants
@@ -94,6 +97,9 @@ from fes_sim.body.passive import (andersen_knee_ligament_moment, riener_edrich_k
 
 JOINT_REVOLUTE = 0
 JOINT_FREE_FLYER = 1
+# A prismatic root joint: the base slides along one axis (e.g. a pelvis held in a
+# standing frame, free to move vertically).
+JOINT_PRISMATIC = 2
 
 # Columns of the passive-moment matrix (params[11]).
 (PASSIVE_DAMPING, PASSIVE_LIGAMENT, PASSIVE_RIENER, PASSIVE_RE_HIP, PASSIVE_RE_ANKLE,
@@ -108,6 +114,8 @@ _SMALL_ANGLE_RAD = 1e-2
 
 _AXES = {'JointModelRX': (1.0, 0.0, 0.0), 'JointModelRY': (0.0, 1.0, 0.0),
          'JointModelRZ': (0.0, 0.0, 1.0)}
+_PRISMATIC_AXES = {'JointModelPX': (1.0, 0.0, 0.0), 'JointModelPY': (0.0, 1.0, 0.0),
+                   'JointModelPZ': (0.0, 0.0, 1.0)}
 
 
 # ---- set-up (Python, reads the Pinocchio model once) -------------------------
@@ -152,6 +160,12 @@ def tree_parameters(model: Any, passive: Optional[np.ndarray] = None,
                 raise ValueError(f'tree_parameters: joint {model.names[i + 1]!r}: a free '
                                  f'flyer must be the first joint')
             kind[i] = JOINT_FREE_FLYER
+        elif name in _PRISMATIC_AXES:
+            if i != 0:
+                raise ValueError(f'tree_parameters: joint {model.names[i + 1]!r}: a '
+                                 f'prismatic joint must be the first joint (the base)')
+            kind[i] = JOINT_PRISMATIC
+            axis[i] = _PRISMATIC_AXES[name]
         elif name in _AXES:
             kind[i] = JOINT_REVOLUTE
             axis[i] = _AXES[name]
@@ -161,8 +175,8 @@ def tree_parameters(model: Any, passive: Optional[np.ndarray] = None,
             axis[i] = a / np.linalg.norm(a)
         else:
             raise ValueError(f'tree_parameters: joint {model.names[i + 1]!r} is a {name}; '
-                             f'supported: revolute (RX, RY, RZ, RevoluteUnaligned) and '
-                             f'a free flyer base')
+                             f'supported: revolute (RX, RY, RZ, RevoluteUnaligned), and '
+                             f'a free flyer or prismatic (PX, PY, PZ) base')
         parent[i] = model.parents[i + 1] - 1
         idx_q[i] = joint.idx_q
         idx_v[i] = joint.idx_v
@@ -173,8 +187,11 @@ def tree_parameters(model: Any, passive: Optional[np.ndarray] = None,
         mass[i] = body.mass
         com[i] = body.lever
         inertia_com[i] = body.inertia
-    free_flyer = n > 0 and kind[0] == JOINT_FREE_FLYER
-    base_nq, base_nv = (7, 6) if free_flyer else (0, 0)
+    base_nq, base_nv = 0, 0
+    if n > 0 and kind[0] == JOINT_FREE_FLYER:
+        base_nq, base_nv = 7, 6
+    elif n > 0 and kind[0] == JOINT_PRISMATIC:
+        base_nq, base_nv = 1, 1
     n_free = model.nv - base_nv
     if passive is None or passive_idx is None:
         passive, passive_idx = no_passive(n_free)
@@ -357,6 +374,23 @@ def tree_kinematics(q: np.ndarray, v: np.ndarray, params: tuple, work: tuple) ->
             _cross_motion(vel[i], s, bias[i])
             for a in range(6):
                 bias[i, a] *= rate
+        elif kind[i] == JOINT_PRISMATIC:
+            # The root slides along its axis: motion subspace (a_w, 0), no rotation.
+            ax = axis[i]
+            r = rot[i]
+            s = sub[i]
+            x = q[idx_q[i]]
+            rate = v[idx_v[i]]
+            for a in range(3):
+                s[a] = (place_rot[i, a, 0] * ax[0] + place_rot[i, a, 1] * ax[1]
+                        + place_rot[i, a, 2] * ax[2])
+                s[3 + a] = 0.0
+                pos[i, a] = place_pos[i, a] + s[a] * x
+                for b in range(3):
+                    r[a, b] = place_rot[i, a, b]
+            for a in range(6):
+                vel[i, a] = s[a] * rate
+                bias[i, a] = 0.0
         else:
             # The free flyer (the root): v = [linear, angular] in the base frame.
             k = idx_q[i]
@@ -481,7 +515,7 @@ def tree_aba_into(tau: np.ndarray, f_ext: np.ndarray, params: tuple, work: tuple
         pa[i, 4] = w[5] * h[3] - w[3] * h[5] + w[2] * h[0] - w[0] * h[2] - f_ext[i, 4]
         pa[i, 5] = w[3] * h[4] - w[4] * h[3] + w[0] * h[1] - w[1] * h[0] - f_ext[i, 5]
     for i in range(n - 1, -1, -1):
-        if kind[i] != JOINT_REVOLUTE:
+        if kind[i] == JOINT_FREE_FLYER:
             continue           # the free flyer is the root: nothing to pass on
         s = sub[i]
         ii = ia[i]
@@ -514,7 +548,7 @@ def tree_aba_into(tau: np.ndarray, f_ext: np.ndarray, params: tuple, work: tuple
             pa[p, a] += x
     for i in range(n):
         p = parent[i]
-        if kind[i] == JOINT_REVOLUTE:
+        if kind[i] != JOINT_FREE_FLYER:
             ai = acc[i]
             x = u_sc[i]
             for a in range(6):
@@ -711,6 +745,9 @@ def tree_integrate(q: np.ndarray, dv: np.ndarray, params: tuple, out: np.ndarray
         out[base_nq + k] = q[base_nq + k] + dv[base_nv + k]
     if base_nq == 0:
         return
+    if base_nq == 1:
+        out[0] = q[0] + dv[0]
+        return
     wx, wy, wz = dv[3], dv[4], dv[5]
     th2 = wx * wx + wy * wy + wz * wz
     th = math.sqrt(th2)
@@ -823,6 +860,41 @@ def tree_step(q: np.ndarray, v: np.ndarray, tau_free: np.ndarray, params: tuple,
         if not math.isfinite(v_out[k]):
             return q_out, v_out, 4
     return q_out, v_out, 0
+
+
+@njit(cache=True, nogil=True)
+def tree_foot_wrenches(q: np.ndarray, v: np.ndarray, params: tuple, feet: np.ndarray,
+                       foot_bodies: np.ndarray, origins: np.ndarray, out: np.ndarray) -> None:
+    """Add the floor's wrench on each foot at every state (rows of q, v) into ``out``.
+
+    q (n, nq), v (n, nv); feet (m,): the foot of each contact point of the
+    params (0 .. n_feet - 1); foot_bodies (n_feet,), origins (n_feet, 3) m:
+    each foot frame's body and origin in that body's frame. out (n, n_feet,
+    6): force (N) and moment (N m) about the foot frame's origin, world axes.
+    """
+    work = tree_workspace(params)
+    m = params[14].shape[0]
+    position, velocity, force = np.empty((m, 3)), np.empty((m, 3)), np.empty((m, 3))
+    centre = np.empty((foot_bodies.shape[0], 1, 3))
+    speed = np.empty((foot_bodies.shape[0], 1, 3))
+    for row in range(q.shape[0]):
+        tree_kinematics(q[row], v[row], params, work)
+        tree_contact_forces_into(params, work, position, velocity, force)
+        for f in range(foot_bodies.shape[0]):
+            tree_point_kinematics(work, foot_bodies[f:f + 1], origins[f:f + 1], centre[f],
+                                  speed[f])
+        for k in range(m):
+            f = feet[k]
+            o = centre[f, 0]
+            rx, ry, rz = position[k, 0] - o[0], position[k, 1] - o[1], position[k, 2] - o[2]
+            fx, fy, fz = force[k, 0], force[k, 1], force[k, 2]
+            w = out[row, f]
+            w[0] += fx
+            w[1] += fy
+            w[2] += fz
+            w[3] += ry * fz - rz * fy
+            w[4] += rz * fx - rx * fz
+            w[5] += rx * fy - ry * fx
 
 
 # The tree step as compiled loops take it (fes_sim.body.compiled_step).

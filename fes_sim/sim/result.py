@@ -41,6 +41,13 @@ class Result:
     # per column of model_states (n+1, n_labels).
     model_state_labels: tuple[tuple[str, str, str], ...] = ()
     model_states: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    # The base's coordinates (n+1, 7: free flyer position m and quaternion x, y, z, w;
+    # 1: the vertical pelvis height m; 0: fixed base).
+    base_position: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    # With a floor, per foot ('right', 'left'): the floor's wrench on it (n+1, 6),
+    # force (N) then moment (N m) about the foot frame's origin (the ankle centre), world
+    # axes, z up (fes_sim.body.dynamics.Body.contact_wrenches); empty without a floor.
+    contact: dict[str, np.ndarray] = field(default_factory=dict)
 
     def joint(self, name: str) -> np.ndarray:
         """Position (rad) of one joint against t."""
@@ -133,6 +140,10 @@ class RunLogs(NamedTuple):
         model_states = np.empty((n + 1, len(columns)))
         for j, (row, column) in enumerate(columns):
             model_states[:, j] = states[:, row, column]
+        contact = {}
+        if body.has_floor:
+            wrenches = body.contact_wrenches(self.q, self.v)
+            contact = {'right': wrenches[:, 0], 'left': wrenches[:, 1]}
         return Result(scenario, np.arange(n + 1) * scenario.step_s, JOINT_NAMES, position,
                       velocity, effort, scenario.muscle_names, signals, stimulation,
-                      wall_time_s, labels, model_states)
+                      wall_time_s, labels, model_states, self.q[:, :base_q].copy(), contact)

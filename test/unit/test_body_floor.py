@@ -1,0 +1,91 @@
+"""The floor in the body step: a dropped body lands and stands; the contact signals."""
+
+from dataclasses import replace
+import math
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from fes_sim import scenario
+from fes_sim.body.contact import ContactConfig, foot_link, STANDING_PENETRATION_BAND_M
+from fes_sim.body.dynamics import Body, BodyConfig
+from fes_sim.files import config_dir
+from fes_sim.sim import engine
+
+
+def lowest_points_m(body, q):
+    """Return the height (m) of the lowest contact point of each foot at q."""
+    data = body.model.createData()
+    pin.framesForwardKinematics(body.model, data, q)
+    out = []
+    for side in ('right', 'left'):
+        placement = data.oMf[body.model.getFrameId(foot_link(side))]
+        points = body.config.contact.foot_points_m(body.anthropometry, side)
+        out.append(min(placement.act(p)[2] for p in points))
+    return np.array(out)
+
+
+def test_a_body_dropped_from_2_cm_comes_to_rest_with_its_weight_on_its_feet():
+    sc = scenario.load(config_dir() / 'drop.yaml')
+    r = engine.run(sc)
+    body = engine.Engine(sc).body
+    weight = body.anthropometry.mass_kg * body.config.gravity_m_s2
+    assert lowest_points_m(body, body.initial_state()[0]) == pytest.approx([0.02, 0.02])
+    vertical = r.contact['right'][:, 2] + r.contact['left'][:, 2]
+    assert vertical[0] == 0.0 and vertical.max() > 2.0 * weight     # in the air, then lands
+    last = r.t > r.t[-1] - 0.5
+    assert np.all(np.abs(vertical[last] / weight - 1.0) < 0.01)
+    # At rest: the pelvis height steady within 1 mm (it still rocks slowly on the soles).
+    assert np.ptp(r.base_position[last, 2]) < 1e-3
+    assert np.max(np.abs(r.velocity)) == 0.0            # every joint held
+    # Both feet carry about half; the penetration is a few millimetres.
+    assert r.contact['right'][-1, 2] == pytest.approx(0.5 * weight, rel=0.02)
+    low, high = STANDING_PENETRATION_BAND_M
+    depth = -lowest_points_m(body, r.base_position[-1])
+    assert np.all((low < depth) & (depth < high)), depth
+    # Upright: the pelvis pitched less than 3 deg from where it started.
+    pitch = 2.0 * np.arcsin(r.base_position[:, 4])
+    assert abs(pitch[-1] - pitch[0]) < math.radians(3.0)
+
+
+def test_the_compiled_floor_contact_follows_the_python_reference():
+    config = BodyConfig(free_flyer=True, free_joints=('right_knee', 'left_knee'),
+                        contact=ContactConfig(), drop_height_m=0.005)
+    compiled, reference = Body(config), Body(replace(config, compiled=False))
+    q, v = compiled.initial_state()
+    qr, vr = q.copy(), v.copy()
+    for _ in range(150):                     # through the landing
+        q, v = compiled.step(q, v, np.zeros(2))
+        qr, vr = reference.step(qr, vr, np.zeros(2))
+    assert compiled.contact_wrenches(q, v)[0, :, 2].min() > 100.0
+    np.testing.assert_allclose(q, qr, atol=1e-10)
+    np.testing.assert_allclose(v, vr, atol=1e-8)
+
+
+def test_a_free_leg_on_the_floor_takes_the_substeps_of_the_contact_rule():
+    held = Body(BodyConfig(free_flyer=True, free_joints=(), contact=ContactConfig()))
+    legs = Body(BodyConfig(free_flyer=True, free_joints=('right_ankle_dorsiflexion',),
+                           contact=ContactConfig()))
+    assert held.substeps >= 1 and legs.substeps > held.substeps
+    assert legs.compiled_dynamics.substeps == legs.substeps
+    assert Body(BodyConfig(free_flyer=True)).substeps == 1
+
+
+@pytest.mark.parametrize('body, message', [
+    ({'contact': 5}, 'contact must be true, false or a mapping'),
+    ({'contact': {'stiffnes': 1.0}}, 'contact.stiffnes unknown'),
+    ({'contact': True}, 'need a moving base'),
+    ({'contact': True, 'free_flyer': True, 'drop_height_m': -0.01}, 'drop_height_m'),
+    ({'free_flyer': True, 'pelvis_vertical': True}, 'choose one base'),
+])
+def test_bad_floor_keys_are_refused_naming_the_key(body, message):
+    data = scenario.read_yaml(config_dir() / 'drop.yaml')
+    data['body'] = {'free_joints': [], **body}
+    with pytest.raises(ValueError, match=message):
+        scenario.from_mapping(data, config_dir())
+
+
+def test_without_a_floor_the_result_has_no_contact_signals():
+    r = engine.run(scenario.load(config_dir() / 'swing_up.yaml'), duration_s=0.01)
+    assert r.contact == {} and r.base_position.shape == (11, 0)
