@@ -11,7 +11,8 @@ PYTHON ?= python3.11
 VENV := .venv
 STAMPS := $(VENV)/.stamps
 MSG_BUILD_DIR := build/fes_sim_msgs
-# Paths and options for pytest; default: the whole suite under test/.
+# Paths and options for pytest; default: the whole suite under test/ (make test),
+# test/unit (make test-quick).
 PYTEST_ARGS ?=
 
 # Everything under msg_defs/, directories included, so that adding or
@@ -25,7 +26,7 @@ TF2_MSG_SOURCES := $(shell find $(TF2_MSGS_DIR))
 FES_SIM_INPUTS := setup.py setup.cfg package.xml resource/fes_sim config $(wildcard config/*) \
 	scripts/install_fes_sim.sh scripts/link_ament_layout.py
 
-.PHONY: setup test demo bench clean
+.PHONY: setup test test-quick demo bench clean
 
 setup: $(STAMPS)/fes_sim_msgs $(STAMPS)/tf2_msgs $(STAMPS)/fes_sim
 
@@ -51,6 +52,10 @@ $(STAMPS)/fes_sim: $(STAMPS)/deps $(FES_SIM_INPUTS)
 
 test: setup
 	source scripts/env.sh && pytest $(or $(PYTEST_ARGS),test)
+
+# The edit loop: the unit tests (lint included) without those marked slow.
+test-quick: setup
+	source scripts/env.sh && pytest -m 'not slow' $(or $(PYTEST_ARGS),test/unit)
 
 demo: setup
 	@test -f fes_sim/cli/main.py || { echo 'make demo: fes_sim/cli/main.py does not exist yet, so `fes-sim demo` cannot run' >&2; exit 1; }
