@@ -52,8 +52,6 @@ from typing import Any, Mapping, Optional
 
 from numba import njit
 import numpy as np
-import pinocchio as pin
-from scipy.special import ellipk
 
 from fes_sim.body.anthropometry import Anthropometry, DEFAULT_HEIGHT_M, DEFAULT_MASS_KG
 from fes_sim.body.passive import (andersen_knee_ligament_moment, PassiveConfig,
@@ -219,6 +217,7 @@ class PendulumParameters:
 
     def period_s(self, amplitude_rad: float) -> float:
         """Exact period at amplitude theta0 < pi (s): T0 (2/pi) K(sin^2(theta0/2))."""
+        from scipy.special import ellipk
         if not 0.0 <= amplitude_rad < math.pi:
             raise ValueError(f'amplitude_rad must be in [0, pi), got {amplitude_rad!r}')
         m = math.sin(0.5 * amplitude_rad) ** 2
@@ -348,6 +347,7 @@ def _full_model(anthropometry: Anthropometry, free_flyer: bool) -> Any:
 
     Shared: callers take a ``copy()``.
     """
+    import pinocchio as pin
     xml = human36_urdf(anthropometry)
     return (pin.buildModelFromXML(xml, pin.JointModelFreeFlyer()) if free_flyer
             else pin.buildModelFromXML(xml))
@@ -371,6 +371,7 @@ class Body:
 
     def __init__(self, config: Optional[BodyConfig] = None,
                  anthropometry: Optional[Anthropometry] = None) -> None:
+        import pinocchio as pin
         cfg = (config if config is not None else BodyConfig()).validated()
         anthro = (anthropometry if anthropometry is not None else
                   Anthropometry.from_subject(cfg.height_m, cfg.mass_kg))
@@ -457,6 +458,7 @@ class Body:
         return terms
 
     def _build_hinge_params(self) -> np.ndarray:
+        import pinocchio as pin
         n = self.n_free
         params = np.zeros((n, _N_P))
         q = self._q0.copy()
@@ -530,6 +532,7 @@ class Body:
 
     def acceleration(self, q: np.ndarray, v: np.ndarray, tau_muscle: np.ndarray) -> np.ndarray:
         """dv/dt (nv,) from pinocchio.aba with muscle + passive torques."""
+        import pinocchio as pin
         tau = self._tau_buffer
         tau[self._base_nv:] = tau_muscle + self.passive_torque(q, v)
         return pin.aba(self.model, self._data, q, v, tau)
@@ -540,6 +543,7 @@ class Body:
 
         Returns new arrays (q_new, v_new). ValueError names a non-finite input.
         """
+        import pinocchio as pin
         dt = self._dt if dt is None else dt
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))
                 and np.all(np.isfinite(tau_muscle))):
@@ -589,6 +593,7 @@ class Body:
     # ---- energy and pendulum ----
     def kinetic_energy(self, q: np.ndarray, v: np.ndarray) -> float:
         """1/2 v^T M(q) v (J)."""
+        import pinocchio as pin
         return float(pin.computeKineticEnergy(self.model, self._data, q, v))
 
     def potential_energy(self, q: np.ndarray) -> float:
@@ -596,6 +601,7 @@ class Body:
 
         Zero at z = 0: the pelvis origin with a fixed base, the floor with a free flyer.
         """
+        import pinocchio as pin
         return float(pin.computePotentialEnergy(self.model, self._data, q))
 
     def energy(self, q: np.ndarray, v: np.ndarray) -> float:

@@ -2,13 +2,12 @@
 
 By hand (no other node): a new action every control period, the same command
 answered in between, a reset when time goes back, a failing policy held. And
-against the co-simulation (``fes-sim run --controller``): in lockstep the PID
-policy drives the knee through the same angles as in the environment;
-free-running (the shipped scenario) its commands drive the run.
+against the co-simulation (``fes-sim run --controller``, every node in this
+process): in lockstep the PID policy drives the knee through the same angles
+as in the environment; free-running (the shipped scenario) its commands drive
+the run.
 """
 from pathlib import Path
-import subprocess
-import sys
 
 from builtin_interfaces.msg import Time
 import gymnasium
@@ -21,6 +20,7 @@ from fes_sim.gym.policy import PidPolicy
 from fes_sim.recording import Recording
 from fes_sim.ros.nodes.controller import ControllerNode
 from fes_sim.wire.cdr import header_of_cdr
+from process_helpers import in_process  # noqa: I100
 from ros_helpers import node_on_private_context
 
 REPO = Path(__file__).resolve().parents[2]
@@ -100,16 +100,15 @@ def test_a_bad_policy_parameter_is_refused_by_name(policy, message):
             pass
 
 
-def run_with_policy(scenario: Path, out: Path, duration_s: float):
-    """Run ``scenario`` with the controller node on the PID policy.
+def run_with_policy(capfd, scenario: Path, out: Path, duration_s: float):
+    """Run ``scenario`` with the controller node on the PID policy, in this process.
 
     Returns the recording's joint states and the senders of its stimulation.
     """
-    run = subprocess.run(
-        [sys.executable, '-m', 'fes_sim.cli', 'run', str(scenario), '--controller', '--quiet',
-         '--duration', str(duration_s), '--output', str(out), '--set',
-         f'controller.policy={PID}'], cwd=REPO, capture_output=True, text=True, timeout=300)
-    assert run.returncode == 0, run.stderr
+    code, err = in_process(capfd, 'run', scenario, '--controller', '--quiet', '--duration',
+                           duration_s, '--output', out, '--set', f'controller.policy={PID}',
+                           '--single-process')
+    assert code == 0, err
     with Recording.open(out) as rec:
         assert rec.complete
         senders = {header_of_cdr(bytes(p))[2]
@@ -117,12 +116,13 @@ def run_with_policy(scenario: Path, out: Path, duration_s: float):
         return rec.joint_states(), senders
 
 
-def test_the_pid_policy_drives_the_lockstep_cosimulation_as_it_drives_the_env(tmp_path):
+@pytest.mark.slow
+def test_the_pid_policy_drives_the_lockstep_cosimulation_as_it_drives_the_env(tmp_path, capfd):
     lockstep = tmp_path / 'gym_knee_tracking_lockstep.yaml'
     text = SCENARIO.read_text()
     assert 'mode: free_running' in text
     lockstep.write_text(text.replace('mode: free_running', 'mode: lockstep'))
-    joints, senders = run_with_policy(lockstep, tmp_path / 'run.mcap', 0.5)
+    joints, senders = run_with_policy(capfd, lockstep, tmp_path / 'run.mcap', 0.5)
     assert senders == {'controller'}
     knee = joints.position[:, list(joints.names).index('right_knee')]
     register_envs()
@@ -139,8 +139,10 @@ def test_the_pid_policy_drives_the_lockstep_cosimulation_as_it_drives_the_env(tm
     assert abs(angles[-1] - angles[0]) > 0.02  # and the knee moved
 
 
-def test_the_pid_policy_drives_the_free_running_cosimulation(tmp_path):
-    joints, senders = run_with_policy(SCENARIO, tmp_path / 'run.mcap', 1.0)
+@pytest.mark.slow
+@pytest.mark.realtime
+def test_the_pid_policy_drives_the_free_running_cosimulation(tmp_path, capfd):
+    joints, senders = run_with_policy(capfd, SCENARIO, tmp_path / 'run.mcap', 1.0)
     assert senders == {'controller'}
     knee = joints.position[:, list(joints.names).index('right_knee')]
     # The target falls from 1.5 rad to 1.1 rad over the first second; unstimulated the

@@ -8,7 +8,6 @@ half-written.
 """
 
 import math
-import os
 from pathlib import Path
 import subprocess
 import sys
@@ -23,21 +22,10 @@ from fes_sim.recording import Recording
 from fes_sim.ros import launcher
 from fes_sim.sim import engine
 
-REPO = Path(__file__).resolve().parents[2]
-CONFIG = REPO / 'config'
-SWING_UP = CONFIG / 'swing_up.yaml'
-EXTERNAL = CONFIG / 'external_control.yaml'
+from process_helpers import EXTERNAL, in_process, REPO, start, SWING_UP  # noqa: I100
 sys.path.insert(0, str(REPO / 'test' / 'unit'))
 import recording_samples as samples  # noqa: E402  (the unit tests' synthetic recordings)
 from ros_helpers import last_guard_counts, wait_for  # noqa: E402, I100
-
-
-def fes_sim(capsys, *argv: str) -> tuple[int, str]:
-    """Exit code and stderr of the fes-sim command line, run in this process."""
-    code = cli.main([str(a) for a in argv])
-    err = capsys.readouterr().err
-    assert 'Traceback' not in err
-    return code, err
 
 
 def write_scenario(tmp_path: Path, change) -> Path:
@@ -82,7 +70,8 @@ def _run_with_messages(tmp_path, scenario_path, duration, messages, subscribers=
                        after_one_step=()):
     """Publish ``messages`` into a ``fes-sim run`` before its first step; wait for its end.
 
-    The run starts paused. This node publishes once its writer has matched the
+    The run (every node in one process: what is checked is what the nodes do
+    with the messages) starts paused. This node publishes once its writer has matched the
     run's ``subscribers`` subscriptions (muscles and recorder) and waits until every
     one has acknowledged every message. With ``after_one_step``, it then lets the
     run take one step (fes/step), waits until the recorder reports that step on
@@ -96,11 +85,9 @@ def _run_with_messages(tmp_path, scenario_path, duration, messages, subscribers=
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from std_srvs.srv import Trigger
     out = tmp_path / 'run.mcap'
-    proc = subprocess.Popen(
-        [sys.executable, '-m', 'fes_sim.cli', 'run', str(scenario_path), '--duration',
-         str(duration), '--output', str(out), '-q', '--set', 'coordinator.start_paused=true'],
-        cwd=REPO, env=dict(os.environ), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-        text=True)
+    proc = start('run', scenario_path, '--duration', duration, '--output', out, '-q',
+                 '--single-process', '--set', 'coordinator.start_paused=true',
+                 stdout=subprocess.DEVNULL)
     context, node, pub = _publisher_node(messages[0].header.frame_id)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
@@ -248,7 +235,7 @@ def test_free_running_commands_stamped_zero_or_by_the_wall_clock_are_all_recorde
     # The stimulation the plot shades: 0 Hz from t = 0, 40 Hz from t = 1 ms on.
     held = stimulation.held(h, muscles.t)
     assert np.array_equal(held, np.where(muscles.t < 1e-3 - 1e-9, 0.0, 40.0))
-    code, err = fes_sim(capsys, 'plot', out, '-o', tmp_path / 'run.png')
+    code, err = in_process(capsys, 'plot', out, '-o', tmp_path / 'run.png')
     assert code == 0, err
 
 
@@ -273,7 +260,7 @@ def _deleted(key):
 def test_bad_scenario_file_exits_2_naming_the_key(tmp_path, capsys, change, message):
     path = write_scenario(tmp_path, change)
     out = tmp_path / 'run.mcap'
-    code, err = fes_sim(capsys, 'run', path, '--output', out)
+    code, err = in_process(capsys, 'run', path, '--output', out)
     assert code == 2
     assert message in err and err.startswith('fes-sim run: error: ')
     assert not out.exists()                   # refused before any node started
@@ -282,13 +269,13 @@ def test_bad_scenario_file_exits_2_naming_the_key(tmp_path, capsys, change, mess
 def test_malformed_yaml_exits_2_with_line_and_column(tmp_path, capsys):
     path = tmp_path / 'bad.yaml'
     path.write_text('name: x\nduration: [1.0\nmuscles: {}\n')
-    code, err = fes_sim(capsys, 'run', path)
+    code, err = in_process(capsys, 'run', path)
     assert code == 2
     assert 'malformed YAML at line 3, column' in err and str(path) in err
 
 
 def test_missing_scenario_file_exits_2(tmp_path, capsys):
-    code, err = fes_sim(capsys, 'run', tmp_path / 'nowhere.yaml')
+    code, err = in_process(capsys, 'run', tmp_path / 'nowhere.yaml')
     assert code == 2
     assert 'cannot read' in err and 'nowhere.yaml' in err
 
@@ -297,13 +284,13 @@ def test_missing_scenario_file_exits_2(tmp_path, capsys):
 
 @pytest.mark.parametrize('value', ['0', '-1', 'nan'])
 def test_bad_duration_exits_2(capsys, value):
-    code, err = fes_sim(capsys, 'run', SWING_UP, '--duration', value)
+    code, err = in_process(capsys, 'run', SWING_UP, '--duration', value)
     assert code == 2
     assert '--duration: must be > 0 s' in err
 
 
 def test_set_for_an_unknown_node_exits_2(capsys):
-    code, err = fes_sim(capsys, 'run', SWING_UP, '--set', 'controler.target=0.4')
+    code, err = in_process(capsys, 'run', SWING_UP, '--set', 'controler.target=0.4')
     assert code == 2
     assert "--set controler.target: no node 'controler' in this run" in err
 
@@ -313,7 +300,7 @@ def test_set_for_an_unknown_node_exits_2(capsys):
 def test_run_output_that_exists_is_refused_and_left_alone(tmp_path, capsys):
     out = tmp_path / 'run.mcap'
     out.write_bytes(b'precious')
-    code, err = fes_sim(capsys, 'run', SWING_UP, '--output', out)
+    code, err = in_process(capsys, 'run', SWING_UP, '--output', out)
     assert code == 2
     assert f'--output {out}: already exists (--overwrite replaces it)' in err
     assert out.read_bytes() == b'precious'
@@ -330,7 +317,7 @@ def test_run_output_that_exists_is_accepted_with_overwrite(tmp_path):
 def test_run_output_in_an_unusable_directory_exits_2(tmp_path, capsys, where):
     (tmp_path / 'afile').write_text('x')
     parent = tmp_path / ('missing' if where == 'missing-dir' else 'afile')
-    code, err = fes_sim(capsys, 'run', SWING_UP, '--output', parent / 'run.mcap')
+    code, err = in_process(capsys, 'run', SWING_UP, '--output', parent / 'run.mcap')
     assert code == 2
     assert f'--output {parent / "run.mcap"}: directory {parent} ' + (
         'does not exist' if where == 'missing-dir' else 'is not a directory') in err
@@ -338,7 +325,7 @@ def test_run_output_in_an_unusable_directory_exits_2(tmp_path, capsys, where):
 
 def test_run_output_that_is_a_directory_exits_2(tmp_path, capsys):
     (tmp_path / 'runs.mcap').mkdir()
-    code, err = fes_sim(capsys, 'run', SWING_UP, '--output', tmp_path / 'runs.mcap')
+    code, err = in_process(capsys, 'run', SWING_UP, '--output', tmp_path / 'runs.mcap')
     assert code == 2
     assert f'--output {tmp_path / "runs.mcap"}: is a directory; give a file name' in err
 
@@ -353,7 +340,7 @@ def sample(tmp_path):
 def test_export_over_an_existing_file_replaces_it_whole(sample, tmp_path, capsys):
     out = tmp_path / 'js.csv'
     out.write_text('old\n')
-    code, err = fes_sim(capsys, 'export', sample, '-o', out, '--topic', '/joint_states')
+    code, err = in_process(capsys, 'export', sample, '-o', out, '--topic', '/joint_states')
     assert code == 0, err
     assert out.read_text().startswith('t,') and len(out.read_text().splitlines()) == 301
     assert_no_temporary_files(tmp_path)
@@ -362,7 +349,7 @@ def test_export_over_an_existing_file_replaces_it_whole(sample, tmp_path, capsys
 def test_export_to_an_unwritable_place_exits_2(sample, tmp_path, capsys):
     (tmp_path / 'afile').write_text('x')
     out = tmp_path / 'afile' / 'js.csv'
-    code, err = fes_sim(capsys, 'export', sample, '-o', out)
+    code, err = in_process(capsys, 'export', sample, '-o', out)
     assert code == 2
     assert f'-o {out}: directory {tmp_path / "afile"} is not a directory' in err
     assert (tmp_path / 'afile').read_text() == 'x'
@@ -371,7 +358,7 @@ def test_export_to_an_unwritable_place_exits_2(sample, tmp_path, capsys):
 def test_plot_over_an_existing_file_replaces_it_whole(sample, tmp_path, capsys):
     out = tmp_path / 'fig.png'
     out.write_text('old')
-    code, err = fes_sim(capsys, 'plot', sample, '-o', out)
+    code, err = in_process(capsys, 'plot', sample, '-o', out)
     assert code == 0, err
     assert out.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
     assert_no_temporary_files(tmp_path)
@@ -380,25 +367,16 @@ def test_plot_over_an_existing_file_replaces_it_whole(sample, tmp_path, capsys):
 def test_plot_to_an_unwritable_place_exits_2(sample, tmp_path, capsys):
     (tmp_path / 'afile').write_text('x')
     out = tmp_path / 'afile' / 'fig.png'
-    code, err = fes_sim(capsys, 'plot', sample, '-o', out)
+    code, err = in_process(capsys, 'plot', sample, '-o', out)
     assert code == 2
     assert f'-o {out}: directory {tmp_path / "afile"} is not a directory' in err
 
 
 def test_demo_output_that_is_a_file_exits_2(tmp_path, capsys):
     (tmp_path / 'afile').write_text('x')
-    code, err = fes_sim(capsys, 'demo', '--output', tmp_path / 'afile')
+    code, err = in_process(capsys, 'demo', '--output', tmp_path / 'afile')
     assert code == 2
     assert f'--output {tmp_path / "afile"}: is not a directory' in err
-
-
-def test_demo_replaces_existing_figures_whole(tmp_path, capsys):
-    (tmp_path / 'swing_up.png').write_text('old')
-    code, err = fes_sim(capsys, 'demo', '--output', tmp_path)
-    assert code == 0, err
-    for name in ('swing_up.png', 'muscle_demo.png'):
-        assert (tmp_path / name).read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
-    assert_no_temporary_files(tmp_path)
 
 
 # ------------------------------------------------------------- recordings
@@ -423,7 +401,7 @@ def test_info_of_a_cut_recording_summarises_it_warns_and_exits_2(cut, capsys):
 
 
 def test_plot_of_a_cut_recording_draws_its_complete_chunks(cut, tmp_path, capsys):
-    code, err = fes_sim(capsys, 'plot', cut, '-o', tmp_path / 'cut.png')
+    code, err = in_process(capsys, 'plot', cut, '-o', tmp_path / 'cut.png')
     assert code == 2
     assert 'warning: ' in err and 'is not finalised' in err
     assert (tmp_path / 'cut.png').stat().st_size > 10_000
@@ -432,7 +410,7 @@ def test_plot_of_a_cut_recording_draws_its_complete_chunks(cut, tmp_path, capsys
 def test_export_of_a_cut_recording_has_its_complete_chunks(cut, sample, tmp_path,
                                                            capsys):
     out = tmp_path / 'cut.csv'
-    code, err = fes_sim(capsys, 'export', cut, '-o', out, '--topic', '/joint_states')
+    code, err = in_process(capsys, 'export', cut, '-o', out, '--topic', '/joint_states')
     assert code == 2
     assert 'warning: ' in err and 'is not finalised' in err
     rows = len(out.read_text().splitlines()) - 1
@@ -442,9 +420,9 @@ def test_export_of_a_cut_recording_has_its_complete_chunks(cut, sample, tmp_path
 def test_recording_cut_before_its_first_chunk_plot_and_export_exit_2(sample, tmp_path, capsys):
     path = tmp_path / 'head.mcap'
     path.write_bytes(sample.read_bytes()[:200])
-    code, err = fes_sim(capsys, 'plot', path, '-o', tmp_path / 'x.png')
+    code, err = in_process(capsys, 'plot', path, '-o', tmp_path / 'x.png')
     assert code == 2
     assert 'no sensor_msgs/msg/JointState topic' in err
-    code, err = fes_sim(capsys, 'export', path, '-o', tmp_path / 'x.csv')
+    code, err = in_process(capsys, 'export', path, '-o', tmp_path / 'x.csv')
     assert code == 2
     assert not (tmp_path / 'x.png').exists() and not (tmp_path / 'x.csv').exists()

@@ -1,18 +1,11 @@
 """The fes-sim command line as a user runs it: the in-process tools."""
 
 import os
-from pathlib import Path
 import subprocess
-import sys
 
 import pytest
 
-REPO = Path(__file__).resolve().parents[2]
-
-
-def fes_sim(*args: str, cwd: Path = REPO) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, '-m', 'fes_sim.cli', *args], cwd=cwd,
-                          capture_output=True, text=True, timeout=300, env=dict(os.environ))
+from process_helpers import FES_SIM, fes_sim, REPO
 
 
 def test_simulate_writes_the_figure(tmp_path):
@@ -23,20 +16,24 @@ def test_simulate_writes_the_figure(tmp_path):
     assert out.stat().st_size > 10_000
 
 
+@pytest.mark.slow
 def test_demo_records_the_cosimulation_and_writes_both_figures(tmp_path):
-    run = fes_sim('demo', '--output', str(tmp_path))
+    """The whole demo, over the outputs of an earlier one: it replaces them, whole."""
+    for name in ('swing_up.mcap', 'swing_up.png', 'muscle_demo.png'):
+        (tmp_path / name).write_text('old')
+    run = fes_sim('demo', '--output', tmp_path)
     assert run.returncode == 0, run.stderr
     for name in ('swing_up.png', 'muscle_demo.png'):
         assert (tmp_path / name).stat().st_size > 10_000
+        assert (tmp_path / name).read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
     assert 'largest relative difference from the co-simulation (joint angles, muscle ' \
         'forces): 0' in run.stdout
     from fes_sim.recording import Recording
     with Recording.open(tmp_path / 'swing_up.mcap') as rec:
         assert rec.complete
         assert len(rec.joint_states()) == 2001
-    # Run again: the demo replaces its own outputs.
-    again = fes_sim('demo', '--output', str(tmp_path))
-    assert again.returncode == 0, again.stderr
+    left = [p.name for p in tmp_path.iterdir() if '.tmp' in p.name or p.name.endswith('.part')]
+    assert not left, left
 
 
 @pytest.mark.parametrize('content, message', [
@@ -70,9 +67,8 @@ def test_info_into_a_closed_pipe_stops_quietly(tmp_path):
     read_end, write_end = os.pipe()
     os.close(read_end)                      # every write of the child fails with EPIPE
     try:
-        run = subprocess.run([sys.executable, '-m', 'fes_sim.cli', 'info', str(path)],
-                             cwd=REPO, stdout=write_end, stderr=subprocess.PIPE, text=True,
-                             timeout=60, env=dict(os.environ))
+        run = subprocess.run([*FES_SIM, 'info', str(path)], cwd=REPO, stdout=write_end,
+                             stderr=subprocess.PIPE, text=True, timeout=60)
     finally:
         os.close(write_end)
     assert run.returncode == 141

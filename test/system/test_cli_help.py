@@ -1,8 +1,5 @@
 """``fes-sim --help`` lists every command with a one-line description."""
 
-import subprocess
-import sys
-
 import pytest
 
 from fes_sim import cli
@@ -34,11 +31,15 @@ def test_an_invalid_command_names_every_command(capsys):
 
 
 @pytest.mark.parametrize('command', COMMANDS)
-def test_each_command_has_its_own_help_with_a_description(command):
-    run = subprocess.run([sys.executable, '-m', 'fes_sim.cli', command, '--help'],
-                         capture_output=True, text=True, timeout=120)
-    assert run.returncode == 0, run.stderr
-    usage, description = run.stdout.split('\n\n')[:2]
+def test_each_command_has_its_own_help_with_a_description(command, capsys):
+    # argparse exits after --help; the recording tools' own parsers return the code.
+    try:
+        code = cli.main([command, '--help'])
+    except SystemExit as stop:
+        code = stop.code
+    out, err = capsys.readouterr()
+    assert code == 0, err
+    usage, description = out.split('\n\n')[:2]
     assert usage.startswith(f'usage: fes-sim {command}')
     assert description.strip() and not description.startswith(('positional', 'options'))
-    assert '``' not in run.stdout
+    assert '``' not in out

@@ -1,11 +1,12 @@
-"""``fes-sim identify`` as a user runs it: from a CSV and a recording, its files and exit codes."""
+"""``fes-sim identify`` as a user runs it: from a CSV and a recording, its files and exit codes.
+
+A fit from a CSV, one from a recording and the help run as separate processes;
+the refusals, which need no fit, run in this process.
+"""
 
 import csv
 import json
-import os
 from pathlib import Path
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -15,16 +16,11 @@ from fes_sim import cli, scenario
 from fes_sim.files import config_dir
 from fes_sim.identify import fit as fit_module
 from fes_sim.sim import engine
+from process_helpers import fes_sim, in_process  # noqa: I100
 
-REPO = Path(__file__).resolve().parents[2]
 MUSCLE = 'right_quadriceps'
 # The data's true values (the scenario starts from the defaults f_m = 500 N, u_p = 18.43 1/s).
 TRUE = {'f_m': 560.0, 'u_p': 15.0}
-
-
-def fes_sim(*args: str, cwd: Path = REPO) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, '-m', 'fes_sim.cli', *args], cwd=cwd,
-                          capture_output=True, text=True, timeout=300, env=dict(os.environ))
 
 
 def short_protocol(directory: Path, duration: float = 3.0) -> Path:
@@ -96,7 +92,7 @@ def test_a_csv_fit_writes_the_json_the_plot_and_a_scenario_that_runs(measured, t
     (['--bounds', 'f_m=900:100'], '--bounds: f_m needs LO < HI'),
     (['--fit', 'tau_fat'], 'tau_fat acts only with fatigue'),
 ])
-def test_bad_input_exits_2_with_one_line_naming_it(measured, change, message):
+def test_bad_input_exits_2_with_one_line_naming_it(measured, change, message, capsys):
     path, data = measured
     args = {'--scenario': str(path), '--data': str(data), '--muscle': MUSCLE, '--fit': 'f_m'}
     extra = []
@@ -104,21 +100,20 @@ def test_bad_input_exits_2_with_one_line_naming_it(measured, change, message):
         args[change[0]] = change[1]
     else:
         extra = change
-    run = fes_sim('identify', *[x for kv in args.items() for x in kv], *extra)
-    assert run.returncode == 2, run.stdout + run.stderr
-    assert message in run.stderr
-    assert 'Traceback' not in run.stderr
-    assert len(run.stderr.strip().splitlines()) == 1
+    code, err = in_process(capsys, 'identify', *[x for kv in args.items() for x in kv], *extra)
+    assert code == 2, err
+    assert message in err
+    assert len(err.strip().splitlines()) == 1
 
 
-def test_a_csv_without_the_time_column_is_refused(measured, tmp_path):
+def test_a_csv_without_the_time_column_is_refused(measured, tmp_path, capsys):
     path, _ = measured
     bad = tmp_path / 'bad.csv'
     bad.write_text('t,force\n0,1\n0.1,2\n')
-    run = fes_sim('identify', '--scenario', str(path), '--data', str(bad), '--muscle', MUSCLE,
-                  '--fit', 'f_m')
-    assert run.returncode == 2
-    assert 'no column "time" (s); columns: t, force' in run.stderr
+    code, err = in_process(capsys, 'identify', '--scenario', path, '--data', bad, '--muscle',
+                           MUSCLE, '--fit', 'f_m')
+    assert code == 2
+    assert 'no column "time" (s); columns: t, force' in err
 
 
 def test_a_fit_that_does_not_converge_exits_1_and_says_why(measured, tmp_path, monkeypatch,
@@ -135,15 +130,15 @@ def test_a_fit_that_does_not_converge_exits_1_and_says_why(measured, tmp_path, m
     assert 'NOT converged' in capsys.readouterr().out
 
 
-def test_a_recording_brings_its_scenario_and_its_signal(tmp_path):
+def test_a_recording_brings_its_scenario_and_its_signal(tmp_path, capfd):
     path = short_protocol(tmp_path, duration=1.5)
     data = scenario.read_yaml(path)
     data['muscles'][MUSCLE]['params'] = dict(TRUE)
     truth = tmp_path / 'truth.yaml'
     truth.write_text(yaml.safe_dump(data, sort_keys=False))
     recording = tmp_path / 'run.mcap'
-    run = fes_sim('run', str(truth), '--single-process', '-o', str(recording), '-q')
-    assert run.returncode == 0, run.stderr
+    code, err = in_process(capfd, 'run', truth, '--single-process', '-o', recording, '-q')
+    assert code == 0, err
     out = tmp_path / 'fit.json'
     run = fes_sim('identify', str(recording), '--muscle', MUSCLE, '--fit', 'f_m,u_p',
                   '--start', 'f_m=450,u_p=20', '-o', str(out))

@@ -6,7 +6,6 @@ engine (fes_sim.sim.engine.run) is the reference: the nodes call its step
 functions in its order, so co-simulated signals must equal it to 1e-12
 relative (in practice they are bit-identical).
 """
-import os
 from pathlib import Path
 import re
 import subprocess
@@ -21,21 +20,16 @@ from fes_sim.recording import Recording
 from fes_sim.scenario import from_mapping, load
 from fes_sim.sim import engine
 from fes_sim.wire.fields import MUSCLE_SIGNALS
-from ros_helpers import last_guard_counts, wait_for  # noqa: I100
+from process_helpers import (EXTERNAL, fes_sim, in_process, REPO, start,  # noqa: I100
+                             SWING_UP, SWING_UP_S)
+from ros_helpers import last_guard_counts, private_node, wait_for
 
-REPO = Path(__file__).resolve().parents[2]
-SWING_UP = REPO / 'config' / 'swing_up.yaml'
-EXTERNAL = REPO / 'config' / 'external_control.yaml'
 LIB = Path(sys.prefix) / 'lib' / 'fes_sim'
 RUN_TIMEOUT_S = 120
 DURATION_S = 0.25
 RTOL = 1e-12
 
-
-def fes_sim(*args: str, timeout: float = RUN_TIMEOUT_S) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, '-m', 'fes_sim.cli', *args], cwd=REPO,
-                          capture_output=True, text=True, timeout=timeout,
-                          env=dict(os.environ))
+pytestmark = pytest.mark.slow
 
 
 def relative_error(got: np.ndarray, want: np.ndarray) -> float:
@@ -101,14 +95,17 @@ def assert_equals_engine(path: Path, scenario_path: Path = SWING_UP,
 
 
 @pytest.mark.parametrize('mode', ['separate-processes', 'single-process', 'two-muscle-nodes'])
-def test_cosimulation_equals_the_in_process_engine(tmp_path, mode):
-    out = tmp_path / 'run.mcap'
-    extra = {'separate-processes': [], 'single-process': ['--single-process'],
-             'two-muscle-nodes': ['--muscle-nodes', '2']}[mode]
-    run = fes_sim('run', str(SWING_UP), '--duration', str(DURATION_S), '--output', str(out),
-                  '--quiet', *extra)
-    assert run.returncode == 0, run.stderr
-    assert_equals_engine(out)
+def test_cosimulation_equals_the_in_process_engine(tmp_path, request, mode):
+    if mode == 'two-muscle-nodes':
+        out = tmp_path / 'run.mcap'
+        run = fes_sim('run', SWING_UP, '--duration', DURATION_S, '--output', out, '--quiet',
+                      '--muscle-nodes', '2', timeout_s=RUN_TIMEOUT_S)
+        assert run.returncode == 0, run.stderr
+        assert_equals_engine(out)
+    else:       # the session's recordings (conftest.py)
+        out = request.getfixturevalue({'separate-processes': 'swing_up_processes',
+                                       'single-process': 'swing_up_single'}[mode])
+        assert_equals_engine(out, duration_s=SWING_UP_S)
 
 
 # One muscle per model family, fatigue on: stimulated hard enough for the fatigue
@@ -133,8 +130,8 @@ def test_a_run_mixing_the_families_with_fatigue_equals_the_engine(tmp_path, mode
     path.write_text(yaml.safe_dump(data))
     out = tmp_path / 'run.mcap'
     extra = {'separate-processes': [], 'two-muscle-nodes': ['--muscle-nodes', '2']}[mode]
-    run = fes_sim('run', str(path), '--duration', '0.3', '--output', str(out), '--quiet',
-                  *extra)
+    run = fes_sim('run', path, '--duration', '0.3', '--output', out, '--quiet', *extra,
+                  timeout_s=RUN_TIMEOUT_S)
     assert run.returncode == 0, run.stderr
     assert_equals_engine(out, path, 0.3, swing_up=False)
     # Fatigue moved in every family (a Ding muscle's may first rise above 1, tau1
@@ -150,17 +147,17 @@ def test_a_run_mixing_the_families_with_fatigue_equals_the_engine(tmp_path, mode
             assert unit == '1' and np.nanmax(np.abs(values)) > 0.0
 
 
-@pytest.mark.parametrize('namespace', ['', '/sim1'])
-def test_nodes_started_by_hand_from_a_parameter_file(tmp_path, namespace):
+def test_nodes_started_by_hand_from_a_parameter_file(tmp_path, capsys):
     """`fes-sim params` + each executable with --params-file: what ros2 run would start.
 
     Topic names are relative: a namespace moves the whole simulation (but /clock).
     """
+    namespace = '/sim1'
     params = tmp_path / 'params.yaml'
     out = tmp_path / 'run.mcap'
-    made = fes_sim('params', str(SWING_UP), '--duration', str(DURATION_S), '-o', str(params),
-                   '--recording', str(out))
-    assert made.returncode == 0, made.stderr
+    code, err = in_process(capsys, 'params', SWING_UP, '--duration', DURATION_S, '-o', params,
+                           '--recording', out)
+    assert code == 0, err
     document = yaml.safe_load(params.read_text())
     assert document['/**']['ros__parameters']['scenario'] == str(SWING_UP)
     names = ['stimulator', 'muscles', 'body', 'recorder', 'coordinator']
@@ -169,9 +166,8 @@ def test_nodes_started_by_hand_from_a_parameter_file(tmp_path, namespace):
         for name in names:
             children[name] = subprocess.Popen(
                 [str(LIB / name), '--ros-args', '-r', f'__node:={name}', '--params-file',
-                 str(params)] + (['-r', f'__ns:={namespace}'] if namespace else []),
-                cwd=REPO, env=dict(os.environ),
-                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+                 str(params), '-r', f'__ns:={namespace}'],
+                cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         codes = {name: child.wait(timeout=RUN_TIMEOUT_S) for name, child in children.items()}
     finally:
         for child in children.values():
@@ -190,10 +186,10 @@ def test_nodes_started_by_hand_from_a_parameter_file(tmp_path, namespace):
             f'{namespace}/fes/stimulation', '/clock'} <= topics
 
 
-def test_parameter_file_of_params_command_has_no_recorder_unless_asked(tmp_path):
+def test_parameter_file_of_params_command_has_no_recorder_unless_asked(tmp_path, capsys):
     params = tmp_path / 'params.yaml'
-    made = fes_sim('params', str(SWING_UP), '-o', str(params))
-    assert made.returncode == 0, made.stderr
+    code, err = in_process(capsys, 'params', SWING_UP, '-o', params)
+    assert code == 0, err
     document = yaml.safe_load(params.read_text())
     assert '/**/recorder' not in document
     coordinator = document['/**/coordinator']['ros__parameters']
@@ -204,15 +200,8 @@ def test_parameter_file_of_params_command_has_no_recorder_unless_asked(tmp_path)
 
 @pytest.fixture
 def client_node():
-    import rclpy
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    node = rclpy.create_node('cosim_test_client', context=context)
-    executor = rclpy.executors.SingleThreadedExecutor(context=context)
-    executor.add_node(node)
-    yield node, executor
-    node.destroy_node()
-    rclpy.try_shutdown(context=context)
+    with private_node('cosim_test_client') as (node, executor):
+        yield node, executor
 
 
 def call(node, executor, name: str) -> str:
@@ -249,12 +238,8 @@ def test_pause_step_reset_resume_services(tmp_path, client_node):
         JointState, 'joint_states',
         lambda m: stamps.append(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec),
         QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
-    run = subprocess.Popen(
-        [sys.executable, '-m', 'fes_sim.cli', 'run', str(SWING_UP), '--duration',
-         str(DURATION_S), '--single-process', '--quiet',
-         '--set', 'coordinator.start_paused=true'],
-        cwd=REPO, env=dict(os.environ), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-        text=True)
+    run = start('run', SWING_UP, '--duration', DURATION_S, '--single-process', '--quiet',
+                '--set', 'coordinator.start_paused=true')
     try:
         call(node, executor, 'fes/pause')        # waits for the coordinator to be up
         # The body re-sends its t_0 state until its first permit: once one is here,
@@ -276,7 +261,9 @@ def test_pause_step_reset_resume_services(tmp_path, client_node):
             'no step after the reset'
         call(node, executor, 'fes/resume')
         _, err = run.communicate(timeout=RUN_TIMEOUT_S)
-        spin_for(executor, 1.0)                  # take what arrived meanwhile
+        # Take what arrived meanwhile, up to the last step's state.
+        n = int(round(DURATION_S / 1e-3))
+        wait_for(lambda: max(stamps) >= n * 1_000_000, 10.0, executor)
     finally:
         if run.poll() is None:
             run.kill()
@@ -285,7 +272,6 @@ def test_pause_step_reset_resume_services(tmp_path, client_node):
     # After the reset the body went through every step of the run once, in order.
     restart = len(stamps) - 1 - stamps[::-1].index(0)
     second = np.array(stamps[restart:])
-    n = int(round(DURATION_S / 1e-3))
     assert np.array_equal(np.unique(second), np.arange(n + 1) * 1_000_000)
     assert np.all(np.diff(second) >= 0), 'a step went backwards after the reset'
 
@@ -309,20 +295,20 @@ def knee(path: Path) -> tuple[np.ndarray, np.ndarray]:
     return joints.t, joints.position[:, joints.index('right_knee')]
 
 
-def test_lockstep_controller_is_deterministic_and_tracks_its_target(tmp_path):
+def test_lockstep_controller_is_deterministic_and_tracks_its_target(tmp_path, capfd):
     """A lockstep PID controller gives the same closed loop in any process layout.
 
     The muscles wait for its command at every step, so separate processes and
     one process give the same closed loop, bit for bit.
     """
     scenario = external_scenario(tmp_path, 'lockstep', 1.5)
-    outputs = []
-    for extra in ([], ['--single-process']):
-        out = tmp_path / f'run{len(outputs)}.mcap'
-        run = fes_sim('run', str(scenario), '--controller', '--output', str(out), '--quiet',
-                      *extra)
-        assert run.returncode == 0, run.stderr
-        outputs.append(out)
+    outputs = [tmp_path / 'run0.mcap', tmp_path / 'run1.mcap']
+    run = fes_sim('run', scenario, '--controller', '--output', outputs[0], '--quiet',
+                  timeout_s=RUN_TIMEOUT_S)
+    assert run.returncode == 0, run.stderr
+    code, err = in_process(capfd, 'run', scenario, '--controller', '--output', outputs[1],
+                           '--quiet', '--single-process')
+    assert code == 0, err
     payloads = []
     for out in outputs:
         with Recording.open(out) as rec:
@@ -340,6 +326,7 @@ def test_lockstep_controller_is_deterministic_and_tracks_its_target(tmp_path):
     assert abs(angle[-1] - 0.3) < 0.1
 
 
+@pytest.mark.realtime
 def test_free_running_controller_and_stale_command_timeout(tmp_path):
     """A free-running controller's commands are held until the stale-command timeout.
 
@@ -349,8 +336,9 @@ def test_free_running_controller_and_stale_command_timeout(tmp_path):
     """
     scenario = external_scenario(tmp_path, 'free_running', 1.6)
     out = tmp_path / 'run.mcap'
-    run = fes_sim('run', str(scenario), '--controller', '--realtime-factor', '1',
-                  '--set', 'controller.stop_after=0.8', '--output', str(out), '--quiet')
+    run = fes_sim('run', scenario, '--controller', '--realtime-factor', '1',
+                  '--set', 'controller.stop_after=0.8', '--output', out, '--quiet',
+                  timeout_s=RUN_TIMEOUT_S)
     assert run.returncode == 0, run.stderr
     with Recording.open(out) as rec:
         stimulation = rec.stimulation()

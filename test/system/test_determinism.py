@@ -2,7 +2,9 @@
 
 Three runs of the swing-up, every node its own process, and one with
 ``--single-process`` record byte-identical payloads on every topic, and the
-same log and publish times (simulated time). What is normalised, and why:
+same log and publish times (simulated time). The first of the three and the
+one-process run are the session's recordings (test/system/conftest.py).
+What is normalised, and why:
 
 - CDR alignment padding: a message that crosses a process boundary arrives
   padded to a multiple of 4 bytes, one delivered within a process (the
@@ -16,28 +18,22 @@ same log and publish times (simulated time). What is normalised, and why:
 The run is as fast as possible: with ``--realtime-factor`` the permits
 follow the wall clock, and with them the empty "no change" Stimulation
 messages at the end of each permit; the joint and muscle states (and /tf)
-stay identical (last test).
+stay identical (last test: the session's ``live_run``, paced at half real
+time, started paused).
 """
 
-import os
 from pathlib import Path
-import subprocess
-import sys
 
 import pytest
 
 from fes_sim.recording import Recording
+from process_helpers import fes_sim, SWING_UP, SWING_UP_S  # noqa: I100
 
-REPO = Path(__file__).resolve().parents[2]
-SCENARIO = REPO / 'config' / 'swing_up.yaml'
-DURATION = '0.4'      # s: past the first hamstring and quadriceps bursts (0.1-0.16 s)
+pytestmark = pytest.mark.slow
 
 
-def record(path: Path, *extra: str) -> Path:
-    run = subprocess.run([sys.executable, '-m', 'fes_sim.cli', 'run', str(SCENARIO),
-                          '--duration', DURATION, '--output', str(path), '-q', *extra],
-                         cwd=REPO, env=dict(os.environ), capture_output=True, text=True,
-                         timeout=120)
+def record(path: Path) -> Path:
+    run = fes_sim('run', SWING_UP, '--duration', SWING_UP_S, '--output', path, '-q')
     assert run.returncode == 0, run.stderr
     return path
 
@@ -59,11 +55,11 @@ def content(path: Path, topics=None) -> dict:
 
 
 @pytest.fixture(scope='module')
-def runs(tmp_path_factory):
+def runs(tmp_path_factory, swing_up_processes, swing_up_single):
     tmp = tmp_path_factory.mktemp('determinism')
-    separate = [content(record(tmp / f'run{i}.mcap')) for i in range(3)]
-    single = content(record(tmp / 'single.mcap', '--single-process'))
-    return separate, single
+    separate = [content(swing_up_processes)] + [content(record(tmp / f'run{i}.mcap'))
+                                                for i in (2, 3)]
+    return separate, content(swing_up_single)
 
 
 def assert_same(a: dict, b: dict, what: str) -> None:
@@ -92,8 +88,8 @@ def test_single_process_records_what_separate_processes_do(runs):
     assert_same(separate[0], single, 'separate processes vs --single-process')
 
 
-def test_paced_run_has_the_same_states(runs, tmp_path):
+def test_paced_run_has_the_same_states(runs, live_run):
     separate, _ = runs
     topics = ['/joint_states', '/fes/muscle_states', '/tf']
-    paced = content(record(tmp_path / 'paced.mcap', '--realtime-factor', '2'), topics)
+    paced = content(live_run[1], topics)
     assert_same({t: separate[0][t] for t in topics}, paced, 'as fast as possible vs paced')

@@ -5,21 +5,15 @@ to a case below that runs it. A row without a case, or a case without a
 row, fails, so that the table and the commands cannot drift apart.
 """
 
-import os
-from pathlib import Path
 import re
 import signal
 import subprocess
 import sys
-import time
 
 import pytest
 
 from fes_sim import cli
-
-REPO = Path(__file__).resolve().parents[2]
-CONFIG = REPO / 'config'
-SWING_UP = CONFIG / 'swing_up.yaml'
+from process_helpers import CONFIG, in_process, RealTimeRun, REPO, start, SWING_UP  # noqa: I100
 sys.path.insert(0, str(REPO / 'test' / 'unit'))
 import recording_samples as samples  # noqa: E402  (the unit tests' synthetic recordings)
 
@@ -36,23 +30,16 @@ def exit_code_table() -> list[tuple[int, str, str]]:
     return rows
 
 
-def in_process(capsys, *argv) -> int:
-    """Exit code of ``fes-sim ARGV`` run in this process; no traceback on stderr."""
-    code = cli.main([str(a) for a in argv])
-    assert 'Traceback' not in capsys.readouterr().err
-    return code
-
-
 # ------------------------------------------------------------- the cases, by example
 
 def info_of_a_recording(tmp_path, capsys):
     path = tmp_path / 'run.mcap'
     samples.write_sample(path, n_steps=300)
-    return [in_process(capsys, 'info', path)]
+    return [in_process(capsys, 'info', path)[0]]
 
 
 def validate_strict(tmp_path, capsys):
-    return [in_process(capsys, 'validate', '--strict')]
+    return [in_process(capsys, 'validate', '--strict')[0]]
 
 
 def unknown_command(tmp_path, capsys):
@@ -62,12 +49,12 @@ def unknown_command(tmp_path, capsys):
 
 
 def misspelt_scenario(tmp_path, capsys):
-    return [in_process(capsys, 'run', CONFIG / 'swing_up.yml')]
+    return [in_process(capsys, 'run', CONFIG / 'swing_up.yml')[0]]
 
 
 def misspelt_set(tmp_path, capsys):
     return [in_process(capsys, 'run', CONFIG / 'external_control.yaml', '--controller',
-                       '--set', 'controller.targt=0.4')]
+                       '--set', 'controller.targt=0.4')[0]]
 
 
 def unwritable_outputs(tmp_path, capsys):
@@ -95,13 +82,13 @@ def unwritable_outputs(tmp_path, capsys):
 def existing_recording(tmp_path, capsys):
     old = tmp_path / 'OLD.mcap'
     old.write_bytes(b'precious')
-    code = in_process(capsys, 'run', SWING_UP, '--output', old)
+    code, _ = in_process(capsys, 'run', SWING_UP, '--output', old)
     assert old.read_bytes() == b'precious'
     return [code]
 
 
 def info_of_a_text_file(tmp_path, capsys):
-    return [in_process(capsys, 'info', REPO / 'README.md')]
+    return [in_process(capsys, 'info', REPO / 'README.md')[0]]
 
 
 def info_of_a_cut_recording(tmp_path, capsys):
@@ -115,39 +102,25 @@ def info_of_a_cut_recording(tmp_path, capsys):
     return [code]
 
 
-def _started_run(tmp_path) -> subprocess.Popen:
-    """``fes-sim run`` of the swing-up at real time, once its recording is under way."""
-    output = tmp_path / 'run.mcap'
-    proc = subprocess.Popen(
-        [sys.executable, '-m', 'fes_sim.cli', 'run', str(SWING_UP), '--duration', '30',
-         '--realtime-factor', '1', '--output', str(output), '-q'],
-        cwd=REPO, env=dict(os.environ), stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL)
-    deadline = time.monotonic() + 60.0
-    while not (output.exists() and output.stat().st_size > 0):
-        assert proc.poll() is None and time.monotonic() < deadline
-        time.sleep(0.05)
-    time.sleep(0.3)
-    return proc
+def _real_time_run(tmp_path, act) -> list:
+    """[exit code] of ``fes-sim run`` of the swing-up at real time, after ``act(run)``.
 
-
-def _node_pid(proc: subprocess.Popen, name: str) -> int:
-    for child in Path(f'/proc/{proc.pid}/task/{proc.pid}/children').read_text().split():
-        if f'__node:={name}'.encode() in Path(f'/proc/{child}/cmdline').read_bytes():
-            return int(child)
-    raise AssertionError(f'no {name} node')
+    The checks of test_faults.py come with it (process_helpers.RealTimeRun):
+    no process left, the recording finalised.
+    """
+    run = RealTimeRun(tmp_path)
+    try:
+        return [act(run)]
+    finally:
+        run.cleanup()
 
 
 def run_with_a_node_killed(tmp_path, capsys):
-    proc = _started_run(tmp_path)
-    os.kill(_node_pid(proc, 'body'), signal.SIGKILL)
-    return [proc.wait(timeout=30)]
+    return _real_time_run(tmp_path, lambda run: run.kill_node('body'))
 
 
 def run_interrupted(tmp_path, capsys, sig=signal.SIGINT):
-    proc = _started_run(tmp_path)
-    proc.send_signal(sig)
-    return [proc.wait(timeout=30)]
+    return _real_time_run(tmp_path, lambda run: run.interrupt(sig))
 
 
 def run_terminated(tmp_path, capsys):
@@ -157,11 +130,8 @@ def run_terminated(tmp_path, capsys):
 def play_interrupted(tmp_path, capsys):
     path = tmp_path / 'run.mcap'
     samples.write_sample(path, n_steps=400)
-    proc = subprocess.Popen([sys.executable, '-m', 'fes_sim.cli', 'play', str(path), '--rate',
-                             '0.02'], cwd=REPO, env=dict(os.environ),
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    proc = start('play', path, '--rate', '0.02', stdout=subprocess.DEVNULL)
     proc.stderr.readline()        # the plan line: from here SIGINT stops the replay
-    time.sleep(1.0)
     proc.send_signal(signal.SIGINT)
     code = proc.wait(timeout=30)
     proc.stderr.close()
@@ -186,12 +156,16 @@ CASES = {
 }
 # Cases known to fail (xfail), each with the reason.
 PENDING: dict = {}
+# Cases that run a co-simulation at real time.
+REAL_TIME = {run_with_a_node_killed, run_interrupted, run_terminated}
 
 
 def _row_params():
     for code, _, example in exit_code_table():
         marks = [pytest.mark.xfail(strict=False, reason=PENDING[example])] \
             if example in PENDING else []
+        if CASES.get(example) in REAL_TIME:
+            marks += [pytest.mark.slow, pytest.mark.realtime]
         name = CASES[example].__name__ if example in CASES else 'no-case'
         yield pytest.param(code, example, marks=marks, id=f'{code}-{name}')
 

@@ -4,14 +4,13 @@ The run waits for the controller (``wait_for_publishers``), so these tests do
 not depend on how long DDS discovery takes; the startup timeout counts from
 when the run's own nodes are up, never through their loading and compiling.
 """
-import os
-from pathlib import Path
 import signal
 import subprocess
 import sys
 
 from fes_sim_msgs.msg import RunState
 import numpy as np
+import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -19,25 +18,26 @@ from rclpy.serialization import deserialize_message
 
 from fes_sim.recording import Recording
 from fes_sim.wire.cdr import header_of_cdr
-from process_helpers import finish  # noqa: I100
+from process_helpers import EXTERNAL, finish, REPO, start  # noqa: I100
 from ros_helpers import tear_down, wait_for
 
-REPO = Path(__file__).resolve().parents[2]
-EXTERNAL = REPO / 'config' / 'external_control.yaml'
 EXAMPLE = REPO / 'examples' / 'my_controller.py'
 RUN_TIMEOUT_S = 180
 WAIT_FOR_IT = ['--set', 'muscles.wait_for_publishers=[my_controller]',
                '--set', 'recorder.wait_for_publishers=[my_controller]']
 
+pytestmark = [pytest.mark.slow, pytest.mark.realtime]
 
-def start(*command: str) -> subprocess.Popen:
-    return subprocess.Popen(list(command), cwd=REPO, env=dict(os.environ), text=True,
+
+def example_controller() -> subprocess.Popen:
+    """examples/my_controller.py as a user starts it, stdout and stderr piped."""
+    return subprocess.Popen([sys.executable, str(EXAMPLE)], cwd=REPO, text=True,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE)
 
 
 def test_a_controller_that_never_comes_is_named_within_the_startup_timeout(tmp_path):
-    run = start(sys.executable, '-m', 'fes_sim.cli', 'run', str(EXTERNAL), '--duration', '1',
-                '--output', str(tmp_path / 'run.mcap'), '--startup-timeout', '2', *WAIT_FOR_IT)
+    run = start('run', EXTERNAL, '--duration', '1', '--output', tmp_path / 'run.mcap',
+                '--startup-timeout', '2', *WAIT_FOR_IT)
     code, _, err = finish(run, RUN_TIMEOUT_S)
     assert code == 1, err
     assert 'Traceback' not in err
@@ -57,9 +57,9 @@ def test_the_example_controller_drives_the_knee_and_exits_when_the_run_ends(tmp_
     out = tmp_path / 'run.mcap'
     # Both at once: the run waits for the controller's publisher (up to 60 s here, for
     # a loaded machine), the controller for the run.
-    run = start(sys.executable, '-m', 'fes_sim.cli', 'run', str(EXTERNAL), '--duration', '2',
-                '--output', str(out), '--quiet', '--startup-timeout', '60', *WAIT_FOR_IT)
-    example = start(sys.executable, str(EXAMPLE))
+    run = start('run', EXTERNAL, '--duration', '2', '--output', out, '--quiet',
+                '--startup-timeout', '60', *WAIT_FOR_IT)
+    example = example_controller()
     try:
         code, _, err = finish(run, RUN_TIMEOUT_S)
         assert code == 0, err
@@ -102,9 +102,9 @@ def test_the_example_controller_exits_when_the_run_is_stopped(tmp_path):
     node.create_subscription(RunState, 'fes/run_state', lambda m: states.append(m.state),
                              QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                                         durability=DurabilityPolicy.TRANSIENT_LOCAL))
-    run = start(sys.executable, '-m', 'fes_sim.cli', 'run', str(EXTERNAL), '--duration', '600',
-                '--quiet', '--startup-timeout', '60', WAIT_FOR_IT[0], WAIT_FOR_IT[1])
-    example = start(sys.executable, str(EXAMPLE))
+    run = start('run', EXTERNAL, '--duration', '600', '--quiet', '--startup-timeout', '60',
+                WAIT_FOR_IT[0], WAIT_FOR_IT[1])
+    example = example_controller()
     try:
         assert wait_for(lambda: 'running' in states or run.poll() is not None, RUN_TIMEOUT_S,
                         executor), states

@@ -1,14 +1,12 @@
 """The README's Python examples run as written, from the repository's layout."""
 
-import os
-from pathlib import Path
 import re
-import subprocess
-import sys
+import shutil
 
 import pytest
 
-REPO = Path(__file__).resolve().parents[2]
+from process_helpers import REPO
+
 README = REPO / 'README.md'
 
 
@@ -18,16 +16,15 @@ def python_blocks(text: str) -> list:
 
 
 @pytest.fixture(scope='module')
-def checkout(tmp_path_factory):
-    """Lay out a directory like a checkout after `make demo`: config/ and a recording."""
+def checkout(tmp_path_factory, swing_up_single):
+    """Lay out a directory like a checkout after `make demo`: config/ and a recording.
+
+    The recording: the session's swing-up (test/system/conftest.py).
+    """
     root = tmp_path_factory.mktemp('readme')
     (root / 'config').symlink_to(REPO / 'config')
     (root / 'out').mkdir()
-    run = subprocess.run(
-        [sys.executable, '-m', 'fes_sim.cli', 'run', 'config/swing_up.yaml', '--duration',
-         '0.2', '--single-process', '--quiet', '--output', 'out/swing_up.mcap'],
-        cwd=root, capture_output=True, text=True, timeout=300, env=dict(os.environ))
-    assert run.returncode == 0, run.stderr
+    shutil.copyfile(swing_up_single, root / 'out' / 'swing_up.mcap')
     return root
 
 
@@ -39,9 +36,8 @@ def test_the_readme_has_the_three_api_examples():
 
 
 @pytest.mark.parametrize('index', range(3))
-def test_a_readme_example_runs_as_written(checkout, index):
+def test_a_readme_example_runs_as_written(checkout, monkeypatch, index):
+    """Each example as a script of its own (fresh globals), in the checkout's directory."""
     code = python_blocks(README.read_text(encoding='utf-8'))[index]
-    run = subprocess.run([sys.executable, '-c', code], cwd=checkout, capture_output=True,
-                         text=True, timeout=300, env=dict(os.environ))
-    assert run.returncode == 0, run.stderr
-    assert 'Traceback' not in run.stderr
+    monkeypatch.chdir(checkout)
+    exec(compile(code, f'{README.name}, example {index + 1}', 'exec'), {'__name__': '__main__'})

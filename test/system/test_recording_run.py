@@ -1,36 +1,26 @@
 """Recordings of real co-simulated runs (``fes-sim run --output``), read back, re-run, replayed.
 
-One run of the swing-up (0.2 s, every node its own process) starts paused so
-that this test's subscriber is matched first, then is resumed through the
-coordinator's ``fes/resume`` service: the subscriber's raw bytes of every
-joint_states, muscle_states, stimulation, robot_description, /tf and
-/tf_static message are
-compared with the recording's payloads (the other topics' counts with the
-publishers' own). The same file is then decoded by mcap-ros2, exported, plotted,
-re-run with ``--from`` (in one process, as a bag directory, lz4) and
+One run of the swing-up (the session's ``live_run``, test/system/conftest.py:
+0.4 s, every node its own process) starts paused so that a subscriber of the
+test process is matched first, then is resumed through the coordinator's
+``fes/resume`` service: the subscriber's raw bytes of every joint_states,
+muscle_states, stimulation, robot_description, /tf and /tf_static message
+are compared with the recording's payloads (the other topics' counts with
+the publishers' own). The same file is then decoded by mcap-ros2, exported,
+plotted, re-run with ``--from`` (in one process, as a bag directory, lz4) and
 replayed with ``fes-sim play``. Every child process is killed in a finally.
 """
 
 import csv
 import json
-import os
-from pathlib import Path
-import subprocess
-import sys
 
-from fes_sim_msgs.msg import MuscleStates, RunState, Stimulation
+from fes_sim_msgs.msg import RunState
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 import pytest
-import rclpy
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import String
-from std_srvs.srv import Trigger
-from tf2_msgs.msg import TFMessage
 import yaml
 
 from fes_sim import cli
@@ -38,81 +28,25 @@ from fes_sim.cli.analysis import plot_recording
 from fes_sim.recording import McapWriter, Recording
 from fes_sim.recording.provenance import (COUNTS_METADATA, PARAMS_ATTACHMENT, read_count_check,
                                           recorded_run, RUN_METADATA)
-import process_helpers  # noqa: I100
-from ros_helpers import private_node, tear_down, wait_for  # noqa: I100
+from fes_sim.ros.qos import reliable
+from process_helpers import finish, in_process, REPO, start, SWING_UP_S  # noqa: I100
+from ros_helpers import private_node, wait_for
 
-REPO = Path(__file__).resolve().parents[2]
-DURATION_S = '0.2'
-N_STEPS = 200
+N_STEPS = int(round(SWING_UP_S / 1e-3))
 TIMEOUT_S = 60.0
-# Deep enough to keep every message of the run until the executor takes it.
-KEEP = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
-LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
-# Compared with a live subscriber. Not /clock (its publisher keeps 1 message: a
-# subscriber may miss ticks) nor /diagnostics (volatile, may come before the
-# subscriber is matched): their counts are checked against the publishers'.
-LIVE_TOPICS = {'/joint_states': JointState, '/fes/muscle_states': MuscleStates,
-               '/fes/stimulation': Stimulation, '/robot_description': String,
-               '/tf': TFMessage, '/tf_static': TFMessage}
+# Deep enough to keep every message of a replay until the executor takes it.
+KEEP = reliable(5000)
 RECORDED_TOPICS = {'/joint_states', '/fes/muscle_states', '/fes/stimulation', '/clock',
                    '/diagnostics', '/robot_description', '/tf', '/tf_static',
                    '/fes/run_state'}
 
-
-def fes_sim(*args: str) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, '-m', 'fes_sim.cli', *args], cwd=REPO,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env=dict(os.environ))
-
-
-def finish(process: subprocess.Popen, timeout_s: float = TIMEOUT_S) -> tuple:
-    """(exit code, stdout, stderr) of ``process``; killed if it runs past ``timeout_s``."""
-    return process_helpers.finish(process, timeout_s)
+pytestmark = pytest.mark.slow
 
 
 @pytest.fixture
 def ros_node():
     with private_node('recording_test_subscriber') as (node, executor):
         yield node, executor
-
-
-@pytest.fixture(scope='module')
-def live_run(tmp_path_factory):
-    """Run the swing-up with a live raw subscriber; return (dir, recording, received bytes)."""
-    out = tmp_path_factory.mktemp('recording_run')
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    node = rclpy.create_node('recording_live_subscriber', context=context)
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(node)
-    received: dict = {topic: [] for topic in LIVE_TOPICS}
-    for topic, kind in LIVE_TOPICS.items():
-        qos = LATCHED if topic in ('/robot_description', '/tf_static') else KEEP
-        node.create_subscription(kind, topic, received[topic].append, qos, raw=True)
-    resume = node.create_client(Trigger, 'fes/resume')
-    process = fes_sim('run', 'config/swing_up.yaml', '--duration', DURATION_S,
-                      '--output', str(out / 'run.mcap'), '--summary', str(out / 'summary.json'),
-                      '--quiet', '--set', 'coordinator.start_paused=true',
-                      # Paced, so that this Python subscriber keeps up: the publishers keep
-                      # the last 128 messages only, and it is not a lockstep participant.
-                      '--realtime-factor', '0.5')
-    try:
-        # Participants repeat their t_0 outputs until the run starts (the latched
-        # topics keep theirs): wait until every subscription has had one.
-        assert wait_for(lambda: all(received.values()) and resume.service_is_ready(), 30.0,
-                        executor), \
-            f'no t_0 output on {[t for t, got in received.items() if not got]} or no ' \
-            'fes/resume service'
-        future = resume.call_async(Trigger.Request())
-        assert wait_for(future.done, 10.0, executor) and future.result().success
-        assert wait_for(lambda: process.poll() is not None, TIMEOUT_S, executor)
-        code, stdout, stderr = finish(process)
-        assert code == 0, stderr
-        executor.spin_once(timeout_sec=0.1)
-    finally:
-        tear_down((process,), executor, node, context)
-    return out, out / 'run.mcap', received, stderr
 
 
 def distinct(payloads: list) -> list:
@@ -129,7 +63,7 @@ def test_every_published_state_is_recorded_with_identical_bytes(live_run):
     _, path, received, _ = live_run
     with Recording.open(path) as rec:
         assert rec.complete
-        for topic in LIVE_TOPICS:
+        for topic in received:
             recorded = rec.raw_messages(topic).payloads
             assert recorded == distinct(received[topic]), topic
         assert rec.topics['/joint_states'].count == rec.topics['/fes/muscle_states'].count \
@@ -158,7 +92,7 @@ def test_recorded_counts_equal_published_counts(live_run):
     assert names in (['starting', 'paused', 'running', 'finished'],
                      ['starting', 'running', 'finished'])
     stamps = [s.header.stamp.sec * 10**9 + s.header.stamp.nanosec for s in states]
-    assert stamps == [0] * (len(states) - 1) + [int(round(float(DURATION_S) * 1e9))]
+    assert stamps == [0] * (len(states) - 1) + [int(round(SWING_UP_S * 1e9))]
     summary = json.loads((out / 'summary.json').read_text())
     assert summary['recording']['counts'] == 'ok'
     assert summary['recording']['messages'] == sum(
@@ -178,8 +112,8 @@ def test_the_recording_keeps_scenario_geometry_and_every_node_parameter(live_run
     assert {n['name'] for n in nodes} == {'coordinator', 'stimulator', 'muscles', 'body',
                                           'recorder'}
     coordinator = next(n for n in nodes if n['name'] == 'coordinator')
-    assert coordinator['parameters']['duration'] == float(DURATION_S)
-    assert params['/**/coordinator']['ros__parameters']['duration'] == float(DURATION_S)
+    assert coordinator['parameters']['duration'] == SWING_UP_S
+    assert params['/**/coordinator']['ros__parameters']['duration'] == SWING_UP_S
 
 
 def test_every_schema_parses_and_every_message_decodes_with_mcap_ros2(live_run):
@@ -231,12 +165,12 @@ def test_plot_of_a_cosimulated_run_has_the_seed_figure_panels(live_run, tmp_path
                       'active stiffness k_c', 'contractile force F_c', 'contractile strain eps_c']
 
 
-def test_from_reproduces_the_recorded_data_as_a_bag_directory(live_run):
+def test_from_reproduces_the_recorded_data_as_a_bag_directory(live_run, capfd):
     out, path, _, _ = live_run
     bag = out / 'again'
-    code, _, stderr = finish(fes_sim('run', '--from', str(path), '--bag-dir', str(bag),
-                                     '--compression', 'lz4', '--single-process', '--quiet'))
-    assert code == 0, stderr
+    code, err = in_process(capfd, 'run', '--from', path, '--bag-dir', bag, '--compression',
+                           'lz4', '--single-process', '--quiet')
+    assert code == 0, err
     mcap_file = bag / 'again_0.mcap'
     assert sorted(p.name for p in bag.iterdir()) == ['again_0.mcap', 'metadata.yaml']
     with Recording.open(path) as first, Recording.open(bag) as again:
@@ -276,10 +210,10 @@ def test_play_republishes_the_states_with_clock(live_run, ros_node):
         ticks = sorted(set(rec.raw_messages('/joint_states').log_time_ns)
                        | set(rec.raw_messages('/fes/muscle_states').log_time_ns))
     # The player waits for this node's subscriptions to match before the first message.
-    player = fes_sim('play', str(path), '--rate', '0.5', '--quiet')
+    player = start('play', path, '--rate', '0.5', '--quiet')
     try:
         assert wait_for(lambda: player.poll() is not None, TIMEOUT_S, executor)
-        code, stdout, stderr = finish(player)
+        code, stdout, stderr = finish(player, TIMEOUT_S)
         wait_for(lambda: len(got['/joint_states']) >= len(recorded), 2.0, executor)
     finally:
         if player.poll() is None:

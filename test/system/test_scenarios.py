@@ -1,15 +1,19 @@
-"""Every shipped scenario runs as a co-simulation, with a process per node and in one.
+"""Every shipped scenario runs as a co-simulation, and its nodes take its parameter file.
 
 A scenario file is a ``config/*.yaml`` with the top-level keys of a scenario
 (``duration`` and ``muscles``); the others there (the muscle geometry
-``muscles.yaml``) are not run. Each runs a few steps only: what is checked is
-that every node starts, steps and ends cleanly, and that the recording equals
-the in-process engine.
+``muscles.yaml``) are not run. Each runs a few steps only, every node in
+this process (``--single-process``): what is checked is that every node
+starts, steps and ends cleanly, and that the recording equals the in-process
+engine. What a process per node adds for a scenario is its parameter file
+(fes_sim.ros.run_plan.write_parameter_file, read by rcl): every node of
+every scenario is built from it, as its process would be, and must hold the
+run plan's parameters. Runs with a process per node: the kick over two
+muscle nodes below, and test_cosim.py, test_determinism.py, test_faults.py.
 """
+import importlib
 import os
 from pathlib import Path
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -20,8 +24,8 @@ from fes_sim.recording import Recording
 from fes_sim.recording.provenance import read_count_check
 from fes_sim.sim import engine
 from fes_sim.wire.fields import MUSCLE_SIGNALS
+from process_helpers import fes_sim, in_process, REPO, SWING_UP  # noqa: I100
 
-REPO = Path(__file__).resolve().parents[2]
 DURATION_S = 0.02
 
 
@@ -40,16 +44,13 @@ def test_the_shipped_scenarios_are_found():
     assert not {'muscles', 'lower_limb'} & {p.stem for p in SCENARIOS}
 
 
-@pytest.mark.parametrize('mode', ['separate-processes', 'single-process'])
 @pytest.mark.parametrize('path', SCENARIOS, ids=lambda p: p.stem)
-def test_every_shipped_scenario_runs_as_a_cosimulation(tmp_path, path, mode):
+def test_every_shipped_scenario_runs_as_a_cosimulation(tmp_path, capfd, path):
     out = tmp_path / 'run.mcap'
-    run = subprocess.run(
-        [sys.executable, '-m', 'fes_sim.cli', 'run', str(path), '--duration', str(DURATION_S),
-         '--output', str(out), '-q'] + (['--single-process'] if mode == 'single-process' else []),
-        cwd=REPO, capture_output=True, text=True, timeout=180, env=dict(os.environ))
-    assert run.returncode == 0, run.stderr
-    assert 'Traceback' not in run.stderr and 'error' not in run.stderr, run.stderr
+    code, err = in_process(capfd, 'run', path, '--duration', DURATION_S, '--output', out, '-q',
+                           '--single-process')
+    assert code == 0, err
+    assert 'error' not in err, err
     reference = engine.run(scenario.load(path), duration_s=DURATION_S)
     with Recording.open(out) as rec:
         assert rec.complete
@@ -73,18 +74,60 @@ def assert_muscles_equal(muscles, reference) -> None:
     assert np.array_equal(muscles.state_values, reference.model_states)
 
 
+def node_class(module: str) -> type:
+    """Return the node class of a node module (the fes_sim.ros.process.RunNode it defines)."""
+    from fes_sim.ros.process import RunNode
+    found = [c for c in vars(importlib.import_module(module)).values()
+             if isinstance(c, type) and issubclass(c, RunNode) and c.__module__ == module]
+    assert len(found) == 1, (module, found)
+    return found[0]
+
+
+@pytest.mark.parametrize('path', SCENARIOS, ids=lambda p: p.stem)
+def test_every_node_of_every_shipped_scenario_takes_its_parameter_file(tmp_path, path):
+    """Each node built from the run's parameter file, as ``fes-sim run`` starts its process.
+
+    The same arguments (``--ros-args --params-file``), parsed by rcl, give the
+    node every parameter of the run plan; external_control.yaml's with the
+    built-in controller (the PID on its four channels) too.
+    """
+    import rclpy
+    from fes_sim.ros.launcher import build_specs
+    from fes_sim.ros.run_plan import write_parameter_file
+    sc = scenario.load(path)
+    specs = build_specs(sc, output=str(tmp_path / 'run.mcap'), duration_s=DURATION_S,
+                        controller=path.stem == 'external_control')
+    params = write_parameter_file(tmp_path / 'params.yaml', str(path), specs)
+    assert {s.name for s in specs} >= {'coordinator', 'muscles', 'body', 'recorder'}
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    try:
+        for spec in specs:
+            node = node_class(spec.module)(spec.name, context=context,
+                                           cli_args=['--ros-args', '--params-file', str(params)])
+            try:
+                assert node.get_parameter('scenario').value == str(path)
+                for name, value in spec.parameters.items():
+                    got = node.get_parameter(name).value
+                    if isinstance(value, list):
+                        got = list(got)
+                    assert got == value, (spec.name, name)
+            finally:
+                node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)
+
+
 # Three of Bickel's trains: the fatigue states move from train to train.
 FATIGUE_DURATION_S = 2.5
 
 
-def test_the_fatigue_scenario_cosimulated_equals_the_engine(tmp_path):
+def test_the_fatigue_scenario_cosimulated_equals_the_engine(tmp_path, capfd):
     path = REPO / 'config' / 'fatigue.yaml'
     out = tmp_path / 'run.mcap'
-    run = subprocess.run(
-        [sys.executable, '-m', 'fes_sim.cli', 'run', str(path), '--duration',
-         str(FATIGUE_DURATION_S), '--output', str(out), '-q'],
-        cwd=REPO, capture_output=True, text=True, timeout=180, env=dict(os.environ))
-    assert run.returncode == 0, run.stderr
+    code, err = in_process(capfd, 'run', path, '--duration', FATIGUE_DURATION_S, '--output', out,
+                           '-q', '--single-process')
+    assert code == 0, err
     reference = engine.run(scenario.load(path), duration_s=FATIGUE_DURATION_S)
     with Recording.open(out) as rec:
         assert rec.complete
@@ -102,8 +145,8 @@ def test_an_unexpected_exception_in_a_node_ends_a_single_process_run_in_one_line
     def broken(self, data):
         raise ZeroDivisionError('float division by zero')
     monkeypatch.setattr(BodyNode, '_on_muscle_states', broken)
-    code = cli.main(['run', str(REPO / 'config' / 'swing_up.yaml'), '--single-process',
-                     '--duration', str(DURATION_S), '-q', '--output', str(tmp_path / 'r.mcap')])
+    code = cli.main(['run', str(SWING_UP), '--single-process', '--duration', str(DURATION_S),
+                     '-q', '--output', str(tmp_path / 'r.mcap')])
     err = capfd.readouterr().err
     assert code == 1, err
     assert 'Traceback' not in err, err
@@ -115,20 +158,19 @@ def test_an_unexpected_exception_in_a_node_ends_a_single_process_run_in_one_line
                              + ' in broken)'), err
 
 
+@pytest.mark.slow
 def test_the_progress_line_shows_the_start_once(tmp_path):
     # An empty numba cache: the nodes compile their kernels (some 15 s) while the
     # coordinator waits for them, as in a first run.
     env = {**os.environ, 'NUMBA_CACHE_DIR': str(tmp_path / 'numba')}
-    run = subprocess.run(
-        [sys.executable, '-m', 'fes_sim.cli', 'run', str(REPO / 'config' / 'swing_up.yaml'),
-         '--duration', '0.2'],
-        cwd=REPO, capture_output=True, text=True, timeout=300, env=env)
+    run = fes_sim('run', SWING_UP, '--duration', '0.2', env=env)
     assert run.returncode == 0, run.stderr
     assert 'compiling the muscle and body kernels' in run.stderr, run.stderr
     assert run.stderr.count('t = 0.000 / 0.200 s, starting') == 1, run.stderr
     assert 't = 0.200 / 0.200 s, ' in run.stderr, run.stderr
 
 
+@pytest.mark.slow
 def test_the_kick_cosimulated_over_two_muscle_nodes_equals_the_engine_and_plots(tmp_path):
     """The free multi-joint lower-limb scenario co-simulated equals the engine, and plots.
 
@@ -138,10 +180,8 @@ def test_the_kick_cosimulated_over_two_muscle_nodes_equals_the_engine_and_plots(
     path = REPO / 'config' / 'kick.yaml'
     out = tmp_path / 'kick.mcap'
     duration = 0.3
-    run = subprocess.run(
-        [sys.executable, '-m', 'fes_sim.cli', 'run', str(path), '--duration', str(duration),
-         '--muscle-nodes', '2', '--output', str(out), '-q'],
-        cwd=REPO, capture_output=True, text=True, timeout=180, env=dict(os.environ))
+    run = fes_sim('run', path, '--duration', duration, '--muscle-nodes', '2', '--output', out,
+                  '-q')
     assert run.returncode == 0, run.stderr
     reference = engine.run(scenario.load(path), duration_s=duration)
     with Recording.open(out) as rec:

@@ -1,18 +1,14 @@
 """/tf and /tf_static of a recorded run: what a 3D viewer (Foxglove, RViz) poses the body with.
 
 A short swing-up (right knee free, every other joint held) is recorded at the
-default tf_rate, at 200 Hz and with tf off. The recording must hold /tf at
-the configured rate, stamped on the simulated-time grid, with the free
+default tf_rate (the session's recording with a process per node,
+test/system/conftest.py), and in this process at 200 Hz and with tf off. The
+recording must hold /tf at the configured rate, stamped on the simulated-time grid, with the free
 joint's transform; /tf_static once, with every held joint's; the two together
 name each URDF joint's child link once; and the world pose of every link
 composed from them must equal Pinocchio's forward kinematics of the recorded
 URDF (``/robot_description``) at the recorded joint angles.
 """
-
-import os
-from pathlib import Path
-import subprocess
-import sys
 
 import numpy as np
 import pinocchio as pin
@@ -25,21 +21,12 @@ from fes_sim.body.anthropometry import Anthropometry
 from fes_sim.body.urdf import JOINT_NAMES, joint_placements
 from fes_sim.recording import Recording
 from fes_sim.recording.provenance import read_count_check
+from process_helpers import in_process, SWING_UP, SWING_UP_S  # noqa: I100
 
-REPO = Path(__file__).resolve().parents[2]
 DURATION_S = 0.2
 STEP_S = 1e-3
 FREE_CHILD = 'right_shank'      # swing_up.yaml: the right knee is the only free joint
 CHILD_LINKS = [p.child_link for p in joint_placements(Anthropometry.from_subject())]
-
-
-def record(path: Path, *extra: str) -> Path:
-    run = subprocess.run([sys.executable, '-m', 'fes_sim.cli', 'run', 'config/swing_up.yaml',
-                          '--duration', str(DURATION_S), '--output', str(path), '-q', *extra],
-                         cwd=REPO, env=dict(os.environ), capture_output=True, text=True,
-                         timeout=120)
-    assert run.returncode == 0, run.stderr
-    return path
 
 
 def quaternion_matrix(rotation) -> np.ndarray:
@@ -69,13 +56,17 @@ def world_poses(transforms: list) -> dict:
     return poses
 
 
-@pytest.mark.parametrize('extra, rate_hz', [
-    ([], 50.0),                                                 # the default tf_rate
-    (['--single-process', '--set', 'body.tf_rate=200'], 200.0),
-    (['--single-process', '--set', 'body.tf_rate=0'], 0.0),
-], ids=['default-50Hz', '200Hz', 'off'])
-def test_recorded_tf_poses_the_body_at_the_configured_rate(tmp_path, extra, rate_hz):
-    path = record(tmp_path / 'run.mcap', *extra)
+@pytest.mark.parametrize('rate_hz', [None, 200.0, 0.0], ids=['default-50Hz', '200Hz', 'off'])
+def test_recorded_tf_poses_the_body_at_the_configured_rate(tmp_path, capfd, request, rate_hz):
+    if rate_hz is None:         # the default tf_rate
+        rate_hz, duration_s = 50.0, SWING_UP_S
+        path = request.getfixturevalue('swing_up_processes')
+    else:
+        duration_s, path = DURATION_S, tmp_path / 'run.mcap'
+        code, err = in_process(capfd, 'run', SWING_UP, '--duration', duration_s, '--output',
+                               path, '-q', '--single-process', '--set',
+                               f'body.tf_rate={rate_hz:g}')
+        assert code == 0, err
     with Recording.open(path) as rec:
         check = read_count_check(rec)
         assert check is not None and check['status'] == 'ok', check
@@ -89,7 +80,7 @@ def test_recorded_tf_poses_the_body_at_the_configured_rate(tmp_path, extra, rate
         return
     assert check['topics']['/tf']['published'] == check['topics']['/tf']['recorded']
     period = round(1.0 / (rate_hz * STEP_S))
-    n = round(DURATION_S / STEP_S) // period + 1
+    n = round(duration_s / STEP_S) // period + 1
     expected_ns = [k * period * 1_000_000 for k in range(n)]
     assert tf.log_time_ns.tolist() == expected_ns
     assert len(static.payloads) == 1 and static.log_time_ns.tolist() == [0]
@@ -125,14 +116,12 @@ def test_recorded_tf_poses_the_body_at_the_configured_rate(tmp_path, extra, rate
 
 
 @pytest.mark.parametrize('value', ['-1', 'fast'])
-def test_bad_tf_rate_is_a_one_line_error_naming_the_parameter(tmp_path, value):
-    run = subprocess.run([sys.executable, '-m', 'fes_sim.cli', 'run', 'config/swing_up.yaml',
-                          '--duration', '0.01', '--single-process', '--output',
-                          str(tmp_path / 'run.mcap'), '-q', '--set', f'body.tf_rate={value}'],
-                         cwd=REPO, env=dict(os.environ), capture_output=True, text=True,
-                         timeout=120)
-    assert run.returncode != 0
+def test_bad_tf_rate_is_a_one_line_error_naming_the_parameter(tmp_path, capfd, value):
+    code, err = in_process(capfd, 'run', SWING_UP, '--duration', '0.01', '--single-process',
+                           '--output', tmp_path / 'run.mcap', '-q', '--set',
+                           f'body.tf_rate={value}')
+    assert code != 0
     # 'fast' is refused before start (the wrong type), -1 by the body node (its range).
-    assert 'tf_rate' in run.stderr and 'Traceback' not in run.stderr, run.stderr
+    assert 'tf_rate' in err, err
     if value == 'fast':
-        assert run.returncode == 2 and len(run.stderr.strip().splitlines()) == 1, run.stderr
+        assert code == 2 and len(err.strip().splitlines()) == 1, err

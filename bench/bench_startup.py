@@ -1,0 +1,190 @@
+"""Start-up of a co-simulation: from ``fes-sim run`` to its first step, and each node's imports.
+
+Prints medians over repeats (these 2-core machines are noisy):
+
+- launch to first step: ``python -m fes_sim.cli run config/swing_up.yaml``
+  (every node its own process, 0.05 s simulated), from just before the
+  process is started to the coordinator's ``running`` state on
+  ``fes/run_state`` (published with the first permitted step), as received
+  by a subscriber this script started beforehand; without a recording (the
+  command as written) and with ``--output`` (the recorder too). Target: at
+  most 2.5 s without a recording;
+- the import time of each node module (``python -X importtime -c 'import
+  fes_sim.ros.nodes.NAME'``, the module's cumulative time), of the command
+  line (``fes_sim.cli``), and of the interpreter alone (``python -c pass``,
+  wall time), each in a fresh process.
+
+Each repeat measures every figure once, in turn, so that a change of load
+moves them alike.
+
+    .venv/bin/python bench/bench_startup.py [--repeats N] [--json OUT.json]
+"""
+
+import os
+from pathlib import Path
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from typing import Any, Callable, Optional
+
+from bench_cli import repeats_main
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+# Loopback-only DDS unless the caller chose otherwise (fes_sim.ros.dds), on a domain
+# of this benchmark's own.
+os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+os.environ.setdefault('FASTRTPS_DEFAULT_PROFILES_FILE',
+                      str(REPO_ROOT / 'config' / 'fastdds_localhost.xml'))
+os.environ.setdefault('ROS_DOMAIN_ID', '177')
+sys.path.insert(0, str(REPO_ROOT))
+
+SCENARIO = REPO_ROOT / 'config' / 'swing_up.yaml'
+DURATION_S = 0.05
+RUN_TIMEOUT_S = 120.0
+TARGET_FIRST_STEP_S = 2.5
+NODE_MODULES = ('coordinator', 'stimulator', 'muscles', 'body', 'recorder', 'controller')
+OTHER_MODULES = ('fes_sim.cli',)
+
+
+def import_time_s(module: str) -> float:
+    """Cumulative import time (s) of ``module`` in a fresh interpreter (-X importtime)."""
+    run = subprocess.run([sys.executable, '-X', 'importtime', '-c', f'import {module}'],
+                         cwd=REPO_ROOT, capture_output=True, text=True, timeout=120)
+    if run.returncode != 0:
+        raise RuntimeError(f'import {module} failed:\n{run.stderr[-2000:]}')
+    for line in reversed(run.stderr.splitlines()):
+        fields = line.split('|')
+        if line.startswith('import time:') and len(fields) == 3 and \
+                fields[2].strip() == module:
+            return int(fields[1]) * 1e-6
+    raise RuntimeError(f'no import time of {module} in the -X importtime output')
+
+
+def interpreter_s() -> float:
+    """Wall time (s) of ``python -c pass``: the interpreter and the site hooks."""
+    start = time.perf_counter()
+    subprocess.run([sys.executable, '-c', 'pass'], cwd=REPO_ROOT, check=True, timeout=60)
+    return time.perf_counter() - start
+
+
+class RunStateWatch:
+    """A subscriber of ``fes/run_state`` on a private context: when 'running' arrived."""
+
+    def __init__(self) -> None:
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        from fes_sim_msgs.msg import RunState
+        from fes_sim.ros.qos import RUN_STATE_QOS
+        self._rclpy = rclpy
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node('bench_startup_watch', context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.running_at: Optional[float] = None
+        self.node.create_subscription(RunState, 'fes/run_state', self._on_state, RUN_STATE_QOS)
+
+    def _on_state(self, message: Any) -> None:
+        if message.state == 'running' and self.running_at is None:
+            self.running_at = time.perf_counter()
+
+    def spin_until(self, done: Callable[[], bool], timeout_s: float) -> None:
+        deadline = time.perf_counter() + timeout_s
+        while not done() and time.perf_counter() < deadline:
+            self.executor.spin_once(timeout_sec=0.01)
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self._rclpy.try_shutdown(context=self.context)
+
+
+def first_step_s(watch: RunStateWatch, directory: Path, record: bool) -> float:
+    """Seconds from starting ``fes-sim run`` to its first step; NaN if the run failed."""
+    command = [sys.executable, '-m', 'fes_sim.cli', 'run', str(SCENARIO), '--quiet',
+               '--duration', str(DURATION_S)]
+    if record:
+        command += ['--output', str(directory / 'run.mcap'), '--overwrite']
+    watch.running_at = None
+    with open(directory / 'run.log', 'w') as stderr:
+        start = time.perf_counter()
+        child = subprocess.Popen(command, cwd=REPO_ROOT, stdout=subprocess.DEVNULL,
+                                 stderr=stderr)
+        try:
+            watch.spin_until(lambda: child.poll() is not None, RUN_TIMEOUT_S)
+            # The last states may arrive just after the launcher has exited.
+            watch.spin_until(lambda: watch.running_at is not None, 1.0)
+        finally:
+            if child.poll() is None:
+                child.terminate()        # fes-sim run stops its nodes
+                child.wait(timeout=10)
+    if child.returncode != 0 or watch.running_at is None:
+        tail = (directory / 'run.log').read_text(errors='replace').splitlines()[-10:]
+        print(f'bench_startup: run failed (exit code {child.returncode}):\n' + '\n'.join(tail),
+              file=sys.stderr, flush=True)
+        return float('nan')
+    return watch.running_at - start
+
+
+def _median(values: list[float]) -> float:
+    good = [v for v in values if v == v]
+    return float(statistics.median(good)) if good else float('nan')
+
+
+def measure(repeats: int = 5, say: Callable[[str], None] = print) -> dict:
+    """Median start-up figures (s) over ``repeats`` (module docstring)."""
+    samples: dict[str, list[float]] = {}
+
+    def add(label: str, value: float) -> None:
+        samples.setdefault(label, []).append(value)
+
+    watch = RunStateWatch()
+    try:
+        with tempfile.TemporaryDirectory(prefix='bench_startup_') as tmp:
+            first_step_s(watch, Path(tmp), record=False)         # warm the caches
+            for _ in range(repeats):
+                add('first_step_s', first_step_s(watch, Path(tmp), record=False))
+                add('first_step_recorded_s', first_step_s(watch, Path(tmp), record=True))
+                add('interpreter_s', interpreter_s())
+                for name in NODE_MODULES:
+                    add(name, import_time_s(f'fes_sim.ros.nodes.{name}'))
+                for module in OTHER_MODULES:
+                    add(module, import_time_s(module))
+    finally:
+        watch.close()
+    figures: dict[str, Any] = {
+        'first_step_s': _median(samples['first_step_s']),
+        'first_step_recorded_s': _median(samples['first_step_recorded_s']),
+        'interpreter_s': _median(samples['interpreter_s']),
+        'import_s': {name: _median(samples[name]) for name in NODE_MODULES + OTHER_MODULES},
+        'target_first_step_s': TARGET_FIRST_STEP_S, 'repeats': samples}
+    met = 'met' if figures['first_step_s'] <= TARGET_FIRST_STEP_S else 'NOT met'
+    say(f'fes-sim run {SCENARIO.name} to its first step: {figures["first_step_s"]:.2f} s '
+        f'median (target <= {TARGET_FIRST_STEP_S:g} s: {met}); with --output '
+        f'{figures["first_step_recorded_s"]:.2f} s')
+    say(f'interpreter alone (python -c pass): {figures["interpreter_s"]:.3f} s')
+    for name, value in figures['import_s'].items():
+        say(f'import {name}: {value:.3f} s')
+    return figures
+
+
+def rows(f: dict) -> list[tuple]:
+    """Return the headline rows of bench/run_all.py's table."""
+    imports = f['import_s']
+    return [('fes-sim run swing_up: launch to first step', f'{f["first_step_s"]:.2f} s',
+             f'target <= {f["target_first_step_s"]:g} s; with --output '
+             f'{f["first_step_recorded_s"]:.2f} s'),
+            ('node module imports', ' / '.join(f'{imports[n]:.2f}' for n in NODE_MODULES)
+             + ' s', '; '.join(NODE_MODULES) + f'; fes_sim.cli {imports["fes_sim.cli"]:.2f} s, '
+             f'interpreter {f["interpreter_s"]:.2f} s')]
+
+
+def main() -> int:
+    repeats_main(__doc__, measure, 'startup', repeats=5)
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
