@@ -13,9 +13,9 @@ import sys
 import time
 from typing import Any, Optional, Sequence
 
+from fes_sim.recording.run_nodes import NodeSpec
 from fes_sim.ros.run_plan import COORDINATOR, RECORDER
 from fes_sim.ros.supervise import STOP_GRACE_S
-from fes_sim.recording.run_nodes import NodeSpec
 
 
 def node_class(spec: NodeSpec) -> Any:

@@ -19,8 +19,8 @@ import tempfile
 import time
 from typing import Any, Mapping, Optional, Sequence
 
-from fes_sim.ros.run_plan import COORDINATOR, write_parameter_file
 from fes_sim.recording.run_nodes import NodeSpec
+from fes_sim.ros.run_plan import COORDINATOR, write_parameter_file
 
 # Children still running this long after the end (or a stop request) are killed (s).
 STOP_GRACE_S = 4.0

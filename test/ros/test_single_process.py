@@ -3,12 +3,12 @@
 import pytest
 
 from fes_sim.files import config_dir
+from fes_sim.recording.run_nodes import NodeSpec
 from fes_sim.ros.node_parameters import NODE_TABLES
 from fes_sim.ros.process import RunNode
 from fes_sim.ros.run_plan import layout
 from fes_sim.ros.single_process import node_class
 from fes_sim.scenario import load
-from fes_sim.recording.run_nodes import NodeSpec
 
 
 def test_every_node_of_a_run_plan_is_built_from_its_module():

@@ -50,8 +50,8 @@ LAYERS: dict[str, tuple[str, ...]] = {
     'identify': ('body', 'files', 'muscle', 'recording', 'scenario', 'sim', 'stimulation'),
     'sweep': ('body', 'files', 'muscle', 'scenario', 'sim', 'stimulation'),
     'gym': ('files', 'muscle', 'scenario', 'sim', 'stimulation'),
-    'ros': ('body', 'exit_codes', 'files', 'gym', 'muscle', 'recording', 'scenario', 'sim',
-            'stimulation', 'wire'),
+    'ros': ('body', 'exit_codes', 'files', 'gym', 'muscle', 'numba_cache', 'recording',
+            'scenario', 'sim', 'stimulation', 'wire'),
     'cli': ('body', 'exit_codes', 'files', 'gym', 'identify', 'muscle', 'recording', 'ros',
             'scenario', 'sim', 'stimulation', 'sweep', 'wire'),
 }

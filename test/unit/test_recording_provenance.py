@@ -14,8 +14,8 @@ from fes_sim.recording.provenance import (check_runnable, count_check, COUNTS_ME
                                           counts_record, describe_check, nodes_from_json,
                                           nodes_json, read_count_check, recorded_run,
                                           RUN_FORMAT, RUN_METADATA)
-from fes_sim.recording.run_nodes import NodeSpec
 from fes_sim.recording.run_check import check_recording
+from fes_sim.recording.run_nodes import NodeSpec
 import recording_samples as samples
 
 SWING_UP = Path(__file__).resolve().parents[2] / 'config' / 'swing_up.yaml'
