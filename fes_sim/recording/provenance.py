@@ -4,7 +4,11 @@ The recorder node stores, beside the messages:
 
 - attachment ``scenario.yaml``: the scenario file as written, and, when the
   scenario names its muscle geometry file, that file as attachment
-  ``geometry/<name>`` (so the recording alone re-runs the scenario);
+  ``geometry/<name>`` (so the recording alone re-runs the scenario): <name>
+  is the name the scenario gives when that stays inside the scenario's
+  directory, else the file's base name (an absolute path, or one that
+  climbs out with ``..``); the scenario written back beside it then names
+  the stored file (:meth:`RecordedRun.write_files`);
 - attachment ``params.yaml``: every node's parameters, as the ROS 2
   parameter file ``fes-sim params`` writes (``scenario: scenario.yaml``);
 - metadata ``fes_sim_run``: ``nodes``, a JSON list of every node of the run
@@ -18,7 +22,7 @@ The recorder node stores, beside the messages:
 
 from dataclasses import dataclass, field
 import json
-from pathlib import Path
+from pathlib import Path, PurePosixPath
 import re
 from typing import Any, Mapping, Optional, Sequence
 
@@ -77,18 +81,45 @@ def geometry_file(scenario_text: str, scenario_path: Optional[Path]) -> Optional
     None when the geometry is inline. Same search as :mod:`fes_sim.scenario`:
     beside the scenario file, then in ``config/``.
     """
-    try:
-        data = yaml.safe_load(scenario_text)
-    except yaml.YAMLError:
-        return None
-    spec = data.get('geometry', 'muscles.yaml') if isinstance(data, Mapping) else None
-    if not isinstance(spec, str):
+    spec = _geometry_spec(scenario_text, default='muscles.yaml')
+    if spec is None:
         return None
     bases = ([scenario_path.parent] if scenario_path is not None else []) + [config_dir()]
     for base in bases:
         if (base / spec).is_file():
             return spec, base / spec
     return None
+
+
+def stored_geometry_name(spec: str) -> str:
+    """The name under ``geometry/`` of the geometry file a scenario names as ``spec``.
+
+    ``spec`` itself when it is relative and stays inside its directory; else
+    the file's base name, so that every stored name stays inside the directory
+    a recorded run is written back into.
+    """
+    path = PurePosixPath(spec.replace('\\', '/'))
+    if path.is_absolute() or '..' in path.parts or not path.parts:
+        return path.name or 'geometry.yaml'
+    return spec
+
+
+def with_geometry(scenario_text: str, name: str) -> str:
+    """Return ``scenario_text`` with its top-level ``geometry:`` naming ``name``.
+
+    The line is rewritten in place (comments and layout kept); a scenario
+    whose geometry key is not on a line of its own is written out again by
+    the YAML dumper. ValueError when the text has no geometry key.
+    """
+    pattern = re.compile(r'^geometry:[ \t]*[^#\n]*?([ \t]*#.*)?$', re.M)
+    if pattern.search(scenario_text):
+        return pattern.sub(lambda m: f'geometry: {json.dumps(name)}{m.group(1) or ""}',
+                           scenario_text, count=1)
+    data = yaml.safe_load(scenario_text)
+    if not isinstance(data, dict) or 'geometry' not in data:
+        raise ValueError('recording: the stored scenario names no geometry file')
+    data['geometry'] = name
+    return yaml.safe_dump(data, sort_keys=False)
 
 
 def attach_run(writer: McapWriter, scenario_spec: str, scenario_name: str, description: str,
@@ -104,7 +135,8 @@ def attach_run(writer: McapWriter, scenario_spec: str, scenario_name: str, descr
     writer.add_scenario(scenario_name, text, description)
     geometry = geometry_file(text, path)
     if geometry is not None:
-        writer.add_attachment(GEOMETRY_PREFIX + geometry[0], geometry[1].read_bytes(),
+        writer.add_attachment(GEOMETRY_PREFIX + stored_geometry_name(geometry[0]),
+                              geometry[1].read_bytes(),
                               'application/yaml')
     if nodes:
         specs = nodes_from_json(nodes, 'recorder parameter run_nodes')
@@ -126,15 +158,34 @@ class RecordedRun:
         """Write the scenario and its files into ``directory``; return the scenario path."""
         directory = Path(directory)
         for name, data in self.files.items():
+            # A recording from before names were kept inside may name an absolute path.
+            name = stored_geometry_name(name)
             target = (directory / name).resolve()
             if directory.resolve() not in target.parents:
                 raise ValueError(f'recording: attachment {GEOMETRY_PREFIX}{name} points out of '
                                  f'the run directory')
             target.parent.mkdir(parents=True, exist_ok=True)
             target.write_bytes(data)
+        text = self.scenario_text
+        spec = _geometry_spec(text)
+        if spec is not None and stored_geometry_name(spec) != spec:
+            text = with_geometry(text, stored_geometry_name(spec))
         scenario = directory / SCENARIO_ATTACHMENT
-        scenario.write_text(self.scenario_text, encoding='utf-8')
+        scenario.write_text(text, encoding='utf-8')
         return scenario
+
+
+def _geometry_spec(scenario_text: str, default: Optional[str] = None) -> Optional[str]:
+    """The file a scenario's ``geometry:`` names (``default`` without the key).
+
+    None when the geometry is inline or the text is not a YAML mapping.
+    """
+    try:
+        data = yaml.safe_load(scenario_text)
+    except yaml.YAMLError:
+        return None
+    spec = data.get('geometry', default) if isinstance(data, Mapping) else None
+    return spec if isinstance(spec, str) else None
 
 
 def recorded_run(rec: Any) -> RecordedRun:

@@ -10,12 +10,15 @@ from fes_sim import cli
 from fes_sim.cli.plot import controller_targets
 from fes_sim.identify.data import recorded_scenario
 from fes_sim.recording import McapWriter, Recording
-from fes_sim.recording.provenance import (check_runnable, count_check, COUNTS_METADATA,
-                                          counts_record, describe_check, nodes_from_json,
-                                          nodes_json, read_count_check, recorded_run,
-                                          RUN_FORMAT, RUN_METADATA)
+from fes_sim.recording.provenance import (attach_run, check_runnable, count_check,
+                                          COUNTS_METADATA, counts_record, describe_check,
+                                          nodes_from_json, nodes_json, read_count_check,
+                                          recorded_run, RUN_FORMAT, RUN_METADATA,
+                                          stored_geometry_name)
 from fes_sim.recording.run_check import check_recording
 from fes_sim.recording.run_nodes import NodeSpec
+from fes_sim.scenario import load
+from fes_sim.sim.engine import run
 import recording_samples as samples
 
 SWING_UP = Path(__file__).resolve().parents[2] / 'config' / 'swing_up.yaml'
@@ -160,3 +163,56 @@ def test_recorded_run_names_what_is_missing(tmp_path):
     write_recording(path)
     with Recording.open(path) as rec, pytest.raises(ValueError, match='no scenario.yaml'):
         recorded_run(rec)
+
+
+def same_run(a, b, duration_s=0.15):
+    """Whether two scenarios give the same muscle lengths and forces (a short run)."""
+    ra, rb = run(a, duration_s=duration_s), run(b, duration_s=duration_s)
+    assert ra.muscle['force'].max() > 0     # stimulated from 0.1 s
+    return all(np.array_equal(ra.muscle[s], rb.muscle[s]) for s in ('length', 'force'))
+
+
+@pytest.mark.parametrize('spec', ['absolute', '../up/geo.yaml'])
+def test_a_geometry_file_outside_the_scenarios_directory_is_stored_inside(tmp_path, spec):
+    """Stored under its base name; the scenario written back names that file and loads."""
+    config = SWING_UP.parent
+    elsewhere = tmp_path / 'up'
+    elsewhere.mkdir()
+    geometry = elsewhere / 'geo.yaml'
+    geometry.write_text((config / 'lower_limb.yaml').read_text())
+    scenario_dir = tmp_path / 'scenarios'
+    scenario_dir.mkdir()
+    named = str(geometry) if spec == 'absolute' else spec
+    text = (config / 'knee_extension.yaml').read_text().replace(
+        'geometry: lower_limb.yaml', f'geometry: {named}  # outside')
+    assert f'geometry: {named}' in text
+    scenario = scenario_dir / 'knee.yaml'
+    scenario.write_text(text)
+    assert stored_geometry_name(named) == 'geo.yaml'
+    path = tmp_path / 'run.mcap'
+    writer = McapWriter(path)
+    attach_run(writer, str(scenario), 'knee', '', nodes_json(OLDER_NODES))
+    writer.close()
+    with Recording.open(path) as rec:
+        assert sorted(rec.attachments) == ['geometry/geo.yaml', 'params.yaml', 'scenario.yaml']
+        run_dir = tmp_path / 'rerun'
+        written = recorded_run(rec).write_files(run_dir)
+        assert (run_dir / 'geo.yaml').read_bytes() == geometry.read_bytes()
+        assert 'geometry: "geo.yaml"  # outside' in written.read_text()
+        geometry.unlink()           # the re-run needs the recording alone
+        assert same_run(recorded_scenario(rec), load(config / 'knee_extension.yaml'))
+
+
+def test_an_older_recording_with_an_absolute_geometry_name_reads_back(tmp_path):
+    config = SWING_UP.parent
+    text = (config / 'knee_extension.yaml').read_text().replace(
+        'geometry: lower_limb.yaml', 'geometry: /gone/lower_limb.yaml')
+    path = tmp_path / 'older.mcap'
+    writer = McapWriter(path)
+    writer.add_scenario('knee', text, '')
+    writer.add_attachment('geometry//gone/lower_limb.yaml',
+                          (config / 'lower_limb.yaml').read_bytes(), 'application/yaml')
+    writer.add_metadata(RUN_METADATA, {'format': RUN_FORMAT, 'nodes': nodes_json(OLDER_NODES)})
+    writer.close()
+    with Recording.open(path) as rec:
+        assert same_run(recorded_scenario(rec), load(config / 'knee_extension.yaml'))
