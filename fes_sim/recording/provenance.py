@@ -92,7 +92,7 @@ def geometry_file(scenario_text: str, scenario_path: Optional[Path]) -> Optional
 
 
 def stored_geometry_name(spec: str) -> str:
-    """The name under ``geometry/`` of the geometry file a scenario names as ``spec``.
+    """Return the name under ``geometry/`` of the geometry file a scenario names ``spec``.
 
     ``spec`` itself when it is relative and stays inside its directory; else
     the file's base name, so that every stored name stays inside the directory
@@ -176,7 +176,7 @@ class RecordedRun:
 
 
 def _geometry_spec(scenario_text: str, default: Optional[str] = None) -> Optional[str]:
-    """The file a scenario's ``geometry:`` names (``default`` without the key).
+    """Return the file a scenario's ``geometry:`` names (``default`` without the key).
 
     None when the geometry is inline or the text is not a YAML mapping.
     """

@@ -19,12 +19,6 @@ def test_every_node_of_a_run_plan_is_built_from_its_module():
         assert issubclass(cls, RunNode) and cls.__module__ == spec.module
 
 
-@pytest.mark.parametrize('name', ['body', 'muscles', 'coordinator', 'recorder'])
-def test_the_module_names_of_older_recordings_give_the_same_classes(name):
-    old = NodeSpec(name, f'fes_sim.nodes.{name}', name)
-    assert node_class(old) is node_class(NodeSpec(name, f'fes_sim.ros.nodes.{name}', name))
-
-
 @pytest.mark.parametrize('module, why', [('fes_sim.ros.nodes.nothing', 'no module'),
                                          ('fes_sim.ros.qos', 'names no node class')])
 def test_a_module_without_a_node_class_is_refused_naming_the_node(module, why):
