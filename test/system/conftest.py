@@ -2,7 +2,7 @@
 
 - ``swing_up_processes``: every node its own process, as fast as possible;
 - ``swing_up_single``: every node in this process (``--single-process``);
-- ``live_run``: every node its own process, started paused and paced at half
+- ``live_run``: every node its own process, started paused and paced at a quarter
   real time, with a raw subscriber of this process on the published topics.
 
 All three last process_helpers.SWING_UP_S. A test that only reads a recording takes one of these;
@@ -66,7 +66,7 @@ def live_run(tmp_path_factory):
                         # Paced, so that this Python subscriber keeps up: the publishers
                         # keep the last 128 messages only, and it is not a lockstep
                         # participant.
-                        '--realtime-factor', '0.5')
+                        '--realtime-factor', '0.25')
         try:
             # Participants repeat their t_0 outputs until the run starts (the latched
             # topics keep theirs): wait until every subscription has had one.

@@ -11,7 +11,6 @@ every scenario is built from it, as its process would be, and must hold the
 run plan's parameters. Runs with a process per node: the kick over two
 muscle nodes below, and test_cosim.py, test_determinism.py, test_faults.py.
 """
-import importlib
 import os
 from pathlib import Path
 
@@ -74,15 +73,6 @@ def assert_muscles_equal(muscles, reference) -> None:
     assert np.array_equal(muscles.state_values, reference.model_states)
 
 
-def node_class(module: str) -> type:
-    """Return the node class of a node module (the fes_sim.ros.process.RunNode it defines)."""
-    from fes_sim.ros.process import RunNode
-    found = [c for c in vars(importlib.import_module(module)).values()
-             if isinstance(c, type) and issubclass(c, RunNode) and c.__module__ == module]
-    assert len(found) == 1, (module, found)
-    return found[0]
-
-
 @pytest.mark.parametrize('path', SCENARIOS, ids=lambda p: p.stem)
 def test_every_node_of_every_shipped_scenario_takes_its_parameter_file(tmp_path, path):
     """Each node built from the run's parameter file, as ``fes-sim run`` starts its process.
@@ -93,6 +83,7 @@ def test_every_node_of_every_shipped_scenario_takes_its_parameter_file(tmp_path,
     """
     import rclpy
     from fes_sim.ros.launcher import build_specs
+    from fes_sim.ros.single_process import node_class
     from fes_sim.ros.run_plan import write_parameter_file
     sc = scenario.load(path)
     specs = build_specs(sc, output=str(tmp_path / 'run.mcap'), duration_s=DURATION_S,
@@ -103,7 +94,7 @@ def test_every_node_of_every_shipped_scenario_takes_its_parameter_file(tmp_path,
     rclpy.init(context=context)
     try:
         for spec in specs:
-            node = node_class(spec.module)(spec.name, context=context,
+            node = node_class(spec)(spec.name, context=context,
                                            cli_args=['--ros-args', '--params-file', str(params)])
             try:
                 assert node.get_parameter('scenario').value == str(path)
