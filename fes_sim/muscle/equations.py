@@ -234,3 +234,67 @@ def demar_rhs_shaped(u: float, alpha: float, deps: float, k_c: float, f_c: float
     return (stiffness_rate(u, deps_c, alpha, k_c, k0),
             series_force_rate(deps, deps_c, k_s, l0, l_c0),
             deps_c)
+
+
+# --- Voluntary drive (ours, after the seed's stated next step: EMG as the input) -----------
+#
+# The motor units recruited by will fire asynchronously, so their contraction is
+# fused: they form a second population of the contractile element, recruited in
+# the fraction a_v and driven by the constant contraction command U_p, beside
+# the FES population (recruitment alpha, pulse-locked command u). Both share
+# eps_c, hence the series spring; k_c and F_c are the totals, k_v and F_v the
+# voluntary population's share. Summing eq. 3's second line over the two
+# populations and equating it to the third gives eq. 4 with the totals in the
+# denominator and each population's terms in the numerator.
+
+
+@_jit
+def voluntary_recruitment(activation: float, alpha_fes: float) -> float:
+    """Fraction of the motor units recruited by will, a (1 - alpha_fes) (1).
+
+    Will recruits the share a of the units that stimulation leaves; together
+    they recruit 1 - (1 - alpha_fes)(1 - a) <= 1. A unit both would recruit
+    follows the stimulator (its voluntary action potentials collide
+    antidromically with the evoked ones), so it is counted as stimulated.
+    """
+    return activation * (1.0 - alpha_fes)
+
+
+@_jit
+def voluntary_numerator(deps: float, u: float, alpha: float, a_v: float, u_v: float,
+                        f_c: float, f_v: float, f0: float, k_s: float, l0: float) -> float:
+    """Eq. 4 numerator with both populations (N/s); its sign is S.
+
+    k_s L0 deps/dt + F_f |u| - alpha F0 |u|_+ + F_v U_v - a_v F0 U_v, F_f = F_c - F_v.
+    """
+    return (k_s * l0 * deps + (f_c - f_v) * abs(u) - alpha * f0 * max(u, 0.0)
+            + f_v * u_v - a_v * f0 * u_v)
+
+
+@_jit
+def demar_voluntary_rhs(u: float, alpha: float, a_v: float, u_v: float, deps: float,
+                        k_c: float, f_c: float, k_v: float, f_v: float, shape: float,
+                        k_m: float, f_m: float, k_s: float, l0: float, l_c0: float
+                        ) -> tuple[float, float, float, float, float]:
+    """Eq. 2-4 with a voluntary population: (dk_c, dF_c, deps_c, dk_v, dF_v)/dt.
+
+    u, alpha: the stimulated population's command (1/s) and recruitment; a_v,
+    u_v: the voluntary one's (:func:`voluntary_recruitment`, U_p). k_c, F_c
+    totals, k_v, F_v the voluntary share (N/m, N); shape: eps_c's force-length
+    factor. The denominator and its sign rule are :func:`eps_c_rate`'s.
+    """
+    k0 = k_m * shape
+    f0 = f_m * shape
+    numerator = voluntary_numerator(deps, u, alpha, a_v, u_v, f_c, f_v, f0, k_s, l0)
+    if numerator == 0.0:
+        deps_c = 0.0
+    else:
+        sign = 1.0 if numerator > 0.0 else -1.0
+        denominator = max((k_s + k_c) * l_c0 - sign * f_c, DENOMINATOR_FLOOR * k_s * l_c0)
+        deps_c = numerator / denominator
+    dk_v = stiffness_rate(u_v, deps_c, a_v, k_v, k0)
+    return (stiffness_rate(u, deps_c, alpha, k_c - k_v, k0) + dk_v,
+            series_force_rate(deps, deps_c, k_s, l0, l_c0),
+            deps_c,
+            dk_v,
+            contractile_force_rate(u_v, deps_c, a_v, k_v, f_v, f0, l_c0))

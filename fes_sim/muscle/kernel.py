@@ -32,7 +32,7 @@ from fes_sim.muscle.layout import (ALPHA, AMP, EPS_C, F_C, Family, FREQ, K_C, N_
                                    P_FL_WIDTH, P_H_MAX, P_I_MAX, P_K_EP, P_K_M, P_K_P, P_K_S,
                                    P_L0, P_L_C0, P_PW_MAX, P_T_C, P_T_RISE, P_T_TR,
                                    P_T_ZERO_FALL, P_T_ZERO_RISE, P_U_M, P_U_P, P_VARIANT, PW,
-                                   T_LAST, T_NEXT, T_PREV)
+                                   T_LAST, T_NEXT, T_PREV, VOL)
 from fes_sim.muscle.models import demar, ding2003, ding2007, hmed2018
 from fes_sim.wire.fields import MUSCLE_SIGNALS
 
@@ -42,13 +42,13 @@ __all__ = [
     'P_F_MAX', 'P_FAMILY', 'P_FATIGUE', 'P_FL_WIDTH', 'P_H_MAX', 'P_I_MAX', 'P_K_EP', 'P_K_M',
     'P_K_P', 'P_K_S', 'P_L0', 'P_L_C0', 'P_PW_MAX', 'P_T_C', 'P_T_RISE', 'P_T_TR',
     'P_T_ZERO_FALL', 'P_T_ZERO_RISE', 'P_U_M', 'P_U_P', 'P_VARIANT', 'PW', 'SIGNALS',
-    'STATE_COLUMNS', 'T_LAST', 'T_NEXT', 'T_PREV', 'decode_error', 'fatigue_into',
+    'STATE_COLUMNS', 'T_LAST', 'T_NEXT', 'T_PREV', 'VOL', 'decode_error', 'fatigue_into',
     'initial_outputs', 'initial_state', 'model_state_labels', 'model_states',
     'model_states_into', 'signals_into', 'step']
 
 STATE_COLUMNS = ('k_c', 'f_c', 'eps_c', 't_last', 't_prev', 't_next', 'alpha', 'pulse_width',
                  'intensity', 'frequency', 'family_0', 'family_1', 'family_2', 'family_3',
-                 'family_4', 'family_5')
+                 'family_4', 'family_5', 'activation')
 assert len(STATE_COLUMNS) == N_STATE
 
 # Error fields (decode_error).

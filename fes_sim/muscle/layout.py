@@ -32,12 +32,16 @@ K_C, F_C, EPS_C = 0, 1, 2
 # ``alpha`` signal), and the held setting (pw s, intensity A, frequency Hz).
 T_LAST, T_PREV, T_NEXT, ALPHA, PW, AMP, FREQ = 3, 4, 5, 6, 7, 8, 9
 FAMILY_STATE = 10
-# DEMAR: fitness phi (1): the fraction of F_m and k_m left (fatigue).
-PHI = FAMILY_STATE
+# DEMAR: fitness phi (1): the fraction of F_m and k_m left (fatigue); the share of k_c
+# (N/m) and F_c (N) of the motor units recruited by will (voluntary drive).
+PHI, K_V, F_V = FAMILY_STATE, FAMILY_STATE + 1, FAMILY_STATE + 2
 # Ding families: CN (1), the pulse sum S (1), A (N/s), Km (1), tau1 (s), and the
 # pulse-width factor g (1) of the latest pulse that scales A (Ding 2007; 1 otherwise).
 CN, S_SUM, A, KM, TAU1, G = range(FAMILY_STATE, FAMILY_STATE + 6)
-N_STATE = FAMILY_STATE + 6
+# Every family: the voluntary activation a (1, 0..1) held over the step (the
+# ``activation`` signal; fes_sim.muscle.emg), an input like the held setting.
+VOL = FAMILY_STATE + 6
+N_STATE = FAMILY_STATE + 7
 
 # --- Output matrix (n, N_OUT), values at the end of a step --------------------------
 # command u (1/s; 0 for the Ding families), strain eps (1), length (m), total

@@ -107,6 +107,20 @@ class MuscleSet:
         self.intensity[rows] = arrays['intensity']
         self.frequency[rows] = arrays['frequency']
 
+    def set_activation(self, activation: Sequence[float]) -> None:
+        """Hold each muscle's voluntary activation (1, in [0, 1]) over the next steps.
+
+        ValueError names the muscle of a value that is not finite or outside
+        [0, 1]; nothing changes then. How each family takes it: docs/emg.md.
+        """
+        arr = self._as_input('activation', activation)
+        bad = ~(np.isfinite(arr) & (arr >= 0.0) & (arr <= 1.0))
+        if bad.any():
+            j = int(np.flatnonzero(bad)[0])
+            raise ValueError(f'activation of {self.names[j]} = {float(arr[j])!r} is outside '
+                             '[0, 1]')
+        self.state[:, kernel.VOL] = arr
+
     def step(self, t0: float, dt: float, eps: Sequence[float], deps: Sequence[float]) -> None:
         """Advance all muscles from t0 to t0 + dt (s) under the held stimulation.
 
@@ -185,6 +199,11 @@ class MuscleSet:
     def force(self) -> np.ndarray:
         """Total force of every family, N (DEMAR: eq. 5; Ding: F)."""
         return self.out[:, kernel.OUT_FORCE]
+
+    @property
+    def activation(self) -> np.ndarray:
+        """Voluntary activation held over the latest step (1; 0 without a voluntary drive)."""
+        return self.state[:, kernel.VOL]
 
     @property
     def fatigue(self) -> np.ndarray:

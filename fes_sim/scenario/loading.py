@@ -9,12 +9,15 @@ A scenario is a YAML mapping (see ``config/swing_up.yaml``)::
     body: {...}              # fes_sim.body.dynamics.BodyConfig keys
     geometry: muscles.yaml   # muscle paths: a file beside the scenario or in config/,
                              # or an inline mapping with a 'muscles' key
-    muscles:                 # name -> {type, model, fatigue, variant, params}
+    muscles:                 # name -> {type, model, fatigue, variant, params, voluntary}
       right_quadriceps: {type: quadriceps, variant: new}
       left_quadriceps: {type: quadriceps, model: ding2003, fatigue: true,
                         params: {a_rest: 3009.0}}   # fes_sim.muscle.models
     stimulation: [...]       # protocol blocks, fes_sim.stimulation.protocols
     external: {...}          # optional: external controllers, fes_sim.scenario.external
+
+A muscle's ``voluntary`` block gives it a voluntary drive from EMG (a file
+or a topic; :mod:`fes_sim.muscle.emg.voluntary`, docs/emg.md).
 
 ``geometry`` names one of two kinds of file. ``muscles.yaml`` (the default)
 gives each muscle constant or polynomial moment arms
@@ -47,6 +50,8 @@ from fes_sim.body.paths.binding import MusclePaths
 from fes_sim.body.paths.config import select
 from fes_sim.body.paths.geometry import PathGeometry
 from fes_sim.files import config_dir
+from fes_sim.muscle.emg.voluntary import from_mapping as voluntary_from_mapping
+from fes_sim.muscle.emg.voluntary import Voluntary
 from fes_sim.muscle.family import FamilyParams
 from fes_sim.muscle.models import from_mapping as muscle_from_mapping
 from fes_sim.scenario.external import ExternalControl
@@ -76,6 +81,13 @@ class Scenario:
     stimulation: tuple[Setting, ...]
     data: Mapping[str, Any] = field(repr=False, default_factory=dict)
     external: ExternalControl = field(default_factory=ExternalControl)
+    # Each muscle's voluntary drive (muscle_names order; None: none), or () for none at all.
+    voluntary: 'tuple[Voluntary | None, ...]' = ()
+
+    @property
+    def has_voluntary(self) -> bool:
+        """Whether any muscle has a voluntary drive (an EMG file or topic)."""
+        return any(v is not None for v in self.voluntary)
 
     @property
     def muscle_models(self) -> tuple[str, ...]:
@@ -270,8 +282,14 @@ def from_mapping(data: Any, base_dir: 'str | Path | None' = None) -> Scenario:
                 raise ValueError(f'scenario.stimulation: {label} {value:g} {unit} for '
                                  f'{s.channel} exceeds its limit {limit:g} {unit}')
     external = external_from_mapping(data.get('external'))
+    voluntary = tuple(
+        voluntary_from_mapping(muscles[n]['voluntary'], n, base,
+                               f'scenario.muscles.{n}.voluntary')
+        if muscles[n].get('voluntary') is not None else None for n in names)
+    if not any(v is not None for v in voluntary):
+        voluntary = ()
     return Scenario(name, description, duration, step, body, tuple(names), tuple(params),
-                    geometry, tuple(settings), dict(data), external)
+                    geometry, tuple(settings), dict(data), external, voluntary)
 
 
 def load(path: 'str | Path') -> Scenario:

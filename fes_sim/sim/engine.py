@@ -16,6 +16,9 @@ parallel (Jacobi) co-simulation with zero-order hold:
 3. the body advances with the muscle forces at t_k (torques held over the
    step, plus its own passive moments) -> joint state at t_k+1.
 
+A muscle's voluntary activation from EMG (:mod:`fes_sim.sim.voluntary`) is
+computed at t_k and held over the step with the stimulation (step 1).
+
 Steps 2 and 3 read only data stamped t_k, so the nodes can run them in
 parallel processes, in any message order, and get the same numbers.
 :func:`run` runs them step by step (:meth:`Engine.step`) or, where the
@@ -36,6 +39,7 @@ from fes_sim.sim.coupling import couple, Coupling
 from fes_sim.sim.coupling.arms import arm_body_side_joints, arm_muscle_side_joints
 from fes_sim.sim.fused import event_arrays
 from fes_sim.sim.result import Result, RunLogs
+from fes_sim.sim.voluntary import VoluntaryDrives
 from fes_sim.stimulation.protocols import latest_per_channel, Schedule, Setting
 
 __all__ = ['advance_held', 'apply_settings', 'body_exchange', 'body_exchange_joints',
@@ -98,6 +102,8 @@ class Engine:
         self.rows = self.coupling.all_rows
         self.tau_free, self.tau_held = self.coupling.geometry.torques(self.muscles.force,
                                                                       self.q)
+        # The muscles' voluntary drive from EMG (None: no muscle has one).
+        self.voluntary = VoluntaryDrives(scenario) if scenario.has_voluntary else None
         self.k = 0
 
     def step(self) -> None:
@@ -106,6 +112,8 @@ class Engine:
         due = self.schedule.due(t0)
         if due:
             apply_settings(self.muscles, due)
+        if self.voluntary is not None:
+            self.muscles.set_activation(self.voluntary.step(t0))
         forces = self.muscles.force.copy()          # muscle output at t_k
         self.coupling.muscle_exchange(self.muscles, self.rows, t0, self.dt, self.q, self.v)
         self.q, self.v, self.tau_free, self.tau_held = self.coupling.body_exchange(
@@ -117,9 +125,10 @@ def can_fuse(engine: Engine) -> bool:
     """Return whether the compiled loop applies (``Coupling.fused``).
 
     It does where the body's dynamics are compiled (independent hinges on a
-    fixed base), on constant moment arms or muscle paths.
+    fixed base), on constant moment arms or muscle paths, and no muscle has
+    a voluntary drive (its activation enters from Python at each step).
     """
-    return engine.coupling.fused
+    return engine.coupling.fused and engine.voluntary is None
 
 
 def advance_held(coupling: Coupling, muscles: MuscleSet, k0: int, n: int, q: np.ndarray,
@@ -171,7 +180,7 @@ def run(scenario: Scenario, duration_s: Optional[float] = None,
         fused = can_fuse(engine)
     elif fused and not can_fuse(engine):
         raise ValueError('engine: this scenario cannot use the compiled loop (free flyer, '
-                         'chained free joints or polynomial moment arms)')
+                         'chained free joints, polynomial moment arms or a voluntary drive)')
     dt = scenario.step_s
     n = scenario.n_steps if duration_s is None else int(round(duration_s / dt))
     muscles = engine.muscles

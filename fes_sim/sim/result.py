@@ -33,8 +33,10 @@ class Result:
     velocity: np.ndarray           # (n+1, 36) rad/s
     effort: np.ndarray             # (n+1, 36) N m, muscle torque
     muscle_names: tuple[str, ...]
-    muscle: dict[str, np.ndarray]  # signal -> (n+1, n_muscles), see wire.fields, and
-    #                                'fatigue' (1): fraction of the rested maximal force left
+    muscle: dict[str, np.ndarray]  # signal -> (n+1, n_muscles), see wire.fields, with
+    #                                'fatigue' (1): fraction of the rested maximal force left;
+    #                                'activation' (1): the voluntary activation held over the
+    #                                step ending at t (0 without a voluntary drive)
     stimulation: dict[str, np.ndarray]  # pulse_width / intensity / frequency (n+1, n_muscles)
     wall_time_s: float
     # Every muscle's own states (kernel.model_state_labels): (muscle, state, unit)
@@ -123,7 +125,8 @@ class RunLogs(NamedTuple):
             'k_c': states[:, :, kernel.K_C], 'f_c': states[:, :, kernel.F_C],
             'eps_c': states[:, :, kernel.EPS_C], 'eps': outs[:, :, kernel.OUT_EPS],
             'length': outs[:, :, kernel.OUT_LENGTH], 'force': outs[:, :, kernel.OUT_FORCE],
-            'fatigue': outs[:, :, kernel.OUT_FATIGUE]}
+            'fatigue': outs[:, :, kernel.OUT_FATIGUE],
+            'activation': states[:, :, kernel.VOL]}
         stimulation = {'pulse_width': states[:, :, kernel.PW],
                        'intensity': states[:, :, kernel.AMP],
                        'frequency': states[:, :, kernel.FREQ]}

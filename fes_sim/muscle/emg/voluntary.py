@@ -45,7 +45,7 @@ UNIFORM_TOL = 0.01
 TIME_TOL = 1e-9
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Voluntary:
     """One muscle's validated voluntary drive.
 

@@ -12,6 +12,7 @@ A scenario's muscle (``muscles: NAME:``) is read by :func:`from_mapping`::
     fatigue: true           # default false
     variant: new            # DEMAR only: original | new
     params: {a_rest: 3009.0, ...}   # any field of the family's dataclass, SI units
+    voluntary: {...}        # EMG drive, read by the scenario (fes_sim.muscle.emg.voluntary)
 """
 
 from dataclasses import replace
@@ -53,7 +54,9 @@ for _meaning in SIGNAL_MEANING.values():
                      'fatigue': 'fraction of the rested maximal force left (1; 1 = rested, '
                                 'always 1 without fatigue)'})
 
-MUSCLE_KEYS = ('type', 'model', 'fatigue', 'variant', 'params')
+# 'voluntary' (the muscle's EMG drive) is read by the scenario
+# (fes_sim.muscle.emg.voluntary), not here.
+MUSCLE_KEYS = ('type', 'model', 'fatigue', 'variant', 'params', 'voluntary')
 
 
 def model_params(model: str = 'demar', kind: str = 'quadriceps', fatigue: bool = False,

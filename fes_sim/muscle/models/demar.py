@@ -17,6 +17,19 @@ Ding 2003's form (a recovery to rest with time constant tau_fat and a decline
 proportional to the force produced):
 ``dphi/dt = -(phi - 1)/tau_fat + alpha_phi F_c/F_m``. phi is the ``fatigue``
 output. Without fatigue phi stays exactly 1 and is not integrated.
+
+Voluntary drive (ours; the seed names EMG input as the model's next step).
+The activation a (state column VOL, from EMG: fes_sim.muscle.emg) acts
+through DEMAR's two inputs, recruitment and chemical control: will recruits
+a_v = a (1 - alpha) of the motor units (alpha: the stimulation's recruitment
+while a train is on, else 0; :func:`fes_sim.muscle.equations.voluntary_recruitment`),
+and these units, firing asynchronously, are held in contraction by the
+constant command U_p. They are a second population of the contractile
+element with its own share (k_v, F_v) of k_c and F_c
+(:func:`fes_sim.muscle.equations.demar_voluntary_rhs`). A constant a at
+fixed length gives F_c -> a F0: the tetanic force of a recruitment a. While
+a muscle has no voluntary activation nor voluntary share, the step is the
+stimulation-only one above, unchanged.
 """
 
 import math
@@ -25,12 +38,12 @@ from numba import njit
 import numpy as np
 
 from fes_sim.muscle import equations as eq
-from fes_sim.muscle.layout import (ALPHA, AMP, EPS_C, F_C, K_C, OUT_FATIGUE, OUT_FORCE,
-                                   OUT_U, P_A_I, P_A_PW, P_ALPHA_PHI, P_B, P_C, P_F_M,
-                                   P_FATIGUE, P_FL_WIDTH, P_H_MAX, P_I_MAX, P_K_EP, P_K_M, P_K_P,
-                                   P_K_S, P_L0, P_L_C0, P_PW_MAX, P_T_C, P_T_RISE, P_T_TR,
-                                   P_T_ZERO_FALL, P_T_ZERO_RISE, P_TAU_FAT_PHI, P_U_M, P_U_P,
-                                   P_VARIANT, PHI, PW, T_LAST, T_PREV)
+from fes_sim.muscle.layout import (ALPHA, AMP, EPS_C, F_C, F_V, K_C, K_V, OUT_FATIGUE, OUT_FORCE,
+                                   OUT_U, P_A_I, P_A_PW, P_ALPHA_PHI, P_B, P_C, P_F_M, P_FATIGUE,
+                                   P_FL_WIDTH, P_H_MAX, P_I_MAX, P_K_EP, P_K_M, P_K_P, P_K_S, P_L0,
+                                   P_L_C0, P_PW_MAX, P_T_C, P_T_RISE, P_T_TR, P_T_ZERO_FALL,
+                                   P_T_ZERO_RISE, P_TAU_FAT_PHI, P_U_M, P_U_P, P_VARIANT, PHI, PW,
+                                   T_LAST, T_NEXT, T_PREV, VOL)
 
 _jit = njit(cache=True, nogil=True)
 # Helpers that take array rows are inlined into the step: as separate
@@ -151,6 +164,91 @@ def _rk4_fatigue(t, h, s, p, deps, u_segment, u1, shape1):
 
 
 @_inline
+def _rk4_voluntary(t, h, s, p, deps, u_segment, u1, a_v, fatigue):
+    """One RK4 step of (k_c, F_c, eps_c, k_v, F_v, and phi with fatigue) in place.
+
+    As :func:`_rk4` with the voluntary population (recruitment a_v, command
+    U_p) beside the stimulated one; F_m, k_m scaled by phi. Returns u at t + h.
+    """
+    alpha = s[ALPHA]
+    u_v = p[P_U_P]
+    k_m, f_m, k_s, l0, l_c0, w = p[P_K_M], p[P_F_M], p[P_K_S], p[P_L0], p[P_L_C0], p[P_FL_WIDTH]
+    tau_fat, a_phi = p[P_TAU_FAT_PHI], p[P_ALPHA_PHI]
+    k, f, e, kv, fv, ph = s[K_C], s[F_C], s[EPS_C], s[K_V], s[F_V], s[PHI]
+    if math.isnan(u_segment):
+        u2 = _u_at(t + 0.5 * h, s, p)
+        u4 = _u_at(t + h, s, p)
+    else:
+        u2 = u4 = u_segment
+    dk1, df1, de1, dkv1, dfv1 = eq.demar_voluntary_rhs(
+        u1, alpha, a_v, u_v, deps, k, f, kv, fv, eq.force_length(e, w), k_m * ph, f_m * ph,
+        k_s, l0, l_c0)
+    dp1 = fitness_rate(ph, f, f_m, tau_fat, a_phi) if fatigue else 0.0
+    k2, f2, e2 = k + 0.5 * h * dk1, f + 0.5 * h * df1, e + 0.5 * h * de1
+    kv2, fv2, p2 = kv + 0.5 * h * dkv1, fv + 0.5 * h * dfv1, ph + 0.5 * h * dp1
+    dk2, df2, de2, dkv2, dfv2 = eq.demar_voluntary_rhs(
+        u2, alpha, a_v, u_v, deps, k2, f2, kv2, fv2, eq.force_length(e2, w), k_m * p2,
+        f_m * p2, k_s, l0, l_c0)
+    dp2 = fitness_rate(p2, f2, f_m, tau_fat, a_phi) if fatigue else 0.0
+    k3, f3, e3 = k + 0.5 * h * dk2, f + 0.5 * h * df2, e + 0.5 * h * de2
+    kv3, fv3, p3 = kv + 0.5 * h * dkv2, fv + 0.5 * h * dfv2, ph + 0.5 * h * dp2
+    dk3, df3, de3, dkv3, dfv3 = eq.demar_voluntary_rhs(
+        u2, alpha, a_v, u_v, deps, k3, f3, kv3, fv3, eq.force_length(e3, w), k_m * p3,
+        f_m * p3, k_s, l0, l_c0)
+    dp3 = fitness_rate(p3, f3, f_m, tau_fat, a_phi) if fatigue else 0.0
+    k4, f4, e4 = k + h * dk3, f + h * df3, e + h * de3
+    kv4, fv4, p4 = kv + h * dkv3, fv + h * dfv3, ph + h * dp3
+    dk4, df4, de4, dkv4, dfv4 = eq.demar_voluntary_rhs(
+        u4, alpha, a_v, u_v, deps, k4, f4, kv4, fv4, eq.force_length(e4, w), k_m * p4,
+        f_m * p4, k_s, l0, l_c0)
+    dp4 = fitness_rate(p4, f4, f_m, tau_fat, a_phi) if fatigue else 0.0
+    s[K_C] = k + h / 6.0 * (dk1 + 2.0 * dk2 + 2.0 * dk3 + dk4)
+    s[F_C] = f + h / 6.0 * (df1 + 2.0 * df2 + 2.0 * df3 + df4)
+    s[EPS_C] = e + h / 6.0 * (de1 + 2.0 * de2 + 2.0 * de3 + de4)
+    s[K_V] = kv + h / 6.0 * (dkv1 + 2.0 * dkv2 + 2.0 * dkv3 + dkv4)
+    s[F_V] = fv + h / 6.0 * (dfv1 + 2.0 * dfv2 + 2.0 * dfv3 + dfv4)
+    if fatigue:
+        s[PHI] = ph + h / 6.0 * (dp1 + 2.0 * dp2 + 2.0 * dp3 + dp4)
+    return u4
+
+
+@_inline
+def _voluntary_numerator(u, s, p, deps, a_v):
+    """Eq. 4 numerator with the voluntary population, for the current state."""
+    f0 = p[P_F_M] * s[PHI] * eq.force_length(s[EPS_C], p[P_FL_WIDTH])
+    return eq.voluntary_numerator(deps, u, s[ALPHA], a_v, p[P_U_P], s[F_C], s[F_V], f0,
+                                  p[P_K_S], p[P_L0])
+
+
+@_inline
+def _integrate_piece_voluntary(t, t_stop, s, p, deps, u_segment, a_v, fatigue):
+    """:func:`_integrate_piece` with the voluntary population (same sub-steps, same kink rule)."""
+    h_max = p[P_H_MAX]
+    u_start = u_segment if not math.isnan(u_segment) else _u_at(t, s, p)
+    n_start = _voluntary_numerator(u_start, s, p, deps, a_v)
+    h_kink = -1.0
+    while t < t_stop - TIME_TOL:
+        if h_kink > 0.0:
+            h = h_kink
+        else:
+            remaining = t_stop - t
+            h = remaining / max(1, int(math.ceil(remaining / h_max - 1e-9)))
+        k, f, e, kv, fv, ph = s[K_C], s[F_C], s[EPS_C], s[K_V], s[F_V], s[PHI]
+        u_end = _rk4_voluntary(t, h, s, p, deps, u_segment, u_start, a_v, fatigue)
+        n_end = _voluntary_numerator(u_end, s, p, deps, a_v)
+        if h_kink <= 0.0 and n_start * n_end < 0.0:
+            h_cross = h * n_start / (n_start - n_end)
+            if 1e-3 * h < h_cross < (1.0 - 1e-3) * h:
+                s[K_C], s[F_C], s[EPS_C], s[K_V], s[F_V], s[PHI] = k, f, e, kv, fv, ph
+                h_kink = h_cross
+                continue
+        h_kink = -1.0
+        t += h
+        n_start = n_end
+        u_start = u_end
+
+
+@_inline
 def _numerator(u, shape, s, p, deps, phi):
     """Eq. 4 numerator for the current state (its sign is S), given u and eps_c's shape."""
     f0 = p[P_F_M] * shape
@@ -221,7 +319,13 @@ def piece_end(t, s, p):
 def advance_piece(t, seg_end, s, p, deps):
     """Integrate one muscle from t to seg_end (no pulse, no command edge inside)."""
     u_segment = _u_at(0.5 * (t + seg_end), s, p) if p[P_VARIANT] == 0.0 else math.nan
-    _integrate_piece(t, seg_end, s, p, deps, u_segment, p[P_FATIGUE] != 0.0)
+    if s[VOL] > 0.0 or s[K_V] != 0.0 or s[F_V] != 0.0:
+        alpha_fes = s[ALPHA] if s[T_NEXT] < math.inf else 0.0
+        a_v = eq.voluntary_recruitment(s[VOL], alpha_fes)
+        _integrate_piece_voluntary(t, seg_end, s, p, deps, u_segment, a_v,
+                                   p[P_FATIGUE] != 0.0)
+    else:
+        _integrate_piece(t, seg_end, s, p, deps, u_segment, p[P_FATIGUE] != 0.0)
 
 
 @_inline
@@ -236,7 +340,7 @@ def outputs(t_end, eps, s, p, o):
 def finite(s):
     """Whether the integrated states are finite."""
     return math.isfinite(s[K_C]) and math.isfinite(s[F_C]) and math.isfinite(s[EPS_C]) and \
-        math.isfinite(s[PHI])
+        math.isfinite(s[PHI]) and math.isfinite(s[K_V]) and math.isfinite(s[F_V])
 
 
 def initial(state_row: np.ndarray, table_row: np.ndarray, eps: float) -> None:

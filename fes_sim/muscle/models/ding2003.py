@@ -26,6 +26,15 @@ stage time.
 
 R_i is evaluated with Km at the pulse time t_i (the enhancement a pulse brings
 is set when it arrives); without fatigue Km = Km_rest.
+
+Voluntary drive (ours). The activation a (state column VOL, from EMG:
+fes_sim.muscle.emg) acts through the model's activation x = CN/(Km + CN),
+the fraction of the force-generating sites eq. 2 sees bound: will activates
+the share a of the sites stimulation leaves, so each occurrence of x in
+eq. 2 (A's factor g x for Ding 2007) becomes x + a (1 - x)
+(:func:`force_rate_voluntary`), saturating at 1. Without stimulation a
+constant a gives F -> A a (tau1 + tau2 a); a = 1 the tetanic A (tau1 + tau2).
+With a = 0 the step is the stimulation-only one, unchanged.
 """
 
 from dataclasses import dataclass
@@ -40,7 +49,7 @@ from fes_sim.muscle.family import FamilyParams
 from fes_sim.muscle.layout import (A, ALPHA, CN, F_C, G, KM, OUT_FATIGUE, OUT_FORCE, OUT_U,
                                    P_A_REST, P_ALPHA_A, P_ALPHA_KM, P_ALPHA_TAU1, P_FATIGUE,
                                    P_H_MAX, P_KM_REST, P_R0_KM, P_TAU1_REST, P_TAU2, P_TAU_C,
-                                   P_TAU_FAT, S_SUM, T_LAST, T_PREV, TAU1)
+                                   P_TAU_FAT, S_SUM, T_LAST, T_PREV, TAU1, VOL)
 
 _jit = njit(cache=True, nogil=True)
 _inline = njit(cache=True, nogil=True, inline='always')
@@ -141,6 +150,21 @@ def force_rate(cn: float, f: float, a: float, km: float, tau1: float, tau2: floa
 
 
 @_jit
+def force_rate_voluntary(cn: float, f: float, a: float, g: float, km: float, tau1: float,
+                         tau2: float, activation: float) -> float:
+    """Eq. 2 with voluntary activation (module docstring): dF/dt (N/s).
+
+    A x_A - F/(tau1 + tau2 x_tau), x_A = g x + a (1 - g x), x_tau = x + a (1 - x),
+    x = CN/(Km + CN); g: Ding 2007's pulse-width factor (1 otherwise).
+    """
+    bound = cn / (km + cn)
+    x_a = g * bound
+    x_a = x_a + activation * (1.0 - x_a)
+    x_tau = bound + activation * (1.0 - bound)
+    return a * x_a - f / (tau1 + tau2 * x_tau)
+
+
+@_jit
 def a_rate(a: float, f: float, a_rest: float, tau_fat: float, alpha_a: float) -> float:
     """Eq. 5: dA/dt = -(A - A_rest)/tau_fat + alpha_A F (N/s^2)."""
     return -(a - a_rest) / tau_fat + alpha_a * f
@@ -193,8 +217,72 @@ def fire_pulse(s, p):
 
 
 @_inline
+def _advance_voluntary(t, t_stop, s, p, fatigue):
+    """Run :func:`advance_piece` with the voluntary activation s[VOL] in eq. 2.
+
+    Eq. 2 is :func:`force_rate_voluntary`; A, Km, tau1 are integrated with fatigue.
+    """
+    span = t_stop - t
+    tau_c = p[P_TAU_C]
+    n = max(1, int(math.ceil(span / p[P_H_MAX] - 1e-9)))
+    h = span / n
+    cn0, s0 = s[CN], s[S_SUM]
+    tau2 = p[P_TAU2]
+    g = s[G]
+    vol = s[VOL]
+    f, a, km, tau1 = s[F_C], s[A], s[KM], s[TAU1]
+    a_rest, km_rest, tau1_rest = p[P_A_REST], p[P_KM_REST], p[P_TAU1_REST]
+    tau_fat, al_a, al_km, al_t1 = p[P_TAU_FAT], p[P_ALPHA_A], p[P_ALPHA_KM], p[P_ALPHA_TAU1]
+    c1 = cn0
+    for k in range(n):
+        c2, _ = cn_between_pulses(cn0, s0, (k + 0.5) * h / tau_c)
+        c4, _ = cn_between_pulses(cn0, s0, (k + 1.0) * h / tau_c)
+        if not fatigue:
+            d1 = force_rate_voluntary(c1, f, a, g, km, tau1, tau2, vol)
+            d2 = force_rate_voluntary(c2, f + 0.5 * h * d1, a, g, km, tau1, tau2, vol)
+            d3 = force_rate_voluntary(c2, f + 0.5 * h * d2, a, g, km, tau1, tau2, vol)
+            d4 = force_rate_voluntary(c4, f + h * d3, a, g, km, tau1, tau2, vol)
+            f = f + h / 6.0 * (d1 + 2.0 * d2 + 2.0 * d3 + d4)
+            c1 = c4
+            continue
+        f1 = force_rate_voluntary(c1, f, a, g, km, tau1, tau2, vol)
+        a1 = a_rate(a, f, a_rest, tau_fat, al_a)
+        k1 = km_rate(km, f, km_rest, tau_fat, al_km)
+        t1 = tau1_rate(tau1, f, tau1_rest, tau_fat, al_t1)
+        fb, ab, kb, tb = f + 0.5 * h * f1, a + 0.5 * h * a1, km + 0.5 * h * k1, \
+            tau1 + 0.5 * h * t1
+        f2 = force_rate_voluntary(c2, fb, ab, g, kb, tb, tau2, vol)
+        a2 = a_rate(ab, fb, a_rest, tau_fat, al_a)
+        k2 = km_rate(kb, fb, km_rest, tau_fat, al_km)
+        t2 = tau1_rate(tb, fb, tau1_rest, tau_fat, al_t1)
+        fb, ab, kb, tb = f + 0.5 * h * f2, a + 0.5 * h * a2, km + 0.5 * h * k2, \
+            tau1 + 0.5 * h * t2
+        f3 = force_rate_voluntary(c2, fb, ab, g, kb, tb, tau2, vol)
+        a3 = a_rate(ab, fb, a_rest, tau_fat, al_a)
+        k3 = km_rate(kb, fb, km_rest, tau_fat, al_km)
+        t3 = tau1_rate(tb, fb, tau1_rest, tau_fat, al_t1)
+        fb, ab, kb, tb = f + h * f3, a + h * a3, km + h * k3, tau1 + h * t3
+        f4 = force_rate_voluntary(c4, fb, ab, g, kb, tb, tau2, vol)
+        a4 = a_rate(ab, fb, a_rest, tau_fat, al_a)
+        k4 = km_rate(kb, fb, km_rest, tau_fat, al_km)
+        t4 = tau1_rate(tb, fb, tau1_rest, tau_fat, al_t1)
+        f = f + h / 6.0 * (f1 + 2.0 * f2 + 2.0 * f3 + f4)
+        a = a + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+        km = km + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        tau1 = tau1 + h / 6.0 * (t1 + 2.0 * t2 + 2.0 * t3 + t4)
+        c1 = c4
+    if fatigue:
+        s[A], s[KM], s[TAU1] = a, km, tau1
+    s[F_C] = f
+    s[CN], s[S_SUM] = cn_between_pulses(cn0, s0, span / tau_c)
+
+
+@_inline
 def advance_piece(t, t_stop, s, p):
     """Integrate one Ding-family muscle from t to t_stop (no pulse inside)."""
+    if s[VOL] > 0.0:
+        _advance_voluntary(t, t_stop, s, p, p[P_FATIGUE] != 0.0)
+        return
     span = t_stop - t
     tau_c = p[P_TAU_C]
     n = max(1, int(math.ceil(span / p[P_H_MAX] - 1e-9)))
