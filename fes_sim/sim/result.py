@@ -15,6 +15,7 @@ from fes_sim.body.urdf import JOINT_NAMES
 from fes_sim.muscle import kernel
 from fes_sim.muscle.model import MuscleSet
 from fes_sim.scenario import Scenario
+from fes_sim.sim.mwave import pulses_of
 
 
 @dataclass
@@ -43,6 +44,9 @@ class Result:
     # per column of model_states (n+1, n_labels).
     model_state_labels: tuple[tuple[str, str, str], ...] = ()
     model_states: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    # Every pulse each muscle received (fes_sim.sim.mwave.Pulses, muscle_names order), for
+    # the evoked EMG (fes_sim.sim.mwave.evoked_emg).
+    pulses: tuple = ()
 
     def joint(self, name: str) -> np.ndarray:
         """Position (rad) of one joint against t."""
@@ -138,4 +142,5 @@ class RunLogs(NamedTuple):
             model_states[:, j] = states[:, row, column]
         return Result(scenario, np.arange(n + 1) * scenario.step_s, JOINT_NAMES, position,
                       velocity, effort, scenario.muscle_names, signals, stimulation,
-                      wall_time_s, labels, model_states)
+                      wall_time_s, labels, model_states,
+                      tuple(pulses_of(states, outs, muscles.table)))

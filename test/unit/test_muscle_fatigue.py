@@ -157,6 +157,6 @@ def test_mixed_family_scenario_runs_in_the_engine():
     for key in fast.muscle:
         np.testing.assert_array_equal(fast.muscle[key], slow.muscle[key])
     np.testing.assert_array_equal(fast.model_states, slow.model_states)
-    assert set(fast.muscle) == set(kernel.SIGNALS) | {'fatigue'}
+    assert set(fast.muscle) == set(kernel.SIGNALS) | {'fatigue', 'activation'}
     assert fast.muscle['force'][:, :3].max() > 10.0
     assert len(fast.model_state_labels) == fast.model_states.shape[1] == 3 * 6 + 4
