@@ -41,7 +41,7 @@ class ActivationParams:
     """
 
     emd_s: float = 0.04      # s, electromechanical delay d [chosen within Lloyd & Besier
-    #                          2003's 10-100 ms; Cavanagh & Komi 1979 measured 40-50 ms]
+    #                          2003's 10-100 ms; Cavanagh & Komi 1979 measured about 50 ms]
     gamma1: float = -0.96    # 1, first root is -gamma1 [chosen within Lloyd & Besier
     #                          2003's |gamma| < 1: critically damped with gamma2, twitch
     #                          response peaking 24 ms after an impulse at dt = 1 ms]

@@ -13,9 +13,10 @@ potentials::
 (the family's recruitment: DEMAR alpha, Hmed 2018 lambda, Ding 2007's
 pulse-width factor; Ding 2003 models its muscle fully recruited, r = 1), phi
 the fraction of the rested maximal force left (the ``fatigue`` output; 1
-without fatigue). Scaling by phi is ours: the M-wave of electrically
-fatigued paralysed quadriceps declines with its force (Mizrahi et al. 1997,
-Med Eng Phys 19:391), with no published law we found.
+without fatigue). Scaling by phi is ours, with no published law we found:
+the evoked EMG falls as stimulated muscle fatigues, which is why the DEMAR
+team (Zhang, Guiraud, Benoussaad et al.) track fatigue and predict FES torque
+from it.
 
 The stimulation artefact is blanked as amplifiers do: samples within
 ``blank_s`` after each pulse are 0 (the artefact is not simulated, so the
