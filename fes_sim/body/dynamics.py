@@ -63,8 +63,6 @@ from typing import Any, Mapping, Optional
 
 from numba import njit
 import numpy as np
-import pinocchio as pin
-from scipy.special import ellipk
 
 from fes_sim.body.anthropometry import Anthropometry, DEFAULT_HEIGHT_M, DEFAULT_MASS_KG
 from fes_sim.body.compiled_step import BodyStep, CompiledDynamics
@@ -278,6 +276,7 @@ class PendulumParameters:
 
     def period_s(self, amplitude_rad: float) -> float:
         """Exact period at amplitude theta0 < pi (s): T0 (2/pi) K(sin^2(theta0/2))."""
+        from scipy.special import ellipk
         if not 0.0 <= amplitude_rad < math.pi:
             raise ValueError(f'amplitude_rad must be in [0, pi), got {amplitude_rad!r}')
         m = math.sin(0.5 * amplitude_rad) ** 2
@@ -412,6 +411,7 @@ def _full_model(anthropometry: Anthropometry, base: str) -> Any:
     base: 'fixed', 'free_flyer' or 'vertical' (the pelvis on a vertical
     prismatic joint). Shared: callers take a ``copy()``.
     """
+    import pinocchio as pin
     xml = human36_urdf(anthropometry)
     if base == 'free_flyer':
         return pin.buildModelFromXML(xml, pin.JointModelFreeFlyer())
@@ -442,6 +442,7 @@ class Body:
 
     def __init__(self, config: Optional[BodyConfig] = None,
                  anthropometry: Optional[Anthropometry] = None) -> None:
+        import pinocchio as pin
         cfg = (config if config is not None else BodyConfig()).validated()
         anthro = (anthropometry if anthropometry is not None else
                   Anthropometry.from_subject(cfg.height_m, cfg.mass_kg))
@@ -528,6 +529,7 @@ class Body:
         the right foot is flat: a posture with the ankles dorsiflexed leans
         the whole body forward over its feet.
         """
+        import pinocchio as pin
         data = full.createData()
         q = q_full.copy()
         q[3:7] = (0.0, 0.0, 0.0, 1.0)
@@ -539,6 +541,7 @@ class Body:
     def _lowest_contact_point(self, full: Any, q_full: np.ndarray,
                               anthro: Anthropometry) -> float:
         """Return the lowest contact point's height (m) at q_full, base height 0."""
+        import pinocchio as pin
         data = full.createData()
         q = q_full.copy()
         q[self.base_height_index] = 0.0
@@ -625,6 +628,7 @@ class Body:
         return terms
 
     def _build_hinge_params(self) -> np.ndarray:
+        import pinocchio as pin
         n = self.n_free
         params = np.zeros((n, _N_P))
         q = self._q0.copy()
@@ -755,6 +759,7 @@ class Body:
 
     def acceleration(self, q: np.ndarray, v: np.ndarray, tau_muscle: np.ndarray) -> np.ndarray:
         """dv/dt (nv,) from pinocchio.aba: muscle + passive torques, floor contact (reference)."""
+        import pinocchio as pin
         tau = self._tau_buffer
         tau[self._base_nv:] = tau_muscle + self.passive_torque(q, v)
         if self._contact_terms is None:
@@ -762,7 +767,11 @@ class Body:
         return pin.aba(self.model, self._data, q, v, tau, self._contact_forces(q, v))
 
     def _contact_forces(self, q: np.ndarray, v: np.ndarray) -> list:
-        """Return the floor contact as Pinocchio's fext: per joint, in its frame, about its origin."""
+        """Return the floor contact as Pinocchio's fext: per joint, in its frame, about its origin.
+
+        The reference of the compiled contact (``fes_sim.body.tree``).
+        """
+        import pinocchio as pin
         model, data = self.model, self._data
         pin.forwardKinematics(model, data, q, v)
         law = self.config.contact.params()
@@ -794,6 +803,7 @@ class Body:
 
         Returns new arrays (q_new, v_new). ValueError names a non-finite input.
         """
+        import pinocchio as pin
         dt = self._dt if dt is None else dt
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))
                 and np.all(np.isfinite(tau_muscle))):
@@ -844,6 +854,7 @@ class Body:
     # ---- energy and pendulum ----
     def kinetic_energy(self, q: np.ndarray, v: np.ndarray) -> float:
         """1/2 v^T M(q) v (J)."""
+        import pinocchio as pin
         return float(pin.computeKineticEnergy(self.model, self._data, q, v))
 
     def potential_energy(self, q: np.ndarray) -> float:
@@ -851,6 +862,7 @@ class Body:
 
         Zero at z = 0: the pelvis origin with a fixed base, the floor with a free flyer.
         """
+        import pinocchio as pin
         return float(pin.computePotentialEnergy(self.model, self._data, q))
 
     def energy(self, q: np.ndarray, v: np.ndarray) -> float:

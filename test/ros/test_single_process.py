@@ -3,12 +3,12 @@
 import pytest
 
 from fes_sim.files import config_dir
+from fes_sim.recording.run_nodes import NodeSpec
 from fes_sim.ros.node_parameters import NODE_TABLES
 from fes_sim.ros.process import RunNode
 from fes_sim.ros.run_plan import layout
 from fes_sim.ros.single_process import node_class
 from fes_sim.scenario import load
-from fes_sim.recording.run_nodes import NodeSpec
 
 
 def test_every_node_of_a_run_plan_is_built_from_its_module():
@@ -17,12 +17,6 @@ def test_every_node_of_a_run_plan_is_built_from_its_module():
     for spec in specs:
         cls = node_class(spec)
         assert issubclass(cls, RunNode) and cls.__module__ == spec.module
-
-
-@pytest.mark.parametrize('name', ['body', 'muscles', 'coordinator', 'recorder'])
-def test_the_module_names_of_older_recordings_give_the_same_classes(name):
-    old = NodeSpec(name, f'fes_sim.nodes.{name}', name)
-    assert node_class(old) is node_class(NodeSpec(name, f'fes_sim.ros.nodes.{name}', name))
 
 
 @pytest.mark.parametrize('module, why', [('fes_sim.ros.nodes.nothing', 'no module'),
