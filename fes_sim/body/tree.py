@@ -29,44 +29,46 @@ Conventions:
 - points fixed in a body: :func:`tree_point_kinematics` gives their world
   position and velocity after :func:`tree_kinematics`.
 
-Parameters ``params`` (:func:`tree_parameters`), a tuple of arrays, n =
-n_bodies, n_free = free joints:
+Parameters ``params`` (:func:`tree_parameters`), a tuple of a few arrays
+(few on purpose: every array a compiled call or view takes costs an atomic
+reference count), n = n_bodies, n_free = free joints, m = contact points:
 
 ====  ===========  ==================  ================================================
  k    name         shape, dtype        content
 ====  ===========  ==================  ================================================
- 0    parent       (n,) int64          parent body, -1 = the world
- 1    kind         (n,) int64          JOINT_REVOLUTE (0), JOINT_FREE_FLYER (1) or
-                                       JOINT_PRISMATIC (2)
- 2    idx_q        (n,) int64          first index of the joint in q
- 3    idx_v        (n,) int64          first index of the joint in v
- 4    axis         (n, 3) float64      unit axis of a revolute or prismatic joint, in
-                                       its frame
- 5    place_rot    (n, 3, 3) float64   joint placement in the parent frame: rotation
- 6    place_pos    (n, 3) float64      and position (m) of the joint frame
- 7    mass         (n,) float64        body mass (kg)
- 8    com          (n, 3) float64      centre of mass (m), body frame
- 9    inertia_com  (n, 3, 3) float64   rotational inertia about the centre of mass
-                                       (kg m^2), body frame axes
- 10   gravity      (6,) float64        spatial gravity (m/s^2), world frame
- 11   passive      (n_free, 8) float64 passive moments, columns PASSIVE_* below
- 12   passive_idx  (n_free, 2) int64   q index of the hip and ankle of a knee's
+ 0    joints       (n, 4) int64        per body, columns J_*: parent body (-1 = the
+                                       world), joint kind (JOINT_REVOLUTE,
+                                       JOINT_FREE_FLYER or JOINT_PRISMATIC), its first
+                                       index in q and in v
+ 1    geometry     (n, 28) float64     per body, columns G_*: unit joint axis in its
+                                       frame (3), the joint placement in the parent
+                                       frame: rotation (9, row-major) and position
+                                       (3, m), body mass (kg), centre of mass (3, m,
+                                       body frame), rotational inertia about it (9,
+                                       kg m^2, body axes)
+ 2    gravity      (6,) float64        spatial gravity (m/s^2), world frame
+ 3    passive      (n_free, 8) float64 passive moments, columns PASSIVE_* below
+ 4    passive_idx  (n_free, 2) int64   q index of the hip and ankle of a knee's
                                        Riener-Edrich moment, -1 = held (angle in
                                        PASSIVE_RE_HIP / PASSIVE_RE_ANKLE)
- 13   dims         (4,) int64          nq, nv, base_nq, base_nv (7, 6: free flyer;
+ 5    dims         (4,) int64          nq, nv, base_nq, base_nv (7, 6: free flyer;
                                        1, 1: prismatic base; 0, 0: fixed)
- 14   contact_body (m,) int64          body of each floor contact point (m may be 0)
- 15   contact_pt   (m, 3) float64      the point (m) in its body's frame
- 16   contact      (5,) float64        the contact law's constants
+ 6    contact_body (m,) int64          body of each floor contact point (m may be 0)
+ 7    contact_pt   (m, 3) float64      the point (m) in its body's frame
+ 8    contact      (5,) float64        the contact law's constants
                                        (:meth:`fes_sim.body.contact.ContactConfig.params`)
- 17   scratch      tuple of arrays     work arrays the step overwrites (below)
+ 9    work         (n, N_WORK) float64 the step's per-body work (:func:`tree_workspace`)
+ 10   rows         (12, nq) float64    the step's vectors, rows R_*: tau, passive
+                                       moments, the RK4 stages' velocities and
+                                       accelerations, dq, a stage's q
+ 11   f_ext        (n, 6) float64      the step's external forces
 ====  ===========  ==================  ================================================
 
 Floor contact: each point's force (:func:`fes_sim.body.contact.contact_force_components`,
 the floor the plane z = 0 of the world frame) acts on its body at the point,
 in every stage of the step (:func:`tree_contact_forces_into`).
 
-The scratch arrays (entry 17) hold nothing from one call to the next (every
+The work arrays (entries 9-11) hold nothing from one call to the next (every
 entry is written before it is read) and spare the step an allocation per
 call: a params tuple serves one caller at a time (each Body builds its own).
 
@@ -101,11 +103,27 @@ JOINT_FREE_FLYER = 1
 # standing frame, free to move vertically).
 JOINT_PRISMATIC = 2
 
-# Columns of the passive-moment matrix (params[11]).
+# Columns of params[0] (joints) and params[1] (geometry).
+J_PARENT, J_KIND, J_IDX_Q, J_IDX_V = range(4)
+G_AXIS, G_ROT, G_POS, G_MASS, G_COM, G_INERTIA = 0, 3, 12, 15, 16, 19
+N_GEOMETRY = 28
+# Columns of the work array (params[9], tree_workspace), per body: its frame's orientation
+# (9, row-major) and origin (3) in the world, spatial velocity (6), motion subspace (6) and
+# velocity-product acceleration (6) in the world frame; the algorithm's articulated
+# inertia (36), bias force (6), U = I^A S (6), 1 / D, u, acceleration (6); temporaries
+# (the joint's rotation relative to the parent, a 3x3 product, the free flyer's Cholesky
+# factor and right-hand side).
+(W_ROT, W_POS, W_VEL, W_SUB, W_BIAS, W_IA, W_PA, W_U, W_DINV, W_USC, W_ACC, W_REL, W_TMP,
+ W_CHOL, W_VEC) = (0, 9, 12, 18, 24, 30, 66, 72, 78, 79, 80, 86, 95, 104, 140)
+N_WORK = 146
+# Rows of params[10].
+R_TAU, R_PASSIVE, R_VS, R_ACC, R_DQ, R_QS = 0, 1, 2, 6, 10, 11
+N_ROWS = 12
+# Columns of the passive-moment matrix (params[3]).
 (PASSIVE_DAMPING, PASSIVE_LIGAMENT, PASSIVE_RIENER, PASSIVE_RE_HIP, PASSIVE_RE_ANKLE,
  PASSIVE_RE_C, PASSIVE_SEAT, PASSIVE_SEAT_Q) = range(8)
 N_PASSIVE = 8
-# Columns of params[12].
+# Columns of params[4].
 PASSIVE_RE_HIP_Q, PASSIVE_RE_ANKLE_Q = 0, 1
 
 # Below this rotation angle (rad) the exponential map uses its Taylor series
@@ -121,7 +139,7 @@ _PRISMATIC_AXES = {'JointModelPX': (1.0, 0.0, 0.0), 'JointModelPY': (0.0, 1.0, 0
 # ---- set-up (Python, reads the Pinocchio model once) -------------------------
 
 def no_passive(n_free: int) -> tuple[np.ndarray, np.ndarray]:
-    """Passive-moment arrays (params[11], params[12]) with every moment off."""
+    """Passive-moment arrays (params[3], params[4]) with every moment off."""
     return np.zeros((n_free, N_PASSIVE)), np.full((n_free, 2), -1, dtype=np.int64)
 
 
@@ -142,16 +160,8 @@ def tree_parameters(model: Any, passive: Optional[np.ndarray] = None,
     or a bad shape.
     """
     n = model.njoints - 1
-    parent = np.empty(n, dtype=np.int64)
-    kind = np.empty(n, dtype=np.int64)
-    idx_q = np.empty(n, dtype=np.int64)
-    idx_v = np.empty(n, dtype=np.int64)
-    axis = np.zeros((n, 3))
-    place_rot = np.empty((n, 3, 3))
-    place_pos = np.empty((n, 3))
-    mass = np.empty(n)
-    com = np.empty((n, 3))
-    inertia_com = np.empty((n, 3, 3))
+    joints = np.empty((n, 4), dtype=np.int64)
+    geometry = np.zeros((n, N_GEOMETRY))
     for i in range(n):
         joint = model.joints[i + 1]
         name = joint.shortname()
@@ -159,38 +169,38 @@ def tree_parameters(model: Any, passive: Optional[np.ndarray] = None,
             if i != 0:
                 raise ValueError(f'tree_parameters: joint {model.names[i + 1]!r}: a free '
                                  f'flyer must be the first joint')
-            kind[i] = JOINT_FREE_FLYER
+            joints[i, J_KIND] = JOINT_FREE_FLYER
         elif name in _PRISMATIC_AXES:
             if i != 0:
                 raise ValueError(f'tree_parameters: joint {model.names[i + 1]!r}: a '
                                  f'prismatic joint must be the first joint (the base)')
-            kind[i] = JOINT_PRISMATIC
-            axis[i] = _PRISMATIC_AXES[name]
+            joints[i, J_KIND] = JOINT_PRISMATIC
+            geometry[i, G_AXIS:G_AXIS + 3] = _PRISMATIC_AXES[name]
         elif name in _AXES:
-            kind[i] = JOINT_REVOLUTE
-            axis[i] = _AXES[name]
+            joints[i, J_KIND] = JOINT_REVOLUTE
+            geometry[i, G_AXIS:G_AXIS + 3] = _AXES[name]
         elif name == 'JointModelRevoluteUnaligned':
-            kind[i] = JOINT_REVOLUTE
+            joints[i, J_KIND] = JOINT_REVOLUTE
             a = np.asarray(joint.extract().axis, dtype=float)
-            axis[i] = a / np.linalg.norm(a)
+            geometry[i, G_AXIS:G_AXIS + 3] = a / np.linalg.norm(a)
         else:
             raise ValueError(f'tree_parameters: joint {model.names[i + 1]!r} is a {name}; '
                              f'supported: revolute (RX, RY, RZ, RevoluteUnaligned), and '
                              f'a free flyer or prismatic (PX, PY, PZ) base')
-        parent[i] = model.parents[i + 1] - 1
-        idx_q[i] = joint.idx_q
-        idx_v[i] = joint.idx_v
+        joints[i, J_PARENT] = model.parents[i + 1] - 1
+        joints[i, J_IDX_Q] = joint.idx_q
+        joints[i, J_IDX_V] = joint.idx_v
         placement = model.jointPlacements[i + 1]
-        place_rot[i] = placement.rotation
-        place_pos[i] = placement.translation
+        geometry[i, G_ROT:G_ROT + 9] = np.asarray(placement.rotation).ravel()
+        geometry[i, G_POS:G_POS + 3] = placement.translation
         body = model.inertias[i + 1]
-        mass[i] = body.mass
-        com[i] = body.lever
-        inertia_com[i] = body.inertia
+        geometry[i, G_MASS] = body.mass
+        geometry[i, G_COM:G_COM + 3] = body.lever
+        geometry[i, G_INERTIA:G_INERTIA + 9] = np.asarray(body.inertia).ravel()
     base_nq, base_nv = 0, 0
-    if n > 0 and kind[0] == JOINT_FREE_FLYER:
+    if n > 0 and joints[0, J_KIND] == JOINT_FREE_FLYER:
         base_nq, base_nv = 7, 6
-    elif n > 0 and kind[0] == JOINT_PRISMATIC:
+    elif n > 0 and joints[0, J_KIND] == JOINT_PRISMATIC:
         base_nq, base_nv = 1, 1
     n_free = model.nv - base_nv
     if passive is None or passive_idx is None:
@@ -218,25 +228,9 @@ def tree_parameters(model: Any, passive: Optional[np.ndarray] = None,
     if m and (contact_body.min() < -1 or contact_body.max() >= n):
         raise ValueError(f'tree_parameters: contact_body must be bodies -1 .. {n - 1}, '
                          f'got {contact_body.tolist()}')
-    scratch = _scratch(n, model.nq, model.nv, n_free, m)
-    return (parent, kind, idx_q, idx_v, axis, place_rot, place_pos, mass, com, inertia_com,
-            gravity, passive, passive_idx, dims, contact_body, contact_point, contact, scratch)
-
-
-def _scratch(n: int, nq: int, nv: int, n_free: int, m: int) -> tuple:
-    """Return the step's work arrays (params entry 17): n bodies, m contact points.
-
-    (the :func:`tree_workspace` arrays, then tau (nv,), passive (n_free,),
-    f_ext (n, 6), the RK4 stages' velocities and accelerations (4, nv), dq
-    (nv,), a stage's q (nq,), the contact points' positions and velocities
-    (m, 3)).
-    """
-    return (np.zeros((n, 3, 3)), np.zeros((n, 3)), np.zeros((n, 6)), np.zeros((n, 6)),
-            np.zeros((n, 6)), np.zeros((n, 6, 6)), np.zeros((n, 6)), np.zeros((n, 6)),
-            np.zeros(n), np.zeros(n), np.zeros((n, 6)), np.zeros((3, 3, 3)), np.zeros((6, 6)),
-            np.zeros((6, 6)), np.zeros(nv), np.zeros(n_free), np.zeros((n, 6)),
-            np.zeros((4, nv)), np.zeros((4, nv)), np.zeros(nv), np.zeros(nq), np.zeros((m, 3)),
-            np.zeros((m, 3)))
+    return (joints, geometry, gravity, passive, passive_idx, dims, contact_body, contact_point,
+            contact, np.zeros((n, N_WORK)), np.zeros((N_ROWS, max(model.nq, 1))),
+            np.zeros((n, 6)))
 
 
 def body_point(model: Any, frame: str, point_m: Any = (0.0, 0.0, 0.0)) -> tuple[int, np.ndarray]:
@@ -258,232 +252,231 @@ def body_point(model: Any, frame: str, point_m: Any = (0.0, 0.0, 0.0)) -> tuple[
 # ---- kinematics and the articulated-body algorithm ---------------------------
 # Everything below works in the world frame, spatial vectors at the world
 # origin (Featherstone 2008, section 7.3's "absolute coordinates"): children
-# add into their parents without a coordinate transform.
+# add into their parents without a coordinate transform. Every array is indexed
+# in full (work[i, W_POS + a], never a row view work[i]): a view, like each array
+# an inlined call receives, costs an atomic reference count, which at a few
+# bodies weighs more than the arithmetic.
 
 @njit(cache=True, nogil=True)
-def tree_workspace(params: tuple) -> tuple:
-    """Return the scratch arrays of :func:`tree_kinematics` and :func:`tree_aba_into`.
+def tree_workspace(params: tuple) -> np.ndarray:
+    """Return a new work array of :func:`tree_kinematics` and :func:`tree_aba_into`.
 
-    Views of one buffer: (rot (n, 3, 3), pos (n, 3) m: each body frame's
-    orientation and origin in the world frame; vel (n, 6) m/s, rad/s: its
-    spatial velocity in the world frame at the world origin; then the
-    algorithm's intermediate terms): new arrays (the step uses those of the params).
+    (n_bodies, N_WORK): per body its frame's orientation (W_ROT, row-major)
+    and origin (W_POS, m) in the world frame, its spatial velocity (W_VEL,
+    world frame at the world origin, m/s and rad/s), then the algorithm's
+    intermediate terms (the W_* columns). The step uses the one in its params.
     """
-    n = params[0].shape[0]
-    buf = np.empty(86 * n + 99)
-    e = 86 * n
-    return (buf[:9 * n].reshape((n, 3, 3)), buf[9 * n:12 * n].reshape((n, 3)),
-            buf[12 * n:18 * n].reshape((n, 6)), buf[18 * n:24 * n].reshape((n, 6)),
-            buf[24 * n:30 * n].reshape((n, 6)), buf[30 * n:66 * n].reshape((n, 6, 6)),
-            buf[66 * n:72 * n].reshape((n, 6)), buf[72 * n:78 * n].reshape((n, 6)),
-            buf[78 * n:79 * n], buf[79 * n:80 * n], buf[80 * n:e].reshape((n, 6)),
-            buf[e:e + 27].reshape((3, 3, 3)), buf[e + 27:e + 63].reshape((6, 6)),
-            buf[e + 63:e + 99].reshape((6, 6)))
+    return np.zeros((params[0].shape[0], N_WORK))
 
 
 @njit(cache=True, nogil=True, inline='always')
-def _matmul3(a, b, out):
-    for i in range(3):
-        for j in range(3):
-            out[i, j] = a[i, 0] * b[0, j] + a[i, 1] * b[1, j] + a[i, 2] * b[2, j]
-
-
-@njit(cache=True, nogil=True, inline='always')
-def _axis_rotation(axis, angle, out):
-    """Rotation matrix of ``angle`` (rad) about the unit ``axis`` (Rodrigues)."""
-    s = math.sin(angle)
-    c = math.cos(angle)
-    t = 1.0 - c
-    x, y, z = axis[0], axis[1], axis[2]
-    out[0, 0] = c + t * x * x
-    out[0, 1] = t * x * y - s * z
-    out[0, 2] = t * x * z + s * y
-    out[1, 0] = t * x * y + s * z
-    out[1, 1] = c + t * y * y
-    out[1, 2] = t * y * z - s * x
-    out[2, 0] = t * x * z - s * y
-    out[2, 1] = t * y * z + s * x
-    out[2, 2] = c + t * z * z
-
-
-@njit(cache=True, nogil=True, inline='always')
-def _quaternion_rotation(x, y, z, w, out):
-    """Rotation matrix of the unit quaternion (x, y, z, w)."""
-    out[0, 0] = 1.0 - 2.0 * (y * y + z * z)
-    out[0, 1] = 2.0 * (x * y - z * w)
-    out[0, 2] = 2.0 * (x * z + y * w)
-    out[1, 0] = 2.0 * (x * y + z * w)
-    out[1, 1] = 1.0 - 2.0 * (x * x + z * z)
-    out[1, 2] = 2.0 * (y * z - x * w)
-    out[2, 0] = 2.0 * (x * z - y * w)
-    out[2, 1] = 2.0 * (y * z + x * w)
-    out[2, 2] = 1.0 - 2.0 * (x * x + y * y)
-
-
-@njit(cache=True, nogil=True, inline='always')
-def _cross_motion(m, u, out):
-    """Write m x u into out (spatial motion cross product, [linear, angular])."""
-    out[0] = m[4] * u[2] - m[5] * u[1] + m[1] * u[5] - m[2] * u[4]
-    out[1] = m[5] * u[0] - m[3] * u[2] + m[2] * u[3] - m[0] * u[5]
-    out[2] = m[3] * u[1] - m[4] * u[0] + m[0] * u[4] - m[1] * u[3]
-    out[3] = m[4] * u[5] - m[5] * u[4]
-    out[4] = m[5] * u[3] - m[3] * u[5]
-    out[5] = m[3] * u[4] - m[4] * u[3]
-
-
-@njit(cache=True, nogil=True, inline='always')
-def tree_kinematics(q: np.ndarray, v: np.ndarray, params: tuple, work: tuple) -> None:
+def tree_kinematics(q: np.ndarray, v: np.ndarray, params: tuple, work: np.ndarray) -> None:
     """Forward kinematics of every body at (q, v), into ``work`` (:func:`tree_workspace`).
 
     Fills each body frame's orientation and origin in the world frame, its
     spatial velocity (world frame, at the world origin), its joint's motion
     subspace and velocity-product acceleration.
     """
-    parent, kind, idx_q, idx_v, axis, place_rot, place_pos = params[:7]
-    rot, pos, vel, sub, bias = work[:5]
-    t = work[11]
-    rel = t[0]
-    for i in range(parent.shape[0]):
-        p = parent[i]
-        if kind[i] == JOINT_REVOLUTE:
-            _axis_rotation(axis[i], q[idx_q[i]], t[1])
-            _matmul3(place_rot[i], t[1], rel)
+    joints, geo = params[0], params[1]
+    for i in range(joints.shape[0]):
+        p = joints[i, J_PARENT]
+        kind = joints[i, J_KIND]
+        if kind == JOINT_REVOLUTE:
+            ax, ay, az = geo[i, G_AXIS], geo[i, G_AXIS + 1], geo[i, G_AXIS + 2]
+            angle = q[joints[i, J_IDX_Q]]
+            sn = math.sin(angle)
+            cs = math.cos(angle)
+            t = 1.0 - cs
+            # The axis rotation (Rodrigues), then rel = placement rotation @ it.
+            r00, r01, r02 = cs + t * ax * ax, t * ax * ay - sn * az, t * ax * az + sn * ay
+            r10, r11, r12 = t * ax * ay + sn * az, cs + t * ay * ay, t * ay * az - sn * ax
+            r20, r21, r22 = t * ax * az - sn * ay, t * ay * az + sn * ax, cs + t * az * az
+            for a in range(3):
+                g0 = geo[i, G_ROT + 3 * a]
+                g1 = geo[i, G_ROT + 3 * a + 1]
+                g2 = geo[i, G_ROT + 3 * a + 2]
+                work[i, W_REL + 3 * a] = g0 * r00 + g1 * r10 + g2 * r20
+                work[i, W_REL + 3 * a + 1] = g0 * r01 + g1 * r11 + g2 * r21
+                work[i, W_REL + 3 * a + 2] = g0 * r02 + g1 * r12 + g2 * r22
             if p < 0:
                 for a in range(3):
-                    pos[i, a] = place_pos[i, a]
-                    for b in range(3):
-                        rot[i, a, b] = rel[a, b]
+                    work[i, W_POS + a] = geo[i, G_POS + a]
+                for a in range(9):
+                    work[i, W_ROT + a] = work[i, W_REL + a]
             else:
-                _matmul3(rot[p], rel, rot[i])
                 for a in range(3):
-                    pos[i, a] = (pos[p, a] + rot[p, a, 0] * place_pos[i, 0]
-                                 + rot[p, a, 1] * place_pos[i, 1]
-                                 + rot[p, a, 2] * place_pos[i, 2])
+                    pa0 = work[p, W_ROT + 3 * a]
+                    pa1 = work[p, W_ROT + 3 * a + 1]
+                    pa2 = work[p, W_ROT + 3 * a + 2]
+                    for b in range(3):
+                        work[i, W_ROT + 3 * a + b] = (pa0 * work[i, W_REL + b]
+                                                      + pa1 * work[i, W_REL + 3 + b]
+                                                      + pa2 * work[i, W_REL + 6 + b])
+                    work[i, W_POS + a] = (work[p, W_POS + a] + pa0 * geo[i, G_POS]
+                                          + pa1 * geo[i, G_POS + 1] + pa2 * geo[i, G_POS + 2])
             # Motion subspace in the world frame: (o x a_w, a_w), a_w the world axis.
-            ax = axis[i]
-            r = rot[i]
-            s = sub[i]
             for a in range(3):
-                s[3 + a] = r[a, 0] * ax[0] + r[a, 1] * ax[1] + r[a, 2] * ax[2]
-            s[0] = pos[i, 1] * s[5] - pos[i, 2] * s[4]
-            s[1] = pos[i, 2] * s[3] - pos[i, 0] * s[5]
-            s[2] = pos[i, 0] * s[4] - pos[i, 1] * s[3]
-            rate = v[idx_v[i]]
-            for a in range(6):
-                vel[i, a] = (vel[p, a] if p >= 0 else 0.0) + s[a] * rate
-            _cross_motion(vel[i], s, bias[i])
-            for a in range(6):
-                bias[i, a] *= rate
-        elif kind[i] == JOINT_PRISMATIC:
+                work[i, W_SUB + 3 + a] = (work[i, W_ROT + 3 * a] * ax
+                                          + work[i, W_ROT + 3 * a + 1] * ay
+                                          + work[i, W_ROT + 3 * a + 2] * az)
+            ox, oy, oz = work[i, W_POS], work[i, W_POS + 1], work[i, W_POS + 2]
+            s3, s4, s5 = work[i, W_SUB + 3], work[i, W_SUB + 4], work[i, W_SUB + 5]
+            s0 = oy * s5 - oz * s4
+            s1 = oz * s3 - ox * s5
+            s2 = ox * s4 - oy * s3
+            work[i, W_SUB] = s0
+            work[i, W_SUB + 1] = s1
+            work[i, W_SUB + 2] = s2
+            rate = v[joints[i, J_IDX_V]]
+            if p >= 0:
+                m0, m1, m2 = work[p, W_VEL], work[p, W_VEL + 1], work[p, W_VEL + 2]
+                m3, m4, m5 = work[p, W_VEL + 3], work[p, W_VEL + 4], work[p, W_VEL + 5]
+            else:
+                m0 = m1 = m2 = m3 = m4 = m5 = 0.0
+            m0 += s0 * rate
+            m1 += s1 * rate
+            m2 += s2 * rate
+            m3 += s3 * rate
+            m4 += s4 * rate
+            m5 += s5 * rate
+            work[i, W_VEL] = m0
+            work[i, W_VEL + 1] = m1
+            work[i, W_VEL + 2] = m2
+            work[i, W_VEL + 3] = m3
+            work[i, W_VEL + 4] = m4
+            work[i, W_VEL + 5] = m5
+            # Velocity-product acceleration (vel x s) rate, the spatial motion cross product.
+            work[i, W_BIAS] = (m4 * s2 - m5 * s1 + m1 * s5 - m2 * s4) * rate
+            work[i, W_BIAS + 1] = (m5 * s0 - m3 * s2 + m2 * s3 - m0 * s5) * rate
+            work[i, W_BIAS + 2] = (m3 * s1 - m4 * s0 + m0 * s4 - m1 * s3) * rate
+            work[i, W_BIAS + 3] = (m4 * s5 - m5 * s4) * rate
+            work[i, W_BIAS + 4] = (m5 * s3 - m3 * s5) * rate
+            work[i, W_BIAS + 5] = (m3 * s4 - m4 * s3) * rate
+        elif kind == JOINT_PRISMATIC:
             # The root slides along its axis: motion subspace (a_w, 0), no rotation.
-            ax = axis[i]
-            r = rot[i]
-            s = sub[i]
-            x = q[idx_q[i]]
-            rate = v[idx_v[i]]
+            x = q[joints[i, J_IDX_Q]]
+            rate = v[joints[i, J_IDX_V]]
             for a in range(3):
-                s[a] = (place_rot[i, a, 0] * ax[0] + place_rot[i, a, 1] * ax[1]
-                        + place_rot[i, a, 2] * ax[2])
-                s[3 + a] = 0.0
-                pos[i, a] = place_pos[i, a] + s[a] * x
+                s = (geo[i, G_ROT + 3 * a] * geo[i, G_AXIS]
+                     + geo[i, G_ROT + 3 * a + 1] * geo[i, G_AXIS + 1]
+                     + geo[i, G_ROT + 3 * a + 2] * geo[i, G_AXIS + 2])
+                work[i, W_SUB + a] = s
+                work[i, W_SUB + 3 + a] = 0.0
+                work[i, W_POS + a] = geo[i, G_POS + a] + s * x
+                work[i, W_VEL + a] = s * rate
+                work[i, W_VEL + 3 + a] = 0.0
                 for b in range(3):
-                    r[a, b] = place_rot[i, a, b]
+                    work[i, W_ROT + 3 * a + b] = geo[i, G_ROT + 3 * a + b]
             for a in range(6):
-                vel[i, a] = s[a] * rate
-                bias[i, a] = 0.0
+                work[i, W_BIAS + a] = 0.0
         else:
             # The free flyer (the root): v = [linear, angular] in the base frame.
-            k = idx_q[i]
-            _quaternion_rotation(q[k + 3], q[k + 4], q[k + 5], q[k + 6], t[1])
-            _matmul3(place_rot[i], t[1], rot[i])
+            k = joints[i, J_IDX_Q]
+            x, y, z, w = q[k + 3], q[k + 4], q[k + 5], q[k + 6]
+            # The quaternion's rotation matrix.
+            b00 = 1.0 - 2.0 * (y * y + z * z)
+            b01 = 2.0 * (x * y - z * w)
+            b02 = 2.0 * (x * z + y * w)
+            b10 = 2.0 * (x * y + z * w)
+            b11 = 1.0 - 2.0 * (x * x + z * z)
+            b12 = 2.0 * (y * z - x * w)
+            b20 = 2.0 * (x * z - y * w)
+            b21 = 2.0 * (y * z + x * w)
+            b22 = 1.0 - 2.0 * (x * x + y * y)
             for a in range(3):
-                pos[i, a] = (place_pos[i, a] + place_rot[i, a, 0] * q[k]
-                             + place_rot[i, a, 1] * q[k + 1] + place_rot[i, a, 2] * q[k + 2])
-            j = idx_v[i]
-            r = rot[i]
+                g0 = geo[i, G_ROT + 3 * a]
+                g1 = geo[i, G_ROT + 3 * a + 1]
+                g2 = geo[i, G_ROT + 3 * a + 2]
+                work[i, W_ROT + 3 * a] = g0 * b00 + g1 * b10 + g2 * b20
+                work[i, W_ROT + 3 * a + 1] = g0 * b01 + g1 * b11 + g2 * b21
+                work[i, W_ROT + 3 * a + 2] = g0 * b02 + g1 * b12 + g2 * b22
+                work[i, W_POS + a] = geo[i, G_POS + a] + g0 * q[k] + g1 * q[k + 1] + g2 * q[k + 2]
+            j = joints[i, J_IDX_V]
             for a in range(3):
-                vel[i, a] = r[a, 0] * v[j] + r[a, 1] * v[j + 1] + r[a, 2] * v[j + 2]
-                vel[i, 3 + a] = r[a, 0] * v[j + 3] + r[a, 1] * v[j + 4] + r[a, 2] * v[j + 5]
+                r0 = work[i, W_ROT + 3 * a]
+                r1 = work[i, W_ROT + 3 * a + 1]
+                r2 = work[i, W_ROT + 3 * a + 2]
+                work[i, W_VEL + a] = r0 * v[j] + r1 * v[j + 1] + r2 * v[j + 2]
+                work[i, W_VEL + 3 + a] = r0 * v[j + 3] + r1 * v[j + 4] + r2 * v[j + 5]
             # Linear part at the world origin: v_o + o x omega.
-            o = pos[i]
-            w = vel[i]
-            vel[i, 0] += o[1] * w[5] - o[2] * w[4]
-            vel[i, 1] += o[2] * w[3] - o[0] * w[5]
-            vel[i, 2] += o[0] * w[4] - o[1] * w[3]
+            ox, oy, oz = work[i, W_POS], work[i, W_POS + 1], work[i, W_POS + 2]
+            w3, w4, w5 = work[i, W_VEL + 3], work[i, W_VEL + 4], work[i, W_VEL + 5]
+            work[i, W_VEL] += oy * w5 - oz * w4
+            work[i, W_VEL + 1] += oz * w3 - ox * w5
+            work[i, W_VEL + 2] += ox * w4 - oy * w3
             for a in range(6):
-                bias[i, a] = 0.0
-                sub[i, a] = 0.0
+                work[i, W_BIAS + a] = 0.0
+                work[i, W_SUB + a] = 0.0
 
 
 @njit(cache=True, nogil=True, inline='always')
-def _world_inertia(params, work, i, out):
-    """Spatial inertia (6, 6) of body i in the world frame at the world origin."""
-    mass, com, inertia_com = params[7], params[8], params[9]
-    rot, pos = work[0], work[1]
-    t = work[11]
-    m = mass[i]
-    r = rot[i]
-    c = com[i]
-    cx = pos[i, 0] + r[0, 0] * c[0] + r[0, 1] * c[1] + r[0, 2] * c[2]
-    cy = pos[i, 1] + r[1, 0] * c[0] + r[1, 1] * c[1] + r[1, 2] * c[2]
-    cz = pos[i, 2] + r[2, 0] * c[0] + r[2, 1] * c[1] + r[2, 2] * c[2]
-    ic = inertia_com[i]
-    for a in range(3):
-        for b in range(3):
-            t[1, a, b] = r[a, 0] * ic[0, b] + r[a, 1] * ic[1, b] + r[a, 2] * ic[2, b]
-    for a in range(3):
-        for b in range(3):
-            t[2, a, b] = t[1, a, 0] * r[b, 0] + t[1, a, 1] * r[b, 1] + t[1, a, 2] * r[b, 2]
+def _world_inertia(geo: np.ndarray, work: np.ndarray, i: int) -> None:
+    """Write body i's spatial inertia (6, 6) in the world frame at the world origin (W_IA)."""
+    m = geo[i, G_MASS]
+    c0, c1, c2 = geo[i, G_COM], geo[i, G_COM + 1], geo[i, G_COM + 2]
+    cx = (work[i, W_POS] + work[i, W_ROT] * c0 + work[i, W_ROT + 1] * c1
+          + work[i, W_ROT + 2] * c2)
+    cy = (work[i, W_POS + 1] + work[i, W_ROT + 3] * c0 + work[i, W_ROT + 4] * c1
+          + work[i, W_ROT + 5] * c2)
+    cz = (work[i, W_POS + 2] + work[i, W_ROT + 6] * c0 + work[i, W_ROT + 7] * c1
+          + work[i, W_ROT + 8] * c2)
     cc = cx * cx + cy * cy + cz * cz
-    cw = (cx, cy, cz)
+    # W_TMP holds R Ic, then R Ic R^T + m (c.c 1 - c c^T) goes into the angular block.
     for a in range(3):
         for b in range(3):
-            out[a, b] = m if a == b else 0.0
-            out[3 + a, 3 + b] = t[2, a, b] + m * ((cc if a == b else 0.0) - cw[a] * cw[b])
-    mx, my, mz = m * cx, m * cy, m * cz
+            work[i, W_TMP + 3 * a + b] = (
+                work[i, W_ROT + 3 * a] * geo[i, G_INERTIA + b]
+                + work[i, W_ROT + 3 * a + 1] * geo[i, G_INERTIA + 3 + b]
+                + work[i, W_ROT + 3 * a + 2] * geo[i, G_INERTIA + 6 + b])
+    for a in range(3):
+        ca = cx if a == 0 else (cy if a == 1 else cz)
+        for b in range(3):
+            cb = cx if b == 0 else (cy if b == 1 else cz)
+            rot_inertia = (work[i, W_TMP + 3 * a] * work[i, W_ROT + 3 * b]
+                           + work[i, W_TMP + 3 * a + 1] * work[i, W_ROT + 3 * b + 1]
+                           + work[i, W_TMP + 3 * a + 2] * work[i, W_ROT + 3 * b + 2])
+            work[i, W_IA + 6 * a + b] = m if a == b else 0.0
+            spin = (cc if a == b else 0.0) - ca * cb
+            work[i, W_IA + 6 * (3 + a) + 3 + b] = rot_inertia + m * spin
     # Lower-left block m [c]x, upper-right its transpose.
-    out[3, 0] = 0.0
-    out[3, 1] = -mz
-    out[3, 2] = my
-    out[4, 0] = mz
-    out[4, 1] = 0.0
-    out[4, 2] = -mx
-    out[5, 0] = -my
-    out[5, 1] = mx
-    out[5, 2] = 0.0
-    for a in range(3):
-        for b in range(3):
-            out[a, 3 + b] = out[3 + b, a]
+    mx, my, mz = m * cx, m * cy, m * cz
+    for a, b, value in ((0, 0, 0.0), (0, 1, -mz), (0, 2, my), (1, 0, mz), (1, 1, 0.0),
+                        (1, 2, -mx), (2, 0, -my), (2, 1, mx), (2, 2, 0.0)):
+        work[i, W_IA + 6 * (3 + a) + b] = value
+        work[i, W_IA + 6 * b + 3 + a] = value
 
 
 @njit(cache=True, nogil=True, inline='always')
-def _solve_spd6(a, b, out, chol):
-    """Solve a x = b for a symmetric positive definite 6x6 a (Cholesky); chol: scratch."""
+def _solve_spd6(work: np.ndarray, i: int, rhs: int, out: int) -> None:
+    """Solve W_IA x = work[i, rhs:rhs + 6] into work[i, out:out + 6] (Cholesky in W_CHOL).
+
+    The 6x6 block is symmetric positive definite (a spatial inertia).
+    """
     for j in range(6):
-        s = a[j, j]
+        s = work[i, W_IA + 7 * j]
         for k in range(j):
-            s -= chol[j, k] * chol[j, k]
+            s -= work[i, W_CHOL + 6 * j + k] * work[i, W_CHOL + 6 * j + k]
         d = math.sqrt(s)
-        chol[j, j] = d
-        for i in range(j + 1, 6):
-            s = a[i, j]
+        work[i, W_CHOL + 7 * j] = d
+        for r in range(j + 1, 6):
+            s = work[i, W_IA + 6 * r + j]
             for k in range(j):
-                s -= chol[i, k] * chol[j, k]
-            chol[i, j] = s / d
-    for i in range(6):
-        s = b[i]
-        for k in range(i):
-            s -= chol[i, k] * out[k]
-        out[i] = s / chol[i, i]
-    for i in range(5, -1, -1):
-        s = out[i]
-        for k in range(i + 1, 6):
-            s -= chol[k, i] * out[k]
-        out[i] = s / chol[i, i]
+                s -= work[i, W_CHOL + 6 * r + k] * work[i, W_CHOL + 6 * j + k]
+            work[i, W_CHOL + 6 * r + j] = s / d
+    for r in range(6):
+        s = work[i, rhs + r]
+        for k in range(r):
+            s -= work[i, W_CHOL + 6 * r + k] * work[i, out + k]
+        work[i, out + r] = s / work[i, W_CHOL + 7 * r]
+    for r in range(5, -1, -1):
+        s = work[i, out + r]
+        for k in range(r + 1, 6):
+            s -= work[i, W_CHOL + 6 * k + r] * work[i, out + k]
+        work[i, out + r] = s / work[i, W_CHOL + 7 * r]
 
 
 @njit(cache=True, nogil=True, inline='always')
-def tree_aba_into(tau: np.ndarray, f_ext: np.ndarray, params: tuple, work: tuple,
+def tree_aba_into(tau: np.ndarray, f_ext: np.ndarray, params: tuple, work: np.ndarray,
                   dv: np.ndarray) -> None:
     """Write dv/dt (nv,) into ``dv``: the articulated-body algorithm after :func:`tree_kinematics`.
 
@@ -492,97 +485,104 @@ def tree_aba_into(tau: np.ndarray, f_ext: np.ndarray, params: tuple, work: tuple
     f_ext (n_bodies, 6): external spatial forces, world frame, about the world
     origin (module docstring).
     """
-    parent, kind, idx_v = params[0], params[1], params[3]
-    gravity = params[10]
-    rot, pos, vel, sub, bias, ia, pa, u_vec, d_inv, u_sc, acc = work[:11]
-    chol = work[12]
-    vec = work[13]
-    n = parent.shape[0]
+    joints, geo, gravity = params[0], params[1], params[2]
+    n = joints.shape[0]
     for i in range(n):
-        _world_inertia(params, work, i, ia[i])
-        h = vec[0]
-        w = vel[i]
+        _world_inertia(geo, work, i)
+        w0, w1, w2 = work[i, W_VEL], work[i, W_VEL + 1], work[i, W_VEL + 2]
+        w3, w4, w5 = work[i, W_VEL + 3], work[i, W_VEL + 4], work[i, W_VEL + 5]
+        # h = I vel (W_VEC, free until the free flyer's forward pass).
         for a in range(6):
-            s = 0.0
-            for b in range(6):
-                s += ia[i, a, b] * w[b]
-            h[a] = s
+            work[i, W_VEC + a] = (work[i, W_IA + 6 * a] * w0 + work[i, W_IA + 6 * a + 1] * w1
+                                  + work[i, W_IA + 6 * a + 2] * w2
+                                  + work[i, W_IA + 6 * a + 3] * w3
+                                  + work[i, W_IA + 6 * a + 4] * w4
+                                  + work[i, W_IA + 6 * a + 5] * w5)
+        h0, h1, h2 = work[i, W_VEC], work[i, W_VEC + 1], work[i, W_VEC + 2]
+        h3, h4, h5 = work[i, W_VEC + 3], work[i, W_VEC + 4], work[i, W_VEC + 5]
         # pa = vel x* (I vel) - f_ext (force cross product).
-        pa[i, 0] = w[4] * h[2] - w[5] * h[1] - f_ext[i, 0]
-        pa[i, 1] = w[5] * h[0] - w[3] * h[2] - f_ext[i, 1]
-        pa[i, 2] = w[3] * h[1] - w[4] * h[0] - f_ext[i, 2]
-        pa[i, 3] = w[4] * h[5] - w[5] * h[4] + w[1] * h[2] - w[2] * h[1] - f_ext[i, 3]
-        pa[i, 4] = w[5] * h[3] - w[3] * h[5] + w[2] * h[0] - w[0] * h[2] - f_ext[i, 4]
-        pa[i, 5] = w[3] * h[4] - w[4] * h[3] + w[0] * h[1] - w[1] * h[0] - f_ext[i, 5]
+        work[i, W_PA] = w4 * h2 - w5 * h1 - f_ext[i, 0]
+        work[i, W_PA + 1] = w5 * h0 - w3 * h2 - f_ext[i, 1]
+        work[i, W_PA + 2] = w3 * h1 - w4 * h0 - f_ext[i, 2]
+        work[i, W_PA + 3] = w4 * h5 - w5 * h4 + w1 * h2 - w2 * h1 - f_ext[i, 3]
+        work[i, W_PA + 4] = w5 * h3 - w3 * h5 + w2 * h0 - w0 * h2 - f_ext[i, 4]
+        work[i, W_PA + 5] = w3 * h4 - w4 * h3 + w0 * h1 - w1 * h0 - f_ext[i, 5]
     for i in range(n - 1, -1, -1):
-        if kind[i] == JOINT_FREE_FLYER:
+        if joints[i, J_KIND] == JOINT_FREE_FLYER:
             continue           # the free flyer is the root: nothing to pass on
-        s = sub[i]
-        ii = ia[i]
-        ui = u_vec[i]
         dd = 0.0
-        us = tau[idx_v[i]]
+        us = tau[joints[i, J_IDX_V]]
         for a in range(6):
             x = 0.0
             for b in range(6):
-                x += ii[a, b] * s[b]
-            ui[a] = x
-            dd += s[a] * x
-            us -= s[a] * pa[i, a]
-        d_inv[i] = 1.0 / dd
-        u_sc[i] = us
-        p = parent[i]
+                x += work[i, W_IA + 6 * a + b] * work[i, W_SUB + b]
+            work[i, W_U + a] = x
+            dd += work[i, W_SUB + a] * x
+            us -= work[i, W_SUB + a] * work[i, W_PA + a]
+        d_inv = 1.0 / dd
+        work[i, W_DINV] = d_inv
+        work[i, W_USC] = us
+        p = joints[i, J_PARENT]
         if p < 0:
             continue
         # Parent += I^A - U U^T / D and p^A + I^A c + U (u - U.c) / D.
-        c = bias[i]
         uc = 0.0
         for a in range(6):
-            uc += ui[a] * c[a]
-        g = (us - uc) * d_inv[i]
+            uc += work[i, W_U + a] * work[i, W_BIAS + a]
+        g = (us - uc) * d_inv
         for a in range(6):
-            x = pa[i, a] + ui[a] * g
+            ua = work[i, W_U + a]
+            x = work[i, W_PA + a] + ua * g
             for b in range(6):
-                x += ii[a, b] * c[b]
-                ia[p, a, b] += ii[a, b] - ui[a] * ui[b] * d_inv[i]
-            pa[p, a] += x
+                iab = work[i, W_IA + 6 * a + b]
+                x += iab * work[i, W_BIAS + b]
+                work[p, W_IA + 6 * a + b] += iab - ua * work[i, W_U + b] * d_inv
+            work[p, W_PA + a] += x
     for i in range(n):
-        p = parent[i]
-        if kind[i] != JOINT_FREE_FLYER:
-            ai = acc[i]
-            x = u_sc[i]
+        p = joints[i, J_PARENT]
+        k = joints[i, J_IDX_V]
+        if joints[i, J_KIND] != JOINT_FREE_FLYER:
+            x = work[i, W_USC]
             for a in range(6):
-                ai[a] = (acc[p, a] if p >= 0 else -gravity[a]) + bias[i, a]
-                x -= u_vec[i, a] * ai[a]
-            qdd = x * d_inv[i]
-            dv[idx_v[i]] = qdd
+                ai = (work[p, W_ACC + a] if p >= 0 else -gravity[a]) + work[i, W_BIAS + a]
+                work[i, W_ACC + a] = ai
+                x -= work[i, W_U + a] * ai
+            qdd = x * work[i, W_DINV]
+            dv[k] = qdd
             for a in range(6):
-                ai[a] += sub[i, a] * qdd
+                work[i, W_ACC + a] += work[i, W_SUB + a] * qdd
         else:
             # Free flyer: I^A a = X^-T tau_base - p^A; dv = X^-1 (a + g), X: base to world.
-            r = rot[i]
-            o = pos[i]
-            k = idx_v[i]
-            rhs = vec[1]
             for a in range(3):
-                rhs[a] = r[a, 0] * tau[k] + r[a, 1] * tau[k + 1] + r[a, 2] * tau[k + 2]
-                rhs[3 + a] = r[a, 0] * tau[k + 3] + r[a, 1] * tau[k + 4] + r[a, 2] * tau[k + 5]
-            rhs[3] += o[1] * rhs[2] - o[2] * rhs[1]
-            rhs[4] += o[2] * rhs[0] - o[0] * rhs[2]
-            rhs[5] += o[0] * rhs[1] - o[1] * rhs[0]
+                r0 = work[i, W_ROT + 3 * a]
+                r1 = work[i, W_ROT + 3 * a + 1]
+                r2 = work[i, W_ROT + 3 * a + 2]
+                work[i, W_VEC + a] = r0 * tau[k] + r1 * tau[k + 1] + r2 * tau[k + 2]
+                work[i, W_VEC + 3 + a] = r0 * tau[k + 3] + r1 * tau[k + 4] + r2 * tau[k + 5]
+            ox, oy, oz = work[i, W_POS], work[i, W_POS + 1], work[i, W_POS + 2]
+            f0, f1, f2 = work[i, W_VEC], work[i, W_VEC + 1], work[i, W_VEC + 2]
+            work[i, W_VEC + 3] += oy * f2 - oz * f1
+            work[i, W_VEC + 4] += oz * f0 - ox * f2
+            work[i, W_VEC + 5] += ox * f1 - oy * f0
             for a in range(6):
-                rhs[a] -= pa[i, a]
-            _solve_spd6(ia[i], rhs, acc[i], chol)
-            m = vec[2]
-            for a in range(6):
-                m[a] = acc[i, a] + gravity[a]
+                work[i, W_VEC + a] -= work[i, W_PA + a]
+            _solve_spd6(work, i, W_VEC, W_ACC)
+            m0 = work[i, W_ACC] + gravity[0]
+            m1 = work[i, W_ACC + 1] + gravity[1]
+            m2 = work[i, W_ACC + 2] + gravity[2]
+            m3 = work[i, W_ACC + 3] + gravity[3]
+            m4 = work[i, W_ACC + 4] + gravity[4]
+            m5 = work[i, W_ACC + 5] + gravity[5]
             # Linear part at the base origin: a_o - o x alpha; then both into the base frame.
-            lx = m[0] - (o[1] * m[5] - o[2] * m[4])
-            ly = m[1] - (o[2] * m[3] - o[0] * m[5])
-            lz = m[2] - (o[0] * m[4] - o[1] * m[3])
+            lx = m0 - (oy * m5 - oz * m4)
+            ly = m1 - (oz * m3 - ox * m5)
+            lz = m2 - (ox * m4 - oy * m3)
             for a in range(3):
-                dv[k + a] = r[0, a] * lx + r[1, a] * ly + r[2, a] * lz
-                dv[k + 3 + a] = r[0, a] * m[3] + r[1, a] * m[4] + r[2, a] * m[5]
+                r0 = work[i, W_ROT + a]
+                r1 = work[i, W_ROT + 3 + a]
+                r2 = work[i, W_ROT + 6 + a]
+                dv[k + a] = r0 * lx + r1 * ly + r2 * lz
+                dv[k + 3 + a] = r0 * m3 + r1 * m4 + r2 * m5
 
 
 @njit(cache=True, nogil=True)
@@ -596,8 +596,28 @@ def tree_aba(q: np.ndarray, v: np.ndarray, tau: np.ndarray, f_ext: np.ndarray,
     return dv
 
 
+@njit(cache=True, nogil=True, inline='always')
+def _point(work: np.ndarray, b: int, r0: float, r1: float, r2: float) -> tuple:
+    """World position (m) and velocity (m/s) of the point (r0, r1, r2) m fixed in body b.
+
+    Six scalars (x, y, z, vx, vy, vz); body -1: the point (r0, r1, r2), at rest.
+    """
+    if b < 0:
+        return r0, r1, r2, 0.0, 0.0, 0.0
+    x0 = (work[b, W_POS] + work[b, W_ROT] * r0 + work[b, W_ROT + 1] * r1
+          + work[b, W_ROT + 2] * r2)
+    x1 = (work[b, W_POS + 1] + work[b, W_ROT + 3] * r0 + work[b, W_ROT + 4] * r1
+          + work[b, W_ROT + 5] * r2)
+    x2 = (work[b, W_POS + 2] + work[b, W_ROT + 6] * r0 + work[b, W_ROT + 7] * r1
+          + work[b, W_ROT + 8] * r2)
+    w3, w4, w5 = work[b, W_VEL + 3], work[b, W_VEL + 4], work[b, W_VEL + 5]
+    # The spatial velocity at the world origin, moved to the point: v_o + omega x x.
+    return (x0, x1, x2, work[b, W_VEL] + w4 * x2 - w5 * x1,
+            work[b, W_VEL + 1] + w5 * x0 - w3 * x2, work[b, W_VEL + 2] + w3 * x1 - w4 * x0)
+
+
 @njit(cache=True, nogil=True)
-def tree_point_kinematics(work: tuple, bodies: np.ndarray, points: np.ndarray,
+def tree_point_kinematics(work: np.ndarray, bodies: np.ndarray, points: np.ndarray,
                           position: np.ndarray, velocity: np.ndarray) -> None:
     """World position (m) and velocity (m/s) of points fixed in bodies, after tree_kinematics.
 
@@ -605,24 +625,15 @@ def tree_point_kinematics(work: tuple, bodies: np.ndarray, points: np.ndarray,
     not move); points (m, 3): positions in the body frames (m). Writes
     ``position`` and ``velocity`` (m, 3), both in the world frame.
     """
-    rot, pos, vel = work[0], work[1], work[2]
     for k in range(bodies.shape[0]):
-        b = bodies[k]
-        r = points[k]
-        if b < 0:
-            for a in range(3):
-                position[k, a] = r[a]
-                velocity[k, a] = 0.0
-            continue
-        for a in range(3):
-            position[k, a] = (pos[b, a] + rot[b, a, 0] * r[0] + rot[b, a, 1] * r[1]
-                              + rot[b, a, 2] * r[2])
-        x = position[k]
-        w = vel[b]
-        # The spatial velocity at the world origin, moved to the point: v_o + omega x x.
-        velocity[k, 0] = w[0] + w[4] * x[2] - w[5] * x[1]
-        velocity[k, 1] = w[1] + w[5] * x[0] - w[3] * x[2]
-        velocity[k, 2] = w[2] + w[3] * x[1] - w[4] * x[0]
+        x0, x1, x2, u0, u1, u2 = _point(work, bodies[k], points[k, 0], points[k, 1],
+                                        points[k, 2])
+        position[k, 0] = x0
+        position[k, 1] = x1
+        position[k, 2] = x2
+        velocity[k, 0] = u0
+        velocity[k, 1] = u1
+        velocity[k, 2] = u2
 
 
 @njit(cache=True, nogil=True)
@@ -649,27 +660,27 @@ def add_point_force(body: int, position: np.ndarray, force: np.ndarray,
 @njit(cache=True, nogil=True, inline='always')
 def tree_passive_into(q: np.ndarray, v: np.ndarray, params: tuple, out: np.ndarray) -> None:
     """Write the passive moments (N m) on the free joints into out (n_free,)."""
-    passive, passive_idx, dims = params[11], params[12], params[13]
+    passive, passive_idx, dims = params[3], params[4], params[5]
     base_nq, base_nv = dims[2], dims[3]
     for k in range(passive.shape[0]):
-        p = passive[k]
         qk = q[base_nq + k]
-        m = -p[PASSIVE_DAMPING] * v[base_nv + k]
-        if p[PASSIVE_LIGAMENT] != 0.0:
-            m += p[PASSIVE_LIGAMENT] * andersen_knee_ligament_moment(qk)
-        if p[PASSIVE_RIENER] != 0.0:
+        m = -passive[k, PASSIVE_DAMPING] * v[base_nv + k]
+        if passive[k, PASSIVE_LIGAMENT] != 0.0:
+            m += passive[k, PASSIVE_LIGAMENT] * andersen_knee_ligament_moment(qk)
+        if passive[k, PASSIVE_RIENER] != 0.0:
             hip_i = passive_idx[k, PASSIVE_RE_HIP_Q]
             ankle_i = passive_idx[k, PASSIVE_RE_ANKLE_Q]
-            m += riener_edrich_knee_moment(q[hip_i] if hip_i >= 0 else p[PASSIVE_RE_HIP], qk,
-                                           q[ankle_i] if ankle_i >= 0 else p[PASSIVE_RE_ANKLE],
-                                           p[PASSIVE_RE_C])
-        if p[PASSIVE_SEAT] != 0.0:
-            m += seat_moment(qk, v[base_nv + k], p[PASSIVE_SEAT_Q])
+            m += riener_edrich_knee_moment(
+                q[hip_i] if hip_i >= 0 else passive[k, PASSIVE_RE_HIP], qk,
+                q[ankle_i] if ankle_i >= 0 else passive[k, PASSIVE_RE_ANKLE],
+                passive[k, PASSIVE_RE_C])
+        if passive[k, PASSIVE_SEAT] != 0.0:
+            m += seat_moment(qk, v[base_nv + k], passive[k, PASSIVE_SEAT_Q])
         out[k] = m
 
 
 @njit(cache=True, nogil=True)
-def tree_contact_forces_into(params: tuple, work: tuple, position: np.ndarray,
+def tree_contact_forces_into(params: tuple, work: np.ndarray, position: np.ndarray,
                              velocity: np.ndarray, force: np.ndarray) -> None:
     """Floor contact of every contact point after :func:`tree_kinematics` (m points).
 
@@ -677,8 +688,8 @@ def tree_contact_forces_into(params: tuple, work: tuple, position: np.ndarray,
     ``position`` and ``velocity`` (m, 3) and the floor's force on it (N,
     world frame) into ``force`` (m, 3).
     """
-    bodies, points, law = params[14], params[15], params[16]
-    tree_point_kinematics(work, bodies, points, position, velocity)
+    bodies, law = params[6], params[8]
+    tree_point_kinematics(work, bodies, params[7], position, velocity)
     for k in range(bodies.shape[0]):
         fx, fy, fz = contact_force_components(position[k, 0], position[k, 1], position[k, 2],
                                               velocity[k, 0], velocity[k, 1], velocity[k, 2],
@@ -689,31 +700,33 @@ def tree_contact_forces_into(params: tuple, work: tuple, position: np.ndarray,
 
 
 @njit(cache=True, nogil=True, inline='always')
-def _rhs(q, v, tau_free, params, work, tau, passive, f_ext, dv, position, velocity):
-    """dv/dt under tau_free, the passive moments and the floor contact (if any)."""
-    base_nv = params[13][3]
+def _rhs(q, v, tau_free, params, dv):
+    """dv/dt into dv under tau_free, the passive moments and the floor contact (if any)."""
+    dims, work, rows, f_ext = params[5], params[9], params[10], params[11]
+    base_nv = dims[3]
+    tau, passive = rows[R_TAU], rows[R_PASSIVE]
     tree_passive_into(q, v, params, passive)
     for k in range(passive.shape[0]):
         tau[base_nv + k] = tau_free[k] + passive[k]
     tree_kinematics(q, v, params, work)
-    bodies = params[14]
-    if bodies.shape[0] > 0:
-        law = params[16]
-        f_ext[:] = 0.0
-        tree_point_kinematics(work, bodies, params[15], position, velocity)
-        for k in range(bodies.shape[0]):
-            fx, fy, fz = contact_force_components(position[k, 0], position[k, 1],
-                                                  position[k, 2], velocity[k, 0],
-                                                  velocity[k, 1], velocity[k, 2], law)
+    bodies = params[6]
+    m = bodies.shape[0]
+    if m > 0:
+        points, law = params[7], params[8]
+        f_ext[:, :] = 0.0
+        for k in range(m):
             b = bodies[k]
-            if b >= 0 and fz != 0.0:
-                x = position[k]
+            if b < 0:
+                continue        # a point that does not move pushes on the world
+            x0, x1, x2, u0, u1, u2 = _point(work, b, points[k, 0], points[k, 1], points[k, 2])
+            fx, fy, fz = contact_force_components(x0, x1, x2, u0, u1, u2, law)
+            if fz != 0.0:
                 f_ext[b, 0] += fx
                 f_ext[b, 1] += fy
                 f_ext[b, 2] += fz
-                f_ext[b, 3] += x[1] * fz - x[2] * fy
-                f_ext[b, 4] += x[2] * fx - x[0] * fz
-                f_ext[b, 5] += x[0] * fy - x[1] * fx
+                f_ext[b, 3] += x1 * fz - x2 * fy
+                f_ext[b, 4] += x2 * fx - x0 * fz
+                f_ext[b, 5] += x0 * fy - x1 * fx
     tree_aba_into(tau, f_ext, params, work, dv)
 
 
@@ -722,14 +735,10 @@ def tree_acceleration(q: np.ndarray, v: np.ndarray, tau_free: np.ndarray,
                       params: tuple) -> np.ndarray:
     """dv/dt (nv,) under tau_free (n_free,) N m, the passive moments and the floor contact.
 
-    What :func:`tree_step` integrates.
+    What :func:`tree_step` integrates (it uses the params' work arrays).
     """
-    nv = params[13][1]
-    n_free = params[11].shape[0]
-    m = params[14].shape[0]
-    dv = np.empty(nv)
-    _rhs(q, v, tau_free, params, tree_workspace(params), np.zeros(nv), np.empty(n_free),
-         np.zeros((params[0].shape[0], 6)), dv, np.empty((m, 3)), np.empty((m, 3)))
+    dv = np.empty(params[5][1])
+    _rhs(q, v, tau_free, params, dv)
     return dv
 
 
@@ -740,7 +749,14 @@ def tree_integrate(q: np.ndarray, dv: np.ndarray, params: tuple, out: np.ndarray
     Free flyer: position p + R V(w) dv_lin, orientation quaternion q * exp(w/2)
     (normalised), with R the orientation and w = dv_ang, both in the base frame.
     """
-    nq, base_nq, base_nv = params[13][0], params[13][2], params[13][3]
+    dims = params[5]
+    integrate_into(q, dv, dims[0], dims[2], dims[3], out)
+
+
+@njit(cache=True, nogil=True, inline='always')
+def integrate_into(q: np.ndarray, dv: np.ndarray, nq: int, base_nq: int, base_nv: int,
+                   out: np.ndarray) -> None:
+    """:func:`tree_integrate` on the dimensions alone (nq, the base's nq and nv)."""
     for k in range(nq - base_nq):
         out[base_nq + k] = q[base_nq + k] + dv[base_nv + k]
     if base_nq == 0:
@@ -803,8 +819,9 @@ def tree_step(q: np.ndarray, v: np.ndarray, tau_free: np.ndarray, params: tuple,
     :func:`tree_parameters`; rk4 False selects semi-implicit Euler. Error
     codes: 0 ok, 1 q, 2 v, 3 tau not finite, 4 result not finite.
     """
-    nq, nv = params[13][0], params[13][1]
-    n_free = params[11].shape[0]
+    dims = params[5]
+    nq, nv, base_nq, base_nv = dims[0], dims[1], dims[2], dims[3]
+    n_free = nv - base_nv
     q_out = q.copy()
     v_out = v.copy()
     for k in range(nq):
@@ -818,41 +835,41 @@ def tree_step(q: np.ndarray, v: np.ndarray, tau_free: np.ndarray, params: tuple,
             return q_out, v_out, 3
     if nv == 0:
         return q_out, v_out, 0
-    scratch = params[17]
-    work = scratch[:14]
-    tau, passive, f_ext = scratch[14], scratch[15], scratch[16]
-    # Stage s of RK4: velocity vs[s], acceleration acc[s]; one call site of the right-hand
-    # side, so that numba inlines it once.
-    vs, acc, dq, qs = scratch[17], scratch[18], scratch[19], scratch[20]
-    position, velocity = scratch[21], scratch[22]
-    tau[:] = 0.0
-    f_ext[:] = 0.0
+    rows = params[10]
+    rows[R_TAU, :] = 0.0
+    params[11][:, :] = 0.0
+    # Stage s of RK4: velocity rows[R_VS + s], acceleration rows[R_ACC + s], its q rows[R_QS];
+    # one call site of the right-hand side, so that numba inlines it once.
+    qs, dq = rows[R_QS], rows[R_DQ]
     h = dt / substeps
     n_stages = 4 if rk4 else 1
     for _ in range(substeps):
         for st in range(n_stages):
             if st == 0:
-                qs[:] = q_out
-                vs[0, :] = v_out
+                for k in range(nq):
+                    qs[k] = q_out[k]
+                for k in range(nv):
+                    rows[R_VS, k] = v_out[k]
             else:
                 c = h if st == 3 else 0.5 * h
                 for k in range(nv):
-                    vs[st, k] = v_out[k] + c * acc[st - 1, k]
-                    dq[k] = c * vs[st - 1, k]
-                tree_integrate(q_out, dq, params, qs)
-            _rhs(qs, vs[st], tau_free, params, work, tau, passive, f_ext, acc[st], position,
-                 velocity)
+                    rows[R_VS + st, k] = v_out[k] + c * rows[R_ACC + st - 1, k]
+                    dq[k] = c * rows[R_VS + st - 1, k]
+                integrate_into(q_out, dq, nq, base_nq, base_nv, qs)
+            _rhs(qs, rows[R_VS + st], tau_free, params, rows[R_ACC + st])
         if rk4:
             for k in range(nv):
-                dq[k] = h / 6.0 * (v_out[k] + 2.0 * vs[1, k] + 2.0 * vs[2, k] + vs[3, k])
-                v_out[k] = v_out[k] + h / 6.0 * (acc[0, k] + 2.0 * acc[1, k] + 2.0 * acc[2, k]
-                                                 + acc[3, k])
+                dq[k] = h / 6.0 * (v_out[k] + 2.0 * rows[R_VS + 1, k] + 2.0 * rows[R_VS + 2, k]
+                                   + rows[R_VS + 3, k])
+                v_out[k] = v_out[k] + h / 6.0 * (rows[R_ACC, k] + 2.0 * rows[R_ACC + 1, k]
+                                                 + 2.0 * rows[R_ACC + 2, k] + rows[R_ACC + 3, k])
         else:
             for k in range(nv):
-                v_out[k] = v_out[k] + h * acc[0, k]
+                v_out[k] = v_out[k] + h * rows[R_ACC, k]
                 dq[k] = h * v_out[k]
-        tree_integrate(q_out, dq, params, qs)
-        q_out[:] = qs
+        integrate_into(q_out, dq, nq, base_nq, base_nv, qs)
+        for k in range(nq):
+            q_out[k] = qs[k]
     for k in range(nq):
         if not math.isfinite(q_out[k]):
             return q_out, v_out, 4
@@ -873,28 +890,30 @@ def tree_foot_wrenches(q: np.ndarray, v: np.ndarray, params: tuple, feet: np.nda
     6): force (N) and moment (N m) about the foot frame's origin, world axes.
     """
     work = tree_workspace(params)
-    m = params[14].shape[0]
+    m = params[6].shape[0]
     position, velocity, force = np.empty((m, 3)), np.empty((m, 3)), np.empty((m, 3))
-    centre = np.empty((foot_bodies.shape[0], 1, 3))
-    speed = np.empty((foot_bodies.shape[0], 1, 3))
+    centre = np.empty((foot_bodies.shape[0], 3))
     for row in range(q.shape[0]):
         tree_kinematics(q[row], v[row], params, work)
         tree_contact_forces_into(params, work, position, velocity, force)
         for f in range(foot_bodies.shape[0]):
-            tree_point_kinematics(work, foot_bodies[f:f + 1], origins[f:f + 1], centre[f],
-                                  speed[f])
+            x0, x1, x2, _, _, _ = _point(work, foot_bodies[f], origins[f, 0], origins[f, 1],
+                                         origins[f, 2])
+            centre[f, 0] = x0
+            centre[f, 1] = x1
+            centre[f, 2] = x2
         for k in range(m):
             f = feet[k]
-            o = centre[f, 0]
-            rx, ry, rz = position[k, 0] - o[0], position[k, 1] - o[1], position[k, 2] - o[2]
+            rx = position[k, 0] - centre[f, 0]
+            ry = position[k, 1] - centre[f, 1]
+            rz = position[k, 2] - centre[f, 2]
             fx, fy, fz = force[k, 0], force[k, 1], force[k, 2]
-            w = out[row, f]
-            w[0] += fx
-            w[1] += fy
-            w[2] += fz
-            w[3] += ry * fz - rz * fy
-            w[4] += rz * fx - rx * fz
-            w[5] += rx * fy - ry * fx
+            out[row, f, 0] += fx
+            out[row, f, 1] += fy
+            out[row, f, 2] += fz
+            out[row, f, 3] += ry * fz - rz * fy
+            out[row, f, 4] += rz * fx - rx * fz
+            out[row, f, 5] += rx * fy - ry * fx
 
 
 # The tree step as compiled loops take it (fes_sim.body.compiled_step).
