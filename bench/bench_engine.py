@@ -8,7 +8,7 @@ model family (the shipped Ding 2003 and the others by its `model` key; step by
 step in Python once, it is long); the lower limb (config/lower_limb.yaml):
 all 18 muscles stimulated with the right knee free (the compiled path loop)
 >= 100x, and the shipped knee_extension (knees held) and kick (hip, knee and
-ankle free: a chain, so the Body's general Pinocchio step, step by step).
+ankle free: a chain, on the compiled tree step).
 Also the parts of the 18-muscle step, each in a compiled loop of its own:
 the muscle kernel with every muscle stimulated at 50 Hz, and the paths of
 the muscles the free knee moves. And the scenarios on the compiled tree
