@@ -269,7 +269,7 @@ def tree_workspace(params: tuple) -> np.ndarray:
     return np.zeros((params[0].shape[0], N_WORK))
 
 
-@njit(cache=True, nogil=True, inline='always')
+@njit(cache=True, nogil=True)
 def tree_kinematics(q: np.ndarray, v: np.ndarray, params: tuple, work: np.ndarray) -> None:
     """Forward kinematics of every body at (q, v), into ``work`` (:func:`tree_workspace`).
 
@@ -277,7 +277,17 @@ def tree_kinematics(q: np.ndarray, v: np.ndarray, params: tuple, work: np.ndarra
     spatial velocity (world frame, at the world origin), its joint's motion
     subspace and velocity-product acceleration.
     """
-    joints, geo = params[0], params[1]
+    kinematics_into(q, v, params[0], params[1], work)
+
+
+# The compiled helpers below take the arrays they need, never the params tuple: an
+# inlined call binds each array it receives, a tuple all of its arrays, each at the cost
+# of a reference count.
+
+@njit(cache=True, nogil=True, inline='always')
+def kinematics_into(q: np.ndarray, v: np.ndarray, joints: np.ndarray, geo: np.ndarray,
+                    work: np.ndarray) -> None:
+    """:func:`tree_kinematics` on params[0] (joints) and params[1] (geometry)."""
     for i in range(joints.shape[0]):
         p = joints[i, J_PARENT]
         kind = joints[i, J_KIND]
@@ -475,7 +485,7 @@ def _solve_spd6(work: np.ndarray, i: int, rhs: int, out: int) -> None:
         work[i, out + r] = s / work[i, W_CHOL + 7 * r]
 
 
-@njit(cache=True, nogil=True, inline='always')
+@njit(cache=True, nogil=True)
 def tree_aba_into(tau: np.ndarray, f_ext: np.ndarray, params: tuple, work: np.ndarray,
                   dv: np.ndarray) -> None:
     """Write dv/dt (nv,) into ``dv``: the articulated-body algorithm after :func:`tree_kinematics`.
@@ -485,7 +495,13 @@ def tree_aba_into(tau: np.ndarray, f_ext: np.ndarray, params: tuple, work: np.nd
     f_ext (n_bodies, 6): external spatial forces, world frame, about the world
     origin (module docstring).
     """
-    joints, geo, gravity = params[0], params[1], params[2]
+    aba_into(tau, f_ext, params[0], params[1], params[2], work, dv)
+
+
+@njit(cache=True, nogil=True, inline='always')
+def aba_into(tau: np.ndarray, f_ext: np.ndarray, joints: np.ndarray, geo: np.ndarray,
+             gravity: np.ndarray, work: np.ndarray, dv: np.ndarray) -> None:
+    """:func:`tree_aba_into` on params[0] (joints), params[1] (geometry), params[2] (gravity)."""
     n = joints.shape[0]
     for i in range(n):
         _world_inertia(geo, work, i)
@@ -591,8 +607,8 @@ def tree_aba(q: np.ndarray, v: np.ndarray, tau: np.ndarray, f_ext: np.ndarray,
     """Return dv/dt (nv,) at (q, v) under tau (nv,) and f_ext (n_bodies, 6): as pinocchio.aba."""
     work = tree_workspace(params)
     dv = np.empty(v.shape[0])
-    tree_kinematics(q, v, params, work)
-    tree_aba_into(tau, f_ext, params, work, dv)
+    kinematics_into(q, v, params[0], params[1], work)
+    aba_into(tau, f_ext, params[0], params[1], params[2], work, dv)
     return dv
 
 
@@ -657,11 +673,17 @@ def add_point_force(body: int, position: np.ndarray, force: np.ndarray,
 
 # ---- passive moments, right-hand side, integration --------------------------
 
-@njit(cache=True, nogil=True, inline='always')
+@njit(cache=True, nogil=True)
 def tree_passive_into(q: np.ndarray, v: np.ndarray, params: tuple, out: np.ndarray) -> None:
     """Write the passive moments (N m) on the free joints into out (n_free,)."""
-    passive, passive_idx, dims = params[3], params[4], params[5]
-    base_nq, base_nv = dims[2], dims[3]
+    dims = params[5]
+    passive_into(q, v, params[3], params[4], dims[2], dims[3], out)
+
+
+@njit(cache=True, nogil=True, inline='always')
+def passive_into(q: np.ndarray, v: np.ndarray, passive: np.ndarray, passive_idx: np.ndarray,
+                 base_nq: int, base_nv: int, out: np.ndarray) -> None:
+    """:func:`tree_passive_into` on params[3] (passive), params[4] (passive_idx)."""
     for k in range(passive.shape[0]):
         qk = q[base_nq + k]
         m = -passive[k, PASSIVE_DAMPING] * v[base_nv + k]
@@ -700,19 +722,18 @@ def tree_contact_forces_into(params: tuple, work: np.ndarray, position: np.ndarr
 
 
 @njit(cache=True, nogil=True, inline='always')
-def _rhs(q, v, tau_free, params, dv):
-    """dv/dt into dv under tau_free, the passive moments and the floor contact (if any)."""
-    dims, work, rows, f_ext = params[5], params[9], params[10], params[11]
-    base_nv = dims[3]
-    tau, passive = rows[R_TAU], rows[R_PASSIVE]
-    tree_passive_into(q, v, params, passive)
+def _rhs(q, v, tau_free, joints, geo, gravity, passive, passive_idx, base_nq, base_nv, bodies,
+         points, law, work, f_ext, tau, passive_out, dv):
+    """dv/dt into dv under tau_free, the passive moments and the floor contact (if any).
+
+    The params' arrays one by one (entries 0-4, 6-9, 11 and rows R_TAU, R_PASSIVE).
+    """
+    passive_into(q, v, passive, passive_idx, base_nq, base_nv, passive_out)
     for k in range(passive.shape[0]):
-        tau[base_nv + k] = tau_free[k] + passive[k]
-    tree_kinematics(q, v, params, work)
-    bodies = params[6]
+        tau[base_nv + k] = tau_free[k] + passive_out[k]
+    kinematics_into(q, v, joints, geo, work)
     m = bodies.shape[0]
     if m > 0:
-        points, law = params[7], params[8]
         f_ext[:, :] = 0.0
         for k in range(m):
             b = bodies[k]
@@ -727,7 +748,7 @@ def _rhs(q, v, tau_free, params, dv):
                 f_ext[b, 3] += x1 * fz - x2 * fy
                 f_ext[b, 4] += x2 * fx - x0 * fz
                 f_ext[b, 5] += x0 * fy - x1 * fx
-    tree_aba_into(tau, f_ext, params, work, dv)
+    aba_into(tau, f_ext, joints, geo, gravity, work, dv)
 
 
 @njit(cache=True, nogil=True)
@@ -737,8 +758,12 @@ def tree_acceleration(q: np.ndarray, v: np.ndarray, tau_free: np.ndarray,
 
     What :func:`tree_step` integrates (it uses the params' work arrays).
     """
-    dv = np.empty(params[5][1])
-    _rhs(q, v, tau_free, params, dv)
+    dims, rows = params[5], params[10]
+    dv = np.empty(dims[1])
+    rows[R_TAU, :] = 0.0
+    _rhs(q, v, tau_free, params[0], params[1], params[2], params[3], params[4], dims[2],
+         dims[3], params[6], params[7], params[8], params[9], params[11], rows[R_TAU],
+         rows[R_PASSIVE], dv)
     return dv
 
 
@@ -835,12 +860,13 @@ def tree_step(q: np.ndarray, v: np.ndarray, tau_free: np.ndarray, params: tuple,
             return q_out, v_out, 3
     if nv == 0:
         return q_out, v_out, 0
-    rows = params[10]
+    joints, geo, gravity, passive, passive_idx = params[:5]
+    bodies, points, law, work, rows, f_ext = params[6:]
     rows[R_TAU, :] = 0.0
-    params[11][:, :] = 0.0
+    f_ext[:, :] = 0.0
     # Stage s of RK4: velocity rows[R_VS + s], acceleration rows[R_ACC + s], its q rows[R_QS];
     # one call site of the right-hand side, so that numba inlines it once.
-    qs, dq = rows[R_QS], rows[R_DQ]
+    qs, dq, tau, passive_out = rows[R_QS], rows[R_DQ], rows[R_TAU], rows[R_PASSIVE]
     h = dt / substeps
     n_stages = 4 if rk4 else 1
     for _ in range(substeps):
@@ -856,7 +882,9 @@ def tree_step(q: np.ndarray, v: np.ndarray, tau_free: np.ndarray, params: tuple,
                     rows[R_VS + st, k] = v_out[k] + c * rows[R_ACC + st - 1, k]
                     dq[k] = c * rows[R_VS + st - 1, k]
                 integrate_into(q_out, dq, nq, base_nq, base_nv, qs)
-            _rhs(qs, rows[R_VS + st], tau_free, params, rows[R_ACC + st])
+            _rhs(qs, rows[R_VS + st], tau_free, joints, geo, gravity, passive, passive_idx,
+                 base_nq, base_nv, bodies, points, law, work, f_ext, tau, passive_out,
+                 rows[R_ACC + st])
         if rk4:
             for k in range(nv):
                 dq[k] = h / 6.0 * (v_out[k] + 2.0 * rows[R_VS + 1, k] + 2.0 * rows[R_VS + 2, k]
@@ -894,7 +922,7 @@ def tree_foot_wrenches(q: np.ndarray, v: np.ndarray, params: tuple, feet: np.nda
     position, velocity, force = np.empty((m, 3)), np.empty((m, 3)), np.empty((m, 3))
     centre = np.empty((foot_bodies.shape[0], 3))
     for row in range(q.shape[0]):
-        tree_kinematics(q[row], v[row], params, work)
+        kinematics_into(q[row], v[row], params[0], params[1], work)
         tree_contact_forces_into(params, work, position, velocity, force)
         for f in range(foot_bodies.shape[0]):
             x0, x1, x2, _, _, _ = _point(work, foot_bodies[f], origins[f, 0], origins[f, 1],
