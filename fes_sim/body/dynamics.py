@@ -68,8 +68,9 @@ from fes_sim.body.anthropometry import Anthropometry, DEFAULT_HEIGHT_M, DEFAULT_
 from fes_sim.body.compiled_step import BodyStep, CompiledDynamics
 from fes_sim.body.contact import (contact_force, contact_substeps, ContactConfig, foot_link,
                                   foot_rotation_effective_mass_kg)
-from fes_sim.body.passive import (andersen_knee_ligament_moment, PassiveConfig,
-                                  riener_edrich_knee_moment, seat_moment)
+from fes_sim.body.passive import (andersen_knee_ligament_moment, FRAME_STOP_DAMPING_N_S_PER_M,
+                                  frame_stop_force, FRAME_STOP_STIFFNESS_N_PER_M,
+                                  PassiveConfig, riener_edrich_knee_moment, seat_moment)
 from fes_sim.body.tree import (body_point, N_PASSIVE, PASSIVE_DAMPING, PASSIVE_LIGAMENT,
                                PASSIVE_RE_ANKLE, PASSIVE_RE_ANKLE_Q, PASSIVE_RE_C,
                                PASSIVE_RE_HIP, PASSIVE_RE_HIP_Q, PASSIVE_RIENER, PASSIVE_SEAT,
@@ -120,7 +121,11 @@ class BodyConfig:
     None: no floor), which needs a moving base; a free flyer on a floor
     starts pitched so that the right foot is flat. drop_height_m: with a
     floor, the initial height of the lowest contact point above it (m; 0:
-    touching).
+    touching). frame_stop_m: with pelvis_vertical, how far (m) below its
+    upright height the standing frame's stop catches the pelvis
+    (:func:`fes_sim.body.passive.frame_stop_force`; None: no stop); the
+    upright height is the pelvis height with every joint at 0, the soles
+    touching the floor (without a floor: the standing hip height).
     """
 
     posture: Posture = Posture.STANDING
@@ -140,6 +145,7 @@ class BodyConfig:
     pelvis_vertical: bool = False
     contact: Optional[ContactConfig] = None
     drop_height_m: float = 0.0
+    frame_stop_m: Optional[float] = None
 
     def validated(self) -> 'BodyConfig':
         """Return a normalised copy (enums, tuples), or raise ValueError naming the field."""
@@ -183,6 +189,14 @@ class BodyConfig:
                                  '(free_flyer or pelvis_vertical true)')
         if _finite('drop_height_m', self.drop_height_m) < 0.0:
             raise ValueError(f'drop_height_m must be >= 0, got {self.drop_height_m!r}')
+        stop = self.frame_stop_m
+        if stop is not None:
+            if not self.pelvis_vertical:
+                raise ValueError("frame_stop_m: a standing frame's stop needs pelvis_vertical "
+                                 'true')
+            if _finite('frame_stop_m', stop) <= 0.0:
+                raise ValueError(f'frame_stop_m must be > 0, got {stop!r}')
+            stop = float(stop)
         if not isinstance(self.passive, PassiveConfig):
             raise ValueError(f'passive must be a PassiveConfig, got {self.passive!r}')
         if self.passive.seat and posture != Posture.SEATED:
@@ -191,7 +205,7 @@ class BodyConfig:
         return replace(self, posture=posture, integrator=integrator, joint_angles_rad=angles,
                        free_joints=free, substeps=int(self.substeps),
                        passive=self.passive.validated(), contact=contact,
-                       drop_height_m=float(self.drop_height_m))
+                       drop_height_m=float(self.drop_height_m), frame_stop_m=stop)
 
     @classmethod
     def from_mapping(cls, data: Mapping[str, Any]) -> 'BodyConfig':
@@ -474,6 +488,15 @@ class Body:
             q_full[self.base_height_index] = (
                 anthro.leg_length_m if cfg.contact is None
                 else cfg.drop_height_m - self._lowest_contact_point(full, q_full, anthro))
+        # The pelvis height of the upright posture (every joint at 0) on the floor (m), and
+        # the height of the frame's stop (-inf: none).
+        self.upright_height_m = math.nan
+        if self.base_height_index >= 0:
+            upright = pin.neutral(full)
+            self.upright_height_m = (anthro.leg_length_m if cfg.contact is None
+                                     else -self._lowest_contact_point(full, upright, anthro))
+        self.frame_stop_height_m = (-math.inf if cfg.frame_stop_m is None
+                                    else self.upright_height_m - cfg.frame_stop_m)
         free = set(cfg.free_joints)
         lock_ids = [full.getJointId(n) for n in JOINT_NAMES if n not in free]
         model = pin.buildReducedModel(full, lock_ids, q_full) if lock_ids else full.copy()
@@ -679,7 +702,11 @@ class Body:
             contact = (() if self._contact_terms is None else
                        (self._contact_terms[0], self._contact_terms[1],
                         self.config.contact.params()))
-            self._tree_params = tree_parameters(self.model, passive, passive_idx, *contact)
+            stop = (None if self.frame_stop_height_m == -math.inf else
+                    np.array([self.frame_stop_height_m, FRAME_STOP_STIFFNESS_N_PER_M,
+                              FRAME_STOP_DAMPING_N_S_PER_M]))
+            self._tree_params = tree_parameters(self.model, passive, passive_idx, *contact,
+                                                base_stop=stop)
         return self._tree_params
 
     @property
@@ -762,6 +789,8 @@ class Body:
         import pinocchio as pin
         tau = self._tau_buffer
         tau[self._base_nv:] = tau_muscle + self.passive_torque(q, v)
+        if self.frame_stop_height_m > -math.inf:
+            tau[0] = frame_stop_force(q[0], v[0], self.frame_stop_height_m)
         if self._contact_terms is None:
             return pin.aba(self.model, self._data, q, v, tau)
         return pin.aba(self.model, self._data, q, v, tau, self._contact_forces(q, v))

@@ -1,5 +1,8 @@
 """Passive joint moments (N m) of the body model: damping, knee ligaments, Riener-Edrich, seat.
 
+And the force (N) of a standing frame's stop under a vertical pelvis
+(:func:`frame_stop_force`).
+
 Sign convention: a moment is positive in the joint's positive direction
 (:mod:`fes_sim.body.urdf`), so at the knee positive = flexion moment. Angles
 are in rad. The scalar functions are compiled with numba so the body's
@@ -36,6 +39,14 @@ RIENER_EDRICH_C_PER_DEG = 1.50
 SEAT_STIFFNESS_N_M_PER_RAD = 2000.0
 SEAT_DAMPING_N_M_S_PER_RAD = 100.0
 
+# The stop of a standing frame under a pelvis that slides vertically
+# (fes_sim.body.dynamics.BodyConfig.frame_stop_m): a one-sided spring-damper on the
+# pelvis height [chosen by us: a padded stop that carries the whole default subject,
+# 73 kg, 716 N, at 14 mm, with 0.52 of critical damping, 2 sqrt(k m) = 3.8e3 N s/m;
+# its period, 0.24 s, needs no sub-step at 1 ms].
+FRAME_STOP_STIFFNESS_N_PER_M = 5e4
+FRAME_STOP_DAMPING_N_S_PER_M = 2e3
+
 _RAD_TO_DEG = 180.0 / math.pi
 
 
@@ -66,6 +77,21 @@ def seat_moment(hip_flexion_rad: float, hip_velocity_rad_s: float, seat_rad: flo
         return 0.0
     return max(0.0, SEAT_STIFFNESS_N_M_PER_RAD * depth
                - SEAT_DAMPING_N_M_S_PER_RAD * hip_velocity_rad_s)
+
+
+@njit(cache=True, nogil=True)
+def frame_stop_force(height_m: float, velocity_m_s: float, stop_height_m: float,
+                     stiffness_n_per_m: float = FRAME_STOP_STIFFNESS_N_PER_M,
+                     damping_n_s_per_m: float = FRAME_STOP_DAMPING_N_S_PER_M) -> float:
+    """Upward force (N) of a standing frame's stop on a pelvis at ``height_m`` (m).
+
+    Below ``stop_height_m``, k (stop - z) - c z' (z' in m/s), clamped at 0: the
+    stop pushes the pelvis up and never holds it down.
+    """
+    depth = stop_height_m - height_m
+    if depth <= 0.0:
+        return 0.0
+    return max(0.0, stiffness_n_per_m * depth - damping_n_s_per_m * velocity_m_s)
 
 
 @njit(cache=True, nogil=True)

@@ -62,6 +62,9 @@ reference count), n = n_bodies, n_free = free joints, m = contact points:
                                        moments, the RK4 stages' velocities and
                                        accelerations, dq, a stage's q
  11   f_ext        (n, 6) float64      the step's external forces
+ 12   base_stop    (3,) float64        a stop under a prismatic base: its height (m),
+                                       stiffness (N/m) and damping (N s/m); stiffness 0:
+                                       none (:func:`fes_sim.body.passive.frame_stop_force`)
 ====  ===========  ==================  ================================================
 
 Floor contact: each point's force (:func:`fes_sim.body.contact.contact_force_components`,
@@ -94,8 +97,8 @@ import numpy as np
 from fes_sim.body.compiled_step import BodyStep
 from fes_sim.body.contact import contact_force_components
 from fes_sim.body.contact import N_PARAMS as N_CONTACT_PARAMS
-from fes_sim.body.passive import (andersen_knee_ligament_moment, riener_edrich_knee_moment,
-                                  seat_moment)
+from fes_sim.body.passive import (andersen_knee_ligament_moment, frame_stop_force,
+                                  riener_edrich_knee_moment, seat_moment)
 
 JOINT_REVOLUTE = 0
 JOINT_FREE_FLYER = 1
@@ -147,7 +150,8 @@ def tree_parameters(model: Any, passive: Optional[np.ndarray] = None,
                     passive_idx: Optional[np.ndarray] = None,
                     contact_body: Optional[np.ndarray] = None,
                     contact_point: Optional[np.ndarray] = None,
-                    contact: Optional[np.ndarray] = None) -> tuple:
+                    contact: Optional[np.ndarray] = None,
+                    base_stop: Optional[np.ndarray] = None) -> tuple:
     """Return the params tuple of a Pinocchio model (module docstring), read once.
 
     ``model``: a pinocchio.Model whose joints are revolute (RX, RY, RZ,
@@ -156,8 +160,9 @@ def tree_parameters(model: Any, passive: Optional[np.ndarray] = None,
     passive moments on the free joints (default none, :func:`no_passive`).
     ``contact_body`` (m,), ``contact_point`` (m, 3) m and ``contact``
     (N_PARAMS,): the floor contact points (:func:`body_point`) and the
-    contact law (default: no contact). ValueError names an unsupported joint
-    or a bad shape.
+    contact law (default: no contact). ``base_stop`` (3,): a stop under a
+    prismatic base (module docstring; default none). ValueError names an
+    unsupported joint or a bad shape.
     """
     n = model.njoints - 1
     joints = np.empty((n, 4), dtype=np.int64)
@@ -228,9 +233,16 @@ def tree_parameters(model: Any, passive: Optional[np.ndarray] = None,
     if m and (contact_body.min() < -1 or contact_body.max() >= n):
         raise ValueError(f'tree_parameters: contact_body must be bodies -1 .. {n - 1}, '
                          f'got {contact_body.tolist()}')
+    if base_stop is None:
+        base_stop = np.zeros(3)
+    base_stop = np.ascontiguousarray(base_stop, dtype=float)
+    if base_stop.shape != (3,) or not np.all(np.isfinite(base_stop)):
+        raise ValueError(f'tree_parameters: base_stop must be 3 finite numbers, got {base_stop}')
+    if base_stop[1] != 0.0 and base_nq != 1:
+        raise ValueError('tree_parameters: base_stop needs a prismatic base')
     return (joints, geometry, gravity, passive, passive_idx, dims, contact_body, contact_point,
             contact, np.zeros((n, N_WORK)), np.zeros((N_ROWS, max(model.nq, 1))),
-            np.zeros((n, 6)))
+            np.zeros((n, 6)), base_stop)
 
 
 def body_point(model: Any, frame: str, point_m: Any = (0.0, 0.0, 0.0)) -> tuple[int, np.ndarray]:
@@ -723,14 +735,17 @@ def tree_contact_forces_into(params: tuple, work: np.ndarray, position: np.ndarr
 
 @njit(cache=True, nogil=True, inline='always')
 def _rhs(q, v, tau_free, joints, geo, gravity, passive, passive_idx, base_nq, base_nv, bodies,
-         points, law, work, f_ext, tau, passive_out, dv):
+         points, law, work, f_ext, tau, passive_out, base_stop, dv):
     """dv/dt into dv under tau_free, the passive moments and the floor contact (if any).
 
-    The params' arrays one by one (entries 0-4, 6-9, 11 and rows R_TAU, R_PASSIVE).
+    The params' arrays one by one (entries 0-4, 6-9, 11, 12 and rows R_TAU,
+    R_PASSIVE); a stop under the base (if any) pushes on its joint.
     """
     passive_into(q, v, passive, passive_idx, base_nq, base_nv, passive_out)
     for k in range(passive.shape[0]):
         tau[base_nv + k] = tau_free[k] + passive_out[k]
+    if base_stop[1] != 0.0:
+        tau[0] = frame_stop_force(q[0], v[0], base_stop[0], base_stop[1], base_stop[2])
     kinematics_into(q, v, joints, geo, work)
     m = bodies.shape[0]
     if m > 0:
@@ -763,7 +778,7 @@ def tree_acceleration(q: np.ndarray, v: np.ndarray, tau_free: np.ndarray,
     rows[R_TAU, :] = 0.0
     _rhs(q, v, tau_free, params[0], params[1], params[2], params[3], params[4], dims[2],
          dims[3], params[6], params[7], params[8], params[9], params[11], rows[R_TAU],
-         rows[R_PASSIVE], dv)
+         rows[R_PASSIVE], params[12], dv)
     return dv
 
 
@@ -861,7 +876,7 @@ def tree_step(q: np.ndarray, v: np.ndarray, tau_free: np.ndarray, params: tuple,
     if nv == 0:
         return q_out, v_out, 0
     joints, geo, gravity, passive, passive_idx = params[:5]
-    bodies, points, law, work, rows, f_ext = params[6:]
+    bodies, points, law, work, rows, f_ext, base_stop = params[6:]
     rows[R_TAU, :] = 0.0
     f_ext[:, :] = 0.0
     # Stage s of RK4: velocity rows[R_VS + s], acceleration rows[R_ACC + s], its q rows[R_QS];
@@ -884,7 +899,7 @@ def tree_step(q: np.ndarray, v: np.ndarray, tau_free: np.ndarray, params: tuple,
                 integrate_into(q_out, dq, nq, base_nq, base_nv, qs)
             _rhs(qs, rows[R_VS + st], tau_free, joints, geo, gravity, passive, passive_idx,
                  base_nq, base_nv, bodies, points, law, work, f_ext, tau, passive_out,
-                 rows[R_ACC + st])
+                 base_stop, rows[R_ACC + st])
         if rk4:
             for k in range(nv):
                 dq[k] = h / 6.0 * (v_out[k] + 2.0 * rows[R_VS + 1, k] + 2.0 * rows[R_VS + 2, k]

@@ -78,6 +78,9 @@ def test_a_free_leg_on_the_floor_takes_the_substeps_of_the_contact_rule():
     ({'contact': True}, 'need a moving base'),
     ({'contact': True, 'free_flyer': True, 'drop_height_m': -0.01}, 'drop_height_m'),
     ({'free_flyer': True, 'pelvis_vertical': True}, 'choose one base'),
+    ({'free_flyer': True, 'frame_stop_m': 0.2}, 'frame_stop_m: .* needs pelvis_vertical'),
+    ({'pelvis_vertical': True, 'frame_stop_m': -0.2}, 'frame_stop_m must be > 0'),
+    ({'pelvis_vertical': True, 'frame_stop_m': 'low'}, 'frame_stop_m must be a number'),
 ])
 def test_bad_floor_keys_are_refused_naming_the_key(body, message):
     data = scenario.read_yaml(config_dir() / 'drop.yaml')
@@ -89,3 +92,62 @@ def test_bad_floor_keys_are_refused_naming_the_key(body, message):
 def test_without_a_floor_the_result_has_no_contact_signals():
     r = engine.run(scenario.load(config_dir() / 'swing_up.yaml'), duration_s=0.01)
     assert r.contact == {} and r.base_position.shape == (11, 0)
+
+
+def test_friction_stops_a_sliding_body_and_holds_it_on_a_flat_floor():
+    """A body standing on its held joints, pushed at 0.1 m/s, stops within millimetres.
+
+    The friction's deceleration is about mu g (7.8 m/s^2: 0.6 mm to stop). The
+    push leaves the rigid body rocking on its soles (pitch about +-0.8 deg, a
+    period near 1 s, lightly damped), which moves the heel back and forth by
+    about 0.5 mm; it does not slide away.
+    """
+    sc = scenario.load(config_dir() / 'drop.yaml')
+    body = Body(replace(sc.body, drop_height_m=0.0))
+    model = body.model
+    data = model.createData()
+    frame = model.getFrameId('right_foot')
+    heel = body.config.contact.foot_points_m(body.anthropometry, 'right')[0]
+
+    def heel_xy(q):
+        pin.framesForwardKinematics(model, data, q)
+        return data.oMf[frame].act(heel)[:2].copy()
+
+    q, v = body.initial_state()
+    tau = np.zeros(body.n_free)
+    for _ in range(1000):                                 # settle on the floor
+        q, v = body.step(q, v, tau)
+    v = v.copy()
+    v[0] += 0.1                                           # pelvis frame, about forward
+    start = heel_xy(q)
+    track = []
+    for _ in range(2000):
+        q, v = body.step(q, v, tau)
+        track.append(heel_xy(q) - start)
+    track = np.linalg.norm(np.array(track), axis=1)
+    assert 1e-4 < track.max() < 3e-3
+    # No progressive sliding: the mean place of the heel over the second second is that
+    # of the half second before it within 0.5 mm.
+    assert abs(track[1000:].mean() - track[500:1000].mean()) < 5e-4
+
+
+STANDING_JOINTS = {f'{side}_{joint}': angle for side in ('right', 'left')
+                   for joint, angle in (('hip_flexion', 0.177), ('knee', 0.349),
+                                        ('ankle_dorsiflexion', 0.172))}
+
+
+def test_the_frame_stop_catches_a_vertical_pelvis_as_the_python_reference_does():
+    config = BodyConfig(pelvis_vertical=True, free_joints=tuple(STANDING_JOINTS),
+                        contact=ContactConfig(transition_speed_m_s=0.02), frame_stop_m=0.05,
+                        joint_angles_rad=STANDING_JOINTS)
+    compiled, reference = Body(config), Body(replace(config, compiled=False))
+    assert compiled.frame_stop_height_m == pytest.approx(compiled.upright_height_m - 0.05)
+    q, v = compiled.initial_state()
+    qr, vr = q.copy(), v.copy()
+    tau = np.zeros(compiled.n_free)
+    for _ in range(250):                     # the knees fold, the stop catches the pelvis
+        q, v = compiled.step(q, v, tau)
+        qr, vr = reference.step(qr, vr, tau)
+    assert q[0] < compiled.frame_stop_height_m
+    np.testing.assert_allclose(q, qr, atol=1e-9)
+    np.testing.assert_allclose(v, vr, atol=1e-7)
