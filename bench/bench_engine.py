@@ -8,13 +8,15 @@ model family (the shipped Ding 2003 and the others by its `model` key; step by
 step in Python once, it is long); the lower limb (config/lower_limb.yaml):
 all 18 muscles stimulated with the right knee free (the compiled path loop)
 >= 100x, and the shipped knee_extension (knees held) and kick (hip, knee and
-ankle free: a chain, on the compiled tree step).
+ankle free: a chain, on the compiled tree step) and standing (both legs on a
+vertical pelvis, feet on the floor).
 Also the parts of the 18-muscle step, each in a compiled loop of its own:
 the muscle kernel with every muscle stimulated at 50 Hz, and the paths of
 the muscles the free knee moves. And the scenarios on the compiled tree
 dynamics (chains of free joints, a floating base: :mod:`fes_sim.body.tree`)
 side by side with the same scenario stepped with ``pinocchio.aba`` from
-Python (``body.compiled: false``), with their ratio: kick >= 100x real time.
+Python (``body.compiled: false``), with their ratio: kick >= 100x real time,
+standing >= 20x.
 
     .venv/bin/python bench/bench_engine.py [--repeats N] [--json OUT.json]
 """
@@ -36,7 +38,9 @@ TARGET_SWING_UP_RTF = 100.0
 TARGET_FATIGUE_RTF = 100.0
 TARGET_LOWER_LIMB_RTF = 100.0
 # Scenarios on the tree dynamics and their real-time targets (x) [project targets].
-TREE_TARGETS_RTF = {'kick': 100.0}
+TREE_TARGETS_RTF = {'kick': 100.0, 'standing': 20.0}
+# Simulated time (s) of the one run through pinocchio.aba from Python (it is slow).
+PINOCCHIO_RUN_S = 2.0
 
 
 def lower_limb_scenario() -> scenario.Scenario:
@@ -101,8 +105,9 @@ def tree_dynamics(repeats: int, say=print) -> dict:
     """Return the tree-dynamics scenarios' real-time factors, compiled and via Pinocchio.
 
     Compiled: the engine's fused loop on the tree step (median of
-    ``repeats``); Pinocchio: the same scenario with ``body.compiled: false``
-    (``pinocchio.aba`` from Python, one run: it is slow).
+    ``repeats``, the whole scenario); Pinocchio: the same scenario with
+    ``body.compiled: false`` (``pinocchio.aba`` from Python, one run of its
+    first PINOCCHIO_RUN_S: it is slow).
     """
     from dataclasses import replace
     say('tree dynamics in the engine: compiled vs pinocchio.aba from Python')
@@ -115,9 +120,10 @@ def tree_dynamics(repeats: int, say=print) -> dict:
         engine.run(sc, duration_s=0.05)
         engine.run(slow, duration_s=0.05)
         compiled = float(np.median([engine.run(sc).realtime_factor for _ in range(repeats)]))
-        python = engine.run(slow).realtime_factor
+        python = engine.run(slow, duration_s=min(sc.duration_s, PINOCCHIO_RUN_S)
+                            ).realtime_factor
         met = 'met' if compiled >= target else 'NOT met'
-        say(f'{name:>17} {sc.duration_s:>6g} {compiled:>11.0f} {python:>12.1f} '
+        say(f'{name:>17} {sc.duration_s:>6g} {compiled:>11.0f} {python:>12.3g} '
             f'{compiled / python:>6.0f}x {target:>5g}x {met}')
         figures[name] = {'compiled_rtf': compiled, 'pinocchio_rtf': python,
                          'ratio': compiled / python, 'target_rtf': target}

@@ -94,7 +94,7 @@ def _rows_engine(f: dict) -> list[tuple]:
                            name.startswith('fatigue') else ''))
             for name, v in f.items() if name != 'tree_dynamics'] + [
         (f'engine {name}, tree dynamics', f'{v["compiled_rtf"]:.0f}x real time',
-         f'pinocchio.aba from Python {v["pinocchio_rtf"]:.1f}x ({v["ratio"]:.0f}x faster); '
+         f'pinocchio.aba from Python {v["pinocchio_rtf"]:.3g}x ({v["ratio"]:.0f}x faster); '
          f'target >= {v["target_rtf"]:g}x')
         for name, v in f.get('tree_dynamics', {}).items()] + [
         ('engine lower_limb_18, its parts', f'kernel {v["kernel_us"]:.2f} us',

@@ -11,10 +11,9 @@
 # (body.frame_stop_m) catches the pelvis 0.20 m below its upright height: with
 # `stimulation: []` the knees fold and the body sits on it.
 # Friction: the tanh law creeps under a tangential load at v_0 atanh(f / (mu F_n))
-# (docs/contact.md); v_0 = 0.02 m/s [chosen by us: over the last 8 s of the run the
-# feet creep under 1 mm; 0.05 m/s, the contact default, lets the extending legs push
-# them 14 cm backwards; OpenSim's 0.01 m/s needs 15 body sub-steps per 1 ms, 0.02 m/s
-# needs 8 (Body.substeps)].
+# (docs/contact.md); v_0 = 0.02 m/s [chosen by us: the ankles creep 0.5 mm over the
+# last 8 s, against 1.7 mm with the contact default 0.05 m/s; 8 body sub-steps per
+# 1 ms (Body.substeps), where OpenSim's 0.01 m/s would need 15].
 name: standing
 description: >-
   Standing frame, pelvis free vertically, hips, knees and ankles free, feet on the
