@@ -577,26 +577,29 @@ class Body:
         return lowest
 
     def _contact_points(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
-                                       np.ndarray]:
+                                       np.ndarray, np.ndarray]:
         """Return the floor contact's arrays: per point body, point (m), foot; per foot frame.
 
         (bodies (m,), points in the bodies' frames (m, 3) m, foot of each point
-        (m,) 0 right 1 left, each foot frame's body (2,) and origin in it (2, 3) m.)
+        (m,) 0 right 1 left, each foot frame's body (2,), origin (2, 3) m and
+        axes (2, 3, 3) in that body's frame.)
         """
         contact = self.config.contact
-        bodies, points, feet, foot_bodies, origins = [], [], [], [], []
+        bodies, points, feet, foot_bodies, origins, rotations = [], [], [], [], [], []
         for f, side in enumerate(('right', 'left')):
             link = foot_link(side)
             b, origin = body_point(self.model, link)
             foot_bodies.append(b)
             origins.append(origin)
+            rotations.append(np.array(self.model.frames[self.model.getFrameId(link)]
+                                      .placement.rotation))
             for point in contact.foot_points_m(self.anthropometry, side):
                 b, local = body_point(self.model, link, point)
                 bodies.append(b)
                 points.append(local)
                 feet.append(f)
         return (np.array(bodies, dtype=np.int64), np.array(points), np.array(feet, dtype=np.int64),
-                np.array(foot_bodies, dtype=np.int64), np.array(origins))
+                np.array(foot_bodies, dtype=np.int64), np.array(origins), np.array(rotations))
 
     def _contact_substeps(self) -> int:
         """Return the body's substeps: config.substeps, more if the floor contact needs them.
@@ -714,20 +717,31 @@ class Body:
         """Whether the feet meet a floor (``config.contact``)."""
         return self._contact_terms is not None
 
-    def contact_wrenches(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    def contact_wrenches(self, q: np.ndarray, v: np.ndarray, axes: str = 'world') -> np.ndarray:
         """Return the floor's wrench on each foot at every state: (n, 2, 6), feet right, left.
 
         q (n, nq), v (n, nv): states (rows). Per foot: the force (N) and its
-        moment (N m) about the foot frame's origin (the ankle centre), both
-        in world axes (z up). Zeros without a floor.
+        moment (N m) about the foot frame's origin (the ankle centre), in world
+        axes (z up; ``axes='world'``) or in the axes of the foot frame
+        (``{side}_foot``, ``axes='foot'``: as a force/torque sensor in the foot
+        reports it). Zeros without a floor.
         """
+        if axes not in ('world', 'foot'):
+            raise ValueError(f"contact_wrenches: axes must be 'world' or 'foot', got {axes!r}")
+        return self.contact_wrenches_both(q, v)[0 if axes == 'world' else 1]
+
+    def contact_wrenches_both(self, q: np.ndarray, v: np.ndarray
+                              ) -> tuple[np.ndarray, np.ndarray]:
+        """Return :meth:`contact_wrenches` in world axes and in the foot's, from one pass."""
         q = np.atleast_2d(np.asarray(q, dtype=float))
         v = np.atleast_2d(np.asarray(v, dtype=float))
-        out = np.zeros((q.shape[0], 2, 6))
+        world = np.zeros((q.shape[0], 2, 6))
+        foot = np.zeros((q.shape[0], 2, 6))
         if self._contact_terms is not None:
-            _, _, feet, foot_bodies, origins = self._contact_terms
-            tree_foot_wrenches(q, v, self.tree_parameters(), feet, foot_bodies, origins, out)
-        return out
+            _, _, feet, foot_bodies, origins, rotations = self._contact_terms
+            tree_foot_wrenches(q, v, self.tree_parameters(), feet, foot_bodies, origins,
+                               rotations, world, foot)
+        return world, foot
 
     def body_point(self, frame: str, point_m: Any = (0.0, 0.0, 0.0)) -> tuple[int, np.ndarray]:
         """Return (body index, position (3,) m in its frame) of a point fixed in link ``frame``.

@@ -924,27 +924,42 @@ def tree_step(q: np.ndarray, v: np.ndarray, tau_free: np.ndarray, params: tuple,
 
 @njit(cache=True, nogil=True)
 def tree_foot_wrenches(q: np.ndarray, v: np.ndarray, params: tuple, feet: np.ndarray,
-                       foot_bodies: np.ndarray, origins: np.ndarray, out: np.ndarray) -> None:
-    """Add the floor's wrench on each foot at every state (rows of q, v) into ``out``.
+                       foot_bodies: np.ndarray, origins: np.ndarray, rotations: np.ndarray,
+                       out: np.ndarray, out_foot: np.ndarray) -> None:
+    """Add the floor's wrench on each foot at every state (rows of q, v) into the outputs.
 
     q (n, nq), v (n, nv); feet (m,): the foot of each contact point of the
-    params (0 .. n_feet - 1); foot_bodies (n_feet,), origins (n_feet, 3) m:
-    each foot frame's body and origin in that body's frame. out (n, n_feet,
-    6): force (N) and moment (N m) about the foot frame's origin, world axes.
+    params (0 .. n_feet - 1); foot_bodies (n_feet,), origins (n_feet, 3) m and
+    rotations (n_feet, 3, 3): each foot frame's body, its origin and its axes
+    in that body's frame. Force (N) and moment (N m) about the foot frame's
+    origin: ``out`` (n, n_feet, 6) in world axes, ``out_foot`` (same shape)
+    in the foot frame's axes.
     """
     work = tree_workspace(params)
     m = params[6].shape[0]
+    n_feet = foot_bodies.shape[0]
     position, velocity, force = np.empty((m, 3)), np.empty((m, 3)), np.empty((m, 3))
-    centre = np.empty((foot_bodies.shape[0], 3))
+    centre = np.empty((n_feet, 3))
+    axes = np.empty((n_feet, 3, 3))
     for row in range(q.shape[0]):
         kinematics_into(q[row], v[row], params[0], params[1], work)
         tree_contact_forces_into(params, work, position, velocity, force)
-        for f in range(foot_bodies.shape[0]):
-            x0, x1, x2, _, _, _ = _point(work, foot_bodies[f], origins[f, 0], origins[f, 1],
-                                         origins[f, 2])
+        for f in range(n_feet):
+            b = foot_bodies[f]
+            x0, x1, x2, _, _, _ = _point(work, b, origins[f, 0], origins[f, 1], origins[f, 2])
             centre[f, 0] = x0
             centre[f, 1] = x1
             centre[f, 2] = x2
+            # The foot frame's axes in the world: the body's rotation times the frame's.
+            for a in range(3):
+                for c in range(3):
+                    if b < 0:
+                        axes[f, a, c] = rotations[f, a, c]
+                    else:
+                        axes[f, a, c] = (work[b, W_ROT + 3 * a] * rotations[f, 0, c]
+                                         + work[b, W_ROT + 3 * a + 1] * rotations[f, 1, c]
+                                         + work[b, W_ROT + 3 * a + 2] * rotations[f, 2, c])
+        start = out[row].copy()
         for k in range(m):
             f = feet[k]
             rx = position[k, 0] - centre[f, 0]
@@ -957,6 +972,13 @@ def tree_foot_wrenches(q: np.ndarray, v: np.ndarray, params: tuple, feet: np.nda
             out[row, f, 3] += ry * fz - rz * fy
             out[row, f, 4] += rz * fx - rx * fz
             out[row, f, 5] += rx * fy - ry * fx
+        for f in range(n_feet):
+            for c in range(3):
+                for part in (0, 3):
+                    out_foot[row, f, part + c] += (
+                        axes[f, 0, c] * (out[row, f, part] - start[f, part])
+                        + axes[f, 1, c] * (out[row, f, part + 1] - start[f, part + 1])
+                        + axes[f, 2, c] * (out[row, f, part + 2] - start[f, part + 2]))
 
 
 # The tree step as compiled loops take it (fes_sim.body.compiled_step).

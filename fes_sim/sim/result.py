@@ -51,6 +51,9 @@ class Result:
     # force (N) then moment (N m) about the foot frame's origin (the ankle centre), world
     # axes, z up (fes_sim.body.dynamics.Body.contact_wrenches); empty without a floor.
     contact: dict[str, np.ndarray] = field(default_factory=dict)
+    # The same wrenches in the axes of each foot frame ({side}_foot), about its origin: what
+    # the body node publishes on fes/contact/{side}_foot (geometry_msgs/WrenchStamped).
+    contact_foot: dict[str, np.ndarray] = field(default_factory=dict)
     # Every pulse each muscle received (fes_sim.sim.mwave.Pulses, muscle_names order), for
     # the evoked EMG (fes_sim.sim.mwave.evoked_emg).
     pulses: tuple = ()
@@ -147,11 +150,12 @@ class RunLogs(NamedTuple):
         model_states = np.empty((n + 1, len(columns)))
         for j, (row, column) in enumerate(columns):
             model_states[:, j] = states[:, row, column]
-        contact = {}
+        contact, contact_foot = {}, {}
         if body.has_floor:
-            wrenches = body.contact_wrenches(self.q, self.v)
-            contact = {'right': wrenches[:, 0], 'left': wrenches[:, 1]}
+            world, foot = body.contact_wrenches_both(self.q, self.v)
+            contact = {'right': world[:, 0], 'left': world[:, 1]}
+            contact_foot = {'right': foot[:, 0], 'left': foot[:, 1]}
         return Result(scenario, np.arange(n + 1) * scenario.step_s, JOINT_NAMES, position,
                       velocity, effort, scenario.muscle_names, signals, stimulation,
                       wall_time_s, labels, model_states, self.q[:, :base_q].copy(), contact,
-                      tuple(pulses_of(states, outs, muscles.table)))
+                      contact_foot, tuple(pulses_of(states, outs, muscles.table)))

@@ -151,3 +151,23 @@ def test_the_frame_stop_catches_a_vertical_pelvis_as_the_python_reference_does()
     assert q[0] < compiled.frame_stop_height_m
     np.testing.assert_allclose(q, qr, atol=1e-9)
     np.testing.assert_allclose(v, vr, atol=1e-7)
+
+
+def test_the_foot_wrench_in_the_foot_frame_is_the_world_one_rotated():
+    config = BodyConfig(free_flyer=True, free_joints=('right_ankle_dorsiflexion',),
+                        contact=ContactConfig(), drop_height_m=0.0)
+    body = Body(config)
+    q, v = body.initial_state()
+    for _ in range(100):
+        q, v = body.step(q, v, np.array([2.0]))
+    world = body.contact_wrenches(q, v)[0]
+    foot = body.contact_wrenches(q, v, axes='foot')[0]
+    data = body.model.createData()
+    pin.framesForwardKinematics(body.model, data, q)
+    for f, side in enumerate(('right', 'left')):
+        rotation = data.oMf[body.model.getFrameId(foot_link(side))].rotation
+        np.testing.assert_allclose(foot[f, :3], rotation.T @ world[f, :3], atol=1e-9)
+        np.testing.assert_allclose(foot[f, 3:], rotation.T @ world[f, 3:], atol=1e-9)
+    assert world[0, 2] > 100.0 and abs(foot[0, 2] - world[0, 2]) > 1e-6    # the foot tilted
+    with pytest.raises(ValueError, match="axes must be 'world' or 'foot'"):
+        body.contact_wrenches(q, v, axes='pelvis')
