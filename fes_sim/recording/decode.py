@@ -15,12 +15,13 @@ import numpy as np
 
 from fes_sim.recording.scan import gather, message_records
 from fes_sim.recording.tables import (CLOCK, Clock, Decoded, JOINT_STATE, JointStates,
-                                      MUSCLE_STATES, MuscleStates, Stimulation)
+                                      MUSCLE_STATES, MuscleStates, Stimulation,
+                                      WRENCH_STAMPED, Wrenches)
 from fes_sim.wire.fields import (MODEL_STATE_NAME, MODEL_STATE_UNIT, MODEL_STATE_VALUE,
                                  STIMULATION_SIGNALS)
 from fes_sim.wire.layout import decode_message, layout_of
 from fes_sim.wire.messages import MESSAGE_FIELDS, MUSCLE_STATES_V1_FIELDS
-from fes_sim.wire.primitives import Fields, FLOATS, INT32, STRING, STRINGS, UINT32
+from fes_sim.wire.primitives import Fields, FLOAT64, FLOATS, INT32, STRING, STRINGS, UINT32
 
 # The labelled float64[] fields of the decoded types: field -> (labels field, units field).
 LABELLED = {MODEL_STATE_VALUE: (MODEL_STATE_NAME, MODEL_STATE_UNIT)}
@@ -112,8 +113,8 @@ class TopicDecoder:
         self.count = 0
         self.log_time = np.zeros(n, dtype=np.int64)
         self.publish_time = np.zeros(n, dtype=np.int64)
-        self.scalars = {f: np.zeros(n, dtype=np.int64) for f, kind in fields
-                        if kind in (INT32, UINT32)}
+        self.scalars = {f: np.zeros(n, dtype=np.float64 if kind == FLOAT64 else np.int64)
+                        for f, kind in fields if kind in (INT32, UINT32, FLOAT64)}
         self.all_floats = [f for f, kind in fields if kind == FLOATS]
         self.float_fields = [f for f in self.all_floats if f not in self.labelled]
         self.arrays: dict = {}           # names -> field -> (n, len(names)); then merged
@@ -178,7 +179,8 @@ class TopicDecoder:
             values = decode_message(rows[k].tobytes(), self.fields, what)
             strings = {f: values[f] for f, kind in self.fields
                        if kind in (STRING, STRINGS)}
-            scalars = {f: np.array([values[f]], dtype=np.int64) for f in self.scalars}
+            scalars = {f: np.array([values[f]], dtype=self.scalars[f].dtype)
+                       for f in self.scalars}
             arrays = {f: values[f].reshape(1, -1) for f in self.all_floats}
             self._emit(index[k:k + 1], strings, scalars, arrays)
 
@@ -303,6 +305,12 @@ def assemble(decoder: TopicDecoder, type_name: str) -> Decoded:
     if type_name == CLOCK:
         return Clock(topic, decoder.stamps('clock.sec', 'clock.nanosec'), log, pub)
     stamp = decoder.stamps('header.stamp.sec', 'header.stamp.nanosec')
+    if type_name == WRENCH_STAMPED:
+        values = decoder.scalars
+        force, torque = (np.column_stack([values[f'wrench.{part}.{axis}'] for axis in 'xyz'])
+                         for part in ('force', 'torque'))
+        frames = [piece.strings.get('header.frame_id', '') for piece in decoder.pieces]
+        return Wrenches(topic, frames[0] if frames else '', stamp, log, pub, force, torque)
     if type_name == JOINT_STATE:
         decoder.merge_names()
         return JointStates(topic, decoder.names or (), decoder.frame_id, stamp, log, pub,

@@ -38,15 +38,15 @@ from fes_sim.recording.scan import (chunk_data, chunk_where, MAGIC, message_at, 
 from fes_sim.recording.tables import (Attachment, CLOCK, Clock, Decoded, JOINT_STATE,
                                       JointStates, MUSCLE_STATES, MuscleStates, RawMessage,
                                       RawMessages, require_pandas, STIMULATION, Stimulation,
-                                      table_columns, TopicInfo)
+                                      table_columns, TopicInfo, WRENCH_STAMPED, Wrenches)
 from fes_sim.recording.writer import ROSBAG2_METADATA, SCENARIO_ATTACHMENT, SCENARIO_METADATA
 from fes_sim.wire.messages import MESSAGE_FIELDS
 
 # Names of the reader's result types and helpers, importable from here.
 __all__ = ['Attachment', 'CLOCK', 'Clock', 'Decoded', 'JOINT_STATE', 'JointStates', 'MAGIC',
            'MUSCLE_STATES', 'MuscleStates', 'PathLike', 'RawMessage', 'RawMessages',
-           'Recording', 'STIMULATION', 'Stimulation', 'TopicInfo', 'log_time_rank',
-           'require_pandas', 'table_columns']
+           'Recording', 'STIMULATION', 'Stimulation', 'TopicInfo', 'WRENCH_STAMPED', 'Wrenches',
+           'log_time_rank', 'require_pandas', 'table_columns']
 
 PathLike = Union[str, 'os.PathLike[str]']
 
@@ -372,8 +372,8 @@ class Recording:
         """Decode ``topics`` (default: every supported one) in one pass over the file.
 
         Returns topic name -> :class:`JointStates`, :class:`MuscleStates`,
-        :class:`Stimulation` or :class:`Clock`. ValueError for a topic of
-        another type.
+        :class:`Stimulation`, :class:`Clock` or :class:`Wrenches`. ValueError
+        for a topic of another type.
         """
         if topics is None:
             names = [t.name for t in self._topics.values() if t.type in MESSAGE_FIELDS]
@@ -400,7 +400,8 @@ class Recording:
                 decoders[info.channel_id] = TopicDecoder(
                     name, fields_of(info.type, info.schema_text),
                     log_time_rank(self._log_times(info)),
-                    None if info.type in (STIMULATION, CLOCK) else 'name', LABELLED)
+                    None if info.type in (STIMULATION, CLOCK, WRENCH_STAMPED) else 'name',
+                    LABELLED)
             for buf, where, present in self._chunk_buffers(decoders):
                 for channel_id, offsets in present.items():
                     decoders[channel_id].feed(buf, offsets, where)
@@ -458,6 +459,10 @@ class Recording:
         """Decode the Clock topic ``topic`` (default: the only one)."""
         return self._decode_only(CLOCK, topic)
 
+    def wrenches(self, topic: str) -> Wrenches:
+        """Decode the WrenchStamped topic ``topic`` (e.g. ``/fes/contact/right_foot``)."""
+        return self._decode_only(WRENCH_STAMPED, topic)
+
     # -- tables ------------------------------------------------------------
 
     def columns(self, topic: str) -> dict:
@@ -467,7 +472,8 @@ class Recording:
         velocity.<joint>, effort.<joint>. MuscleStates: ..., <signal>.<muscle>, then
         one column per own state of a muscle, ``<muscle>/<state> [<unit>]``.
         Stimulation: one row per (message, channel), see :meth:`Stimulation.table`.
-        Clock: t (s), log_time_ns, publish_time_ns.
+        Clock: t (s), log_time_ns, publish_time_ns. WrenchStamped: ...,
+        force.x, force.y, force.z (N), torque.x, torque.y, torque.z (N m).
         """
         name = self.topic(topic).name
         return table_columns(self.decode([name])[name])

@@ -17,6 +17,7 @@ JOINT_STATE = 'sensor_msgs/msg/JointState'
 MUSCLE_STATES = 'fes_sim_msgs/msg/MuscleStates'
 STIMULATION = 'fes_sim_msgs/msg/Stimulation'
 CLOCK = 'rosgraph_msgs/msg/Clock'
+WRENCH_STAMPED = 'geometry_msgs/msg/WrenchStamped'
 
 
 @dataclass(frozen=True)
@@ -281,7 +282,25 @@ class Clock(_Timed):
     _time_field = 'clock_ns'
 
 
-Decoded = Union[JointStates, MuscleStates, Stimulation, Clock]
+@dataclass(frozen=True)
+class Wrenches(_Timed):
+    """A ``geometry_msgs/msg/WrenchStamped`` topic (e.g. a foot's contact wrench).
+
+    frame_id: that of the first message (the frame whose axes and origin the
+    wrench is in, e.g. ``right_foot``); force (N) and torque (N m): (n_msgs,
+    3) float64, x y z; times as in :class:`JointStates`.
+    """
+
+    topic: str
+    frame_id: str
+    stamp_ns: np.ndarray
+    log_time_ns: np.ndarray
+    publish_time_ns: np.ndarray
+    force: np.ndarray
+    torque: np.ndarray
+
+
+Decoded = Union[JointStates, MuscleStates, Stimulation, Clock, Wrenches]
 
 
 def table_columns(value: Decoded) -> dict:
@@ -295,6 +314,11 @@ def table_columns(value: Decoded) -> dict:
             data = getattr(value, signal)
             for j, joint in enumerate(value.names):
                 columns[f'{signal}.{joint}'] = data[:, j]
+    elif isinstance(value, Wrenches):
+        for part in ('force', 'torque'):
+            data = getattr(value, part)
+            for j, axis in enumerate('xyz'):
+                columns[f'{part}.{axis}'] = data[:, j]
     elif isinstance(value, MuscleStates):
         for signal in MUSCLE_SIGNALS:
             data = getattr(value, signal)

@@ -8,13 +8,16 @@ stops there with :class:`LayoutMismatch` naming the message type.
 from typing import Any, Mapping, Optional, Sequence
 
 from fes_sim_msgs.msg import MuscleStates
+from geometry_msgs.msg import WrenchStamped
 import numpy as np
 from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 
 from fes_sim.ros.topics import MUSCLE_FIELDS
+from fes_sim.wire.layout import MessageLayout
 from fes_sim.wire.messages import (clock_layout, header_of_cdr, model_state_constants,
-                                   MODEL_STATE_FIELDS, NamedArraysLayout, TransformsLayout)
+                                   MODEL_STATE_FIELDS, NamedArraysLayout, TransformsLayout,
+                                   wrench_layout)
 from fes_sim.wire.primitives import Fields, FLOATS, STRINGS
 
 
@@ -117,6 +120,26 @@ class FastIO:
             raise LayoutMismatch(f'tf2_msgs/msg/TFMessage: the preallocated CDR bytes of '
                                  f'{len(transforms)} transforms differ from what rclpy '
                                  'serializes')
+        return layout
+
+    @staticmethod
+    def wrench(frame_id: str) -> MessageLayout:
+        """Return the verified layout of geometry_msgs/WrenchStamped in ``frame_id``.
+
+        Its ``pack((sec, nanosec, fx, fy, fz, tx, ty, tz))`` gives the
+        message's bytes (:func:`fes_sim.wire.messages.wrench_layout`).
+        """
+        layout = wrench_layout(frame_id)
+        probe = WrenchStamped()
+        probe.header.frame_id = frame_id
+        probe.header.stamp.sec, probe.header.stamp.nanosec = 12, 345678
+        values = (1.5, -2.25, 700.125, 0.5, -3.0, 0.0625)
+        (probe.wrench.force.x, probe.wrench.force.y, probe.wrench.force.z,
+         probe.wrench.torque.x, probe.wrench.torque.y, probe.wrench.torque.z) = values
+        if not layout.same_content(layout.pack((12, 345678, *values)),
+                                   serialize_message(probe)):
+            raise LayoutMismatch('geometry_msgs/msg/WrenchStamped: the preallocated CDR '
+                                 'bytes differ from what rclpy serializes')
         return layout
 
     @staticmethod

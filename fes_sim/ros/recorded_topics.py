@@ -3,9 +3,10 @@
 :data:`RECORDED_TOPICS` gives each topic its message type, the QoS it is
 subscribed with, the QoS the file stores for it (rosbag2's
 ``offered_qos_profiles``, what playback offers) and the rule that gives its
-messages their log time (:class:`fes_sim.sim.lockstep.recorder_rules.Rule`).
-:class:`RecordedSubscriptions` subscribes a node to every one of them and
-reads from the ROS graph what
+messages their log time (:class:`fes_sim.sim.lockstep.recorder_rules.Rule`);
+a run whose body stands on a floor records the feet's contact wrenches too
+(:func:`recorded_topics`). :class:`RecordedSubscriptions` subscribes a node
+to every one of them and reads from the ROS graph what
 :class:`~fes_sim.sim.lockstep.recorder_rules.PublisherMatch` decides on.
 """
 
@@ -14,6 +15,7 @@ from typing import Any, Callable, Iterable, Iterator, NamedTuple, Optional, Sequ
 
 from diagnostic_msgs.msg import DiagnosticArray
 from fes_sim_msgs.msg import MuscleStates, RunState, Stimulation
+from geometry_msgs.msg import WrenchStamped
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from rosgraph_msgs.msg import Clock
@@ -25,9 +27,9 @@ from fes_sim.recording import McapWriter, QosProfile
 from fes_sim.recording.schema import CLOCK_QOS as CLOCK_RECORDED_QOS
 from fes_sim.ros.fast_io import type_name
 from fes_sim.ros.qos import LATCHED_QOS, LOCKSTEP_QOS, RUN_STATE_QOS, TF_QOS
-from fes_sim.ros.topics import (TOPIC_CLOCK, TOPIC_DIAGNOSTICS, TOPIC_JOINT_STATES,
-                                TOPIC_MUSCLE_STATES, TOPIC_ROBOT_DESCRIPTION, TOPIC_RUN_STATE,
-                                TOPIC_STIMULATION, TOPIC_TF, TOPIC_TF_STATIC)
+from fes_sim.ros.topics import (TOPIC_CLOCK, TOPIC_CONTACT_FEET, TOPIC_DIAGNOSTICS,
+                                TOPIC_JOINT_STATES, TOPIC_MUSCLE_STATES, TOPIC_ROBOT_DESCRIPTION,
+                                TOPIC_RUN_STATE, TOPIC_STIMULATION, TOPIC_TF, TOPIC_TF_STATIC)
 from fes_sim.sim.lockstep.recorder_rules import PublisherMatch, Rule
 
 
@@ -64,6 +66,15 @@ RECORDED_TOPICS = (
     RecordedTopic(TOPIC_TF_STATIC, TFMessage, LATCHED_QOS, offered(LATCHED_QOS), Rule.LATCHED),
     RecordedTopic(TOPIC_RUN_STATE, RunState, RUN_STATE_QOS, offered(RUN_STATE_QOS), Rule.REPORT),
 )
+# The feet's contact wrenches, each step, stamped t_k: recorded for a body on a floor.
+CONTACT_TOPICS = tuple(
+    RecordedTopic(topic, WrenchStamped, LOCKSTEP_QOS, offered(LOCKSTEP_QOS), Rule.SENSOR)
+    for topic in TOPIC_CONTACT_FEET.values())
+
+
+def recorded_topics(has_floor: bool) -> tuple[RecordedTopic, ...]:
+    """Return the topics a run records: :data:`RECORDED_TOPICS`, on a floor the feet's too."""
+    return RECORDED_TOPICS + (CONTACT_TOPICS if has_floor else ())
 
 
 class RecordedSubscriptions:
@@ -74,11 +85,12 @@ class RecordedSubscriptions:
     """
 
     def __init__(self, node: Node, writer: McapWriter,
-                 on_message: Callable[[str, str, Rule, bytes], None]) -> None:
+                 on_message: Callable[[str, str, Rule, bytes], None],
+                 topics: Sequence[RecordedTopic] = RECORDED_TOPICS) -> None:
         self._node = node
-        self.names = {t.topic: node.resolve_topic_name(t.topic) for t in RECORDED_TOPICS}
+        self.names = {t.topic: node.resolve_topic_name(t.topic) for t in topics}
         self._subscriptions: list[tuple[str, Any]] = []
-        for t in RECORDED_TOPICS:
+        for t in topics:
             name = self.names[t.topic]
             writer.add_topic(name, type_name(t.kind), t.recorded_qos)
             self._subscriptions.append((name, node.create_subscription(

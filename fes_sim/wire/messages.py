@@ -2,13 +2,15 @@
 
 - Specs (:data:`~fes_sim.wire.primitives.Fields`): :data:`MESSAGE_FIELDS` of
   the recorded types, :data:`HEADER_FIELDS`, :data:`CLOCK_FIELDS`,
+  :data:`WRENCH_FIELDS`,
   :data:`STEP_ACK_FIELDS` / :data:`STEP_PERMIT_FIELDS` (the lockstep control
   messages after their header), :func:`transform_fields` (/tf);
 - layouts (:class:`~fes_sim.wire.layout.MessageLayout`):
   :class:`NamedArraysLayout` (a header, one string[] and float64[] arrays,
   then optionally other fields: JointState, MuscleStates, Stimulation),
   :class:`TransformsLayout` (/tf), :func:`stamped_layout` and
-  :func:`encode_stamped` (the control messages), :func:`clock_layout`;
+  :func:`encode_stamped` (the control messages), :func:`clock_layout`,
+  :func:`wrench_layout` (the feet's contact wrenches);
 - reading (either byte order, :func:`~fes_sim.wire.primitives.read_values`):
   :func:`header_of_cdr`, :func:`clock_of_cdr`, :func:`transform_header_of_cdr`,
   :func:`decode_stamped`.
@@ -31,6 +33,10 @@ HEADER_FIELDS: Fields = (('header.stamp.sec', INT32), ('header.stamp.nanosec', U
                          ('header.frame_id', STRING))
 # rosgraph_msgs/Clock: one builtin_interfaces/Time.
 CLOCK_FIELDS: Fields = (('clock.sec', INT32), ('clock.nanosec', UINT32))
+
+# geometry_msgs/WrenchStamped after its header: force (N) then torque (N m), x y z each.
+WRENCH_FIELDS: Fields = tuple((f'wrench.{part}.{axis}', FLOAT64)
+                              for part in ('force', 'torque') for axis in 'xyz')
 
 # fes_sim_msgs/MuscleStates after its per-muscle arrays: the families' own states.
 MODEL_STATE_FIELDS: Fields = ((MODEL_STATE_NAME, STRINGS), (MODEL_STATE_UNIT, STRINGS),
@@ -56,6 +62,7 @@ MESSAGE_FIELDS: dict[str, Fields] = {
     'fes_sim_msgs/msg/Stimulation': HEADER_FIELDS + (('channel', STRINGS),) + tuple(
         (name, FLOATS) for name in STIMULATION_SIGNALS),
     'rosgraph_msgs/msg/Clock': CLOCK_FIELDS,
+    'geometry_msgs/msg/WrenchStamped': HEADER_FIELDS + WRENCH_FIELDS,
 }
 
 # fes_sim_msgs/StepAck and StepPermit after their std_msgs/Header. A dozen of each go
@@ -178,6 +185,16 @@ def encode_stamped(fields: Fields, frame_id: str, sec: int, nanosec: int,
     strings = {name: value for (name, kind), value in zip(fields, values) if kind == STRING}
     numbers = [value for (_, kind), value in zip(fields, values) if kind != STRING]
     return stamped_layout(fields, frame_id, strings).pack((sec, nanosec, *numbers))
+
+
+def wrench_layout(frame_id: str) -> MessageLayout:
+    """Return the layout of ``geometry_msgs/WrenchStamped`` in ``frame_id``.
+
+    Its :meth:`~MessageLayout.pack` takes (sec, nanosec, fx, fy, fz, tx, ty,
+    tz): force (N) and torque (N m) in that frame's axes, about its origin.
+    """
+    return MessageLayout(HEADER_FIELDS + WRENCH_FIELDS, {'header.frame_id': frame_id},
+                         'geometry_msgs/msg/WrenchStamped')
 
 
 def clock_layout() -> MessageLayout:

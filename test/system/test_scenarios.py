@@ -51,13 +51,24 @@ def test_every_shipped_scenario_runs_as_a_cosimulation(tmp_path, capfd, path):
     assert code == 0, err
     assert 'error' not in err, err
     reference = engine.run(scenario.load(path), duration_s=DURATION_S)
+    contact_topics = [f'/fes/contact/{side}_foot' for side in ('right', 'left')]
     with Recording.open(out) as rec:
         assert rec.complete
         assert read_count_check(rec)['status'] == 'ok'
         joints = rec.joint_states()
         muscles = rec.muscle_states()
+        wrenches = ({side: rec.wrenches(topic) for side, topic in zip(('right', 'left'),
+                                                                      contact_topics)}
+                    if reference.contact_foot else {})
+        topics = set(rec.topics)
     assert np.array_equal(joints.position, reference.position)
     assert_muscles_equal(muscles, reference)
+    # A body on a floor: each foot's wrench, in the foot's frame, equals the engine's.
+    assert bool(set(contact_topics) & topics) == bool(reference.contact_foot)
+    for side, wrench in wrenches.items():
+        assert wrench.frame_id == f'{side}_foot'
+        assert np.array_equal(np.hstack([wrench.force, wrench.torque]),
+                              reference.contact_foot[side])
 
 
 def assert_muscles_equal(muscles, reference) -> None:

@@ -4,7 +4,7 @@ import struct
 
 from fes_sim.sim.lockstep.recorder_rules import CountWait, LogTimes, PublisherMatch, Rule
 from fes_sim.sim.lockstep.step_time import StepTime
-from fes_sim.wire.messages import clock_layout, encode_stamped, STEP_ACK_FIELDS
+from fes_sim.wire.messages import clock_layout, encode_stamped, STEP_ACK_FIELDS, wrench_layout
 
 MS = 1_000_000      # ns
 
@@ -67,6 +67,19 @@ def test_start_up_repeats_of_a_t0_output_are_written_once():
     assert log.log_time(Rule.TF, '/tf', tf_bytes('world', 0)) == (0, None)
     assert log.log_time(Rule.TF, '/tf', tf_bytes('world', 0)) == (None, None)
     assert log.log_time(Rule.TF, '/tf', tf_bytes('world', 2)) == (2 * MS, None)
+
+
+def test_a_sensor_wrench_is_logged_at_its_stamp_and_its_frame_is_no_sender():
+    log = times()
+    wrench = wrench_layout('right_foot')
+    first = wrench.pack((0, 0, 0.0, 0.0, 358.0, 0.0, 0.0, 0.0))
+    topic = '/fes/contact/right_foot'
+    assert log.log_time(Rule.SENSOR, topic, first) == (0, None)
+    assert log.log_time(Rule.SENSOR, topic, first) == (None, None)      # a start-up repeat
+    assert log.log_time(Rule.SENSOR, topic, wrench.pack((0, 4 * MS, *[1.0] * 6))) == \
+        (4 * MS, None)
+    assert topic not in log.senders          # the count check asks the body, not 'right_foot'
+    assert log.log_time(Rule.SENSOR, topic, b'\0\1') == (0, None)
 
 
 def test_clock_reports_and_latched_topics():

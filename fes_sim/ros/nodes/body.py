@@ -11,14 +11,20 @@ step that ends at the stamp. Also publishes the URDF on ``robot_description``
 simulated seconds, stamped t_k; those of the held joints, which never move,
 once on ``/tf_static`` (transient local, stamped 0). A body with no free joint
 and no free flyer (every joint held: an isometric experiment) has no ``/tf``.
+A body on a floor publishes, stamped t_k, the floor's wrench on each foot as
+``geometry_msgs/WrenchStamped`` on ``fes/contact/{right,left}_foot``: frame_id
+``{side}_foot``, force (N) and torque (N m) in that frame's axes about its
+origin (the ankle centre), as a force/torque sensor in the foot would report.
 """
 
 from typing import Any
 
 from fes_sim_msgs.msg import MuscleStates
+from geometry_msgs.msg import WrenchStamped
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
+from fes_sim.body.contact import foot_link
 from fes_sim.body.kinematics import tf_period_steps
 from fes_sim.body.urdf import human36_urdf, JOINT_NAMES
 from fes_sim.ros.fast_io import FastIO, MuscleStatesReader
@@ -28,8 +34,8 @@ from fes_sim.ros.participant import Participant
 from fes_sim.ros.process import exit_process, run_node
 from fes_sim.ros.qos import LATCHED_QOS, LOCKSTEP_QOS
 from fes_sim.ros.tf_output import TfOutput
-from fes_sim.ros.topics import (JOINT_FIELDS, TOPIC_JOINT_STATES, TOPIC_MUSCLE_STATES,
-                                TOPIC_ROBOT_DESCRIPTION)
+from fes_sim.ros.topics import (JOINT_FIELDS, TOPIC_CONTACT_FEET, TOPIC_JOINT_STATES,
+                                TOPIC_MUSCLE_STATES, TOPIC_ROBOT_DESCRIPTION)
 from fes_sim.sim.lockstep.cores import BodyCore
 from fes_sim.sim.lockstep.step_time import StepTime
 
@@ -63,6 +69,11 @@ class BodyNode(Participant):
             self._tf.warm_up(self.core.joint_state[0])
         else:
             self._tf_period = 0     # nothing moves: /tf_static holds every transform
+        # The feet's contact wrenches, each foot its publisher and preallocated bytes.
+        self._contact = [
+            (self.create_counted_publisher(WrenchStamped, TOPIC_CONTACT_FEET[side], LOCKSTEP_QOS),
+             FastIO.wrench(foot_link(side)))
+            for side in ('right', 'left')] if self.core.body.has_floor else []
         self.create_subscription(MuscleStates, TOPIC_MUSCLE_STATES, self._on_muscle_states,
                                  LOCKSTEP_QOS, raw=True)
         self.get_logger().info(f'free joints {list(self.core.body.free_joint_names)}; '
@@ -71,6 +82,10 @@ class BodyNode(Participant):
 
     def publish_output(self) -> None:
         self.publish_stamped(self._pub, self._out)
+        if self._contact:
+            stamp = self.step_time.stamp(self.core.k)
+            for (publisher, layout), wrench in zip(self._contact, self.core.contact_wrenches()):
+                publisher.publish(layout.pack((*stamp, *wrench.tolist())))
         if self._tf_period and self.core.k % self._tf_period == 0:
             self._tf.publish(*self.step_time.stamp(self.core.k), self.core.joint_state[0],
                              self.core.q)

@@ -1,6 +1,6 @@
 """Recorder node: every topic of the run into one MCAP file, as rosbag2 would write it.
 
-Subscribes to the topics of :data:`fes_sim.ros.recorded_topics.RECORDED_TOPICS`
+Subscribes to the topics of :func:`fes_sim.ros.recorded_topics.recorded_topics`
 as raw CDR and writes every message as received, at the simulated time it
 stands for (:class:`fes_sim.sim.lockstep.recorder_rules.LogTimes`). A lockstep
 participant: it reports a step only once it holds every output stamped up to
@@ -22,7 +22,7 @@ from fes_sim.ros.participant import (control_subscription, DONE_REPORT_WAIT_S, p
                                      Participant)
 from fes_sim.ros.process import exit_process, run_node, wall_time
 from fes_sim.ros.qos import MAX_WINDOW
-from fes_sim.ros.recorded_topics import RecordedSubscriptions
+from fes_sim.ros.recorded_topics import recorded_topics, RecordedSubscriptions
 from fes_sim.ros.run_plan import COORDINATOR, layout
 from fes_sim.ros.topics import TOPIC_ACK, TOPIC_JOINT_STATES, TOPIC_MUSCLE_STATES
 from fes_sim.sim.lockstep.cores import RecorderCore
@@ -57,7 +57,8 @@ class RecorderNode(Participant):
         self._count_timer: Optional[Timer] = None
         self.check: Optional[dict] = None
         control_subscription(self, StepAck, TOPIC_ACK, self._on_ack)
-        self._recorded = RecordedSubscriptions(self, self._writer, self._on_message)
+        self._recorded = RecordedSubscriptions(self, self._writer, self._on_message,
+                                               recorded_topics(scenario.body.contact is not None))
         # The coordinator publishes /clock in every run (its name: the reporters').
         self._match = self._recorded.publisher_match(
             set(reporters) | {p.body_node}, COORDINATOR if COORDINATOR in reporters else None,

@@ -291,6 +291,15 @@ class BodyCore:
         self.warm_up(np.zeros_like(self.joint_state))
         self.reset()
 
+    def contact_wrenches(self) -> np.ndarray:
+        """Return the floor's wrench on each foot at t_k, (2, 6): right, left.
+
+        Force (N) and moment (N m) about the foot frame's origin, in the
+        foot frame's axes (:meth:`fes_sim.body.dynamics.Body.contact_wrenches`
+        with ``axes='foot'``); zeros without a floor.
+        """
+        return self.body.contact_wrenches(self.q, self.v, axes='foot')[0]
+
     def bind_joint_state(self, dst: np.ndarray) -> None:
         """Keep the 36-joint state at t_k in ``dst`` (3, 36) from now on.
 

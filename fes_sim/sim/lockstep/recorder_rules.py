@@ -26,6 +26,7 @@ class Rule(enum.Enum):
     REPORT = 'report'             # its header stamp, never a repeat (diagnostics, run state)
     LATCHED = 'latched'           # t = 0 (robot_description, /tf_static)
     TF = 'tf'                     # the stamp of its first transform
+    SENSOR = 'sensor'             # its header stamp; its frame_id names a frame, not a node
 
 
 class LogTimes:
@@ -36,8 +37,10 @@ class LogTimes:
     transform) when that is simulated time of this run, that is on the step
     grid and no further ahead than a permit can reach; for
     ``robot_description`` and ``/tf_static``, published once before the run
-    starts, t = 0. Any other message (a free-running controller's command,
-    whose stamp the muscles do not use either; a stamp of the wall clock, off
+    starts, t = 0; a sensor's (the feet's contact wrenches, whose frame_id is
+    the foot's frame, not the sender) its header stamp alike. Any other
+    message (a free-running controller's command, whose stamp the muscles do
+    not use either; a stamp of the wall clock, off
     the grid; no header) is logged at its arrival: the simulated time the run
     had reached when the recorder received it (that of the newest joint state
     from the body). So a recording spans the run's simulated time, whatever a
@@ -124,6 +127,13 @@ class LogTimes:
             sec, nanosec, sender = header_of_cdr(data)
         except ValueError:
             return self.arrival_ns(), None
+        if rule == Rule.SENSOR:
+            k = self.step_of(sec, nanosec)
+            if k is None:
+                return self.arrival_ns(), None
+            # The body repeats its t_0 output until the run starts: keep the first.
+            return (None if self._start_up_repeat((topic, sender), k, data)
+                    else self.step_time.stamp_ns(k)), None
         self.senders.setdefault(topic, set()).add(sender)
         # Only a lockstep source's stamp names a step; a free-running command holds from
         # the muscles' next step boundary whatever its stamp, so it is logged on arrival.
