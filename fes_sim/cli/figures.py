@@ -83,7 +83,9 @@ def figure5(path: 'str | Path', t_joint: np.ndarray, joints: Mapping[str, np.nda
             muscles: Mapping[str, Mapping[str, np.ndarray]], title: str = '',
             stimulation: 'Mapping[str, np.ndarray] | None' = None,
             targets: 'Mapping[str, float] | None' = None,
-            panels: 'Sequence[tuple[str, str]]' = MUSCLE_PANELS) -> Sequence[str]:
+            panels: 'Sequence[tuple[str, str]]' = MUSCLE_PANELS,
+            contact: 'Mapping[str, tuple[np.ndarray, np.ndarray]] | None' = None
+            ) -> Sequence[str]:
     """Draw figure 5 to ``path`` (PNG or SVG by suffix); return the panel titles.
 
     joints: joint name -> angle (rad) over t_joint (s); torques: joint name ->
@@ -94,13 +96,15 @@ def figure5(path: 'str | Path', t_joint: np.ndarray, joints: Mapping[str, np.nda
     -> a controller's target angle (rad), drawn as a dashed line. panels: the
     muscle panels (key, y label) after the angle and torque panels, each
     drawing the muscles that have that key (default: DEMAR's k_c, F_c, eps_c;
-    :func:`panels_for` chooses by what ``muscles`` hold).
+    :func:`panels_for` chooses by what ``muscles`` hold). contact (optional):
+    foot ('right', 'left') -> (t (s), force along the foot frame's z, normal
+    to the sole (N)), a panel after the torques.
     """
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
 
-    rows = 2 + len(panels)
+    rows = 2 + bool(contact) + len(panels)
     fig, axes = plt.subplots(rows, 1, figsize=(13, 2.6 * rows), sharex=True,
                              constrained_layout=True)
     fig.suptitle(textwrap.fill(
@@ -122,7 +126,13 @@ def figure5(path: 'str | Path', t_joint: np.ndarray, joints: Mapping[str, np.nda
     for name, torque in torques.items():
         ax.plot(t_joint, torque, label=f'{name}')
     ax.set(title='muscle torque on the knees (flexion positive)', ylabel='torque (N m)')
-    for ax, (key, label) in zip(axes[2:], panels):
+    if contact:
+        ax = axes[2]
+        for side, (t, normal) in contact.items():
+            ax.plot(t, normal, label=f'{side} foot')
+        ax.set(title='floor force on each sole (foot frame z, normal to the sole)',
+               ylabel='force (N)')
+    for ax, (key, label) in zip(axes[2 + bool(contact):], panels):
         # One colour per muscle across the panels.
         for i, (name, signals) in enumerate(muscles.items()):
             if key not in signals or (key in _DEMAR_KEYS and 'c_n' in signals):
@@ -171,7 +181,8 @@ def figure5_from_result(result, path: 'str | Path') -> Sequence[str]:
         title=f'{result.scenario.name}: {result.scenario.description}',
         stimulation={m: result.stimulation['frequency'][:, i]
                      for i, m in enumerate(result.muscle_names)},
-        panels=panels_for(signals))
+        panels=panels_for(signals),
+        contact={side: (result.t, w[:, 2]) for side, w in result.contact_foot.items()})
 
 
 def muscle_demo_figure(path: Path) -> Path:

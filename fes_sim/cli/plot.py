@@ -44,7 +44,9 @@ def plot_recording(rec: 'Recording', path: Path, joint_topic: Optional[str] = No
     (:func:`fes_sim.cli.figures.panels_for`): force (N) and fatigue (1) of every
     muscle, k_c (N/m), F_c (N) and eps_c (1) of the DEMAR muscles, CN, A, Km,
     tau1 of the Ding-form ones, against
-    the header stamps (s); stimulated bursts shaded if a Stimulation topic exists,
+    the header stamps (s); for a body on a floor, the force normal to each
+    sole (``fes/contact/{side}_foot``); stimulated bursts shaded if a
+    Stimulation topic exists,
     each setting from the log time of its message (when it reached the run,
     :meth:`fes_sim.recording.reader.Stimulation.held`).
     """
@@ -84,7 +86,23 @@ def plot_recording(rec: 'Recording', path: Path, joint_topic: Optional[str] = No
         tmp, joints.t, {k: joints.position[:, joints.index(k)] for k in knees},
         {k: joints.effort[:, joints.index(k)] for k in knees}, muscles.t, signals,
         title=title, stimulation=stimulation, targets=controller_targets(rec),
-        panels=panels_for(signals))))
+        panels=panels_for(signals), contact=contact_panel(rec))))
+
+
+def contact_panel(rec: 'Recording') -> dict:
+    """Foot -> (t (s), force along the foot frame's z (N)) of the feet's contact topics.
+
+    Empty for a recording without them (a body without a floor).
+    """
+    from fes_sim.recording.reader import WRENCH_STAMPED
+    out = {}
+    for side in ('right', 'left'):
+        for info in rec.topics.values():
+            if (info.type == WRENCH_STAMPED and info.count
+                    and info.name.endswith(f'fes/contact/{side}_foot')):
+                wrench = rec.wrenches(info.name)
+                out[side] = (wrench.t, wrench.force[:, 2])
+    return out
 
 
 def muscle_panel_signals(muscles: 'MuscleStates') -> dict:

@@ -11,6 +11,7 @@ every scenario is built from it, as its process would be, and must hold the
 run plan's parameters. Runs with a process per node: the kick over two
 muscle nodes below, and test_cosim.py, test_determinism.py, test_faults.py.
 """
+import csv
 import os
 from pathlib import Path
 
@@ -201,3 +202,22 @@ def test_the_kick_cosimulated_over_two_muscle_nodes_equals_the_engine_and_plots(
     assert np.array_equal(got, reference.muscle['force'])
     assert cli.main(['plot', str(out), '-o', str(tmp_path / 'kick.png')]) == 0
     assert (tmp_path / 'kick.png').stat().st_size > 10000
+
+
+def test_a_run_on_the_floor_exports_and_plots_each_foot_wrench(tmp_path, capfd):
+    path = REPO / 'config' / 'standing.yaml'
+    out = tmp_path / 'run.mcap'
+    code, err = in_process(capfd, 'run', path, '--duration', DURATION_S, '--output', out, '-q',
+                           '--single-process')
+    assert code == 0, err
+    code, err = in_process(capfd, 'export', out, '-o', tmp_path / 'run.csv')
+    assert code == 0, err
+    with open(tmp_path / 'run.fes.contact.right_foot.csv', newline='') as f:
+        rows = list(csv.DictReader(f))
+    assert list(rows[0]) == ['t', 'log_time_ns', 'publish_time_ns', 'force.x', 'force.y',
+                             'force.z', 'torque.x', 'torque.y', 'torque.z']
+    assert len(rows) == int(round(DURATION_S / 1e-3)) + 1
+    from fes_sim.cli.plot import plot_recording
+    with Recording.open(out) as rec:
+        titles = plot_recording(rec, tmp_path / 'fig.png')
+    assert 'floor force on each sole (foot frame z, normal to the sole)' in titles
