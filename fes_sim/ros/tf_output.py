@@ -24,7 +24,8 @@ class TfOutput:
     """The transforms of a body model, on /tf_static and /tf.
 
     body has ``anthropometry``, ``free_joint_index``, ``held_joint_index``,
-    ``held_positions_rad`` and ``config.free_flyer``.
+    ``held_positions_rad``, ``config.free_flyer`` and ``config.pelvis_vertical``
+    (both: ``world`` -> ``pelvis`` moves).
 
     create_publisher(msg_type, topic, qos) makes the (counted) publishers.
     ``moving`` is False for a body with no free joint and no free flyer (every
@@ -34,7 +35,9 @@ class TfOutput:
     def __init__(self, body: Any, create_publisher: Callable[..., Any]) -> None:
         self._tf = JointTransforms(body.anthropometry)
         self._free = body.free_joint_index
-        self._base = body.config.free_flyer
+        self._base = body.config.free_flyer or body.config.pelvis_vertical
+        # The pelvis slides vertically: its pose is (0, 0, q[0]), not rotated.
+        self._vertical = body.config.pelvis_vertical
         held = body.held_joint_index
         if len(held):
             static = TFMessage(transforms=self._transforms(held))
@@ -72,11 +75,14 @@ class TfOutput:
                 q: np.ndarray) -> None:
         """Publish /tf stamped (sec, nanosec).
 
-        joint_positions: rad; ``q``: generalized coordinates (its first 7:
-        pelvis position (m), quaternion).
+        joint_positions: rad; ``q``: generalized coordinates (a free flyer's
+        first 7: pelvis position (m), quaternion; a vertical pelvis' first:
+        its height (m)).
         """
         self._free_transforms.rotations(joint_positions[self._free], out=self._rotations)
-        if self._base:
+        if self._vertical:
+            self._poses[0, 2] = q[0]
+        elif self._base:
             self._poses[0] = q[:7]
         self._pub.publish(self._layout.pack(sec, nanosec, self._poses))
 

@@ -350,3 +350,43 @@ def test_every_truncated_control_message_is_refused():
         for cut in range(len(data)):
             with pytest.raises(ValueError):
                 decode_stamped(fields, data[:cut])
+
+
+def test_contact_wrench_bytes_are_the_serializers():
+    """fes/contact/{side}_foot go out as bytes (FastIO.wrench): rclpy reads them back exactly."""
+    from geometry_msgs.msg import WrenchStamped
+    from fes_sim.ros.fast_io import FastIO
+    from fes_sim.wire.messages import header_of_cdr
+
+    layout = FastIO.wrench('left_foot')
+    values = (-3.5, 0.125, 358.25, 1.0, -12.5, 0.0)
+    got = deserialize_message(layout.pack((7, 123_000_000, *values)), WrenchStamped)
+    assert (got.header.frame_id, got.header.stamp.sec, got.header.stamp.nanosec) == \
+        ('left_foot', 7, 123_000_000)
+    assert (got.wrench.force.x, got.wrench.force.y, got.wrench.force.z, got.wrench.torque.x,
+            got.wrench.torque.y, got.wrench.torque.z) == values
+    assert header_of_cdr(serialize_message(got)) == (7, 123_000_000, 'left_foot')
+
+
+def test_a_vertical_pelvis_moves_the_world_to_pelvis_transform():
+    """With pelvis_vertical, /tf carries world -> pelvis at (0, 0, height), unrotated."""
+    from tf2_msgs.msg import TFMessage
+    from fes_sim.body.dynamics import Body, BodyConfig
+    from fes_sim.ros.tf_output import TfOutput
+
+    sent = []
+
+    class Publisher:
+        def publish(self, msg):
+            sent.append(msg)
+
+    body = Body(BodyConfig(pelvis_vertical=True, free_joints=('right_knee',)))
+    tf = TfOutput(body, lambda kind, topic, qos: Publisher())
+    assert tf.moving
+    q, _ = body.initial_state()
+    q[0] = 0.8125
+    tf.publish(1, 0, body.joint_positions(q), q)
+    first = deserialize_message(sent[-1], TFMessage).transforms[0]
+    assert (first.header.frame_id, first.child_frame_id) == ('world', 'pelvis')
+    t, r = first.transform.translation, first.transform.rotation
+    assert (t.x, t.y, t.z, r.x, r.y, r.z, r.w) == (0.0, 0.0, 0.8125, 0.0, 0.0, 0.0, 1.0)

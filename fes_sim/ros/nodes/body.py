@@ -8,7 +8,8 @@ step that ends at the stamp. Also publishes the URDF on ``robot_description``
 (transient local) and, for 3D viewers, the URDF joint transforms (parent link
 -> child link, :mod:`fes_sim.body.kinematics`): those of the free joints (and
 ``world`` -> ``pelvis`` with a free flyer) on ``/tf`` every ``tf_rate``
-simulated seconds, stamped t_k; those of the held joints, which never move,
+simulated seconds, stamped t_k (with a vertical pelvis ``world`` -> ``pelvis``
+too); those of the held joints, which never move,
 once on ``/tf_static`` (transient local, stamped 0). A body with no free joint
 and no free flyer (every joint held: an isometric experiment) has no ``/tf``.
 A body on a floor publishes, stamped t_k, the floor's wrench on each foot as
