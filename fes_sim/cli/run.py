@@ -9,6 +9,8 @@ launch itself is :mod:`fes_sim.ros.launcher`'s.
 import argparse
 import math
 
+from fes_sim.recording.live_server import add_live_arguments, live_target
+
 DESCRIPTION = ('Run a scenario as a ROS 2 co-simulation: every node its own process (or one '
                'process with --single-process), in lockstep in simulated time, recorded to '
                'MCAP with --output or --bag-dir.')
@@ -61,6 +63,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--summary', default=None, metavar='SUMMARY.json',
                         help="write the coordinator's summary (steps, wall time) here")
     parser.add_argument('--quiet', '-q', action='store_true', help='no progress line')
+    add_live_arguments(parser, 'every topic of the run')
 
 
 def parse_sets(items: 'list[str] | None') -> dict:
@@ -114,6 +117,7 @@ def run(args: argparse.Namespace) -> int:
     options['compression'] = args.compression or 'zstd'
     options['bag_dir'] = args.bag_dir
     options['overwrite'] = args.overwrite
+    options['live'] = live_target(args)
     return launcher.run(args.scenario, single_process=args.single_process, **options)
 
 
@@ -131,6 +135,7 @@ def _run_from(args: argparse.Namespace) -> int:
         raise ValueError(f'--from re-runs the recorded parameters exactly; {", ".join(changed)} '
                          f'would change them (run the scenario file instead)')
     launch_options(args)
+    live = live_target(args)
     return launcher.rerun(
         args.from_recording, single_process=args.single_process, output=args.output,
         bag_dir=args.bag_dir, summary_file=args.summary or '', progress=not args.quiet,
@@ -138,4 +143,4 @@ def _run_from(args: argparse.Namespace) -> int:
         timeout_s=args.timeout if args.timeout != STALL_TIMEOUT_S else None,
         startup_timeout_s=args.startup_timeout,
         compression=args.compression,
-        overwrite=args.overwrite)
+        overwrite=args.overwrite, live=live)

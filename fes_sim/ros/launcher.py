@@ -16,7 +16,7 @@ from typing import Any, Mapping, Optional, Sequence
 
 from fes_sim.files import check_writable
 from fes_sim.recording.run_nodes import NodeSpec
-from fes_sim.ros.run_plan import (check_overrides, COORDINATOR, layout, RECORDER,
+from fes_sim.ros.run_plan import (check_overrides, COORDINATOR, layout, live_spec, RECORDER,
                                   rerun_specs)
 from fes_sim.scenario import load, Scenario
 from fes_sim.sim.lockstep.step_time import STALL_TIMEOUT_S
@@ -29,13 +29,16 @@ def build_specs(scenario: Scenario, *, output: Optional[str] = None,
                 startup_timeout_s: Optional[float] = None,
                 progress: bool = True, summary_file: str = '',
                 overrides: Optional[Mapping[str, Mapping[str, Any]]] = None,
-                compression: str = 'zstd', bag_dir: bool = False) -> list[NodeSpec]:
+                compression: str = 'zstd', bag_dir: bool = False,
+                live: Optional[tuple[str, int]] = None) -> list[NodeSpec]:
     """Return the run's nodes with their parameters; ``overrides``: node -> {parameter: value}.
 
     realtime_factor: None for the scenario's pace
     (:func:`fes_sim.ros.run_plan.default_realtime_factor`).
     compression, bag_dir: the recorder's chunk compression and whether it
-    writes ``metadata.yaml`` beside its file.
+    writes ``metadata.yaml`` beside its file. live: (host, port) of the live
+    node (:func:`fes_sim.ros.run_plan.live_spec`), last, and not among the
+    nodes the recording stores.
     """
     specs = layout(scenario, muscle_nodes=muscle_nodes, controller=controller,
                    recorder=output, realtime_factor=realtime_factor,
@@ -43,10 +46,12 @@ def build_specs(scenario: Scenario, *, output: Optional[str] = None,
                    startup_timeout_s=startup_timeout_s, progress=progress,
                    summary_file=summary_file,
                    recorder_options={'compression': compression, 'bag_metadata': bag_dir})
-    check_overrides(specs, overrides or {})
-    return with_run_nodes([NodeSpec(s.name, s.module, s.executable,
-                                    {**s.parameters, **dict((overrides or {}).get(s.name, {}))})
-                           for s in specs])
+    extra = [live_spec(*live)] if live is not None else []
+    check_overrides(specs + extra, overrides or {})
+    specs, extra = ([NodeSpec(s.name, s.module, s.executable,
+                              {**s.parameters, **dict((overrides or {}).get(s.name, {}))})
+                     for s in group] for group in (specs, extra))
+    return with_run_nodes(specs) + extra
 
 
 def with_run_nodes(specs: Sequence[NodeSpec]) -> list[NodeSpec]:
@@ -166,13 +171,15 @@ def rerun(recording: 'str | Path', *, single_process: bool = False,
           bag_dir: 'str | Path | None' = None, summary_file: str = '', progress: bool = True,
           realtime_factor: Optional[float] = None, timeout_s: Optional[float] = None,
           startup_timeout_s: Optional[float] = None,
-          compression: Optional[str] = None, overwrite: bool = False) -> int:
+          compression: Optional[str] = None, overwrite: bool = False,
+          live: Optional[tuple[str, int]] = None) -> int:
     """Run again the run recorded in ``recording`` (``fes-sim run --from``).
 
     The recorded scenario (and geometry file) and every node's recorded
     parameters, as :func:`fes_sim.ros.run_plan.rerun_specs` changes them:
     only where the new recording goes (``output`` / ``bag_dir``; none: no
-    recorder), the summary, progress, and the pacing.
+    recorder), the summary, progress, and the pacing; ``live`` adds the
+    live node (:func:`build_specs`).
     """
     import shutil
     from fes_sim.recording import Recording
@@ -196,7 +203,8 @@ def rerun(recording: 'str | Path', *, single_process: bool = False,
             print(start_line(load(path), specs,
                              'recorded' if realtime_factor is None else 'given'),
                   file=sys.stderr, flush=True)
-        return _dispatch(path, with_run_nodes(specs), single_process, env, target,
+        extra = [live_spec(*live)] if live is not None else []
+        return _dispatch(path, with_run_nodes(specs) + extra, single_process, env, target,
                          summary_file, progress)
     finally:
         shutil.rmtree(workdir, ignore_errors=True)

@@ -12,6 +12,8 @@ from dataclasses import dataclass
 from enum import Enum
 from typing import Any, Optional
 
+from fes_sim.recording.live_server import DEFAULT_HOST as LIVE_HOST
+from fes_sim.recording.live_server import DEFAULT_PORT as LIVE_PORT
 from fes_sim.recording.writer import DEFAULT_CHUNK_SIZE
 from fes_sim.sim.lockstep.step_time import DEFAULT_WINDOW, STALL_TIMEOUT_S, STARTUP_TIMEOUT_S
 from fes_sim.stimulation.pid import PidStimulationConfig
@@ -190,6 +192,13 @@ RECORDER_PARAMETERS = (
           'run), stored in the file.'),
 )
 
+LIVE_PARAMETERS = (
+    Param('host', _S, LIVE_HOST, 'Address the Foxglove WebSocket server binds (127.0.0.1: '
+          'this machine only; 0.0.0.0: every interface, whoever reaches it sees the run).'),
+    Param('port', _I, LIVE_PORT, 'TCP port of the Foxglove WebSocket server (0: any free '
+          'port, logged).', minimum=0, maximum=65535),
+)
+
 # The table of each node, by its module (what a run plan's NodeSpec names).
 NODE_TABLES: dict[str, tuple[Param, ...]] = {
     'fes_sim.ros.nodes.coordinator': COORDINATOR_PARAMETERS,
@@ -198,4 +207,5 @@ NODE_TABLES: dict[str, tuple[Param, ...]] = {
     'fes_sim.ros.nodes.body': BODY_PARAMETERS,
     'fes_sim.ros.nodes.controller': CONTROLLER_PARAMETERS,
     'fes_sim.ros.nodes.recorder': RECORDER_PARAMETERS,
+    'fes_sim.ros.nodes.live': LIVE_PARAMETERS,
 }

@@ -35,12 +35,14 @@ import threading
 import time
 from typing import Any, Callable, Iterator, Optional
 
+from fes_sim.recording.live_server import LiveServer
 from fes_sim.recording.reader import Recording
 from fes_sim.recording.replay_plan import (CLOCK_TOPIC, Event, EventKind, FLUSH_TIMEOUT_S,
                                            NODE_NAME, play, PLAYER_CLOCK_QOS, progress_line,
                                            ReplayPlan, ReplayStats, schedule, SETTLE_S,
                                            StopFlag)
 from fes_sim.recording.schema import QosProfile
+from fes_sim.wire.messages import clock_layout
 
 
 # -- node ------------------------------------------------------------------
@@ -63,14 +65,17 @@ class Player:
     """The ROS side of a replay: one publisher per topic of ``plan``, and /clock.
 
     Publishers only: the node is never spun. context: an rclpy Context
-    already initialised (default: the global one).
+    already initialised (default: the global one). live: a server that gets
+    every message and tick too (``fes-sim play --live``), its topics added.
     """
 
     def __init__(self, plan: ReplayPlan, context: Any = None,
-                 node_name: str = NODE_NAME) -> None:
+                 node_name: str = NODE_NAME, live: Optional[LiveServer] = None) -> None:
         import rclpy
         from rosgraph_msgs.msg import Clock
         self.plan = plan
+        self._live = live
+        self._clock_bytes = clock_layout()
         self._node = rclpy.create_node(node_name, context=context,
                                        start_parameter_services=False)
         self._topic_pubs = {}
@@ -97,11 +102,16 @@ class Player:
     def publish(self, event: Event) -> None:
         """Publish one :class:`Event`: a /clock tick or the recorded bytes."""
         if event.kind is EventKind.CLOCK:
-            self._clock.clock.sec, self._clock.clock.nanosec = divmod(event.log_time_ns,
-                                                                      1_000_000_000)
+            sec, nanosec = divmod(event.log_time_ns, 1_000_000_000)
+            self._clock.clock.sec, self._clock.clock.nanosec = sec, nanosec
             self._clock_pub.publish(self._clock)
+            if self._live is not None:
+                self._live.log(CLOCK_TOPIC, self._clock_bytes.pack((sec, nanosec)),
+                               event.log_time_ns)
         else:
             self._topic_pubs[event.topic].publish(event.payload)
+            if self._live is not None:
+                self._live.log(event.topic, event.payload, event.log_time_ns)
 
     def matched_subscribers(self) -> Optional[int]:
         """Return the subscriber nodes of the played topics once all their subscriptions match.
@@ -183,11 +193,12 @@ class Player:
 
 def ros_replay(recording: Recording, plan: ReplayPlan, prog: str, delay_s: float,
                quiet: bool, stop: threading.Event, wait_subscribers: int = 0,
-               wait_timeout_s: float = 0.0) -> ReplayStats:
+               wait_timeout_s: float = 0.0, live: Optional[LiveServer] = None) -> ReplayStats:
     """Run a :class:`Player` in a context of its own until done or ``stop`` is set.
 
     It first waits for ``wait_subscribers`` subscriber nodes (at most
-    ``wait_timeout_s``, wall s; a warning under ``prog`` if fewer came), then
+    ``wait_timeout_s``, wall s; a warning under ``prog`` if fewer came), and
+    with ``live`` for a Foxglove client to subscribe (as long at most), then
     ``delay_s``; progress reports go to stderr unless ``quiet``.
     """
     import rclpy
@@ -198,7 +209,11 @@ def ros_replay(recording: Recording, plan: ReplayPlan, prog: str, delay_s: float
     stats = ReplayStats(stopped=True)
     try:
         rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
-        player = Player(plan, context=context)
+        player = Player(plan, context=context, live=live)
+        if live is not None and not wait_for_client(live, wait_timeout_s, stop):
+            print(f'{prog}: warning: no Foxglove client on {live.url} after '
+                  f'{wait_timeout_s:g} s (--wait-timeout); playing anyway',
+                  file=sys.stderr, flush=True)
         if wait_subscribers > 0:
             matched = player.wait_for_subscriber_nodes(wait_subscribers, wait_timeout_s, stop)
             if matched < wait_subscribers and not stop.is_set():
@@ -218,6 +233,38 @@ def ros_replay(recording: Recording, plan: ReplayPlan, prog: str, delay_s: float
     return stats
 
 
+def wait_for_client(live: LiveServer, timeout_s: float, stop: StopFlag) -> bool:
+    """Wait until a client has subscribed to ``live``, and SETTLE_S more.
+
+    A Foxglove client subscribes panel by panel, moments apart. Returns
+    False if none has within ``timeout_s`` (wall s); True once one has, or
+    when ``stop`` is set.
+    """
+    deadline = time.monotonic() + timeout_s
+    while not live.subscribed.is_set():
+        if time.monotonic() > deadline or stop.wait(0.01):
+            return stop.is_set()
+    stop.wait(SETTLE_S)
+    return True
+
+
+def serve(recording: Recording, plan: ReplayPlan, address: tuple[str, int]) -> LiveServer:
+    """Start a :class:`LiveServer` on ``address`` with the topics of ``plan`` and /clock."""
+    live = LiveServer(*address)
+    try:
+        for topic in plan.topics:
+            live.add_recorded_topic(recording.topics[topic.name], topic.qos)
+        clock = recording.topics.get(CLOCK_TOPIC)
+        if clock is not None:
+            live.add_recorded_topic(clock, PLAYER_CLOCK_QOS)
+        else:
+            live.add_topic(CLOCK_TOPIC, 'rosgraph_msgs/msg/Clock', PLAYER_CLOCK_QOS)
+    except BaseException:
+        live.stop()
+        raise
+    return live
+
+
 def stop_on_signals() -> tuple[threading.Event, dict, list]:
     """Return an Event that SIGINT and SIGTERM set, the handlers they replace, the signals.
 
@@ -235,4 +282,5 @@ def stop_on_signals() -> tuple[threading.Event, dict, list]:
         received
 
 
-__all__ = ['Player', 'rclpy_qos', 'ros_replay', 'stop_on_signals']
+__all__ = ['Player', 'rclpy_qos', 'ros_replay', 'serve', 'stop_on_signals',
+           'wait_for_client']

@@ -10,7 +10,7 @@ reads from the ROS graph what
 """
 
 from functools import partial
-from typing import Any, Callable, Iterable, Iterator, NamedTuple, Optional, Sequence
+from typing import Any, Callable, Iterable, Iterator, NamedTuple, Optional, Protocol, Sequence
 
 from diagnostic_msgs.msg import DiagnosticArray
 from fes_sim_msgs.msg import MuscleStates, RunState, Stimulation
@@ -66,6 +66,13 @@ RECORDED_TOPICS = (
 )
 
 
+class TopicSink(Protocol):
+    """Where the recorded topics go: a McapWriter, or the LiveServer of ``run --live``."""
+
+    def add_topic(self, name: str, type_name: str, qos: Optional[QosProfile] = None) -> int:
+        """Register topic ``name`` (resolved) of ``type_name`` offered with ``qos``."""
+
+
 class RecordedSubscriptions:
     """``node``'s raw-CDR subscriptions to every recorded topic, each a topic of ``writer``.
 
@@ -73,7 +80,7 @@ class RecordedSubscriptions:
     ``name`` is the resolved topic name (the file's), ``topic`` the table's.
     """
 
-    def __init__(self, node: Node, writer: McapWriter,
+    def __init__(self, node: Node, writer: 'McapWriter | TopicSink',
                  on_message: Callable[[str, str, Rule, bytes], None]) -> None:
         self._node = node
         self.names = {t.topic: node.resolve_topic_name(t.topic) for t in RECORDED_TOPICS}

@@ -24,6 +24,7 @@ COORDINATOR = 'coordinator'
 BODY = 'body'
 MUSCLES = 'muscles'
 RECORDER = 'recorder'
+LIVE = 'live'
 
 
 # Every parameter each node (by its module) declares, with its type: what
@@ -132,6 +133,16 @@ def layout(scenario: Scenario, *, muscle_nodes: int = 1, controller: bool = Fals
         coordinator['summary_file'] = summary_file
     return [NodeSpec(COORDINATOR, 'fes_sim.ros.nodes.coordinator', 'coordinator',
                      coordinator)] + specs
+
+
+def live_spec(host: str, port: int) -> NodeSpec:
+    """Return the live node of ``fes-sim run --live``: a Foxglove server on ``host``:``port``.
+
+    Not a participant (the coordinator does not wait for it) and not among
+    the nodes a recording stores of its run (``run --from`` runs without it
+    unless given ``--live`` again).
+    """
+    return NodeSpec(LIVE, 'fes_sim.ros.nodes.live', 'live', {'host': host, 'port': int(port)})
 
 
 def _suggestion(word: str, choices: Sequence[str]) -> str:

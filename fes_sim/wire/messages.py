@@ -3,7 +3,7 @@
 - Specs (:data:`~fes_sim.wire.primitives.Fields`): :data:`MESSAGE_FIELDS` of
   the recorded types, :data:`HEADER_FIELDS`, :data:`CLOCK_FIELDS`,
   :data:`STEP_ACK_FIELDS` / :data:`STEP_PERMIT_FIELDS` (the lockstep control
-  messages after their header), :func:`transform_fields` (/tf);
+  messages after their header), :data:`RUN_STATE_FIELDS`, :func:`transform_fields` (/tf);
 - layouts (:class:`~fes_sim.wire.layout.MessageLayout`):
   :class:`NamedArraysLayout` (a header, one string[] and float64[] arrays,
   then optionally other fields: JointState, MuscleStates, Stimulation),
@@ -65,6 +65,8 @@ STEP_ACK_FIELDS: Fields = (('epoch', UINT32), ('step', UINT64), ('kind', UINT8),
                            ('message', STRING))
 STEP_PERMIT_FIELDS: Fields = (('epoch', UINT32), ('step', UINT64), ('step_size', FLOAT64),
                               ('command', UINT8))
+# fes_sim_msgs/RunState after its std_msgs/Header (the coordinator's state of the run).
+RUN_STATE_FIELDS: Fields = (('state', STRING), ('message', STRING))
 
 # geometry_msgs/TransformStamped's transform: translation (m), rotation (quaternion).
 _POSE = tuple(f'transform.{part}.{axis}' for part, axes in
