@@ -24,8 +24,9 @@ AMENT_CONFIG = Path(ament_flake8.__file__).parent / 'configuration' / 'ament_fla
 # Everything that is ours; not third_party/, build/ or .venv/.
 PATHS = ('fes_sim', 'fes_sim_gymnasium.py', 'test', 'bench', 'examples', *sorted(
     str(p.relative_to(REPO)) for p in (REPO / 'scripts').glob('*.py')))
-APPLICATION_IMPORT_NAMES = ('bench_cli', 'fes_sim', 'fes_sim_gymnasium', 'path_reference',
-                            'process_helpers', 'recording_samples', 'ros_helpers')
+APPLICATION_IMPORT_NAMES = ('bench_cli', 'fes_sim', 'fes_sim_gymnasium', 'foxglove_client',
+                            'path_reference', 'process_helpers', 'recording_samples',
+                            'ros_helpers')
 
 
 def test_tree_passes_ament_flake8():
