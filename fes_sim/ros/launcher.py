@@ -36,9 +36,8 @@ def build_specs(scenario: Scenario, *, output: Optional[str] = None,
     realtime_factor: None for the scenario's pace
     (:func:`fes_sim.ros.run_plan.default_realtime_factor`).
     compression, bag_dir: the recorder's chunk compression and whether it
-    writes ``metadata.yaml`` beside its file. live: (host, port) of the live
-    node (:func:`fes_sim.ros.run_plan.live_spec`), last, and not among the
-    nodes the recording stores.
+    writes ``metadata.yaml`` beside its file. live: (host, port) of the
+    Foxglove server (:func:`with_live`).
     """
     specs = layout(scenario, muscle_nodes=muscle_nodes, controller=controller,
                    recorder=output, realtime_factor=realtime_factor,
@@ -46,27 +45,47 @@ def build_specs(scenario: Scenario, *, output: Optional[str] = None,
                    startup_timeout_s=startup_timeout_s, progress=progress,
                    summary_file=summary_file,
                    recorder_options={'compression': compression, 'bag_metadata': bag_dir})
-    extra = [live_spec(*live)] if live is not None else []
-    check_overrides(specs + extra, overrides or {})
-    specs, extra = ([NodeSpec(s.name, s.module, s.executable,
-                              {**s.parameters, **dict((overrides or {}).get(s.name, {}))})
-                     for s in group] for group in (specs, extra))
-    return with_run_nodes(specs) + extra
+    check_overrides(specs, overrides or {})
+    return with_live(with_run_nodes([
+        NodeSpec(s.name, s.module, s.executable,
+                 {**s.parameters, **dict((overrides or {}).get(s.name, {}))})
+        for s in specs]), live)
 
 
 def with_run_nodes(specs: Sequence[NodeSpec]) -> list[NodeSpec]:
     """Return ``specs`` with the recorder's ``run_nodes`` parameter set.
 
     That is every node and its parameters, which the recorder stores in the
-    recording (for ``fes-sim run --from``).
+    recording (for ``fes-sim run --from``); not where it serves the run live
+    (``live_host``, ``live_port``), which changes no data.
     """
     from fes_sim.recording.provenance import nodes_json
     own = [NodeSpec(s.name, s.module, s.executable,
-                    {k: v for k, v in s.parameters.items() if k != 'run_nodes'})
+                    {k: v for k, v in s.parameters.items()
+                     if k not in ('run_nodes', 'live_host', 'live_port')})
            for s in specs]
     text = nodes_json(own)
     return [NodeSpec(s.name, s.module, s.executable, {**s.parameters, 'run_nodes': text})
             if s.name == RECORDER else s for s in own]
+
+
+def with_live(specs: Sequence[NodeSpec], live: Optional[tuple[str, int]]) -> list[NodeSpec]:
+    """Return ``specs`` serving the run on ``live`` = (host, port) (None: ``specs`` as they are).
+
+    The recorder serves what it records when the run has one (its
+    ``live_host`` and ``live_port``: no more DDS traffic than the recording's);
+    else a live node (:func:`fes_sim.ros.run_plan.live_spec`) subscribes to
+    every recorded topic. Neither is among the nodes the recording stores
+    (:func:`with_run_nodes` comes first).
+    """
+    if live is None:
+        return list(specs)
+    host, port = live
+    if any(s.name == RECORDER for s in specs):
+        return [NodeSpec(s.name, s.module, s.executable,
+                         {**s.parameters, 'live_host': host, 'live_port': int(port)})
+                if s.name == RECORDER else s for s in specs]
+    return list(specs) + [live_spec(host, port)]
 
 
 def run(scenario_path: 'str | Path', *, single_process: bool = False,
@@ -203,8 +222,7 @@ def rerun(recording: 'str | Path', *, single_process: bool = False,
             print(start_line(load(path), specs,
                              'recorded' if realtime_factor is None else 'given'),
                   file=sys.stderr, flush=True)
-        extra = [live_spec(*live)] if live is not None else []
-        return _dispatch(path, with_run_nodes(specs) + extra, single_process, env, target,
-                         summary_file, progress)
+        return _dispatch(path, with_live(with_run_nodes(specs), live), single_process, env,
+                         target, summary_file, progress)
     finally:
         shutil.rmtree(workdir, ignore_errors=True)

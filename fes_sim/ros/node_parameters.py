@@ -190,6 +190,10 @@ RECORDER_PARAMETERS = (
           'publisher has reported its counts (s, wall).', minimum=0.0),
     Param('run_nodes', _S, '', 'Every node of the run and its parameters (JSON, set by fes-sim '
           'run), stored in the file.'),
+    Param('live_host', _S, '', 'Also serve what it records to Foxglove: a Foxglove WebSocket '
+          'server on this address (empty: none; fes-sim run --live sets it).'),
+    Param('live_port', _I, LIVE_PORT, 'TCP port of that server (0: any free port, logged).',
+          minimum=0, maximum=65535),
 )
 
 LIVE_PARAMETERS = (

@@ -73,6 +73,12 @@ class TopicSink(Protocol):
         """Register topic ``name`` (resolved) of ``type_name`` offered with ``qos``."""
 
 
+def add_recorded_topics(sink: 'McapWriter | TopicSink', names: dict[str, str]) -> None:
+    """Add every recorded topic to ``sink``; ``names``: table name -> resolved name."""
+    for t in RECORDED_TOPICS:
+        sink.add_topic(names[t.topic], type_name(t.kind), t.recorded_qos)
+
+
 class RecordedSubscriptions:
     """``node``'s raw-CDR subscriptions to every recorded topic, each a topic of ``writer``.
 
@@ -85,9 +91,9 @@ class RecordedSubscriptions:
         self._node = node
         self.names = {t.topic: node.resolve_topic_name(t.topic) for t in RECORDED_TOPICS}
         self._subscriptions: list[tuple[str, Any]] = []
+        add_recorded_topics(writer, self.names)
         for t in RECORDED_TOPICS:
             name = self.names[t.topic]
-            writer.add_topic(name, type_name(t.kind), t.recorded_qos)
             self._subscriptions.append((name, node.create_subscription(
                 t.kind, t.topic, partial(on_message, name, t.topic, t.rule), t.qos, raw=True)))
 

@@ -7,13 +7,21 @@ participant: it reports a step only once it holds every output stamped up to
 it, so the run never outpaces the recording. At the end it checks its file
 against the counts the publishers report on ``fes/ack`` and finalises it.
 Log times, the count check, stopping and crash safety: docs/recording.md.
+
+With ``live_host`` set (``fes-sim run --live``) it also hands every message
+it writes, with its log time, to a Foxglove WebSocket server
+(:class:`fes_sim.recording.live_server.LiveServer`), once the step it
+belongs to is acknowledged; handing over never waits for a client
+(docs/live.md).
 """
 
+import time
 from typing import Any, Optional
 
 from fes_sim_msgs.msg import StepAck
 from rclpy.timer import Timer
 
+from fes_sim.recording.live_server import DRAIN_S, LiveServer
 from fes_sim.recording.run_file import close_recording, open_recording, store_count_check
 from fes_sim.ros.fast_io import MuscleStatesReader
 from fes_sim.ros.node_parameters import RECORDER_PARAMETERS
@@ -22,7 +30,7 @@ from fes_sim.ros.participant import (control_subscription, DONE_REPORT_WAIT_S, p
                                      Participant)
 from fes_sim.ros.process import exit_process, run_node, wall_time
 from fes_sim.ros.qos import MAX_WINDOW
-from fes_sim.ros.recorded_topics import RecordedSubscriptions
+from fes_sim.ros.recorded_topics import add_recorded_topics, RecordedSubscriptions
 from fes_sim.ros.run_plan import COORDINATOR, layout
 from fes_sim.ros.topics import TOPIC_ACK, TOPIC_JOINT_STATES, TOPIC_MUSCLE_STATES
 from fes_sim.sim.lockstep.cores import RecorderCore
@@ -58,6 +66,12 @@ class RecorderNode(Participant):
         self.check: Optional[dict] = None
         control_subscription(self, StepAck, TOPIC_ACK, self._on_ack)
         self._recorded = RecordedSubscriptions(self, self._writer, self._on_message)
+        self._live: Optional[LiveServer] = None
+        if p.live_host:
+            self._live = LiveServer(p.live_host, p.live_port)
+            add_recorded_topics(self._live, self._recorded.names)
+            self.get_logger().info(f'Foxglove WebSocket server on {self._live.url}: '
+                                   f'{len(self._live.topics)} topics')
         # The coordinator publishes /clock in every run (its name: the reporters').
         self._match = self._recorded.publisher_match(
             set(reporters) | {p.body_node}, COORDINATOR if COORDINATOR in reporters else None,
@@ -81,8 +95,14 @@ class RecorderNode(Participant):
         log_ns, got = self._times.log_time(rule, name, data)
         if log_ns is not None and not self._writer.closed:
             self._writer.write(name, data, log_ns)
-        if got is None:
-            return
+        if got is not None:
+            self._take(topic, data, got)
+        # After the step's acknowledgement (in _take), never before.
+        if self._live is not None and log_ns is not None:
+            self._live.log(name, data, log_ns)
+
+    def _take(self, topic: str, data: bytes, got: tuple[int, str]) -> None:
+        """Count a lockstep input (step, sender) for the steps the recording holds."""
         k, sender = got
         if topic == TOPIC_JOINT_STATES:
             if sender != self._times.body_node:
@@ -134,6 +154,9 @@ class RecorderNode(Participant):
 
     def destroy_node(self) -> None:
         self._close()
+        if self._live is not None:
+            time.sleep(DRAIN_S)     # the clients' queues drain before the server closes
+            self._live.stop()
         super().destroy_node()
 
 
