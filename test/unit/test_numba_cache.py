@@ -85,7 +85,10 @@ def load_module(path, name):
 def test_a_compiled_function_is_told_cached_from_the_cache_files(monkeypatch, tmp_path):
     """Not cached before its first call; cached once compiled; not once its source changes."""
     cache = tmp_path / 'cache'
-    monkeypatch.setattr(config, 'CACHE_DIR', str(cache))   # numba reads it per function
+    # numba reads the setting per function, and reloads it from the environment
+    # when it compiles.
+    monkeypatch.setenv('NUMBA_CACHE_DIR', str(cache))
+    monkeypatch.setattr(config, 'CACHE_DIR', str(cache))
     source = tmp_path / 'sources' / 'kernel_module.py'
     write_package(source.parent, {source.name: KERNEL_SOURCE})
     module = load_module(source, 'kernel_module_cached')
