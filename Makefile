@@ -23,7 +23,7 @@ TF2_MSGS_DIR := third_party/tf2_msgs
 TF2_MSG_SOURCES := $(shell find $(TF2_MSGS_DIR))
 # fes_sim itself is an editable install: code edits need no reinstall. What
 # does: its metadata and entry points, and the data files it lays out.
-FES_SIM_INPUTS := setup.py setup.cfg package.xml resource/fes_sim config $(wildcard config/*) \
+FES_SIM_INPUTS := setup.py setup.cfg package.xml resource/fes_sim config $(wildcard config/*) $(wildcard config/foxglove/*) \
 	fes_sim-gymnasium.pth scripts/install_fes_sim.sh scripts/link_ament_layout.py
 
 .PHONY: setup test test-quick demo bench clean

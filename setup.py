@@ -21,7 +21,9 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
-        ('share/' + package_name + '/config', glob('config/*')),
+        ('share/' + package_name + '/config',
+         [p for p in glob('config/*') if os.path.isfile(p)]),
+        ('share/' + package_name + '/config/foxglove', glob('config/foxglove/*.json')),
         (site_packages, ['fes_sim-gymnasium.pth']),
     ],
     install_requires=['setuptools'],

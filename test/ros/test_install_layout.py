@@ -24,8 +24,11 @@ def test_packages_are_in_the_venv_prefix():
 def test_fes_sim_share_holds_package_xml_and_config():
     share = pathlib.Path(get_package_share_directory('fes_sim'))
     assert (share / 'package.xml').read_text() == (REPO_ROOT / 'package.xml').read_text()
-    for source in (REPO_ROOT / 'config').iterdir():
-        assert (share / 'config' / source.name).read_bytes() == source.read_bytes(), source.name
+    sources = [p for p in (REPO_ROOT / 'config').rglob('*') if p.is_file()]
+    assert any(p.parent.name == 'foxglove' for p in sources)
+    for source in sources:
+        relative = source.relative_to(REPO_ROOT)
+        assert (share / relative).read_bytes() == source.read_bytes(), relative
 
 
 def test_every_console_script_has_a_ros2_run_executable():

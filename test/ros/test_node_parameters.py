@@ -26,9 +26,6 @@ ROS_TYPES = {Parameter.Type.BOOL: ParameterType.BOOL,
              Parameter.Type.DOUBLE: ParameterType.DOUBLE,
              Parameter.Type.STRING: ParameterType.STRING,
              Parameter.Type.STRING_ARRAY: ParameterType.STRING_ARRAY}
-CLASSES = {'coordinator': 'CoordinatorNode', 'stimulator': 'StimulatorNode',
-           'muscles': 'MuscleNode', 'body': 'BodyNode', 'controller': 'ControllerNode',
-           'recorder': 'RecorderNode'}
 
 
 def _node(module, context, tmp_path):
@@ -36,7 +33,9 @@ def _node(module, context, tmp_path):
     overrides = [Parameter('scenario', value=str(CONFIG / 'external_control.yaml'))]
     if name == 'recorder':
         overrides.append(Parameter('output', value=str(tmp_path / 'run.mcap')))
-    node_class = getattr(importlib.import_module(module), CLASSES[name])
+    if name == 'live':
+        overrides.append(Parameter('port', value=0))        # any free port
+    node_class = importlib.import_module(module).NODE_CLASS
     return node_class(name, context=context, parameter_overrides=overrides)
 
 
@@ -76,7 +75,8 @@ def test_node_declares_its_table_with_types_descriptions_ranges_and_defaults(
                 low, high = _range(param, descriptor)
                 assert param.minimum is None or low == param.minimum, param.name
                 assert param.maximum is None or high == param.maximum, param.name
-            if param.default is not FROM_SCENARIO and param.name not in ('scenario', 'output'):
+            overridden = ('scenario', 'output', 'port')
+            if param.default is not FROM_SCENARIO and param.name not in overridden:
                 expected = param.default
                 if param.kind is ParameterType.STRING_ARRAY:
                     # An empty string array is declared as [''] (rcl cannot type []).

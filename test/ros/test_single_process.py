@@ -6,13 +6,14 @@ from fes_sim.files import config_dir
 from fes_sim.recording.run_nodes import NodeSpec
 from fes_sim.ros.node_parameters import NODE_TABLES
 from fes_sim.ros.process import RunNode
-from fes_sim.ros.run_plan import layout
+from fes_sim.ros.run_plan import layout, live_spec
 from fes_sim.ros.single_process import node_class
 from fes_sim.scenario import load
 
 
 def test_every_node_of_a_run_plan_is_built_from_its_module():
     specs = layout(load(config_dir() / 'swing_up.yaml'), controller=True, recorder='run.mcap')
+    specs.append(live_spec('127.0.0.1', 0))
     assert {s.module for s in specs} == set(NODE_TABLES)
     for spec in specs:
         cls = node_class(spec)

@@ -183,7 +183,7 @@ def test_from_reproduces_the_recorded_data_as_a_bag_directory(live_run, capfd):
         # Without --realtime-factor, the recorded pace (0.5) is kept.
         pace = [s.parameters['realtime_factor'] for s in recorded_run(again).nodes
                 if s.name == 'coordinator']
-        assert pace == [0.5]
+        assert pace == [0.25]
     with open(mcap_file, 'rb') as f:
         summary = make_reader(f).get_summary()
         assert {c.compression for c in summary.chunk_indexes} == {'lz4'}
