@@ -4,9 +4,8 @@ Prints medians over repeats (these 2-core machines are noisy):
 
 - launch to first step: ``python -m fes_sim.cli run config/swing_up.yaml``
   (every node its own process, 0.05 s simulated), from just before the
-  process is started to the coordinator's ``running`` state on
-  ``fes/run_state`` (published with the first permitted step), as received
-  by a subscriber this script started beforehand; without a recording (the
+  process is started to the coordinator's first permitted step (the wall
+  clock its ``--summary`` gives); without a recording (the
   command as written) and with ``--output`` (the recorder too). Target: at
   most 2.5 s without a recording;
 - the import time of each node module (``python -X importtime -c 'import
@@ -20,6 +19,7 @@ moves them alike.
     .venv/bin/python bench/bench_startup.py [--repeats N] [--json OUT.json]
 """
 
+import json
 import os
 from pathlib import Path
 import statistics
@@ -27,7 +27,7 @@ import subprocess
 import sys
 import tempfile
 import time
-from typing import Any, Callable, Optional
+from typing import Any, Callable
 
 from bench_cli import repeats_main
 
@@ -69,63 +69,33 @@ def interpreter_s() -> float:
     return time.perf_counter() - start
 
 
-class RunStateWatch:
-    """A subscriber of ``fes/run_state`` on a private context: when 'running' arrived."""
+def first_step_s(directory: Path, record: bool) -> float:
+    """Seconds from starting ``fes-sim run`` to its first step; NaN if the run failed.
 
-    def __init__(self) -> None:
-        import rclpy
-        from rclpy.executors import SingleThreadedExecutor
-        from fes_sim_msgs.msg import RunState
-        from fes_sim.ros.qos import RUN_STATE_QOS
-        self._rclpy = rclpy
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context)
-        self.node = rclpy.create_node('bench_startup_watch', context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self.running_at: Optional[float] = None
-        self.node.create_subscription(RunState, 'fes/run_state', self._on_state, RUN_STATE_QOS)
-
-    def _on_state(self, message: Any) -> None:
-        if message.state == 'running' and self.running_at is None:
-            self.running_at = time.perf_counter()
-
-    def spin_until(self, done: Callable[[], bool], timeout_s: float) -> None:
-        deadline = time.perf_counter() + timeout_s
-        while not done() and time.perf_counter() < deadline:
-            self.executor.spin_once(timeout_sec=0.01)
-
-    def close(self) -> None:
-        self.executor.shutdown()
-        self.node.destroy_node()
-        self._rclpy.try_shutdown(context=self.context)
-
-
-def first_step_s(watch: RunStateWatch, directory: Path, record: bool) -> float:
-    """Seconds from starting ``fes-sim run`` to its first step; NaN if the run failed."""
+    The first step's wall clock is the run's own (``first_step_wall_s`` of
+    its ``--summary``, ``time.monotonic()``, which every process of this
+    machine shares): a subscriber of this script's would match the nodes
+    later than they match each other, and a 50-step run can be over by then.
+    """
+    summary_file = directory / 'summary.json'
     command = [sys.executable, '-m', 'fes_sim.cli', 'run', str(SCENARIO), '--quiet',
-               '--duration', str(DURATION_S)]
+               '--duration', str(DURATION_S), '--summary', str(summary_file)]
     if record:
         command += ['--output', str(directory / 'run.mcap'), '--overwrite']
-    watch.running_at = None
+    summary_file.unlink(missing_ok=True)
     with open(directory / 'run.log', 'w') as stderr:
-        start = time.perf_counter()
-        child = subprocess.Popen(command, cwd=REPO_ROOT, stdout=subprocess.DEVNULL,
-                                 stderr=stderr)
-        try:
-            watch.spin_until(lambda: child.poll() is not None, RUN_TIMEOUT_S)
-            # The last states may arrive just after the launcher has exited.
-            watch.spin_until(lambda: watch.running_at is not None, 1.0)
-        finally:
-            if child.poll() is None:
-                child.terminate()        # fes-sim run stops its nodes
-                child.wait(timeout=10)
-    if child.returncode != 0 or watch.running_at is None:
+        start = time.monotonic()
+        child = subprocess.run(command, cwd=REPO_ROOT, stdout=subprocess.DEVNULL,
+                               stderr=stderr, timeout=RUN_TIMEOUT_S)
+    first = None
+    if child.returncode == 0 and summary_file.exists():
+        first = json.loads(summary_file.read_text()).get('first_step_wall_s')
+    if first is None:
         tail = (directory / 'run.log').read_text(errors='replace').splitlines()[-10:]
         print(f'bench_startup: run failed (exit code {child.returncode}):\n' + '\n'.join(tail),
               file=sys.stderr, flush=True)
         return float('nan')
-    return watch.running_at - start
+    return first - start
 
 
 def _median(values: list[float]) -> float:
@@ -140,20 +110,16 @@ def measure(repeats: int = 5, say: Callable[[str], None] = print) -> dict:
     def add(label: str, value: float) -> None:
         samples.setdefault(label, []).append(value)
 
-    watch = RunStateWatch()
-    try:
-        with tempfile.TemporaryDirectory(prefix='bench_startup_') as tmp:
-            first_step_s(watch, Path(tmp), record=False)         # warm the caches
-            for _ in range(repeats):
-                add('first_step_s', first_step_s(watch, Path(tmp), record=False))
-                add('first_step_recorded_s', first_step_s(watch, Path(tmp), record=True))
-                add('interpreter_s', interpreter_s())
-                for name in NODE_MODULES:
-                    add(name, import_time_s(f'fes_sim.ros.nodes.{name}'))
-                for module in OTHER_MODULES:
-                    add(module, import_time_s(module))
-    finally:
-        watch.close()
+    with tempfile.TemporaryDirectory(prefix='bench_startup_') as tmp:
+        first_step_s(Path(tmp), record=False)         # warm the caches
+        for _ in range(repeats):
+            add('first_step_s', first_step_s(Path(tmp), record=False))
+            add('first_step_recorded_s', first_step_s(Path(tmp), record=True))
+            add('interpreter_s', interpreter_s())
+            for name in NODE_MODULES:
+                add(name, import_time_s(f'fes_sim.ros.nodes.{name}'))
+            for module in OTHER_MODULES:
+                add(module, import_time_s(module))
     figures: dict[str, Any] = {
         'first_step_s': _median(samples['first_step_s']),
         'first_step_recorded_s': _median(samples['first_step_recorded_s']),

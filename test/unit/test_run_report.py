@@ -17,7 +17,7 @@ def test_the_summary_and_progress_line_of_a_run_of_known_progress():
     summary = report.summary(10.25)
     assert summary['steps'] == 500 and summary['status'] == 'finished'
     assert summary['wall_s'] == 0.25 and summary['realtime_factor'] == 2.0
-    assert summary['wall_per_step_us'] == 500.0
+    assert summary['wall_per_step_us'] == 500.0 and summary['first_step_wall_s'] == 10.0
 
 
 def test_progress_lines_are_due_once_per_period_and_redrawn_on_a_terminal():

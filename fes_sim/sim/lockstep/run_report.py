@@ -78,7 +78,13 @@ class RunReport:
                    '; as fast as possible'))
 
     def summary(self, now: float) -> dict[str, Any]:
-        """Return the run's steps, times and failure, for ``fes-sim run --summary``."""
+        """Return the run's steps, times and failure, for ``fes-sim run --summary``.
+
+        ``first_step_wall_s``: the wall clock of the first step's permit
+        (``time.monotonic()``, s; comparable between the processes of one
+        machine, so that a launcher can time its start-up; None if the run
+        never started).
+        """
         core = self.core
         steps = core.slowest
         wall = self._wall_s(now)
@@ -87,7 +93,8 @@ class RunReport:
                 'wall_per_step_us': wall / steps * 1e6 if steps else 0.0,
                 'realtime_factor': steps * self.dt / wall if wall > 0 else 0.0,
                 'failed_node': core.failure[0] if core.failure else '',
-                'failure': core.failure[1] if core.failure else ''}
+                'failure': core.failure[1] if core.failure else '',
+                'first_step_wall_s': self.run_wall}
 
 
 def write_summary(path: str, summary: dict[str, Any]) -> None:
