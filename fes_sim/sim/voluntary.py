@@ -5,7 +5,8 @@ gets the activation a(t_k) of :mod:`fes_sim.muscle.emg.activation` from its
 excitation e(t_k) (:meth:`fes_sim.muscle.emg.voluntary.Voluntary.excitation_at`),
 clipped to [0, 1], held over the step like a stimulation setting; muscles
 without one get 0. The same arithmetic serves the engine and the muscle
-node, so a file and a topic carrying the same samples give the same numbers.
+nodes (:class:`fes_sim.sim.lockstep.cores.MuscleCore`), so a co-simulation
+equals the engine. EMG from a topic is refused, in both.
 """
 
 import numpy as np
@@ -21,9 +22,9 @@ class VoluntaryDrives:
         self.drives = list(scenario.voluntary) or [None] * len(scenario.muscle_names)
         for drive in self.drives:
             if drive is not None and drive.topic is not None:
-                raise ValueError(f'scenario.muscles.{drive.muscle}.voluntary.topic: the EMG of '
-                                 f'topic {drive.topic!r} comes in a co-simulation (fes-sim run);'
-                                 ' the in-process engine reads EMG files')
+                raise ValueError(f'scenario.muscles.{drive.muscle}.voluntary.topic: EMG from a '
+                                 f'topic ({drive.topic!r}) is not supported yet, neither in '
+                                 'the engine nor in the co-simulation; give it as a file')
         self.rows = np.array([m for m, d in enumerate(self.drives) if d is not None],
                              dtype=np.int64)
         self.recursion = NeuralActivation([self.drives[m].activation for m in self.rows],

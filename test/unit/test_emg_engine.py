@@ -119,7 +119,7 @@ def test_a_topic_drive_is_refused_by_the_engine(tmp_path):
         'muscles': {'right_quadriceps': {
             'type': 'quadriceps', 'voluntary': {'topic': 'fes/emg', 'signal': 'envelope'}}}},
         tmp_path)
-    with pytest.raises(ValueError, match=r'voluntary\.topic: the EMG of topic'):
+    with pytest.raises(ValueError, match=r'voluntary\.topic: EMG from a topic'):
         engine.run(sc)
 
 

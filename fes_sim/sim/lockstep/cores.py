@@ -19,6 +19,7 @@ from fes_sim.muscle.model import MuscleSet
 from fes_sim.scenario import Scenario
 from fes_sim.sim.coupling import couple, Coupling
 from fes_sim.sim.lockstep.step_time import DEFAULT_WINDOW, StepTime
+from fes_sim.sim.voluntary import VoluntaryDrives
 from fes_sim.stimulation.guard import (check, GuardCounts, limits_of, Rejection, stamp_rejection,
                                        Verdict)
 from fes_sim.stimulation.protocols import latest_per_channel, Schedule
@@ -136,6 +137,9 @@ class MuscleCore:
         self.muscles: MuscleSet = self.coupling.new_muscles(self.names)
         self.muscles.signals_into(self.signals)
         self.muscles.model_states_into(self.states)
+        # The voluntary drives from EMG files, as the engine computes them (None: none).
+        self.voluntary = (VoluntaryDrives(self.scenario) if self.scenario.has_voluntary
+                          else None)
         self.k = 0
         self._joint: dict[int, np.ndarray] = {}
         self._stimulation: dict[str, dict[int, Verdict]] = {s: {} for s in self.sources}
@@ -268,6 +272,8 @@ class MuscleCore:
                     self.muscles.set_stimulation([name], [0.0], [0.0], [0.0])
                     del self._free_since[name]
                     self.switched_off.append(name)
+        if self.voluntary is not None:
+            self.muscles.set_activation(self.voluntary.step(t0)[self.rows])
         self.coupling.muscle_exchange_joints(self.muscles, self.rows, t0, self.time.dt,
                                              self._joint.pop(k), self.signals, self.states)
         self.k = k + 1

@@ -1,0 +1,43 @@
+"""Voluntary drives from EMG files in the co-simulation: the muscle nodes equal the engine."""
+
+import numpy as np
+import pytest
+
+from fes_sim import scenario
+from fes_sim.recording import Recording
+from fes_sim.sim import engine
+from fes_sim.wire.fields import MUSCLE_SIGNALS
+from process_helpers import in_process, REPO
+
+# Through the first EMG burst (0.5-0.7 s rise) and, in hybrid.yaml, the train from 0.2 s.
+DURATION_S = 0.9
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize('name, muscle_nodes', [('voluntary', 1), ('hybrid', 2)])
+def test_a_cosimulation_with_voluntary_drives_equals_the_engine(tmp_path, capfd, name,
+                                                                muscle_nodes):
+    path = REPO / 'config' / f'{name}.yaml'
+    out = tmp_path / 'run.mcap'
+    code, err = in_process(capfd, 'run', path, '--duration', DURATION_S, '--output', out, '-q',
+                           '--single-process', '--muscle-nodes', muscle_nodes)
+    assert code == 0, err
+    reference = engine.run(scenario.load(path), duration_s=DURATION_S)
+    # The drive is on: the quadriceps pull by will by the end (no stimulation in voluntary).
+    right = reference.muscle_names.index('right_quadriceps')
+    assert reference.muscle['activation'][-1, right] > 0.05
+    assert reference.muscle['force'][-1, right] > 10.0
+    with Recording.open(out) as rec:
+        assert rec.complete
+        joints = rec.joint_states()
+        muscles = rec.muscle_states()
+    assert np.array_equal(joints.effort, reference.effort)
+    # Each muscle node publishes its own muscles: gather them per step.
+    rows = np.rint(muscles.t / scenario.load(path).step_s).astype(int)
+    for signal in MUSCLE_SIGNALS:
+        table = muscles.signal(signal)
+        got = np.full_like(reference.muscle[signal], np.nan)
+        for column, muscle in enumerate(muscles.names):
+            present = ~np.isnan(table[:, column])
+            got[rows[present], reference.muscle_names.index(muscle)] = table[present, column]
+        assert np.array_equal(got, reference.muscle[signal]), signal
