@@ -1,18 +1,21 @@
 """Sweep throughput: cases per second on a Dask LocalCluster against one process, one run.
 
-A 200-case sweep of 1 s cases (config/knee_extension.yaml, 1 s simulated:
-the held knee angle over 25 values times the vasti's f_m over 8) runs
+A 200-case sweep of 1 s cases (config/knee_extension.yaml, 1 s simulated: the
+held knee angle over 25 values times the vasti's f_m over 8) runs
 ``fes_sim.sweep.run_sweep`` on an embedded LocalCluster of one worker per
 core, and the same cases one after the other in this process
 (``fes_sim.sweep.run_case``, what each task runs). Both are warmed up first
 (the engine's compiled functions loaded once per process), the repeats
-interleave, and the two tables are checked equal (every metric, bit for
-bit). Target on the 2-core machine: the sweep >= 1.6x the cases per second
-of one process. Also reported: the cluster's start-up (processes, imports,
-warm-up) and the ratio with it counted (a 200-case sweep from nothing), the
-ratios two plain processes and the LocalCluster give to tasks of pure
-arithmetic as long as a case (what the machine and what Dask allow), and
-the sweep with ``cases_per_task=8`` (a task runs 8 cases).
+interleave, and the two tables are checked equal (every metric, bit for bit).
+The sweep sizes its tasks itself, as ``fes-sim sweep`` does by default.
+Targets on the 2-core machine: the sweep >= 0.8 of the ratio two plain
+processes reach on the same work in the same run (the machine's ceiling), and
+>= 1.6x the cases per second of one process. Also reported: the cluster's
+start-up (processes, imports, warm-up) and the ratio with it counted (a
+200-case sweep from nothing), the ratios two plain processes and the
+LocalCluster give to tasks of pure arithmetic as long as a case (what the
+machine and what Dask allow), and the sweep with ``cases_per_task=8`` (a task
+runs 8 cases).
 
     .venv/bin/python bench/bench_sweep.py [--repeats N] [--cases N] [--duration S]
                                           [--json OUT.json]
@@ -32,6 +35,8 @@ from fes_sim.files import config_dir
 from fes_sim.sweep.case import warm_up
 
 TARGET_RATIO = 1.6
+# The sweep's ratio over what two plain processes reach on tasks as long as a case.
+TARGET_OF_CEILING = 0.8
 # Cases per task of the batched sweep also timed [chosen: tasks of about 50 ms, where Dask's
 # own cost per task is a few per cent].
 CASES_PER_TASK = 8
@@ -167,9 +172,12 @@ def measure(repeats: int = 3, cases: int = 200, duration_s: float = 1.0,
     say(f'--cases-per-task {CASES_PER_TASK}: {n / float(np.median(batched)):.1f} cases/s, '
         f'{per_task:.2f}x one process')
     verdict = 'met' if ratio >= TARGET_RATIO else 'NOT met'
+    of_ceiling = ratio / machine if machine > 0 else float('nan')
+    ceiling_verdict = 'met' if of_ceiling >= TARGET_OF_CEILING else 'NOT met'
     say(f'one process {n / one:.1f} cases/s, LocalCluster {n / many:.1f} cases/s: '
-        f'{ratio:.2f}x (target >= {TARGET_RATIO:g}x: {verdict}); start-up {startup:.1f} s, '
-        f'counted: {with_startup:.2f}x')
+        f'{ratio:.2f}x (target >= {TARGET_RATIO:g}x: {verdict}), {of_ceiling:.2f} of the two '
+        f'processes at {machine:.2f}x (target >= {TARGET_OF_CEILING:g}: {ceiling_verdict}); '
+        f'start-up {startup:.1f} s, counted: {with_startup:.2f}x')
     return {'cases': n, 'duration_s': duration_s, 'workers': workers,
             'serial_cases_per_s': n / one, 'dask_cases_per_s': n / many, 'ratio': ratio,
             'startup_s': startup, 'ratio_with_startup': with_startup, 'target_ratio': TARGET_RATIO,
@@ -177,7 +185,8 @@ def measure(repeats: int = 3, cases: int = 200, duration_s: float = 1.0,
             'cpu_ms_per_case': {'one_process': cpu_one, 'dask_workers': cpu_workers,
                                 'dask_client_scheduler': cpu_client},
             'idle_machine_bound': bound, 'dask_floor_ratio': floor,
-            'two_process_ratio': machine,
+            'two_process_ratio': machine, 'ratio_of_ceiling': of_ceiling,
+            'target_of_ceiling': TARGET_OF_CEILING,
             'cases_per_task': CASES_PER_TASK, 'ratio_cases_per_task': per_task}
 
 

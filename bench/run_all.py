@@ -170,8 +170,9 @@ def _rows_sweep(f: dict) -> list[tuple]:
     return [(f'sweep, {f["cases"]} cases of 1 s, LocalCluster of {f["workers"]}',
              f'{f["dask_cases_per_s"]:.1f} cases/s',
              f'one process {f["serial_cases_per_s"]:.1f} cases/s: {f["ratio"]:.2f}x '
-             f'(target >= {f["target_ratio"]:g}x); start-up {f["startup_s"]:.1f} s, counted '
-             f'{f["ratio_with_startup"]:.2f}x'),
+             f'(target >= {f["target_ratio"]:g}x), {f["ratio_of_ceiling"]:.2f} of two processes\' '
+             f'{f["two_process_ratio"]:.2f}x (target >= {f["target_of_ceiling"]:g}); start-up '
+             f'{f["startup_s"]:.1f} s, counted {f["ratio_with_startup"]:.2f}x'),
             ('sweep, CPU per case', f'{cpu["one_process"]:.1f} ms one process',
              f'Dask workers {cpu["dask_workers"]:.1f} ms + client and scheduler '
              f'{cpu["dask_client_scheduler"]:.1f} ms'),

@@ -37,9 +37,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='worker processes of the embedded cluster (default: one per core)')
     parser.add_argument('--resume', action='store_true',
                         help='keep the cases already in RESULTS and run only the others')
-    parser.add_argument('--cases-per-task', type=int, default=1, metavar='N',
-                        help='cases one Dask task runs one after the other (default 1; more '
-                        'amortise the cost of a task over short cases, same results)')
+    parser.add_argument('--cases-per-task', type=int, default=None, metavar='N',
+                        help='cases one Dask task runs one after the other (default: as many '
+                        'as take about 0.3 s, timed on the first case, at least 4 tasks per '
+                        'worker; same results either way)')
 
 
 def format_duration(seconds: float) -> str:
@@ -99,7 +100,7 @@ def run(args: argparse.Namespace) -> int:
     from fes_sim.files import check_writable
     if args.workers is not None and args.workers < 1:
         raise ValueError(f'--workers: must be >= 1, got {args.workers}')
-    if args.cases_per_task < 1:
+    if args.cases_per_task is not None and args.cases_per_task < 1:
         raise ValueError(f'--cases-per-task: must be >= 1, got {args.cases_per_task}')
     if args.workers is not None and args.scheduler is not None:
         raise ValueError('--workers: a cluster joined with --scheduler has its own workers')

@@ -1,4 +1,4 @@
-"""Sweeps on Dask: one case per task, on an embedded LocalCluster or a running cluster.
+"""Sweeps on Dask: cases grouped into tasks, on an embedded LocalCluster or a running cluster.
 
 The default cluster is a ``distributed.LocalCluster`` of one worker process
 per core, one thread each (the engine holds the GIL), every server of it (the
@@ -20,6 +20,7 @@ equals an undisturbed sweep's (``seconds`` aside).
 from contextlib import contextmanager
 import itertools
 import logging
+import math
 import os
 import time
 from typing import Any, Callable, Iterator, Optional
@@ -28,7 +29,7 @@ import pandas as pd
 
 from fes_sim.sweep import results
 from fes_sim.sweep.case import run_case, run_cases, shared, warm_up
-from fes_sim.sweep.spec import CASE_COLUMN, ERROR_COLUMN, SweepSpec
+from fes_sim.sweep.spec import CASE_COLUMN, ERROR_COLUMN, SECONDS_COLUMN, SweepSpec
 
 LOCALHOST = '127.0.0.1'
 # Wall time between two writes of the results while a sweep runs (s) [chosen: at most a
@@ -48,6 +49,13 @@ GATHER_EVERY_S = 0.1
 # Wall time between two countings of the workers (s) [chosen: a cluster that grows gets
 # cases for its new workers within seconds].
 RECOUNT_WORKERS_S = 5.0
+# Sizing the tasks of a sweep by default: a task runs as many cases as take about this
+# long (s), timed on the first case [Dask's best practices: tasks of well over 100 ms,
+# since each costs the scheduler about 1 ms; chosen: a few hundred milliseconds]...
+TASK_TARGET_S = 0.3
+# ...yet every worker thread gets at least this many tasks [chosen: the workers end
+# within a short task of each other, and a killed worker takes few cases with it].
+MIN_TASKS_PER_THREAD = 4
 
 # Dask settings of the embedded cluster. Its background work (measured idle on the 2-core
 # machine: client and scheduler 7 %, two workers 4.6 %, two nannies 13.6 % of a core, 25 %
@@ -87,10 +95,31 @@ def _values(client: Any, futures: list) -> list:
     return values
 
 
+def _row(index: int, value: Any) -> dict[str, Any]:
+    """Return case ``index``'s row: ``value`` (a row), or the error row of a lost case."""
+    if isinstance(value, dict):
+        return value
+    return {CASE_COLUMN: index, ERROR_COLUMN: f'{results.LOST_PREFIX}the case was lost: {value}'}
+
+
 def _threads(client: Any) -> int:
     """Return the worker threads of the cluster (at least 1)."""
     workers = client.scheduler_info().get('workers', {}).values()
     return max(1, sum(int(w.get('nthreads', 1)) for w in workers))
+
+
+def cases_per_task_for(case_s: float, cases: int, threads: int) -> int:
+    """Return how many cases a task runs: about TASK_TARGET_S of them, spread over the threads.
+
+    case_s: the wall time of one case (s); cases: how many are left to run;
+    threads: the cluster's worker threads. At least 1; 1 when case_s is not a
+    positive number (a case that failed at once says nothing of the others).
+    """
+    if not case_s > 0.0:
+        return 1
+    by_time = int(TASK_TARGET_S / case_s)
+    by_spread = cases // (MIN_TASKS_PER_THREAD * max(1, threads))
+    return max(1, min(by_time, by_spread))
 
 
 def dashboard_note(client: Any) -> str:
@@ -153,7 +182,7 @@ def run_sweep(spec: SweepSpec, *, scheduler: Optional[str] = None,
               done: Optional[list[dict[str, Any]]] = None, output: Any = None,
               progress: Optional[Callable[[int, int, float], None]] = None,
               say: Callable[[str], None] = lambda line: None,
-              cases_per_task: int = 1) -> pd.DataFrame:
+              cases_per_task: Optional[int] = None) -> pd.DataFrame:
     """Run every case of ``spec`` not in ``done``; return the results table (every case).
 
     client: a ``distributed.Client`` to use (else :func:`connect` to ``scheduler``
@@ -162,12 +191,14 @@ def run_sweep(spec: SweepSpec, *, scheduler: Optional[str] = None,
     Parquet file written every :data:`CHECKPOINT_EVERY_S` while the sweep runs,
     on Ctrl-C, and at the end. progress(done, total, elapsed s) after each task;
     say(line) for what the user should know (the cluster, its dashboard).
-    cases_per_task: cases one task runs one after the other (default 1: a task
-    per case); more amortise Dask's own cost per task over cases of a few
-    milliseconds, the same numbers either way.
+    cases_per_task: cases one task runs one after the other; more amortise
+    Dask's own cost per task over cases of a few milliseconds, the same numbers
+    either way. Default: sized from the first case, which runs as a task of
+    its own (:func:`cases_per_task_for`), and said.
     """
-    if isinstance(cases_per_task, bool) or not isinstance(cases_per_task, int) \
-            or cases_per_task < 1:
+    if cases_per_task is not None and (isinstance(cases_per_task, bool)
+                                       or not isinstance(cases_per_task, int)
+                                       or cases_per_task < 1):
         raise ValueError(f'--cases-per-task: must be an integer >= 1, got {cases_per_task!r}')
     rows = {r[CASE_COLUMN]: r for r in done or []}
     todo = [i for i in range(len(spec.cases)) if i not in rows]
@@ -187,6 +218,20 @@ def run_sweep(spec: SweepSpec, *, scheduler: Optional[str] = None,
     # The shared part once, as a task: every worker fetches it once, and it is computed
     # again from its spec if the workers holding it die (scattered data would be lost).
     base = client.submit(shared, spec.base, key=f'fes-sim-sweep-{token}', pure=False)
+    if cases_per_task is None:
+        cases_per_task = 1
+        if len(todo) > 1:
+            first = todo.pop(0)
+            future = client.submit(run_case, base, first, spec.cases[first], pure=False,
+                                   key=f'fes-sim-case-{first}-{token}')
+            (row,) = _values(client, [future])
+            future.release()
+            rows[first] = _row(first, row)
+            case_s = row.get(SECONDS_COLUMN, math.nan) if isinstance(row, dict) else math.nan
+            cases_per_task = cases_per_task_for(case_s, len(todo), _threads(client))
+            say(f'{cases_per_task} cases per task (the first case took {case_s * 1e3:.0f} ms; '
+                f'tasks of about {TASK_TARGET_S:g} s, at least {MIN_TASKS_PER_THREAD} per '
+                'worker; --cases-per-task N to choose)')
     # The tasks: groups of cases_per_task cases, in order.
     pending = iter([todo[k:k + cases_per_task] for k in range(0, len(todo), cases_per_task)])
     running: dict[str, tuple[list[int], Any]] = {}
@@ -227,9 +272,7 @@ def run_sweep(spec: SweepSpec, *, scheduler: Optional[str] = None,
                 cases, _ = running.pop(future.key)
                 values = value if isinstance(value, list) else [value] * len(cases)
                 for i, row in zip(cases, values):
-                    rows[i] = row if isinstance(row, dict) else {
-                        CASE_COLUMN: i, ERROR_COLUMN: f'{results.LOST_PREFIX}the case was '
-                        f'lost: {row}'}
+                    rows[i] = _row(i, row)
             for future in batch:
                 future.release()
             top_up()

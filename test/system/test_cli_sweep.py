@@ -237,7 +237,7 @@ def test_a_worker_killed_mid_sweep_loses_nothing(tmp_path, dask_cluster):
     lost = []
     deadline = time.monotonic() + 120.0
     while not lost and process.poll() is None and time.monotonic() < deadline:
-        lost = [k for k in client.processing().get(victim, ()) if 'fes-sim-case-' in str(k)]
+        lost = [k for k in client.processing().get(victim, ()) if 'fes-sim-case' in str(k)]
         time.sleep(0.02)
     assert lost, 'the sweep never ran a case on w0'
     dask_cluster.workers['w0'].send_signal(signal.SIGKILL)

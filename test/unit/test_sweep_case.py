@@ -66,3 +66,16 @@ def test_the_progress_line_gives_done_rate_and_time_left():
     assert progress_line(0, 200, 0.0).endswith('0 cases/s, ? left')
     assert format_duration(185.0) == '3 min 05 s'
     assert format_duration(7800.0) == '2 h 10 min'
+
+
+def test_tasks_last_about_the_target_and_every_thread_gets_several():
+    from fes_sim.sweep.cluster import cases_per_task_for, MIN_TASKS_PER_THREAD, TASK_TARGET_S
+    # 6 ms cases, plenty of them: a task of about TASK_TARGET_S.
+    assert cases_per_task_for(0.006, 10_000, 2) == int(TASK_TARGET_S / 0.006)
+    # Few cases: spread so that each of 2 threads gets MIN_TASKS_PER_THREAD tasks.
+    assert cases_per_task_for(0.006, 200, 2) == 200 // (MIN_TASKS_PER_THREAD * 2)
+    # Cases longer than the target, too few to spread, or no usable time: one per task.
+    assert cases_per_task_for(2.0, 10_000, 2) == 1
+    assert cases_per_task_for(0.006, 5, 2) == 1
+    for bad in (0.0, -1.0, float('nan')):
+        assert cases_per_task_for(bad, 10_000, 2) == 1
