@@ -35,8 +35,10 @@ def open_recording(output: str, compression: str, chunk_size: int, flush_interva
     path = Path(output)
     if path.parent and not path.parent.is_dir():
         raise ValueError(f'recorder: directory of {output!r} does not exist')
+    # Encoding, compression and file writes in a thread of the writer's own: off the
+    # path of the recorder's callbacks, which the lockstep waits for.
     writer = McapWriter(path, compression=compression, chunk_size=chunk_size,
-                        flush_interval_ms=flush_interval_s * 1e3)
+                        flush_interval_ms=flush_interval_s * 1e3, background=True)
     try:
         attach_run(writer, scenario_spec, scenario_name, scenario_description, run_nodes)
     except BaseException:

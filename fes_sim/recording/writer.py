@@ -26,12 +26,23 @@ summary; :class:`fes_sim.recording.reader.Recording` reads such a file up to
 its last complete chunk. ``fsync=True`` also survives a power loss, at the
 cost of one fsync per chunk. A clean :meth:`McapWriter.close` (also on an
 exception inside ``with McapWriter(...)``) always finalises the file.
+
+In the background. ``background=True`` takes :meth:`McapWriter.write` off
+the caller's path: it checks the message, counts it and queues it, and a
+thread of the writer's own encodes the records, compresses the chunks and
+writes them (every :data:`BACKGROUND_PERIOD_S`, and before anything else
+touches the file). The counts, the times and the bag metadata are those of
+every message given, at once; a killed writer also loses what was queued
+(at most that period's messages, beside the open chunk).
 """
 
+from collections import deque
+from contextlib import contextmanager
 import os
 from pathlib import Path
+import threading
 import time
-from typing import BinaryIO, Mapping, Optional, Sequence, Union
+from typing import BinaryIO, Iterator, Mapping, Optional, Sequence, Union
 
 from mcap.writer import CompressionType, Writer
 
@@ -56,6 +67,10 @@ _MESSAGE_RECORD_OVERHEAD = 1 + 8 + 2 + 4 + 8 + 8
 _COMPRESSION = {'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4,
                 'none': CompressionType.NONE}
 _CDR_LE = b'\x00\x01'
+# How often the background writer takes the queued messages (s, wall) [chosen: a few
+# hundred messages of a 1 kHz run per batch, so that the thread takes the GIL seldom,
+# and little is queued when a writer is killed].
+BACKGROUND_PERIOD_S = 0.005
 
 PathLike = Union[str, 'os.PathLike[str]']
 
@@ -84,6 +99,8 @@ class McapWriter:
     fsync: also fsync the file after each chunk.
     ament_prefixes: where to find message definitions (default
     ``$AMENT_PREFIX_PATH``).
+    background: encode, compress and write in a thread of its own (module
+    docstring); an error there is raised by the next call, or by close.
 
     Use as a context manager, or call :meth:`close`.
     """
@@ -92,7 +109,8 @@ class McapWriter:
                  chunk_size: int = DEFAULT_CHUNK_SIZE,
                  flush_interval_ms: Optional[float] = DEFAULT_FLUSH_INTERVAL_MS,
                  fsync: bool = False, ros_distro: str = ROS_DISTRO,
-                 ament_prefixes: Optional[Sequence[PathLike]] = None) -> None:
+                 ament_prefixes: Optional[Sequence[PathLike]] = None,
+                 background: bool = False) -> None:
         if compression not in _COMPRESSION:
             raise ValueError(f'McapWriter compression: {compression!r} is not one of '
                              f'{sorted(_COMPRESSION)}')
@@ -119,6 +137,13 @@ class McapWriter:
         self._chunk_start_ns: Optional[int] = None
         self.chunks_flushed = 0
         self._closed = False
+        # Background writing: queued (channel id, sequence, log ns, publish ns, payload),
+        # the lock whoever writes to the file holds, the thread and its error.
+        self._queue: deque = deque()
+        self._lock = threading.Lock()
+        self._thread: Optional[threading.Thread] = None
+        self._stop = threading.Event()
+        self._error: Optional[BaseException] = None
         self._stream: BinaryIO = open(self.path, 'wb')
         try:
             # Chunks are closed here (size or log time), never by mcap itself.
@@ -129,6 +154,42 @@ class McapWriter:
         except BaseException:
             self._stream.close()
             raise
+        if background:
+            self._thread = threading.Thread(target=self._run_background, daemon=True,
+                                            name=f'mcap writer {self.path.name}')
+            self._thread.start()
+
+    def _run_background(self) -> None:
+        """Write what is queued, every BACKGROUND_PERIOD_S (the background thread)."""
+        while not self._stop.wait(BACKGROUND_PERIOD_S):
+            try:
+                with self._lock:
+                    self._drain()
+            except BaseException as err:  # noqa: B902 (raised again in the caller's thread)
+                self._error = err
+                return
+
+    def _drain(self) -> None:
+        """Write every queued message (the caller holds the lock)."""
+        queue = self._queue
+        while queue:
+            self._add(*queue.popleft())
+
+    def _raise_background_error(self) -> None:
+        if self._error is not None:
+            raise ValueError(f'McapWriter: {self.path}: writing failed in the background: '
+                             f'{self._error}') from self._error
+
+    @contextmanager
+    def _file(self) -> Iterator[None]:
+        """Hold the file: what the background thread had queued is written first."""
+        self._raise_background_error()
+        if self._thread is None:
+            yield
+            return
+        with self._lock:
+            self._drain()
+            yield
 
     def __enter__(self) -> 'McapWriter':
         return self
@@ -181,18 +242,21 @@ class McapWriter:
                 raise ValueError(f'McapWriter.add_topic: topic {name!r} is already registered '
                                  f'as {topic.type} with other settings')
             return topic.channel_id
+        text = None
         if type_name not in self._schema_ids:
             text = (schema_text if schema_text is not None
                     else ros2msg_schema(type_name, self._ament_prefixes))
-            self._schema_ids[type_name] = self._writer.register_schema(
-                name=type_name, encoding=SCHEMA_ENCODING, data=text.encode('utf-8'))
         hash_string = (type_description_hash if type_description_hash is not None
                        else type_hash(type_name, self._ament_prefixes))
-        channel_id = self._writer.register_channel(
-            topic=name, message_encoding=MESSAGE_ENCODING,
-            schema_id=self._schema_ids[type_name],
-            metadata={'offered_qos_profiles': offered_qos_profiles_yaml(profiles),
-                      'topic_type_hash': hash_string})
+        with self._file():
+            if text is not None:
+                self._schema_ids[type_name] = self._writer.register_schema(
+                    name=type_name, encoding=SCHEMA_ENCODING, data=text.encode('utf-8'))
+            channel_id = self._writer.register_channel(
+                topic=name, message_encoding=MESSAGE_ENCODING,
+                schema_id=self._schema_ids[type_name],
+                metadata={'offered_qos_profiles': offered_qos_profiles_yaml(profiles),
+                          'topic_type_hash': hash_string})
         self._topics[name] = _Topic(name, type_name, channel_id, profiles, hash_string)
         return channel_id
 
@@ -219,26 +283,41 @@ class McapWriter:
         if log_time_ns < 0 or publish_time_ns < 0:
             raise ValueError(f'McapWriter.write: topic {topic!r}: times must be >= 0 ns, got '
                              f'log {log_time_ns}, publish {publish_time_ns}')
-        self._writer.add_message(channel_id=entry.channel_id, log_time=log_time_ns,
-                                 data=cdr_bytes, publish_time=publish_time_ns,
-                                 sequence=entry.sequence & 0xFFFFFFFF)
+        sequence = entry.sequence & 0xFFFFFFFF
         entry.sequence += 1
         entry.count += 1
         if self._start_ns is None or log_time_ns < self._start_ns:
             self._start_ns = log_time_ns
         if self._end_ns is None or log_time_ns > self._end_ns:
             self._end_ns = log_time_ns
+        if self._thread is None:
+            self._add(entry.channel_id, sequence, log_time_ns, publish_time_ns, cdr_bytes)
+        else:
+            self._raise_background_error()
+            self._queue.append((entry.channel_id, sequence, log_time_ns, publish_time_ns,
+                                cdr_bytes))
+
+    def _add(self, channel_id: int, sequence: int, log_time_ns: int, publish_time_ns: int,
+             cdr_bytes: bytes) -> None:
+        """Add one message record to the open chunk; close the chunk when it is due."""
+        self._writer.add_message(channel_id=channel_id, log_time=log_time_ns,
+                                 data=cdr_bytes, publish_time=publish_time_ns,
+                                 sequence=sequence)
         if self._chunk_start_ns is None:
             self._chunk_start_ns = log_time_ns
         self._chunk_bytes += len(cdr_bytes) + _MESSAGE_RECORD_OVERHEAD
         if (self._chunk_bytes >= self.chunk_size
                 or (self.flush_interval_ns is not None
                     and log_time_ns - self._chunk_start_ns >= self.flush_interval_ns)):
-            self.flush()
+            self._flush()
 
     def flush(self) -> None:
         """Close the open chunk (if it has messages) and hand everything to the OS."""
         self._check_open('flush')
+        with self._file():
+            self._flush()
+
+    def _flush(self) -> None:
         had_messages = self._chunk_start_ns is not None
         self._writer.flush()
         if self._fsync:
@@ -263,11 +342,12 @@ class McapWriter:
         if isinstance(data, str):
             raise ValueError(f'McapWriter.add_attachment: {name}: data must be bytes, not str '
                              f'(encode it first)')
-        self._writer.add_attachment(
-            create_time=time.time_ns() if create_time_ns is None else int(create_time_ns),
-            log_time=(self._start_ns or 0) if log_time_ns is None else int(log_time_ns),
-            name=name, media_type=media_type, data=bytes(data))
-        self._stream.flush()
+        with self._file():
+            self._writer.add_attachment(
+                create_time=time.time_ns() if create_time_ns is None else int(create_time_ns),
+                log_time=(self._start_ns or 0) if log_time_ns is None else int(log_time_ns),
+                name=name, media_type=media_type, data=bytes(data))
+            self._stream.flush()
 
     def add_metadata(self, name: str, data: Mapping[str, str]) -> None:
         """Write a metadata record ``name`` with string keys and values."""
@@ -282,8 +362,9 @@ class McapWriter:
             if not isinstance(key, str) or not isinstance(value, str):
                 raise ValueError(f'McapWriter.add_metadata: {name}: keys and values must be '
                                  f'strings, got {key!r}: {value!r}')
-        self._writer.add_metadata(name=name, data=dict(data))
-        self._stream.flush()
+        with self._file():
+            self._writer.add_metadata(name=name, data=dict(data))
+            self._stream.flush()
 
     def add_scenario(self, name: str, text: Optional[str] = None,
                      description: str = '') -> None:
@@ -363,6 +444,11 @@ class McapWriter:
         if self._closed:
             return
         try:
+            if self._thread is not None:
+                self._stop.set()
+                self._thread.join()
+                self._raise_background_error()
+                self._drain()
             self._writer.flush()
             self._writer.add_metadata(
                 name=ROSBAG2_METADATA,

@@ -71,13 +71,14 @@ def clock(t_ns: int) -> bytes:
 
 def write_sample(path: Path, n_steps: int = 400, compression: str = 'zstd',
                  chunk_size: int = 32 * 1024, flush_interval_ms: Optional[float] = 1000.0,
-                 seed: int = 0, close: bool = True, empty_velocity_every: int = 0):
+                 seed: int = 0, close: bool = True, empty_velocity_every: int = 0,
+                 background: bool = False):
     """Write the sample; return (payloads per topic, log times per topic, writer)."""
     rng = np.random.default_rng(seed)
     payloads = {topic: [] for topic in TOPICS}
     log_times = {topic: [] for topic in TOPICS}
     writer = McapWriter(path, compression=compression, chunk_size=chunk_size,
-                        flush_interval_ms=flush_interval_ms)
+                        flush_interval_ms=flush_interval_ms, background=background)
     writer.add_topic('/joint_states', TOPICS['/joint_states'])
     writer.add_topic('/muscle_states', TOPICS['/muscle_states'], QosProfile(depth=5))
     writer.add_topic('/stimulation', TOPICS['/stimulation'],

@@ -46,6 +46,29 @@ def test_payloads_round_trip_bit_identical(tmp_path, compression):
             assert [m[3] for m in theirs if m[0] == topic] == expected
 
 
+def test_a_background_writer_writes_the_same_records_and_counts_at_once(tmp_path):
+    """Encoding in the writer's thread: the same messages, chunks and summary as in line."""
+    files = {}
+    for background in (False, True):
+        path = tmp_path / f'background_{background}.mcap'
+        payloads, _, writer = samples.write_sample(path, n_steps=300, close=False,
+                                                   background=background)
+        # Counted when given, before the thread has written them.
+        assert writer.counts == {t: len(p) for t, p in payloads.items()}
+        assert writer.bag_metadata()['message_count'] == sum(map(len, payloads.values()))
+        writer.close()
+        files[background] = path
+    records = {b: [m[:4] for m in ros2_messages(p)] for b, p in files.items()}
+    assert records[True] == records[False] and len(records[True]) > 900
+    with open(files[False], 'rb') as a, open(files[True], 'rb') as b:
+        line, thread = make_reader(a).get_summary(), make_reader(b).get_summary()
+        assert line.statistics.chunk_count == thread.statistics.chunk_count > 3
+        assert line.statistics.channel_message_counts == \
+            thread.statistics.channel_message_counts
+    with Recording.open(files[True]) as rec:
+        assert rec.complete
+
+
 def test_file_is_rosbag2_style(sample):
     path, payloads, _ = sample
     with open(path, 'rb') as stream:
