@@ -2,7 +2,29 @@
 
 import argparse
 import json
+import os
+from pathlib import Path
+import sys
 from typing import Any, Callable, Optional
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+
+
+def loopback_dds(domain_id: int) -> Path:
+    """Keep DDS on this host, on ``domain_id``, unless the caller chose; return the repo root.
+
+    Sets the defaults fes_sim.ros.dds sets (loopback discovery, the repository's
+    Fast DDS profile) and ROS_DOMAIN_ID, each only where the environment has
+    none, for this process and the runs it starts; puts the repository first
+    on sys.path.
+    """
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    os.environ.setdefault('FASTRTPS_DEFAULT_PROFILES_FILE',
+                          str(REPO_ROOT / 'config' / 'fastdds_localhost.xml'))
+    os.environ.setdefault('ROS_DOMAIN_ID', str(domain_id))
+    if str(REPO_ROOT) not in sys.path:
+        sys.path.insert(0, str(REPO_ROOT))
+    return REPO_ROOT
 
 
 def write_json(path: Optional[str], key: str, figures: Any) -> None:

@@ -39,15 +39,10 @@ import tempfile
 import time
 from typing import Any, Callable
 
-from bench_cli import write_json
+from bench_cli import loopback_dds, write_json
 
-REPO_ROOT = Path(__file__).resolve().parents[1]
-# Loopback-only DDS unless the caller chose otherwise (fes_sim.ros.dds).
-os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-os.environ.setdefault('FASTRTPS_DEFAULT_PROFILES_FILE',
-                      str(REPO_ROOT / 'config' / 'fastdds_localhost.xml'))
-os.environ.setdefault('ROS_DOMAIN_ID', '179')
-sys.path.insert(0, str(REPO_ROOT))
+# Loopback-only DDS unless the caller chose otherwise, on a domain of this benchmark's own.
+REPO_ROOT = loopback_dds(179)
 
 PING_TOPIC = 'bench_cosim/ping'
 PONG_TOPIC = 'bench_cosim/pong'

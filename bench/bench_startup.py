@@ -20,7 +20,6 @@ moves them alike.
 """
 
 import json
-import os
 from pathlib import Path
 import statistics
 import subprocess
@@ -29,16 +28,10 @@ import tempfile
 import time
 from typing import Any, Callable
 
-from bench_cli import repeats_main
+from bench_cli import loopback_dds, repeats_main
 
-REPO_ROOT = Path(__file__).resolve().parents[1]
-# Loopback-only DDS unless the caller chose otherwise (fes_sim.ros.dds), on a domain
-# of this benchmark's own.
-os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-os.environ.setdefault('FASTRTPS_DEFAULT_PROFILES_FILE',
-                      str(REPO_ROOT / 'config' / 'fastdds_localhost.xml'))
-os.environ.setdefault('ROS_DOMAIN_ID', '177')
-sys.path.insert(0, str(REPO_ROOT))
+# Loopback-only DDS unless the caller chose otherwise, on a domain of this benchmark's own.
+REPO_ROOT = loopback_dds(177)
 
 SCENARIO = REPO_ROOT / 'config' / 'swing_up.yaml'
 DURATION_S = 0.05
