@@ -19,7 +19,7 @@ from fes_sim.recording import Recording
 from fes_sim.wire.layout import decode_message
 from fes_sim.wire.messages import MESSAGE_FIELDS
 from foxglove_client import FoxgloveClient, free_port
-from process_helpers import finish, in_process, start, SWING_UP, SWING_UP_S
+from process_helpers import finish, in_process, start, SWING_UP, SWING_UP_S, TIMEOUT_S
 
 WATCHED = {'/joint_states': 'sensor_msgs/msg/JointState',
            '/fes/muscle_states': 'fes_sim_msgs/msg/MuscleStates'}
@@ -59,25 +59,41 @@ def _bad_clients(url, statuses):
         bad.close()
 
 
+def _watch(port, topics, *argv, during=None, timeout_s=TIMEOUT_S):
+    """Run ``fes-sim ARGV`` with a Foxglove client on ``port`` subscribed to ``topics``.
+
+    during(url): what else goes on once the client has subscribed (in a thread).
+    Returns (exit code, stderr, the client), the client's connection closed by the
+    server at the end.
+    """
+    process = start(*argv)
+    try:
+        url = f'ws://127.0.0.1:{port}'
+        client = FoxgloveClient(url, timeout_s=120)
+        client.subscribe(list(topics), timeout_s=60)
+        other = threading.Thread(target=during, args=(url,)) if during is not None else None
+        if other is not None:
+            other.start()
+        code, _, stderr = finish(process, timeout_s)
+        if other is not None:
+            other.join(30)
+        client.wait_for(client.closed.is_set, 10)
+    finally:
+        if process.poll() is None:
+            process.kill()
+    return code, stderr, client
+
+
 @pytest.mark.slow
 def test_a_live_run_serves_what_the_recording_holds_and_bad_clients_get_errors(tmp_path):
     port = free_port()
     output = tmp_path / 'run.mcap'
     # Paced, so that the client has subscribed long before the run is over.
-    process = start('run', SWING_UP, '--duration', SWING_UP_S, '--single-process', '-q',
-                    '--realtime-factor', '0.5', '--output', output, '--live', port)
     statuses: list = []
-    try:
-        client = FoxgloveClient(f'ws://127.0.0.1:{port}', timeout_s=120)
-        client.subscribe(list(WATCHED), timeout_s=60)
-        bad = threading.Thread(target=_bad_clients, args=(f'ws://127.0.0.1:{port}', statuses))
-        bad.start()
-        code, _, stderr = finish(process)
-        bad.join(30)
-        client.wait_for(client.closed.is_set, 10)
-    finally:
-        if process.poll() is None:
-            process.kill()
+    code, stderr, client = _watch(
+        port, WATCHED, 'run', SWING_UP, '--duration', SWING_UP_S, '--single-process', '-q',
+        '--realtime-factor', '0.5', '--output', output, '--live', port,
+        during=lambda url: _bad_clients(url, statuses))
     assert code == 0, stderr
     assert f'Foxglove WebSocket server on ws://127.0.0.1:{port}: 9 topics' in stderr
     assert {t: c['schemaName'] for t, c in client.channels.items()} == SERVED
@@ -107,15 +123,8 @@ def test_a_live_run_serves_what_the_recording_holds_and_bad_clients_get_errors(t
 @pytest.mark.realtime
 def test_play_live_serves_a_recording_at_its_rate_and_ends_cleanly(swing_up_single):
     port = free_port()
-    process = start('play', swing_up_single, '--live', port)
-    try:
-        client = FoxgloveClient(f'ws://127.0.0.1:{port}', timeout_s=60)
-        client.subscribe([*WATCHED, '/clock'])
-        code, out, stderr = finish(process, 120)
-        client.wait_for(client.closed.is_set, 10)
-    finally:
-        if process.poll() is None:
-            process.kill()
+    code, stderr, client = _watch(port, [*WATCHED, '/clock'], 'play', swing_up_single,
+                                  '--live', port)
     assert code == 0, stderr
     assert f'fes-sim play: Foxglove WebSocket server on ws://127.0.0.1:{port}' in stderr
     assert 'warning' not in stderr, stderr
