@@ -164,6 +164,22 @@ def _rk4_fatigue(t, h, s, p, deps, u_segment, u1, shape1):
 
 
 @_inline
+def _voluntary_rates(u, k, f, e, kv, fv, ph, c, fatigue):
+    """Return the rates of (k_c, F_c, eps_c, k_v, F_v, phi) of :func:`_rk4_voluntary`.
+
+    c: (alpha, a_v, U_p, deps, k_m, F_m, k_s, L0, L_c0, force-length width,
+    tau_fat, alpha_phi); F_m and k_m are scaled by phi; phi's rate is 0
+    without fatigue.
+    """
+    alpha, a_v, u_v, deps, k_m, f_m, k_s, l0, l_c0, w, tau_fat, a_phi = c
+    dk, df, de, dkv, dfv = eq.demar_voluntary_rhs(
+        u, alpha, a_v, u_v, deps, k, f, kv, fv, eq.force_length(e, w), k_m * ph, f_m * ph,
+        k_s, l0, l_c0)
+    dp = fitness_rate(ph, f, f_m, tau_fat, a_phi) if fatigue else 0.0
+    return dk, df, de, dkv, dfv, dp
+
+
+@_inline
 def _rk4_voluntary(t, h, s, p, deps, u_segment, u1, a_v, fatigue):
     """One RK4 step of (k_c, F_c, eps_c, k_v, F_v, and phi with fatigue) in place.
 
@@ -180,28 +196,17 @@ def _rk4_voluntary(t, h, s, p, deps, u_segment, u1, a_v, fatigue):
         u4 = _u_at(t + h, s, p)
     else:
         u2 = u4 = u_segment
-    dk1, df1, de1, dkv1, dfv1 = eq.demar_voluntary_rhs(
-        u1, alpha, a_v, u_v, deps, k, f, kv, fv, eq.force_length(e, w), k_m * ph, f_m * ph,
-        k_s, l0, l_c0)
-    dp1 = fitness_rate(ph, f, f_m, tau_fat, a_phi) if fatigue else 0.0
-    k2, f2, e2 = k + 0.5 * h * dk1, f + 0.5 * h * df1, e + 0.5 * h * de1
-    kv2, fv2, p2 = kv + 0.5 * h * dkv1, fv + 0.5 * h * dfv1, ph + 0.5 * h * dp1
-    dk2, df2, de2, dkv2, dfv2 = eq.demar_voluntary_rhs(
-        u2, alpha, a_v, u_v, deps, k2, f2, kv2, fv2, eq.force_length(e2, w), k_m * p2,
-        f_m * p2, k_s, l0, l_c0)
-    dp2 = fitness_rate(p2, f2, f_m, tau_fat, a_phi) if fatigue else 0.0
-    k3, f3, e3 = k + 0.5 * h * dk2, f + 0.5 * h * df2, e + 0.5 * h * de2
-    kv3, fv3, p3 = kv + 0.5 * h * dkv2, fv + 0.5 * h * dfv2, ph + 0.5 * h * dp2
-    dk3, df3, de3, dkv3, dfv3 = eq.demar_voluntary_rhs(
-        u2, alpha, a_v, u_v, deps, k3, f3, kv3, fv3, eq.force_length(e3, w), k_m * p3,
-        f_m * p3, k_s, l0, l_c0)
-    dp3 = fitness_rate(p3, f3, f_m, tau_fat, a_phi) if fatigue else 0.0
-    k4, f4, e4 = k + h * dk3, f + h * df3, e + h * de3
-    kv4, fv4, p4 = kv + h * dkv3, fv + h * dfv3, ph + h * dp3
-    dk4, df4, de4, dkv4, dfv4 = eq.demar_voluntary_rhs(
-        u4, alpha, a_v, u_v, deps, k4, f4, kv4, fv4, eq.force_length(e4, w), k_m * p4,
-        f_m * p4, k_s, l0, l_c0)
-    dp4 = fitness_rate(p4, f4, f_m, tau_fat, a_phi) if fatigue else 0.0
+    c = (alpha, a_v, u_v, deps, k_m, f_m, k_s, l0, l_c0, w, tau_fat, a_phi)
+    dk1, df1, de1, dkv1, dfv1, dp1 = _voluntary_rates(u1, k, f, e, kv, fv, ph, c, fatigue)
+    dk2, df2, de2, dkv2, dfv2, dp2 = _voluntary_rates(
+        u2, k + 0.5 * h * dk1, f + 0.5 * h * df1, e + 0.5 * h * de1, kv + 0.5 * h * dkv1,
+        fv + 0.5 * h * dfv1, ph + 0.5 * h * dp1, c, fatigue)
+    dk3, df3, de3, dkv3, dfv3, dp3 = _voluntary_rates(
+        u2, k + 0.5 * h * dk2, f + 0.5 * h * df2, e + 0.5 * h * de2, kv + 0.5 * h * dkv2,
+        fv + 0.5 * h * dfv2, ph + 0.5 * h * dp2, c, fatigue)
+    dk4, df4, de4, dkv4, dfv4, dp4 = _voluntary_rates(
+        u4, k + h * dk3, f + h * df3, e + h * de3, kv + h * dkv3, fv + h * dfv3, ph + h * dp3,
+        c, fatigue)
     s[K_C] = k + h / 6.0 * (dk1 + 2.0 * dk2 + 2.0 * dk3 + dk4)
     s[F_C] = f + h / 6.0 * (df1 + 2.0 * df2 + 2.0 * df3 + df4)
     s[EPS_C] = e + h / 6.0 * (de1 + 2.0 * de2 + 2.0 * de3 + de4)

@@ -217,6 +217,18 @@ def fire_pulse(s, p):
 
 
 @_inline
+def _fatigue_rates(c, f, a, km, tau1, g, tau2, vol, rest, fat):
+    """Return dF/dt, dA/dt, dKm/dt, dtau1/dt with the voluntary activation in eq. 2.
+
+    rest: (A, Km, tau1) at rest; fat: (tau_fat, alpha_A, alpha_Km, alpha_tau1).
+    """
+    return (force_rate_voluntary(c, f, a, g, km, tau1, tau2, vol),
+            a_rate(a, f, rest[0], fat[0], fat[1]),
+            km_rate(km, f, rest[1], fat[0], fat[2]),
+            tau1_rate(tau1, f, rest[2], fat[0], fat[3]))
+
+
+@_inline
 def _advance_voluntary(t, t_stop, s, p, fatigue):
     """Run :func:`advance_piece` with the voluntary activation s[VOL] in eq. 2.
 
@@ -231,8 +243,8 @@ def _advance_voluntary(t, t_stop, s, p, fatigue):
     g = s[G]
     vol = s[VOL]
     f, a, km, tau1 = s[F_C], s[A], s[KM], s[TAU1]
-    a_rest, km_rest, tau1_rest = p[P_A_REST], p[P_KM_REST], p[P_TAU1_REST]
-    tau_fat, al_a, al_km, al_t1 = p[P_TAU_FAT], p[P_ALPHA_A], p[P_ALPHA_KM], p[P_ALPHA_TAU1]
+    rest = (p[P_A_REST], p[P_KM_REST], p[P_TAU1_REST])
+    fat = (p[P_TAU_FAT], p[P_ALPHA_A], p[P_ALPHA_KM], p[P_ALPHA_TAU1])
     c1 = cn0
     for k in range(n):
         c2, _ = cn_between_pulses(cn0, s0, (k + 0.5) * h / tau_c)
@@ -245,27 +257,15 @@ def _advance_voluntary(t, t_stop, s, p, fatigue):
             f = f + h / 6.0 * (d1 + 2.0 * d2 + 2.0 * d3 + d4)
             c1 = c4
             continue
-        f1 = force_rate_voluntary(c1, f, a, g, km, tau1, tau2, vol)
-        a1 = a_rate(a, f, a_rest, tau_fat, al_a)
-        k1 = km_rate(km, f, km_rest, tau_fat, al_km)
-        t1 = tau1_rate(tau1, f, tau1_rest, tau_fat, al_t1)
-        fb, ab, kb, tb = f + 0.5 * h * f1, a + 0.5 * h * a1, km + 0.5 * h * k1, \
-            tau1 + 0.5 * h * t1
-        f2 = force_rate_voluntary(c2, fb, ab, g, kb, tb, tau2, vol)
-        a2 = a_rate(ab, fb, a_rest, tau_fat, al_a)
-        k2 = km_rate(kb, fb, km_rest, tau_fat, al_km)
-        t2 = tau1_rate(tb, fb, tau1_rest, tau_fat, al_t1)
-        fb, ab, kb, tb = f + 0.5 * h * f2, a + 0.5 * h * a2, km + 0.5 * h * k2, \
-            tau1 + 0.5 * h * t2
-        f3 = force_rate_voluntary(c2, fb, ab, g, kb, tb, tau2, vol)
-        a3 = a_rate(ab, fb, a_rest, tau_fat, al_a)
-        k3 = km_rate(kb, fb, km_rest, tau_fat, al_km)
-        t3 = tau1_rate(tb, fb, tau1_rest, tau_fat, al_t1)
-        fb, ab, kb, tb = f + h * f3, a + h * a3, km + h * k3, tau1 + h * t3
-        f4 = force_rate_voluntary(c4, fb, ab, g, kb, tb, tau2, vol)
-        a4 = a_rate(ab, fb, a_rest, tau_fat, al_a)
-        k4 = km_rate(kb, fb, km_rest, tau_fat, al_km)
-        t4 = tau1_rate(tb, fb, tau1_rest, tau_fat, al_t1)
+        f1, a1, k1, t1 = _fatigue_rates(c1, f, a, km, tau1, g, tau2, vol, rest, fat)
+        f2, a2, k2, t2 = _fatigue_rates(c2, f + 0.5 * h * f1, a + 0.5 * h * a1,
+                                        km + 0.5 * h * k1, tau1 + 0.5 * h * t1, g, tau2, vol,
+                                        rest, fat)
+        f3, a3, k3, t3 = _fatigue_rates(c2, f + 0.5 * h * f2, a + 0.5 * h * a2,
+                                        km + 0.5 * h * k2, tau1 + 0.5 * h * t2, g, tau2, vol,
+                                        rest, fat)
+        f4, a4, k4, t4 = _fatigue_rates(c4, f + h * f3, a + h * a3, km + h * k3, tau1 + h * t3,
+                                        g, tau2, vol, rest, fat)
         f = f + h / 6.0 * (f1 + 2.0 * f2 + 2.0 * f3 + f4)
         a = a + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
         km = km + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
