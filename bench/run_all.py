@@ -1,9 +1,9 @@
 """Every fes_sim benchmark in one run: their own output, one table, and a JSON file.
 
 Runs bench_muscle, bench_engine, bench_body, bench_paths, bench_analysis,
-bench_replay, bench_cosim, bench_identify, bench_sweep and bench_gym (each figure measured
-in the same run as the figure it is compared with), prints one table of the headline
-figures and writes every figure, with the machine (CPU model, cores, Python, load average
+bench_replay, bench_cosim, bench_live, bench_identify, bench_sweep and bench_gym (each
+figure measured in the same run as the figure it is compared with), prints one table of the
+headline figures and writes every figure, with the machine (CPU model, cores, Python, load average
 before and after, date, commit), to ``out/bench.json``. ``make bench`` runs it.
 
     .venv/bin/python bench/run_all.py [--json out/bench.json] [--quick] [--only NAME ...]
@@ -40,6 +40,7 @@ SETTINGS: dict[str, tuple[dict[str, Any], dict[str, Any]]] = {
                      {'seconds': 3.0, 'paced_seconds': 1.0}),
     'bench_cosim': ({'repeats': 3, 'duration_s': 2.0},
                     {'repeats': 1, 'duration_s': 0.3, 'pings': 200}),
+    'bench_live': ({'repeats': 3, 'duration_s': 2.0}, {'repeats': 1, 'duration_s': 0.3}),
     'bench_identify': ({'repeats': 5}, {'repeats': 1}),
     'bench_sweep': ({'repeats': 3, 'cases': 200}, {'repeats': 1, 'cases': 40}),
     'bench_gym': ({'repeats': 5, 'steps': 4000}, {'repeats': 1, 'steps': 400}),
@@ -155,6 +156,11 @@ def _rows_cosim(f: dict) -> list[tuple]:
     return rows
 
 
+def _rows_live(f: dict) -> list[tuple]:
+    import bench_live
+    return bench_live.rows(f)
+
+
 def _rows_identify(f: dict) -> list[tuple]:
     return [(f'identify: 5 DEMAR parameters, 10 s at 1 kHz, {label}',
              f'{v["median_s"]:.1f} s median',
@@ -168,8 +174,9 @@ def _rows_sweep(f: dict) -> list[tuple]:
     return [(f'sweep, {f["cases"]} cases of 1 s, LocalCluster of {f["workers"]}',
              f'{f["dask_cases_per_s"]:.1f} cases/s',
              f'one process {f["serial_cases_per_s"]:.1f} cases/s: {f["ratio"]:.2f}x '
-             f'(target >= {f["target_ratio"]:g}x); start-up {f["startup_s"]:.1f} s, counted '
-             f'{f["ratio_with_startup"]:.2f}x'),
+             f'(target >= {f["target_ratio"]:g}x), {f["ratio_of_ceiling"]:.2f} of two processes\' '
+             f'{f["two_process_ratio"]:.2f}x (target >= {f["target_of_ceiling"]:g}); start-up '
+             f'{f["startup_s"]:.1f} s, counted {f["ratio_with_startup"]:.2f}x'),
             ('sweep, CPU per case', f'{cpu["one_process"]:.1f} ms one process',
              f'Dask workers {cpu["dask_workers"]:.1f} ms + client and scheduler '
              f'{cpu["dask_client_scheduler"]:.1f} ms'),
@@ -188,6 +195,7 @@ ROWS: dict[str, Callable[[dict], list[tuple]]] = {
     'bench_muscle': _rows_muscle, 'bench_engine': _rows_engine, 'bench_body': _rows_body,
     'bench_paths': _rows_paths,
     'bench_analysis': _rows_analysis, 'bench_replay': _rows_replay, 'bench_cosim': _rows_cosim,
+    'bench_live': _rows_live,
     'bench_identify': _rows_identify, 'bench_sweep': _rows_sweep, 'bench_gym': _rows_gym}
 
 

@@ -16,7 +16,7 @@ from typing import Any, Mapping, Optional, Sequence
 
 from fes_sim.files import check_writable
 from fes_sim.recording.run_nodes import NodeSpec
-from fes_sim.ros.run_plan import (check_overrides, COORDINATOR, layout, RECORDER,
+from fes_sim.ros.run_plan import (check_overrides, COORDINATOR, layout, live_spec, RECORDER,
                                   rerun_specs)
 from fes_sim.scenario import load, Scenario
 from fes_sim.sim.lockstep.step_time import STALL_TIMEOUT_S
@@ -29,13 +29,15 @@ def build_specs(scenario: Scenario, *, output: Optional[str] = None,
                 startup_timeout_s: Optional[float] = None,
                 progress: bool = True, summary_file: str = '',
                 overrides: Optional[Mapping[str, Mapping[str, Any]]] = None,
-                compression: str = 'zstd', bag_dir: bool = False) -> list[NodeSpec]:
+                compression: str = 'zstd', bag_dir: bool = False,
+                live: Optional[tuple[str, int]] = None) -> list[NodeSpec]:
     """Return the run's nodes with their parameters; ``overrides``: node -> {parameter: value}.
 
     realtime_factor: None for the scenario's pace
     (:func:`fes_sim.ros.run_plan.default_realtime_factor`).
     compression, bag_dir: the recorder's chunk compression and whether it
-    writes ``metadata.yaml`` beside its file.
+    writes ``metadata.yaml`` beside its file. live: (host, port) of the
+    Foxglove server (:func:`with_live`).
     """
     specs = layout(scenario, muscle_nodes=muscle_nodes, controller=controller,
                    recorder=output, realtime_factor=realtime_factor,
@@ -44,24 +46,46 @@ def build_specs(scenario: Scenario, *, output: Optional[str] = None,
                    summary_file=summary_file,
                    recorder_options={'compression': compression, 'bag_metadata': bag_dir})
     check_overrides(specs, overrides or {})
-    return with_run_nodes([NodeSpec(s.name, s.module, s.executable,
-                                    {**s.parameters, **dict((overrides or {}).get(s.name, {}))})
-                           for s in specs])
+    return with_live(with_run_nodes([
+        NodeSpec(s.name, s.module, s.executable,
+                 {**s.parameters, **dict((overrides or {}).get(s.name, {}))})
+        for s in specs]), live)
 
 
 def with_run_nodes(specs: Sequence[NodeSpec]) -> list[NodeSpec]:
     """Return ``specs`` with the recorder's ``run_nodes`` parameter set.
 
     That is every node and its parameters, which the recorder stores in the
-    recording (for ``fes-sim run --from``).
+    recording (for ``fes-sim run --from``); not where it serves the run live
+    (``live_host``, ``live_port``), which changes no data.
     """
     from fes_sim.recording.provenance import nodes_json
     own = [NodeSpec(s.name, s.module, s.executable,
-                    {k: v for k, v in s.parameters.items() if k != 'run_nodes'})
+                    {k: v for k, v in s.parameters.items()
+                     if k not in ('run_nodes', 'live_host', 'live_port')})
            for s in specs]
     text = nodes_json(own)
     return [NodeSpec(s.name, s.module, s.executable, {**s.parameters, 'run_nodes': text})
             if s.name == RECORDER else s for s in own]
+
+
+def with_live(specs: Sequence[NodeSpec], live: Optional[tuple[str, int]]) -> list[NodeSpec]:
+    """Return ``specs`` serving the run on ``live`` = (host, port) (None: ``specs`` as they are).
+
+    The recorder serves what it records when the run has one (its
+    ``live_host`` and ``live_port``: no more DDS traffic than the recording's);
+    else a live node (:func:`fes_sim.ros.run_plan.live_spec`) subscribes to
+    every recorded topic. Neither is among the nodes the recording stores
+    (:func:`with_run_nodes` comes first).
+    """
+    if live is None:
+        return list(specs)
+    host, port = live
+    if any(s.name == RECORDER for s in specs):
+        return [NodeSpec(s.name, s.module, s.executable,
+                         {**s.parameters, 'live_host': host, 'live_port': int(port)})
+                if s.name == RECORDER else s for s in specs]
+    return list(specs) + [live_spec(host, port)]
 
 
 def run(scenario_path: 'str | Path', *, single_process: bool = False,
@@ -166,13 +190,15 @@ def rerun(recording: 'str | Path', *, single_process: bool = False,
           bag_dir: 'str | Path | None' = None, summary_file: str = '', progress: bool = True,
           realtime_factor: Optional[float] = None, timeout_s: Optional[float] = None,
           startup_timeout_s: Optional[float] = None,
-          compression: Optional[str] = None, overwrite: bool = False) -> int:
+          compression: Optional[str] = None, overwrite: bool = False,
+          live: Optional[tuple[str, int]] = None) -> int:
     """Run again the run recorded in ``recording`` (``fes-sim run --from``).
 
     The recorded scenario (and geometry file) and every node's recorded
     parameters, as :func:`fes_sim.ros.run_plan.rerun_specs` changes them:
     only where the new recording goes (``output`` / ``bag_dir``; none: no
-    recorder), the summary, progress, and the pacing.
+    recorder), the summary, progress, and the pacing; ``live`` adds the
+    live node (:func:`build_specs`).
     """
     import shutil
     from fes_sim.recording import Recording
@@ -196,7 +222,7 @@ def rerun(recording: 'str | Path', *, single_process: bool = False,
             print(start_line(load(path), specs,
                              'recorded' if realtime_factor is None else 'given'),
                   file=sys.stderr, flush=True)
-        return _dispatch(path, with_run_nodes(specs), single_process, env, target,
-                         summary_file, progress)
+        return _dispatch(path, with_live(with_run_nodes(specs), live), single_process, env,
+                         target, summary_file, progress)
     finally:
         shutil.rmtree(workdir, ignore_errors=True)

@@ -11,7 +11,7 @@ to every one of them and reads from the ROS graph what
 """
 
 from functools import partial
-from typing import Any, Callable, Iterable, Iterator, NamedTuple, Optional, Sequence
+from typing import Any, Callable, Iterable, Iterator, NamedTuple, Optional, Protocol, Sequence
 
 from diagnostic_msgs.msg import DiagnosticArray
 from fes_sim_msgs.msg import MuscleStates, RunState, Stimulation
@@ -77,6 +77,23 @@ def recorded_topics(has_floor: bool) -> tuple[RecordedTopic, ...]:
     return RECORDED_TOPICS + (CONTACT_TOPICS if has_floor else ())
 
 
+class TopicSink(Protocol):
+    """Where the recorded topics go: a McapWriter, or the LiveServer of ``run --live``."""
+
+    def add_topic(self, name: str, type_name: str, qos: Optional[QosProfile] = None) -> int:
+        """Register topic ``name`` (resolved) of ``type_name`` offered with ``qos``."""
+
+
+def add_recorded_topics(sink: 'McapWriter | TopicSink', names: dict[str, str],
+                        topics: Sequence[RecordedTopic] = RECORDED_TOPICS) -> None:
+    """Add every recorded topic to ``sink``; ``names``: table name -> resolved name.
+
+    topics: those of the run (:func:`recorded_topics`).
+    """
+    for t in topics:
+        sink.add_topic(names[t.topic], type_name(t.kind), t.recorded_qos)
+
+
 class RecordedSubscriptions:
     """``node``'s raw-CDR subscriptions to every recorded topic, each a topic of ``writer``.
 
@@ -84,15 +101,15 @@ class RecordedSubscriptions:
     ``name`` is the resolved topic name (the file's), ``topic`` the table's.
     """
 
-    def __init__(self, node: Node, writer: McapWriter,
+    def __init__(self, node: Node, writer: 'McapWriter | TopicSink',
                  on_message: Callable[[str, str, Rule, bytes], None],
                  topics: Sequence[RecordedTopic] = RECORDED_TOPICS) -> None:
         self._node = node
         self.names = {t.topic: node.resolve_topic_name(t.topic) for t in topics}
         self._subscriptions: list[tuple[str, Any]] = []
+        add_recorded_topics(writer, self.names, topics)
         for t in topics:
             name = self.names[t.topic]
-            writer.add_topic(name, type_name(t.kind), t.recorded_qos)
             self._subscriptions.append((name, node.create_subscription(
                 t.kind, t.topic, partial(on_message, name, t.topic, t.rule), t.qos, raw=True)))
 
