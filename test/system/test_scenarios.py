@@ -221,3 +221,23 @@ def test_a_run_on_the_floor_exports_and_plots_each_foot_wrench(tmp_path, capfd):
     with Recording.open(out) as rec:
         titles = plot_recording(rec, tmp_path / 'fig.png')
     assert 'floor force on each sole (foot frame z, normal to the sole)' in titles
+
+
+@pytest.mark.slow
+def test_standing_cosimulated_across_processes_equals_the_engine(tmp_path):
+    """Standing on the floor, a process per node: joints, torques and feet as the engine's."""
+    path = REPO / 'config' / 'standing.yaml'
+    out = tmp_path / 'standing.mcap'
+    duration = 0.3
+    run = fes_sim('run', path, '--duration', duration, '--output', out, '-q')
+    assert run.returncode == 0, run.stderr
+    reference = engine.run(scenario.load(path), duration_s=duration)
+    with Recording.open(out) as rec:
+        assert rec.complete and read_count_check(rec)['status'] == 'ok'
+        joints = rec.joint_states()
+        wrenches = {side: rec.wrenches(f'/fes/contact/{side}_foot') for side in ('right', 'left')}
+    assert np.array_equal(joints.position, reference.position)
+    assert np.array_equal(joints.effort, reference.effort)
+    for side, wrench in wrenches.items():
+        assert np.array_equal(np.hstack([wrench.force, wrench.torque]),
+                              reference.contact_foot[side])
