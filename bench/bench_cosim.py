@@ -15,6 +15,8 @@ Prints medians over repeats (these 2-core machines are noisy):
   recorder (target: at least 10x), and the in-process engine's
   (fes_sim.sim.engine.run);
 - recording overhead: wall time with the recorder / without, both layouts;
+- the multi-joint bodies: ``kick.yaml`` and ``standing.yaml`` (1 s), every
+  node its own process, with the recorder: real-time factor (target >= 1x);
 - scaling: cost per step with 4, 16 and 64 muscles (engine, one process,
   separate processes; scenarios made by copying the swing-up's muscles), and
   with 1, 2 and 4 muscle nodes (separate processes).
@@ -203,6 +205,10 @@ def scenario_with_muscles(n: int, directory: Path, duration_s: float) -> Path:
     return path
 
 
+# Shipped multi-joint scenarios also run across processes with the recorder, this long
+# (simulated s) [chosen: past their start-up transients, a few seconds of wall time].
+BODY_SCENARIOS = ('kick', 'standing')
+BODY_DURATION_S = 1.0
 # A run that has not ended this long after its start is stopped and counted as failed (s).
 RUN_TIMEOUT_S = 120.0
 # Runs that failed or hung: what they were and the tail of their stderr.
@@ -210,7 +216,8 @@ _FAILURES: list[dict[str, str]] = []
 
 
 def cosim_us_per_step(scenario: Path, directory: Path, *, single_process: bool,
-                      record: bool, muscle_nodes: int = 1) -> float:
+                      record: bool, muscle_nodes: int = 1,
+                      duration_s: 'float | None' = None) -> float:
     """Wall time per exchange step (us) of one ``fes-sim run``, from its --summary.
 
     The run is its own process (``python -m fes_sim.cli run``), stopped after
@@ -229,6 +236,8 @@ def cosim_us_per_step(scenario: Path, directory: Path, *, single_process: bool,
         command.append('--single-process')
     if record:
         command += ['--output', str(output)]
+    if duration_s is not None:
+        command += ['--duration', str(duration_s)]
     with open(log, 'w') as stderr:
         child = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=stderr,
                                  cwd=REPO_ROOT, start_new_session=True)
@@ -352,6 +361,18 @@ def measure(repeats: int = 3, duration_s: float = 2.0, pings: int = 2000,
         figures['muscle_nodes_us_per_step'] = nodes
         say('muscle nodes (across processes), us per step: '
             + ', '.join(f'{k}: {v:.0f}' for k, v in nodes.items()))
+        # The multi-joint bodies, every node its own process, recorded (target >= 1x real
+        # time, so that an outside controller can run against them at real time).
+        from fes_sim.files import config_dir
+        from fes_sim.scenario import load
+        bodies = {}
+        for name in BODY_SCENARIOS:
+            path = config_dir() / f'{name}.yaml'
+            us = run(path, single_process=False, record=True, duration_s=BODY_DURATION_S)
+            bodies[name] = load(path).step_s / (us * 1e-6)
+        figures['body_scenarios_rtf_recorded'] = bodies
+        say('across processes with the recorder, real-time factor: '
+            + ', '.join(f'{k} {v:.2f}x' for k, v in bodies.items()) + ' (target >= 1x)')
     figures['repeats'] = dict(_REPEATS)
     figures['failures'] = list(_FAILURES)
     if _FAILURES:

@@ -153,6 +153,9 @@ def _rows_cosim(f: dict) -> list[tuple]:
     rows.append(('muscle nodes 1 / 2 / 4, per step',
                  ' / '.join(f'{v:.0f}' for v in f['muscle_nodes_us_per_step'].values()) + ' us',
                  'across processes'))
+    for name, rtf in f.get('body_scenarios_rtf_recorded', {}).items():
+        rows.append((f'co-sim {name} across processes, recorded', f'{rtf:.2f}x real time',
+                     'target >= 1x'))
     return rows
 
 
