@@ -15,6 +15,7 @@ A scenario is a YAML mapping (see ``config/swing_up.yaml``)::
                         params: {a_rest: 3009.0}}   # fes_sim.muscle.models
     stimulation: [...]       # protocol blocks, fes_sim.stimulation.protocols
     external: {...}          # optional: external controllers, fes_sim.scenario.external
+    cycling: {...}           # optional: a ride on a crank, fes_sim.body.cycling.config
 
 A muscle's ``voluntary`` block gives it a voluntary drive from EMG (a file
 or a topic; :mod:`fes_sim.muscle.emg.voluntary`, docs/emg.md).
@@ -31,6 +32,13 @@ to the per-muscle values of :func:`fes_sim.scenario.path_muscles.demar_parameter
 (l0: the standing path length), other families' l0 to the standing path
 length, and ``params`` overrides any of them.
 
+A ``cycling`` block makes the scenario a ride (docs/cycling.md): the body's
+hips' flexion and knees move with the crank (``body`` may not set
+``free_joints``, ``free_flyer`` or ``posture``), the muscles need paths
+(``lower_limb.yaml``), ``crank_angle`` stimulation blocks
+(:mod:`fes_sim.stimulation.crank_angle`) stimulate by crank angle, and a
+crank the legs cannot reach is refused here, naming the key.
+
 Every key is checked: a missing, misspelt or ill-typed key raises ValueError
 naming it (with a suggestion for near misses), before anything runs.
 """
@@ -44,6 +52,9 @@ from typing import Any, Mapping
 import yaml
 
 from fes_sim.body.anthropometry import Anthropometry
+from fes_sim.body.cycling.config import CyclingConfig
+from fes_sim.body.cycling.config import from_mapping as cycling_from_mapping
+from fes_sim.body.cycling.crank import body_config_for_ride, check_reach
 from fes_sim.body.dynamics import BodyConfig
 from fes_sim.body.geometry import MuscleGeometry
 from fes_sim.body.paths.binding import MusclePaths
@@ -57,10 +68,13 @@ from fes_sim.muscle.models import from_mapping as muscle_from_mapping
 from fes_sim.scenario.external import ExternalControl
 from fes_sim.scenario.external import from_mapping as external_from_mapping
 from fes_sim.scenario.path_muscles import default_parameters
+from fes_sim.stimulation.crank_angle import CrankPattern, pattern_from_blocks
 from fes_sim.stimulation.protocols import expand, Setting
 
 TOP_KEYS = {'name', 'description', 'duration', 'step', 'body', 'geometry', 'muscles',
-            'stimulation', 'external'}
+            'stimulation', 'external', 'cycling'}
+# Body keys a ride decides (fes_sim.body.cycling.crank.body_config_for_ride).
+RIDE_BODY_KEYS = ('free_joints', 'free_flyer', 'posture')
 REQUIRED_KEYS = {'name', 'duration', 'muscles'}
 DEFAULT_STEP_S = 1e-3          # s, exchange step [project design: 1 kHz lockstep]
 MAX_STEP_S = 0.01              # s, longest admissible exchange step [chosen: 100 Hz]
@@ -83,6 +97,9 @@ class Scenario:
     external: ExternalControl = field(default_factory=ExternalControl)
     # Each muscle's voluntary drive (muscle_names order; None: none), or () for none at all.
     voluntary: 'tuple[Voluntary | None, ...]' = ()
+    # A ride on a crank (None: none) and its stimulation by crank angle.
+    cycling: 'CyclingConfig | None' = None
+    crank_pattern: CrankPattern = field(default_factory=CrankPattern)
 
     @property
     def has_voluntary(self) -> bool:
@@ -245,10 +262,17 @@ def from_mapping(data: Any, base_dir: 'str | Path | None' = None) -> Scenario:
         raise ValueError(f'scenario.duration: must be at least one step ({step} s), '
                          f'got {duration!r}')
     body_data = data.get('body', {})
+    cycling = _cycling(data, body_data)
     try:
         body = BodyConfig.from_mapping({**(body_data or {}), 'dt_s': step})
     except (TypeError, ValueError) as err:
         raise ValueError(f'scenario.body: {err}') from None
+    if cycling is not None:
+        body = body_config_for_ride(cycling, body)
+        try:
+            check_reach(cycling, Anthropometry.from_subject(body.height_m, body.mass_kg))
+        except ValueError as err:
+            raise ValueError(f'scenario.{err}') from None
     muscles = data['muscles']
     if not isinstance(muscles, Mapping) or not muscles:
         raise ValueError(f'scenario.muscles: must map muscle names to their settings, '
@@ -264,12 +288,21 @@ def from_mapping(data: Any, base_dir: 'str | Path | None' = None) -> Scenario:
         if not isinstance(spec, Mapping):
             raise ValueError(f'scenario.muscles.{muscle_name}: must be a mapping, got {spec!r}')
     names = [str(n) for n in muscles]
+    if cycling is not None and 'source' not in config:
+        raise ValueError('scenario.geometry: a ride needs muscle paths (geometry: '
+                         'lower_limb.yaml): the crank moves the hips and the knees')
     if 'source' in config:
         geometry, params = _path_muscles(config, names, muscles, body)
     else:
         geometry, params = _seed_muscles(config, names, muscles)
     # Every family has the same stimulation limits fields (pw_max_s, i_max_a, f_max_hz).
-    settings = expand(data.get('stimulation', []) or [], 'scenario.stimulation')
+    blocks = data.get('stimulation', []) or []
+    settings = expand(blocks, 'scenario.stimulation')
+    pattern = _crank_pattern(blocks, names, params, cycling)
+    for s in settings:
+        if s.channel in pattern.channels:
+            raise ValueError(f'scenario.stimulation: channel {s.channel!r} has a crank_angle '
+                             f'window and a timed block; give it one or the other')
     for s in settings:
         if s.channel not in names:
             raise ValueError(f'scenario.stimulation: channel {s.channel!r} is not a scenario '
@@ -288,8 +321,53 @@ def from_mapping(data: Any, base_dir: 'str | Path | None' = None) -> Scenario:
         if muscles[n].get('voluntary') is not None else None for n in names)
     if not any(v is not None for v in voluntary):
         voluntary = ()
+    if cycling is not None and voluntary:
+        raise ValueError('scenario.muscles: a ride has no voluntary drive yet; remove the '
+                         'voluntary blocks')
+    if cycling is not None and data.get('external') is not None:
+        raise ValueError('scenario.external: a ride runs in the in-process engine only so '
+                         'far; remove the external block')
     return Scenario(name, description, duration, step, body, tuple(names), tuple(params),
-                    geometry, tuple(settings), dict(data), external, voluntary)
+                    geometry, tuple(settings), dict(data), external, voluntary, cycling,
+                    pattern)
+
+
+def _cycling(data: Mapping[str, Any], body_data: Any) -> 'CyclingConfig | None':
+    """Return the scenario's ride (None without a ``cycling`` key); ValueError names a key."""
+    if 'cycling' not in data:
+        return None
+    try:
+        cycling = cycling_from_mapping(data['cycling'], 'cycling')
+    except ValueError as err:
+        raise ValueError(f'scenario.{err}') from None
+    if isinstance(body_data, Mapping):
+        for key in RIDE_BODY_KEYS:
+            if key in body_data:
+                raise ValueError(f'scenario.body.{key}: a ride decides it (seated, the hip '
+                                 f'flexions and the knees moved by the crank); leave it out')
+    return cycling
+
+
+def _crank_pattern(blocks: Any, names: 'list[str]', params: 'list[FamilyParams]',
+                   cycling: 'CyclingConfig | None') -> CrankPattern:
+    """Return the ``crank_angle`` blocks' stimulation, checked against the muscles' limits."""
+    found = [(n, b) for n, b in enumerate(blocks)
+             if isinstance(b, Mapping) and b.get('type') == 'crank_angle']
+    if not found:
+        return CrankPattern()
+    if cycling is None:
+        raise ValueError(f'scenario.stimulation[{found[0][0]}]: a crank_angle block needs a '
+                         f'ride (a cycling block)')
+    pattern = pattern_from_blocks(found, 'scenario.stimulation', names)
+    for w in pattern.windows:
+        p = params[names.index(w.channel)]
+        for value, limit, label, unit in ((w.pulse_width, p.pw_max_s, 'pulse_width', 's'),
+                                          (w.intensity, p.i_max_a, 'intensity', 'A'),
+                                          (w.frequency, p.f_max_hz, 'frequency', 'Hz')):
+            if value > limit:
+                raise ValueError(f'scenario.stimulation: {label} {value:g} {unit} for '
+                                 f'{w.channel} exceeds its limit {limit:g} {unit}')
+    return pattern
 
 
 def load(path: 'str | Path') -> Scenario:

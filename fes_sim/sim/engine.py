@@ -173,8 +173,16 @@ def run(scenario: Scenario, duration_s: Optional[float] = None,
 
     progress(t, wall) is called about every simulated second. fused: run the
     compiled loop (default: whenever :func:`can_fuse`), or step by step in Python
-    (False); both give identical numbers.
+    (False); both give identical numbers. A ride (a scenario with a
+    ``cycling`` block) runs in :func:`fes_sim.sim.cycling.run_ride` and
+    returns its :class:`fes_sim.sim.cycling.RideResult`.
     """
+    if scenario.cycling is not None:
+        # A ride: its own loop, chosen here once (fes_sim.sim.cycling).
+        from fes_sim.sim.cycling import run_ride
+        if fused is False:
+            raise ValueError('engine: a ride runs in its compiled loop only (fused)')
+        return run_ride(scenario, duration_s, progress)
     engine = Engine(scenario)
     if fused is None:
         fused = can_fuse(engine)

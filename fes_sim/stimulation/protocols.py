@@ -1,7 +1,8 @@
 """Stimulation protocols: what the internal stimulator sends, as setting events.
 
 A protocol is a list of blocks (swing-up alternation, a train, repeated trains,
-twitches, ramps).
+twitches, ramps; and ``crank_angle``, which sets no timed event: its
+windows follow the crank, :mod:`fes_sim.stimulation.crank_angle`).
 Each block expands to :class:`Setting` events: from ``time`` on, ``channel``
 gets (pulse width s, intensity A, frequency Hz); a setting holds until the
 next one for that channel, exactly like a ``fes_sim_msgs/Stimulation``
@@ -12,6 +13,8 @@ their time (:meth:`Schedule.due`).
 from dataclasses import dataclass
 import math
 from typing import Any, Iterable, Mapping, Sequence
+
+from fes_sim.stimulation.crank_angle import BLOCK_KEYS as CRANK_ANGLE_KEYS
 
 # Times (s) within this of a step boundary count as on it.
 TIME_TOL = 1e-9
@@ -69,6 +72,7 @@ _BLOCK_KEYS = {
     'twitch': {'type', 'channels', 'time', 'pulse_width', 'intensity'},
     'ramp': {'type', 'channels', 'start', 'duration', 'pulse_width_start', 'pulse_width_end',
              'intensity', 'frequency', 'update'},
+    'crank_angle': CRANK_ANGLE_KEYS,
 }
 
 
@@ -202,8 +206,13 @@ def _ramp(block: Mapping[str, Any], here: str) -> Iterable[_Item]:
         yield (start + duration, ch, 0.0, 0.0, 0.0)
 
 
+def _crank_angle(block: Mapping[str, Any], here: str) -> Iterable[_Item]:
+    """No timed event: the windows follow the crank (fes_sim.stimulation.crank_angle)."""
+    return ()
+
+
 _EXPANDERS = {'alternating': _alternating, 'train': _train, 'trains': _trains,
-              'twitch': _twitch, 'ramp': _ramp}
+              'twitch': _twitch, 'ramp': _ramp, 'crank_angle': _crank_angle}
 
 
 class Schedule:

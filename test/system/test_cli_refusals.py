@@ -90,6 +90,8 @@ def test_every_node_module_of_a_run_has_its_parameters_listed():
             continue
         if path.name.startswith('sweep_'):                     # sweep files, not scenarios
             continue
+        if path.name.startswith('cycling'):                    # rides: the engine only
+            continue
         specs = launcher.build_specs(scenario.load(path), output='x.mcap', controller=True)
         for spec in specs:
             declared = NODE_PARAMETERS[spec.module]
@@ -141,3 +143,8 @@ def test_a_refused_run_leaves_no_bag_directory(tmp_path, capsys):
     bag = tmp_path / 'bag'
     refused(capsys, 'run', EXTERNAL, '--bag-dir', bag, '--set', 'controller.target=0.4')
     assert not bag.exists()
+
+
+def test_a_ride_is_refused_by_the_cosimulation_naming_the_engine(capsys):
+    line = refused(capsys, 'run', CONFIG / 'cycling.yaml', '--duration', '0.01')
+    assert 'a ride (a cycling block) runs in the in-process engine only so far' in line

@@ -29,8 +29,10 @@ DURATION_S = 0.02
 
 
 def is_scenario(path: Path) -> bool:
+    """Whether ``path`` is a scenario the co-simulation runs (a ride runs in the engine only)."""
     data = yaml.safe_load(path.read_text())
-    return isinstance(data, dict) and {'duration', 'muscles'} <= set(data)
+    return isinstance(data, dict) and {'duration', 'muscles'} <= set(data) \
+        and 'cycling' not in data
 
 
 SCENARIOS = sorted(p for p in (REPO / 'config').glob('*.yaml') if is_scenario(p))

@@ -201,7 +201,8 @@ def body_config_for_ride(config: CyclingConfig, body: BodyConfig) -> BodyConfig:
 
     The body's free joints are replaced (the scenario loader refuses a
     ``free_joints`` key). ValueError (naming the key) if the body sets what
-    the ride decides: a free flyer, a seat, or the ankles.
+    the ride decides: a free flyer, a seat, or the ankles at another angle.
+    Applied to its own result, it returns it unchanged.
     """
     if body.free_flyer:
         raise ValueError('scenario.body.free_flyer: a rider sits on a fixed seat; '
@@ -211,7 +212,7 @@ def body_config_for_ride(config: CyclingConfig, body: BodyConfig) -> BodyConfig:
                          'leave seat out')
     for side in SIDES:
         name = f'{side}_ankle_dorsiflexion'
-        if name in body.joint_angles_rad:
+        if name in body.joint_angles_rad and body.joint_angles_rad[name] != config.ankle_rad:
             raise ValueError(f'scenario.body.joint_angles_rad.{name}: the ankles are held at '
                              f'cycling.ankle_angle_deg; set it there')
     angles = dict(body.joint_angles_rad)

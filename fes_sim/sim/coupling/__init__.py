@@ -26,6 +26,9 @@ def couple(scenario: Scenario) -> Coupling:
     Built alike by the engine, the muscle node and the body node, so that all
     three compute eps, deps/dt and joint torques with the same arithmetic.
     """
+    if scenario.cycling is not None:
+        raise ValueError("a ride (a cycling block) runs in the engine's run "
+                         '(fes_sim.sim.cycling), not step by step or in the nodes yet')
     body = Body(scenario.body)
     geometry = scenario.geometry.for_body(body)
     compiled = body.compiled_dynamics is not None

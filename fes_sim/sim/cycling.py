@@ -1,0 +1,488 @@
+"""A ride: the muscles on their paths, the rider on the crank, stimulation by crank angle.
+
+:func:`run_ride` runs a scenario with a ``cycling`` block (the engine's
+:func:`fes_sim.sim.engine.run` hands such a scenario here, chosen once at
+set-up). One exchange step k, from t_k to t_k+1, keeps the engine's
+parallel scheme with zero-order hold:
+
+1. the timed settings due at t_k and the crank-angle windows at (theta_k,
+   omega_k) (:func:`fes_sim.stimulation.crank_angle.pattern_into`) set the
+   stimulation held over the step: a closed loop inside the step;
+2. the muscles advance with eps, deps/dt of their paths at the joint state
+   the crank gives at t_k (hips and knees from the legs' closed-form
+   kinematics, :mod:`fes_sim.body.cycling`);
+3. the crank advances under the muscle torques tau = R(q_k)^T F_k on the
+   four joints, held over the step in joint space
+   (:func:`fes_sim.body.cycling.crank.crank_step`), or, isokinetic, at the
+   motor's constant speed.
+
+The muscles' work over step k is exactly tau_k . (q(theta_k+1) - q(theta_k))
+and each muscle's its force times its moment arms dotted with that
+displacement. Per step the ride logs the crank state, the muscles' crank
+torque q'^T tau (N m, at the step's start), their power over the step
+(W), the load's or the motor's torque, the cumulative works and the
+energies: a :class:`RideResult`.
+
+Choice at set-up: :class:`Ride` picks the free-crank loop
+(:func:`fused_ride_steps`) or the isokinetic loop
+(:func:`fused_isokinetic_steps`) from the load; no step asks which.
+"""
+
+from dataclasses import dataclass, field
+import math
+import time
+from typing import Callable, Optional
+
+from numba import njit
+import numpy as np
+
+from fes_sim.body.cycling.crank import (C_ISO_OMEGA, crank_step, crank_terms,
+                                        load_torque_compiled, motor_torque, Rider,
+                                        rider_energy, rider_kinematics)
+from fes_sim.body.cycling.legs import K_DQH, K_DQK, K_QH, K_QK, N_KIN, RIDER_JOINTS
+from fes_sim.body.paths.binding import BodyPaths
+from fes_sim.body.paths.kernels import path_strains_into
+from fes_sim.muscle import kernel
+from fes_sim.muscle.model import MuscleSet
+from fes_sim.scenario import Scenario
+from fes_sim.sim.fused import apply_events, event_arrays
+from fes_sim.sim.result import Result, RunLogs
+from fes_sim.stimulation.crank_angle import pattern_into
+from fes_sim.stimulation.protocols import Schedule
+
+# Columns of the crank log (RideLogs.crank), row k at t_k.
+(CL_THETA, CL_OMEGA, CL_TAU_MUSCLE, CL_POWER_MUSCLE, CL_TAU_LOAD, CL_W_MUSCLE, CL_W_LOAD,
+ CL_W_PASSIVE, CL_W_MOTOR, CL_KINETIC, CL_POTENTIAL) = range(11)
+N_CL = 11
+CRANK_LOG_COLUMNS = ('theta_rad', 'omega_rad_s', 'muscle_torque_n_m', 'muscle_power_w',
+                     'load_torque_n_m', 'muscle_work_j', 'load_work_j', 'passive_work_j',
+                     'motor_work_j', 'kinetic_energy_j', 'potential_energy_j')
+# The knee extensors among the lower-limb muscles (config/lower_limb.yaml; docs/lower_limb.md).
+KNEE_EXTENSORS = ('vasti', 'rectus_femoris')
+_RPM_PER_RAD_S = 60.0 / (2.0 * math.pi)
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _joint_state(kin, omega, rider_cols, position, velocity, q4, dq4):
+    """Write the four rider joints into the 36-joint position and velocity, and q4, dq4."""
+    for side in range(2):
+        q4[2 * side] = kin[side, K_QH]
+        q4[2 * side + 1] = kin[side, K_QK]
+        dq4[2 * side] = kin[side, K_DQH]
+        dq4[2 * side + 1] = kin[side, K_DQK]
+    for j in range(4):
+        position[rider_cols[j]] = q4[j]
+        velocity[rider_cols[j]] = dq4[j] * omega
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _torques(arms, forces, rider_cols, held, dq4, tau4, tau_held, muscle_crank):
+    """Write tau = R^T F on the rider joints and the held ones, and each muscle's crank torque."""
+    for j in range(4):
+        acc = 0.0
+        for i in range(forces.shape[0]):
+            acc += arms[i, rider_cols[j]] * forces[i]
+        tau4[j] = acc
+    for j in range(held.shape[0]):
+        acc = 0.0
+        for i in range(forces.shape[0]):
+            acc += arms[i, held[j]] * forces[i]
+        tau_held[j] = acc
+    for i in range(forces.shape[0]):
+        acc = 0.0
+        for j in range(4):
+            acc += arms[i, rider_cols[j]] * dq4[j]
+        muscle_crank[i] = forces[i] * acc
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _muscle_work(arms, forces, rider_cols, q_old, q_new, positive, negative):
+    """Each muscle's work over the step, F r . (q_new - q_old), into its positive or negative sum.
+
+    Returns the total (J).
+    """
+    total = 0.0
+    for i in range(forces.shape[0]):
+        acc = 0.0
+        for j in range(4):
+            acc += arms[i, rider_cols[j]] * (q_new[j] - q_old[j])
+        w = forces[i] * acc
+        total += w
+        if w > 0.0:
+            positive[i] += w
+        else:
+            negative[i] += w
+    return total
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _motor_step(theta, theta_new, omega, dt, tau4, legs, crank, scratch):
+    """Return the isokinetic motor's step: (motor work J, passive work J, end motor torque N m).
+
+    Both works by Simpson's rule over the step (theta linear in t, the
+    muscle torques held): the motor's torque -q'^T (tau + tau_passive - h -
+    M q'' omega^2) and the passive crank torque q'^T tau_passive at the
+    start, middle and end.
+    """
+    i0, a0, _, p0, _ = crank_terms(theta, omega, tau4, legs, crank, scratch)
+    i1, a1, _, p1, _ = crank_terms(0.5 * (theta + theta_new), omega, tau4, legs, crank,
+                                   scratch)
+    i2, a2, _, p2, _ = crank_terms(theta_new, omega, tau4, legs, crank, scratch)
+    m0, m1, m2 = -i0 * a0, -i1 * a1, -i2 * a2
+    span = theta_new - theta
+    return span * (m0 + 4.0 * m1 + m2) / 6.0, span * (p0 + 4.0 * p1 + p2) / 6.0, m2
+
+
+@njit(cache=True, nogil=True)
+def _ride_loop(isokinetic, k_start, k_stop, dt, substeps, state, table, pw, amp, freq, out,
+               theta, omega, works, legs, crank, ints, floats, l0, posture, rider_cols,
+               free_slots, held, pat_rows, pat_start, pat_width, pat_ramp, pat_pw, pat_amp,
+               pat_freq, lead, theta0, ev_step, ev_row, ev_pw, ev_amp, ev_freq, ev_next,
+               q_log, v_log, tf_log, th_log, state_log, out_log, crank_log, muscle_log,
+               positive, negative, log):
+    """Run steps k_start..k_stop-1 of a ride (module docstring): the two loops' shared body.
+
+    ``isokinetic``: a compile-time constant of each public loop. ``works``
+    (4,): cumulative muscle, load, passive and motor work (J), in place.
+    Returns (steps done, muscle error code, crank error code, next event,
+    theta, omega).
+    """
+    n_m = l0.shape[0]
+    n_j = posture.shape[0]
+    position = posture.copy()
+    velocity = np.zeros(n_j)
+    eps = np.empty(n_m)
+    deps = np.empty(n_m)
+    lengths = np.empty(n_m)
+    rates = np.empty(n_m)
+    arms = np.zeros((n_m, n_j))
+    forces = np.empty(n_m)
+    kin = np.empty((2, N_KIN))
+    kin_new = np.empty((2, N_KIN))
+    scratch = np.empty((2, N_KIN))
+    q4 = np.empty(4)
+    dq4 = np.empty(4)
+    q4_new = np.empty(4)
+    dq4_new = np.empty(4)
+    tau4 = np.empty(4)
+    tau_held = np.empty(held.shape[0])
+    muscle_crank = np.empty(n_m)
+    omega_motor = crank[C_ISO_OMEGA]
+    if rider_kinematics(theta, legs, crank, kin) != 0:
+        return k_start, 0, 1, ev_next, theta, omega
+    for k in range(k_start, k_stop):
+        ev_next = apply_events(k, ev_step, ev_row, ev_pw, ev_amp, ev_freq, ev_next, pw, amp,
+                               freq)
+        pattern_into(theta, omega, lead, pat_rows, pat_start, pat_width, pat_ramp, pat_pw,
+                     pat_amp, pat_freq, pw, amp, freq)
+        forces[:] = out[:, kernel.OUT_FORCE]
+        _joint_state(kin, omega, rider_cols, position, velocity, q4, dq4)
+        status = path_strains_into(ints, floats, l0, position, velocity, eps, deps, arms,
+                                   lengths, rates)
+        if status != 0:
+            eps[:] = np.nan
+        code = kernel.step(state, table, pw, amp, freq, eps, deps, k * dt, dt, out)
+        if code != 0:
+            return k, code, 0, ev_next, theta, omega
+        _torques(arms, forces, rider_cols, held, dq4, tau4, tau_held, muscle_crank)
+        tau_crank = 0.0
+        for j in range(4):
+            tau_crank += tau4[j] * dq4[j]
+        if isokinetic:
+            theta_new = theta0 + omega_motor * (k + 1) * dt
+            omega_new = omega_motor
+            w_load = 0.0
+            w_motor, w_passive, load_now = _motor_step(theta, theta_new, omega, dt, tau4,
+                                                       legs, crank, scratch)
+            err = 0 if math.isfinite(w_motor) and math.isfinite(w_passive) else 1
+        else:
+            theta_new, omega_new, w_load, w_passive, err = crank_step(
+                theta, omega, tau4, legs, crank, dt, substeps, scratch)
+            w_motor = 0.0
+            load_now = load_torque_compiled(omega_new, crank)
+        if err == 0 and rider_kinematics(theta_new, legs, crank, kin_new) != 0:
+            err = 1
+        if err != 0:
+            return k, 0, err, ev_next, theta, omega
+        for side in range(2):
+            q4_new[2 * side] = kin_new[side, K_QH]
+            q4_new[2 * side + 1] = kin_new[side, K_QK]
+            dq4_new[2 * side] = kin_new[side, K_DQH]
+            dq4_new[2 * side + 1] = kin_new[side, K_DQK]
+        w_muscle = _muscle_work(arms, forces, rider_cols, q4, q4_new, positive, negative)
+        works[0] += w_muscle
+        works[1] += w_load
+        works[2] += w_passive
+        works[3] += w_motor
+        theta = theta_new
+        omega = omega_new
+        kin, kin_new = kin_new, kin
+        if log:
+            row = k + 1
+            for j in range(free_slots.shape[0]):
+                q_log[row, j] = q4_new[free_slots[j]]
+                v_log[row, j] = dq4_new[free_slots[j]] * omega
+                tf_log[row, j] = tau4[free_slots[j]]
+            th_log[row] = tau_held
+            state_log[row] = state
+            out_log[row] = out
+            kinetic, potential = rider_energy(theta, omega, legs, crank, scratch)
+            c = crank_log[row]
+            c[CL_THETA] = theta
+            c[CL_OMEGA] = omega
+            c[CL_TAU_MUSCLE] = tau_crank
+            c[CL_POWER_MUSCLE] = w_muscle / dt
+            c[CL_TAU_LOAD] = load_now
+            c[CL_W_MUSCLE] = works[0]
+            c[CL_W_LOAD] = works[1]
+            c[CL_W_PASSIVE] = works[2]
+            c[CL_W_MOTOR] = works[3]
+            c[CL_KINETIC] = kinetic
+            c[CL_POTENTIAL] = potential
+            muscle_log[row] = muscle_crank
+    return k_stop, 0, 0, ev_next, theta, omega
+
+
+@njit(cache=True, nogil=True)
+def fused_ride_steps(k_start, k_stop, dt, substeps, state, table, pw, amp, freq, out, theta,
+                     omega, works, legs, crank, ints, floats, l0, posture, rider_cols,
+                     free_slots, held, pat_rows, pat_start, pat_width, pat_ramp, pat_pw,
+                     pat_amp, pat_freq, lead, theta0, ev_step, ev_row, ev_pw, ev_amp,
+                     ev_freq, ev_next, q_log, v_log, tf_log, th_log, state_log, out_log,
+                     crank_log, muscle_log, positive, negative, log):
+    """Run steps k_start..k_stop-1 of a ride on a free crank (ergometer, trike).
+
+    The arguments are :meth:`Ride.loop_arguments`'; returns (steps done,
+    muscle error code, crank error code, next event, theta, omega).
+    """
+    return _ride_loop(False, k_start, k_stop, dt, substeps, state, table, pw, amp, freq, out,
+                      theta, omega, works, legs, crank, ints, floats, l0, posture, rider_cols,
+                      free_slots, held, pat_rows, pat_start, pat_width, pat_ramp, pat_pw,
+                      pat_amp, pat_freq, lead, theta0, ev_step, ev_row, ev_pw, ev_amp,
+                      ev_freq, ev_next, q_log, v_log, tf_log, th_log, state_log, out_log,
+                      crank_log, muscle_log, positive, negative, log)
+
+
+@njit(cache=True, nogil=True)
+def fused_isokinetic_steps(k_start, k_stop, dt, substeps, state, table, pw, amp, freq, out,
+                           theta, omega, works, legs, crank, ints, floats, l0, posture,
+                           rider_cols, free_slots, held, pat_rows, pat_start, pat_width,
+                           pat_ramp, pat_pw, pat_amp, pat_freq, lead, theta0, ev_step, ev_row,
+                           ev_pw, ev_amp, ev_freq, ev_next, q_log, v_log, tf_log, th_log,
+                           state_log, out_log, crank_log, muscle_log, positive, negative,
+                           log):
+    """Run steps k_start..k_stop-1 of an isokinetic ride: theta = theta0 + omega t.
+
+    As :func:`fused_ride_steps`; the load torque logged is the motor's.
+    """
+    return _ride_loop(True, k_start, k_stop, dt, substeps, state, table, pw, amp, freq, out,
+                      theta, omega, works, legs, crank, ints, floats, l0, posture, rider_cols,
+                      free_slots, held, pat_rows, pat_start, pat_width, pat_ramp, pat_pw,
+                      pat_amp, pat_freq, lead, theta0, ev_step, ev_row, ev_pw, ev_amp,
+                      ev_freq, ev_next, q_log, v_log, tf_log, th_log, state_log, out_log,
+                      crank_log, muscle_log, positive, negative, log)
+
+
+@dataclass
+class RideResult(Result):
+    """A ride's :class:`Result` with the crank's signals (n + 1 rows, as ``t``).
+
+    crank_angle (rad, unwrapped), cadence_rpm, crank_torque_muscles (N m,
+    the muscles' torque about the crank over the step ending at t, at its
+    start), power_w (the muscles' mean power over that step, W),
+    crank_torque_load (N m: the load's, or the isokinetic motor's), distance_m,
+    muscle_crank_torque (n + 1, n_muscles) N m each muscle's part of
+    crank_torque_muscles, works (J, cumulative, CRANK_LOG_COLUMNS' work and
+    energy columns by name), muscle_positive_work_j and
+    muscle_negative_work_j (n_muscles,) each muscle's sums of its positive
+    and negative step works over the ride, isokinetic.
+    """
+
+    crank_angle: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    cadence_rpm: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    crank_torque_muscles: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    power_w: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    crank_torque_load: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    distance_m: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    muscle_crank_torque: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    works: dict = field(default_factory=dict)
+    muscle_positive_work_j: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    muscle_negative_work_j: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    isokinetic: bool = False
+
+    def window(self, last_s: Optional[float] = None) -> slice:
+        """Return the rows of the last ``last_s`` seconds (all rows: None)."""
+        if last_s is None:
+            return slice(1, len(self.t))
+        start = int(np.searchsorted(self.t, self.t[-1] - last_s - 1e-12))
+        return slice(max(1, start), len(self.t))
+
+    def mean_power_w(self, last_s: Optional[float] = None) -> float:
+        """Return the muscles' mean power (W) over the last ``last_s`` s (None: the whole ride)."""
+        return float(np.mean(self.power_w[self.window(last_s)]))
+
+    def mean_cadence_rpm(self, last_s: Optional[float] = None) -> float:
+        """Return the mean cadence (rpm) over the last ``last_s`` s (None: the whole ride)."""
+        rows = self.window(last_s)
+        span = self.t[rows.stop - 1] - self.t[rows.start - 1]
+        turned = self.crank_angle[rows.stop - 1] - self.crank_angle[rows.start - 1]
+        return float(turned / span * _RPM_PER_RAD_S)
+
+    def positive_work_share(self, anatomy: tuple[str, ...] = KNEE_EXTENSORS) -> float:
+        """Return the share (0-1) of the muscles' positive work done by the muscles ``anatomy``.
+
+        ``anatomy``: muscle names without their side (default: the knee
+        extensors, vasti and rectus femoris).
+        """
+        total = float(np.sum(self.muscle_positive_work_j))
+        if total <= 0.0:
+            return 0.0
+        chosen = sum(w for n, w in zip(self.muscle_names, self.muscle_positive_work_j)
+                     if n.split('_', 1)[1] in anatomy)
+        return float(chosen / total)
+
+    def summary(self, last_s: Optional[float] = None) -> dict:
+        """Return mean power and cadence, works and each muscle's work, for reports."""
+        return {
+            'mean_power_w': self.mean_power_w(last_s),
+            'mean_cadence_rpm': self.mean_cadence_rpm(last_s),
+            'distance_m': float(self.distance_m[-1]),
+            'knee_extensor_positive_work_share': self.positive_work_share(),
+            'works_j': {k: float(v[-1]) for k, v in self.works.items()},
+            'muscle_positive_work_j': dict(zip(self.muscle_names,
+                                               map(float, self.muscle_positive_work_j))),
+            'muscle_negative_work_j': dict(zip(self.muscle_names,
+                                               map(float, self.muscle_negative_work_j))),
+        }
+
+
+class Ride:
+    """A ride's set-up, once: the rider, the muscles' paths bound to its body, the loop.
+
+    ``rider`` (:class:`fes_sim.body.cycling.crank.Rider`), ``muscles`` (all
+    of the scenario's, relaxed at the start posture), ``theta``, ``omega``
+    (the crank at t = 0), ``loop`` (:func:`fused_ride_steps` or
+    :func:`fused_isokinetic_steps`, from the load).
+    """
+
+    def __init__(self, scenario: Scenario) -> None:
+        if scenario.cycling is None:
+            raise ValueError('ride: the scenario has no cycling block')
+        self.scenario = scenario
+        config = scenario.cycling
+        self.rider = Rider(config, scenario.body)
+        body = self.rider.body
+        paths = BodyPaths(scenario.geometry, body)
+        ints, floats, l0 = paths.path_terms[:3]
+        self._path_terms = (ints, floats, l0)
+        self.held = body.held_joint_index
+        self.isokinetic = config.load.isokinetic
+        self.theta = float(config.start_angle_rad)
+        self.omega = float(config.load.isokinetic_rad_s if self.isokinetic
+                           else config.start_cadence_rad_s)
+        position, velocity = self.rider.joint_state(self.theta, self.omega)
+        eps, _ = paths.kinematics_of_joints(position, velocity)
+        self.muscles = MuscleSet(scenario.muscle_names, scenario.muscle_params, eps=eps)
+        self.pattern = scenario.crank_pattern.arrays(scenario.muscle_names)
+        self.schedule = Schedule(scenario.stimulation)
+        self.loop = fused_isokinetic_steps if self.isokinetic else fused_ride_steps
+
+    def run(self, duration_s: Optional[float] = None,
+            progress: Optional[Callable[[float, float], None]] = None) -> RideResult:
+        """Run the ride (the scenario's duration, or ``duration_s``) and return its signals.
+
+        ValueError if a muscle step or the crank fails (naming what and when).
+        """
+        scenario = self.scenario
+        dt = scenario.step_s
+        n = scenario.n_steps if duration_s is None else int(round(duration_s / dt))
+        muscles, rider, body = self.muscles, self.rider, self.rider.body
+        n_m = len(muscles)
+        logs = RunLogs.empty(body, n_m, n)
+        crank_log = np.zeros((n + 1, N_CL))
+        muscle_log = np.zeros((n + 1, n_m))
+        positive, negative = np.zeros(n_m), np.zeros(n_m)
+        works = np.zeros(4)
+        theta, omega = self.theta, self.omega
+        self._write_start(logs, crank_log, muscle_log, theta, omega)
+        events = event_arrays(self.schedule, dt, muscles.names)
+        ev_next = 0
+        report_every = max(1, int(round(1.0 / dt)))
+        start = time.perf_counter()
+        ints, floats, l0 = self._path_terms
+        for k0 in range(0, n, report_every):
+            k1 = min(n, k0 + report_every)
+            done, code, err, ev_next, theta, omega = self.loop(
+                k0, k1, dt, body.config.substeps, muscles.state, muscles.table,
+                muscles.pulse_width, muscles.intensity, muscles.frequency, muscles.out, theta,
+                omega, works, rider.legs, rider.crank, ints, floats, l0, rider.posture,
+                rider.rider_columns, rider.free_slots, self.held, *self.pattern,
+                scenario.crank_pattern.lead_s, self.theta, *events, ev_next, *logs, crank_log,
+                muscle_log, positive, negative, True)
+            if code:
+                position, velocity = rider.joint_state(theta, omega)
+                eps, deps = BodyPaths(scenario.geometry, body).kinematics_of_joints(position,
+                                                                                    velocity)
+                muscles.raise_step_error(code, done * dt, dt, eps, deps)
+            if err:
+                raise ValueError(f'ride: the crank step failed at t = {done * dt:g} s '
+                                 f'(theta {theta:g} rad, omega {omega:g} rad/s: not finite '
+                                 f'or a leg out of reach)')
+            if progress is not None:
+                progress(k1 * dt, time.perf_counter() - start)
+        wall = time.perf_counter() - start
+        base = logs.result(scenario, body, muscles, wall)
+        theta_log = crank_log[:, CL_THETA]
+        load = scenario.cycling.load
+        return RideResult(
+            **vars(base), crank_angle=theta_log.copy(),
+            cadence_rpm=crank_log[:, CL_OMEGA] * _RPM_PER_RAD_S,
+            crank_torque_muscles=crank_log[:, CL_TAU_MUSCLE].copy(),
+            power_w=crank_log[:, CL_POWER_MUSCLE].copy(),
+            crank_torque_load=crank_log[:, CL_TAU_LOAD].copy(),
+            distance_m=(theta_log - theta_log[0]) * load.distance_per_rad_m,
+            muscle_crank_torque=muscle_log,
+            works={name: crank_log[:, col].copy() for name, col in (
+                ('muscles', CL_W_MUSCLE), ('load', CL_W_LOAD), ('passive', CL_W_PASSIVE),
+                ('motor', CL_W_MOTOR), ('kinetic', CL_KINETIC), ('potential', CL_POTENTIAL))},
+            muscle_positive_work_j=positive, muscle_negative_work_j=negative,
+            isokinetic=self.isokinetic)
+
+    def _write_start(self, logs: RunLogs, crank_log: np.ndarray, muscle_log: np.ndarray,
+                     theta: float, omega: float) -> None:
+        """Row 0 of the logs: the crank and the relaxed muscles at t = 0."""
+        rider, muscles = self.rider, self.muscles
+        q, v = rider.body_q(theta, omega)
+        forces = muscles.force
+        position, _ = rider.joint_state(theta, 0.0)
+        ints, floats, l0 = self._path_terms
+        arms = np.zeros((len(l0), len(position)))
+        eps, deps = np.empty(len(l0)), np.empty(len(l0))
+        path_strains_into(ints, floats, l0, position, np.zeros(len(position)), eps, deps, arms,
+                          np.empty(len(l0)), np.empty(len(l0)))
+        kin = rider.kinematics(theta)
+        dq4 = np.array([kin[0, K_DQH], kin[0, K_DQK], kin[1, K_DQH], kin[1, K_DQK]])
+        tau4 = arms[:, rider.rider_columns].T @ forces
+        logs.write(0, q, v, tau4[rider.free_slots], arms[:, self.held].T @ forces, muscles)
+        kinetic, potential = rider.energy(theta, omega)
+        row = crank_log[0]
+        row[CL_THETA], row[CL_OMEGA] = theta, omega
+        row[CL_TAU_MUSCLE] = float(tau4 @ dq4)
+        row[CL_POWER_MUSCLE] = float(tau4 @ dq4) * omega
+        if self.isokinetic:
+            row[CL_TAU_LOAD] = motor_torque(theta, omega, tau4, rider.legs, rider.crank,
+                                            np.empty((2, N_KIN)))
+        else:
+            row[CL_TAU_LOAD] = self.scenario.cycling.load.torque(omega)
+        row[CL_KINETIC], row[CL_POTENTIAL] = kinetic, potential
+        muscle_log[0] = forces * (arms[:, rider.rider_columns] @ dq4)
+
+
+def run_ride(scenario: Scenario, duration_s: Optional[float] = None,
+             progress: Optional[Callable[[float, float], None]] = None) -> RideResult:
+    """Run a ride (a scenario with a ``cycling`` block) in process: :meth:`Ride.run`."""
+    return Ride(scenario).run(duration_s, progress)
+
+
+__all__ = ['CRANK_LOG_COLUMNS', 'fused_isokinetic_steps', 'fused_ride_steps', 'KNEE_EXTENSORS',
+           'Ride', 'RideResult', 'RIDER_JOINTS', 'run_ride']
