@@ -1,6 +1,6 @@
 """Every fes_sim benchmark in one run: their own output, one table, and a JSON file.
 
-Runs bench_muscle, bench_engine, bench_body, bench_paths, bench_analysis,
+Runs bench_muscle, bench_engine, bench_cycling, bench_body, bench_paths, bench_analysis,
 bench_replay, bench_cosim, bench_live, bench_identify, bench_sweep and bench_gym (each
 figure measured in the same run as the figure it is compared with), prints one table of the
 headline figures and writes every figure, with the machine (CPU model, cores, Python, load average
@@ -32,6 +32,7 @@ sys.path.insert(0, str(REPO_ROOT))
 SETTINGS: dict[str, tuple[dict[str, Any], dict[str, Any]]] = {
     'bench_muscle': ({}, {}),
     'bench_engine': ({'repeats': 5}, {'repeats': 1}),
+    'bench_cycling': ({'repeats': 5}, {'repeats': 1}),
     'bench_body': ({'repeats': 5, 'steps': 20000}, {'repeats': 1, 'steps': 2000}),
     'bench_paths': ({'repeats': 5, 'steps': 20000}, {'repeats': 1, 'steps': 2000}),
     'bench_analysis': ({'minutes': 10.0, 'repeats': 3, 'ros2_repeats': 1},
@@ -98,6 +99,11 @@ def _rows_engine(f: dict) -> list[tuple]:
          f'paths of the {v["moving_muscles"]} muscles the knee moves {v["moving_paths_us"]:.2f} '
          f'us; each in a compiled loop of its own')
         for v in [f.get('lower_limb_18', {})] if 'kernel_us' in v]
+
+
+def _rows_cycling(f: dict) -> list[tuple]:
+    import bench_cycling
+    return bench_cycling.rows(f)
 
 
 def _rows_body(f: dict) -> list[tuple]:
@@ -187,7 +193,8 @@ def _rows_gym(f: dict) -> list[tuple]:
 
 
 ROWS: dict[str, Callable[[dict], list[tuple]]] = {
-    'bench_muscle': _rows_muscle, 'bench_engine': _rows_engine, 'bench_body': _rows_body,
+    'bench_muscle': _rows_muscle, 'bench_engine': _rows_engine,
+    'bench_cycling': _rows_cycling, 'bench_body': _rows_body,
     'bench_paths': _rows_paths,
     'bench_analysis': _rows_analysis, 'bench_replay': _rows_replay, 'bench_cosim': _rows_cosim,
     'bench_live': _rows_live,

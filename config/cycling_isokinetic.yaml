@@ -27,4 +27,8 @@ muscles:
   left_hamstrings: {variant: new}
   left_gluteus_maximus: {variant: new}
 stimulation:
-  - {type: crank_angle, pattern: ema, pulse_width: 5.0e-4, intensity: 0.06, frequency: 30.0}
+# The pattern's intensity (A) is calibrated by us to a steady 50 rpm on the trike over
+# the last 20 s of cycling.yaml (the EMA team's riders' cadence; measured 49.9 rpm,
+# docs/cycling.md); pulse width 500 us as the EMA team's; 30 Hz [chosen].
+  - {type: crank_angle, pattern: ema, pulse_width: 5.0e-4, intensity: 0.0437,
+     frequency: 30.0}

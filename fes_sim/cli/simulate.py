@@ -32,9 +32,17 @@ def run(args: argparse.Namespace) -> int:
     check_duration(args.duration)
     if args.plot:
         check_figure(args.plot, '--plot')
+        if sc.cycling is not None:
+            raise ValueError('--plot: figure 5 is the swing-up figure; a ride has no plot yet')
     result = engine.run(sc, args.duration, progress=_progress)
     print(f'{sc.name}: {result.t[-1]:g} s simulated in {result.wall_time_s:.3f} s '
           f'({result.realtime_factor:.3g}x real time)')
+    if sc.cycling is not None:
+        last = min(20.0, float(result.t[-1]) / 2.0)
+        ride = result.summary(last)
+        print(f'ride, last {last:g} s: {ride["mean_cadence_rpm"]:.1f} rpm, muscles '
+              f'{ride["mean_power_w"]:.1f} W; {ride["distance_m"]:.0f} m; knee extensors '
+              f'{100.0 * ride["knee_extensor_positive_work_share"]:.0f} % of the positive work')
     if args.plot:
         write_atomically(Path(args.plot), lambda tmp: figure5_from_result(result, tmp))
         print(f'wrote {args.plot}')

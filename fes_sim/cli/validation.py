@@ -17,7 +17,14 @@ quotes, each with whether it is within its target band:
   the gastrocnemius's dependence on the knee (:func:`lower_limb_checks`);
 * fatigue, Bickel et al. 2004's protocol (six pulses 70 ms apart, one train
   per second, 180 trains, quadriceps isometric): the last train's peak force
-  44-67 % below the first's for every family with fatigue, below 2 % without.
+  44-67 % below the first's for every family with fatigue, below 2 % without;
+* FES cycling (docs/cycling.md): the isokinetic ride at 60 rpm
+  (config/cycling_isokinetic.yaml), the muscles' mean power against 8-35 W
+  and the knee extensors' share of the positive work (most of it; 83 %
+  reported), Szecsi, Straube & Fornusek 2014; the trike's cadence
+  (config/cycling.yaml, calibrated to 50 rpm) against the 35-60 rpm of a
+  steady ride; the power a 6 min isokinetic ride with fatigue loses
+  (config/cycling_fatigue.yaml) against 20-50 % (:func:`cycling_checks`).
 """
 
 import copy
@@ -132,7 +139,46 @@ def checks() -> list[Check]:
                   ((80.0, 120.0),), 'ms', '80-120 ms', digits=0)]
     found += fatigue_checks()
     found += lower_limb_checks()
+    found += cycling_checks()
     return found
+
+
+# FES cycling of complete SCI at 60 rpm on an isokinetic ergometer: mean power 8-35 W, the
+# knee extensors doing most of the positive work (83 % in 12 of 16 subjects) [Szecsi,
+# Straube & Fornusek 2014, J NeuroEng Rehabil 11:123]. A steady trike ride: 35-60 rpm (the
+# EMA team's riders, about 50 rpm).
+CYCLING_POWER_W = (8.0, 35.0)
+CYCLING_KNEE_EXTENSOR_SHARE = (0.5, 1.0)
+CYCLING_CADENCE_RPM = (35.0, 60.0)
+# Power lost over a 6 min isokinetic ride with fatigue (%): 20-50 % [issue band; Haapala
+# et al. 2008, J NeuroEng Rehabil: knee power capacity down about 30 % within 4 min],
+# the first 30 s against the last 30 s [chosen].
+CYCLING_FATIGUE_LOSS_PCT = (20.0, 50.0)
+CYCLING_FATIGUE_WINDOW_S = 30.0
+# The means are over the last 20 s of the 60 s rides [chosen: past the start's transient].
+CYCLING_MEAN_LAST_S = 20.0
+
+
+def cycling_checks() -> list[Check]:
+    """Return the rides' figures beside their bands (docs/cycling.md)."""
+    iso = engine.run(scenario.load(config_dir() / 'cycling_isokinetic.yaml'))
+    trike = engine.run(scenario.load(config_dir() / 'cycling.yaml'))
+    tired = engine.run(scenario.load(config_dir() / 'cycling_fatigue.yaml'))
+    rows = int(round(CYCLING_FATIGUE_WINDOW_S / tired.scenario.step_s))
+    loss = 100.0 * (1.0 - np.mean(tired.power_w[-rows:]) / np.mean(tired.power_w[1:rows + 1]))
+    return [
+        Check('cycling: isokinetic 60 rpm, mean muscle power',
+              (iso.mean_power_w(CYCLING_MEAN_LAST_S),), (CYCLING_POWER_W,), 'W',
+              '8-35 W (Szecsi 2014)', digits=1),
+        Check('cycling: knee extensors, share of positive work',
+              (iso.positive_work_share(),), (CYCLING_KNEE_EXTENSOR_SHARE,), '',
+              'most, 0.83 reported (Szecsi 2014)', digits=2),
+        Check('cycling: trike cadence, last 20 s (calibrated to 50)',
+              (trike.mean_cadence_rpm(CYCLING_MEAN_LAST_S),), (CYCLING_CADENCE_RPM,), 'rpm',
+              '35-60 rpm (steady)', digits=1),
+        Check('cycling: 6 min isokinetic with fatigue, power lost', (float(loss),),
+              (CYCLING_FATIGUE_LOSS_PCT,), '%', '20-50 % (Haapala 2008: ~30 % in 4 min)',
+              digits=1)]
 
 
 def fatigue_checks() -> list[Check]:

@@ -362,7 +362,8 @@ class Ride:
     ``rider`` (:class:`fes_sim.body.cycling.crank.Rider`), ``muscles`` (all
     of the scenario's, relaxed at the start posture), ``theta``, ``omega``
     (the crank at t = 0), ``loop`` (:func:`fused_ride_steps` or
-    :func:`fused_isokinetic_steps`, from the load).
+    :func:`fused_isokinetic_steps`, from the load), ``path_terms`` (the
+    compiled paths' ints, floats and rest lengths L0 (n_muscles,) m).
     """
 
     def __init__(self, scenario: Scenario) -> None:
@@ -374,7 +375,7 @@ class Ride:
         body = self.rider.body
         paths = BodyPaths(scenario.geometry, body)
         ints, floats, l0 = paths.path_terms[:3]
-        self._path_terms = (ints, floats, l0)
+        self.path_terms = (ints, floats, l0)
         self.held = body.held_joint_index
         self.isokinetic = config.load.isokinetic
         self.theta = float(config.start_angle_rad)
@@ -409,7 +410,7 @@ class Ride:
         ev_next = 0
         report_every = max(1, int(round(1.0 / dt)))
         start = time.perf_counter()
-        ints, floats, l0 = self._path_terms
+        ints, floats, l0 = self.path_terms
         for k0 in range(0, n, report_every):
             k1 = min(n, k0 + report_every)
             done, code, err, ev_next, theta, omega = self.loop(
@@ -455,7 +456,7 @@ class Ride:
         q, v = rider.body_q(theta, omega)
         forces = muscles.force
         position, _ = rider.joint_state(theta, 0.0)
-        ints, floats, l0 = self._path_terms
+        ints, floats, l0 = self.path_terms
         arms = np.zeros((len(l0), len(position)))
         eps, deps = np.empty(len(l0)), np.empty(len(l0))
         path_strains_into(ints, floats, l0, position, np.zeros(len(position)), eps, deps, arms,
