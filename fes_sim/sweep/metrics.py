@@ -13,7 +13,13 @@ muscle torque). Muscle signals: the published ones (``force`` N, ``fatigue``
 :data:`fes_sim.muscle.models.SIGNAL_MEANING`), the stimulation held on the
 channel (``pulse_width`` s, ``intensity`` A, ``frequency`` Hz) and the own
 states of the muscle's model family (``phi`` of DEMAR, ``c_n``, ``km``, ... of
-the Ding families: docs/models.md).
+the Ding families: docs/models.md). A ride's signals (a scenario with a
+``cycling`` block, :class:`fes_sim.sim.cycling.RideResult`) take neither
+joint nor muscle: ``cadence`` (rpm), ``power`` (W, the muscles'),
+``crank_torque`` (N m, the muscles'), ``load_torque`` (N m, the load's or
+the motor's) and ``distance`` (m)::
+
+    mean_power: {signal: power, reduce: mean}
 """
 
 from dataclasses import dataclass
@@ -32,6 +38,10 @@ JOINT_SIGNALS = ('angle', 'velocity', 'torque')
 MUSCLE_SIGNALS = tuple(SIGNAL_MEANING['demar'])
 STIMULATION_SIGNALS = ('pulse_width', 'intensity', 'frequency')
 METRIC_KEYS = ('signal', 'joint', 'muscle', 'reduce')
+# A ride's signals: the RideResult attribute of each.
+RIDE_SIGNALS = {'cadence': 'cadence_rpm', 'power': 'power_w',
+                'crank_torque': 'crank_torque_muscles', 'load_torque': 'crank_torque_load',
+                'distance': 'distance_m'}
 
 
 def _rms(x: np.ndarray) -> float:
@@ -65,6 +75,11 @@ class Metric:
 
 def samples(result: Any, metric: Metric) -> np.ndarray:
     """Return the signal ``metric`` reduces, every sample of ``result`` (ValueError if absent)."""
+    if metric.signal in RIDE_SIGNALS and metric.joint is None and metric.muscle is None:
+        if not hasattr(result, RIDE_SIGNALS[metric.signal]):
+            raise ValueError(f'metric {metric.name}: {metric.signal!r} is a signal of a ride; '
+                             f'this scenario has no cycling block')
+        return getattr(result, RIDE_SIGNALS[metric.signal])
     if metric.joint is not None:
         column = result.joint_names.index(metric.joint)
         table = {'angle': result.position, 'velocity': result.velocity,
@@ -107,6 +122,11 @@ def from_mapping(name: str, data: Any, muscle_families: Mapping[str, Sequence[An
         raise ValueError(f'{where}.reduce: {reduce!r} unknown{suggestion(reduce, REDUCTIONS)};'
                          f' one of {", ".join(REDUCTIONS)}')
     joint, muscle = data.get('joint'), data.get('muscle')
+    if signal in RIDE_SIGNALS:
+        if joint is not None or muscle is not None:
+            raise ValueError(f'{where}: signal {signal!r} is a signal of a ride: give '
+                             f'neither joint nor muscle')
+        return Metric(name, signal, reduce)
     if signal in JOINT_SIGNALS:
         if muscle is not None or joint is None:
             raise ValueError(f'{where}: signal {signal!r} is a joint signal: give joint, '

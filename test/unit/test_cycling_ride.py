@@ -149,3 +149,18 @@ def test_a_crank_angle_block_needs_a_ride():
     with pytest.raises(ValueError, match=r'scenario.stimulation\[0\]: a crank_angle block '
                                          r'needs a ride'):
         scenarios.from_mapping(data, config_dir())
+
+
+def test_the_cycling_sweep_reduces_a_rides_signals(ride):
+    from fes_sim.sweep import metrics, spec
+    sweep = spec.load(config_dir() / 'sweep_cycling.yaml')
+    assert len(sweep.cases) == 5 and 'mean_power' in sweep.columns
+    _, result = ride
+    power = next(m for m in sweep.metrics if m.name == 'mean_power')
+    assert power.of(result) == pytest.approx(float(np.mean(result.power_w)))
+    knee = engine.run(scenarios.load(config_dir() / 'kick.yaml'), duration_s=0.01)
+    with pytest.raises(ValueError, match="'power' is a signal of a ride"):
+        power.of(knee)
+    with pytest.raises(ValueError, match='give neither joint nor muscle'):
+        metrics.from_mapping('p', {'signal': 'power', 'reduce': 'mean', 'joint': 'right_knee'},
+                             {})
