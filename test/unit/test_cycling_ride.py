@@ -164,3 +164,20 @@ def test_the_cycling_sweep_reduces_a_rides_signals(ride):
     with pytest.raises(ValueError, match='give neither joint nor muscle'):
         metrics.from_mapping('p', {'signal': 'power', 'reduce': 'mean', 'joint': 'right_knee'},
                              {})
+
+
+def test_an_upright_ergometer_ride_balances_its_energy():
+    data = ride_data(cycling={'setup': 'upright_ergometer', 'start_cadence_rpm': 40.0,
+                              'load': {'type': 'ergometer'}})
+    data['body'] = {'passive': {'damping_n_m_s_per_rad': 0.27, 'knee_ligament': True},
+                    'substeps': 2}
+    result = engine.run(scenarios.from_mapping(data, config_dir()), duration_s=2.0)
+    works = result.works
+    energy = works['kinetic'] + works['potential']
+    done = works['muscles'] + works['load'] + works['passive']
+    assert np.abs((energy - energy[0]) - done).max() <= 1e-6 * (abs(works['muscles'][-1])
+                                                                + abs(works['load'][-1]))
+    assert result.crank_angle[-1] > result.crank_angle[0]
+    with pytest.raises(ValueError, match='scenario.body.integrator: a ride integrates'):
+        data['body']['integrator'] = 'semi_implicit_euler'
+        scenarios.from_mapping(data, config_dir())

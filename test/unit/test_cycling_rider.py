@@ -157,3 +157,43 @@ def test_an_unreachable_crank_is_refused_naming_the_key():
     # A crank the legs just reach (knee bend above MIN_KNEE_BEND_RAD) is accepted.
     assert MIN_KNEE_BEND_RAD > 0.0
     rider('recumbent_trike', crank_centre_m=[0.75, 0.0])
+
+
+def test_the_loads_follow_their_published_laws():
+    from fes_sim.body.cycling.load import load_from_mapping, LoadKind
+    trike = load_from_mapping({'type': 'trike'})
+    # opty's one-legged time trial: G 2, r_w 0.3 m, m 85 kg, J 0.1524 kg m^2, C_r 0.006,
+    # C_D 1.15, A 0.55 m^2, rho 1.204 kg/m^3.
+    g, r, m, j = 2.0, 0.3, 85.0, 0.1524
+    assert trike.inertia_kg_m2 == pytest.approx((2.0 * j + m * r * r) * g * g)
+    assert trike.constant_n_m == pytest.approx(0.006 * m * 9.81 * r * g)
+    assert trike.quadratic_n_m_s2 == pytest.approx(0.5 * 1.204 * 1.15 * 0.55 * g ** 3 * r ** 3)
+    omega = 5.0
+    assert trike.torque(omega) == pytest.approx(
+        -trike.constant_n_m * math.tanh(omega / 0.05) - trike.quadratic_n_m_s2 * omega ** 2)
+    assert trike.torque(-omega) == pytest.approx(-trike.torque(omega))
+    assert trike.distance_per_rad_m == pytest.approx(r * g)
+    ergometer = load_from_mapping({'type': 'ergometer', 'resistive_torque_n_m': 2.0,
+                                   'viscous_n_m_s_per_rad': 0.5})
+    assert ergometer.kind == LoadKind.ERGOMETER
+    assert ergometer.torque(4.0) == pytest.approx(-2.0 * math.tanh(80.0) - 2.0)
+    motor = load_from_mapping({'type': 'isokinetic', 'cadence_rpm': 45.0})
+    assert motor.isokinetic and motor.isokinetic_rad_s == pytest.approx(1.5 * math.pi)
+    with pytest.raises(ValueError, match='cycling.load.flywheel_inertia_kg_m2: must be'):
+        load_from_mapping({'type': 'ergometer', 'flywheel_inertia_kg_m2': 0.0})
+
+
+def test_substeps_refine_the_crank_toward_one_solution():
+    r = rider('upright_ergometer', load={'type': 'ergometer'})
+    kin = np.empty((2, 6))
+    tau = np.array([3.0, -8.0, -2.0, 4.0])
+
+    def ride(dt, substeps, steps):
+        theta, omega = 0.0, 4.0
+        for _ in range(steps):
+            theta, omega, _, _, _ = crank_step(theta, omega, tau, r.legs, r.crank, dt,
+                                               substeps, kin)
+        return theta, omega
+    coarse, fine, finest = ride(1e-2, 1, 200), ride(1e-2, 4, 200), ride(1e-3, 10, 2000)
+    assert abs(fine[1] - finest[1]) < abs(coarse[1] - finest[1]) / 50.0
+    assert abs(fine[0] - finest[0]) < 1e-8

@@ -42,7 +42,7 @@ from fes_sim.body.cycling.legs import (K_DDQH, K_DDQK, K_DQH, K_DQK, K_QH, K_QK,
                                        leg_kinematics, leg_lengths, leg_mass_bias,
                                        leg_parameters, leg_potential_energy, N_KIN,
                                        RIDER_JOINTS, SIDES)
-from fes_sim.body.dynamics import Body, BodyConfig, Posture
+from fes_sim.body.dynamics import Body, BodyConfig, Integrator, Posture
 from fes_sim.body.passive import andersen_knee_ligament_moment, riener_edrich_knee_moment
 from fes_sim.body.urdf import JOINT_NAMES
 
@@ -201,12 +201,16 @@ def body_config_for_ride(config: CyclingConfig, body: BodyConfig) -> BodyConfig:
 
     The body's free joints are replaced (the scenario loader refuses a
     ``free_joints`` key). ValueError (naming the key) if the body sets what
-    the ride decides: a free flyer, a seat, or the ankles at another angle.
+    the ride decides: a free flyer, a seat, the ankles at another angle, or
+    an integrator other than RK4.
     Applied to its own result, it returns it unchanged.
     """
     if body.free_flyer:
         raise ValueError('scenario.body.free_flyer: a rider sits on a fixed seat; '
                          'leave free_flyer out')
+    if body.integrator != Integrator.RK4:
+        raise ValueError('scenario.body.integrator: a ride integrates its crank with rk4 '
+                         '(crank_step); leave integrator out')
     if body.passive.seat:
         raise ValueError('scenario.body.passive.seat: the crank holds the thighs; '
                          'leave seat out')
