@@ -25,7 +25,11 @@ energies: a :class:`RideResult`.
 
 Choice at set-up: :class:`Ride` picks the free-crank loop
 (:func:`fused_ride_steps`) or the isokinetic loop
-(:func:`fused_isokinetic_steps`) from the load; no step asks which.
+(:func:`fused_isokinetic_steps`) from the load, once. The two share one
+compiled body (:func:`_ride_loop`) whose only difference is the crank's
+advance, selected by the flag each public loop passes (a branch that never
+changes within a run); the load's kind (ergometer or trike) is no branch at
+all: one law with the load's constants (:mod:`fes_sim.body.cycling.load`).
 """
 
 from dataclasses import dataclass, field
@@ -142,7 +146,7 @@ def _ride_loop(isokinetic, k_start, k_stop, dt, substeps, state, table, pw, amp,
                positive, negative, log):
     """Run steps k_start..k_stop-1 of a ride (module docstring): the two loops' shared body.
 
-    ``isokinetic``: a compile-time constant of each public loop. ``works``
+    ``isokinetic``: fixed by each public loop (the crank's advance). ``works``
     (4,): cumulative muscle, load, passive and motor work (J), in place.
     Returns (steps done, muscle error code, crank error code, next event,
     theta, omega).
