@@ -253,3 +253,57 @@ def torque_angle_figure(joint: str, angles_deg: Sequence[float],
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
+
+
+def ride_figure(result, path: 'str | Path', last_s: float = 20.0) -> Path:
+    """Draw a ride (:class:`fes_sim.sim.cycling.RideResult`) to ``path``; return it.
+
+    Cadence (rpm) and the muscles' power (W, mean over each crank turn)
+    against time; each muscle's crank torque (N m) against the crank angle
+    (deg, our convention: docs/cycling.md) over the last ``last_s`` s, the
+    figure cycling studies show; and the stimulation intensity (A) of each
+    channel against the crank angle. PNG or SVG by suffix.
+    """
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    t, theta = result.t, result.crank_angle
+    turns = np.floor((theta - theta[0]) / (2.0 * np.pi)).astype(int)
+    ends = np.flatnonzero(np.diff(turns)) + 1
+    starts = np.concatenate(([1], ends[:-1]))
+    turn_t = t[ends] if len(ends) else np.zeros(0)
+    turn_power = np.array([np.mean(result.power_w[a:b]) for a, b in zip(starts, ends)])
+    rows = result.window(last_s)
+    angle = np.degrees(np.mod(theta[rows.start - 1:rows.stop - 1], 2.0 * np.pi))
+    order = np.argsort(angle, kind='stable')
+    fig, axes = plt.subplots(2, 2, figsize=(12, 8), constrained_layout=True)
+    fig.suptitle(f'{result.scenario.name}: {result.scenario.description}')
+    ax = axes[0, 0]
+    ax.plot(t, result.cadence_rpm)
+    ax.set(title='cadence', xlabel='time (s)', ylabel='cadence (rpm)')
+    ax = axes[0, 1]
+    ax.plot(turn_t, turn_power, 'o-', markersize=3)
+    ax.set(title="the muscles' power, mean per crank turn", xlabel='time (s)',
+           ylabel='power (W)')
+    ax = axes[1, 0]
+    for i, name in enumerate(result.muscle_names):
+        # The torque over the step ending at row k + 1 is that at the crank of row k.
+        torque = result.muscle_crank_torque[rows, i]
+        ax.plot(angle[order], torque[order], label=name, linewidth=1.0)
+    ax.axhline(0.0, color='0.6', linewidth=0.8)
+    ax.set(title=f'crank torque per muscle, last {last_s:g} s', xlabel='crank angle (deg)',
+           ylabel='crank torque (N m)', xlim=(0.0, 360.0))
+    ax.legend(fontsize=7, ncol=2)
+    ax = axes[1, 1]
+    for i, name in enumerate(result.muscle_names):
+        intensity = result.stimulation['intensity'][rows, i]
+        ax.plot(angle[order], intensity[order] * 1e3, label=name, linewidth=1.0)
+    ax.set(title='stimulation by crank angle', xlabel='crank angle (deg)',
+           ylabel='intensity (mA)', xlim=(0.0, 360.0))
+    for ax in axes.flat:
+        ax.grid(True, alpha=0.3)
+    out = Path(path)
+    fig.savefig(out)
+    plt.close(fig)
+    return out

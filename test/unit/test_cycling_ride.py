@@ -181,3 +181,9 @@ def test_an_upright_ergometer_ride_balances_its_energy():
     with pytest.raises(ValueError, match='scenario.body.integrator: a ride integrates'):
         data['body']['integrator'] = 'semi_implicit_euler'
         scenarios.from_mapping(data, config_dir())
+
+
+def test_the_ride_figure_is_drawn(ride, tmp_path):
+    from fes_sim.cli.figures import ride_figure
+    out = ride_figure(ride[1], tmp_path / 'ride.png', last_s=1.0)
+    assert out.stat().st_size > 10_000
