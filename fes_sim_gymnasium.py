@@ -26,7 +26,7 @@ import importlib.util
 import sys
 from types import ModuleType
 
-ENV_IDS = ('fes_sim/KneeTracking-v0', 'fes_sim/KneeHold-v0')
+ENV_IDS = ('fes_sim/KneeTracking-v0', 'fes_sim/KneeHold-v0', 'fes_sim/Cycling-v0')
 ENTRY_POINT = 'fes_sim.gym.env:FesEnv'
 
 

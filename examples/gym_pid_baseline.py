@@ -27,6 +27,8 @@ def main() -> None:
     parser.add_argument('--randomise', action='store_true')
     args = parser.parse_args()
     for env_id in ENV_IDS:
+        if env_id == 'fes_sim/Cycling-v0':      # no joint to track: docs/gym.md, cycling
+            continue
         env = gymnasium.make(env_id)      # registered when gymnasium was imported
         n = env.action_space.shape[0]
         env.close()

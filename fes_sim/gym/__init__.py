@@ -1,6 +1,7 @@
 """Gymnasium environments for learning FES controllers (docs/gym.md).
 
-``gymnasium.make('fes_sim/KneeTracking-v0')`` and ``'fes_sim/KneeHold-v0'``:
+``gymnasium.make('fes_sim/KneeTracking-v0')``, ``'fes_sim/KneeHold-v0'`` and
+``'fes_sim/Cycling-v0'``:
 the module ``fes_sim_gymnasium`` (beside this package) registers them when
 Gymnasium is imported (after ``pip install``; no ``import fes_sim`` needed).
 Importing this package stays cheap: it registers the ids; the environment,

@@ -7,7 +7,8 @@ back in time). A policy is named by ``package.module:Factory``;
 ``Factory(spaces, **kwargs)`` gets the task's :class:`TaskSpaces` and returns the
 policy, so a controller learned in the environment can drive the ROS
 co-simulation (``controller.policy``, docs/gym.md). :class:`PidPolicy` is the
-baseline; :func:`evaluate_policy` runs one on a registered task.
+baseline of the knee tasks, :class:`CrankPatternPolicy` that of the cycling
+task; :func:`evaluate_policy` runs one on a registered knee task.
 """
 
 from dataclasses import dataclass
@@ -94,6 +95,47 @@ class PidPolicy:
         return action * self._scale
 
 
+class CrankPatternPolicy:
+    """The scenario's crank-angle pattern as a cycling task's policy (no feedback on cadence).
+
+    Each channel's intensity is the pattern's (config/cycling.yaml: the EMA team's
+    windows, 43.7 mA) times its window's factor at the observed crank angle and
+    cadence (ramps and the phase advance as :mod:`fes_sim.stimulation.crank_angle`),
+    times ``scale``; a channel without a window gets 0. The task's held pulse
+    width and frequency should be the pattern's (they are on ``fes_sim/Cycling-v0``).
+    """
+
+    def __init__(self, spaces: TaskSpaces, scale: float = 1.0) -> None:
+        names = spaces.observation_names
+        if 'crank.cos' not in names:
+            raise ValueError('policy: CrankPatternPolicy needs a cycling task (crank.cos, '
+                             f'crank.sin, cadence observed); observation: {list(names)}')
+        if isinstance(scale, bool) or not isinstance(scale, (int, float)) or \
+                not math.isfinite(scale) or scale < 0.0:
+            raise ValueError(f'policy: scale must be a number >= 0, got {scale!r}')
+        pattern = spaces.scenario.crank_pattern
+        if not pattern.windows:
+            raise ValueError(f'policy: scenario {spaces.scenario.name!r} has no crank-angle '
+                             'pattern')
+        windows = {w.channel: w for w in pattern.windows}
+        self._windows = [(i, windows[c]) for i, c in enumerate(spaces.task.channels)
+                         if c in windows]
+        self._lead = pattern.lead_s
+        self._scale = float(scale)
+        self._n = len(spaces.task.channels)
+
+    def __call__(self, observation: np.ndarray) -> np.ndarray:
+        from fes_sim.stimulation.crank_angle import window_factor
+        theta = math.atan2(float(observation[1]), float(observation[0]))
+        omega = float(observation[2]) * (2.0 * math.pi / 60.0)
+        read = theta + self._lead * omega
+        action = np.zeros(self._n)
+        for i, w in self._windows:
+            action[i] = self._scale * w.intensity * window_factor(read, w.start_rad,
+                                                                  w.width_rad, w.ramp_rad)
+        return action
+
+
 def load_policy(spec: str, spaces: TaskSpaces,
                 kwargs: 'Mapping[str, Any] | None' = None) -> Policy:
     """Build the policy ``Factory(spaces, **kwargs)`` of ``spec`` = 'package.module:Factory'.
@@ -157,6 +199,9 @@ def evaluate_policy(env_id: str, policy: 'str | Policy', seed: int = 0, episodes
     register_envs()
     env = gymnasium.make(env_id, **env_kwargs)
     try:
+        if env.unwrapped.cycling:
+            raise ValueError(f'env_id: {env_id} is a cycling task (a cadence error, no joint '
+                             'error): step it yourself (docs/gym.md)')
         spaces = env.unwrapped.spaces
         if isinstance(policy, str):
             policy = load_policy(policy, spaces, policy_kwargs)

@@ -21,6 +21,17 @@ Action (float64), one value per channel of ``task.channels``: the pulse width
 channel] (:class:`fes_sim.stimulation.guard.ChannelLimits`); a value outside is
 clamped, as the guard clamps it. A channel with a value > 0 is on at
 ``task.frequency_hz`` with the task's fixed other field; 0 switches it off.
+
+:class:`CyclingSpaces` lays out a cycling task (a scenario with a ``cycling``
+block): the same action, and the observation
+
+- ``crank.cos``, ``crank.sin`` (1): cos and sin of the crank angle (0 with the
+  right crank arm pointing at the right hip, positive forward: docs/cycling.md);
+- ``cadence`` (rpm): the crank's speed; ``target_cadence`` (rpm): the episode's;
+- with ``observe_muscles``, per muscle ``MUSCLE.force`` (N), ``MUSCLE.fatigue`` (1).
+
+Bounds: cos and sin [-1, 1], cadence and target +-600 rpm (ten turns a second,
+several times any FES cadence) [our choice].
 """
 
 import math
@@ -28,7 +39,7 @@ from typing import Sequence
 
 import numpy as np
 
-from fes_sim.gym.tasks import ACTIONS, TaskConfig
+from fes_sim.gym.tasks import ACTIONS, CadenceTarget, Target, TaskConfig
 from fes_sim.scenario import Scenario
 from fes_sim.stimulation.guard import limits_of
 
@@ -47,10 +58,7 @@ class TaskSpaces:
         self.free_joint_names = tuple(free_joint_names)
         if task.action not in ACTIONS:
             raise ValueError(f'task.action: must be one of {list(ACTIONS)}, got {task.action!r}')
-        if task.joint not in self.free_joint_names:
-            raise ValueError(f'task.joint: {task.joint!r} is not a free joint of scenario '
-                             f'{scenario.name!r}; free: {list(self.free_joint_names)}')
-        self.joint_index = self.free_joint_names.index(task.joint)
+        self._check_target()
         names = list(scenario.muscle_names)
         if not task.channels:
             raise ValueError('task.channels: name at least one muscle')
@@ -96,22 +104,38 @@ class TaskSpaces:
         if self.episode_periods < 1 or abs(periods - self.episode_periods) > 1e-9 * periods:
             raise ValueError(f'task.duration_s: {task.duration_s!r} s must be a whole number '
                              f'of control periods ({task.control_period_s:g} s)')
-        observation = [f'{j}.{kind}' for j in self.free_joint_names
-                       for kind in ('angle', 'velocity')] + ['target']
-        if task.observe_muscles:
-            observation += [f'{m}.{kind}' for m in scenario.muscle_names
-                            for kind in ('force', 'fatigue')]
-        self.observation_names = tuple(observation)
-        bounds = {'angle': math.pi, 'velocity': 100.0, 'target': math.pi}
-        low = [-bounds[n.rsplit('.', 1)[-1]] for n in observation[:2 * len(free_joint_names) + 1]]
-        high = [-b for b in low]
-        for _ in scenario.muscle_names if task.observe_muscles else ():
-            low += [-1.0, -1.0]
-            high += [1e5, 2.0]
-        self.observation_low, self.observation_high = np.array(low), np.array(high)
-        self._n_free = len(self.free_joint_names)
         self._inverse_high_sq = 1.0 / self.action_high ** 2
         self._clipped = np.zeros(len(task.channels))
+        self._layout_observation()
+
+    def _check_target(self) -> None:
+        """Raise ValueError unless the task's joint and target fit this layout."""
+        task = self.task
+        if not isinstance(task.target, Target):
+            raise ValueError(f'task.target: a joint task needs a Target (mean_rad, '
+                             f'amplitude_rad, period_s), got {task.target!r}')
+        if task.joint not in self.free_joint_names:
+            raise ValueError(f'task.joint: {task.joint!r} is not a free joint of scenario '
+                             f'{self.scenario.name!r}; free: {list(self.free_joint_names)}')
+        self.joint_index = self.free_joint_names.index(task.joint)
+
+    def _muscle_observation(self, names: list, low: list, high: list) -> None:
+        """Append each muscle's force and fatigue (with ``observe_muscles``) and set the bounds."""
+        if self.task.observe_muscles:
+            for m in self.scenario.muscle_names:
+                names += [f'{m}.force', f'{m}.fatigue']
+                low += [-1.0, -1.0]
+                high += [1e5, 2.0]
+        self.observation_names = tuple(names)
+        self.observation_low, self.observation_high = np.array(low), np.array(high)
+
+    def _layout_observation(self) -> None:
+        observation = [f'{j}.{kind}' for j in self.free_joint_names
+                       for kind in ('angle', 'velocity')] + ['target']
+        bounds = {'angle': math.pi, 'velocity': 100.0, 'target': math.pi}
+        low = [-bounds[n.rsplit('.', 1)[-1]] for n in observation]
+        self._muscle_observation(observation, low, [-b for b in low])
+        self._n_free = len(self.free_joint_names)
 
     @property
     def n_observation(self) -> int:
@@ -181,5 +205,78 @@ class TaskSpaces:
         """(reward, tracking error rad) of one control period ending at t_s (tasks module)."""
         error = angle_rad - self.task.target.at(t_s)
         scaled = error / self.task.error_scale_rad
+        cost = float(np.dot(clipped * clipped, self._inverse_high_sq))
+        return -(scaled * scaled + self.task.stimulation_cost * cost), error
+
+
+_RPM_PER_RAD_S = 60.0 / (2.0 * math.pi)
+CADENCE_BOUND_RPM = 600.0
+
+
+class CyclingSpaces(TaskSpaces):
+    """The observation and action layout of a cycling task (module docstring).
+
+    ``target_cadence_rpm``: the episode's target, set by the environment at reset.
+    ValueError names a bad task field.
+    """
+
+    def __init__(self, task: TaskConfig, scenario: Scenario) -> None:
+        if scenario.cycling is None:
+            raise ValueError(f'task.scenario: {scenario.name!r} has no cycling block')
+        super().__init__(task, scenario, ())
+        scale = task.cadence_error_scale_rpm
+        if isinstance(scale, bool) or not isinstance(scale, (int, float)) or \
+                not math.isfinite(scale) or scale <= 0.0:
+            raise ValueError(f'task.cadence_error_scale_rpm: must be a positive number, '
+                             f'got {scale!r}')
+        self.target_cadence_rpm = 0.5 * (task.target.low_rpm + task.target.high_rpm)
+
+    def _check_target(self) -> None:
+        task = self.task
+        if not isinstance(task.target, CadenceTarget):
+            raise ValueError(f'task.target: a cycling task needs a CadenceTarget (low_rpm, '
+                             f'high_rpm), got {task.target!r}')
+        task.target.check()
+        if task.joint != 'crank':
+            raise ValueError(f"task.joint: a cycling task controls the 'crank', got "
+                             f'{task.joint!r}')
+        self.joint_index = -1
+
+    def _layout_observation(self) -> None:
+        names = ['crank.cos', 'crank.sin', 'cadence', 'target_cadence']
+        low = [-1.0, -1.0, -CADENCE_BOUND_RPM, -CADENCE_BOUND_RPM]
+        self._muscle_observation(names, low, [-b for b in low])
+
+    def draw_target(self, rng: np.random.Generator, given: 'float | None' = None) -> float:
+        """Set and return the episode's target cadence (rpm): ``given``, else drawn from rng."""
+        if given is None:
+            self.target_cadence_rpm = float(rng.uniform(self.task.target.low_rpm,
+                                                        self.task.target.high_rpm))
+            return self.target_cadence_rpm
+        if isinstance(given, bool) or not isinstance(given, (int, float)) or \
+                not math.isfinite(given) or not 0.0 < given <= CADENCE_BOUND_RPM:
+            raise ValueError(f"options['target_cadence_rpm']: must be a number in (0, "
+                             f'{CADENCE_BOUND_RPM:g}] rpm, got {given!r}')
+        self.target_cadence_rpm = float(given)
+        return self.target_cadence_rpm
+
+    def crank_observation(self, theta: float, omega: float,
+                          force: 'np.ndarray | None' = None,
+                          fatigue: 'np.ndarray | None' = None) -> np.ndarray:
+        """Return a new observation vector at crank angle theta (rad) and speed omega (rad/s)."""
+        obs = np.empty(len(self.observation_names))
+        obs[0] = math.cos(theta)
+        obs[1] = math.sin(theta)
+        obs[2] = omega * _RPM_PER_RAD_S
+        obs[3] = self.target_cadence_rpm
+        if self.task.observe_muscles:
+            obs[4::2] = force
+            obs[5::2] = fatigue
+        return obs
+
+    def cadence_reward(self, omega: float, clipped: np.ndarray) -> tuple[float, float]:
+        """(reward, cadence error rpm) of one control period ending at crank speed omega."""
+        error = omega * _RPM_PER_RAD_S - self.target_cadence_rpm
+        scaled = error / self.task.cadence_error_scale_rpm
         cost = float(np.dot(clipped * clipped, self._inverse_high_sq))
         return -(scaled * scaled + self.task.stimulation_cost * cost), error

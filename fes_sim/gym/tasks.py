@@ -13,6 +13,14 @@ Reward of one control period j (docs/gym.md)::
 e_j = q_j - q*_j (rad): the controlled joint's angle minus the target at the end
 of the period; a_ij the action of channel i over the period, a_max_i its upper
 bound (the guard's limit of that channel).
+
+A cycling task (its scenario has a ``cycling`` block, its target a
+:class:`CadenceTarget`, its joint ``crank``) scores the cadence instead::
+
+    r_j = -[ (e_j / cadence_error_scale_rpm)^2 + stimulation_cost * sum_i (a_ij / a_max_i)^2 ]
+
+e_j = c_j - c* (rpm): the crank's cadence at the end of the period minus the
+episode's target cadence, drawn at reset.
 """
 
 from dataclasses import dataclass, fields, replace
@@ -43,6 +51,29 @@ class Target:
 
 
 @dataclass(frozen=True)
+class CadenceTarget:
+    """Target cadence of a cycling task (rpm), drawn per episode uniformly in [low, high].
+
+    ``reset(options={'target_cadence_rpm': c})`` sets it instead.
+    """
+
+    low_rpm: float
+    high_rpm: float
+
+    def check(self) -> None:
+        """Raise ValueError naming the field unless 0 < low_rpm <= high_rpm, finite."""
+        for name in ('low_rpm', 'high_rpm'):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or \
+                    not math.isfinite(value) or value <= 0.0:
+                raise ValueError(f'task.target.{name}: must be a positive number (rpm), '
+                                 f'got {value!r}')
+        if self.low_rpm > self.high_rpm:
+            raise ValueError(f'task.target.low_rpm: {self.low_rpm!r} rpm is above high_rpm '
+                             f'{self.high_rpm!r}')
+
+
+@dataclass(frozen=True)
 class SubjectRanges:
     """Per-episode subject randomisation: each muscle's factor drawn uniformly from a range.
 
@@ -66,7 +97,7 @@ class TaskConfig:
     scenario: str                      # scenario file, beside nothing: in config/ or a path
     joint: str                         # the controlled (tracked) joint, one of the free ones
     channels: tuple[str, ...]          # the stimulated muscles, in action order
-    target: Target
+    target: 'Target | CadenceTarget'
     duration_s: float                  # s, episode length (truncated after it)
     action: str = 'pulse_width'        # what the agent sets per channel: ACTIONS
     pulse_width_s: float = 450e-6      # s, held when action is 'intensity' [the PID's pw_max]
@@ -76,6 +107,8 @@ class TaskConfig:
     #                                    update rate; surface FES 20-50 Hz pulse rates]
     error_scale_rad: float = 0.1       # rad, e at which the error term is 1 [our choice]
     stimulation_cost: float = 0.1      # 1, weight of the stimulation term [our choice]
+    cadence_error_scale_rpm: float = 5.0  # rpm, cadence error at which the error term is 1
+    #                                    (cycling tasks) [our choice]
     observe_muscles: bool = False      # add each muscle's force (N) and fatigue (1)
     randomise: bool = False            # draw the subject per episode (SubjectRanges)
     subject: SubjectRanges = SubjectRanges()
@@ -101,9 +134,23 @@ KNEE_HOLD = TaskConfig(
     target=Target(mean_rad=0.7), duration_s=120.0, action='intensity',
     stimulation_cost=0.3)
 
+CYCLING = TaskConfig(
+    # The trike of config/cycling.yaml (its own crank-angle pattern not applied): the
+    # agent sets the intensity of the 8 channels every 20 ms; the crank starts at 50 rpm.
+    scenario='cycling.yaml', joint='crank',
+    channels=('right_vasti', 'right_rectus_femoris', 'right_hamstrings',
+              'right_gluteus_maximus', 'left_vasti', 'left_rectus_femoris',
+              'left_hamstrings', 'left_gluteus_maximus'),
+    # 40-60 rpm [our choice: about the EMA team's riders' 50 rpm (docs/cycling.md),
+    # within the 35-60 rpm of a steady FES ride]; 20 s, a dozen or more turns.
+    target=CadenceTarget(low_rpm=40.0, high_rpm=60.0), duration_s=20.0, action='intensity',
+    # 500 us, 30 Hz: config/cycling.yaml's pattern (the EMA team's pulse width).
+    pulse_width_s=5e-4, frequency_hz=30.0)
+
 TASKS: dict[str, TaskConfig] = {
     'fes_sim/KneeTracking-v0': KNEE_TRACKING,
     'fes_sim/KneeHold-v0': KNEE_HOLD,
+    'fes_sim/Cycling-v0': CYCLING,
 }
 
 
@@ -127,7 +174,11 @@ def task_config(task: 'str | TaskConfig', overrides: 'Mapping[str, Any] | None' 
         if key == 'channels':
             value = tuple(value)
         elif key == 'target' and isinstance(value, Mapping):
-            value = Target(**value)
+            kind = CadenceTarget if isinstance(task.target, CadenceTarget) else Target
+            try:
+                value = kind(**value)
+            except TypeError as err:
+                raise ValueError(f'task.target: {err}') from None
         elif key == 'subject' and isinstance(value, Mapping):
             value = SubjectRanges(**{k: tuple(v) for k, v in value.items()})
         values[key] = value

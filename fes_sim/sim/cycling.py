@@ -364,9 +364,10 @@ class Ride:
     """A ride's set-up, once: the rider, the muscles' paths bound to its body, the loop.
 
     ``rider`` (:class:`fes_sim.body.cycling.crank.Rider`), ``muscles`` (all
-    of the scenario's, relaxed at the start posture), ``theta``, ``omega``
-    (the crank at t = 0), ``loop`` (:func:`fused_ride_steps` or
-    :func:`fused_isokinetic_steps`, from the load), ``path_terms`` (the
+    of the scenario's, relaxed at the start posture, their strains
+    ``start_eps``), ``theta``, ``omega`` (the crank at t = 0), ``loop``
+    (:func:`fused_ride_steps` or :func:`fused_isokinetic_steps`, from the
+    load), ``path_terms`` (the
     compiled paths' ints, floats and rest lengths L0 (n_muscles,) m).
     """
 
@@ -387,6 +388,7 @@ class Ride:
                            else config.start_cadence_rad_s)
         position, velocity = self.rider.joint_state(self.theta, self.omega)
         eps, _ = paths.kinematics_of_joints(position, velocity)
+        self.start_eps = eps
         self.muscles = MuscleSet(scenario.muscle_names, scenario.muscle_params, eps=eps)
         self.pattern = scenario.crank_pattern.arrays(scenario.muscle_names)
         self.schedule = Schedule(scenario.stimulation)
@@ -424,15 +426,7 @@ class Ride:
                 rider.rider_columns, rider.free_slots, self.held, *self.pattern,
                 scenario.crank_pattern.lead_s, self.theta, *events, ev_next, *logs, crank_log,
                 muscle_log, positive, negative, True)
-            if code:
-                position, velocity = rider.joint_state(theta, omega)
-                eps, deps = BodyPaths(scenario.geometry, body).kinematics_of_joints(position,
-                                                                                    velocity)
-                muscles.raise_step_error(code, done * dt, dt, eps, deps)
-            if err:
-                raise ValueError(f'ride: the crank step failed at t = {done * dt:g} s '
-                                 f'(theta {theta:g} rad, omega {omega:g} rad/s: not finite '
-                                 f'or a leg out of reach)')
+            self.raise_step_error(muscles, code, err, done, theta, omega)
             if progress is not None:
                 progress(k1 * dt, time.perf_counter() - start)
         wall = time.perf_counter() - start
@@ -452,6 +446,23 @@ class Ride:
                 ('motor', CL_W_MOTOR), ('kinetic', CL_KINETIC), ('potential', CL_POTENTIAL))},
             muscle_positive_work_j=positive, muscle_negative_work_j=negative,
             isokinetic=self.isokinetic)
+
+    def raise_step_error(self, muscles: MuscleSet, code: int, err: int, done: int,
+                         theta: float, omega: float) -> None:
+        """Raise the ValueError of a loop's failed step (muscle ``code``, crank ``err``), if any.
+
+        ``done``: the steps done; theta (rad), omega (rad/s): the crank then.
+        """
+        dt = self.scenario.step_s
+        if code:
+            position, velocity = self.rider.joint_state(theta, omega)
+            eps, deps = BodyPaths(self.scenario.geometry,
+                                  self.rider.body).kinematics_of_joints(position, velocity)
+            muscles.raise_step_error(code, done * dt, dt, eps, deps)
+        if err:
+            raise ValueError(f'ride: the crank step failed at t = {done * dt:g} s '
+                             f'(theta {theta:g} rad, omega {omega:g} rad/s: not finite '
+                             f'or a leg out of reach)')
 
     def _write_start(self, logs: RunLogs, crank_log: np.ndarray, muscle_log: np.ndarray,
                      theta: float, omega: float) -> None:
