@@ -77,3 +77,31 @@ def test_a_failing_step_names_the_input():
     stepper.v[:] = np.nan
     with pytest.raises(ValueError, match='deps|eps|not finite|non-finite'):
         stepper.advance(5)
+
+
+def test_the_crank_stepper_with_the_pattern_set_each_step_equals_the_ride():
+    # The ride sets its crank-angle pattern at (theta_k, omega_k) before step k; doing
+    # that from outside, one step per call, gives the ride's numbers bit for bit.
+    from fes_sim.gym.stepping import CrankStepper
+    from fes_sim.muscle import kernel
+    from fes_sim.sim.cycling import run_ride
+    from fes_sim.stimulation.crank_angle import pattern_into
+
+    scenario = load('config/cycling.yaml')
+    ride = run_ride(scenario, duration_s=0.5)
+    stepper = CrankStepper(scenario)
+    pattern = scenario.crank_pattern
+    arrays = pattern.arrays(scenario.muscle_names)
+    muscles = stepper.muscles
+    for k in range(500):
+        pattern_into(stepper.theta, stepper.omega, pattern.lead_s, *arrays,
+                     muscles.pulse_width, muscles.intensity, muscles.frequency)
+        stepper.advance(1)
+        assert stepper.theta == ride.crank_angle[k + 1]
+    assert stepper.omega * 60.0 / (2.0 * np.pi) == pytest.approx(ride.cadence_rpm[-1],
+                                                                 rel=1e-15)
+    np.testing.assert_array_equal(muscles.out[:, kernel.OUT_FORCE], ride.muscle['force'][-1])
+    stepper.reset()
+    assert (stepper.theta, stepper.k) == (ride.crank_angle[0], 0)
+    assert stepper.omega == pytest.approx(ride.cadence_rpm[0] * 2 * np.pi / 60, rel=1e-15)
+    np.testing.assert_array_equal(muscles.out[:, kernel.OUT_FORCE], ride.muscle['force'][0])
