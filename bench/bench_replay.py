@@ -7,9 +7,10 @@ JointState of 36 joints, MuscleStates of 4 muscles, Clock, Stimulation every
 - reading every message in log-time order: Recording.iter_raw_messages
   (streaming, chunk by chunk) against Recording.raw_messages of every topic
   merged, wall time and peak Python memory (tracemalloc) of each, and ratios;
-- fes-sim play at rate 0 (as fast as possible) to a subscriber in another
-  process (raw subscriptions, reliable, depth 10000): events/s sent and
-  messages received;
+- fes-sim play at rate 0 (as fast as possible, flow controlled: the player
+  waits for the subscriber's acknowledgements) to a subscriber in another
+  process (raw subscriptions, reliable, depth 10000): events/s until the
+  last is acknowledged, and messages received;
 - the same at --paced-rate (default 1) over the first --paced-seconds: how
   late events went out (median, 99th percentile, max), messages received.
 
@@ -41,13 +42,17 @@ sys.path.insert(0, str(REPO_ROOT))
 SUBSCRIBER = r"""
 import sys, time
 import rclpy
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from fes_sim.recording.reader import Recording
 from fes_sim.recording.replay_plan import message_class
 rclpy.init()
+from rclpy.executors import SingleThreadedExecutor
 node = rclpy.create_node('bench_replay_subscriber')
+executor = SingleThreadedExecutor()
+executor.add_node(node)
 counts = {}
-qos = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE)
+# Deeper than what the flow-controlled player leaves unacknowledged (IN_FLIGHT_MESSAGES).
+qos = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
 with Recording.open(sys.argv[1]) as rec:
     for info in rec.topics.values():
         counts[info.name] = 0
@@ -55,9 +60,12 @@ with Recording.open(sys.argv[1]) as rec:
             counts[name] += 1
         node.create_subscription(message_class(info.type), info.name, on_message, qos, raw=True)
 print('ready', flush=True)
-last, last_total = time.monotonic(), -1
-while time.monotonic() - last < 2.0:
-    rclpy.spin_once(node, timeout_sec=0.1)
+# Until 2 s without a message once messages came (the player may take a while to
+# match: at most 60 s before the first).
+last = time.monotonic()
+last_total = 0
+while time.monotonic() - last < (2.0 if last_total else 60.0):
+    executor.spin_once(timeout_sec=0.1)
     total = sum(counts.values())
     if total != last_total:
         last, last_total = time.monotonic(), total
@@ -119,7 +127,7 @@ def replay(path: Path, rate: float, seconds: float = 0.0) -> tuple:
             plan = plan_replay(rec, None, rate)
             player = Player(plan, context=context)
             stop = threading.Event()
-            assert player.wait_for_subscribers(10.0)
+            assert player.wait_for_subscribers(30.0), "the subscriber did not match within 30 s"
             time.sleep(0.5)
             limit = plan.start_ns + int(seconds * 1e9) if seconds else None
 
@@ -138,13 +146,19 @@ def replay(path: Path, rate: float, seconds: float = 0.0) -> tuple:
                     anchors.append(t)  # play()'s start, then its pass anchor
                 return t
 
+            # What Player.run sends with: at rate 0 flow controlled (it waits for
+            # the subscriber's acknowledgements), else the publisher itself.
+            send = player.sender(stop)
+
             def publish(event):
                 lags.append(time.monotonic() - anchors[1] - event.offset_s)
-                player.publish(event)
+                send(event)
             start = time.perf_counter()
             stats = play(passes, publish, stop, now=now)
+            # At rate 0 the replay ends when everything is acknowledged: timed with it.
+            acked = player.flush(None if plan.flow_controlled else 5.0, stop)
             wall = time.perf_counter() - start
-            player.flush(5.0)
+            assert acked or not plan.flow_controlled
             player.destroy()
         received = tuple(int(v) for v in child.communicate(timeout=60)[0].split())
     finally:

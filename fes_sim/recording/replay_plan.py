@@ -9,6 +9,17 @@ copied: at another rate a recorded deadline would be missed, and a lifespan
 would drop the latched messages. /clock is reliable, depth 1, which both
 best-effort and reliable subscribers accept.
 
+At rate 0 the player is flow controlled: the reliable, volatile topics and
+/clock keep all their history (``keep_all``) instead of the recorded depth,
+so a message stays with the player until every reliable subscriber has
+acknowledged it and the replay goes at the rate the subscribers sustain
+rather than overwriting what they have not received. At most
+IN_FLIGHT_BYTES or IN_FLIGHT_MESSAGES are then unacknowledged (the player
+waits for the acknowledgements when it reaches either), and the player ends once everything
+is acknowledged. Latched topics keep their depth, so a late subscriber gets
+what the recorded publisher would have given it. History is not part of QoS
+matching: the subscribers that matched the recorded offers match these.
+
 :func:`plan_replay` checks the input and chooses each topic's QoS;
 :func:`schedule` turns the recorded messages into :class:`Event` s (a /clock
 tick or a message) due a given wall time after the start of a pass;
@@ -41,8 +52,17 @@ DEFAULT_WAIT_TIMEOUT_S = 10.0
 SETTLE_S = 0.2
 # Wall time (s) between progress reports on stderr; shorter replays print none.
 PROGRESS_EVERY_S = 5.0
-# Wall time (s) to wait at the end for reliable subscribers to acknowledge.
+# Wall time (s) to wait at the end for reliable subscribers to acknowledge (rate > 0;
+# at rate 0 the player waits until they have).
 FLUSH_TIMEOUT_S = 1.0
+# At rate 0: payload bytes published and not yet known to be acknowledged by every
+# reliable subscriber, at most (the history the player's publishers hold then).
+IN_FLIGHT_BYTES = 32 * 1024 * 1024
+# ... and messages: below what a keep-all DDS writer holds before a write blocks and
+# then fails (Fast DDS's default max_samples_per_instance, 400); chosen by us.
+IN_FLIGHT_MESSAGES = 256
+# Longest single wait (s, wall) for acknowledgements, between checks of a stop request.
+ACK_POLL_S = 0.1
 LATCHED_QOS = QosProfile(reliability='reliable', durability='transient_local', depth=1)
 # Reliable (accepted by best-effort and reliable subscribers), depth 1.
 PLAYER_CLOCK_QOS = QosProfile(reliability='reliable', depth=1)
@@ -127,6 +147,17 @@ class ReplayPlan:
     def wall_duration_s(self) -> float:
         """Wall time (s) a pass takes when paced; 0 at rate 0."""
         return self.duration_s / self.rate if self.rate > 0 else 0.0
+
+    @property
+    def flow_controlled(self) -> bool:
+        """Tell whether the player waits for acknowledgements (rate 0; module docstring)."""
+        return self.rate == 0
+
+    @property
+    def clock_qos(self) -> QosProfile:
+        """The QoS of the player's /clock."""
+        return flow_controlled_qos(PLAYER_CLOCK_QOS) if self.flow_controlled \
+            else PLAYER_CLOCK_QOS
 
 
 def check_rate(rate: float) -> float:
@@ -219,6 +250,16 @@ def adapt_qos(profiles: Sequence[QosProfile], topic: str) -> QosProfile:
                       deadline=DURATION_INFINITE, lifespan=DURATION_INFINITE)
 
 
+def flow_controlled_qos(qos: QosProfile) -> QosProfile:
+    """Return ``qos`` as the flow-controlled player offers it (module docstring).
+
+    Reliable and volatile: keep all; otherwise unchanged.
+    """
+    if qos.reliability == 'reliable' and qos.durability == 'volatile':
+        return replace(qos, history='keep_all')
+    return qos
+
+
 def plan_replay(recording: Recording, topics: Optional[Sequence[str]] = None,
                 rate: float = 1.0, loop: bool = False) -> ReplayPlan:
     """Check the input and decide what to publish.
@@ -267,6 +308,8 @@ def plan_replay(recording: Recording, topics: Optional[Sequence[str]] = None,
         except ValueError as err:
             qos = adapt_qos([], name)
             warnings.append(f'{name}: {err}; publishing with {qos}')
+        if rate == 0:
+            qos = flow_controlled_qos(qos)
         if info.type_hash:
             try:
                 installed = type_hash(info.type)

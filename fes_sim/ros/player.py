@@ -13,7 +13,12 @@ With ``--loop`` each pass starts again at the first message, and /clock jumps
 back to it.
 
 Each topic is offered with the QoS its recording offered, adapted as
-``ros2 bag play`` does (:mod:`fes_sim.recording.replay_plan` says how).
+``ros2 bag play`` does (:mod:`fes_sim.recording.replay_plan` says how). At
+rate 0 the player is flow controlled: it keeps what it published until its
+reliable subscribers acknowledge it, waits for them when IN_FLIGHT_BYTES
+or IN_FLIGHT_MESSAGES are unacknowledged, and ends once they have acknowledged everything, so a
+reliable subscriber that keeps up with its own queue receives every message
+however fast it reads.
 
 The plan (topics, QoS, the schedule, the pacing loop) is pure and lives in
 :mod:`fes_sim.recording.replay_plan`; here is :class:`Player` (its own rclpy
@@ -22,7 +27,8 @@ context of its own) and :func:`stop_on_signals`.
 
 Before the first message the player waits (at most ``--wait-timeout``) until
 ``--wait-subscribers`` nodes (default 1) subscribe to what it plays and
-every subscription the graph shows is matched by its publishers, so that a
+every subscription the graph shows is matched by its publishers (any node:
+a subscription counts when its QoS is one these publishers can serve), so that a
 subscriber running before ``play`` starts receives every message: DDS
 discovery takes a moment (on a loaded 2-core machine more than a second),
 and a volatile subscription matched late never gets what went out before.
@@ -36,10 +42,11 @@ import time
 from typing import Any, Callable, Iterator, Optional
 
 from fes_sim.recording.reader import Recording
-from fes_sim.recording.replay_plan import (CLOCK_TOPIC, Event, EventKind, FLUSH_TIMEOUT_S,
-                                           NODE_NAME, play, PLAYER_CLOCK_QOS, progress_line,
-                                           ReplayPlan, ReplayStats, schedule, SETTLE_S,
-                                           StopFlag)
+from fes_sim.recording.replay_plan import (ACK_POLL_S, CLOCK_TOPIC, Event, EventKind,
+                                           FLUSH_TIMEOUT_S, IN_FLIGHT_BYTES, IN_FLIGHT_MESSAGES,
+                                           NODE_NAME, play,
+                                           progress_line, ReplayPlan, ReplayStats, schedule,
+                                           SETTLE_S, StopFlag)
 from fes_sim.recording.schema import QosProfile
 
 
@@ -57,6 +64,23 @@ def rclpy_qos(profile: QosProfile) -> Any:
         else ReliabilityPolicy.BEST_EFFORT,
         durability=DurabilityPolicy.TRANSIENT_LOCAL if profile.durability == 'transient_local'
         else DurabilityPolicy.VOLATILE)
+
+
+def offered_qos(publisher: Any) -> Any:
+    """Return ``publisher``'s QoS as ``qos_check_compatible`` needs it.
+
+    Deadline, lifespan and liveliness lease infinite and liveliness automatic,
+    given explicitly (what the rmw's defaults mean on the wire): for a default
+    (unspecified) deadline ``qos_check_compatible`` reports every subscription
+    as incompatible. Only for the check: the publishers keep the rmw defaults.
+    """
+    from rclpy.duration import Infinite
+    from rclpy.qos import LivelinessPolicy, QoSProfile
+    qos = publisher.qos_profile
+    return QoSProfile(history=qos.history, depth=qos.depth, reliability=qos.reliability,
+                      durability=qos.durability, deadline=Infinite, lifespan=Infinite,
+                      liveliness=LivelinessPolicy.AUTOMATIC,
+                      liveliness_lease_duration=Infinite)
 
 
 class Player:
@@ -79,7 +103,7 @@ class Player:
                 self._topic_pubs[topic.name] = self._node.create_publisher(
                     topic.message_class, topic.name, rclpy_qos(topic.qos))
             self._clock_pub = self._node.create_publisher(Clock, CLOCK_TOPIC,
-                                                          rclpy_qos(PLAYER_CLOCK_QOS))
+                                                          rclpy_qos(plan.clock_qos))
         except BaseException:
             self._node.destroy_node()
             raise
@@ -106,14 +130,14 @@ class Player:
     def matched_subscribers(self) -> Optional[int]:
         """Return the subscriber nodes of the played topics once all their subscriptions match.
 
-        That is every subscription of theirs the graph shows (with a QoS these
-        publishers can serve); None while one is not matched.
+        That is every subscription of theirs the graph shows, of any node,
+        with a QoS these publishers can serve; None while one is not matched.
         """
         from rclpy.qos import qos_check_compatible, QoSCompatibility
         nodes = set()
         for topic, publisher in self.publishers.items():
             infos = [info for info in self._node.get_subscriptions_info_by_topic(topic)
-                     if qos_check_compatible(publisher.qos_profile, info.qos_profile)[0]
+                     if qos_check_compatible(offered_qos(publisher), info.qos_profile)[0]
                      != QoSCompatibility.ERROR]
             if publisher.get_subscription_count() < len(infos):
                 return None
@@ -151,7 +175,11 @@ class Player:
 
     def run(self, recording: Recording, stop: StopFlag, delay_s: float = 0.0,
             progress: Optional[Callable[[ReplayStats], None]] = None) -> ReplayStats:
-        """Replay ``recording`` as planned; stops early when ``stop`` is set."""
+        """Replay ``recording`` as planned; stops early when ``stop`` is set.
+
+        Flow controlled (rate 0): returns once every reliable subscriber has
+        acknowledged every message, or on ``stop``.
+        """
         if delay_s > 0 and stop.wait(delay_s):
             return ReplayStats(stopped=True)
         plan = self.plan
@@ -160,19 +188,61 @@ class Player:
         def passes() -> Iterator[Event]:
             return schedule(recording.iter_raw_messages(read), plan.rate, plan.start_ns,
                             plan.tick_topics)
-        stats = play(passes, self.publish, stop, loop=plan.loop, progress=progress)
-        self.flush(0.0 if stop.is_set() else FLUSH_TIMEOUT_S)
+        stats = play(passes, self.sender(stop), stop, loop=plan.loop, progress=progress)
+        if not stop.is_set():
+            self.flush(None if plan.flow_controlled else FLUSH_TIMEOUT_S, stop)
         return stats
 
-    def flush(self, timeout_s: float) -> None:
-        """Wait up to ``timeout_s`` (wall s) for reliable subscribers to acknowledge."""
+    def sender(self, stop: StopFlag) -> Callable[[Event], None]:
+        """Return the function that publishes the events of a replay.
+
+        Flow controlled: :meth:`publish`, and once IN_FLIGHT_BYTES of payload
+        or IN_FLIGHT_MESSAGES messages went out since everything was last
+        acknowledged, wait (:meth:`flush`) until it is; a write the DDS writer
+        refuses because its history is full is sent again after that wait.
+        Otherwise :meth:`publish` itself.
+        """
+        if not self.plan.flow_controlled:
+            return self.publish
+        from rclpy._rclpy_pybind11 import RCLError
+        in_flight = [0, 0]      # bytes, messages
+
+        def send(event: Event) -> None:
+            if in_flight[0] >= IN_FLIGHT_BYTES or in_flight[1] >= IN_FLIGHT_MESSAGES:
+                self.flush(None, stop)
+                in_flight[:] = [0, 0]
+            try:
+                self.publish(event)
+            except RCLError:
+                self.flush(None, stop)
+                in_flight[:] = [0, 0]
+                self.publish(event)
+            in_flight[0] += len(event.payload)
+            in_flight[1] += 1
+        return send
+
+    def flush(self, timeout_s: Optional[float], stop: Optional[StopFlag] = None) -> bool:
+        """Wait until reliable subscribers acknowledge all; return whether they did.
+
+        timeout_s: longest wait (wall s), None for no limit. Gives up when
+        ``stop`` is set, or for a publisher whose subscribers are gone.
+        """
         from rclpy.duration import Duration
         from rclpy.qos import ReliabilityPolicy
-        deadline = time.monotonic() + timeout_s
+        deadline = None if timeout_s is None else time.monotonic() + timeout_s
         for publisher in self.publishers.values():
-            if publisher.qos_profile.reliability == ReliabilityPolicy.RELIABLE:
-                left = max(deadline - time.monotonic(), 0.0)
-                publisher.wait_for_all_acked(Duration(seconds=left))
+            if publisher.qos_profile.reliability != ReliabilityPolicy.RELIABLE:
+                continue
+            while True:
+                left = ACK_POLL_S if deadline is None else min(deadline - time.monotonic(),
+                                                                 ACK_POLL_S)
+                if publisher.wait_for_all_acked(Duration(seconds=max(left, 0.0))):
+                    break
+                if (deadline is not None and time.monotonic() >= deadline
+                        or stop is not None and stop.is_set()
+                        or not publisher.get_subscription_count()):
+                    return False
+        return True
 
     def destroy(self) -> None:
         self._node.destroy_node()

@@ -15,7 +15,7 @@ import time
 import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
@@ -222,11 +222,12 @@ def test_a_subscriber_running_before_play_starts_gets_every_message(sample, subs
     node, executor = subscriber
     received: dict = {}
     subscribe_all(node, received)
-    # Default options: the player waits for this node's subscriptions to match.
-    child = play_process(str(path), '--quiet')
+    # Default options: the player waits for this node's subscriptions to match; a
+    # plain rclpy node counts, so it does not wait out --wait-timeout.
+    child = play_process(str(path), '--quiet', '--wait-timeout', '60')
     try:
         expected = {t: len(p) for t, p in payloads.items() if t != '/clock'}
-        assert wait_for(lambda: child.poll() is not None, 30.0, executor)
+        assert wait_for(lambda: child.poll() is not None, 50.0, executor)
         out, err = child.communicate(timeout=TIMEOUT_S)
         assert wait_for(lambda: all(len(received[t]) >= n for t, n in expected.items()),
                         TIMEOUT_S, executor), {t: len(r) for t, r in received.items()}
@@ -235,10 +236,49 @@ def test_a_subscriber_running_before_play_starts_gets_every_message(sample, subs
             child.kill()
             child.communicate()
     assert child.returncode == 0, err
+    assert 'warning' not in err, err
     for topic, data in payloads.items():
         if topic != '/clock':
             assert received[topic] == data, topic
     assert received['/clock'] == sorted({t for times in log_times.values() for t in times})
+
+
+def test_as_fast_as_possible_a_subscriber_in_another_process_gets_every_message(
+        tmp_path, subscriber):
+    # Thousands of messages a topic, published faster than DDS delivers them: a
+    # player that does not wait for acknowledgements overwrites what is not delivered.
+    path = tmp_path / 'long.mcap'
+    payloads, log_times, _ = write_sample(path, n_steps=3000)
+    node, executor = subscriber
+    received: dict = {}
+    for topic, type_name in TOPICS.items():
+        package, name = type_name.split('/msg/')
+        cls = getattr(__import__(f'{package}.msg', fromlist=[name]), name)
+        received[topic] = []
+        # Keep all: the subscriber's own queue drops nothing however late it reads.
+        node.create_subscription(cls, topic, received[topic].append,
+                                 QoSProfile(history=HistoryPolicy.KEEP_ALL,
+                                            reliability=ReliabilityPolicy.RELIABLE), raw=True)
+    child = play_process(str(path), '--rate', '0', '--quiet', '--wait-timeout', '60')
+    expected = {topic: len(data) for topic, data in payloads.items() if topic != '/clock'}
+    ticks = sorted({t for times in log_times.values() for t in times})
+    try:
+        assert wait_for(lambda: child.poll() is not None, 90.0, executor)
+        out, err = child.communicate(timeout=TIMEOUT_S)
+        assert child.returncode == 0, err
+        # The player ends once everything is acknowledged: in this process's queue.
+        assert wait_for(lambda: all(len(received[t]) >= n for t, n in expected.items())
+                        and len(received['/clock']) >= len(ticks), TIMEOUT_S, executor), \
+            {t: len(r) for t, r in received.items()}
+    finally:
+        if child.poll() is None:
+            child.kill()
+            child.communicate()
+    assert out.startswith(f'played {sum(expected.values())} messages and {len(ticks)} /clock')
+    for topic, data in payloads.items():
+        if topic != '/clock':
+            assert received[topic] == data, topic
+    assert len(received['/clock']) == len(ticks)
 
 
 @pytest.mark.parametrize('signum', [signal.SIGTERM, signal.SIGINT])
