@@ -15,6 +15,7 @@ from fes_sim.body.urdf import JOINT_NAMES
 from fes_sim.muscle import kernel
 from fes_sim.muscle.model import MuscleSet
 from fes_sim.scenario import Scenario
+from fes_sim.sim.mwave import pulses_of
 
 
 @dataclass
@@ -33,14 +34,19 @@ class Result:
     velocity: np.ndarray           # (n+1, 36) rad/s
     effort: np.ndarray             # (n+1, 36) N m, muscle torque
     muscle_names: tuple[str, ...]
-    muscle: dict[str, np.ndarray]  # signal -> (n+1, n_muscles), see wire.fields, and
-    #                                'fatigue' (1): fraction of the rested maximal force left
+    muscle: dict[str, np.ndarray]  # signal -> (n+1, n_muscles), see wire.fields, with
+    #                                'fatigue' (1): fraction of the rested maximal force left;
+    #                                'activation' (1): the voluntary activation held over the
+    #                                step ending at t (0 without a voluntary drive)
     stimulation: dict[str, np.ndarray]  # pulse_width / intensity / frequency (n+1, n_muscles)
     wall_time_s: float
     # Every muscle's own states (kernel.model_state_labels): (muscle, state, unit)
     # per column of model_states (n+1, n_labels).
     model_state_labels: tuple[tuple[str, str, str], ...] = ()
     model_states: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    # Every pulse each muscle received (fes_sim.sim.mwave.Pulses, muscle_names order), for
+    # the evoked EMG (fes_sim.sim.mwave.evoked_emg).
+    pulses: tuple = ()
 
     def joint(self, name: str) -> np.ndarray:
         """Position (rad) of one joint against t."""
@@ -123,7 +129,8 @@ class RunLogs(NamedTuple):
             'k_c': states[:, :, kernel.K_C], 'f_c': states[:, :, kernel.F_C],
             'eps_c': states[:, :, kernel.EPS_C], 'eps': outs[:, :, kernel.OUT_EPS],
             'length': outs[:, :, kernel.OUT_LENGTH], 'force': outs[:, :, kernel.OUT_FORCE],
-            'fatigue': outs[:, :, kernel.OUT_FATIGUE]}
+            'fatigue': outs[:, :, kernel.OUT_FATIGUE],
+            'activation': states[:, :, kernel.VOL]}
         stimulation = {'pulse_width': states[:, :, kernel.PW],
                        'intensity': states[:, :, kernel.AMP],
                        'frequency': states[:, :, kernel.FREQ]}
@@ -135,4 +142,5 @@ class RunLogs(NamedTuple):
             model_states[:, j] = states[:, row, column]
         return Result(scenario, np.arange(n + 1) * scenario.step_s, JOINT_NAMES, position,
                       velocity, effort, scenario.muscle_names, signals, stimulation,
-                      wall_time_s, labels, model_states)
+                      wall_time_s, labels, model_states,
+                      tuple(pulses_of(states, outs, muscles.table)))
