@@ -8,9 +8,10 @@ JointState of 36 joints, MuscleStates of 4 muscles, Clock, Stimulation every
   (streaming, chunk by chunk) against Recording.raw_messages of every topic
   merged, wall time and peak Python memory (tracemalloc) of each, and ratios;
 - fes-sim play at rate 0 (as fast as possible, flow controlled: the player
-  waits for the subscriber's acknowledgements) to a subscriber in another
-  process (raw subscriptions, reliable, depth 10000): events/s until the
-  last is acknowledged, and messages received;
+  waits for the subscriber's acknowledgements) to a plain rclpy subscriber in
+  another process (raw subscriptions, reliable, depth 1000, its own
+  SingleThreadedExecutor): events/s until the last is acknowledged, and
+  messages received;
 - the same at --paced-rate (default 1) over the first --paced-seconds: how
   late events went out (median, 99th percentile, max), messages received.
 
@@ -40,9 +41,9 @@ sys.path.insert(0, str(REPO_ROOT / 'test' / 'unit'))
 sys.path.insert(0, str(REPO_ROOT))
 
 SUBSCRIBER = r"""
-import sys, time
+import sys, threading, time
 import rclpy
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from fes_sim.recording.reader import Recording
 from fes_sim.recording.replay_plan import message_class
 rclpy.init()
@@ -51,20 +52,20 @@ node = rclpy.create_node('bench_replay_subscriber')
 executor = SingleThreadedExecutor()
 executor.add_node(node)
 counts = {}
-# Deeper than what the flow-controlled player leaves unacknowledged (IN_FLIGHT_MESSAGES).
-qos = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
+# A plain rclpy subscriber: reliable, depth 1000.
+qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 with Recording.open(sys.argv[1]) as rec:
     for info in rec.topics.values():
         counts[info.name] = 0
         def on_message(data, name=info.name):
             counts[name] += 1
         node.create_subscription(message_class(info.type), info.name, on_message, qos, raw=True)
+# The player says when it is done (a line on stdin): then until 1 s without a message.
+done = threading.Event()
+threading.Thread(target=lambda: (sys.stdin.readline(), done.set()), daemon=True).start()
 print('ready', flush=True)
-# Until 2 s without a message once messages came (the player may take a while to
-# match: at most 60 s before the first).
-last = time.monotonic()
-last_total = 0
-while time.monotonic() - last < (2.0 if last_total else 60.0):
+last, last_total = time.monotonic(), 0
+while not done.is_set() or time.monotonic() - last < 1.0:
     executor.spin_once(timeout_sec=0.1)
     total = sum(counts.values())
     if total != last_total:
@@ -114,20 +115,23 @@ def replay(path: Path, rate: float, seconds: float = 0.0) -> tuple:
     """
     import rclpy
     from fes_sim.recording import Recording
-    from fes_sim.recording.replay_plan import plan_replay, play, schedule
+    from fes_sim.recording.replay_plan import FLOW_HEARTBEAT_S, plan_replay, play, schedule
+    from fes_sim.ros.dds import writer_heartbeats
     from fes_sim.ros.player import Player
     child = subprocess.Popen([sys.executable, '-c', SUBSCRIBER, str(path)], cwd=REPO_ROOT,
-                             stdout=subprocess.PIPE, text=True)
+                             stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
     assert child.stdout.readline().strip() == 'ready'
     context = rclpy.Context()
-    rclpy.init(context=context)
     lags = []
     try:
         with Recording.open(path) as rec:
             plan = plan_replay(rec, None, rate)
-            player = Player(plan, context=context)
+            # As fes-sim play does (fes_sim.ros.player.ros_replay).
+            with writer_heartbeats(plan.flow_topics, FLOW_HEARTBEAT_S):
+                rclpy.init(context=context)
+                player = Player(plan, context=context)
             stop = threading.Event()
-            assert player.wait_for_subscribers(30.0), "the subscriber did not match within 30 s"
+            assert player.wait_for_subscribers(30.0), 'the subscriber did not match within 30 s'
             time.sleep(0.5)
             limit = plan.start_ns + int(seconds * 1e9) if seconds else None
 
@@ -160,7 +164,7 @@ def replay(path: Path, rate: float, seconds: float = 0.0) -> tuple:
             wall = time.perf_counter() - start
             assert acked or not plan.flow_controlled
             player.destroy()
-        received = tuple(int(v) for v in child.communicate(timeout=60)[0].split())
+        received = tuple(int(v) for v in child.communicate('done\n', timeout=60)[0].split())
     finally:
         if child.poll() is None:
             child.kill()

@@ -9,16 +9,19 @@ copied: at another rate a recorded deadline would be missed, and a lifespan
 would drop the latched messages. /clock is reliable, depth 1, which both
 best-effort and reliable subscribers accept.
 
-At rate 0 the player is flow controlled: the reliable, volatile topics and
-/clock keep all their history (``keep_all``) instead of the recorded depth,
-so a message stays with the player until every reliable subscriber has
-acknowledged it and the replay goes at the rate the subscribers sustain
-rather than overwriting what they have not received. At most
-IN_FLIGHT_BYTES or IN_FLIGHT_MESSAGES are then unacknowledged (the player
-waits for the acknowledgements when it reaches either), and the player ends once everything
-is acknowledged. Latched topics keep their depth, so a late subscriber gets
-what the recorded publisher would have given it. History is not part of QoS
-matching: the subscribers that matched the recorded offers match these.
+At rate 0 the player is flow controlled: it never overwrites a message a
+reliable subscriber has not acknowledged, and the replay goes at the rate
+the subscribers sustain. The reliable, volatile topics and /clock keep the
+last FLOW_WINDOW messages (instead of the recorded depth), the latched ones
+their recorded depth; once a publisher has published as many messages as
+its depth (or IN_FLIGHT_BYTES of payload) since its subscribers last
+acknowledged everything, the player waits for their acknowledgements before
+it publishes there again, and it ends once everything is acknowledged. A
+DDS writer whose history is full asks for acknowledgements with each
+message it sends (Fast DDS's heartbeat piggyback), so the wait at the end
+of a window takes one round trip, not the writer's periodic heartbeat (3 s
+in Fast DDS). History is not part of QoS matching: the subscribers that
+matched the recorded offers match these.
 
 :func:`plan_replay` checks the input and chooses each topic's QoS;
 :func:`schedule` turns the recorded messages into :class:`Event` s (a /clock
@@ -55,12 +58,20 @@ PROGRESS_EVERY_S = 5.0
 # Wall time (s) to wait at the end for reliable subscribers to acknowledge (rate > 0;
 # at rate 0 the player waits until they have).
 FLUSH_TIMEOUT_S = 1.0
-# At rate 0: payload bytes published and not yet known to be acknowledged by every
-# reliable subscriber, at most (the history the player's publishers hold then).
+# At rate 0: payload bytes a publisher sends, at most, before it waits for every
+# reliable subscriber to acknowledge them (module docstring); chosen by us, large
+# enough that only messages of more than IN_FLIGHT_BYTES / FLOW_WINDOW reach it.
 IN_FLIGHT_BYTES = 32 * 1024 * 1024
-# ... and messages: below what a keep-all DDS writer holds before a write blocks and
-# then fails (Fast DDS's default max_samples_per_instance, 400); chosen by us.
-IN_FLIGHT_MESSAGES = 256
+# ... and messages: the depth of the reliable, volatile topics and /clock at rate 0,
+# the most a publisher sends before it waits for the acknowledgements. Calibrated
+# by us so that a plain rclpy subscriber (reliable, depth 1000, another process)
+# receives every message: with 100 it received all of 20 000 at 15k msg/s, with 500
+# it kept 28 % of them (this 2-core machine, 2026-12-23).
+FLOW_WINDOW = 100
+# ... and the heartbeat period (s) of those writers. A reader answers a heartbeat after
+# its response delay (5 ms in Fast DDS): a wait for the acknowledgements of a window
+# lasts about 15 ms at most; chosen by us.
+FLOW_HEARTBEAT_S = 0.01
 # Longest single wait (s, wall) for acknowledgements, between checks of a stop request.
 ACK_POLL_S = 0.1
 LATCHED_QOS = QosProfile(reliability='reliable', durability='transient_local', depth=1)
@@ -152,6 +163,16 @@ class ReplayPlan:
     def flow_controlled(self) -> bool:
         """Tell whether the player waits for acknowledgements (rate 0; module docstring)."""
         return self.rate == 0
+
+    @property
+    def flow_topics(self) -> list:
+        """The topics whose publishers wait for acknowledgements: reliable ones and /clock.
+
+        Empty unless :attr:`flow_controlled`.
+        """
+        if not self.flow_controlled:
+            return []
+        return [t.name for t in self.topics if t.qos.reliability == 'reliable'] + [CLOCK_TOPIC]
 
     @property
     def clock_qos(self) -> QosProfile:
@@ -253,10 +274,10 @@ def adapt_qos(profiles: Sequence[QosProfile], topic: str) -> QosProfile:
 def flow_controlled_qos(qos: QosProfile) -> QosProfile:
     """Return ``qos`` as the flow-controlled player offers it (module docstring).
 
-    Reliable and volatile: keep all; otherwise unchanged.
+    Reliable and volatile: keep the last FLOW_WINDOW; otherwise unchanged.
     """
     if qos.reliability == 'reliable' and qos.durability == 'volatile':
-        return replace(qos, history='keep_all')
+        return replace(qos, history='keep_last', depth=FLOW_WINDOW)
     return qos
 
 

@@ -14,11 +14,11 @@ back to it.
 
 Each topic is offered with the QoS its recording offered, adapted as
 ``ros2 bag play`` does (:mod:`fes_sim.recording.replay_plan` says how). At
-rate 0 the player is flow controlled: it keeps what it published until its
-reliable subscribers acknowledge it, waits for them when IN_FLIGHT_BYTES
-or IN_FLIGHT_MESSAGES are unacknowledged, and ends once they have acknowledged everything, so a
-reliable subscriber that keeps up with its own queue receives every message
-however fast it reads.
+rate 0 the player is flow controlled: a publisher that has sent as many
+messages as its depth (or IN_FLIGHT_BYTES) waits until its reliable
+subscribers acknowledge them, and the replay ends once they have
+acknowledged everything, so it never overwrites what a subscriber has not
+received.
 
 The plan (topics, QoS, the schedule, the pacing loop) is pure and lives in
 :mod:`fes_sim.recording.replay_plan`; here is :class:`Player` (its own rclpy
@@ -43,11 +43,11 @@ from typing import Any, Callable, Iterator, Optional
 
 from fes_sim.recording.reader import Recording
 from fes_sim.recording.replay_plan import (ACK_POLL_S, CLOCK_TOPIC, Event, EventKind,
-                                           FLUSH_TIMEOUT_S, IN_FLIGHT_BYTES, IN_FLIGHT_MESSAGES,
-                                           NODE_NAME, play,
-                                           progress_line, ReplayPlan, ReplayStats, schedule,
-                                           SETTLE_S, StopFlag)
+                                           FLOW_HEARTBEAT_S, FLUSH_TIMEOUT_S, IN_FLIGHT_BYTES,
+                                           NODE_NAME, play, progress_line, ReplayPlan,
+                                           ReplayStats, schedule, SETTLE_S, StopFlag)
 from fes_sim.recording.schema import QosProfile
+from fes_sim.ros.dds import writer_heartbeats
 
 
 # -- node ------------------------------------------------------------------
@@ -196,53 +196,69 @@ class Player:
     def sender(self, stop: StopFlag) -> Callable[[Event], None]:
         """Return the function that publishes the events of a replay.
 
-        Flow controlled: :meth:`publish`, and once IN_FLIGHT_BYTES of payload
-        or IN_FLIGHT_MESSAGES messages went out since everything was last
-        acknowledged, wait (:meth:`flush`) until it is; a write the DDS writer
-        refuses because its history is full is sent again after that wait.
+        Flow controlled: :meth:`publish`, after a wait for the acknowledgements
+        of the subscribers when the publisher has sent as many messages as its
+        depth, or IN_FLIGHT_BYTES of payload, since they last acknowledged
+        everything (the module docstring of :mod:`fes_sim.recording.replay_plan`).
         Otherwise :meth:`publish` itself.
         """
         if not self.plan.flow_controlled:
             return self.publish
-        from rclpy._rclpy_pybind11 import RCLError
-        in_flight = [0, 0]      # bytes, messages
+        from rclpy.qos import ReliabilityPolicy
+        windows = {}        # publisher -> [messages, bytes] since all was acknowledged
+        for name, publisher in self.publishers.items():
+            if publisher.qos_profile.reliability == ReliabilityPolicy.RELIABLE:
+                windows[name] = [0, 0]
 
         def send(event: Event) -> None:
-            if in_flight[0] >= IN_FLIGHT_BYTES or in_flight[1] >= IN_FLIGHT_MESSAGES:
-                self.flush(None, stop)
-                in_flight[:] = [0, 0]
-            try:
-                self.publish(event)
-            except RCLError:
-                self.flush(None, stop)
-                in_flight[:] = [0, 0]
-                self.publish(event)
-            in_flight[0] += len(event.payload)
-            in_flight[1] += 1
+            topic = CLOCK_TOPIC if event.kind is EventKind.CLOCK else event.topic
+            window = windows.get(topic)
+            if window is not None:
+                publisher = self.publishers[topic]
+                if window[0] >= publisher.qos_profile.depth or window[1] >= IN_FLIGHT_BYTES:
+                    # One more would overwrite what may not be acknowledged yet.
+                    self._wait_acked(publisher, None, stop)
+                    window[:] = [0, 0]
+                window[0] += 1
+                window[1] += len(event.payload)
+            self.publish(event)
         return send
 
     def flush(self, timeout_s: Optional[float], stop: Optional[StopFlag] = None) -> bool:
         """Wait until reliable subscribers acknowledge all; return whether they did.
 
-        timeout_s: longest wait (wall s), None for no limit. Gives up when
-        ``stop`` is set, or for a publisher whose subscribers are gone.
+        timeout_s: longest wait (wall s) in all, None for no limit. Gives up
+        when ``stop`` is set; a publisher whose subscribers are gone is passed
+        over (nobody is left to acknowledge), the others are still waited for.
         """
-        from rclpy.duration import Duration
         from rclpy.qos import ReliabilityPolicy
         deadline = None if timeout_s is None else time.monotonic() + timeout_s
+        acked = True
         for publisher in self.publishers.values():
-            if publisher.qos_profile.reliability != ReliabilityPolicy.RELIABLE:
-                continue
-            while True:
-                left = ACK_POLL_S if deadline is None else min(deadline - time.monotonic(),
-                                                                 ACK_POLL_S)
-                if publisher.wait_for_all_acked(Duration(seconds=max(left, 0.0))):
-                    break
-                if (deadline is not None and time.monotonic() >= deadline
-                        or stop is not None and stop.is_set()
-                        or not publisher.get_subscription_count()):
-                    return False
-        return True
+            if publisher.qos_profile.reliability == ReliabilityPolicy.RELIABLE:
+                acked = self._wait_acked(publisher, deadline, stop) and acked
+            if stop is not None and stop.is_set():
+                return False
+        return acked
+
+    @staticmethod
+    def _wait_acked(publisher: Any, deadline: Optional[float],
+                    stop: Optional[StopFlag]) -> bool:
+        """Wait until ``publisher``'s subscribers acknowledge all; return whether they did.
+
+        deadline: monotonic time (s) to give up, None for none. Also gives up
+        on ``stop``, or when the publisher has no subscriber left.
+        """
+        from rclpy.duration import Duration
+        while True:
+            left = ACK_POLL_S if deadline is None \
+                else min(deadline - time.monotonic(), ACK_POLL_S)
+            if publisher.wait_for_all_acked(Duration(seconds=max(left, 0.0))):
+                return True
+            if (deadline is not None and time.monotonic() >= deadline
+                    or stop is not None and stop.is_set()
+                    or not publisher.get_subscription_count()):
+                return False
 
     def destroy(self) -> None:
         self._node.destroy_node()
@@ -256,6 +272,8 @@ def ros_replay(recording: Recording, plan: ReplayPlan, prog: str, delay_s: float
                wait_timeout_s: float = 0.0) -> ReplayStats:
     """Run a :class:`Player` in a context of its own until done or ``stop`` is set.
 
+    Flow controlled, its writers get short heartbeats (:func:`writer_heartbeats`).
+
     It first waits for ``wait_subscribers`` subscriber nodes (at most
     ``wait_timeout_s``, wall s; a warning under ``prog`` if fewer came), then
     ``delay_s``; progress reports go to stderr unless ``quiet``.
@@ -267,8 +285,9 @@ def ros_replay(recording: Recording, plan: ReplayPlan, prog: str, delay_s: float
     player = None
     stats = ReplayStats(stopped=True)
     try:
-        rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
-        player = Player(plan, context=context)
+        with writer_heartbeats(plan.flow_topics, FLOW_HEARTBEAT_S):
+            rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
+            player = Player(plan, context=context)
         if wait_subscribers > 0:
             matched = player.wait_for_subscriber_nodes(wait_subscribers, wait_timeout_s, stop)
             if matched < wait_subscribers and not stop.is_set():

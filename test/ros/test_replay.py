@@ -15,7 +15,7 @@ import time
 import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
@@ -245,8 +245,10 @@ def test_a_subscriber_running_before_play_starts_gets_every_message(sample, subs
 
 def test_as_fast_as_possible_a_subscriber_in_another_process_gets_every_message(
         tmp_path, subscriber):
-    # Thousands of messages a topic, published faster than DDS delivers them: a
-    # player that does not wait for acknowledgements overwrites what is not delivered.
+    # Thousands of messages a topic, published faster than a plain rclpy subscriber
+    # (reliable, depth 1000) takes them: a player that does not wait for the
+    # acknowledgements overwrites what is not delivered, and one that lets more
+    # than the subscriber's depth go unread loses the oldest.
     path = tmp_path / 'long.mcap'
     payloads, log_times, _ = write_sample(path, n_steps=3000)
     node, executor = subscriber
@@ -255,15 +257,15 @@ def test_as_fast_as_possible_a_subscriber_in_another_process_gets_every_message(
         package, name = type_name.split('/msg/')
         cls = getattr(__import__(f'{package}.msg', fromlist=[name]), name)
         received[topic] = []
-        # Keep all: the subscriber's own queue drops nothing however late it reads.
-        node.create_subscription(cls, topic, received[topic].append,
-                                 QoSProfile(history=HistoryPolicy.KEEP_ALL,
-                                            reliability=ReliabilityPolicy.RELIABLE), raw=True)
+        node.create_subscription(cls, topic, received[topic].append, KEEP, raw=True)
+    started = time.monotonic()
     child = play_process(str(path), '--rate', '0', '--quiet', '--wait-timeout', '60')
     expected = {topic: len(data) for topic, data in payloads.items() if topic != '/clock'}
     ticks = sorted({t for times in log_times.values() for t in times})
     try:
+        # Spinning all along: the player waits for this node's acknowledgements.
         assert wait_for(lambda: child.poll() is not None, 90.0, executor)
+        wall = time.monotonic() - started
         out, err = child.communicate(timeout=TIMEOUT_S)
         assert child.returncode == 0, err
         # The player ends once everything is acknowledged: in this process's queue.
@@ -274,6 +276,9 @@ def test_as_fast_as_possible_a_subscriber_in_another_process_gets_every_message(
         if child.poll() is None:
             child.kill()
             child.communicate()
+    # It counted this node at once (no warning after --wait-timeout).
+    assert 'warning' not in err, err
+    assert wall < 60.0
     assert out.startswith(f'played {sum(expected.values())} messages and {len(ticks)} /clock')
     for topic, data in payloads.items():
         if topic != '/clock':

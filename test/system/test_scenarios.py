@@ -95,7 +95,7 @@ def test_every_node_of_every_shipped_scenario_takes_its_parameter_file(tmp_path,
     try:
         for spec in specs:
             node = node_class(spec)(spec.name, context=context,
-                                           cli_args=['--ros-args', '--params-file', str(params)])
+                                    cli_args=['--ros-args', '--params-file', str(params)])
             try:
                 assert node.get_parameter('scenario').value == str(path)
                 for name, value in spec.parameters.items():

@@ -13,8 +13,8 @@ from fes_sim import cli
 from fes_sim.recording import McapWriter, offered_qos_profiles_yaml, QosProfile, RawMessage
 from fes_sim.recording import Recording
 from fes_sim.recording.replay_plan import (adapt_qos, Event, EventKind, flow_controlled_qos,
-                                           parse_offered_qos, plan_replay, play, progress_line,
-                                           ReplayPlan, ReplayStats, schedule)
+                                           FLOW_WINDOW, parse_offered_qos, plan_replay, play,
+                                           progress_line, ReplayPlan, ReplayStats, schedule)
 from fes_sim.recording.schema import CLOCK_QOS
 from recording_samples import clock, stimulation, TOPICS, write_sample
 
@@ -198,20 +198,24 @@ def test_plan_adapts_recorded_qos_and_reads_clock_as_ticks(sample):
     assert plan.wall_duration_s == pytest.approx(0.0295)
 
 
-def test_plan_at_rate_zero_keeps_all_of_the_reliable_volatile_topics_and_clock(sample):
+def test_plan_at_rate_zero_keeps_a_window_of_the_reliable_volatile_topics_and_clock(sample):
     path, _, _ = sample
     with Recording.open(path) as rec:
         paced, unpaced = plan_replay(rec, None, rate=1.0), plan_replay(rec, None, rate=0)
     assert not paced.flow_controlled and unpaced.flow_controlled
     assert paced.clock_qos == QosProfile(depth=1)
-    assert unpaced.clock_qos == QosProfile(depth=1, history='keep_all')
+    assert unpaced.clock_qos == QosProfile(depth=FLOW_WINDOW)
     topics = {t.name: t.qos for t in unpaced.topics}
-    assert topics['/joint_states'] == QosProfile(history='keep_all')
-    assert topics['/muscle_states'] == QosProfile(history='keep_all', depth=5)
+    assert topics['/joint_states'] == QosProfile(depth=FLOW_WINDOW)
+    assert topics['/muscle_states'] == QosProfile(depth=FLOW_WINDOW)
     # Latched: a late subscriber gets the recorded depth, as from the recorded publisher.
     assert topics['/stimulation'] == QosProfile(durability='transient_local', depth=1)
     assert flow_controlled_qos(QosProfile(reliability='best_effort')) == \
         QosProfile(reliability='best_effort')
+    assert flow_controlled_qos(QosProfile(history='keep_all')) == QosProfile(depth=FLOW_WINDOW)
+    # The publishers that wait for acknowledgements (and get short heartbeats).
+    assert paced.flow_topics == []
+    assert unpaced.flow_topics == ['/joint_states', '/muscle_states', '/stimulation', '/clock']
 
 
 def test_plan_named_topics_with_or_without_slash(sample):
