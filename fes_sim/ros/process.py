@@ -124,6 +124,44 @@ def wait_until_matched(publisher: Publisher, node: Node, timeout_s: float) -> bo
     return True
 
 
+def matchable_publishers(node: Node, subscription: Any) -> list[tuple[str, str]]:
+    """(node name, problem) of each publisher the graph shows on ``subscription``'s topic.
+
+    problem: '' when ``subscription`` can match it, else why its QoS cannot be
+    (rclpy's ``qos_check_compatible``).
+    """
+    from rclpy.qos import qos_check_compatible, QoSCompatibility
+    out = []
+    for info in node.get_publishers_info_by_topic(subscription.topic_name):
+        verdict, reason = qos_check_compatible(info.qos_profile, subscription.qos_profile)
+        out.append((info.node_name, reason.strip() if verdict == QoSCompatibility.ERROR else ''))
+    return out
+
+
+def publisher_waits(node: Node, subscription: Any, wait_for: Sequence[str]) -> list[str]:
+    """List what ``subscription`` waits for from the nodes ``wait_for``, in words.
+
+    ``publisher 'X' on /topic`` while the graph shows no publisher of node X
+    there, with the reason when its QoS cannot match, and ``... to be
+    matched`` while the subscription has not matched every publisher it can
+    (the graph may show a publisher a second or more before that, on a
+    loaded machine, and what it sends until then is lost).
+    """
+    topic = subscription.topic_name
+    shown = matchable_publishers(node, subscription)
+    waits = []
+    for name in wait_for:
+        problems = [problem for n, problem in shown if n == name]
+        if not problems:
+            waits.append(f'publisher {name!r} on {topic}')
+        elif all(problems):
+            waits.append(f'publisher {name!r} on {topic} ({problems[0]})')
+    if not waits and wait_for and \
+            subscription.get_publisher_count() < sum(1 for _, p in shown if not p):
+        waits = [f'publisher {name!r} on {topic} to be matched' for name in wait_for]
+    return waits
+
+
 def write_stderr(text: str) -> None:
     """Write ``text`` (if any) on stderr at once: progress lines redrawn in place."""
     if text:

@@ -24,6 +24,7 @@ from tf2_msgs.msg import TFMessage
 from fes_sim.recording import McapWriter, QosProfile
 from fes_sim.recording.schema import CLOCK_QOS as CLOCK_RECORDED_QOS
 from fes_sim.ros.fast_io import type_name
+from fes_sim.ros.process import matchable_publishers
 from fes_sim.ros.qos import LATCHED_QOS, LOCKSTEP_QOS, RUN_STATE_QOS, TF_QOS
 from fes_sim.ros.topics import (TOPIC_CLOCK, TOPIC_DIAGNOSTICS, TOPIC_JOINT_STATES,
                                 TOPIC_MUSCLE_STATES, TOPIC_ROBOT_DESCRIPTION, TOPIC_RUN_STATE,
@@ -93,11 +94,16 @@ class RecordedSubscriptions:
             run_state=names[TOPIC_RUN_STATE], diagnostics=names[TOPIC_DIAGNOSTICS],
             muscle_states=names[TOPIC_MUSCLE_STATES], stimulation=names[TOPIC_STIMULATION])
 
-    def publishers(self, name: str) -> list[str]:
-        """Return the node names of the publishers the graph shows on ``name`` (resolved)."""
-        return [info.node_name for info in self._node.get_publishers_info_by_topic(name)]
+    def subscription(self, name: str) -> Any:
+        """Return the subscription to ``name`` (resolved)."""
+        return next(s for n, s in self._subscriptions if n == name)
 
     def graph(self) -> Iterator[tuple[str, int, list[str]]]:
-        """Yield (topic, publishers matched, :meth:`publishers`) of every subscription."""
+        """Yield (topic, publishers matched, publishers) of every subscription.
+
+        publishers: the node name of each publisher the graph shows there whose
+        QoS the subscription can match.
+        """
         for name, subscription in self._subscriptions:
-            yield name, subscription.get_publisher_count(), self.publishers(name)
+            yield name, subscription.get_publisher_count(), [
+                n for n, problem in matchable_publishers(self._node, subscription) if not problem]

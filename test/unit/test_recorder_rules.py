@@ -117,7 +117,11 @@ def test_the_publishers_every_run_has_must_be_in_the_graph():
     assert rule.matched([('/diagnostics', 0, [])], {})
     assert not rule.matched([('/fes/stimulation', 0, [])], {})
     assert rule.matched([('/fes/stimulation', 1, ['ctl'])], {})
-    assert rule.not_publishing(['other']) == ['ctl'] and rule.not_publishing(['ctl']) == []
+    # Shown is not enough: the subscription must have matched the controller's publisher.
+    assert not rule.matched([('/fes/stimulation', 0, ['ctl'])], {})
+    assert not rule.matched([('/fes/stimulation', 1, ['ctl', 'ctl'])], {})
+    assert not rule.matched([('/fes/stimulation', 1, ['ctl', 'body'])], {})
+    assert rule.matched([('/fes/stimulation', 1, ['ctl', 'foreign'])], {})
 
 
 def test_the_count_check_waits_for_every_report_then_for_the_messages():

@@ -24,7 +24,7 @@ from fes_sim.ros.guard_diagnostics import GuardDiagnostics
 from fes_sim.ros.node_parameters import MUSCLES_PARAMETERS
 from fes_sim.ros.params import declare_all
 from fes_sim.ros.participant import Participant
-from fes_sim.ros.process import exit_process, run_node
+from fes_sim.ros.process import exit_process, publisher_waits, run_node
 from fes_sim.ros.qos import LOCKSTEP_QOS, MAX_WINDOW
 from fes_sim.ros.topics import (JOINT_FIELDS, MUSCLE_FIELDS, STIMULATION_FIELDS,
                                 TOPIC_JOINT_STATES, TOPIC_MUSCLE_STATES, TOPIC_STIMULATION)
@@ -83,20 +83,18 @@ class MuscleNode(Participant):
         self.start()
 
     def subscriptions_matched(self) -> bool:
-        """READY waits until every ``wait_for_publishers`` node publishes stimulation here."""
-        if not self._wait_for:
-            return True
-        topic = self._stimulation_sub.topic_name
-        nodes = {info.node_name for info in self.get_publishers_info_by_topic(topic)}
-        return all(n in nodes for n in self._wait_for) and \
-            self._stimulation_sub.get_publisher_count() >= len(nodes)
+        """READY waits until the stimulation subscription matched every ``wait_for_publishers``.
+
+        Matched, not only shown in the graph: what a controller sends before
+        is lost. Also every other publisher there whose QoS it can match.
+        """
+        return not self._wait_for or \
+            not publisher_waits(self, self._stimulation_sub, self._wait_for)
 
     def waiting_for(self, inputs_ready: bool) -> list[str]:
-        """List the inputs stamped t_0 not in yet, the ``wait_for_publishers`` not publishing."""
+        """List the inputs stamped t_0 not in yet, the ``wait_for_publishers`` not matched."""
         missing = [] if inputs_ready else self.core.missing_inputs()
-        topic = self._stimulation_sub.topic_name
-        publishers = {info.node_name for info in self.get_publishers_info_by_topic(topic)}
-        missing += [f'publisher {n!r} on {topic}' for n in self._wait_for if n not in publishers]
+        missing += publisher_waits(self, self._stimulation_sub, self._wait_for)
         return missing or super().waiting_for(inputs_ready)
 
     def publish_output(self) -> None:

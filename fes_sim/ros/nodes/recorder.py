@@ -20,7 +20,7 @@ from fes_sim.ros.node_parameters import RECORDER_PARAMETERS
 from fes_sim.ros.params import declare_all
 from fes_sim.ros.participant import (control_subscription, DONE_REPORT_WAIT_S, parse_done_report,
                                      Participant)
-from fes_sim.ros.process import exit_process, run_node, wall_time
+from fes_sim.ros.process import exit_process, publisher_waits, run_node, wall_time
 from fes_sim.ros.qos import MAX_WINDOW
 from fes_sim.ros.recorded_topics import RecordedSubscriptions
 from fes_sim.ros.run_plan import COORDINATOR, layout
@@ -69,10 +69,10 @@ class RecorderNode(Participant):
         return self._match.matched(self._recorded.graph(), self._times.senders)
 
     def waiting_for(self, inputs_ready: bool) -> list[str]:
-        """List its ``wait_for_publishers`` not publishing yet, else what any participant does."""
-        topic = self._match.stimulation
-        absent = self._match.not_publishing(self._recorded.publishers(topic))
-        return [f'publisher {n!r} on {topic}' for n in absent] or super().waiting_for(inputs_ready)
+        """List its ``wait_for_publishers`` not matched yet, else what any participant does."""
+        stimulation = self._recorded.subscription(self._match.stimulation)
+        return publisher_waits(self, stimulation, self._match.wait_for) or \
+            super().waiting_for(inputs_ready)
 
     def publish_output(self) -> None:
         """Publish nothing: the recorder's output is its progress (acknowledgements)."""

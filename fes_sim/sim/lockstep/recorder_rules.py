@@ -152,14 +152,17 @@ class PublisherMatch:
     """Whether the recorder's subscriptions have matched every publisher of the run.
 
     Before READY, every subscription has matched each publisher of the run's
-    own nodes (``run_publishers``) that the graph shows: topics no step waits
-    for (/tf, a free-running controller's stimulation, diagnostics) would
-    otherwise miss the start. Publishers every run has count as not matched
-    until the graph shows them: ``coordinator`` (None: none) publishes
-    ``clock`` and ``run_state``; every muscle node (the senders of
-    ``muscle_states``) publishes ``diagnostics``, its last report at the very
-    end; the free-running controllers ``wait_for`` publish ``stimulation``.
-    The topic names are the resolved ones.
+    own nodes (``run_publishers``) and of the free-running controllers
+    ``wait_for`` that the graph shows: topics no step waits for (/tf, a
+    free-running controller's stimulation, diagnostics) would otherwise miss
+    the start. The graph may show a publisher a second or more before the
+    subscription matches it, on a loaded machine: what it sends until then
+    is lost. Publishers every run has count as not matched until the graph
+    shows them: ``coordinator`` (None: none) publishes ``clock`` and
+    ``run_state``; every muscle node (the senders of ``muscle_states``)
+    publishes ``diagnostics``, its last report at the very end; the
+    ``wait_for`` controllers publish ``stimulation``. The topic names are the
+    resolved ones.
     """
 
     def __init__(self, run_publishers: Iterable[str], coordinator: Optional[str],
@@ -168,6 +171,7 @@ class PublisherMatch:
         self.run_publishers = frozenset(run_publishers)
         self.coordinator = coordinator
         self.wait_for = tuple(wait_for)
+        self._counted = self.run_publishers | frozenset(self.wait_for)
         self._clock_like = (clock, run_state)
         self._diagnostics = diagnostics
         self._muscle_states = muscle_states
@@ -177,11 +181,11 @@ class PublisherMatch:
                 senders: 'dict[str, set[str]]') -> bool:
         """Whether every subscription matched; graph: (topic, publishers matched, nodes shown).
 
-        ``nodes shown``: the node names of the topic's publishers in the graph;
-        senders: topic -> senders seen (:attr:`LogTimes.senders`).
+        ``nodes shown``: the node names of the topic's publishers in the graph
+        (one a publisher); senders: topic -> senders seen (:attr:`LogTimes.senders`).
         """
         for topic, matched, publishers in graph:
-            if matched < sum(1 for n in publishers if n in self.run_publishers):
+            if matched < sum(1 for n in publishers if n in self._counted):
                 return False
             if topic in self._clock_like:
                 required = {self.coordinator} if self.coordinator is not None else set()
@@ -195,11 +199,6 @@ class PublisherMatch:
             if not required.issubset(publishers):
                 return False
         return True
-
-    def not_publishing(self, publishers: Iterable[str]) -> list[str]:
-        """Return the ``wait_for`` nodes not among the stimulation's ``publishers``."""
-        shown = set(publishers)
-        return [n for n in self.wait_for if n not in shown]
 
 
 class CountWait:
