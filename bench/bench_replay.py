@@ -9,9 +9,10 @@ JointState of 36 joints, MuscleStates of 4 muscles, Clock, Stimulation every
   merged, wall time and peak Python memory (tracemalloc) of each, and ratios;
 - fes-sim play at rate 0 (as fast as possible, flow controlled: the player
   waits for the subscriber's acknowledgements) to a plain rclpy subscriber in
-  another process (raw subscriptions, reliable, depth 1000, its own
+  another process (reliable, depth 1000, messages deserialized, its own
   SingleThreadedExecutor): events/s until the last is acknowledged, and
-  messages received;
+  messages received; again without the latched /stimulation (depth 1: a
+  round trip per message), the volatile topics alone;
 - the same at --paced-rate (default 1) over the first --paced-seconds: how
   late events went out (median, 99th percentile, max), messages received.
 
@@ -52,14 +53,14 @@ node = rclpy.create_node('bench_replay_subscriber')
 executor = SingleThreadedExecutor()
 executor.add_node(node)
 counts = {}
-# A plain rclpy subscriber: reliable, depth 1000.
+# A plain rclpy subscriber: reliable, depth 1000, messages deserialized.
 qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 with Recording.open(sys.argv[1]) as rec:
     for info in rec.topics.values():
         counts[info.name] = 0
         def on_message(data, name=info.name):
             counts[name] += 1
-        node.create_subscription(message_class(info.type), info.name, on_message, qos, raw=True)
+        node.create_subscription(message_class(info.type), info.name, on_message, qos)
 # The player says when it is done (a line on stdin): then until 1 s without a message.
 done = threading.Event()
 threading.Thread(target=lambda: (sys.stdin.readline(), done.set()), daemon=True).start()
@@ -108,10 +109,11 @@ def measured(function, path: Path) -> tuple:
     return n, wall, peak
 
 
-def replay(path: Path, rate: float, seconds: float = 0.0) -> tuple:
+def replay(path: Path, rate: float, seconds: float = 0.0, topics: list = None) -> tuple:
     """Play to a subscriber process; return (events, messages, wall s, lags, received).
 
-    received: (messages, /clock ticks) the subscriber counted.
+    received: (messages, /clock ticks) the subscriber counted. topics: those to
+    play (default all).
     """
     import rclpy
     from fes_sim.recording import Recording
@@ -125,7 +127,7 @@ def replay(path: Path, rate: float, seconds: float = 0.0) -> tuple:
     lags = []
     try:
         with Recording.open(path) as rec:
-            plan = plan_replay(rec, None, rate)
+            plan = plan_replay(rec, topics, rate)
             # As fes-sim play does (fes_sim.ros.player.ros_replay).
             with writer_heartbeats(plan.flow_topics, FLOW_HEARTBEAT_S):
                 rclpy.init(context=context)
@@ -198,6 +200,17 @@ def measure(seconds: float = 60.0, paced_seconds: float = 10.0, paced_rate: floa
         figures['rate_0'] = {'events': events, 'wall_s': wall, 'events_per_s': events / wall,
                              'rtf': seconds / wall, 'received': received[0],
                              'messages': messages}
+        # The latched /stimulation (depth 1) waits a round trip per message: the
+        # volatile topics alone.
+        events, messages, wall, _, received = replay(path, 0.0,
+                                                     topics=['/joint_states', '/muscle_states'])
+        say(f'rate 0, volatile topics only: {events} events in {wall:.2f} s, '
+            f'{events / wall / 1e3:.1f}k events/s, {seconds / wall:.1f}x real time; '
+            f'subscriber got {received[0]} of {messages} messages, {received[1]} of '
+            f'{events - messages} ticks')
+        figures['rate_0_volatile'] = {'events': events, 'wall_s': wall,
+                                      'events_per_s': events / wall, 'rtf': seconds / wall,
+                                      'received': received[0], 'messages': messages}
         events, messages, wall, lags, received = replay(path, paced_rate, paced_seconds)
         lags_ms = sorted(lag * 1e3 for lag in lags)
         p99 = lags_ms[int(0.99 * (len(lags_ms) - 1))]

@@ -122,6 +122,9 @@ def _rows_replay(f: dict) -> list[tuple]:
              f'vs {r["all_peak_mb"]:.1f} MB'),
             ('replay: rate 0 to a subscriber', f'{z["events_per_s"] / 1e3:.1f}k events/s',
              f'{z["rtf"]:.1f}x real time; received {z["received"]} of {z["messages"]}'),
+            *[('replay: rate 0, volatile topics only', f'{v["events_per_s"] / 1e3:.1f}k events/s',
+               f'{v["rtf"]:.1f}x real time; received {v["received"]} of {v["messages"]}')
+              for v in [f.get('rate_0_volatile')] if v],
             (f'replay: paced at rate {p["rate"]:g}', f'late {p["late_median_ms"]:.2f} ms median',
              f'p99 {p["late_p99_ms"]:.2f} ms; received {p["received"]} of {p["messages"]}')]
 

@@ -63,11 +63,17 @@ FLUSH_TIMEOUT_S = 1.0
 # enough that only messages of more than IN_FLIGHT_BYTES / FLOW_WINDOW reach it.
 IN_FLIGHT_BYTES = 32 * 1024 * 1024
 # ... and messages: the depth of the reliable, volatile topics and /clock at rate 0,
-# the most a publisher sends before it waits for the acknowledgements. Calibrated
-# by us so that a plain rclpy subscriber (reliable, depth 1000, another process)
-# receives every message: with 100 it received all of 20 000 at 15k msg/s, with 500
-# it kept 28 % of them (this 2-core machine, 2026-12-23).
-FLOW_WINDOW = 100
+# the most a publisher sends before it waits for the acknowledgements. DDS
+# acknowledges a message once it is in a subscriber's queue, not once taken, and
+# tells a publisher neither how deep a remote queue is nor how far its subscriber
+# has read: this window, one a heartbeat or so, is what paces the player for a
+# keep-last subscriber. Calibrated by us so that a plain rclpy subscriber
+# (reliable, depth 1000, SingleThreadedExecutor, another process, messages
+# deserialized) of the 60 s bench_replay recording's /joint_states, /muscle_states
+# and /clock keeps up: all 120 000 messages with 15 (6.1k events/s) and 20 (6.6k),
+# 99.2 % with 25 (7.9k), and of 20 s of it 79 % with 50 (17.5k) (this 2-core
+# machine, load about 2, 2026-12-23).
+FLOW_WINDOW = 15
 # ... and the heartbeat period (s) of those writers. A reader answers a heartbeat after
 # its response delay (5 ms in Fast DDS): a wait for the acknowledgements of a window
 # lasts about 15 ms at most; chosen by us.
