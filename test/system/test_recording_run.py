@@ -180,10 +180,10 @@ def test_from_reproduces_the_recorded_data_as_a_bag_directory(live_run, capfd):
         assert again.attachments['scenario.yaml'].data == first.attachments['scenario.yaml'].data
         assert COUNTS_METADATA in again.metadata
         n_again = again.message_count
-        # Without --realtime-factor, the recorded pace (0.5) is kept.
+        # Without --realtime-factor, the recorded pace (live_run's 0.25) is kept.
         pace = [s.parameters['realtime_factor'] for s in recorded_run(again).nodes
                 if s.name == 'coordinator']
-        assert pace == [0.5]
+        assert pace == [0.25]
     with open(mcap_file, 'rb') as f:
         summary = make_reader(f).get_summary()
         assert {c.compression for c in summary.chunk_indexes} == {'lz4'}
