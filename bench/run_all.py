@@ -1,9 +1,9 @@
 """Every fes_sim benchmark in one run: their own output, one table, and a JSON file.
 
-Runs bench_muscle, bench_engine, bench_body, bench_paths, bench_analysis,
-bench_replay, bench_cosim, bench_identify, bench_sweep and bench_gym (each figure measured
-in the same run as the figure it is compared with), prints one table of the headline
-figures and writes every figure, with the machine (CPU model, cores, Python, load average
+Runs bench_muscle, bench_engine, bench_cycling, bench_body, bench_paths, bench_analysis,
+bench_replay, bench_cosim, bench_live, bench_identify, bench_sweep and bench_gym (each
+figure measured in the same run as the figure it is compared with), prints one table of the
+headline figures and writes every figure, with the machine (CPU model, cores, Python, load average
 before and after, date, commit), to ``out/bench.json``. ``make bench`` runs it.
 
     .venv/bin/python bench/run_all.py [--json out/bench.json] [--quick] [--only NAME ...]
@@ -32,6 +32,7 @@ sys.path.insert(0, str(REPO_ROOT))
 SETTINGS: dict[str, tuple[dict[str, Any], dict[str, Any]]] = {
     'bench_muscle': ({}, {}),
     'bench_engine': ({'repeats': 5}, {'repeats': 1}),
+    'bench_cycling': ({'repeats': 5}, {'repeats': 1}),
     'bench_body': ({'repeats': 5, 'steps': 20000}, {'repeats': 1, 'steps': 2000}),
     'bench_paths': ({'repeats': 5, 'steps': 20000}, {'repeats': 1, 'steps': 2000}),
     'bench_analysis': ({'minutes': 10.0, 'repeats': 3, 'ros2_repeats': 1},
@@ -40,6 +41,7 @@ SETTINGS: dict[str, tuple[dict[str, Any], dict[str, Any]]] = {
                      {'seconds': 3.0, 'paced_seconds': 1.0}),
     'bench_cosim': ({'repeats': 3, 'duration_s': 2.0},
                     {'repeats': 1, 'duration_s': 0.3, 'pings': 200}),
+    'bench_live': ({'repeats': 3, 'duration_s': 2.0}, {'repeats': 1, 'duration_s': 0.3}),
     'bench_identify': ({'repeats': 5}, {'repeats': 1}),
     'bench_sweep': ({'repeats': 3, 'cases': 200}, {'repeats': 1, 'cases': 40}),
     'bench_gym': ({'repeats': 5, 'steps': 4000}, {'repeats': 1, 'steps': 400}),
@@ -92,11 +94,20 @@ def _rows_engine(f: dict) -> list[tuple]:
              f'step by step in Python {v["python_rtf"]:.0f}x; {v["us_per_step_fused"]:.2f} us '
              'per step' + ('; target >= 100x' if name in ('swing_up', 'lower_limb_18') or
                            name.startswith('fatigue') else ''))
-            for name, v in f.items()] + [
+            for name, v in f.items() if name != 'tree_dynamics'] + [
+        (f'engine {name}, tree dynamics', f'{v["compiled_rtf"]:.0f}x real time',
+         f'pinocchio.aba from Python {v["pinocchio_rtf"]:.3g}x ({v["ratio"]:.0f}x faster); '
+         f'target >= {v["target_rtf"]:g}x')
+        for name, v in f.get('tree_dynamics', {}).items()] + [
         ('engine lower_limb_18, its parts', f'kernel {v["kernel_us"]:.2f} us',
          f'paths of the {v["moving_muscles"]} muscles the knee moves {v["moving_paths_us"]:.2f} '
          f'us; each in a compiled loop of its own')
         for v in [f.get('lower_limb_18', {})] if 'kernel_us' in v]
+
+
+def _rows_cycling(f: dict) -> list[tuple]:
+    import bench_cycling
+    return bench_cycling.rows(f)
 
 
 def _rows_body(f: dict) -> list[tuple]:
@@ -151,7 +162,15 @@ def _rows_cosim(f: dict) -> list[tuple]:
     rows.append(('muscle nodes 1 / 2 / 4, per step',
                  ' / '.join(f'{v:.0f}' for v in f['muscle_nodes_us_per_step'].values()) + ' us',
                  'across processes'))
+    for name, rtf in f.get('body_scenarios_rtf_recorded', {}).items():
+        rows.append((f'co-sim {name} across processes, recorded', f'{rtf:.2f}x real time',
+                     'target >= 1x'))
     return rows
+
+
+def _rows_live(f: dict) -> list[tuple]:
+    import bench_live
+    return bench_live.rows(f)
 
 
 def _rows_identify(f: dict) -> list[tuple]:
@@ -167,8 +186,9 @@ def _rows_sweep(f: dict) -> list[tuple]:
     return [(f'sweep, {f["cases"]} cases of 1 s, LocalCluster of {f["workers"]}',
              f'{f["dask_cases_per_s"]:.1f} cases/s',
              f'one process {f["serial_cases_per_s"]:.1f} cases/s: {f["ratio"]:.2f}x '
-             f'(target >= {f["target_ratio"]:g}x); start-up {f["startup_s"]:.1f} s, counted '
-             f'{f["ratio_with_startup"]:.2f}x'),
+             f'(target >= {f["target_ratio"]:g}x), {f["ratio_of_ceiling"]:.2f} of two processes\' '
+             f'{f["two_process_ratio"]:.2f}x (target >= {f["target_of_ceiling"]:g}); start-up '
+             f'{f["startup_s"]:.1f} s, counted {f["ratio_with_startup"]:.2f}x'),
             ('sweep, CPU per case', f'{cpu["one_process"]:.1f} ms one process',
              f'Dask workers {cpu["dask_workers"]:.1f} ms + client and scheduler '
              f'{cpu["dask_client_scheduler"]:.1f} ms'),
@@ -184,9 +204,11 @@ def _rows_gym(f: dict) -> list[tuple]:
 
 
 ROWS: dict[str, Callable[[dict], list[tuple]]] = {
-    'bench_muscle': _rows_muscle, 'bench_engine': _rows_engine, 'bench_body': _rows_body,
+    'bench_muscle': _rows_muscle, 'bench_engine': _rows_engine,
+    'bench_cycling': _rows_cycling, 'bench_body': _rows_body,
     'bench_paths': _rows_paths,
     'bench_analysis': _rows_analysis, 'bench_replay': _rows_replay, 'bench_cosim': _rows_cosim,
+    'bench_live': _rows_live,
     'bench_identify': _rows_identify, 'bench_sweep': _rows_sweep, 'bench_gym': _rows_gym}
 
 

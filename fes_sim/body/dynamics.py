@@ -19,7 +19,8 @@ M(q) dv/dt + C(q, v) v + G(q) = tau_muscle + tau_passive(q, v)
 
 Integrators, per exchange step dt split in ``substeps`` equal steps h:
 - RK4 (default): classical fourth order on (q, v); for the free-flyer base the
-  stages compose with ``pinocchio.integrate`` in the local tangent space.
+  stages compose in the local tangent space (the SE(3) exponential, as
+  ``pinocchio.integrate``).
 - semi-implicit (symplectic) Euler: v += h a(q, v); q += h v. First order,
   its energy error stays bounded instead of drifting.
 Measured accuracy (seated right-knee pendulum released from horizontal, about
@@ -33,17 +34,25 @@ Measured accuracy (seated right-knee pendulum released from horizontal, about
 Relative energy error is |E(t) - E(0)| / (E(0) - E_rest), E_rest the potential
 energy at the hanging equilibrium. ENERGY_DRIFT_BOUND_10S holds these bounds.
 
-Hot path: when the base is fixed and no free joint is an ancestor of another
-(e.g. one knee, or both knees), each free joint moves a rigid subtree about a
-fixed axis. Its equation is then exactly I dv/dt = tau - G0 cos q - G1 sin q
-+ tau_passive, with I (kg m^2) the constant mass-matrix diagonal and G0, G1
-(N m) the generalized gravity at q = 0 and q = pi/2, all read from the
-Pinocchio model at build time (the mass matrix is diagonal and constant there,
-so there are no Coriolis terms). That step is compiled with numba
-(:func:`hinge_step`; ``Body.compiled_dynamics`` holds it as the engine's
-compiled loops take it, :mod:`fes_sim.body.compiled_step`). Other
-configurations step with ``pinocchio.aba``. Both give the same numbers
-(tests compare them).
+Compiled steps, chosen once when the Body is built (``Body.compiled_dynamics``,
+the :class:`fes_sim.body.compiled_step.CompiledDynamics` that :meth:`Body.step`
+runs and the engine's compiled loops take):
+
+- :data:`HINGE_STEP` (:func:`hinge_step`), when the base is fixed and no free
+  joint is an ancestor of another (e.g. one knee, or both knees): each free
+  joint moves a rigid subtree about a fixed axis. Its equation is then
+  exactly I dv/dt = tau - G0 cos q - G1 sin q + tau_passive, with I (kg m^2)
+  the constant mass-matrix diagonal and G0, G1 (N m) the generalized gravity
+  at q = 0 and q = pi/2, all read from the Pinocchio model at build time (the
+  mass matrix is diagonal and constant there, so there are no Coriolis terms).
+- :data:`fes_sim.body.tree.TREE_STEP` otherwise: the articulated-body
+  algorithm over the reduced model, fixed or floating base, compiled.
+
+With ``BodyConfig.compiled`` false, ``Body.compiled_dynamics`` is None and
+:meth:`Body.step` is :meth:`Body.reference_step`: the same equations
+integrated with ``pinocchio.aba`` called from Python, the reference the tests
+compare both compiled steps with (and the slow path the benchmarks compare
+them to).
 """
 
 from dataclasses import dataclass, field, fields, replace
@@ -57,8 +66,16 @@ import numpy as np
 
 from fes_sim.body.anthropometry import Anthropometry, DEFAULT_HEIGHT_M, DEFAULT_MASS_KG
 from fes_sim.body.compiled_step import BodyStep, CompiledDynamics
-from fes_sim.body.passive import (andersen_knee_ligament_moment, PassiveConfig,
-                                  riener_edrich_knee_moment, seat_moment)
+from fes_sim.body.contact import (contact_force, contact_substeps, ContactConfig, foot_link,
+                                  foot_rotation_effective_mass_kg)
+from fes_sim.body.passive import (andersen_knee_ligament_moment, FRAME_STOP_DAMPING_N_S_PER_M,
+                                  frame_stop_force, FRAME_STOP_STIFFNESS_N_PER_M,
+                                  PassiveConfig, riener_edrich_knee_moment, seat_moment)
+from fes_sim.body.tree import (body_point, N_PASSIVE, PASSIVE_DAMPING, PASSIVE_LIGAMENT,
+                               PASSIVE_RE_ANKLE, PASSIVE_RE_ANKLE_Q, PASSIVE_RE_C,
+                               PASSIVE_RE_HIP, PASSIVE_RE_HIP_Q, PASSIVE_RIENER, PASSIVE_SEAT,
+                               PASSIVE_SEAT_Q, tree_foot_wrenches, tree_parameters,
+                               TREE_STEP)
 from fes_sim.body.urdf import human36_urdf, JOINT_NAMES
 
 # Gravity (m/s^2): Pinocchio's default 9.81 (standard gravity is 9.80665).
@@ -94,6 +111,21 @@ class BodyConfig:
     free_joints: joints that move; every other joint is held at its posture
     angle. seated_knee_flexion_rad: both knees in the seated posture, before
     overrides. hinge_fast_path: allow the compiled independent-hinge step.
+    compiled: step with compiled dynamics (the hinge step where it applies,
+    the tree step otherwise); false: ``pinocchio.aba`` from Python, the
+    reference (module docstring). free_flyer: the pelvis is a 6-DOF free
+    flyer. pelvis_vertical: the pelvis slides along the world's vertical,
+    held horizontal and in rotation (a standing frame or parallel bars that
+    stop the body falling over and carry none of its weight); at most one
+    of the two. contact: the foot-floor contact (:mod:`fes_sim.body.contact`;
+    None: no floor), which needs a moving base; a free flyer on a floor
+    starts pitched so that the right foot is flat. drop_height_m: with a
+    floor, the initial height of the lowest contact point above it (m; 0:
+    touching). frame_stop_m: with pelvis_vertical, how far (m) below its
+    upright height the standing frame's stop catches the pelvis
+    (:func:`fes_sim.body.passive.frame_stop_force`; None: no stop); the
+    upright height is the pelvis height with every joint at 0, the soles
+    touching the floor (without a floor: the standing hip height).
     """
 
     posture: Posture = Posture.STANDING
@@ -109,6 +141,11 @@ class BodyConfig:
     substeps: int = 1
     passive: PassiveConfig = field(default_factory=PassiveConfig)
     hinge_fast_path: bool = True
+    compiled: bool = True
+    pelvis_vertical: bool = False
+    contact: Optional[ContactConfig] = None
+    drop_height_m: float = 0.0
+    frame_stop_m: Optional[float] = None
 
     def validated(self) -> 'BodyConfig':
         """Return a normalised copy (enums, tuples), or raise ValueError naming the field."""
@@ -137,9 +174,29 @@ class BodyConfig:
             _known_joint(name, 'free_joints')
         if len(set(free)) != len(free):
             raise ValueError(f'free_joints lists a joint twice: {list(free)}')
-        for name in ('free_flyer', 'hinge_fast_path'):
+        for name in ('free_flyer', 'hinge_fast_path', 'compiled', 'pelvis_vertical'):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f'{name} must be true or false, got {getattr(self, name)!r}')
+        if self.free_flyer and self.pelvis_vertical:
+            raise ValueError('free_flyer and pelvis_vertical: choose one base')
+        contact = self.contact
+        if contact is not None:
+            if not isinstance(contact, ContactConfig):
+                raise ValueError(f'contact must be a ContactConfig, got {contact!r}')
+            contact = contact.validated()
+            if not (self.free_flyer or self.pelvis_vertical):
+                raise ValueError('contact: feet on the floor need a moving base '
+                                 '(free_flyer or pelvis_vertical true)')
+        if _finite('drop_height_m', self.drop_height_m) < 0.0:
+            raise ValueError(f'drop_height_m must be >= 0, got {self.drop_height_m!r}')
+        stop = self.frame_stop_m
+        if stop is not None:
+            if not self.pelvis_vertical:
+                raise ValueError("frame_stop_m: a standing frame's stop needs pelvis_vertical "
+                                 'true')
+            if _finite('frame_stop_m', stop) <= 0.0:
+                raise ValueError(f'frame_stop_m must be > 0, got {stop!r}')
+            stop = float(stop)
         if not isinstance(self.passive, PassiveConfig):
             raise ValueError(f'passive must be a PassiveConfig, got {self.passive!r}')
         if self.passive.seat and posture != Posture.SEATED:
@@ -147,7 +204,8 @@ class BodyConfig:
                              f'{posture.value!r}')
         return replace(self, posture=posture, integrator=integrator, joint_angles_rad=angles,
                        free_joints=free, substeps=int(self.substeps),
-                       passive=self.passive.validated())
+                       passive=self.passive.validated(), contact=contact,
+                       drop_height_m=float(self.drop_height_m), frame_stop_m=stop)
 
     @classmethod
     def from_mapping(cls, data: Mapping[str, Any]) -> 'BodyConfig':
@@ -162,6 +220,18 @@ class BodyConfig:
             values[key] = value
         if 'passive' in values:
             values['passive'] = PassiveConfig.from_mapping(values['passive'])
+        if 'contact' in values:
+            # true: the floor with the default constants; a mapping: ContactConfig keys.
+            spec = values['contact']
+            if spec is True:
+                values['contact'] = ContactConfig()
+            elif spec is None or spec is False:
+                values['contact'] = None
+            elif isinstance(spec, Mapping):
+                values['contact'] = ContactConfig.from_mapping(spec)
+            else:
+                raise ValueError(f'contact must be true, false or a mapping of contact '
+                                 f'constants, got {spec!r}')
         if 'free_joints' in values and isinstance(values['free_joints'], (list, tuple)):
             values['free_joints'] = tuple(values['free_joints'])
         return cls(**values).validated()
@@ -349,15 +419,19 @@ HINGE_STEP = BodyStep('hinge', hinge_step)
 
 
 @lru_cache(maxsize=16)
-def _full_model(anthropometry: Anthropometry, free_flyer: bool) -> Any:
+def _full_model(anthropometry: Anthropometry, base: str) -> Any:
     """Return the Pinocchio model of the whole body (every joint), parsed once per subject.
 
-    Shared: callers take a ``copy()``.
+    base: 'fixed', 'free_flyer' or 'vertical' (the pelvis on a vertical
+    prismatic joint). Shared: callers take a ``copy()``.
     """
     import pinocchio as pin
     xml = human36_urdf(anthropometry)
-    return (pin.buildModelFromXML(xml, pin.JointModelFreeFlyer()) if free_flyer
-            else pin.buildModelFromXML(xml))
+    if base == 'free_flyer':
+        return pin.buildModelFromXML(xml, pin.JointModelFreeFlyer())
+    if base == 'vertical':
+        return pin.buildModelFromXML(xml, pin.JointModelPZ())
+    return pin.buildModelFromXML(xml)
 
 
 class Body:
@@ -373,8 +447,9 @@ class Body:
     ``nq``, ``nv``, ``n_free``, ``uses_hinge_fast_path``, ``hinge_parameters``
     (the packed (n_free, 11) matrix of :func:`hinge_step`, or None),
     ``compiled_dynamics`` (the compiled step that :meth:`step` runs and
-    compiled loops take, :class:`fes_sim.body.compiled_step.CompiledDynamics`;
-    None: :meth:`step` runs ``pinocchio.aba`` from Python).
+    compiled loops take, :class:`fes_sim.body.compiled_step.CompiledDynamics`:
+    the hinge step or the tree step; None when ``config.compiled`` is false:
+    :meth:`step` is :meth:`reference_step`, ``pinocchio.aba`` from Python).
     An ``anthropometry`` argument replaces the subject of config.height_m and
     config.mass_kg.
     """
@@ -390,27 +465,45 @@ class Body:
         self._dt = cfg.dt_s
         self._substeps = cfg.substeps
         self._rk4 = cfg.integrator == Integrator.RK4
-        full = _full_model(anthro, cfg.free_flyer).copy()
+        base = ('free_flyer' if cfg.free_flyer else 'vertical' if cfg.pelvis_vertical
+                else 'fixed')
+        full = _full_model(anthro, base).copy()
         full.gravity.linear = np.array([0.0, 0.0, -cfg.gravity_m_s2])
         self.full_model = full
-        self._base_nq = 7 if cfg.free_flyer else 0
-        self._base_nv = 6 if cfg.free_flyer else 0
+        self._base_nq, self._base_nv = {'free_flyer': (7, 6), 'vertical': (1, 1),
+                                        'fixed': (0, 0)}[base]
+        # Index of the pelvis height in q (the world's z), or -1 with a fixed base.
+        self.base_height_index = {'free_flyer': 2, 'vertical': 0, 'fixed': -1}[base]
 
         angles = posture_angles(cfg)
         self._posture_rad = np.array([angles[n] for n in JOINT_NAMES])
         q_full = pin.neutral(full)
-        if cfg.free_flyer:
-            # Pelvis origin at standing hip height above z = 0 (no floor contact is modelled).
-            q_full[2] = anthro.leg_length_m
         for name in JOINT_NAMES:
             q_full[full.joints[full.getJointId(name)].idx_q] = angles[name]
+        if cfg.free_flyer and cfg.contact is not None:
+            q_full[3:7] = self._level_foot_orientation(full, q_full)
+        if self.base_height_index >= 0:
+            # Pelvis origin at standing hip height above z = 0; with a floor, at the height
+            # where the lowest contact point is drop_height_m above it.
+            q_full[self.base_height_index] = (
+                anthro.leg_length_m if cfg.contact is None
+                else cfg.drop_height_m - self._lowest_contact_point(full, q_full, anthro))
+        # The pelvis height of the upright posture (every joint at 0) on the floor (m), and
+        # the height of the frame's stop (-inf: none).
+        self.upright_height_m = math.nan
+        if self.base_height_index >= 0:
+            upright = pin.neutral(full)
+            self.upright_height_m = (anthro.leg_length_m if cfg.contact is None
+                                     else -self._lowest_contact_point(full, upright, anthro))
+        self.frame_stop_height_m = (-math.inf if cfg.frame_stop_m is None
+                                    else self.upright_height_m - cfg.frame_stop_m)
         free = set(cfg.free_joints)
         lock_ids = [full.getJointId(n) for n in JOINT_NAMES if n not in free]
         model = pin.buildReducedModel(full, lock_ids, q_full) if lock_ids else full.copy()
         model.gravity.linear = np.array([0.0, 0.0, -cfg.gravity_m_s2])
         self.model = model
         self._data = model.createData()
-        first = 2 if cfg.free_flyer else 1
+        first = 2 if self._base_nq else 1
         self.free_joint_names: tuple[str, ...] = tuple(model.names[first:])
         self.held_joint_names: tuple[str, ...] = tuple(n for n in JOINT_NAMES if n not in free)
         self.held_positions_rad = np.array([angles[n] for n in self.held_joint_names])
@@ -423,8 +516,7 @@ class Body:
         self.held_joint_index = np.array([JOINT_NAMES.index(n) for n in self.held_joint_names],
                                          dtype=np.int64)
         self._q0 = pin.neutral(model)
-        if cfg.free_flyer:
-            self._q0[:7] = q_full[:7]
+        self._q0[:self._base_nq] = q_full[:self._base_nq]
         for k, name in enumerate(self.free_joint_names):
             self._q0[self._base_nq + k] = angles[name]
         self._knees = self._knee_terms(angles)
@@ -433,19 +525,109 @@ class Body:
                         if n.endswith('_hip_flexion')] if cfg.passive.seat else [])
         self._tau_buffer = np.zeros(self.nv)
 
-        self.uses_hinge_fast_path = cfg.hinge_fast_path and self._independent_hinges()
+        self.uses_hinge_fast_path = (cfg.compiled and cfg.hinge_fast_path
+                                     and self._independent_hinges())
         self._hinge_params = self._build_hinge_params() if self.uses_hinge_fast_path else None
         self.hinge_parameters = self._hinge_params
+        self._tree_params: Optional[tuple] = None
+        self._contact_terms = self._contact_points() if cfg.contact is not None else None
+        self.substeps = self._substeps = self._contact_substeps()
         self.compiled_dynamics: Optional[CompiledDynamics] = None
         if self.uses_hinge_fast_path:
             self.compiled_dynamics = CompiledDynamics(HINGE_STEP, self._hinge_params, cfg.dt_s,
-                                                      cfg.substeps, self._rk4)
-        if self.compiled_dynamics is not None:
-            self.step = self._step_compiled  # type: ignore[method-assign]
+                                                      self._substeps, self._rk4)
+        elif cfg.compiled:
+            self.compiled_dynamics = CompiledDynamics(TREE_STEP, self.tree_parameters(),
+                                                      cfg.dt_s, self._substeps, self._rk4)
+        # Chosen once: step is the compiled step or the reference, never a branch per call.
+        self.step = (self._step_compiled if self.compiled_dynamics is not None  # type: ignore
+                     else self.reference_step)
 
     # ---- construction helpers ----
+    @staticmethod
+    def _level_foot_orientation(full: Any, q_full: np.ndarray) -> np.ndarray:
+        """Return the base quaternion (x, y, z, w) that levels the right foot's sole.
+
+        A free flyer on a floor starts pitched (about the world's y) so that
+        the right foot is flat: a posture with the ankles dorsiflexed leans
+        the whole body forward over its feet.
+        """
+        import pinocchio as pin
+        data = full.createData()
+        q = q_full.copy()
+        q[3:7] = (0.0, 0.0, 0.0, 1.0)
+        pin.framesForwardKinematics(full, data, q)
+        rotation = data.oMf[full.getFrameId(foot_link('right'))].rotation
+        pitch = math.atan2(rotation[0, 2], rotation[2, 2])
+        return np.array([0.0, math.sin(-0.5 * pitch), 0.0, math.cos(-0.5 * pitch)])
+
+    def _lowest_contact_point(self, full: Any, q_full: np.ndarray,
+                              anthro: Anthropometry) -> float:
+        """Return the lowest contact point's height (m) at q_full, base height 0."""
+        import pinocchio as pin
+        data = full.createData()
+        q = q_full.copy()
+        q[self.base_height_index] = 0.0
+        pin.framesForwardKinematics(full, data, q)
+        lowest = math.inf
+        for side in ('right', 'left'):
+            placement = data.oMf[full.getFrameId(foot_link(side))]
+            for point in self.config.contact.foot_points_m(anthro, side):
+                lowest = min(lowest, float(placement.act(point)[2]))
+        return lowest
+
+    def _contact_points(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                                       np.ndarray, np.ndarray]:
+        """Return the floor contact's arrays: per point body, point (m), foot; per foot frame.
+
+        (bodies (m,), points in the bodies' frames (m, 3) m, foot of each point
+        (m,) 0 right 1 left, each foot frame's body (2,), origin (2, 3) m and
+        axes (2, 3, 3) in that body's frame.)
+        """
+        contact = self.config.contact
+        bodies, points, feet, foot_bodies, origins, rotations = [], [], [], [], [], []
+        for f, side in enumerate(('right', 'left')):
+            link = foot_link(side)
+            b, origin = body_point(self.model, link)
+            foot_bodies.append(b)
+            origins.append(origin)
+            rotations.append(np.array(self.model.frames[self.model.getFrameId(link)]
+                                      .placement.rotation))
+            for point in contact.foot_points_m(self.anthropometry, side):
+                b, local = body_point(self.model, link, point)
+                bodies.append(b)
+                points.append(local)
+                feet.append(f)
+        return (np.array(bodies, dtype=np.int64), np.array(points), np.array(feet, dtype=np.int64),
+                np.array(foot_bodies, dtype=np.int64), np.array(origins), np.array(rotations))
+
+    def _contact_substeps(self) -> int:
+        """Return the body's substeps: config.substeps, more if the floor contact needs them.
+
+        The rule of :func:`fes_sim.body.contact.contact_substeps`: the
+        effective mass of a contact point is the whole body's share if no leg
+        joint is free (the body moves as one), else that of a foot turning
+        about its ankle (:func:`fes_sim.body.contact.foot_rotation_effective_mass_kg`,
+        the smaller over dorsiflexion and, if free, inversion): the lightest
+        part that moves a contact point, so a bound on the others.
+        """
+        cfg = self.config
+        if cfg.contact is None:
+            return cfg.substeps
+        legs = [n for n in self.free_joint_names if n.startswith(('right_', 'left_'))
+                and ('hip' in n or 'knee' in n or 'ankle' in n)]
+        effective = None
+        if legs:
+            axes = ['dorsiflexion'] + (['inversion'] if any('inversion' in n for n in legs)
+                                       else [])
+            effective = min(foot_rotation_effective_mass_kg(cfg.contact, self.anthropometry, a)
+                            for a in axes)
+        return max(cfg.substeps, contact_substeps(cfg.dt_s, cfg.contact,
+                                                  self.anthropometry.mass_kg, effective,
+                                                  gravity_m_s2=max(cfg.gravity_m_s2, 1e-9)))
+
     def _independent_hinges(self) -> bool:
-        if self.config.free_flyer:
+        if self._base_nq:
             return False
         ids = {self.full_model.getJointId(n) for n in self.free_joint_names}
         for jid in ids:
@@ -497,6 +679,78 @@ class Body:
             params[k, _P_SEAT_Q] = seat
         return params
 
+    def tree_parameters(self) -> tuple:
+        """Return the params of :func:`fes_sim.body.tree.tree_step` for this body (built once).
+
+        Also for a body on the hinge step or the reference (tests compare them).
+        """
+        if self._tree_params is None:
+            n = self.n_free
+            passive = np.zeros((n, N_PASSIVE))
+            passive_idx = np.full((n, 2), -1, dtype=np.int64)
+            cfg = self.config.passive
+            passive[:, PASSIVE_DAMPING] = cfg.damping_n_m_s_per_rad
+            passive[:, PASSIVE_RE_C] = cfg.riener_edrich_c_per_deg
+            for k, hip_i, hip, ankle_i, ankle in self._knees:
+                passive[k, PASSIVE_LIGAMENT] = (cfg.knee_ligament_scale if cfg.knee_ligament
+                                                else 0.0)
+                passive[k, PASSIVE_RIENER] = 1.0 if cfg.riener_edrich else 0.0
+                passive[k, PASSIVE_RE_HIP] = hip
+                passive[k, PASSIVE_RE_ANKLE] = ankle
+                passive_idx[k, PASSIVE_RE_HIP_Q] = hip_i
+                passive_idx[k, PASSIVE_RE_ANKLE_Q] = ankle_i
+            for k, seat in self._seats:
+                passive[k, PASSIVE_SEAT] = 1.0
+                passive[k, PASSIVE_SEAT_Q] = seat
+            contact = (() if self._contact_terms is None else
+                       (self._contact_terms[0], self._contact_terms[1],
+                        self.config.contact.params()))
+            stop = (None if self.frame_stop_height_m == -math.inf else
+                    np.array([self.frame_stop_height_m, FRAME_STOP_STIFFNESS_N_PER_M,
+                              FRAME_STOP_DAMPING_N_S_PER_M]))
+            self._tree_params = tree_parameters(self.model, passive, passive_idx, *contact,
+                                                base_stop=stop)
+        return self._tree_params
+
+    @property
+    def has_floor(self) -> bool:
+        """Whether the feet meet a floor (``config.contact``)."""
+        return self._contact_terms is not None
+
+    def contact_wrenches(self, q: np.ndarray, v: np.ndarray, axes: str = 'world') -> np.ndarray:
+        """Return the floor's wrench on each foot at every state: (n, 2, 6), feet right, left.
+
+        q (n, nq), v (n, nv): states (rows). Per foot: the force (N) and its
+        moment (N m) about the foot frame's origin (the ankle centre), in world
+        axes (z up; ``axes='world'``) or in the axes of the foot frame
+        (``{side}_foot``, ``axes='foot'``: as a force/torque sensor in the foot
+        reports it). Zeros without a floor.
+        """
+        if axes not in ('world', 'foot'):
+            raise ValueError(f"contact_wrenches: axes must be 'world' or 'foot', got {axes!r}")
+        return self.contact_wrenches_both(q, v)[0 if axes == 'world' else 1]
+
+    def contact_wrenches_both(self, q: np.ndarray, v: np.ndarray
+                              ) -> tuple[np.ndarray, np.ndarray]:
+        """Return :meth:`contact_wrenches` in world axes and in the foot's, from one pass."""
+        q = np.atleast_2d(np.asarray(q, dtype=float))
+        v = np.atleast_2d(np.asarray(v, dtype=float))
+        world = np.zeros((q.shape[0], 2, 6))
+        foot = np.zeros((q.shape[0], 2, 6))
+        if self._contact_terms is not None:
+            _, _, feet, foot_bodies, origins, rotations = self._contact_terms
+            tree_foot_wrenches(q, v, self.tree_parameters(), feet, foot_bodies, origins,
+                               rotations, world, foot)
+        return world, foot
+
+    def body_point(self, frame: str, point_m: Any = (0.0, 0.0, 0.0)) -> tuple[int, np.ndarray]:
+        """Return (body index, position (3,) m in its frame) of a point fixed in link ``frame``.
+
+        The body index of :mod:`fes_sim.body.tree` (-1: the point does not
+        move); see :func:`fes_sim.body.tree.body_point`.
+        """
+        return body_point(self.model, frame, point_m)
+
     # ---- state ----
     def initial_state(self) -> tuple[np.ndarray, np.ndarray]:
         """(q0, v0): the posture at rest, shapes (nq,) and (nv,)."""
@@ -545,15 +799,50 @@ class Body:
         return out
 
     def acceleration(self, q: np.ndarray, v: np.ndarray, tau_muscle: np.ndarray) -> np.ndarray:
-        """dv/dt (nv,) from pinocchio.aba with muscle + passive torques."""
+        """dv/dt (nv,) from pinocchio.aba: muscle + passive torques, floor contact (reference)."""
         import pinocchio as pin
         tau = self._tau_buffer
         tau[self._base_nv:] = tau_muscle + self.passive_torque(q, v)
-        return pin.aba(self.model, self._data, q, v, tau)
+        if self.frame_stop_height_m > -math.inf:
+            tau[0] = frame_stop_force(q[0], v[0], self.frame_stop_height_m)
+        if self._contact_terms is None:
+            return pin.aba(self.model, self._data, q, v, tau)
+        return pin.aba(self.model, self._data, q, v, tau, self._contact_forces(q, v))
+
+    def _contact_forces(self, q: np.ndarray, v: np.ndarray) -> list:
+        """Return the floor contact as Pinocchio's fext: per joint, in its frame, about its origin.
+
+        The reference of the compiled contact (``fes_sim.body.tree``).
+        """
+        import pinocchio as pin
+        model, data = self.model, self._data
+        pin.forwardKinematics(model, data, q, v)
+        law = self.config.contact.params()
+        fext = [pin.Force.Zero() for _ in range(model.njoints)]
+        bodies, points = self._contact_terms[:2]
+        for b, local in zip(bodies, points):
+            if b < 0:
+                continue
+            placement, twist = data.oMi[int(b) + 1], data.v[int(b) + 1]
+            position = placement.act(local)
+            velocity = placement.rotation @ (twist.linear + np.cross(twist.angular, local))
+            force_local = placement.rotation.T @ contact_force(position, velocity, law)
+            fext[int(b) + 1] += pin.Force(force_local, np.cross(local, force_local))
+        return fext
 
     def step(self, q: np.ndarray, v: np.ndarray, tau_muscle: np.ndarray,
              dt: Optional[float] = None) -> tuple[np.ndarray, np.ndarray]:
         """Advance (q, v) by dt (s, default config.dt_s) under tau_muscle (n_free,), N m.
+
+        Returns new arrays (q_new, v_new). ValueError names a non-finite input
+        or result. The Body replaces this method when it is built: the
+        compiled step (``compiled_dynamics``), or :meth:`reference_step`.
+        """
+        return self.reference_step(q, v, tau_muscle, dt)
+
+    def reference_step(self, q: np.ndarray, v: np.ndarray, tau_muscle: np.ndarray,
+                       dt: Optional[float] = None) -> tuple[np.ndarray, np.ndarray]:
+        """Advance (q, v) like :meth:`step` with ``pinocchio.aba`` from Python (the reference).
 
         Returns new arrays (q_new, v_new). ValueError names a non-finite input.
         """

@@ -83,7 +83,9 @@ def figure5(path: 'str | Path', t_joint: np.ndarray, joints: Mapping[str, np.nda
             muscles: Mapping[str, Mapping[str, np.ndarray]], title: str = '',
             stimulation: 'Mapping[str, np.ndarray] | None' = None,
             targets: 'Mapping[str, float] | None' = None,
-            panels: 'Sequence[tuple[str, str]]' = MUSCLE_PANELS) -> Sequence[str]:
+            panels: 'Sequence[tuple[str, str]]' = MUSCLE_PANELS,
+            contact: 'Mapping[str, tuple[np.ndarray, np.ndarray]] | None' = None
+            ) -> Sequence[str]:
     """Draw figure 5 to ``path`` (PNG or SVG by suffix); return the panel titles.
 
     joints: joint name -> angle (rad) over t_joint (s); torques: joint name ->
@@ -94,13 +96,15 @@ def figure5(path: 'str | Path', t_joint: np.ndarray, joints: Mapping[str, np.nda
     -> a controller's target angle (rad), drawn as a dashed line. panels: the
     muscle panels (key, y label) after the angle and torque panels, each
     drawing the muscles that have that key (default: DEMAR's k_c, F_c, eps_c;
-    :func:`panels_for` chooses by what ``muscles`` hold).
+    :func:`panels_for` chooses by what ``muscles`` hold). contact (optional):
+    foot ('right', 'left') -> (t (s), force along the foot frame's z, normal
+    to the sole (N)), a panel after the torques.
     """
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
 
-    rows = 2 + len(panels)
+    rows = 2 + bool(contact) + len(panels)
     fig, axes = plt.subplots(rows, 1, figsize=(13, 2.6 * rows), sharex=True,
                              constrained_layout=True)
     fig.suptitle(textwrap.fill(
@@ -122,7 +126,13 @@ def figure5(path: 'str | Path', t_joint: np.ndarray, joints: Mapping[str, np.nda
     for name, torque in torques.items():
         ax.plot(t_joint, torque, label=f'{name}')
     ax.set(title='muscle torque on the knees (flexion positive)', ylabel='torque (N m)')
-    for ax, (key, label) in zip(axes[2:], panels):
+    if contact:
+        ax = axes[2]
+        for side, (t, normal) in contact.items():
+            ax.plot(t, normal, label=f'{side} foot')
+        ax.set(title='floor force on each sole (foot frame z, normal to the sole)',
+               ylabel='force (N)')
+    for ax, (key, label) in zip(axes[2 + bool(contact):], panels):
         # One colour per muscle across the panels.
         for i, (name, signals) in enumerate(muscles.items()):
             if key not in signals or (key in _DEMAR_KEYS and 'c_n' in signals):
@@ -171,7 +181,8 @@ def figure5_from_result(result, path: 'str | Path') -> Sequence[str]:
         title=f'{result.scenario.name}: {result.scenario.description}',
         stimulation={m: result.stimulation['frequency'][:, i]
                      for i, m in enumerate(result.muscle_names)},
-        panels=panels_for(signals))
+        panels=panels_for(signals),
+        contact={side: (result.t, w[:, 2]) for side, w in result.contact_foot.items()})
 
 
 def muscle_demo_figure(path: Path) -> Path:
@@ -253,3 +264,57 @@ def torque_angle_figure(joint: str, angles_deg: Sequence[float],
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
+
+
+def ride_figure(result, path: 'str | Path', last_s: float = 20.0) -> Path:
+    """Draw a ride (:class:`fes_sim.sim.cycling.RideResult`) to ``path``; return it.
+
+    Cadence (rpm) and the muscles' power (W, mean over each crank turn)
+    against time; each muscle's crank torque (N m) against the crank angle
+    (deg, our convention: docs/cycling.md) over the last ``last_s`` s, the
+    figure cycling studies show; and the stimulation intensity (A) of each
+    channel against the crank angle. PNG or SVG by suffix.
+    """
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    t, theta = result.t, result.crank_angle
+    turns = np.floor((theta - theta[0]) / (2.0 * np.pi)).astype(int)
+    ends = np.flatnonzero(np.diff(turns)) + 1
+    starts = np.concatenate(([1], ends[:-1]))
+    turn_t = t[ends] if len(ends) else np.zeros(0)
+    turn_power = np.array([np.mean(result.power_w[a:b]) for a, b in zip(starts, ends)])
+    rows = result.window(last_s)
+    angle = np.degrees(np.mod(theta[rows.start - 1:rows.stop - 1], 2.0 * np.pi))
+    order = np.argsort(angle, kind='stable')
+    fig, axes = plt.subplots(2, 2, figsize=(12, 8), constrained_layout=True)
+    fig.suptitle(f'{result.scenario.name}: {result.scenario.description}')
+    ax = axes[0, 0]
+    ax.plot(t, result.cadence_rpm)
+    ax.set(title='cadence', xlabel='time (s)', ylabel='cadence (rpm)')
+    ax = axes[0, 1]
+    ax.plot(turn_t, turn_power, 'o-', markersize=3)
+    ax.set(title="the muscles' power, mean per crank turn", xlabel='time (s)',
+           ylabel='power (W)')
+    ax = axes[1, 0]
+    for i, name in enumerate(result.muscle_names):
+        # The torque over the step ending at row k + 1 is that at the crank of row k.
+        torque = result.muscle_crank_torque[rows, i]
+        ax.plot(angle[order], torque[order], label=name, linewidth=1.0)
+    ax.axhline(0.0, color='0.6', linewidth=0.8)
+    ax.set(title=f'crank torque per muscle, last {last_s:g} s', xlabel='crank angle (deg)',
+           ylabel='crank torque (N m)', xlim=(0.0, 360.0))
+    ax.legend(fontsize=7, ncol=2)
+    ax = axes[1, 1]
+    for i, name in enumerate(result.muscle_names):
+        intensity = result.stimulation['intensity'][rows, i]
+        ax.plot(angle[order], intensity[order] * 1e3, label=name, linewidth=1.0)
+    ax.set(title='stimulation by crank angle', xlabel='crank angle (deg)',
+           ylabel='intensity (mA)', xlim=(0.0, 360.0))
+    for ax in axes.flat:
+        ax.grid(True, alpha=0.3)
+    out = Path(path)
+    fig.savefig(out)
+    plt.close(fig)
+    return out

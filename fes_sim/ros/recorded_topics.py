@@ -3,17 +3,19 @@
 :data:`RECORDED_TOPICS` gives each topic its message type, the QoS it is
 subscribed with, the QoS the file stores for it (rosbag2's
 ``offered_qos_profiles``, what playback offers) and the rule that gives its
-messages their log time (:class:`fes_sim.sim.lockstep.recorder_rules.Rule`).
-:class:`RecordedSubscriptions` subscribes a node to every one of them and
-reads from the ROS graph what
+messages their log time (:class:`fes_sim.sim.lockstep.recorder_rules.Rule`);
+a run whose body stands on a floor records the feet's contact wrenches too
+(:func:`recorded_topics`). :class:`RecordedSubscriptions` subscribes a node
+to every one of them and reads from the ROS graph what
 :class:`~fes_sim.sim.lockstep.recorder_rules.PublisherMatch` decides on.
 """
 
 from functools import partial
-from typing import Any, Callable, Iterable, Iterator, NamedTuple, Optional, Sequence
+from typing import Any, Callable, Iterable, Iterator, NamedTuple, Optional, Protocol, Sequence
 
 from diagnostic_msgs.msg import DiagnosticArray
 from fes_sim_msgs.msg import MuscleStates, RunState, Stimulation
+from geometry_msgs.msg import WrenchStamped
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from rosgraph_msgs.msg import Clock
@@ -26,9 +28,9 @@ from fes_sim.recording.schema import CLOCK_QOS as CLOCK_RECORDED_QOS
 from fes_sim.ros.fast_io import type_name
 from fes_sim.ros.process import matchable_publishers
 from fes_sim.ros.qos import LATCHED_QOS, LOCKSTEP_QOS, RUN_STATE_QOS, TF_QOS
-from fes_sim.ros.topics import (TOPIC_CLOCK, TOPIC_DIAGNOSTICS, TOPIC_JOINT_STATES,
-                                TOPIC_MUSCLE_STATES, TOPIC_ROBOT_DESCRIPTION, TOPIC_RUN_STATE,
-                                TOPIC_STIMULATION, TOPIC_TF, TOPIC_TF_STATIC)
+from fes_sim.ros.topics import (TOPIC_CLOCK, TOPIC_CONTACT_FEET, TOPIC_DIAGNOSTICS,
+                                TOPIC_JOINT_STATES, TOPIC_MUSCLE_STATES, TOPIC_ROBOT_DESCRIPTION,
+                                TOPIC_RUN_STATE, TOPIC_STIMULATION, TOPIC_TF, TOPIC_TF_STATIC)
 from fes_sim.sim.lockstep.recorder_rules import PublisherMatch, Rule
 
 
@@ -65,6 +67,32 @@ RECORDED_TOPICS = (
     RecordedTopic(TOPIC_TF_STATIC, TFMessage, LATCHED_QOS, offered(LATCHED_QOS), Rule.LATCHED),
     RecordedTopic(TOPIC_RUN_STATE, RunState, RUN_STATE_QOS, offered(RUN_STATE_QOS), Rule.REPORT),
 )
+# The feet's contact wrenches, each step, stamped t_k: recorded for a body on a floor.
+CONTACT_TOPICS = tuple(
+    RecordedTopic(topic, WrenchStamped, LOCKSTEP_QOS, offered(LOCKSTEP_QOS), Rule.SENSOR)
+    for topic in TOPIC_CONTACT_FEET.values())
+
+
+def recorded_topics(has_floor: bool) -> tuple[RecordedTopic, ...]:
+    """Return the topics a run records: :data:`RECORDED_TOPICS`, on a floor the feet's too."""
+    return RECORDED_TOPICS + (CONTACT_TOPICS if has_floor else ())
+
+
+class TopicSink(Protocol):
+    """Where the recorded topics go: a McapWriter, or the LiveServer of ``run --live``."""
+
+    def add_topic(self, name: str, type_name: str, qos: Optional[QosProfile] = None) -> int:
+        """Register topic ``name`` (resolved) of ``type_name`` offered with ``qos``."""
+
+
+def add_recorded_topics(sink: 'McapWriter | TopicSink', names: dict[str, str],
+                        topics: Sequence[RecordedTopic] = RECORDED_TOPICS) -> None:
+    """Add every recorded topic to ``sink``; ``names``: table name -> resolved name.
+
+    topics: those of the run (:func:`recorded_topics`).
+    """
+    for t in topics:
+        sink.add_topic(names[t.topic], type_name(t.kind), t.recorded_qos)
 
 
 class RecordedSubscriptions:
@@ -74,14 +102,15 @@ class RecordedSubscriptions:
     ``name`` is the resolved topic name (the file's), ``topic`` the table's.
     """
 
-    def __init__(self, node: Node, writer: McapWriter,
-                 on_message: Callable[[str, str, Rule, bytes], None]) -> None:
+    def __init__(self, node: Node, writer: 'McapWriter | TopicSink',
+                 on_message: Callable[[str, str, Rule, bytes], None],
+                 topics: Sequence[RecordedTopic] = RECORDED_TOPICS) -> None:
         self._node = node
-        self.names = {t.topic: node.resolve_topic_name(t.topic) for t in RECORDED_TOPICS}
+        self.names = {t.topic: node.resolve_topic_name(t.topic) for t in topics}
         self._subscriptions: list[tuple[str, Any]] = []
-        for t in RECORDED_TOPICS:
+        add_recorded_topics(writer, self.names, topics)
+        for t in topics:
             name = self.names[t.topic]
-            writer.add_topic(name, type_name(t.kind), t.recorded_qos)
             self._subscriptions.append((name, node.create_subscription(
                 t.kind, t.topic, partial(on_message, name, t.topic, t.rule), t.qos, raw=True)))
 

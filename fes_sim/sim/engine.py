@@ -124,9 +124,10 @@ class Engine:
 def can_fuse(engine: Engine) -> bool:
     """Return whether the compiled loop applies (``Coupling.fused``).
 
-    It does where the body's dynamics are compiled (independent hinges on a
-    fixed base), on constant moment arms or muscle paths, and no muscle has
-    a voluntary drive (its activation enters from Python at each step).
+    It does where the body's dynamics are compiled (the hinge or the tree
+    step, unless ``body.compiled`` is false), on constant moment arms or
+    muscle paths, and no muscle has a voluntary drive (its activation enters
+    from Python at each step).
     """
     return engine.coupling.fused and engine.voluntary is None
 
@@ -173,14 +174,22 @@ def run(scenario: Scenario, duration_s: Optional[float] = None,
 
     progress(t, wall) is called about every simulated second. fused: run the
     compiled loop (default: whenever :func:`can_fuse`), or step by step in Python
-    (False); both give identical numbers.
+    (False); both give identical numbers. A ride (a scenario with a
+    ``cycling`` block) runs in :func:`fes_sim.sim.cycling.run_ride` and
+    returns its :class:`fes_sim.sim.cycling.RideResult`.
     """
+    if scenario.cycling is not None:
+        # A ride: its own loop, chosen here once (fes_sim.sim.cycling).
+        from fes_sim.sim.cycling import run_ride
+        if fused is False:
+            raise ValueError('engine: a ride runs in its compiled loop only (fused)')
+        return run_ride(scenario, duration_s, progress)
     engine = Engine(scenario)
     if fused is None:
         fused = can_fuse(engine)
     elif fused and not can_fuse(engine):
-        raise ValueError('engine: this scenario cannot use the compiled loop (free flyer, '
-                         'chained free joints, polynomial moment arms or a voluntary drive)')
+        raise ValueError('engine: this scenario cannot use the compiled loop (body.compiled '
+                         'false, polynomial moment arms or a voluntary drive)')
     dt = scenario.step_s
     n = scenario.n_steps if duration_s is None else int(round(duration_s / dt))
     muscles = engine.muscles

@@ -44,6 +44,16 @@ class Result:
     # per column of model_states (n+1, n_labels).
     model_state_labels: tuple[tuple[str, str, str], ...] = ()
     model_states: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    # The base's coordinates (n+1, 7: free flyer position m and quaternion x, y, z, w;
+    # 1: the vertical pelvis height m; 0: fixed base).
+    base_position: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    # With a floor, per foot ('right', 'left'): the floor's wrench on it (n+1, 6),
+    # force (N) then moment (N m) about the foot frame's origin (the ankle centre), world
+    # axes, z up (fes_sim.body.dynamics.Body.contact_wrenches); empty without a floor.
+    contact: dict[str, np.ndarray] = field(default_factory=dict)
+    # The same wrenches in the axes of each foot frame ({side}_foot), about its origin: what
+    # the body node publishes on fes/contact/{side}_foot (geometry_msgs/WrenchStamped).
+    contact_foot: dict[str, np.ndarray] = field(default_factory=dict)
     # Every pulse each muscle received (fes_sim.sim.mwave.Pulses, muscle_names order), for
     # the evoked EMG (fes_sim.sim.mwave.evoked_emg).
     pulses: tuple = ()
@@ -140,7 +150,12 @@ class RunLogs(NamedTuple):
         model_states = np.empty((n + 1, len(columns)))
         for j, (row, column) in enumerate(columns):
             model_states[:, j] = states[:, row, column]
+        contact, contact_foot = {}, {}
+        if body.has_floor:
+            world, foot = body.contact_wrenches_both(self.q, self.v)
+            contact = {'right': world[:, 0], 'left': world[:, 1]}
+            contact_foot = {'right': foot[:, 0], 'left': foot[:, 1]}
         return Result(scenario, np.arange(n + 1) * scenario.step_s, JOINT_NAMES, position,
                       velocity, effort, scenario.muscle_names, signals, stimulation,
-                      wall_time_s, labels, model_states,
-                      tuple(pulses_of(states, outs, muscles.table)))
+                      wall_time_s, labels, model_states, self.q[:, :base_q].copy(), contact,
+                      contact_foot, tuple(pulses_of(states, outs, muscles.table)))

@@ -11,6 +11,7 @@ every scenario is built from it, as its process would be, and must hold the
 run plan's parameters. Runs with a process per node: the kick over two
 muscle nodes below, and test_cosim.py, test_determinism.py, test_faults.py.
 """
+import csv
 import os
 from pathlib import Path
 
@@ -29,8 +30,10 @@ DURATION_S = 0.02
 
 
 def is_scenario(path: Path) -> bool:
+    """Whether ``path`` is a scenario the co-simulation runs (a ride runs in the engine only)."""
     data = yaml.safe_load(path.read_text())
-    return isinstance(data, dict) and {'duration', 'muscles'} <= set(data)
+    return isinstance(data, dict) and {'duration', 'muscles'} <= set(data) \
+        and 'cycling' not in data
 
 
 SCENARIOS = sorted(p for p in (REPO / 'config').glob('*.yaml') if is_scenario(p))
@@ -51,13 +54,24 @@ def test_every_shipped_scenario_runs_as_a_cosimulation(tmp_path, capfd, path):
     assert code == 0, err
     assert 'error' not in err, err
     reference = engine.run(scenario.load(path), duration_s=DURATION_S)
+    contact_topics = [f'/fes/contact/{side}_foot' for side in ('right', 'left')]
     with Recording.open(out) as rec:
         assert rec.complete
         assert read_count_check(rec)['status'] == 'ok'
         joints = rec.joint_states()
         muscles = rec.muscle_states()
+        wrenches = ({side: rec.wrenches(topic) for side, topic in zip(('right', 'left'),
+                                                                      contact_topics)}
+                    if reference.contact_foot else {})
+        topics = set(rec.topics)
     assert np.array_equal(joints.position, reference.position)
     assert_muscles_equal(muscles, reference)
+    # A body on a floor: each foot's wrench, in the foot's frame, equals the engine's.
+    assert bool(set(contact_topics) & topics) == bool(reference.contact_foot)
+    for side, wrench in wrenches.items():
+        assert wrench.frame_id == f'{side}_foot'
+        assert np.array_equal(np.hstack([wrench.force, wrench.torque]),
+                              reference.contact_foot[side])
 
 
 def assert_muscles_equal(muscles, reference) -> None:
@@ -190,3 +204,42 @@ def test_the_kick_cosimulated_over_two_muscle_nodes_equals_the_engine_and_plots(
     assert np.array_equal(got, reference.muscle['force'])
     assert cli.main(['plot', str(out), '-o', str(tmp_path / 'kick.png')]) == 0
     assert (tmp_path / 'kick.png').stat().st_size > 10000
+
+
+def test_a_run_on_the_floor_exports_and_plots_each_foot_wrench(tmp_path, capfd):
+    path = REPO / 'config' / 'standing.yaml'
+    out = tmp_path / 'run.mcap'
+    code, err = in_process(capfd, 'run', path, '--duration', DURATION_S, '--output', out, '-q',
+                           '--single-process')
+    assert code == 0, err
+    code, err = in_process(capfd, 'export', out, '-o', tmp_path / 'run.csv')
+    assert code == 0, err
+    with open(tmp_path / 'run.fes.contact.right_foot.csv', newline='') as f:
+        rows = list(csv.DictReader(f))
+    assert list(rows[0]) == ['t', 'log_time_ns', 'publish_time_ns', 'force.x', 'force.y',
+                             'force.z', 'torque.x', 'torque.y', 'torque.z']
+    assert len(rows) == int(round(DURATION_S / 1e-3)) + 1
+    from fes_sim.cli.plot import plot_recording
+    with Recording.open(out) as rec:
+        titles = plot_recording(rec, tmp_path / 'fig.png')
+    assert 'floor force on each sole (foot frame z, normal to the sole)' in titles
+
+
+@pytest.mark.slow
+def test_standing_cosimulated_across_processes_equals_the_engine(tmp_path):
+    """Standing on the floor, a process per node: joints, torques and feet as the engine's."""
+    path = REPO / 'config' / 'standing.yaml'
+    out = tmp_path / 'standing.mcap'
+    duration = 0.3
+    run = fes_sim('run', path, '--duration', duration, '--output', out, '-q')
+    assert run.returncode == 0, run.stderr
+    reference = engine.run(scenario.load(path), duration_s=duration)
+    with Recording.open(out) as rec:
+        assert rec.complete and read_count_check(rec)['status'] == 'ok'
+        joints = rec.joint_states()
+        wrenches = {side: rec.wrenches(f'/fes/contact/{side}_foot') for side in ('right', 'left')}
+    assert np.array_equal(joints.position, reference.position)
+    assert np.array_equal(joints.effort, reference.effort)
+    for side, wrench in wrenches.items():
+        assert np.array_equal(np.hstack([wrench.force, wrench.torque]),
+                              reference.contact_foot[side])
