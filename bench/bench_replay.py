@@ -7,9 +7,12 @@ JointState of 36 joints, MuscleStates of 4 muscles, Clock, Stimulation every
 - reading every message in log-time order: Recording.iter_raw_messages
   (streaming, chunk by chunk) against Recording.raw_messages of every topic
   merged, wall time and peak Python memory (tracemalloc) of each, and ratios;
-- fes-sim play at rate 0 (as fast as possible) to a subscriber in another
-  process (raw subscriptions, reliable, depth 10000): events/s sent and
-  messages received;
+- fes-sim play at rate 0 (as fast as possible, flow controlled: the player
+  waits for the subscriber's acknowledgements) to a plain rclpy subscriber in
+  another process (reliable, depth 1000, messages deserialized, its own
+  SingleThreadedExecutor): events/s until the last is acknowledged, and
+  messages received; again without the latched /stimulation (depth 1: a
+  round trip per message), the volatile topics alone;
 - the same at --paced-rate (default 1) over the first --paced-seconds: how
   late events went out (median, 99th percentile, max), messages received.
 
@@ -39,25 +42,32 @@ sys.path.insert(0, str(REPO_ROOT / 'test' / 'unit'))
 sys.path.insert(0, str(REPO_ROOT))
 
 SUBSCRIBER = r"""
-import sys, time
+import sys, threading, time
 import rclpy
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from fes_sim.recording.reader import Recording
 from fes_sim.recording.replay_plan import message_class
 rclpy.init()
+from rclpy.executors import SingleThreadedExecutor
 node = rclpy.create_node('bench_replay_subscriber')
+executor = SingleThreadedExecutor()
+executor.add_node(node)
 counts = {}
-qos = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE)
+# A plain rclpy subscriber: reliable, depth 1000, messages deserialized.
+qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 with Recording.open(sys.argv[1]) as rec:
     for info in rec.topics.values():
         counts[info.name] = 0
         def on_message(data, name=info.name):
             counts[name] += 1
-        node.create_subscription(message_class(info.type), info.name, on_message, qos, raw=True)
+        node.create_subscription(message_class(info.type), info.name, on_message, qos)
+# The player says when it is done (a line on stdin): then until 1 s without a message.
+done = threading.Event()
+threading.Thread(target=lambda: (sys.stdin.readline(), done.set()), daemon=True).start()
 print('ready', flush=True)
-last, last_total = time.monotonic(), -1
-while time.monotonic() - last < 2.0:
-    rclpy.spin_once(node, timeout_sec=0.1)
+last, last_total = time.monotonic(), 0
+while not done.is_set() or time.monotonic() - last < 1.0:
+    executor.spin_once(timeout_sec=0.1)
     total = sum(counts.values())
     if total != last_total:
         last, last_total = time.monotonic(), total
@@ -99,27 +109,31 @@ def measured(function, path: Path) -> tuple:
     return n, wall, peak
 
 
-def replay(path: Path, rate: float, seconds: float = 0.0) -> tuple:
+def replay(path: Path, rate: float, seconds: float = 0.0, topics: list = None) -> tuple:
     """Play to a subscriber process; return (events, messages, wall s, lags, received).
 
-    received: (messages, /clock ticks) the subscriber counted.
+    received: (messages, /clock ticks) the subscriber counted. topics: those to
+    play (default all).
     """
     import rclpy
     from fes_sim.recording import Recording
-    from fes_sim.recording.replay_plan import plan_replay, play, schedule
+    from fes_sim.recording.replay_plan import FLOW_HEARTBEAT_S, plan_replay, play, schedule
+    from fes_sim.ros.dds import writer_heartbeats
     from fes_sim.ros.player import Player
     child = subprocess.Popen([sys.executable, '-c', SUBSCRIBER, str(path)], cwd=REPO_ROOT,
-                             stdout=subprocess.PIPE, text=True)
+                             stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
     assert child.stdout.readline().strip() == 'ready'
     context = rclpy.Context()
-    rclpy.init(context=context)
     lags = []
     try:
         with Recording.open(path) as rec:
-            plan = plan_replay(rec, None, rate)
-            player = Player(plan, context=context)
+            plan = plan_replay(rec, topics, rate)
+            # As fes-sim play does (fes_sim.ros.player.ros_replay).
+            with writer_heartbeats(plan.flow_topics, FLOW_HEARTBEAT_S):
+                rclpy.init(context=context)
+                player = Player(plan, context=context)
             stop = threading.Event()
-            assert player.wait_for_subscribers(10.0)
+            assert player.wait_for_subscribers(30.0), 'the subscriber did not match within 30 s'
             time.sleep(0.5)
             limit = plan.start_ns + int(seconds * 1e9) if seconds else None
 
@@ -138,15 +152,21 @@ def replay(path: Path, rate: float, seconds: float = 0.0) -> tuple:
                     anchors.append(t)  # play()'s start, then its pass anchor
                 return t
 
+            # What Player.run sends with: at rate 0 flow controlled (it waits for
+            # the subscriber's acknowledgements), else the publisher itself.
+            send = player.sender(stop)
+
             def publish(event):
                 lags.append(time.monotonic() - anchors[1] - event.offset_s)
-                player.publish(event)
+                send(event)
             start = time.perf_counter()
             stats = play(passes, publish, stop, now=now)
+            # At rate 0 the replay ends when everything is acknowledged: timed with it.
+            acked = player.flush(None if plan.flow_controlled else 5.0, stop)
             wall = time.perf_counter() - start
-            player.flush(5.0)
+            assert acked or not plan.flow_controlled
             player.destroy()
-        received = tuple(int(v) for v in child.communicate(timeout=60)[0].split())
+        received = tuple(int(v) for v in child.communicate('done\n', timeout=60)[0].split())
     finally:
         if child.poll() is None:
             child.kill()
@@ -180,6 +200,17 @@ def measure(seconds: float = 60.0, paced_seconds: float = 10.0, paced_rate: floa
         figures['rate_0'] = {'events': events, 'wall_s': wall, 'events_per_s': events / wall,
                              'rtf': seconds / wall, 'received': received[0],
                              'messages': messages}
+        # The latched /stimulation (depth 1) waits a round trip per message: the
+        # volatile topics alone.
+        events, messages, wall, _, received = replay(path, 0.0,
+                                                     topics=['/joint_states', '/muscle_states'])
+        say(f'rate 0, volatile topics only: {events} events in {wall:.2f} s, '
+            f'{events / wall / 1e3:.1f}k events/s, {seconds / wall:.1f}x real time; '
+            f'subscriber got {received[0]} of {messages} messages, {received[1]} of '
+            f'{events - messages} ticks')
+        figures['rate_0_volatile'] = {'events': events, 'wall_s': wall,
+                                      'events_per_s': events / wall, 'rtf': seconds / wall,
+                                      'received': received[0], 'messages': messages}
         events, messages, wall, lags, received = replay(path, paced_rate, paced_seconds)
         lags_ms = sorted(lag * 1e3 for lag in lags)
         p99 = lags_ms[int(0.99 * (len(lags_ms) - 1))]

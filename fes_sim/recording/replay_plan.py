@@ -9,6 +9,20 @@ copied: at another rate a recorded deadline would be missed, and a lifespan
 would drop the latched messages. /clock is reliable, depth 1, which both
 best-effort and reliable subscribers accept.
 
+At rate 0 the player is flow controlled: it never overwrites a message a
+reliable subscriber has not acknowledged, and the replay goes at the rate
+the subscribers sustain. The reliable, volatile topics and /clock keep the
+last FLOW_WINDOW messages (instead of the recorded depth), the latched ones
+their recorded depth; once a publisher has published as many messages as
+its depth (or IN_FLIGHT_BYTES of payload) since its subscribers last
+acknowledged everything, the player waits for their acknowledgements before
+it publishes there again, and it ends once everything is acknowledged. A
+DDS writer whose history is full asks for acknowledgements with each
+message it sends (Fast DDS's heartbeat piggyback), so the wait at the end
+of a window takes one round trip, not the writer's periodic heartbeat (3 s
+in Fast DDS). History is not part of QoS matching: the subscribers that
+matched the recorded offers match these.
+
 :func:`plan_replay` checks the input and chooses each topic's QoS;
 :func:`schedule` turns the recorded messages into :class:`Event` s (a /clock
 tick or a message) due a given wall time after the start of a pass;
@@ -41,8 +55,31 @@ DEFAULT_WAIT_TIMEOUT_S = 10.0
 SETTLE_S = 0.2
 # Wall time (s) between progress reports on stderr; shorter replays print none.
 PROGRESS_EVERY_S = 5.0
-# Wall time (s) to wait at the end for reliable subscribers to acknowledge.
+# Wall time (s) to wait at the end for reliable subscribers to acknowledge (rate > 0;
+# at rate 0 the player waits until they have).
 FLUSH_TIMEOUT_S = 1.0
+# At rate 0: payload bytes a publisher sends, at most, before it waits for every
+# reliable subscriber to acknowledge them (module docstring); chosen by us, large
+# enough that only messages of more than IN_FLIGHT_BYTES / FLOW_WINDOW reach it.
+IN_FLIGHT_BYTES = 32 * 1024 * 1024
+# ... and messages: the depth of the reliable, volatile topics and /clock at rate 0,
+# the most a publisher sends before it waits for the acknowledgements. DDS
+# acknowledges a message once it is in a subscriber's queue, not once taken, and
+# tells a publisher neither how deep a remote queue is nor how far its subscriber
+# has read: this window, one a heartbeat or so, is what paces the player for a
+# keep-last subscriber. Calibrated by us so that a plain rclpy subscriber
+# (reliable, depth 1000, SingleThreadedExecutor, another process, messages
+# deserialized) of the 60 s bench_replay recording's /joint_states, /muscle_states
+# and /clock keeps up: all 120 000 messages with 15 (6.1k events/s) and 20 (6.6k),
+# 99.2 % with 25 (7.9k), and of 20 s of it 79 % with 50 (17.5k) (this 2-core
+# machine, load about 2, 2026-12-23).
+FLOW_WINDOW = 15
+# ... and the heartbeat period (s) of those writers. A reader answers a heartbeat after
+# its response delay (5 ms in Fast DDS): a wait for the acknowledgements of a window
+# lasts about 15 ms at most; chosen by us.
+FLOW_HEARTBEAT_S = 0.01
+# Longest single wait (s, wall) for acknowledgements, between checks of a stop request.
+ACK_POLL_S = 0.1
 LATCHED_QOS = QosProfile(reliability='reliable', durability='transient_local', depth=1)
 # Reliable (accepted by best-effort and reliable subscribers), depth 1.
 PLAYER_CLOCK_QOS = QosProfile(reliability='reliable', depth=1)
@@ -127,6 +164,27 @@ class ReplayPlan:
     def wall_duration_s(self) -> float:
         """Wall time (s) a pass takes when paced; 0 at rate 0."""
         return self.duration_s / self.rate if self.rate > 0 else 0.0
+
+    @property
+    def flow_controlled(self) -> bool:
+        """Tell whether the player waits for acknowledgements (rate 0; module docstring)."""
+        return self.rate == 0
+
+    @property
+    def flow_topics(self) -> list:
+        """The topics whose publishers wait for acknowledgements: reliable ones and /clock.
+
+        Empty unless :attr:`flow_controlled`.
+        """
+        if not self.flow_controlled:
+            return []
+        return [t.name for t in self.topics if t.qos.reliability == 'reliable'] + [CLOCK_TOPIC]
+
+    @property
+    def clock_qos(self) -> QosProfile:
+        """The QoS of the player's /clock."""
+        return flow_controlled_qos(PLAYER_CLOCK_QOS) if self.flow_controlled \
+            else PLAYER_CLOCK_QOS
 
 
 def check_rate(rate: float) -> float:
@@ -219,6 +277,16 @@ def adapt_qos(profiles: Sequence[QosProfile], topic: str) -> QosProfile:
                       deadline=DURATION_INFINITE, lifespan=DURATION_INFINITE)
 
 
+def flow_controlled_qos(qos: QosProfile) -> QosProfile:
+    """Return ``qos`` as the flow-controlled player offers it (module docstring).
+
+    Reliable and volatile: keep the last FLOW_WINDOW; otherwise unchanged.
+    """
+    if qos.reliability == 'reliable' and qos.durability == 'volatile':
+        return replace(qos, history='keep_last', depth=FLOW_WINDOW)
+    return qos
+
+
 def plan_replay(recording: Recording, topics: Optional[Sequence[str]] = None,
                 rate: float = 1.0, loop: bool = False) -> ReplayPlan:
     """Check the input and decide what to publish.
@@ -267,6 +335,8 @@ def plan_replay(recording: Recording, topics: Optional[Sequence[str]] = None,
         except ValueError as err:
             qos = adapt_qos([], name)
             warnings.append(f'{name}: {err}; publishing with {qos}')
+        if rate == 0:
+            qos = flow_controlled_qos(qos)
         if info.type_hash:
             try:
                 installed = type_hash(info.type)

@@ -13,7 +13,12 @@ With ``--loop`` each pass starts again at the first message, and /clock jumps
 back to it.
 
 Each topic is offered with the QoS its recording offered, adapted as
-``ros2 bag play`` does (:mod:`fes_sim.recording.replay_plan` says how).
+``ros2 bag play`` does (:mod:`fes_sim.recording.replay_plan` says how). At
+rate 0 the player is flow controlled: a publisher that has sent as many
+messages as its depth (or IN_FLIGHT_BYTES) waits until its reliable
+subscribers acknowledge them, and the replay ends once they have
+acknowledged everything, so it never overwrites what a subscriber has not
+received.
 
 The plan (topics, QoS, the schedule, the pacing loop) is pure and lives in
 :mod:`fes_sim.recording.replay_plan`; here is :class:`Player` (its own rclpy
@@ -22,7 +27,8 @@ context of its own) and :func:`stop_on_signals`.
 
 Before the first message the player waits (at most ``--wait-timeout``) until
 ``--wait-subscribers`` nodes (default 1) subscribe to what it plays and
-every subscription the graph shows is matched by its publishers, so that a
+every subscription the graph shows is matched by its publishers (any node:
+a subscription counts when its QoS is one these publishers can serve), so that a
 subscriber running before ``play`` starts receives every message: DDS
 discovery takes a moment (on a loaded 2-core machine more than a second),
 and a volatile subscription matched late never gets what went out before.
@@ -37,11 +43,13 @@ from typing import Any, Callable, Iterator, Optional
 
 from fes_sim.recording.live_server import LiveServer
 from fes_sim.recording.reader import Recording
-from fes_sim.recording.replay_plan import (CLOCK_TOPIC, Event, EventKind, FLUSH_TIMEOUT_S,
+from fes_sim.recording.replay_plan import (ACK_POLL_S, CLOCK_TOPIC, Event, EventKind,
+                                           FLOW_HEARTBEAT_S, FLUSH_TIMEOUT_S, IN_FLIGHT_BYTES,
                                            NODE_NAME, play, PLAYER_CLOCK_QOS, progress_line,
                                            ReplayPlan, ReplayStats, schedule, SETTLE_S,
                                            StopFlag)
 from fes_sim.recording.schema import QosProfile
+from fes_sim.ros.dds import writer_heartbeats
 from fes_sim.wire.messages import clock_layout
 
 
@@ -59,6 +67,23 @@ def rclpy_qos(profile: QosProfile) -> Any:
         else ReliabilityPolicy.BEST_EFFORT,
         durability=DurabilityPolicy.TRANSIENT_LOCAL if profile.durability == 'transient_local'
         else DurabilityPolicy.VOLATILE)
+
+
+def offered_qos(publisher: Any) -> Any:
+    """Return ``publisher``'s QoS as ``qos_check_compatible`` needs it.
+
+    Deadline, lifespan and liveliness lease infinite and liveliness automatic,
+    given explicitly (what the rmw's defaults mean on the wire): for a default
+    (unspecified) deadline ``qos_check_compatible`` reports every subscription
+    as incompatible. Only for the check: the publishers keep the rmw defaults.
+    """
+    from rclpy.duration import Infinite
+    from rclpy.qos import LivelinessPolicy, QoSProfile
+    qos = publisher.qos_profile
+    return QoSProfile(history=qos.history, depth=qos.depth, reliability=qos.reliability,
+                      durability=qos.durability, deadline=Infinite, lifespan=Infinite,
+                      liveliness=LivelinessPolicy.AUTOMATIC,
+                      liveliness_lease_duration=Infinite)
 
 
 class Player:
@@ -84,7 +109,7 @@ class Player:
                 self._topic_pubs[topic.name] = self._node.create_publisher(
                     topic.message_class, topic.name, rclpy_qos(topic.qos))
             self._clock_pub = self._node.create_publisher(Clock, CLOCK_TOPIC,
-                                                          rclpy_qos(PLAYER_CLOCK_QOS))
+                                                          rclpy_qos(plan.clock_qos))
         except BaseException:
             self._node.destroy_node()
             raise
@@ -116,14 +141,14 @@ class Player:
     def matched_subscribers(self) -> Optional[int]:
         """Return the subscriber nodes of the played topics once all their subscriptions match.
 
-        That is every subscription of theirs the graph shows (with a QoS these
-        publishers can serve); None while one is not matched.
+        That is every subscription of theirs the graph shows, of any node,
+        with a QoS these publishers can serve; None while one is not matched.
         """
         from rclpy.qos import qos_check_compatible, QoSCompatibility
         nodes = set()
         for topic, publisher in self.publishers.items():
             infos = [info for info in self._node.get_subscriptions_info_by_topic(topic)
-                     if qos_check_compatible(publisher.qos_profile, info.qos_profile)[0]
+                     if qos_check_compatible(offered_qos(publisher), info.qos_profile)[0]
                      != QoSCompatibility.ERROR]
             if publisher.get_subscription_count() < len(infos):
                 return None
@@ -161,7 +186,11 @@ class Player:
 
     def run(self, recording: Recording, stop: StopFlag, delay_s: float = 0.0,
             progress: Optional[Callable[[ReplayStats], None]] = None) -> ReplayStats:
-        """Replay ``recording`` as planned; stops early when ``stop`` is set."""
+        """Replay ``recording`` as planned; stops early when ``stop`` is set.
+
+        Flow controlled (rate 0): returns once every reliable subscriber has
+        acknowledged every message, or on ``stop``.
+        """
         if delay_s > 0 and stop.wait(delay_s):
             return ReplayStats(stopped=True)
         plan = self.plan
@@ -170,19 +199,77 @@ class Player:
         def passes() -> Iterator[Event]:
             return schedule(recording.iter_raw_messages(read), plan.rate, plan.start_ns,
                             plan.tick_topics)
-        stats = play(passes, self.publish, stop, loop=plan.loop, progress=progress)
-        self.flush(0.0 if stop.is_set() else FLUSH_TIMEOUT_S)
+        stats = play(passes, self.sender(stop), stop, loop=plan.loop, progress=progress)
+        if not stop.is_set():
+            self.flush(None if plan.flow_controlled else FLUSH_TIMEOUT_S, stop)
         return stats
 
-    def flush(self, timeout_s: float) -> None:
-        """Wait up to ``timeout_s`` (wall s) for reliable subscribers to acknowledge."""
-        from rclpy.duration import Duration
+    def sender(self, stop: StopFlag) -> Callable[[Event], None]:
+        """Return the function that publishes the events of a replay.
+
+        Flow controlled: :meth:`publish`, after a wait for the acknowledgements
+        of the subscribers when the publisher has sent as many messages as its
+        depth, or IN_FLIGHT_BYTES of payload, since they last acknowledged
+        everything (the module docstring of :mod:`fes_sim.recording.replay_plan`).
+        Otherwise :meth:`publish` itself.
+        """
+        if not self.plan.flow_controlled:
+            return self.publish
         from rclpy.qos import ReliabilityPolicy
-        deadline = time.monotonic() + timeout_s
+        windows = {}        # publisher -> [messages, bytes] since all was acknowledged
+        for name, publisher in self.publishers.items():
+            if publisher.qos_profile.reliability == ReliabilityPolicy.RELIABLE:
+                windows[name] = [0, 0]
+
+        def send(event: Event) -> None:
+            topic = CLOCK_TOPIC if event.kind is EventKind.CLOCK else event.topic
+            window = windows.get(topic)
+            if window is not None:
+                publisher = self.publishers[topic]
+                if window[0] >= publisher.qos_profile.depth or window[1] >= IN_FLIGHT_BYTES:
+                    # One more would overwrite what may not be acknowledged yet.
+                    self._wait_acked(publisher, None, stop)
+                    window[:] = [0, 0]
+                window[0] += 1
+                window[1] += len(event.payload)
+            self.publish(event)
+        return send
+
+    def flush(self, timeout_s: Optional[float], stop: Optional[StopFlag] = None) -> bool:
+        """Wait until reliable subscribers acknowledge all; return whether they did.
+
+        timeout_s: longest wait (wall s) in all, None for no limit. Gives up
+        when ``stop`` is set; a publisher whose subscribers are gone is passed
+        over (nobody is left to acknowledge), the others are still waited for.
+        """
+        from rclpy.qos import ReliabilityPolicy
+        deadline = None if timeout_s is None else time.monotonic() + timeout_s
+        acked = True
         for publisher in self.publishers.values():
             if publisher.qos_profile.reliability == ReliabilityPolicy.RELIABLE:
-                left = max(deadline - time.monotonic(), 0.0)
-                publisher.wait_for_all_acked(Duration(seconds=left))
+                acked = self._wait_acked(publisher, deadline, stop) and acked
+            if stop is not None and stop.is_set():
+                return False
+        return acked
+
+    @staticmethod
+    def _wait_acked(publisher: Any, deadline: Optional[float],
+                    stop: Optional[StopFlag]) -> bool:
+        """Wait until ``publisher``'s subscribers acknowledge all; return whether they did.
+
+        deadline: monotonic time (s) to give up, None for none. Also gives up
+        on ``stop``, or when the publisher has no subscriber left.
+        """
+        from rclpy.duration import Duration
+        while True:
+            left = ACK_POLL_S if deadline is None \
+                else min(deadline - time.monotonic(), ACK_POLL_S)
+            if publisher.wait_for_all_acked(Duration(seconds=max(left, 0.0))):
+                return True
+            if (deadline is not None and time.monotonic() >= deadline
+                    or stop is not None and stop.is_set()
+                    or not publisher.get_subscription_count()):
+                return False
 
     def destroy(self) -> None:
         self._node.destroy_node()
@@ -196,6 +283,8 @@ def ros_replay(recording: Recording, plan: ReplayPlan, prog: str, delay_s: float
                wait_timeout_s: float = 0.0, live: Optional[LiveServer] = None) -> ReplayStats:
     """Run a :class:`Player` in a context of its own until done or ``stop`` is set.
 
+    Flow controlled, its writers get short heartbeats (:func:`writer_heartbeats`).
+
     It first waits for ``wait_subscribers`` subscriber nodes (at most
     ``wait_timeout_s``, wall s; a warning under ``prog`` if fewer came), and
     with ``live`` for a Foxglove client to subscribe (as long at most), then
@@ -208,8 +297,9 @@ def ros_replay(recording: Recording, plan: ReplayPlan, prog: str, delay_s: float
     player = None
     stats = ReplayStats(stopped=True)
     try:
-        rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
-        player = Player(plan, context=context, live=live)
+        with writer_heartbeats(plan.flow_topics, FLOW_HEARTBEAT_S):
+            rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
+            player = Player(plan, context=context, live=live)
         if live is not None and not wait_for_client(live, wait_timeout_s, stop):
             print(f'{prog}: warning: no Foxglove client on {live.url} after '
                   f'{wait_timeout_s:g} s (--wait-timeout); playing anyway',
