@@ -9,6 +9,8 @@ import os
 import pathlib
 import sys
 
+import pytest
+
 REPO_ROOT = pathlib.Path(__file__).resolve().parents[1]
 LOOPBACK_PROFILE = REPO_ROOT / 'config' / 'fastdds_localhost.xml'
 
@@ -36,3 +38,15 @@ def pytest_configure(config):
     config.addinivalue_line(
         'filterwarnings',
         r'ignore:module .sre_(parse|constants). is deprecated:DeprecationWarning:lark\.utils')
+
+
+@pytest.fixture(scope='session')
+def validation_checks():
+    """``fes_sim.cli.validation.checks()`` of the shipped model, computed once per session.
+
+    Every figure of ``fes-sim validate`` (the rides and fatigue runs among them,
+    some ten seconds): the tests that read them, or run the command on them,
+    share one computation.
+    """
+    from fes_sim.cli import validation
+    return validation.checks()

@@ -38,7 +38,13 @@ def info_of_a_recording(tmp_path, capsys):
     return [in_process(capsys, 'info', path)[0]]
 
 
-def validate_strict(tmp_path, capsys):
+def validate_strict(tmp_path, capsys, request):
+    # The shipped model's figures, computed once per session (test/conftest.py): what
+    # this row checks is the exit code --strict gives them.
+    from fes_sim.cli import validation
+    checks = request.getfixturevalue('validation_checks')
+    monkeypatch = request.getfixturevalue('monkeypatch')
+    monkeypatch.setattr(validation, 'checks', lambda: checks)
     return [in_process(capsys, 'validate', '--strict')[0]]
 
 
@@ -176,7 +182,9 @@ def test_the_table_has_a_row_for_each_case_and_a_case_for_each_row():
 
 
 @pytest.mark.parametrize('code, example', list(_row_params()))
-def test_each_row_of_the_exit_code_table(tmp_path, capsys, code, example):
+def test_each_row_of_the_exit_code_table(tmp_path, capsys, request, code, example):
     assert example in CASES, f'README.md exit-code row without a case: {example}'
-    codes = CASES[example](tmp_path, capsys)
+    case = CASES[example]
+    codes = case(tmp_path, capsys, request) if case is validate_strict else \
+        case(tmp_path, capsys)
     assert codes and codes == [code] * len(codes), codes

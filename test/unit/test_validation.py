@@ -32,8 +32,8 @@ def test_the_table_gives_a_verdict_column():
 
 
 @pytest.fixture(scope='module')
-def shipped_checks():
-    return validation.checks()
+def shipped_checks(validation_checks):
+    return validation_checks
 
 
 @pytest.mark.parametrize('strict, code', [(False, 0), (True, 1)])
