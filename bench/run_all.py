@@ -1,10 +1,11 @@
 """Every fes_sim benchmark in one run: their own output, one table, and a JSON file.
 
 Runs bench_muscle, bench_engine, bench_cycling, bench_body, bench_paths, bench_analysis,
-bench_replay, bench_cosim, bench_live, bench_identify, bench_sweep and bench_gym (each
-figure measured in the same run as the figure it is compared with), prints one table of the
-headline figures and writes every figure, with the machine (CPU model, cores, Python, load average
-before and after, date, commit), to ``out/bench.json``. ``make bench`` runs it.
+bench_replay, bench_cosim, bench_live, bench_startup, bench_identify, bench_sweep and
+bench_gym (each figure measured in the same run as the figure it is compared with), prints
+one table of the headline figures and writes every figure, with the machine (CPU model,
+cores, Python, load average before and after, date, commit), to ``out/bench.json``. ``make
+bench`` runs it.
 
     .venv/bin/python bench/run_all.py [--json out/bench.json] [--quick] [--only NAME ...]
 
@@ -42,6 +43,7 @@ SETTINGS: dict[str, tuple[dict[str, Any], dict[str, Any]]] = {
     'bench_cosim': ({'repeats': 3, 'duration_s': 2.0},
                     {'repeats': 1, 'duration_s': 0.3, 'pings': 200}),
     'bench_live': ({'repeats': 3, 'duration_s': 2.0}, {'repeats': 1, 'duration_s': 0.3}),
+    'bench_startup': ({'repeats': 5}, {'repeats': 1}),
     'bench_identify': ({'repeats': 5}, {'repeats': 1}),
     'bench_sweep': ({'repeats': 3, 'cases': 200}, {'repeats': 1, 'cases': 40}),
     'bench_gym': ({'repeats': 5, 'steps': 4000}, {'repeats': 1, 'steps': 400}),
@@ -173,6 +175,11 @@ def _rows_live(f: dict) -> list[tuple]:
     return bench_live.rows(f)
 
 
+def _rows_startup(f: dict) -> list[tuple]:
+    import bench_startup
+    return bench_startup.rows(f)
+
+
 def _rows_identify(f: dict) -> list[tuple]:
     return [(f'identify: 5 DEMAR parameters, 10 s at 1 kHz, {label}',
              f'{v["median_s"]:.1f} s median',
@@ -208,7 +215,7 @@ ROWS: dict[str, Callable[[dict], list[tuple]]] = {
     'bench_cycling': _rows_cycling, 'bench_body': _rows_body,
     'bench_paths': _rows_paths,
     'bench_analysis': _rows_analysis, 'bench_replay': _rows_replay, 'bench_cosim': _rows_cosim,
-    'bench_live': _rows_live,
+    'bench_live': _rows_live, 'bench_startup': _rows_startup,
     'bench_identify': _rows_identify, 'bench_sweep': _rows_sweep, 'bench_gym': _rows_gym}
 
 
