@@ -63,7 +63,8 @@ EMA_GROUP_MUSCLES: Mapping[str, tuple[str, ...]] = {
 EMA_RAMP_DEG = 10.0             # [control.py: ramp_degrees]
 EMA_ADVANCE_DEG = 35.0          # [control.yaml: Shift]
 EMA_ADVANCE_AT_DEG_S = 300.0    # [control_node.py: speed_ref]
-# Their stimulation: pulse width 500 us, current up to 110 mA [REFERENCE.md section 15].
+# Their stimulation: pulse width 500 us, current up to 110 mA
+# [lara-unb/ema_fes_cycling, its stimulator settings].
 EMA_PULSE_WIDTH_S = 5e-4
 
 

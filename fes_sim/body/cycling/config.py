@@ -68,8 +68,8 @@ PRESETS: Mapping[str, Mapping[str, Any]] = {
         'ankle_angle_deg': 0.0, 'pedal_offset_m': DE_SOUSA_PEDAL_OFFSET_M},
 }
 DEFAULT_SETUP = 'recumbent_trike'
-# Start of a ride [chosen: the right crank at the hip, 50 rpm, the EMA team's riders'
-# cadence (REFERENCE.md section 15)].
+# Start of a ride [chosen: the right crank at the hip, 50 rpm, about the cadence the
+# EMA team's riders pedal at (lara-unb/ema_fes_cycling)].
 DEFAULT_START_ANGLE_DEG = 0.0
 DEFAULT_START_CADENCE_RPM = 50.0
 

@@ -40,7 +40,8 @@ class MWaveParams:
 
     latency_s: float = 0.004     # s, pulse to wave onset [chosen: 3-6 ms for surface
     #                              stimulation at the motor point of the quadriceps]
-    duration_s: float = 0.010    # s, biphasic wave duration [chosen: about 10 ms, REFERENCE]
+    duration_s: float = 0.010    # s, biphasic wave duration [chosen: about 10 ms, the
+    #                              surface M-wave's (Merletti & Parker 2004)]
     m_max_mv: float = 10.0       # mV, peak-to-peak at full recruitment, rested [chosen:
     #                              surface M_max of the vasti is 5-15 mV]
     rate_hz: float = 2000.0      # Hz, sampling rate of the waveform [chosen: >= 1 kHz]
