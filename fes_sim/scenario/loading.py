@@ -122,6 +122,16 @@ def _suggest(key: str, allowed: 'set[str]') -> str:
     return f' (did you mean {close[0]!r}?)' if close else ''
 
 
+def _check_limits(setting: Any, p: FamilyParams) -> None:
+    """Refuse a stimulation setting (or crank-angle window) beyond its muscle's limits."""
+    for value, limit, label, unit in ((setting.pulse_width, p.pw_max_s, 'pulse_width', 's'),
+                                      (setting.intensity, p.i_max_a, 'intensity', 'A'),
+                                      (setting.frequency, p.f_max_hz, 'frequency', 'Hz')):
+        if value > limit:
+            raise ValueError(f'scenario.stimulation: {label} {value:g} {unit} for '
+                             f'{setting.channel} exceeds its limit {limit:g} {unit}')
+
+
 def _positive(data: Mapping[str, Any], key: str, default: 'float | None' = None) -> float:
     value = data.get(key, default)
     if isinstance(value, bool) or not isinstance(value, (int, float)) or \
@@ -307,13 +317,7 @@ def from_mapping(data: Any, base_dir: 'str | Path | None' = None) -> Scenario:
         if s.channel not in names:
             raise ValueError(f'scenario.stimulation: channel {s.channel!r} is not a scenario '
                              f'muscle{_suggest(s.channel, set(names))}; muscles: {names}')
-        p = params[names.index(s.channel)]
-        for value, limit, label, unit in ((s.pulse_width, p.pw_max_s, 'pulse_width', 's'),
-                                          (s.intensity, p.i_max_a, 'intensity', 'A'),
-                                          (s.frequency, p.f_max_hz, 'frequency', 'Hz')):
-            if value > limit:
-                raise ValueError(f'scenario.stimulation: {label} {value:g} {unit} for '
-                                 f'{s.channel} exceeds its limit {limit:g} {unit}')
+        _check_limits(s, params[names.index(s.channel)])
     external = external_from_mapping(data.get('external'))
     voluntary = tuple(
         voluntary_from_mapping(muscles[n]['voluntary'], n, base,
@@ -360,13 +364,7 @@ def _crank_pattern(blocks: Any, names: 'list[str]', params: 'list[FamilyParams]'
                          f'ride (a cycling block)')
     pattern = pattern_from_blocks(found, 'scenario.stimulation', names)
     for w in pattern.windows:
-        p = params[names.index(w.channel)]
-        for value, limit, label, unit in ((w.pulse_width, p.pw_max_s, 'pulse_width', 's'),
-                                          (w.intensity, p.i_max_a, 'intensity', 'A'),
-                                          (w.frequency, p.f_max_hz, 'frequency', 'Hz')):
-            if value > limit:
-                raise ValueError(f'scenario.stimulation: {label} {value:g} {unit} for '
-                                 f'{w.channel} exceeds its limit {limit:g} {unit}')
+        _check_limits(w, params[names.index(w.channel)])
     return pattern
 
 
