@@ -85,7 +85,6 @@ sphere locations read in antoinefalisse/3dpredictsim
 """
 
 from dataclasses import dataclass, fields, replace
-import difflib
 import math
 from typing import Any, Mapping, Optional, Sequence
 
@@ -94,6 +93,7 @@ import numpy as np
 
 from fes_sim.body.anthropometry import (Anthropometry, FOOT_HEIGHT, FOOT_LENGTH, HEEL,
                                         SIDES)
+from fes_sim.keys import refuse_unknown
 
 # Gravity (m/s^2): the body's (fes_sim.body.dynamics.GRAVITY_M_S2, Pinocchio's default).
 GRAVITY_M_S2 = 9.81
@@ -146,21 +146,6 @@ DEFAULT_POINTS: tuple[ContactPoint, ...] = (
 )
 
 _POINT_KEYS = ('forward_fraction', 'lateral_fraction')
-
-
-def _suggest(key: str, allowed: Sequence[str]) -> str:
-    """' (did you mean X?)' for a near miss or a shortened form of ``key``, else ''."""
-    close = (difflib.get_close_matches(key, sorted(allowed), n=1)
-             or [name for name in sorted(allowed) if key and name.startswith(key)][:1])
-    return f' (did you mean {close[0]!r}?)' if close else ''
-
-
-def _check_keys(where: str, data: Mapping[str, Any], known: Sequence[str]) -> None:
-    """Raise ValueError naming the first key of ``data`` not in ``known``, with a suggestion."""
-    for key in data:
-        if key not in known:
-            raise ValueError(f'{where}.{key} unknown{_suggest(str(key), known)}; '
-                             f'known: {sorted(known)}')
 
 
 def _number(where: str, value: Any) -> float:
@@ -235,7 +220,7 @@ class ContactConfig:
         """
         if not isinstance(data, Mapping):
             raise ValueError(f'contact must be a mapping, got {data!r}')
-        _check_keys('contact', data, [f.name for f in fields(cls)])
+        refuse_unknown('contact', data, [f.name for f in fields(cls)])
         values = dict(data)
         if 'points' in values:
             values['points'] = _points_from_mapping(values['points'])
@@ -292,7 +277,7 @@ def _points_from_mapping(data: Any) -> tuple[ContactPoint, ...]:
         if not isinstance(spec, Mapping):
             raise ValueError(f'{where} must be a mapping with keys {list(_POINT_KEYS)}, '
                              f'got {spec!r}')
-        _check_keys(where, spec, _POINT_KEYS)
+        refuse_unknown(where, spec, _POINT_KEYS)
         for key in _POINT_KEYS:
             if key not in spec:
                 raise ValueError(f'{where}.{key} missing')

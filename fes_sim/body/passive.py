@@ -15,6 +15,8 @@ from typing import Any, Mapping
 
 from numba import njit
 
+from fes_sim.keys import refuse_unknown
+
 # Default joint viscosity (N m s/rad) [calibrated]: linear damping b = 2 I delta / T
 # that reproduces the amplitude decay of a published Wartenberg pendulum trace
 # (docs/validation.md; flexion peaks 0.94, 0.60, 0.38, 0.26 rad: mean logarithmic decrement
@@ -162,8 +164,5 @@ class PassiveConfig:
         """Build a PassiveConfig from a configuration mapping (ValueError names unknown keys)."""
         if not isinstance(data, Mapping):
             raise ValueError(f'passive must be a mapping, got {data!r}')
-        known = {f.name for f in fields(cls)}
-        for key in data:
-            if key not in known:
-                raise ValueError(f'passive.{key} unknown; known: {sorted(known)}')
+        refuse_unknown('passive', data, [f.name for f in fields(cls)])
         return cls(**dict(data)).validated()

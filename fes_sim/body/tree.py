@@ -297,6 +297,23 @@ def tree_kinematics(q: np.ndarray, v: np.ndarray, params: tuple, work: np.ndarra
 # of a reference count.
 
 @njit(cache=True, nogil=True, inline='always')
+def _cross(ax: float, ay: float, az: float, bx: float, by: float, bz: float) -> tuple:
+    """Return the cross product a x b of two 3-vectors, as three scalars."""
+    return ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _rotate_six_into(work: np.ndarray, i: int, x: np.ndarray, k: int, out: int) -> None:
+    """Write (R x[k:k + 3], R x[k + 3:k + 6]) to work[i, out:out + 6], R body i's rotation."""
+    for a in range(3):
+        r0 = work[i, W_ROT + 3 * a]
+        r1 = work[i, W_ROT + 3 * a + 1]
+        r2 = work[i, W_ROT + 3 * a + 2]
+        work[i, out + a] = r0 * x[k] + r1 * x[k + 1] + r2 * x[k + 2]
+        work[i, out + 3 + a] = r0 * x[k + 3] + r1 * x[k + 4] + r2 * x[k + 5]
+
+
+@njit(cache=True, nogil=True, inline='always')
 def kinematics_into(q: np.ndarray, v: np.ndarray, joints: np.ndarray, geo: np.ndarray,
                     work: np.ndarray) -> None:
     """:func:`tree_kinematics` on params[0] (joints) and params[1] (geometry)."""
@@ -343,9 +360,7 @@ def kinematics_into(q: np.ndarray, v: np.ndarray, joints: np.ndarray, geo: np.nd
                                           + work[i, W_ROT + 3 * a + 2] * az)
             ox, oy, oz = work[i, W_POS], work[i, W_POS + 1], work[i, W_POS + 2]
             s3, s4, s5 = work[i, W_SUB + 3], work[i, W_SUB + 4], work[i, W_SUB + 5]
-            s0 = oy * s5 - oz * s4
-            s1 = oz * s3 - ox * s5
-            s2 = ox * s4 - oy * s3
+            s0, s1, s2 = _cross(ox, oy, oz, s3, s4, s5)
             work[i, W_SUB] = s0
             work[i, W_SUB + 1] = s1
             work[i, W_SUB + 2] = s2
@@ -413,19 +428,13 @@ def kinematics_into(q: np.ndarray, v: np.ndarray, joints: np.ndarray, geo: np.nd
                 work[i, W_ROT + 3 * a + 1] = g0 * b01 + g1 * b11 + g2 * b21
                 work[i, W_ROT + 3 * a + 2] = g0 * b02 + g1 * b12 + g2 * b22
                 work[i, W_POS + a] = geo[i, G_POS + a] + g0 * q[k] + g1 * q[k + 1] + g2 * q[k + 2]
-            j = joints[i, J_IDX_V]
-            for a in range(3):
-                r0 = work[i, W_ROT + 3 * a]
-                r1 = work[i, W_ROT + 3 * a + 1]
-                r2 = work[i, W_ROT + 3 * a + 2]
-                work[i, W_VEL + a] = r0 * v[j] + r1 * v[j + 1] + r2 * v[j + 2]
-                work[i, W_VEL + 3 + a] = r0 * v[j + 3] + r1 * v[j + 4] + r2 * v[j + 5]
+            _rotate_six_into(work, i, v, joints[i, J_IDX_V], W_VEL)
             # Linear part at the world origin: v_o + o x omega.
-            ox, oy, oz = work[i, W_POS], work[i, W_POS + 1], work[i, W_POS + 2]
-            w3, w4, w5 = work[i, W_VEL + 3], work[i, W_VEL + 4], work[i, W_VEL + 5]
-            work[i, W_VEL] += oy * w5 - oz * w4
-            work[i, W_VEL + 1] += oz * w3 - ox * w5
-            work[i, W_VEL + 2] += ox * w4 - oy * w3
+            c0, c1, c2 = _cross(work[i, W_POS], work[i, W_POS + 1], work[i, W_POS + 2],
+                                work[i, W_VEL + 3], work[i, W_VEL + 4], work[i, W_VEL + 5])
+            work[i, W_VEL] += c0
+            work[i, W_VEL + 1] += c1
+            work[i, W_VEL + 2] += c2
             for a in range(6):
                 work[i, W_BIAS + a] = 0.0
                 work[i, W_SUB + a] = 0.0
@@ -581,17 +590,12 @@ def aba_into(tau: np.ndarray, f_ext: np.ndarray, joints: np.ndarray, geo: np.nda
                 work[i, W_ACC + a] += work[i, W_SUB + a] * qdd
         else:
             # Free flyer: I^A a = X^-T tau_base - p^A; dv = X^-1 (a + g), X: base to world.
-            for a in range(3):
-                r0 = work[i, W_ROT + 3 * a]
-                r1 = work[i, W_ROT + 3 * a + 1]
-                r2 = work[i, W_ROT + 3 * a + 2]
-                work[i, W_VEC + a] = r0 * tau[k] + r1 * tau[k + 1] + r2 * tau[k + 2]
-                work[i, W_VEC + 3 + a] = r0 * tau[k + 3] + r1 * tau[k + 4] + r2 * tau[k + 5]
+            _rotate_six_into(work, i, tau, k, W_VEC)
             ox, oy, oz = work[i, W_POS], work[i, W_POS + 1], work[i, W_POS + 2]
-            f0, f1, f2 = work[i, W_VEC], work[i, W_VEC + 1], work[i, W_VEC + 2]
-            work[i, W_VEC + 3] += oy * f2 - oz * f1
-            work[i, W_VEC + 4] += oz * f0 - ox * f2
-            work[i, W_VEC + 5] += ox * f1 - oy * f0
+            c0, c1, c2 = _cross(ox, oy, oz, work[i, W_VEC], work[i, W_VEC + 1], work[i, W_VEC + 2])
+            work[i, W_VEC + 3] += c0
+            work[i, W_VEC + 4] += c1
+            work[i, W_VEC + 5] += c2
             for a in range(6):
                 work[i, W_VEC + a] -= work[i, W_PA + a]
             _solve_spd6(work, i, W_VEC, W_ACC)
@@ -602,9 +606,10 @@ def aba_into(tau: np.ndarray, f_ext: np.ndarray, joints: np.ndarray, geo: np.nda
             m4 = work[i, W_ACC + 4] + gravity[4]
             m5 = work[i, W_ACC + 5] + gravity[5]
             # Linear part at the base origin: a_o - o x alpha; then both into the base frame.
-            lx = m0 - (oy * m5 - oz * m4)
-            ly = m1 - (oz * m3 - ox * m5)
-            lz = m2 - (ox * m4 - oy * m3)
+            c0, c1, c2 = _cross(ox, oy, oz, m3, m4, m5)
+            lx = m0 - c0
+            ly = m1 - c1
+            lz = m2 - c2
             for a in range(3):
                 r0 = work[i, W_ROT + a]
                 r1 = work[i, W_ROT + 3 + a]

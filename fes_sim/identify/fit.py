@@ -25,7 +25,8 @@ from scipy.optimize import least_squares
 
 from fes_sim.identify.parameters import build_spec, FitSpec
 from fes_sim.identify.simulate import parse_signal, Signal, simulator, with_values
-from fes_sim.muscle.family import FamilyParams, suggestion
+from fes_sim.keys import suggestion
+from fes_sim.muscle.family import FamilyParams
 from fes_sim.scenario import Scenario
 
 # |correlation| from which two parameters count as not separated by the data [chosen:

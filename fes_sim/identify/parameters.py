@@ -14,7 +14,8 @@ from dataclasses import dataclass
 import math
 from typing import Mapping, Sequence
 
-from fes_sim.muscle.family import FamilyParams, suggestion
+from fes_sim.keys import suggestion
+from fes_sim.muscle.family import FamilyParams
 
 # Search range around the start value (ratio) [chosen: one order of magnitude either
 # side covers the spread of published DEMAR and Ding values between subjects].

@@ -23,8 +23,9 @@ from numba import njit
 import numpy as np
 
 from fes_sim.body.urdf import JOINT_NAMES
+from fes_sim.keys import suggestion
 from fes_sim.muscle import kernel
-from fes_sim.muscle.family import FamilyParams, suggestion
+from fes_sim.muscle.family import FamilyParams
 from fes_sim.scenario import Scenario
 from fes_sim.stimulation.protocols import latest_per_channel, Schedule
 

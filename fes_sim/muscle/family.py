@@ -8,12 +8,12 @@ with a ValueError naming the field, its range and its unit.
 """
 
 from dataclasses import dataclass, fields, replace
-import difflib
 import math
 from typing import Any, ClassVar, Mapping, Sequence, TypeVar
 
 import numpy as np
 
+from fes_sim.keys import suggestion
 from fes_sim.muscle import layout
 
 # Admissible ranges of RULES.
@@ -30,12 +30,6 @@ _RANGE_TEST = {
 MUSCLE_TYPES = ('quadriceps', 'hamstrings')
 
 P = TypeVar('P', bound='FamilyParams')
-
-
-def suggestion(key: str, allowed: Sequence[str]) -> str:
-    """Return ' (did you mean X?)' for a near miss of ``key`` among ``allowed``, else ''."""
-    close = difflib.get_close_matches(key, sorted(allowed), n=1)
-    return f' (did you mean {close[0]!r}?)' if close else ''
 
 
 @dataclass(frozen=True)

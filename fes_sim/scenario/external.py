@@ -22,6 +22,8 @@ import enum
 import math
 from typing import Any, Mapping
 
+from fes_sim.keys import refuse_unknown
+
 # Stale-command timeout of free-running commands (s, simulated) [chosen: a few
 # controller periods at 20-50 Hz, in the range of the communication watchdogs of
 # commercial stimulators].
@@ -64,9 +66,7 @@ def from_mapping(data: Any, where: str = 'scenario.external') -> ExternalControl
         return ExternalControl()
     if not isinstance(data, Mapping):
         raise ValueError(f'{where}: must be a mapping, got {data!r}')
-    for key in data:
-        if key not in _KEYS:
-            raise ValueError(f'{where}: unknown key {key!r}; allowed: {sorted(_KEYS)}')
+    refuse_unknown(where, data, _KEYS)
     stimulator = data.get('stimulator', True)
     if not isinstance(stimulator, bool):
         raise ValueError(f'{where}.stimulator: must be true or false, got {stimulator!r}')

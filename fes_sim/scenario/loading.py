@@ -61,6 +61,7 @@ from fes_sim.body.paths.binding import MusclePaths
 from fes_sim.body.paths.config import select
 from fes_sim.body.paths.geometry import PathGeometry
 from fes_sim.files import config_dir
+from fes_sim.keys import suggestion
 from fes_sim.muscle.emg.voluntary import from_mapping as voluntary_from_mapping
 from fes_sim.muscle.emg.voluntary import Voluntary
 from fes_sim.muscle.family import FamilyParams
@@ -117,11 +118,6 @@ class Scenario:
         return int(round(self.duration_s / self.step_s))
 
 
-def _suggest(key: str, allowed: 'set[str]') -> str:
-    close = difflib.get_close_matches(key, sorted(allowed), n=1)
-    return f' (did you mean {close[0]!r}?)' if close else ''
-
-
 def _check_limits(setting: Any, p: FamilyParams) -> None:
     """Refuse a stimulation setting (or crank-angle window) beyond its muscle's limits."""
     for value, limit, label, unit in ((setting.pulse_width, p.pw_max_s, 'pulse_width', 's'),
@@ -169,7 +165,7 @@ def _seed_muscles(config: Mapping[str, Any], names: 'list[str]', muscles: Mappin
         if muscle_name not in known:
             raise ValueError(f'scenario.muscles.{muscle_name}: no muscle path of that name in '
                              f'the geometry; known: {sorted(known)}'
-                             f'{_suggest(muscle_name, set(known))}')
+                             f'{suggestion(muscle_name, set(known))}')
     geometry = MuscleGeometry([known[n] for n in names])
     for n, p in zip(names, params):
         path_l0 = known[n].rest_length_m
@@ -191,7 +187,7 @@ def _path_muscles(config: Mapping[str, Any], names: 'list[str]', muscles: Mappin
     for n in names:
         if n not in known:
             raise ValueError(f'scenario.muscles.{n}: no muscle path of that name in the '
-                             f'geometry; known: {known}{_suggest(n, set(known))}')
+                             f'geometry; known: {known}{suggestion(n, set(known))}')
     try:
         geometry = PathGeometry.from_config(
             select(config, names), Anthropometry.from_subject(body.height_m, body.mass_kg))
@@ -254,7 +250,7 @@ def from_mapping(data: Any, base_dir: 'str | Path | None' = None) -> Scenario:
         raise ValueError(f'scenario: must be a mapping of keys, got {type(data).__name__}')
     for key in data:
         if key not in TOP_KEYS:
-            raise ValueError(f'scenario: unknown key {key!r}{_suggest(str(key), TOP_KEYS)}')
+            raise ValueError(f'scenario: unknown key {key!r}{suggestion(str(key), TOP_KEYS)}')
     for key in sorted(REQUIRED_KEYS):
         if key not in data:
             raise ValueError(f'scenario: missing key {key!r}')
@@ -316,7 +312,7 @@ def from_mapping(data: Any, base_dir: 'str | Path | None' = None) -> Scenario:
     for s in settings:
         if s.channel not in names:
             raise ValueError(f'scenario.stimulation: channel {s.channel!r} is not a scenario '
-                             f'muscle{_suggest(s.channel, set(names))}; muscles: {names}')
+                             f'muscle{suggestion(s.channel, set(names))}; muscles: {names}')
         _check_limits(s, params[names.index(s.channel)])
     external = external_from_mapping(data.get('external'))
     voluntary = tuple(

@@ -45,6 +45,8 @@ from typing import Any, Mapping, Sequence
 from numba import njit
 import numpy as np
 
+from fes_sim.keys import refuse_unknown
+
 _DEG = math.pi / 180.0
 
 # The EMA team's angle minus ours (deg): module docstring.
@@ -200,10 +202,7 @@ def pattern_from_blocks(blocks: Sequence[tuple[int, Mapping[str, Any]]], where: 
     lead = None
     for n, block in blocks:
         here = f'{where}[{n}]'
-        unknown = sorted(set(block) - BLOCK_KEYS)
-        if unknown:
-            raise ValueError(f'{here}: unknown key {unknown[0]!r} for a crank_angle block; '
-                             f'allowed: {sorted(BLOCK_KEYS)}')
+        refuse_unknown(here, block, BLOCK_KEYS, ' for a crank_angle block')
         pattern = block.get('pattern', 'ema')
         if pattern not in PATTERNS:
             raise ValueError(f'{here}.pattern: must be one of {list(PATTERNS)}, '
@@ -240,10 +239,7 @@ def pattern_from_blocks(blocks: Sequence[tuple[int, Mapping[str, Any]]], where: 
             if not isinstance(window, Mapping):
                 raise ValueError(f'{w_where}: must be [start_deg, end_deg] or a mapping, '
                                  f'got {window!r}')
-            bad = sorted(set(window) - WINDOW_KEYS)
-            if bad:
-                raise ValueError(f'{w_where}: unknown key {bad[0]!r}; allowed: '
-                                 f'{sorted(WINDOW_KEYS)}')
+            refuse_unknown(w_where, window, WINDOW_KEYS)
             for key in ('start_deg', 'end_deg'):
                 if key not in window:
                     raise ValueError(f'{w_where}: missing key {key!r}')

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import math
 from typing import Any, Iterable, Mapping, Sequence
 
+from fes_sim.keys import refuse_unknown
 from fes_sim.stimulation.crank_angle import BLOCK_KEYS as CRANK_ANGLE_KEYS
 
 # Times (s) within this of a step boundary count as on it.
@@ -88,10 +89,7 @@ def expand(blocks: Sequence[Mapping[str, Any]], where: str = 'stimulation') -> l
         kind = block.get('type')
         if kind not in _BLOCK_KEYS:
             raise ValueError(f'{here}.type: must be one of {sorted(_BLOCK_KEYS)}, got {kind!r}')
-        unknown = set(block) - _BLOCK_KEYS[kind]
-        if unknown:
-            raise ValueError(f'{here}: unknown key {sorted(unknown)[0]!r} for a {kind} block; '
-                             f'allowed: {sorted(_BLOCK_KEYS[kind])}')
+        refuse_unknown(here, block, _BLOCK_KEYS[kind], f' for a {kind} block')
         for item in _EXPANDERS[kind](block, here):
             events.append(Setting(item[0], len(events), *item[1:]))
     return sorted(events)

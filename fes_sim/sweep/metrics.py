@@ -29,8 +29,8 @@ from typing import Any, Callable, Mapping, Optional, Sequence
 import numpy as np
 
 from fes_sim.body.urdf import JOINT_NAMES
+from fes_sim.keys import refuse_unknown, suggestion
 from fes_sim.muscle import kernel
-from fes_sim.muscle.family import suggestion
 from fes_sim.muscle.models import SIGNAL_MEANING
 
 JOINT_SIGNALS = ('angle', 'velocity', 'torque')
@@ -110,10 +110,7 @@ def from_mapping(name: str, data: Any, muscle_families: Mapping[str, Sequence[An
     if not isinstance(data, Mapping):
         raise ValueError(f'{where}: must be a mapping {{signal, joint or muscle, reduce}}, '
                          f'got {data!r}')
-    for key in data:
-        if key not in METRIC_KEYS:
-            raise ValueError(f'{where}: unknown key {key!r}{suggestion(str(key), METRIC_KEYS)};'
-                             f' allowed: {", ".join(METRIC_KEYS)}')
+    refuse_unknown(where, data, METRIC_KEYS)
     for key in ('signal', 'reduce'):
         if not isinstance(data.get(key), str):
             raise ValueError(f'{where}.{key}: missing or not a name, got {data.get(key)!r}')

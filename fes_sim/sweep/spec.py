@@ -34,7 +34,7 @@ from fes_sim.body.dynamics import BodyConfig
 from fes_sim.body.passive import PassiveConfig
 from fes_sim.body.urdf import JOINT_NAMES
 from fes_sim.files import config_dir
-from fes_sim.muscle.family import suggestion
+from fes_sim.keys import refuse_unknown, suggestion
 from fes_sim.muscle.models import FAMILIES, MUSCLE_KEYS
 from fes_sim.sweep import metrics as sweep_metrics
 
@@ -241,10 +241,7 @@ def from_mapping(data: Any, base_dir: 'str | Path | None' = None) -> SweepSpec:
     """Validate a sweep mapping (``scenario`` relative to ``base_dir``); ValueError names it."""
     if not isinstance(data, Mapping):
         raise ValueError(f'sweep: must be a mapping of keys, got {type(data).__name__}')
-    for key in data:
-        if key not in SWEEP_KEYS:
-            raise ValueError(f'sweep: unknown key {key!r}{suggestion(str(key), SWEEP_KEYS)}; '
-                             f'allowed: {", ".join(SWEEP_KEYS)}')
+    refuse_unknown('sweep', data, SWEEP_KEYS)
     for key in ('scenario', 'metrics'):
         if key not in data:
             raise ValueError(f'sweep: missing key {key!r}')

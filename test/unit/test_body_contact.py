@@ -363,8 +363,9 @@ def test_a_scenario_block_sets_constants_and_points():
 
 @pytest.mark.parametrize('block, message', [
     ({'stifness_n_per_m_exponent': 1e5},
-     "contact.stifness_n_per_m_exponent unknown (did you mean 'stiffness_n_per_m_exponent'?)"),
-    ({'friction': 0.5}, "contact.friction unknown (did you mean 'friction_coefficient'?)"),
+     "contact: unknown key 'stifness_n_per_m_exponent' (did you mean "
+     "'stiffness_n_per_m_exponent'?)"),
+    ({'friction': 0.5}, "contact: unknown key 'friction' (did you mean 'friction_coefficient'?)"),
     ({'stiffness_n_per_m_exponent': -1.0}, 'contact.stiffness_n_per_m_exponent must be > 0'),
     ({'stiffness_n_per_m_exponent': '1e5'},
      'contact.stiffness_n_per_m_exponent must be a number'),
@@ -378,7 +379,7 @@ def test_a_scenario_block_sets_constants_and_points():
     ({'points': {'heel': {'forward_fraction': 0.0}}},
      'contact.points.heel.lateral_fraction missing'),
     ({'points': {'heel': {'forward_fraction': 0.0, 'lateral': 0.0}}},
-     "contact.points.heel.lateral unknown (did you mean 'lateral_fraction'?)"),
+     "contact.points.heel: unknown key 'lateral' (did you mean 'lateral_fraction'?)"),
     ({'points': {'heel': {'forward_fraction': 1.2, 'lateral_fraction': 0.0}}},
      'contact.points.heel.forward_fraction must be in [0, 1]'),
     ({'points': {'toe': {'forward_fraction': 1.0, 'lateral_fraction': None}}},

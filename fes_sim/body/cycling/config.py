@@ -36,6 +36,7 @@ import math
 from typing import Any, Mapping
 
 from fes_sim.body.cycling.load import CrankLoad, load_from_mapping
+from fes_sim.keys import refuse_unknown
 
 _DEG = math.pi / 180.0
 
@@ -137,9 +138,7 @@ def from_mapping(data: Any, where: str = 'cycling') -> CyclingConfig:
     """Validate a ``cycling:`` mapping; ValueError names the bad key (``cycling.<key>``)."""
     if not isinstance(data, Mapping):
         raise ValueError(f'{where}: must be a mapping of ride keys, got {data!r}')
-    for key in data:
-        if key not in KEYS:
-            raise ValueError(f'{where}: unknown key {key!r}; known: {list(KEYS)}')
+    refuse_unknown(where, data, KEYS)
     setup = data.get('setup', DEFAULT_SETUP)
     if setup not in PRESETS:
         raise ValueError(f'{where}.setup: must be one of {sorted(PRESETS)}, got {setup!r}')

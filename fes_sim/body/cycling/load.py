@@ -31,6 +31,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from fes_sim.keys import refuse_unknown
+
 GRAVITY_M_S2 = 9.81        # m/s^2, as the body's (fes_sim.body.dynamics.GRAVITY_M_S2)
 # Crank speed below which the constant resistive torque fades to 0 (rad/s) [chosen: 0.05
 # rad/s = 0.5 rpm, far below any riding cadence].
@@ -131,10 +133,7 @@ def load_from_mapping(block: Any, where: str = 'cycling.load') -> CrankLoad:
     kind = block.get('type')
     if kind not in _KEYS:
         raise ValueError(f'{where}.type: must be one of {sorted(_KEYS)}, got {kind!r}')
-    unknown = sorted(set(block) - _KEYS[kind])
-    if unknown:
-        raise ValueError(f'{where}: unknown key {unknown[0]!r} for a {kind} load; '
-                         f'allowed: {sorted(_KEYS[kind])}')
+    refuse_unknown(where, block, _KEYS[kind], f' for a {kind} load')
     per_turn = _value(block, 'distance_per_turn_m', EMA_DISTANCE_PER_TURN_M, where)
     if kind == 'ergometer':
         v = {k: _value(block, k, d, where, positive=(k == 'flywheel_inertia_kg_m2'))

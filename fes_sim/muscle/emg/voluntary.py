@@ -33,6 +33,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from fes_sim.files import config_dir
+from fes_sim.keys import refuse_unknown
 from fes_sim.muscle.emg.activation import activation_params, ActivationParams
 from fes_sim.muscle.emg.envelope import check_rate, envelope
 
@@ -142,10 +143,7 @@ def from_mapping(data: Any, muscle: str, base_dir: 'str | Path | None' = None,
     if not isinstance(data, Mapping):
         raise ValueError(f'{where}: must be a mapping of {", ".join(VOLUNTARY_KEYS)}, '
                          f'got {data!r}')
-    for key in data:
-        if key not in VOLUNTARY_KEYS:
-            raise ValueError(f'{where}: unknown key {key!r}; allowed: '
-                             f'{", ".join(VOLUNTARY_KEYS)}')
+    refuse_unknown(where, data, VOLUNTARY_KEYS)
     if ('file' in data) == ('topic' in data):
         raise ValueError(f'{where}: give exactly one of file (a CSV) and topic (a ROS topic)')
     signal = data.get('signal')

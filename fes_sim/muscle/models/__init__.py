@@ -18,7 +18,8 @@ A scenario's muscle (``muscles: NAME:``) is read by :func:`from_mapping`::
 from dataclasses import replace
 from typing import Any, Mapping
 
-from fes_sim.muscle.family import build, FamilyParams, MUSCLE_TYPES, suggestion
+from fes_sim.keys import suggestion
+from fes_sim.muscle.family import build, FamilyParams, MUSCLE_TYPES
 from fes_sim.muscle.layout import Family, FAMILY_NAMES
 from fes_sim.muscle.models.ding2003 import Ding2003Params
 from fes_sim.muscle.models.ding2007 import Ding2007Params

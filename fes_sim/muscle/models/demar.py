@@ -226,6 +226,33 @@ def _voluntary_numerator(u, s, p, deps, a_v):
 
 
 @_inline
+def _next_sub_step(t, t_stop, h_max, h_kink):
+    """Return the next RK4 sub-step (s) of a piece.
+
+    Up to the kink when one was found (h_kink > 0), else equal sub-steps of at
+    most h_max to t_stop.
+    """
+    if h_kink > 0.0:
+        return h_kink
+    remaining = t_stop - t
+    return remaining / max(1, int(math.ceil(remaining / h_max - 1e-9)))
+
+
+@_inline
+def _kink_inside(h, h_kink, n_start, n_end):
+    """Return where the eq. 4 numerator changes sign inside a step of h (secant), or -1.
+
+    -1 also when the step already ends at a kink (h_kink > 0) or the crossing
+    lies within 1e-3 h of either end.
+    """
+    if h_kink <= 0.0 and n_start * n_end < 0.0:
+        h_cross = h * n_start / (n_start - n_end)
+        if 1e-3 * h < h_cross < (1.0 - 1e-3) * h:
+            return h_cross
+    return -1.0
+
+
+@_inline
 def _integrate_piece_voluntary(t, t_stop, s, p, deps, u_segment, a_v, fatigue):
     """:func:`_integrate_piece` with the voluntary population (same sub-steps, same kink rule)."""
     h_max = p[P_H_MAX]
@@ -233,20 +260,15 @@ def _integrate_piece_voluntary(t, t_stop, s, p, deps, u_segment, a_v, fatigue):
     n_start = _voluntary_numerator(u_start, s, p, deps, a_v)
     h_kink = -1.0
     while t < t_stop - TIME_TOL:
-        if h_kink > 0.0:
-            h = h_kink
-        else:
-            remaining = t_stop - t
-            h = remaining / max(1, int(math.ceil(remaining / h_max - 1e-9)))
+        h = _next_sub_step(t, t_stop, h_max, h_kink)
         k, f, e, kv, fv, ph = s[K_C], s[F_C], s[EPS_C], s[K_V], s[F_V], s[PHI]
         u_end = _rk4_voluntary(t, h, s, p, deps, u_segment, u_start, a_v, fatigue)
         n_end = _voluntary_numerator(u_end, s, p, deps, a_v)
-        if h_kink <= 0.0 and n_start * n_end < 0.0:
-            h_cross = h * n_start / (n_start - n_end)
-            if 1e-3 * h < h_cross < (1.0 - 1e-3) * h:
-                s[K_C], s[F_C], s[EPS_C], s[K_V], s[F_V], s[PHI] = k, f, e, kv, fv, ph
-                h_kink = h_cross
-                continue
+        h_cross = _kink_inside(h, h_kink, n_start, n_end)
+        if h_cross > 0.0:
+            s[K_C], s[F_C], s[EPS_C], s[K_V], s[F_V], s[PHI] = k, f, e, kv, fv, ph
+            h_kink = h_cross
+            continue
         h_kink = -1.0
         t += h
         n_start = n_end
@@ -282,11 +304,7 @@ def _integrate_piece(t, t_stop, s, p, deps, u_segment, fatigue):
     # site per variant of the step: each is inlined, and compiling them costs.
     h_kink = -1.0
     while t < t_stop - TIME_TOL:
-        if h_kink > 0.0:
-            h = h_kink
-        else:
-            remaining = t_stop - t
-            h = remaining / max(1, int(math.ceil(remaining / h_max - 1e-9)))
+        h = _next_sub_step(t, t_stop, h_max, h_kink)
         k, f, e, ph = s[K_C], s[F_C], s[EPS_C], s[PHI]
         if fatigue:
             u_end = _rk4_fatigue(t, h, s, p, deps, u_segment, u_start, shape_start)
@@ -294,12 +312,11 @@ def _integrate_piece(t, t_stop, s, p, deps, u_segment, fatigue):
             u_end = _rk4(t, h, s, p, deps, u_segment, u_start, shape_start)
         shape_end = eq.force_length(s[EPS_C], w)
         n_end = _numerator(u_end, shape_end, s, p, deps, s[PHI])
-        if h_kink <= 0.0 and n_start * n_end < 0.0:
-            h_cross = h * n_start / (n_start - n_end)
-            if 1e-3 * h < h_cross < (1.0 - 1e-3) * h:
-                s[K_C], s[F_C], s[EPS_C], s[PHI] = k, f, e, ph
-                h_kink = h_cross
-                continue
+        h_cross = _kink_inside(h, h_kink, n_start, n_end)
+        if h_cross > 0.0:
+            s[K_C], s[F_C], s[EPS_C], s[PHI] = k, f, e, ph
+            h_kink = h_cross
+            continue
         h_kink = -1.0
         t += h
         n_start = n_end

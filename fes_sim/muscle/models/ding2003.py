@@ -229,18 +229,25 @@ def _fatigue_rates(c, f, a, km, tau1, g, tau2, vol, rest, fat):
 
 
 @_inline
+def _piece_start(t, t_stop, s, p):
+    """Return what both advances start a piece with.
+
+    Its span (s), tau_c (s), the number n of equal RK4 sub-steps of at most
+    h_max_s and their length h (s), CN and the pulse sum at t, tau2 (s) and the
+    recruitment factor g.
+    """
+    span = t_stop - t
+    n = max(1, int(math.ceil(span / p[P_H_MAX] - 1e-9)))
+    return span, p[P_TAU_C], n, span / n, s[CN], s[S_SUM], p[P_TAU2], s[G]
+
+
+@_inline
 def _advance_voluntary(t, t_stop, s, p, fatigue):
     """Run :func:`advance_piece` with the voluntary activation s[VOL] in eq. 2.
 
     Eq. 2 is :func:`force_rate_voluntary`; A, Km, tau1 are integrated with fatigue.
     """
-    span = t_stop - t
-    tau_c = p[P_TAU_C]
-    n = max(1, int(math.ceil(span / p[P_H_MAX] - 1e-9)))
-    h = span / n
-    cn0, s0 = s[CN], s[S_SUM]
-    tau2 = p[P_TAU2]
-    g = s[G]
+    span, tau_c, n, h, cn0, s0, tau2, g = _piece_start(t, t_stop, s, p)
     vol = s[VOL]
     f, a, km, tau1 = s[F_C], s[A], s[KM], s[TAU1]
     rest = (p[P_A_REST], p[P_KM_REST], p[P_TAU1_REST])
@@ -283,13 +290,7 @@ def advance_piece(t, t_stop, s, p):
     if s[VOL] > 0.0:
         _advance_voluntary(t, t_stop, s, p, p[P_FATIGUE] != 0.0)
         return
-    span = t_stop - t
-    tau_c = p[P_TAU_C]
-    n = max(1, int(math.ceil(span / p[P_H_MAX] - 1e-9)))
-    h = span / n
-    cn0, s0 = s[CN], s[S_SUM]
-    tau2 = p[P_TAU2]
-    g = s[G]
+    span, tau_c, n, h, cn0, s0, tau2, g = _piece_start(t, t_stop, s, p)
     f, a, km, tau1 = s[F_C], s[A], s[KM], s[TAU1]
     c1 = cn0
     if p[P_FATIGUE] == 0.0:
