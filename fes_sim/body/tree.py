@@ -314,6 +314,20 @@ def _rotate_six_into(work: np.ndarray, i: int, x: np.ndarray, k: int, out: int) 
 
 
 @njit(cache=True, nogil=True, inline='always')
+def _placed_rotation_into(geo: np.ndarray, work: np.ndarray, i: int, out: int, r00: float,
+                          r01: float, r02: float, r10: float, r11: float, r12: float,
+                          r20: float, r21: float, r22: float) -> None:
+    """Write G r to work[i, out:out + 9] (row-major), G body i's placement rotation."""
+    for a in range(3):
+        g0 = geo[i, G_ROT + 3 * a]
+        g1 = geo[i, G_ROT + 3 * a + 1]
+        g2 = geo[i, G_ROT + 3 * a + 2]
+        work[i, out + 3 * a] = g0 * r00 + g1 * r10 + g2 * r20
+        work[i, out + 3 * a + 1] = g0 * r01 + g1 * r11 + g2 * r21
+        work[i, out + 3 * a + 2] = g0 * r02 + g1 * r12 + g2 * r22
+
+
+@njit(cache=True, nogil=True, inline='always')
 def kinematics_into(q: np.ndarray, v: np.ndarray, joints: np.ndarray, geo: np.ndarray,
                     work: np.ndarray) -> None:
     """:func:`tree_kinematics` on params[0] (joints) and params[1] (geometry)."""
@@ -330,13 +344,8 @@ def kinematics_into(q: np.ndarray, v: np.ndarray, joints: np.ndarray, geo: np.nd
             r00, r01, r02 = cs + t * ax * ax, t * ax * ay - sn * az, t * ax * az + sn * ay
             r10, r11, r12 = t * ax * ay + sn * az, cs + t * ay * ay, t * ay * az - sn * ax
             r20, r21, r22 = t * ax * az - sn * ay, t * ay * az + sn * ax, cs + t * az * az
-            for a in range(3):
-                g0 = geo[i, G_ROT + 3 * a]
-                g1 = geo[i, G_ROT + 3 * a + 1]
-                g2 = geo[i, G_ROT + 3 * a + 2]
-                work[i, W_REL + 3 * a] = g0 * r00 + g1 * r10 + g2 * r20
-                work[i, W_REL + 3 * a + 1] = g0 * r01 + g1 * r11 + g2 * r21
-                work[i, W_REL + 3 * a + 2] = g0 * r02 + g1 * r12 + g2 * r22
+            _placed_rotation_into(geo, work, i, W_REL, r00, r01, r02, r10, r11, r12, r20, r21,
+                                  r22)
             if p < 0:
                 for a in range(3):
                     work[i, W_POS + a] = geo[i, G_POS + a]
@@ -420,14 +429,12 @@ def kinematics_into(q: np.ndarray, v: np.ndarray, joints: np.ndarray, geo: np.nd
             b20 = 2.0 * (x * z - y * w)
             b21 = 2.0 * (y * z + x * w)
             b22 = 1.0 - 2.0 * (x * x + y * y)
+            _placed_rotation_into(geo, work, i, W_ROT, b00, b01, b02, b10, b11, b12, b20, b21,
+                                  b22)
             for a in range(3):
-                g0 = geo[i, G_ROT + 3 * a]
-                g1 = geo[i, G_ROT + 3 * a + 1]
-                g2 = geo[i, G_ROT + 3 * a + 2]
-                work[i, W_ROT + 3 * a] = g0 * b00 + g1 * b10 + g2 * b20
-                work[i, W_ROT + 3 * a + 1] = g0 * b01 + g1 * b11 + g2 * b21
-                work[i, W_ROT + 3 * a + 2] = g0 * b02 + g1 * b12 + g2 * b22
-                work[i, W_POS + a] = geo[i, G_POS + a] + g0 * q[k] + g1 * q[k + 1] + g2 * q[k + 2]
+                work[i, W_POS + a] = (geo[i, G_POS + a] + geo[i, G_ROT + 3 * a] * q[k]
+                                      + geo[i, G_ROT + 3 * a + 1] * q[k + 1]
+                                      + geo[i, G_ROT + 3 * a + 2] * q[k + 2])
             _rotate_six_into(work, i, v, joints[i, J_IDX_V], W_VEL)
             # Linear part at the world origin: v_o + o x omega.
             c0, c1, c2 = _cross(work[i, W_POS], work[i, W_POS + 1], work[i, W_POS + 2],
