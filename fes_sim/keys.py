@@ -8,7 +8,7 @@ refuse a key they do not know the same way::
 """
 
 import difflib
-from typing import Any, Iterable, Sequence
+from typing import Any, Iterable, Mapping, Sequence
 
 
 def suggestion(key: str, allowed: Iterable[str]) -> str:
@@ -37,3 +37,19 @@ def refuse_unknown(where: str, data: Iterable[Any], allowed: Sequence[str] | set
             names = sorted(allowed) if isinstance(allowed, (set, frozenset)) else list(allowed)
             raise ValueError(f'{where}: unknown key {key!r}{what}'
                              f'{suggestion(str(key), names)}; allowed: {", ".join(names)}')
+
+
+def typed_block(where: str, block: Any, keys_by_type: Mapping[str, set[str]],
+                what: str) -> str:
+    """Return the ``type`` of a block whose keys depend on it, after checking its keys.
+
+    ``keys_by_type``: each type's allowed keys (``type`` among them); ``what``
+    names the block in messages (``load``: "unknown key 'x' for a trike load").
+    """
+    if not isinstance(block, Mapping):
+        raise ValueError(f'{where}: must be a mapping with a type, got {block!r}')
+    kind = block.get('type')
+    if kind not in keys_by_type:
+        raise ValueError(f'{where}.type: must be one of {sorted(keys_by_type)}, got {kind!r}')
+    refuse_unknown(where, block, keys_by_type[kind], f' for a {kind} {what}')
+    return kind

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import math
 from typing import Any, Iterable, Mapping, Sequence
 
-from fes_sim.keys import refuse_unknown
+from fes_sim.keys import typed_block
 from fes_sim.stimulation.crank_angle import BLOCK_KEYS as CRANK_ANGLE_KEYS
 
 # Times (s) within this of a step boundary count as on it.
@@ -84,12 +84,7 @@ def expand(blocks: Sequence[Mapping[str, Any]], where: str = 'stimulation') -> l
     events: list[Setting] = []
     for n, block in enumerate(blocks):
         here = f'{where}[{n}]'
-        if not isinstance(block, Mapping):
-            raise ValueError(f'{here}: must be a mapping, got {block!r}')
-        kind = block.get('type')
-        if kind not in _BLOCK_KEYS:
-            raise ValueError(f'{here}.type: must be one of {sorted(_BLOCK_KEYS)}, got {kind!r}')
-        refuse_unknown(here, block, _BLOCK_KEYS[kind], f' for a {kind} block')
+        kind = typed_block(here, block, _BLOCK_KEYS, 'block')
         for item in _EXPANDERS[kind](block, here):
             events.append(Setting(item[0], len(events), *item[1:]))
     return sorted(events)

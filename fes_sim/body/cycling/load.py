@@ -31,7 +31,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from fes_sim.keys import refuse_unknown
+from fes_sim.keys import typed_block
 
 GRAVITY_M_S2 = 9.81        # m/s^2, as the body's (fes_sim.body.dynamics.GRAVITY_M_S2)
 # Crank speed below which the constant resistive torque fades to 0 (rad/s) [chosen: 0.05
@@ -128,12 +128,7 @@ def _value(block: Mapping[str, Any], key: str, default: float, where: str,
 
 def load_from_mapping(block: Any, where: str = 'cycling.load') -> CrankLoad:
     """Validate a ``load:`` mapping (``type`` and its keys); ValueError names the bad key."""
-    if not isinstance(block, Mapping):
-        raise ValueError(f'{where}: must be a mapping with a type, got {block!r}')
-    kind = block.get('type')
-    if kind not in _KEYS:
-        raise ValueError(f'{where}.type: must be one of {sorted(_KEYS)}, got {kind!r}')
-    refuse_unknown(where, block, _KEYS[kind], f' for a {kind} load')
+    kind = typed_block(where, block, _KEYS, 'load')
     per_turn = _value(block, 'distance_per_turn_m', EMA_DISTANCE_PER_TURN_M, where)
     if kind == 'ergometer':
         v = {k: _value(block, k, d, where, positive=(k == 'flywheel_inertia_kg_m2'))
