@@ -19,15 +19,17 @@ COMPRESSIONS = ('zstd', 'lz4', 'none')
 
 def open_recording(output: str, compression: str, chunk_size: int, flush_interval_s: float,
                    scenario_spec: str, scenario_name: str, scenario_description: str,
-                   run_nodes: str) -> McapWriter:
+                   run_nodes: str, file_process: bool = False) -> McapWriter:
     """Open the run's MCAP file at ``output``, the scenario and the run's nodes stored in it.
 
     compression: one of COMPRESSIONS; chunk_size: bytes; flush_interval_s: a
     chunk closes once it spans this much simulated time (s); scenario_spec:
     the ``scenario`` parameter (a file path or the YAML text), scenario_name
     and scenario_description: the loaded scenario's; run_nodes: the run's
-    nodes (JSON, '' when unknown). ValueError naming the parameter for a bad
-    compression or a directory that does not exist.
+    nodes (JSON, '' when unknown); file_process: the records and the file in a
+    process of the writer's own (:mod:`fes_sim.recording.file_process`), not
+    only a thread. ValueError naming the parameter for a bad compression or a
+    directory that does not exist.
     """
     if compression not in COMPRESSIONS:
         raise ValueError(f'recorder parameter compression: {compression!r} is not one of '
@@ -35,10 +37,11 @@ def open_recording(output: str, compression: str, chunk_size: int, flush_interva
     path = Path(output)
     if path.parent and not path.parent.is_dir():
         raise ValueError(f'recorder: directory of {output!r} does not exist')
-    # Encoding, compression and file writes in a thread of the writer's own: off the
-    # path of the recorder's callbacks, which the lockstep waits for.
+    # Encoding, compression and file writes in a thread of the writer's own (or a
+    # process): off the path of the recorder's callbacks, which the lockstep waits for.
     writer = McapWriter(path, compression=compression, chunk_size=chunk_size,
-                        flush_interval_ms=flush_interval_s * 1e3, background=True)
+                        flush_interval_ms=flush_interval_s * 1e3,
+                        background='process' if file_process else True)
     try:
         attach_run(writer, scenario_spec, scenario_name, scenario_description, run_nodes)
     except BaseException:

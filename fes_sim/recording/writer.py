@@ -34,6 +34,9 @@ writes them (every :data:`BACKGROUND_PERIOD_S`, and before anything else
 touches the file). The counts, the times and the bag metadata are those of
 every message given, at once; a killed writer also loses what was queued
 (at most that period's messages, beside the open chunk).
+``background='process'`` also takes the records and the file off the
+caller's process: the thread hands them to a process of the writer's own
+(:mod:`fes_sim.recording.file_process`), which writes the same file.
 """
 
 from collections import deque
@@ -44,8 +47,9 @@ import threading
 import time
 from typing import BinaryIO, Iterator, Mapping, Optional, Sequence, Union
 
-from mcap.writer import CompressionType, Writer
+from mcap.writer import Writer
 
+from fes_sim.recording.file_process import COMPRESSION, RemoteFile
 from fes_sim.recording.schema import (
     dump_yaml, full_type_name, MESSAGE_ENCODING, offered_qos_profiles_yaml, QosProfile,
     ros2msg_schema, SCHEMA_ENCODING, type_hash)
@@ -64,8 +68,7 @@ SCENARIO_ATTACHMENT = 'scenario.yaml'
 # Bytes a Message record adds to its payload inside a chunk (opcode, length,
 # channel id, sequence, log time, publish time).
 _MESSAGE_RECORD_OVERHEAD = 1 + 8 + 2 + 4 + 8 + 8
-_COMPRESSION = {'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4,
-                'none': CompressionType.NONE}
+_COMPRESSION = COMPRESSION
 _CDR_LE = b'\x00\x01'
 # How often the background writer takes the queued messages (s, wall) [chosen: a few
 # hundred messages of a 1 kHz run per batch, so that the thread takes the GIL seldom,
@@ -99,8 +102,9 @@ class McapWriter:
     fsync: also fsync the file after each chunk.
     ament_prefixes: where to find message definitions (default
     ``$AMENT_PREFIX_PATH``).
-    background: encode, compress and write in a thread of its own (module
-    docstring); an error there is raised by the next call, or by close.
+    background: encode, compress and write in a thread of its own (True),
+    or hand that to a process of its own (``'process'``; module docstring);
+    an error there is raised by the next call, or by close.
 
     Use as a context manager, or call :meth:`close`.
     """
@@ -110,7 +114,10 @@ class McapWriter:
                  flush_interval_ms: Optional[float] = DEFAULT_FLUSH_INTERVAL_MS,
                  fsync: bool = False, ros_distro: str = ROS_DISTRO,
                  ament_prefixes: Optional[Sequence[PathLike]] = None,
-                 background: bool = False) -> None:
+                 background: 'bool | str' = False) -> None:
+        if background not in (False, True, 'process'):
+            raise ValueError(f"McapWriter background: must be False, True or 'process', "
+                             f'got {background!r}')
         if compression not in _COMPRESSION:
             raise ValueError(f'McapWriter compression: {compression!r} is not one of '
                              f'{sorted(_COMPRESSION)}')
@@ -144,16 +151,21 @@ class McapWriter:
         self._thread: Optional[threading.Thread] = None
         self._stop = threading.Event()
         self._error: Optional[BaseException] = None
-        self._stream: BinaryIO = open(self.path, 'wb')
-        try:
-            # Chunks are closed here (size or log time), never by mcap itself.
-            self._writer = Writer(self._stream, chunk_size=2**62,
-                                  compression=_COMPRESSION[compression])
-            self._writer.start(profile=PROFILE, library=LIBRARY)
-            self._stream.flush()
-        except BaseException:
-            self._stream.close()
-            raise
+        self._remote: Optional[RemoteFile] = None
+        if background == 'process':
+            self._remote = RemoteFile(str(self.path), compression)
+            self._writer: 'Writer | RemoteFile' = self._remote
+        else:
+            self._stream: BinaryIO = open(self.path, 'wb')
+            try:
+                # Chunks are closed here (size or log time), never by mcap itself.
+                self._writer = Writer(self._stream, chunk_size=2**62,
+                                      compression=_COMPRESSION[compression])
+            except BaseException:
+                self._stream.close()
+                raise
+        self._writer.start(profile=PROFILE, library=LIBRARY)
+        self._flush_stream()
         if background:
             self._thread = threading.Thread(target=self._run_background, daemon=True,
                                             name=f'mcap writer {self.path.name}')
@@ -165,9 +177,26 @@ class McapWriter:
             try:
                 with self._lock:
                     self._drain()
+                    if self._remote is not None:
+                        self._remote.send()
             except BaseException as err:  # noqa: B902 (raised again in the caller's thread)
                 self._error = err
                 return
+
+    def _flush_stream(self) -> None:
+        """Hand what is written to the operating system (the file process: in order)."""
+        if self._remote is not None:
+            self._remote.flush_stream()
+        else:
+            self._stream.flush()
+
+    def _sync(self) -> None:
+        """Flush the file and fsync it."""
+        if self._remote is not None:
+            self._remote.fsync()
+        else:
+            self._stream.flush()
+            os.fsync(self._stream.fileno())
 
     def _drain(self) -> None:
         """Write every queued message (the caller holds the lock)."""
@@ -190,6 +219,8 @@ class McapWriter:
         with self._lock:
             self._drain()
             yield
+            if self._remote is not None:
+                self._remote.send()
 
     def __enter__(self) -> 'McapWriter':
         return self
@@ -321,7 +352,7 @@ class McapWriter:
         had_messages = self._chunk_start_ns is not None
         self._writer.flush()
         if self._fsync:
-            os.fsync(self._stream.fileno())
+            self._sync()
         self._chunk_bytes = 0
         self._chunk_start_ns = None
         if had_messages:
@@ -347,7 +378,7 @@ class McapWriter:
                 create_time=time.time_ns() if create_time_ns is None else int(create_time_ns),
                 log_time=(self._start_ns or 0) if log_time_ns is None else int(log_time_ns),
                 name=name, media_type=media_type, data=bytes(data))
-            self._stream.flush()
+            self._flush_stream()
 
     def add_metadata(self, name: str, data: Mapping[str, str]) -> None:
         """Write a metadata record ``name`` with string keys and values."""
@@ -364,7 +395,7 @@ class McapWriter:
                                  f'strings, got {key!r}: {value!r}')
         with self._file():
             self._writer.add_metadata(name=name, data=dict(data))
-            self._stream.flush()
+            self._flush_stream()
 
     def add_scenario(self, name: str, text: Optional[str] = None,
                      description: str = '') -> None:
@@ -454,9 +485,13 @@ class McapWriter:
                 name=ROSBAG2_METADATA,
                 data={'serialized_metadata': dump_yaml(self.bag_metadata())})
             self._writer.finish()
-            self._stream.flush()
             if self._fsync:
-                os.fsync(self._stream.fileno())
+                self._sync()
+            else:
+                self._flush_stream()
         finally:
             self._closed = True
-            self._stream.close()
+            if self._remote is not None:
+                self._remote.close()
+            else:
+                self._stream.close()

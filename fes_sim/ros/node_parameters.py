@@ -194,6 +194,12 @@ RECORDER_PARAMETERS = (
           'server on this address (empty: none; fes-sim run --live sets it).'),
     Param('live_port', _I, LIVE_PORT, 'TCP port of that server (0: any free port, logged).',
           minimum=0, maximum=65535),
+    Param('in_process_topics', _SA, (), 'Topics whose publishers all run in the process of the '
+          'recorder and hand it their messages directly, not over DDS (fes-sim run '
+          '--single-process sets the lockstep ones).'),
+    Param('file_process', _B, False, 'Write the file from a process of its own, not only a '
+          'thread: off the interpreter lock of the process of the recorder (fes-sim run '
+          '--single-process sets it).'),
 )
 
 LIVE_PARAMETERS = (

@@ -1,7 +1,7 @@
 """The lockstep participant of a ROS node (docs/cosimulation.md), and its control messages."""
 
 import json
-from typing import Any, Optional, TYPE_CHECKING
+from typing import Any, Callable, Optional, TYPE_CHECKING
 
 from fes_sim_msgs.msg import StepAck, StepPermit
 from rclpy.duration import Duration
@@ -52,16 +52,24 @@ HEARTBEAT_S = 0.25
 class CountingPublisher(Publisher):
     """A publisher that counts what it sends (``count``).
 
-    The recorder checks its file against these counts.
+    The recorder checks its file against these counts. ``tap``: a recorder in
+    this process that takes every message as published, ``tap(msg, k)``
+    (``k``: the step its publisher stamped it with, None if not said),
+    without a DDS delivery (``fes-sim run --single-process``,
+    :func:`fes_sim.ros.single_process.connect_taps`).
     """
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
         self.count = 0
+        self.tap: Optional[Callable[[Any, Optional[int]], None]] = None
 
-    def publish(self, msg: Any) -> None:
+    def publish(self, msg: Any, k: Optional[int] = None) -> None:
+        """Publish ``msg``; ``k``: the step it is stamped with (for the tap), if known."""
         super().publish(msg)
         self.count += 1
+        if self.tap is not None:
+            self.tap(msg, k)
 
 
 def done_report(published: 'dict[str, int]') -> str:
@@ -131,6 +139,11 @@ class Participant(RunNode):
         return publisher
 
     @property
+    def counting_publishers(self) -> 'tuple[CountingPublisher, ...]':
+        """The publishers made by :meth:`create_counted_publisher`."""
+        return tuple(self._counting)
+
+    @property
     def published_counts(self) -> dict[str, int]:
         """Topic (resolved name) -> messages published, repeats of the t_0 output excluded."""
         counts: dict[str, int] = {}
@@ -150,7 +163,12 @@ class Participant(RunNode):
 
         ``layout`` comes from :class:`fes_sim.ros.fast_io.FastIO`.
         """
-        publisher.publish(layout.stamped(*self.step_time.stamp(self.core.k)))
+        k = self.core.k
+        data = layout.stamped(*self.step_time.stamp(k))
+        if isinstance(publisher, CountingPublisher):
+            publisher.publish(data, k)
+        else:
+            publisher.publish(data)
 
     def send_ack(self, kind: int, k: int, message: str = '') -> None:
         sec, nanosec = self.step_time.stamp(k)

@@ -4,8 +4,17 @@ The nodes are those of the run plan (:mod:`fes_sim.ros.run_plan`): each
 :class:`~fes_sim.recording.run_nodes.NodeSpec` names the module a process of its
 own would run (``python -m``), and that module names its node class
 (``NODE_CLASS``), built here with the spec's parameters.
+
+The recorder takes the messages of the topics only this process publishes
+(:data:`IN_PROCESS_TOPICS`: the lockstep's joint and muscle states, /tf,
+the feet's wrenches) straight from their publishers, as the bytes
+published, not over DDS (:func:`connect_taps`): the same messages at the
+same log times, without the two extra deliveries and callbacks a step that
+a subscription costs. Every other topic it subscribes to as in a run across
+processes (outside controllers publish there).
 """
 
+from functools import partial
 import importlib
 from pathlib import Path
 import signal
@@ -16,6 +25,12 @@ from typing import Any, Optional, Sequence
 from fes_sim.recording.run_nodes import NodeSpec
 from fes_sim.ros.run_plan import COORDINATOR, RECORDER
 from fes_sim.ros.supervise import STOP_GRACE_S
+from fes_sim.ros.topics import (TOPIC_CONTACT_FEET, TOPIC_JOINT_STATES, TOPIC_MUSCLE_STATES,
+                                TOPIC_TF)
+
+# Topics only the run's own nodes publish, handed to a recorder in this process.
+IN_PROCESS_TOPICS = (TOPIC_JOINT_STATES, TOPIC_MUSCLE_STATES, TOPIC_TF,
+                     *TOPIC_CONTACT_FEET.values())
 
 
 def node_class(spec: NodeSpec) -> Any:
@@ -32,6 +47,25 @@ def node_class(spec: NodeSpec) -> Any:
         raise ValueError(f'node {spec.name!r}: module {spec.module!r} names no node class '
                          '(NODE_CLASS)')
     return cls
+
+
+def connect_taps(nodes: Sequence[Any]) -> int:
+    """Set the ``tap`` of every publisher whose topic the recorder of ``nodes`` takes in process.
+
+    Returns how many publishers were connected (0 without a recorder).
+    """
+    recorder = next((n for n in nodes if n.get_name() == RECORDER), None)
+    if recorder is None:
+        return 0
+    taps = recorder.taps
+    connected = 0
+    for node in nodes:
+        for publisher in getattr(node, 'counting_publishers', ()):
+            tap = taps.get(publisher.topic_name)
+            if tap is not None:
+                publisher.tap = partial(tap, node.get_name())
+                connected += 1
+    return connected
 
 
 def run_single_process(scenario_path: Path, specs: Sequence[NodeSpec]) -> int:
@@ -59,6 +93,9 @@ def run_single_process(scenario_path: Path, specs: Sequence[NodeSpec]) -> int:
     try:
         for spec in specs:
             values = {'scenario': str(scenario_path), **spec.parameters}
+            if spec.name == RECORDER:
+                values['in_process_topics'] = list(IN_PROCESS_TOPICS)
+                values['file_process'] = True
             overrides = [Parameter(k, value=v) for k, v in values.items()
                          if not (isinstance(v, list) and not v)]
             building = spec.name
@@ -68,6 +105,7 @@ def run_single_process(scenario_path: Path, specs: Sequence[NodeSpec]) -> int:
             if stop:
                 break
         if not stop:
+            connect_taps(nodes)
             executor = EventsExecutor(context=context)
             for node in nodes:
                 executor.add_node(node)

@@ -47,9 +47,9 @@ def test_payloads_round_trip_bit_identical(tmp_path, compression):
 
 
 def test_a_background_writer_writes_the_same_records_and_counts_at_once(tmp_path):
-    """Encoding in the writer's thread: the same messages, chunks and summary as in line."""
+    """In the writer's thread or its process: the same messages, chunks and summary as in line."""
     files = {}
-    for background in (False, True):
+    for background in (False, True, 'process'):
         path = tmp_path / f'background_{background}.mcap'
         payloads, _, writer = samples.write_sample(path, n_steps=300, close=False,
                                                    background=background)
@@ -59,14 +59,15 @@ def test_a_background_writer_writes_the_same_records_and_counts_at_once(tmp_path
         writer.close()
         files[background] = path
     records = {b: [m[:4] for m in ros2_messages(p)] for b, p in files.items()}
-    assert records[True] == records[False] and len(records[True]) > 900
-    with open(files[False], 'rb') as a, open(files[True], 'rb') as b:
-        line, thread = make_reader(a).get_summary(), make_reader(b).get_summary()
-        assert line.statistics.chunk_count == thread.statistics.chunk_count > 3
-        assert line.statistics.channel_message_counts == \
-            thread.statistics.channel_message_counts
-    with Recording.open(files[True]) as rec:
-        assert rec.complete
+    assert records[True] == records[False] == records['process'] and len(records[True]) > 900
+    for background in (True, 'process'):
+        with open(files[False], 'rb') as a, open(files[background], 'rb') as b:
+            line, other = make_reader(a).get_summary(), make_reader(b).get_summary()
+            assert line.statistics.chunk_count == other.statistics.chunk_count > 3
+            assert line.statistics.channel_message_counts == \
+                other.statistics.channel_message_counts
+        with Recording.open(files[background]) as rec:
+            assert rec.complete
 
 
 def test_file_is_rosbag2_style(sample):

@@ -1,5 +1,9 @@
 """Files a killed writer leaves behind, and files that are not MCAP at all (no rclpy)."""
+from pathlib import Path
 import shutil
+import subprocess
+import sys
+import time
 
 from mcap.reader import make_reader
 from mcap.records import Channel, Chunk, Message
@@ -136,3 +140,46 @@ def test_tools_exit_2_without_traceback_on_non_mcap(tmp_path, capsys, command, e
 def test_tools_exit_2_on_bad_usage(command, capsys):
     assert cli.main([command]) == 2
     assert 'usage:' in capsys.readouterr().err
+
+
+def test_a_file_process_whose_parent_is_killed_leaves_a_readable_partial_file(tmp_path):
+    """background='process': the child keeps what it was sent when its parent dies."""
+    path = tmp_path / 'orphan.mcap'
+    script = (f'import os, sys\nsys.path.insert(0, {str(Path(__file__).parent)!r})\n'
+              'import recording_samples as s\n'
+              f'_, log_times, w = s.write_sample({str(path)!r}, n_steps=2500, chunk_size=10**9, '
+              "close=False, background='process')\n"
+              'import time; time.sleep(0.2)\n'      # the background thread sends its queue
+              'os._exit(0)\n')
+    subprocess.run([sys.executable, '-c', script], check=True, timeout=60)
+    deadline = time.monotonic() + 30
+    while True:                                      # the orphaned child finishes on its own
+        try:
+            with Recording.open(path) as rec:
+                if rec.topics.get('/clock') is not None and rec.topics['/clock'].count > 1000:
+                    break
+        except ValueError:
+            pass
+        assert time.monotonic() < deadline, 'the file process left no readable file'
+        time.sleep(0.1)
+    with Recording.open(path) as rec:
+        assert not rec.complete
+        assert len(rec.muscle_states()) == rec.topics['/muscle_states'].count > 1000
+
+
+def test_a_file_process_that_fails_says_why(tmp_path):
+    writer = McapWriter(tmp_path / 'gone.mcap', background='process')
+    writer.add_topic('/clock', 'rosgraph_msgs/msg/Clock')
+    writer._remote._child.kill()                     # the child dies (as on a full disk)
+    writer._remote._child.wait()
+    writer.write('/clock', b'\x00\x01\x00\x00' + bytes(8), 0)
+    with pytest.raises((ValueError, OSError), match='file process'):
+        for _ in range(100):
+            writer.flush()
+            time.sleep(0.01)
+        writer.close()
+
+
+def test_a_bad_background_is_refused(tmp_path):
+    with pytest.raises(ValueError, match="background: must be False, True or 'process'"):
+        McapWriter(tmp_path / 'x.mcap', background='thread')

@@ -16,9 +16,10 @@ belongs to is acknowledged; handing over never waits for a client
 """
 
 import time
-from typing import Any, Optional
+from typing import Any, Callable, Optional
 
 from fes_sim_msgs.msg import StepAck
+from rclpy.serialization import serialize_message
 from rclpy.timer import Timer
 
 from fes_sim.recording.live_server import DRAIN_S, LiveServer
@@ -55,19 +56,23 @@ class RecorderNode(Participant):
         self._bag_metadata = p.bag_metadata
         reporters = [r for r in p.reporters if r != self.get_name()]
         self.step_time = StepTime(scenario.step_s)
-        self.core = RecorderCore(scenario, p.stimulation_sources)
+        in_process = set(p.in_process_topics)
+        self.core = RecorderCore(
+            scenario, p.stimulation_sources,
+            states_in_process={TOPIC_JOINT_STATES, TOPIC_MUSCLE_STATES} <= in_process)
         self._times = LogTimes(self.step_time, 2 * MAX_WINDOW, lambda: self.core.k,
                                self.core.sources, p.body_node)
         self._counts = CountWait(reporters, DONE_REPORT_WAIT_S, p.count_wait)
         self._muscle_reader = MuscleStatesReader()
         self._writer = open_recording(p.output, p.compression, p.chunk_size, p.flush_interval,
                                       self.get_parameter('scenario').value, scenario.name,
-                                      scenario.description, p.run_nodes)
+                                      scenario.description, p.run_nodes, p.file_process)
         self._count_timer: Optional[Timer] = None
         self.check: Optional[dict] = None
         control_subscription(self, StepAck, TOPIC_ACK, self._on_ack)
         topics = recorded_topics(scenario.body.contact is not None)
-        self._recorded = RecordedSubscriptions(self, self._writer, self._on_message, topics)
+        self._recorded = RecordedSubscriptions(self, self._writer, self._on_message, topics,
+                                               p.in_process_topics, self._on_tapped)
         self._live: Optional[LiveServer] = None
         if p.live_host:
             self._live = LiveServer(p.live_host, p.live_port)
@@ -80,6 +85,17 @@ class RecorderNode(Participant):
             p.wait_for_publishers)
         self.get_logger().info(f'recording to {self._writer.path}')
         self.start()
+
+    @property
+    def taps(self) -> 'dict[str, Callable[..., None]]':
+        """Resolved topic name -> ``tap(sender, msg, k)`` for its publishers in this process.
+
+        The topics of the ``in_process_topics`` parameter: the ``tap`` of
+        their publishers (:class:`fes_sim.ros.participant.CountingPublisher`)
+        is set to this with the sender (its node's name) bound, and the
+        recorder does not subscribe to them over DDS.
+        """
+        return self._recorded.taps
 
     def subscriptions_matched(self) -> bool:
         return self._match.matched(self._recorded.graph(), self._times.senders)
@@ -102,6 +118,25 @@ class RecorderNode(Participant):
         # After the step's acknowledgement (in _take), never before.
         if self._live is not None and log_ns is not None:
             self._live.log(name, data, log_ns)
+
+    def _on_tapped(self, name: str, topic: str, rule: Rule, sender: str, msg: Any,
+                   k: Optional[int]) -> None:
+        """Take a message as published in this process, ``k`` the step its publisher stamped.
+
+        A lockstep output stamped t_k (k > 0) by its publisher needs no reading
+        of its bytes (:meth:`LogTimes.stamped_at`), and no counting: it is held
+        as it is published (:class:`RecorderCore` ``states_in_process``). Any
+        other message, and every message of a run served live, goes the way of
+        a received one.
+        """
+        data = msg if isinstance(msg, bytes) else serialize_message(msg)
+        if (not k or self._live is not None or not self.core.states_in_process
+                or rule not in (Rule.JOINT_STATE, Rule.STAMPED)):
+            self._on_message(name, topic, rule, data)
+            return
+        log_ns = self._times.stamped_at(rule, name, sender, k)
+        if not self._writer.closed:
+            self._writer.write(name, data, log_ns)
 
     def _take(self, topic: str, data: bytes, got: tuple[int, str]) -> None:
         """Count a lockstep input (step, sender) for the steps the recording holds."""

@@ -500,11 +500,19 @@ class RecorderCore:
     The recorder is a lockstep participant without an output of its own: it
     reports, by its progress, that it holds every message stamped up to t_k,
     so the coordinator never lets the run get ahead of the recording.
+
+    states_in_process: the joint and muscle states reach the recorder as
+    they are published, in its own process (``fes-sim run
+    --single-process``): held at once, they gate only the start (t_0, sent
+    before the recorder took them over); after it, the steps wait for the
+    lockstep sources' stimulation alone.
     """
 
-    def __init__(self, scenario: Scenario, lockstep_sources: Iterable[str] = ()) -> None:
+    def __init__(self, scenario: Scenario, lockstep_sources: Iterable[str] = (),
+                 states_in_process: bool = False) -> None:
         self.n_muscles = len(scenario.muscle_names)
         self.sources = tuple(dict.fromkeys(lockstep_sources))
+        self.states_in_process = states_in_process
         self.reset()
 
     def reset(self) -> None:
@@ -529,6 +537,8 @@ class RecorderCore:
             self._horizon[source] = k if k == 0 else max(self._horizon[source], k)
 
     def _has(self, k: int) -> bool:
+        if k > 0 and self.states_in_process:
+            return all(h >= k for h in self._horizon.values())
         return (k in self._joint and sum(self._muscles.get(k, {}).values()) >= self.n_muscles
                 and all(h >= k for h in self._horizon.values()))
 
