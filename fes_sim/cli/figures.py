@@ -25,6 +25,8 @@ MUSCLE_PANELS = (('k_c', 'active stiffness k_c (N/m)'),
 # Every muscle, any family.
 COMMON_PANELS = (('force', 'total force (N)'),
                  ('fatigue', 'fatigue: fraction of the rested maximal force left (1)'))
+# Muscles with a voluntary drive (docs/emg.md).
+VOLUNTARY_PANELS = (('activation', 'voluntary activation a from EMG (1)'),)
 # The Ding-form families' own states (their F is the force panel).
 DING_PANELS = (('c_n', 'Ding CN, normalised Ca2+-troponin complex (1)'),
                ('a', 'Ding force scaling factor A (N/s)'),
@@ -37,7 +39,8 @@ SHADES = ('tab:green', 'tab:purple', 'tab:olive', 'tab:cyan', 'tab:pink', 'tab:b
 
 _DEMAR_KEYS = {key for key, _ in MUSCLE_PANELS}
 # The y label of each panel: symbol and unit (the title says what it is).
-SHORT_LABELS = {'force': 'F (N)', 'fatigue': 'fatigue (1)', 'k_c': 'k_c (N/m)',
+SHORT_LABELS = {'force': 'F (N)', 'fatigue': 'fatigue (1)', 'activation': 'a (1)',
+                'k_c': 'k_c (N/m)',
                 'f_c': 'F_c (N)', 'eps_c': 'eps_c (1)', 'c_n': 'CN (1)', 'a': 'A (N/s)',
                 'km': 'Km (1)', 'tau1': 'tau1 (s)'}
 
@@ -66,13 +69,14 @@ def stimulated_groups(stimulation: Mapping[str, np.ndarray]) -> list:
 def panels_for(muscles: Mapping[str, Mapping[str, np.ndarray]]) -> tuple:
     """Choose the muscle panels ((key, y label), ...) for what ``muscles`` hold.
 
-    Force and fatigue if any muscle has them, DEMAR's k_c, F_c, eps_c unless
+    Force and fatigue if any muscle has them, the voluntary activation if any
+    muscle has it, DEMAR's k_c, F_c, eps_c unless
     every muscle is of a Ding-form family (one that has ``c_n``), then the Ding
     panels if any muscle has ``c_n``.
     """
     have = {key for signals in muscles.values() for key in signals}
     ding = {name for name, signals in muscles.items() if 'c_n' in signals}
-    panels = tuple(p for p in COMMON_PANELS if p[0] in have)
+    panels = tuple(p for p in COMMON_PANELS + VOLUNTARY_PANELS if p[0] in have)
     if len(ding) < len(muscles) or not muscles:
         panels += MUSCLE_PANELS
     return panels + tuple(p for p in DING_PANELS if p[0] in have)
@@ -160,12 +164,16 @@ def result_panel_signals(result) -> dict:
     """Muscle name -> {key: values} of what the figure can draw of an engine result.
 
     As the recording's (``fes-sim plot``): force, fatigue, k_c, F_c, eps_c of
-    every muscle and each muscle's own states by their names (c_n, a, km, tau1,
-    phi, ...), so that :func:`panels_for` chooses the same panels.
+    every muscle, the voluntary activation of each muscle with a voluntary
+    drive, and each muscle's own states by their names (c_n, a, km, tau1, phi,
+    ...), so that :func:`panels_for` chooses the same panels.
     """
     signals = {m: {key: result.signal(m, key) for key in ('force', 'fatigue', 'k_c', 'f_c',
                                                           'eps_c')}
                for m in result.muscle_names}
+    for m, drive in zip(result.muscle_names, result.scenario.voluntary or ()):
+        if drive is not None:
+            signals[m]['activation'] = result.signal(m, 'activation')
     for column, (muscle, state, _) in enumerate(result.model_state_labels):
         signals[muscle].setdefault(state, result.model_states[:, column])
     return signals

@@ -108,7 +108,8 @@ def contact_panel(rec: 'Recording') -> dict:
 def muscle_panel_signals(muscles: 'MuscleStates') -> dict:
     """Muscle name -> {key: (n_msgs,) values} of what the figure can draw of it.
 
-    force, fatigue, k_c, f_c, eps_c of every muscle (fatigue only if recorded),
+    force, fatigue, k_c, f_c, eps_c of every muscle (fatigue only if recorded), the
+    voluntary activation of each muscle whose recorded activation is ever above 0,
     and the muscle's own recorded states by their names (c_n, a, km, tau1, phi, ...).
     """
     from fes_sim.wire.fields import split_model_state_label
@@ -116,6 +117,9 @@ def muscle_panel_signals(muscles: 'MuscleStates') -> dict:
         ('force', 'k_c', 'f_c', 'eps_c')
     signals = {m: {key: muscles.signal(key)[:, i] for key in keys}
                for i, m in enumerate(muscles.names)}
+    for i, m in enumerate(muscles.names):
+        if (muscles.activation[:, i] > 0.0).any():
+            signals[m]['activation'] = muscles.activation[:, i]
     for j, label in enumerate(muscles.state_names):
         muscle, state = split_model_state_label(label)
         if muscle in signals:

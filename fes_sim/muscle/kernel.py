@@ -186,7 +186,8 @@ def decode_error(code: int) -> tuple[int, str]:
 SIGNALS = MUSCLE_SIGNALS
 _SOURCE_OF_SIGNAL = {'u': (1, OUT_U), 'alpha': (0, ALPHA), 'k_c': (0, K_C), 'f_c': (0, F_C),
                      'eps_c': (0, EPS_C), 'eps': (1, OUT_EPS), 'length': (1, OUT_LENGTH),
-                     'force': (1, OUT_FORCE), 'fatigue': (1, OUT_FATIGUE)}
+                     'force': (1, OUT_FORCE), 'fatigue': (1, OUT_FATIGUE),
+                     'activation': (0, VOL)}
 _SIGNAL_SOURCES = tuple(_SOURCE_OF_SIGNAL[name] for name in SIGNALS)
 
 

@@ -240,4 +240,4 @@ class MuscleSet:
         return {'u': self.u.copy(), 'alpha': self.alpha.copy(), 'k_c': self.k_c.copy(),
                 'f_c': self.f_c.copy(), 'eps_c': self.eps_c.copy(), 'eps': self.eps.copy(),
                 'length': self.length.copy(), 'force': self.force.copy(),
-                'fatigue': self.fatigue.copy()}
+                'fatigue': self.fatigue.copy(), 'activation': self.activation.copy()}

@@ -20,7 +20,8 @@ from fes_sim.recording.tables import (CLOCK, Clock, Decoded, JOINT_STATE, JointS
 from fes_sim.wire.fields import (MODEL_STATE_NAME, MODEL_STATE_UNIT, MODEL_STATE_VALUE,
                                  STIMULATION_SIGNALS)
 from fes_sim.wire.layout import decode_message, layout_of
-from fes_sim.wire.messages import MESSAGE_FIELDS, MUSCLE_STATES_V1_FIELDS
+from fes_sim.wire.messages import (MESSAGE_FIELDS, MUSCLE_STATES_V1_FIELDS,
+                                   MUSCLE_STATES_V2_FIELDS)
 from fes_sim.wire.primitives import Fields, FLOAT64, FLOATS, INT32, STRING, STRINGS, UINT32
 
 # The labelled float64[] fields of the decoded types: field -> (labels field, units field).
@@ -44,11 +45,16 @@ def fields_of(type_name: str, schema_text: str = '') -> Fields:
 
     A MuscleStates topic whose schema (the MCAP's ros2msg text) has no ``fatigue``
     field was recorded before MuscleStates had fatigue and the model states: it is
-    decoded with that spec (:data:`fes_sim.wire.messages.MUSCLE_STATES_V1_FIELDS`).
+    decoded with that spec (:data:`fes_sim.wire.messages.MUSCLE_STATES_V1_FIELDS`); one
+    with fatigue but no ``activation`` before MuscleStates had the activation
+    (:data:`fes_sim.wire.messages.MUSCLE_STATES_V2_FIELDS`).
     """
-    if type_name == MUSCLE_STATES and schema_text and \
-            'fatigue' not in _schema_fields(schema_text):
-        return MUSCLE_STATES_V1_FIELDS
+    if type_name == MUSCLE_STATES and schema_text:
+        names = _schema_fields(schema_text)
+        if 'fatigue' not in names:
+            return MUSCLE_STATES_V1_FIELDS
+        if 'activation' not in names:
+            return MUSCLE_STATES_V2_FIELDS
     return MESSAGE_FIELDS[type_name]
 
 
@@ -322,11 +328,16 @@ def assemble(decoder: TopicDecoder, type_name: str) -> Decoded:
         if not recorded:
             # A recording from before MuscleStates had fatigue: no model had fatigue then.
             arrays['fatigue'] = np.ones_like(arrays['force'])
+        activation_recorded = 'activation' in arrays
+        if not activation_recorded:
+            # A recording from before MuscleStates had the voluntary activation.
+            arrays['activation'] = np.where(np.isnan(arrays['force']), np.nan, 0.0)
         names, units, values = decoder.labelled_arrays().get(
             MODEL_STATE_VALUE, ((), (), np.empty((decoder.rank.size, 0))))
         return MuscleStates(topic, decoder.names or (), decoder.frame_id, stamp, log, pub,
                             **arrays, state_names=names, state_units=units,
-                            state_values=values, fatigue_recorded=recorded)
+                            state_values=values, fatigue_recorded=recorded,
+                            activation_recorded=activation_recorded)
     n = decoder.rank.size
     channels: list = [()] * n
     settings = {s: [np.empty(0)] * n for s in STIMULATION_SIGNALS}

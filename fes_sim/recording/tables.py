@@ -139,7 +139,7 @@ class MuscleStates(_Columns):
     """A ``fes_sim_msgs/msg/MuscleStates`` topic; (n_msgs, n_muscles) float64 per signal.
 
     u (1/s), alpha (1), k_c (N/m), f_c (N), eps_c (1), eps (1), length (m),
-    force (N), fatigue (1), as in the message definition; times as in
+    force (N), fatigue (1), activation (1), as in the message definition; times as in
     :class:`JointStates`. A run with several muscle nodes has one message per
     node and step, each naming its own muscles: the other columns of its row
     are NaN.
@@ -148,7 +148,9 @@ class MuscleStates(_Columns):
     state_values (n_msgs, n_states) float64 (NaN where a message does not have
     the state); :meth:`model_state` picks one. A recording made before
     MuscleStates had these fields has none of them, and fatigue all 1 (no
-    model had fatigue then): ``fatigue_recorded`` is False.
+    model had fatigue then): ``fatigue_recorded`` is False. One made before
+    MuscleStates had the voluntary activation has it all 0 (``activation_recorded``
+    False).
     """
 
     u: np.ndarray
@@ -160,10 +162,12 @@ class MuscleStates(_Columns):
     length: np.ndarray
     force: np.ndarray
     fatigue: np.ndarray
+    activation: np.ndarray
     state_names: tuple = ()
     state_units: tuple = ()
     state_values: np.ndarray = field(default_factory=lambda: np.empty((0, 0)))
     fatigue_recorded: bool = True
+    activation_recorded: bool = True
     _noun = 'muscle'
 
     def model_state(self, muscle: str, state: str) -> tuple[np.ndarray, str]:

@@ -8,7 +8,8 @@ files. Units are in the message definitions (msg_defs/msg/*.msg).
 
 # fes_sim_msgs/msg/MuscleStates: the float64[] fields after header and name, one entry
 # per muscle each.
-MUSCLE_SIGNALS = ('u', 'alpha', 'k_c', 'f_c', 'eps_c', 'eps', 'length', 'force', 'fatigue')
+MUSCLE_SIGNALS = ('u', 'alpha', 'k_c', 'f_c', 'eps_c', 'eps', 'length', 'force', 'fatigue',
+                  'activation')
 # fes_sim_msgs/msg/MuscleStates after MUSCLE_SIGNALS: each family's own states, one entry
 # per (muscle, state) pair each: string[] name ("muscle/state"), string[] unit, float64[]
 # value. Names and units are constant over a run; only the values change.

@@ -44,7 +44,10 @@ MODEL_STATE_FIELDS: Fields = ((MODEL_STATE_NAME, STRINGS), (MODEL_STATE_UNIT, ST
 # fes_sim_msgs/MuscleStates as recordings made before it had ``fatigue`` and the model
 # states hold it (the MCAP's schema text tells which one a recording has).
 MUSCLE_STATES_V1_FIELDS: Fields = HEADER_FIELDS + (('name', STRINGS),) + tuple(
-    (name, FLOATS) for name in MUSCLE_SIGNALS if name != 'fatigue')
+    (name, FLOATS) for name in MUSCLE_SIGNALS if name not in ('fatigue', 'activation'))
+# fes_sim_msgs/MuscleStates as recordings made before it had ``activation`` hold it.
+MUSCLE_STATES_V2_FIELDS: Fields = HEADER_FIELDS + (('name', STRINGS),) + tuple(
+    (name, FLOATS) for name in MUSCLE_SIGNALS if name != 'activation') + MODEL_STATE_FIELDS
 
 
 def model_state_constants(labels: Sequence[tuple[str, str, str]]) -> dict[str, object]:

@@ -1,5 +1,5 @@
 # State of each simulated muscle, of any force model family (demar, ding2003,
-# ding2007, hmed2018). The arrays from name to fatigue are parallel: entry i of
+# ding2007, hmed2018). The arrays from name to activation are parallel: entry i of
 # each belongs to muscle name[i]. Every family fills every field; a field the
 # family has no counterpart for is 0.
 
@@ -31,6 +31,11 @@ float64[] force
 # always 1 without fatigue). demar: the fitness phi; Ding families: A (tau1 + tau2)
 # over its rested value, the force eq. 2 tends to as CN grows.
 float64[] fatigue
+# Voluntary activation a held over the step ending at the stamp (1, in 0..1; 0 for a
+# muscle without a voluntary drive): the EMG-driven activation of docs/emg.md, taken by
+# every family (demar: the voluntary population a (1 - alpha); ding2003, ding2007,
+# hmed2018: x + a (1 - x)).
+float64[] activation
 
 # Each family's own states, flattened: one entry per (muscle, state) pair, muscle
 # after muscle in the order of name, each muscle's states in its family's order.

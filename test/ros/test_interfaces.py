@@ -45,6 +45,8 @@ def make_muscle_states() -> MuscleStates:
         eps=[-0.005, 0.004],
         length=[0.4895, 0.4940],
         force=[375.0, 1.5],
+        fatigue=[0.9, 1.0],
+        activation=[0.25, 0.0],
     )
 
 
@@ -269,7 +271,7 @@ def test_message_blocks_span_the_arrays_the_serializer_writes():
     names = ['a', 'bb', 'ccc']
     labels = [('a', 'phi', '1'), ('bb', 'c_n', '1'), ('bb', 'a', 'N/s')]
     layout = muscle_states_layout('muscles', names, labels)
-    values = np.arange(27.0).reshape(9, 3) - 7.5
+    values = np.arange(3.0 * len(MUSCLE_FIELDS)).reshape(len(MUSCLE_FIELDS), 3) - 7.5
     layout.block(MUSCLE_FIELDS)[:] = values
     layout.view('state_value')[:] = [0.5, 0.25, 3000.0]
     layout.set_stamp(4, 5)

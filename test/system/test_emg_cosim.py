@@ -41,3 +41,12 @@ def test_a_cosimulation_with_voluntary_drives_equals_the_engine(tmp_path, capfd,
             present = ~np.isnan(table[:, column])
             got[rows[present], reference.muscle_names.index(muscle)] = table[present, column]
         assert np.array_equal(got, reference.muscle[signal]), signal
+    # The activation is recorded and exported like every other muscle state.
+    if muscle_nodes == 1:
+        table = tmp_path / 'states.csv'
+        code, err = in_process(capfd, 'export', out, '-o', table)
+        assert code == 0, err
+        exported = sorted(tmp_path.glob('states*muscle_states*.csv'))
+        assert exported, sorted(p.name for p in tmp_path.iterdir())
+        header = exported[0].read_text().splitlines()[0].split(',')
+        assert 'activation.right_quadriceps' in header

@@ -62,7 +62,8 @@ def test_controller_targets_come_from_the_recorded_node_parameters(tmp_path):
 
 
 def test_the_panels_follow_the_families_in_the_figure():
-    from fes_sim.cli.figures import COMMON_PANELS, DING_PANELS, MUSCLE_PANELS, panels_for
+    from fes_sim.cli.figures import (COMMON_PANELS, DING_PANELS, MUSCLE_PANELS, panels_for,
+                                     VOLUNTARY_PANELS)
     t = np.zeros(3)
     demar = {k: t for k in ('force', 'fatigue', 'k_c', 'f_c', 'eps_c', 'phi')}
     ding = {k: t for k in ('force', 'fatigue', 'k_c', 'f_c', 'eps_c', 'c_n', 'a', 'km', 'tau1')}
@@ -72,6 +73,9 @@ def test_the_panels_follow_the_families_in_the_figure():
     # A recording from before fatigue: force and DEMAR's panels.
     old = {k: t for k in ('force', 'k_c', 'f_c', 'eps_c')}
     assert panels_for({'q': old}) == COMMON_PANELS[:1] + MUSCLE_PANELS
+    # A muscle with a voluntary drive: its activation after force and fatigue.
+    assert panels_for({'q': {**demar, 'activation': t}, 'h': demar}) == \
+        COMMON_PANELS + VOLUNTARY_PANELS + MUSCLE_PANELS
 
 
 def test_the_engines_figure_has_the_panels_of_its_families(tmp_path):
@@ -88,3 +92,6 @@ def test_the_engines_figure_has_the_panels_of_its_families(tmp_path):
     titles = figure5_from_result(demar, tmp_path / 'demar.png')
     assert 'active stiffness k_c' in titles and 'Ding CN, normalised Ca2+-troponin complex' \
         not in titles
+    assert 'voluntary activation a from EMG' not in titles   # no voluntary drive
+    will = engine.run(scenario.load(config_dir() / 'voluntary.yaml'), duration_s=0.05)
+    assert 'voluntary activation a from EMG' in figure5_from_result(will, tmp_path / 'v.png')

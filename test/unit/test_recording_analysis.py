@@ -12,6 +12,7 @@ import recording_samples as samples
 # The sample has DEMAR muscles and a Ding 2003 one (recording_samples.MODEL_STATES).
 PANELS = ['knee angle Q (flexion positive)', 'muscle torque on the knees (flexion positive)',
           'total force', 'fatigue: fraction of the rested maximal force left',
+          'voluntary activation a from EMG',
           'active stiffness k_c', 'contractile force F_c', 'contractile strain eps_c',
           'Ding CN, normalised Ca2+-troponin complex', 'Ding force scaling factor A',
           'Ding sensitivity of the cross-bridges Km', 'Ding force decline time constant tau1']

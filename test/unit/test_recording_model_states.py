@@ -7,7 +7,8 @@ from fes_sim.recording import McapWriter, Recording
 from fes_sim.recording.decode import fields_of
 from fes_sim.wire.fields import MUSCLE_SIGNALS
 from fes_sim.wire.layout import decode_message, encode_message
-from fes_sim.wire.messages import MESSAGE_FIELDS, MUSCLE_STATES_V1_FIELDS
+from fes_sim.wire.messages import (MESSAGE_FIELDS, MUSCLE_STATES_V1_FIELDS,
+                                   MUSCLE_STATES_V2_FIELDS)
 from fes_sim.wire.primitives import FLOATS
 import recording_samples as samples
 
@@ -65,6 +66,42 @@ def test_a_recording_from_before_fatigue_opens_with_fatigue_all_one(tmp_path):
     assert np.array_equal(muscles.force, np.array([v['force'] for v in sent]))
     assert muscles.state_values.shape == (20, 0)
     assert not any('/' in name for name in columns)
+
+    assert not muscles.activation_recorded
+    assert np.array_equal(muscles.activation, np.zeros((20, 4)))
+
+
+# MuscleStates.msg as recordings made before the voluntary activation hold it.
+V2_SCHEMA = '\n'.join(['std_msgs/Header header', 'string[] name'] + [
+    f'float64[] {s}' for s in MUSCLE_SIGNALS if s != 'activation'] + [
+    'string[] state_name', 'string[] state_unit', 'float64[] state_value']
+) + '\n' + '=' * 80 + '\nMSG: std_msgs/Header\nbuiltin_interfaces/Time stamp\nstring frame_id\n'
+
+
+def test_a_recording_from_before_the_activation_opens_with_it_all_zero(tmp_path):
+    path = tmp_path / 'v2.mcap'
+    rng = np.random.default_rng(2)
+    spec = MUSCLE_STATES_V2_FIELDS
+    assert fields_of(MUSCLE_STATES, V2_SCHEMA) is spec
+    writer = McapWriter(path)
+    writer.add_topic('/muscle_states', MUSCLE_STATES, schema_text=V2_SCHEMA,
+                     type_description_hash='RIHS01_' + '0' * 64)
+    sent = []
+    for k in range(20):
+        values = {**samples.stamp(k * 1_000_000), 'name': samples.MUSCLES,
+                  'state_name': ('right_quadriceps/phi',), 'state_unit': ('1',),
+                  **{f: rng.random(4) for f, kind in spec if kind == FLOATS}}
+        values['state_value'] = rng.random(1)
+        sent.append(values)
+        writer.write('/muscle_states', encode_message(values, spec), k * 1_000_000)
+    writer.close()
+    with Recording.open(path) as rec:
+        muscles = rec.muscle_states()
+        phi, _ = rec.model_state('right_quadriceps', 'phi')
+    assert muscles.fatigue_recorded and not muscles.activation_recorded
+    assert np.array_equal(muscles.activation, np.zeros((20, 4)))
+    assert np.array_equal(muscles.fatigue, np.array([v['fatigue'] for v in sent]))
+    assert np.array_equal(phi, np.array([v['state_value'][0] for v in sent]))
 
 
 def test_a_message_whose_state_arrays_disagree_is_refused(tmp_path):

@@ -11,14 +11,23 @@ import yaml
 from fes_sim.recording import schema
 from fes_sim.recording.schema import QosProfile
 
-SHARE = Path(os.environ['AMENT_PREFIX_PATH'].split(os.pathsep)[0]) / 'share'
+PREFIXES = [Path(p) for p in os.environ['AMENT_PREFIX_PATH'].split(os.pathsep) if p]
 DELIMITER = '=' * 80
 FES_TYPES = ('sensor_msgs/msg/JointState', 'fes_sim_msgs/msg/MuscleStates',
              'fes_sim_msgs/msg/Stimulation', 'rosgraph_msgs/msg/Clock')
 
 
+def share_file(package: str, name: str) -> Path:
+    """share/PACKAGE/msg/NAME in the first ament prefix that has it (as the index looks)."""
+    for prefix in PREFIXES:
+        path = prefix / 'share' / package / 'msg' / name
+        if path.is_file():
+            return path
+    raise FileNotFoundError(f'share/{package}/msg/{name} in none of {PREFIXES}')
+
+
 def msg_text(package: str, name: str) -> str:
-    return (SHARE / package / 'msg' / f'{name}.msg').read_text()
+    return share_file(package, f'{name}.msg').read_text()
 
 
 def test_joint_state_schema_is_rosbag2_layout():
@@ -67,7 +76,7 @@ def test_schema_parses_with_mcap_ros2(type_name):
 @pytest.mark.parametrize('type_name', FES_TYPES)
 def test_type_hash_from_json(type_name):
     package, _, name = type_name.split('/')
-    data = json.loads((SHARE / package / 'msg' / f'{name}.json').read_text())
+    data = json.loads(share_file(package, f'{name}.json').read_text())
     expected = next(h['hash_string'] for h in data['type_hashes'] if h['type_name'] == type_name)
     value = schema.type_hash(type_name)
     assert value == expected

@@ -44,6 +44,9 @@ def test_the_muscle_states_spec_is_the_msg_file_in_order():
     # The spec of recordings made before fatigue and the model states.
     assert messages.MUSCLE_STATES_V1_FIELDS == spec[:len(messages.HEADER_FIELDS) + 1 + 8]
     assert 'fatigue' not in dict(messages.MUSCLE_STATES_V1_FIELDS)
+    # The spec of recordings made before the voluntary activation: all but it.
+    assert messages.MUSCLE_STATES_V2_FIELDS == tuple(f for f in spec if f[0] != 'activation')
+    assert len(messages.MUSCLE_STATES_V2_FIELDS) == len(spec) - 1
 
 
 def test_stimulation_signals_are_the_float_arrays_of_stimulation_msg():
@@ -72,7 +75,7 @@ def test_the_kernel_writes_each_signal_into_the_row_of_its_name():
                 'k_c': state[:, kernel.K_C], 'f_c': state[:, kernel.F_C],
                 'eps_c': state[:, kernel.EPS_C], 'eps': out[:, kernel.OUT_EPS],
                 'length': out[:, kernel.OUT_LENGTH], 'force': out[:, kernel.OUT_FORCE],
-                'fatigue': out[:, kernel.OUT_FATIGUE]}
+                'fatigue': out[:, kernel.OUT_FATIGUE], 'activation': state[:, kernel.VOL]}
     for row, name in enumerate(fields.MUSCLE_SIGNALS):
         np.testing.assert_array_equal(dst[row], expected[name], err_msg=name)
 

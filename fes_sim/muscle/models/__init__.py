@@ -52,7 +52,9 @@ for _meaning in SIGNAL_MEANING.values():
     _meaning.update({'eps': 'muscle strain (L - L0)/L0 (1)', 'length': 'muscle length (m)',
                      'force': 'total force (N)',
                      'fatigue': 'fraction of the rested maximal force left (1; 1 = rested, '
-                                'always 1 without fatigue)'})
+                                'always 1 without fatigue)',
+                     'activation': 'voluntary activation a from EMG (1; 0 without a '
+                                   'voluntary drive)'})
 
 # 'voluntary' (the muscle's EMG drive) is read by the scenario
 # (fes_sim.muscle.emg.voluntary), not here.
