@@ -11,6 +11,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/StepPermit.msg"
   "msg/StepAck.msg"
   "msg/RunState.msg"
+  "msg/Emg.msg"
   DEPENDENCIES std_msgs
 )
 
