@@ -35,7 +35,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='the measurement: a time column (s) and the signal column')
     parser.add_argument('--muscle', required=True, help='the muscle whose parameters are fitted')
     parser.add_argument('--fit', required=True, metavar='P1,P2,...',
-                        help="parameters of the muscle's model family, e.g. f_m,k_s,u_p")
+                        help="parameters of the muscle's model family, e.g. f_m,k_s,u_p; for a "
+                        'muscle with a voluntary drive also its activation parameters '
+                        'emd_s,gamma1,gamma2,shape_a (fitted from its EMG)')
     parser.add_argument('--signal', default='force', metavar='S',
                         help='force (N, default), torque:JOINT (N m, joint_states.effort) or '
                         'angle:JOINT (rad, a free joint)')
@@ -78,8 +80,15 @@ def _write_scenario(measurement: Any, fit: Any, target: Path) -> None:
 
     from fes_sim.scenario import load
     data = copy.deepcopy(dict(measurement.scenario.data))
+    from fes_sim.identify.parameters import ACTIVATION_PARAMS
     entry = dict(data['muscles'][fit.muscle] or {})
-    entry['params'] = {**dict(entry.get('params') or {}), **fit.params}
+    family = {n: v for n, v in fit.params.items() if n not in ACTIVATION_PARAMS}
+    activation = {n: v for n, v in fit.params.items() if n in ACTIVATION_PARAMS}
+    if family:
+        entry['params'] = {**dict(entry.get('params') or {}), **family}
+    if activation:
+        # The activation parameters belong to the voluntary block (docs/emg.md).
+        entry['voluntary'] = {**dict(entry['voluntary']), **activation}
     data['muscles'][fit.muscle] = entry
     data['description'] = (f'{data.get("description", "")} Fitted by fes-sim identify to '
                            f'{measurement.source}: '

@@ -13,9 +13,20 @@ correlations C_ij / (se_i se_j). The statement in words
 (:attr:`FitResult.identifiability`) names the pairs with
 |correlation| >= :data:`CORRELATION_LIMIT` and the parameters whose standard
 error exceeds :data:`RELATIVE_STDERR_LIMIT` of their value.
+
+A muscle with a voluntary drive also has its activation parameters
+(``emd_s``, ``gamma1``, ``gamma2``, ``shape_a``; docs/emg.md) to fit, from its
+EMG (the drive's) and the measured signal. The electromechanical delay acts in
+whole exchange steps (emd_s rounded to steps), so the cost is a step function
+of ``emd_s`` and has no useful derivative: the delay is searched over whole
+steps instead (:func:`_delay_search`: a grid over its bounds, then single
+steps downhill, the other parameters fitted again at each new delay until the
+delay stays), and its Jacobian column is the central difference over one step
+either side. Its standard error is the linearised one of that secant; it is
+only meaningful when it exceeds a step.
 """
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 import math
 import time
 from typing import Any, Mapping, Optional, Sequence
@@ -23,8 +34,9 @@ from typing import Any, Mapping, Optional, Sequence
 import numpy as np
 from scipy.optimize import least_squares
 
-from fes_sim.identify.parameters import build_spec, FitSpec
+from fes_sim.identify.parameters import ACTIVATION_PARAMS, build_spec, FitSpec
 from fes_sim.identify.simulate import parse_signal, Signal, simulator, with_values
+from fes_sim.muscle.emg.activation import ActivationParams
 from fes_sim.muscle.family import FamilyParams, suggestion
 from fes_sim.scenario import Scenario
 
@@ -42,6 +54,14 @@ DIFF_STEP = 1e-6
 TOLERANCE = 1e-10
 # Largest number of model evaluations per start (each parameter's Jacobian column is one).
 MAX_EVALUATIONS_PER_PARAMETER = 100
+# The delay search: at most this many grid points over emd_s's bounds, the others
+# fitted at each [chosen: 10 ms apart over the default 0-100 ms; the search refines
+# from the best by halving steps].
+DELAY_GRID_POINTS = 11
+# Units of the optimiser's gamma variables (_Coordinates) [chosen: the sum of the
+# default gammas is about -2, the spread of published ones about 0.1].
+GAMMA_SUM_SCALE = 1.0
+GAMMA_SPREAD_SCALE = 0.01
 
 
 @dataclass
@@ -71,6 +91,7 @@ class FitResult:
     data: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))
     fitted: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))
     fitted_params: Optional[FamilyParams] = field(repr=False, default=None)
+    fitted_activation: Optional[ActivationParams] = field(repr=False, default=None)
 
     @property
     def residuals(self) -> np.ndarray:
@@ -80,7 +101,7 @@ class FitResult:
     def to_json(self) -> dict[str, Any]:
         """Return the FIT.json mapping (no traces; NaN and inf written as null)."""
         out = asdict(self)
-        for key in ('t', 'data', 'fitted', 'fitted_params'):
+        for key in ('t', 'data', 'fitted', 'fitted_params', 'fitted_activation'):
             out.pop(key)
         return _json_safe(out)
 
@@ -208,8 +229,127 @@ def check_request(scenario: Scenario, muscle: str, fit: Sequence[str],
                   bounds: 'Mapping[str, tuple[float, float]] | None' = None) -> FitSpec:
     """Return the fit's parameters, starts and bounds; ValueError names a bad one."""
     check_muscle(scenario, muscle)
-    base = scenario.muscle_params[scenario.muscle_names.index(muscle)]
-    return build_spec(base, fit, start, bounds)
+    row = scenario.muscle_names.index(muscle)
+    base = scenario.muscle_params[row]
+    drive = scenario.voluntary[row] if scenario.voluntary else None
+    return build_spec(base, fit, start, bounds,
+                      drive.activation if drive is not None else None)
+
+
+@dataclass
+class _Outcome:
+    """One start's fit: scaled values x, Jacobian (N, p) in x, and least_squares' verdict."""
+
+    x: np.ndarray
+    cost: float
+    jac: np.ndarray
+    success: bool
+    status: int
+    message: str
+    nfev: int
+    active_mask: np.ndarray
+
+
+class _Coordinates:
+    """The optimiser's variables z, from the scaled parameters x (value / scale) and back.
+
+    z is x, except where both gammas are fitted: the recursion sees them only as
+    beta1 = gamma1 + gamma2 and beta2 = gamma1 gamma2, symmetric in the two, so on
+    the line gamma1 = gamma2 the cost's gradient has no component that separates
+    them and a fit that reaches it stays there. In their place z holds the sum
+    s = gamma1 + gamma2 (scale :data:`GAMMA_SUM_SCALE`) and the squared spread
+    q = (gamma1 - gamma2)^2 >= 0 (scale :data:`GAMMA_SPREAD_SCALE`): beta1 = s
+    and beta2 = (s^2 - q)/4 are smooth in them, with no fold. Back: gamma1 =
+    (s + sqrt(q))/2 >= gamma2 = (s - sqrt(q))/2, each clipped into its bounds.
+    """
+
+    def __init__(self, names: Sequence[str], scale: np.ndarray, lower: np.ndarray,
+                 upper: np.ndarray) -> None:
+        self.scale = scale
+        self.lower_x, self.upper_x = lower, upper
+        self.lower, self.upper = lower.copy(), upper.copy()
+        self.pair = None
+        if 'gamma1' in names and 'gamma2' in names:
+            i, j = names.index('gamma1'), names.index('gamma2')
+            self.pair = (i, j)
+            lo = (lower[i] * scale[i], lower[j] * scale[j])
+            hi = (upper[i] * scale[i], upper[j] * scale[j])
+            self.lower[i], self.upper[i] = (sum(lo) / GAMMA_SUM_SCALE,
+                                            sum(hi) / GAMMA_SUM_SCALE)
+            self.lower[j] = 0.0
+            self.upper[j] = (max(hi) - min(lo)) ** 2 / GAMMA_SPREAD_SCALE
+
+    def _gammas(self, x: np.ndarray) -> tuple[float, float]:
+        i, j = self.pair
+        return float(x[i] * self.scale[i]), float(x[j] * self.scale[j])
+
+    def to_z(self, x: np.ndarray) -> np.ndarray:
+        z = np.array(x, dtype=float)
+        if self.pair is not None:
+            g1, g2 = self._gammas(x)
+            i, j = self.pair
+            z[i] = (g1 + g2) / GAMMA_SUM_SCALE
+            z[j] = (g1 - g2) ** 2 / GAMMA_SPREAD_SCALE
+        return z
+
+    def to_x(self, z: np.ndarray) -> np.ndarray:
+        x = np.array(z, dtype=float)
+        if self.pair is not None:
+            i, j = self.pair
+            total = z[i] * GAMMA_SUM_SCALE
+            spread = math.sqrt(max(z[j] * GAMMA_SPREAD_SCALE, 0.0))
+            x[i] = min(max((total + spread) / 2 / self.scale[i], self.lower_x[i]),
+                       self.upper_x[i])
+            x[j] = min(max((total - spread) / 2 / self.scale[j], self.lower_x[j]),
+                       self.upper_x[j])
+        return x
+
+    def jac_x(self, jac_z: np.ndarray, x: np.ndarray) -> np.ndarray:
+        """Return d residual / d x from d residual / d z at x (the chain rule)."""
+        if self.pair is None:
+            return jac_z
+        i, j = self.pair
+        g1, g2 = self._gammas(x)
+        jac = jac_z.copy()
+        ds = (self.scale[i] / GAMMA_SUM_SCALE, self.scale[j] / GAMMA_SUM_SCALE)
+        dq = (2.0 * (g1 - g2) * self.scale[i] / GAMMA_SPREAD_SCALE,
+              -2.0 * (g1 - g2) * self.scale[j] / GAMMA_SPREAD_SCALE)
+        jac[:, i] = jac_z[:, i] * ds[0] + jac_z[:, j] * dq[0]
+        jac[:, j] = jac_z[:, i] * ds[1] + jac_z[:, j] * dq[1]
+        return jac
+
+    def mask(self, active: np.ndarray) -> np.ndarray:
+        """Which parameters ended at a bound, by x (the pair's by its clipped values)."""
+        out = np.array(active, dtype=int)
+        if self.pair is not None:
+            out[list(self.pair)] = 0
+        return out
+
+
+def _delay_search(cost_of: Any, d: int, d_lo: int, d_hi: int) -> int:
+    """Return the whole-step delay of least cost in [d_lo, d_hi], from a start d (steps).
+
+    cost_of(g): the cost at delay g (steps), the other parameters fitted (the
+    profile). A grid of at most :data:`DELAY_GRID_POINTS` over the bounds, the
+    start among them; then around the best, steps of half the grid's spacing,
+    halved down to one step, moving while a neighbour costs less.
+    """
+    count = min(DELAY_GRID_POINTS, d_hi - d_lo + 1)
+    grid = sorted({int(round(v)) for v in np.linspace(d_lo, d_hi, count)} | {d})
+    costs = {g: cost_of(g) for g in grid}
+    best = min(costs, key=lambda g: (costs[g], abs(g - d)))
+    step = max(1, (d_hi - d_lo) // max(count - 1, 1) // 2)
+    while True:
+        moved = False
+        for g in (best - step, best + step):
+            if d_lo <= g <= d_hi:
+                cost = costs[g] if g in costs else costs.setdefault(g, cost_of(g))
+                if cost < costs[best]:
+                    best, moved = g, True
+        if not moved:
+            if step == 1:
+                return best
+            step = max(1, step // 2)
 
 
 def identify(scenario: Scenario, muscle: str, t: Any, y: Any, fit: Sequence[str],
@@ -238,27 +378,126 @@ def identify(scenario: Scenario, muscle: str, t: Any, y: Any, fit: Sequence[str]
     lower = np.array([lo for lo, _ in spec.bounds]) / scale
     upper = np.array([hi for _, hi in spec.bounds]) / scale
     names = spec.names
+    dt = scenario.step_s
+    row = scenario.muscle_names.index(muscle)
+    drive = scenario.voluntary[row] if scenario.voluntary else None
+    family_names = [n for n in names if n not in ACTIVATION_PARAMS]
+    # The delay is fitted in whole steps (module docstring): its index in names, if fitted.
+    delay = names.index('emd_s') if 'emd_s' in names else -1
+    free = np.array([i for i in range(len(names)) if i != delay], dtype=np.int64)
+
+    def split(x: np.ndarray) -> 'tuple[FamilyParams, ActivationParams | None]':
+        values = dict(zip(names, x * scale))
+        params = with_values(base, {n: values[n] for n in family_names})
+        if drive is None:
+            return params, None
+        activation = replace(drive.activation, **{n: float(values[n]) for n in names
+                                                  if n in ACTIVATION_PARAMS}).validated()
+        return params, activation
 
     def model(x: np.ndarray) -> np.ndarray:
-        params = with_values(base, dict(zip(names, x * scale)))
-        return np.interp(t, sim.t, sim.trace(params))
+        return np.interp(t, sim.t, sim.trace(*split(x)))
 
     def residuals(x: np.ndarray) -> np.ndarray:
         return model(x) - y
 
+    coords = _Coordinates(names, scale, lower, upper)
+
+    def z_residuals(z: np.ndarray) -> np.ndarray:
+        return residuals(coords.to_x(z))
+
+    def at_delay(z: np.ndarray, d: int) -> np.ndarray:
+        z = z.copy()
+        z[delay] = d * dt / scale[delay]
+        return z
+
+    if delay >= 0:
+        d_lo = int(math.ceil(spec.bounds[delay][0] / dt - 1e-9))
+        d_hi = int(math.floor(spec.bounds[delay][1] / dt + 1e-9))
+        if d_hi < d_lo:
+            raise ValueError(f'--bounds: emd_s {spec.bounds[delay][0]:g}:'
+                             f'{spec.bounds[delay][1]:g} s holds no whole exchange step of '
+                             f'{dt:g} s')
+
+    def fit_free(z0: np.ndarray) -> Any:
+        """least_squares over every variable but the delay, from z0 (the delay as in z0)."""
+        def free_residuals(w: np.ndarray) -> np.ndarray:
+            z = z0.copy()
+            z[free] = w
+            return z_residuals(z)
+        return least_squares(free_residuals, np.clip(z0[free], coords.lower[free],
+                                                     coords.upper[free]),
+                             bounds=(coords.lower[free], coords.upper[free]),
+                             method='trf', diff_step=DIFF_STEP, ftol=TOLERANCE,
+                             xtol=TOLERANCE, gtol=TOLERANCE,
+                             max_nfev=MAX_EVALUATIONS_PER_PARAMETER * len(free))
+
+    def fit_from(x0: np.ndarray) -> _Outcome:
+        z = coords.to_z(x0)
+        if delay < 0:
+            res = fit_free(z)
+            x = coords.to_x(res.x)
+            return _Outcome(x, float(res.cost), coords.jac_x(res.jac, x), bool(res.success),
+                            int(res.status), res.message,
+                            int(res.nfev) + int(res.njev or 0) * len(names),
+                            coords.mask(res.active_mask))
+        d = min(max(int(round(x0[delay] * scale[delay] / dt)), d_lo), d_hi)
+        nfev = 0
+        fits: dict = {}     # delay (steps) -> (cost, z, least_squares result or None)
+
+        def fit_at(g: int) -> float:
+            """Cost at delay g with the other variables fitted, from the nearest fit's."""
+            nonlocal nfev
+            if g not in fits:
+                near = min(fits, key=lambda h: (abs(h - g), h)) if fits else None
+                zg = at_delay(fits[near][1] if near is not None else z, g)
+                res = None
+                if free.size:
+                    res = fit_free(zg)
+                    zg[free] = res.x
+                    nfev += int(res.nfev) + int(res.njev or 0) * len(free)
+                r = z_residuals(zg)
+                nfev += 1
+                fits[g] = (0.5 * float(r @ r), zg, res)
+            return fits[g][0]
+        d = _delay_search(fit_at, d, d_lo, d_hi)
+        z = fits[d][1]
+        res = fits[d][2]
+        # The delay's column: a central difference over one step either side (one-sided
+        # at a bound), in units of its scaled variable.
+        r0 = z_residuals(z)
+        up, down = min(d + 1, d_hi), max(d - 1, d_lo)
+        column = np.zeros_like(r0)
+        if up != down:
+            column = (z_residuals(at_delay(z, up)) - z_residuals(at_delay(z, down))) / \
+                ((up - down) * dt / scale[delay])
+        nfev += 3
+        jac = np.zeros((r0.size, len(names)))
+        jac[:, delay] = column
+        mask = np.zeros(len(names), dtype=int)
+        mask[delay] = -1 if d == d_lo and d_lo < d_hi else 1 if d == d_hi and d_lo < d_hi else 0
+        if res is not None:
+            jac[:, free] = res.jac
+            mask[free] = res.active_mask
+            success, status, message = bool(res.success), int(res.status), res.message
+        else:
+            success, status, message = True, 1, 'the delay search ended at a least cost'
+        x = coords.to_x(z)
+        return _Outcome(x, 0.5 * float(r0 @ r0), coords.jac_x(jac, x), success, status,
+                        f'{message} (electromechanical delay {d} steps, {d * dt:g} s)', nfev,
+                        coords.mask(mask))
+
     best = None
     evaluations = 0
     for x0 in _start_points(spec, starts, seed):
-        x0 = np.clip(x0, lower, upper)
-        res = least_squares(residuals, x0, bounds=(lower, upper), method='trf',
-                            diff_step=DIFF_STEP, ftol=TOLERANCE, xtol=TOLERANCE,
-                            gtol=TOLERANCE,
-                            max_nfev=MAX_EVALUATIONS_PER_PARAMETER * len(names))
-        evaluations += int(res.nfev) + int(res.njev or 0) * len(names)
-        if best is None or res.cost < best.cost:
-            best = res
+        outcome = fit_from(np.clip(x0, lower, upper))
+        evaluations += outcome.nfev
+        if best is None or outcome.cost < best.cost:
+            best = outcome
     assert best is not None
     values = best.x * scale
+    if delay >= 0:
+        values[delay] = round(values[delay] / dt) * dt    # whole steps, as the model uses it
     fitted = model(best.x)
     r = fitted - y
     se, corr, rank = statistics(best.jac, r, scale)
@@ -285,4 +524,4 @@ def identify(scenario: Scenario, muscle: str, t: Any, y: Any, fit: Sequence[str]
         bounds={n: [float(lo), float(hi)] for n, (lo, hi) in zip(names, spec.bounds)},
         cost=float(best.cost), evaluations=evaluations, starts=starts,
         wall_time_s=time.perf_counter() - began, unit=sig.unit, t=t, data=y, fitted=fitted,
-        fitted_params=with_values(base, dict(zip(names, values))))
+        fitted_params=split(best.x)[0], fitted_activation=split(best.x)[1])

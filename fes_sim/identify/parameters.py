@@ -8,12 +8,18 @@ not model parameters and are not fitted. Units are the family's (SI).
 Default bounds: a factor :data:`DEFAULT_BOUND_FACTOR` either side of the
 start value, on the side of zero the family admits; a parameter that starts
 at 0 needs its bounds given.
+
+A muscle with a voluntary drive (a ``voluntary`` block, docs/emg.md) also has
+the activation parameters of its EMG-to-activation dynamics
+(:data:`ACTIVATION_PARAMS`, :mod:`fes_sim.muscle.emg.activation`), with the
+default bounds :data:`ACTIVATION_BOUNDS` inside their admissible ranges.
 """
 
 from dataclasses import dataclass
 import math
 from typing import Mapping, Sequence
 
+from fes_sim.muscle.emg.activation import ActivationParams
 from fes_sim.muscle.family import FamilyParams, suggestion
 
 # Search range around the start value (ratio) [chosen: one order of magnitude either
@@ -23,6 +29,19 @@ DEFAULT_BOUND_FACTOR = 10.0
 # Parameters that act only with fatigue on, or only in one DEMAR variant.
 FATIGUE_ONLY = ('tau_fat', 'alpha_phi', 'alpha_a', 'alpha_km', 'alpha_tau1')
 NEW_VARIANT_ONLY = ('t_rise', 'rec_a_pw', 'rec_a_i', 'rec_b', 'rec_c')
+
+# The voluntary drive's activation parameters (scenario keys of the voluntary block).
+ACTIVATION_PARAMS = ('emd_s', 'gamma1', 'gamma2', 'shape_a')
+ACTIVATION_UNITS = {'emd_s': 's', 'gamma1': '1', 'gamma2': '1', 'shape_a': '1'}
+# Admissible ranges (ActivationParams.validated): emd_s in [0, 1] s, |gamma| < 1,
+# shape_a in (-3, 0]; closed here, a hair inside the open ends.
+ACTIVATION_ADMISSIBLE = {'emd_s': (0.0, 1.0), 'gamma1': (-0.999, 0.999),
+                         'gamma2': (-0.999, 0.999), 'shape_a': (-2.999, 0.0)}
+# Default bounds [emd_s: Lloyd & Besier 2003's 10-100 ms, from 0; gammas: the
+# non-oscillating (negative) half of |gamma| < 1 (docs/emg.md); shape_a: Lloyd &
+# Besier 2003's -3 < A <= 0].
+ACTIVATION_BOUNDS = {'emd_s': (0.0, 0.1), 'gamma1': (-0.999, 0.0), 'gamma2': (-0.999, 0.0),
+                     'shape_a': (-2.999, 0.0)}
 
 
 def fittable(params: FamilyParams) -> list[str]:
@@ -45,11 +64,19 @@ class FitSpec:
                      for s, (lo, hi) in zip(self.start, self.bounds))
 
 
-def _check_name(name: str, params: FamilyParams, option: str) -> None:
+def _check_name(name: str, params: FamilyParams, option: str,
+                activation: 'ActivationParams | None' = None) -> None:
     known = fittable(params)
     family = params.family
     if name in known:
         return
+    if name in ACTIVATION_PARAMS:
+        if activation is not None:
+            return
+        raise ValueError(f'{option}: {name!r} is an activation parameter of a voluntary drive '
+                         f'(docs/emg.md); the muscle has no voluntary block in the scenario')
+    if activation is not None:
+        known = known + list(ACTIVATION_PARAMS)
     if name in ('variant', 'fatigue'):
         raise ValueError(f'{option}: {name!r} is a choice, not a fitted parameter; set it in '
                          f'the scenario')
@@ -62,11 +89,14 @@ def _check_name(name: str, params: FamilyParams, option: str) -> None:
 
 def build_spec(params: FamilyParams, names: Sequence[str],
                start: 'Mapping[str, float] | None' = None,
-               bounds: 'Mapping[str, tuple[float, float]] | None' = None) -> FitSpec:
+               bounds: 'Mapping[str, tuple[float, float]] | None' = None,
+               activation: 'ActivationParams | None' = None) -> FitSpec:
     """Return the fit of ``names`` of ``params``; ValueError names a bad name, start or bound.
 
     start: values replacing the muscle's own as start; bounds: (low, high) per name
-    (the others get the default bounds, module docstring).
+    (the others get the default bounds, module docstring). activation: the
+    muscle's voluntary drive's activation parameters (None: no drive), whose
+    names (:data:`ACTIVATION_PARAMS`) may then be fitted too.
     """
     start = dict(start or {})
     bounds = dict(bounds or {})
@@ -76,10 +106,10 @@ def build_spec(params: FamilyParams, names: Sequence[str],
     if len(set(names)) != len(names):
         raise ValueError(f'--fit: a parameter is named twice in {",".join(names)}')
     for name in names:
-        _check_name(name, params, '--fit')
+        _check_name(name, params, '--fit', activation)
     for option, given in (('--start', start), ('--bounds', bounds)):
         for name in given:
-            _check_name(name, params, option)
+            _check_name(name, params, option, activation)
             if name not in names:
                 raise ValueError(f'{option}: {name!r} is not fitted (--fit '
                                  f'{",".join(names)})')
@@ -97,6 +127,11 @@ def build_spec(params: FamilyParams, names: Sequence[str],
     rules = type(params).RULES
     starts, ranges = [], []
     for name in names:
+        if name in ACTIVATION_PARAMS and name not in rules:
+            value, lo, hi = _activation_entry(name, activation, start, bounds)
+            starts.append(value)
+            ranges.append((lo, hi))
+            continue
         unit, rule = rules[name]
         value = float(start.get(name, getattr(params, name)))
         if not math.isfinite(value):
@@ -121,6 +156,30 @@ def build_spec(params: FamilyParams, names: Sequence[str],
         starts.append(value)
         ranges.append((lo, hi))
     return FitSpec(tuple(names), tuple(starts), tuple(ranges))
+
+
+def _activation_entry(name: str, activation: ActivationParams, start: Mapping[str, float],
+                      bounds: Mapping[str, tuple[float, float]]
+                      ) -> tuple[float, float, float]:
+    """(start, low, high) of an activation parameter; ValueError names a bad start or bound."""
+    unit = ACTIVATION_UNITS[name]
+    value = float(start.get(name, getattr(activation, name)))
+    if not math.isfinite(value):
+        raise ValueError(f'--start: {name} must be a finite number, got {value!r}')
+    if name in bounds:
+        lo, hi = (float(b) for b in bounds[name])
+        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+            raise ValueError(f'--bounds: {name} needs LO < HI, both finite, got {lo:g}:{hi:g}')
+    else:
+        lo, hi = ACTIVATION_BOUNDS[name]
+    low, high = ACTIVATION_ADMISSIBLE[name]
+    if lo < low or hi > high:
+        raise ValueError(f'--bounds: {name} (voluntary activation) must lie within '
+                         f'{low:g}:{high:g} {unit}, got {lo:g}:{hi:g}')
+    if not lo <= value <= hi:
+        raise ValueError(f'--start: {name} = {value:g} {unit} lies outside its bounds '
+                         f'{lo:g}:{hi:g}')
+    return value, lo, hi
 
 
 def rule_words(rule: str) -> str:

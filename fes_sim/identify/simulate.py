@@ -13,6 +13,13 @@ Two ways, with the same numbers as :func:`fes_sim.sim.engine.run`:
 
 Either returns the signal at the exchange-step boundaries t_k = k dt
 (k = 0..n), the grid the engine samples.
+
+A muscle with a voluntary drive (its scenario ``voluntary`` block, docs/emg.md)
+takes its activation a(t_k) at each step, as the engine does
+(:class:`fes_sim.sim.voluntary.VoluntaryDrives`); ``trace`` takes the
+activation parameters (:class:`fes_sim.muscle.emg.activation.ActivationParams`)
+to use instead of the drive's own. The excitation does not depend on them, so
+it is computed once.
 """
 
 from dataclasses import dataclass, replace
@@ -24,6 +31,7 @@ import numpy as np
 
 from fes_sim.body.urdf import JOINT_NAMES
 from fes_sim.muscle import kernel
+from fes_sim.muscle.emg.activation import activation_sequence, ActivationParams
 from fes_sim.muscle.family import FamilyParams, suggestion
 from fes_sim.scenario import Scenario
 from fes_sim.stimulation.protocols import latest_per_channel, Schedule
@@ -71,8 +79,13 @@ def parse_signal(text: str) -> Signal:
 
 
 @njit(cache=True, nogil=True)
-def _force_loop(state, table, out, eps, deps, dt, n, ev_step, ev_pw, ev_amp, ev_freq, force):
-    """Run n exchange steps of one muscle, force[k] at t_k; return (steps done, error code)."""
+def _force_loop(state, table, out, eps, deps, dt, n, ev_step, ev_pw, ev_amp, ev_freq, act,
+                force):
+    """Run n exchange steps of one muscle, force[k] at t_k; return (steps done, error code).
+
+    act: the voluntary activation held over each step (1, n values; empty: none, the
+    state's activation column is left as it is).
+    """
     pw = np.zeros(1)
     amp = np.zeros(1)
     freq = np.zeros(1)
@@ -84,6 +97,8 @@ def _force_loop(state, table, out, eps, deps, dt, n, ev_step, ev_pw, ev_amp, ev_
             amp[0] = ev_amp[e]
             freq[0] = ev_freq[e]
             e += 1
+        if act.shape[0]:
+            state[0, kernel.VOL] = act[k]
         code = kernel.step(state, table, pw, amp, freq, eps, deps, k * dt, dt, out)
         if code != 0:
             return k, code
@@ -126,15 +141,28 @@ class MuscleAlone:
         self.n = n
         self.events = channel_events(scenario, muscle, n)
         self.t = np.arange(n + 1) * self.dt
+        self.drive = scenario.voluntary[row] if scenario.voluntary else None
+        # The excitation e(t_k) of the muscle's voluntary drive at each step's start.
+        self.excitation = (self.drive.excitation_at(np.arange(n) * self.dt)
+                           if self.drive is not None else np.zeros(0))
 
-    def trace(self, params: FamilyParams) -> np.ndarray:
-        """Force (N) at t_k, k = 0..n, with the muscle's parameters ``params``."""
+    def trace(self, params: FamilyParams,
+              activation: 'ActivationParams | None' = None) -> np.ndarray:
+        """Force (N) at t_k, k = 0..n, with the muscle's parameters ``params``.
+
+        activation: the voluntary drive's activation parameters (default: the
+        drive's own; ignored without a drive).
+        """
         table = params.row().reshape(1, -1)
         state = kernel.initial_state(table, self.eps)
         out = kernel.initial_outputs(table, self.eps)
         force = np.empty(self.n + 1)
+        act = np.zeros(0)
+        if self.drive is not None:
+            act = activation_sequence(self.excitation, self.dt,
+                                      activation or self.drive.activation)
         done, code = _force_loop(state, table, out, self.eps, self.deps, self.dt, self.n,
-                                 *self.events, force)
+                                 *self.events, act, force)
         if code:
             _, field = kernel.decode_error(code)
             raise ValueError(f'identify: the muscle step failed at t = {done * self.dt:g} s '
@@ -153,12 +181,21 @@ class WholeScenario:
         self.n = n
         self.t = np.arange(n + 1) * scenario.step_s
 
-    def trace(self, params: FamilyParams) -> np.ndarray:
-        """Return the signal at t_k, k = 0..n, with the muscle's parameters ``params``."""
+    def trace(self, params: FamilyParams,
+              activation: 'ActivationParams | None' = None) -> np.ndarray:
+        """Return the signal at t_k, k = 0..n, with the muscle's parameters ``params``.
+
+        activation: the voluntary drive's activation parameters (default: the
+        drive's own; ignored without a drive).
+        """
         from fes_sim.sim import engine
         muscle_params = list(self.scenario.muscle_params)
         muscle_params[self.row] = params
         sc = replace(self.scenario, muscle_params=tuple(muscle_params))
+        drives = list(self.scenario.voluntary)
+        if activation is not None and drives and drives[self.row] is not None:
+            drives[self.row] = replace(drives[self.row], activation=activation)
+            sc = replace(sc, voluntary=tuple(drives))
         result = engine.run(sc, duration_s=self.n * self.scenario.step_s)
         if self.signal.kind == 'force':
             return result.signal(self.muscle, 'force')

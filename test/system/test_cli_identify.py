@@ -4,6 +4,7 @@ A fit from a CSV, one from a recording and the help run as separate processes;
 the refusals, which need no fit, run in this process.
 """
 
+import copy
 import csv
 import json
 from pathlib import Path
@@ -160,3 +161,31 @@ def test_identify_has_its_own_help():
     for option in ('--muscle', '--fit', '--signal', '--bounds', '--start', '--starts',
                    '--plot', '--write-scenario'):
         assert option in run.stdout, option
+
+
+def test_activation_parameters_from_emg_and_a_force_csv(tmp_path, capfd):
+    """The voluntary drive's delay and shape with f_m, from its EMG file and a force CSV."""
+    data = scenario.read_yaml(config_dir() / 'voluntary.yaml')
+    data['muscles'] = {MUSCLE: data['muscles'][MUSCLE]}
+    data['duration'] = 3.0
+    path = tmp_path / 'will.yaml'
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    truth = copy.deepcopy(data)
+    truth['muscles'][MUSCLE]['voluntary'].update({'emd_s': 0.05, 'shape_a': -1.0})
+    truth['muscles'][MUSCLE]['params'] = {'f_m': 560.0}
+    result = engine.run(scenario.from_mapping(truth, config_dir()))
+    write_csv(tmp_path / 'force.csv', result.t, result.signal(MUSCLE, 'force'))
+    code, err = in_process(capfd, 'identify', '--scenario', path, '--data',
+                           tmp_path / 'force.csv', '--muscle', MUSCLE,
+                           '--fit', 'f_m,emd_s,shape_a', '-o', tmp_path / 'fit.json',
+                           '--write-scenario', tmp_path / 'fitted.yaml')
+    assert code == 0, err
+    fit = json.loads((tmp_path / 'fit.json').read_text())
+    assert fit['params']['emd_s'] == pytest.approx(0.05, abs=1e-12)
+    assert fit['params']['f_m'] == pytest.approx(560.0, rel=1e-6)
+    assert fit['params']['shape_a'] == pytest.approx(-1.0, abs=1e-6)
+    assert set(fit['stderr']) == {'f_m', 'emd_s', 'shape_a'}
+    fitted = yaml.safe_load((tmp_path / 'fitted.yaml').read_text())['muscles'][MUSCLE]
+    assert fitted['params']['f_m'] == pytest.approx(560.0, rel=1e-6)
+    assert fitted['voluntary']['emd_s'] == pytest.approx(0.05, abs=1e-12)
+    assert fitted['voluntary']['file'] == 'voluntary_emg.csv'

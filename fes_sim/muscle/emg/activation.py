@@ -158,6 +158,31 @@ class NeuralActivation:
         return self.a.copy()
 
 
+def activation_sequence(e: Any, dt: float, params: ActivationParams) -> np.ndarray:
+    """Return a(t_k) (1) of one muscle's excitations e(t_k), k = 0, 1, ..., clipped to [0, 1].
+
+    The numbers of :class:`NeuralActivation` stepped once per excitation and
+    clipped as the muscles take it (:class:`fes_sim.sim.voluntary.VoluntaryDrives`),
+    bit for bit, in one plain loop (no per-step array handling): the
+    identification runs it once per model evaluation.
+    """
+    e = np.asarray(e, dtype=float).reshape(-1)
+    if not np.isfinite(e).all():
+        raise ValueError('activation: excitation must be finite')
+    params = params.validated()
+    alpha, beta1, beta2, shape_a = params.alpha, params.beta1, params.beta2, params.shape_a
+    d = params.delay_steps(dt)
+    delayed = np.concatenate([np.zeros(min(d, e.size)), e[:max(e.size - d, 0)]]).tolist()
+    out = [0.0] * e.size
+    u1 = u2 = 0.0
+    for k, x in enumerate(delayed):
+        u = alpha * x - beta1 * u1 - beta2 * u2
+        u2 = u1
+        u1 = u
+        out[k] = muscle_activation(u, shape_a)
+    return np.clip(np.array(out), 0.0, 1.0)
+
+
 def activation(e: Any, dt: float, params: ActivationParams) -> tuple[np.ndarray, np.ndarray]:
     """Return (u, a) (1) of one muscle's excitation sequence e (1, one per exchange step)."""
     e = np.asarray(e, dtype=float).reshape(-1)
