@@ -23,12 +23,20 @@ class GuardDiagnostics:
     """Guard reports of ``node`` (a Participant); ``stamp()`` gives the (sec, nanosec) now."""
 
     def __init__(self, node: Any, counts: Callable[[], Any],
-                 stamp: Callable[[], tuple[int, int]]) -> None:
+                 stamp: Callable[[], tuple[int, int]],
+                 emg_counts: 'Callable[[], Any] | None' = None) -> None:
         self._node, self._counts, self._stamp = node, counts, stamp
+        self._emg_counts = emg_counts
         self._array = DiagnosticArray()
         self._status = DiagnosticStatus(name=f'{node.get_name()}: stimulation guard',
                                         hardware_id=node.get_name())
         self._array.status = [self._status]
+        # The EMG topics' counts (fes_sim.muscle.emg.stream.EmgCounts), when the node has
+        # any: ERROR once a message was rejected, WARN once one was late or had a gap.
+        self._emg_status = DiagnosticStatus(name=f'{node.get_name()}: EMG',
+                                            hardware_id=node.get_name())
+        if emg_counts is not None:
+            self._array.status.append(self._emg_status)
         self.reporter = GuardReporter()
         self._pub = node.create_counted_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, 10)
 
@@ -66,5 +74,12 @@ class GuardDiagnostics:
         status = self._status
         status.level, status.message = _LEVELS[report.level], report.message
         status.values = [KeyValue(key=k, value=v) for k, v in report.values]
+        if self._emg_counts is not None:
+            emg = self._emg_counts()
+            self._emg_status.level = (DiagnosticStatus.ERROR if emg.total_rejected else
+                                      DiagnosticStatus.WARN if emg.late or emg.gaps else
+                                      DiagnosticStatus.OK)
+            self._emg_status.message = emg.last_problem or 'no problem'
+            self._emg_status.values = [KeyValue(key=k, value=v) for k, v in emg.key_values()]
         self._array.header.stamp.sec, self._array.header.stamp.nanosec = self._stamp()
         self._pub.publish(self._array)

@@ -31,3 +31,6 @@ RUN_STATE_QOS = reliable(10, latched=True)
 # is not symmetric) still get the last LOCKSTEP_QOS.depth transforms. tf2 and
 # viewers subscribe volatile, which a transient-local publisher serves too.
 TF_QOS = reliable(LOCKSTEP_QOS.depth, latched=True)
+# An EMG amplifier's topic (fes_sim_msgs/Emg, free-running): reliable, volatile, deep
+# enough for 2.5 s of blocks at 100 Hz [chosen: a subscriber busy for a second loses none].
+EMG_QOS = reliable(256)

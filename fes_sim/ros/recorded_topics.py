@@ -4,7 +4,8 @@
 subscribed with, the QoS the file stores for it (rosbag2's
 ``offered_qos_profiles``, what playback offers) and the rule that gives its
 messages their log time (:class:`fes_sim.sim.lockstep.recorder_rules.Rule`);
-a run whose body stands on a floor records the feet's contact wrenches too
+a run whose body stands on a floor records the feet's contact wrenches too,
+and one whose muscles take EMG from topics those topics
 (:func:`recorded_topics`). :class:`RecordedSubscriptions` subscribes a node
 to every one of them and reads from the ROS graph what
 :class:`~fes_sim.sim.lockstep.recorder_rules.PublisherMatch` decides on.
@@ -14,7 +15,7 @@ from functools import partial
 from typing import Any, Callable, Iterable, Iterator, NamedTuple, Optional, Protocol, Sequence
 
 from diagnostic_msgs.msg import DiagnosticArray
-from fes_sim_msgs.msg import MuscleStates, RunState, Stimulation
+from fes_sim_msgs.msg import Emg, MuscleStates, RunState, Stimulation
 from geometry_msgs.msg import WrenchStamped
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
@@ -27,7 +28,7 @@ from fes_sim.recording import McapWriter, QosProfile
 from fes_sim.recording.schema import CLOCK_QOS as CLOCK_RECORDED_QOS
 from fes_sim.ros.fast_io import type_name
 from fes_sim.ros.process import matchable_publishers
-from fes_sim.ros.qos import LATCHED_QOS, LOCKSTEP_QOS, RUN_STATE_QOS, TF_QOS
+from fes_sim.ros.qos import EMG_QOS, LATCHED_QOS, LOCKSTEP_QOS, RUN_STATE_QOS, TF_QOS
 from fes_sim.ros.topics import (TOPIC_CLOCK, TOPIC_CONTACT_FEET, TOPIC_DIAGNOSTICS,
                                 TOPIC_JOINT_STATES, TOPIC_MUSCLE_STATES, TOPIC_ROBOT_DESCRIPTION,
                                 TOPIC_RUN_STATE, TOPIC_STIMULATION, TOPIC_TF, TOPIC_TF_STATIC)
@@ -73,9 +74,24 @@ CONTACT_TOPICS = tuple(
     for topic in TOPIC_CONTACT_FEET.values())
 
 
-def recorded_topics(has_floor: bool) -> tuple[RecordedTopic, ...]:
-    """Return the topics a run records: :data:`RECORDED_TOPICS`, on a floor the feet's too."""
-    return RECORDED_TOPICS + (CONTACT_TOPICS if has_floor else ())
+def emg_topic(topic: str) -> RecordedTopic:
+    """Return the recorded topic of an EMG amplifier (fes_sim_msgs/Emg): every message kept.
+
+    Logged at its header stamp when that is on the step grid and within reach,
+    else at its arrival (:class:`fes_sim.sim.lockstep.recorder_rules.LogTimes`):
+    rejected blocks too, so that the recording holds what the muscles were sent.
+    """
+    return RecordedTopic(topic, Emg, EMG_QOS, offered(EMG_QOS), Rule.REPORT)
+
+
+def recorded_topics(has_floor: bool, emg_topics: Sequence[str] = ()
+                    ) -> tuple[RecordedTopic, ...]:
+    """Return the topics a run records: :data:`RECORDED_TOPICS`, on a floor the feet's too.
+
+    emg_topics: the topics of the scenario's voluntary drives (:func:`emg_topic` each).
+    """
+    return RECORDED_TOPICS + (CONTACT_TOPICS if has_floor else ()) + tuple(
+        emg_topic(t) for t in dict.fromkeys(emg_topics))
 
 
 class TopicSink(Protocol):

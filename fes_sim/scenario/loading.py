@@ -102,6 +102,12 @@ class Scenario:
     crank_pattern: CrankPattern = field(default_factory=CrankPattern)
 
     @property
+    def emg_topics(self) -> tuple[str, ...]:
+        """The EMG topics of the muscles' voluntary drives (``voluntary: {topic: NAME}``)."""
+        return tuple(dict.fromkeys(v.topic for v in self.voluntary
+                                   if v is not None and v.topic is not None))
+
+    @property
     def has_voluntary(self) -> bool:
         """Whether any muscle has a voluntary drive (an EMG file or topic)."""
         return any(v is not None for v in self.voluntary)

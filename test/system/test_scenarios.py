@@ -30,10 +30,15 @@ DURATION_S = 0.02
 
 
 def is_scenario(path: Path) -> bool:
-    """Whether ``path`` is a scenario the co-simulation runs (a ride runs in the engine only)."""
+    """Whether ``path`` is a scenario the co-simulation runs against the engine.
+
+    A ride runs in the engine only; a scenario whose EMG comes from a topic needs
+    its amplifier, and the engine has no topic (test_emg_topic.py runs it).
+    """
     data = yaml.safe_load(path.read_text())
     return isinstance(data, dict) and {'duration', 'muscles'} <= set(data) \
-        and 'cycling' not in data
+        and 'cycling' not in data and not any(
+            'topic' in (entry or {}).get('voluntary', {}) for entry in data['muscles'].values())
 
 
 SCENARIOS = sorted(p for p in (REPO / 'config').glob('*.yaml') if is_scenario(p))

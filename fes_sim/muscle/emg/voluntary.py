@@ -41,6 +41,11 @@ SIGNALS = ('envelope', 'raw')
 # Relative spread of the sampling intervals a raw file may have (1) [chosen: 1 %,
 # time stamps printed with a few digits].
 UNIFORM_TOL = 0.01
+# A file's sampling rate is known to this resolution (Hz) and rounded to it [chosen: times
+# printed with a few digits give 1/median(interval) within about 1e-9 Hz of the
+# amplifier's rate, 1999.9999999999 for 2000; rounded, the file's filters are an
+# amplifier's at that rate, bit for bit (fes_sim.muscle.emg.stream)].
+RATE_RESOLUTION_HZ = 1e-6
 # Times closer than this are the same instant (s), as the stimulation schedule's.
 TIME_TOL = 1e-9
 
@@ -117,7 +122,10 @@ def read_emg_csv(path: Path, where: str = 'emg') -> tuple[np.ndarray, dict[str, 
 
 
 def sampling_rate(time: np.ndarray, where: str = 'emg') -> float:
-    """Return the rate (Hz) of uniformly sampled times (s); ValueError if not uniform."""
+    """Return the rate (Hz) of uniformly sampled times (s); ValueError if not uniform.
+
+    1 / the median interval, rounded to :data:`RATE_RESOLUTION_HZ`.
+    """
     if time.size < 2:
         raise ValueError(f'{where}: raw EMG needs at least two samples')
     steps = np.diff(time)
@@ -125,7 +133,7 @@ def sampling_rate(time: np.ndarray, where: str = 'emg') -> float:
     if np.max(np.abs(steps - period)) > UNIFORM_TOL * period:
         raise ValueError(f'{where}: raw EMG must be uniformly sampled; intervals range '
                          f'{steps.min():g}-{steps.max():g} s')
-    return 1.0 / period
+    return round(1.0 / period / RATE_RESOLUTION_HZ) * RATE_RESOLUTION_HZ
 
 
 def _find(spec: str, base_dir: Path, where: str) -> Path:

@@ -46,7 +46,8 @@ class LiveNode(RunNode):
         self._server = LiveServer(p.host, p.port)
         self._linger: Optional[Timer] = None
         self._recorded = RecordedSubscriptions(self, self._server, self._on_message,
-                                               recorded_topics(scenario.body.contact is not None))
+                                               recorded_topics(scenario.body.contact is not None,
+                                                               scenario.emg_topics))
         self.get_logger().info(f'Foxglove WebSocket server on {self._server.url}: '
                                f'{len(self._server.topics)} topics')
 

@@ -11,11 +11,17 @@ arrives, and a channel whose latest command was applied more than
 passes the stimulation guard (:mod:`fes_sim.stimulation.guard`) first; its counts go
 to ``diagnostics``. Publishes ``fes_sim_msgs/MuscleStates`` stamped t_k+1
 on ``fes/muscle_states``.
+
+A muscle whose voluntary drive names a topic (``voluntary: {topic: NAME}``)
+takes raw EMG from ``fes_sim_msgs/Emg`` on NAME, free-running
+(:mod:`fes_sim.muscle.emg.stream`: checked, filtered with kept state, stale
+after ``free_running_timeout``); rejected messages are logged and counted in
+a second ``diagnostics`` status, ``<node>: EMG``.
 """
 
 from typing import Any
 
-from fes_sim_msgs.msg import MuscleStates, Stimulation
+from fes_sim_msgs.msg import Emg, MuscleStates, Stimulation
 from sensor_msgs.msg import JointState
 
 from fes_sim.body.urdf import JOINT_NAMES
@@ -25,7 +31,7 @@ from fes_sim.ros.node_parameters import MUSCLES_PARAMETERS
 from fes_sim.ros.params import declare_all
 from fes_sim.ros.participant import Participant
 from fes_sim.ros.process import exit_process, publisher_waits, run_node
-from fes_sim.ros.qos import LOCKSTEP_QOS, MAX_WINDOW
+from fes_sim.ros.qos import EMG_QOS, LOCKSTEP_QOS, MAX_WINDOW
 from fes_sim.ros.topics import (JOINT_FIELDS, MUSCLE_FIELDS, STIMULATION_FIELDS,
                                 TOPIC_JOINT_STATES, TOPIC_MUSCLE_STATES, TOPIC_STIMULATION)
 from fes_sim.sim.lockstep.cores import MuscleCore
@@ -63,8 +69,11 @@ class MuscleNode(Participant):
                           self._out.scratch_block(MUSCLE_FIELDS),
                           self._out.scratch_view(MODEL_STATE_VALUE))
         self._lockstep_sources = frozenset(self.core.sources)
+        self._emg_topics = self.core.emg_topics()
         self._guard = GuardDiagnostics(self, lambda: self.core.counts,
-                                       lambda: self.step_time.stamp(self.core.k))
+                                       lambda: self.step_time.stamp(self.core.k),
+                                       (lambda: self.core.emg.counts) if self._emg_topics
+                                       else None)
         self._pub = self.create_counted_publisher(MuscleStates, TOPIC_MUSCLE_STATES,
                                                   LOCKSTEP_QOS)
         self.create_subscription(JointState, TOPIC_JOINT_STATES, self._on_joint_state,
@@ -75,11 +84,16 @@ class MuscleNode(Participant):
         self._stimulation_sub = self.create_subscription(Stimulation, TOPIC_STIMULATION,
                                                          self._on_stimulation, LOCKSTEP_QOS,
                                                          raw=True)
+        # Raw EMG of the muscles' topic drives: free-running, deserialized as messages.
+        for topic in self._emg_topics:
+            self.create_subscription(Emg, topic, lambda msg, topic=topic: self._on_emg(topic, msg),
+                                     EMG_QOS)
         self.get_logger().info(
             f'muscles {list(self.core.names)}; waiting every step for stimulation from '
             f'{list(self.core.sources) or "nobody"}; free-running timeout '
             f'{self.core.timeout_s:g} s'
-            + (f'; starts once {self._wait_for} publish stimulation' if self._wait_for else ''))
+            + (f'; starts once {self._wait_for} publish stimulation' if self._wait_for else '')
+            + (f'; EMG from {self._emg_topics}' if self._emg_topics else ''))
         self.start()
 
     def subscriptions_matched(self) -> bool:
@@ -138,6 +152,19 @@ class MuscleNode(Participant):
             self._guard.on_problem(source, verdict)
         if source in self._lockstep_sources:
             self.inputs_changed()
+
+    def _on_emg(self, topic: str, msg: Any) -> None:
+        stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        verdict = self.core.put_emg(topic, stamp, list(msg.name), float(msg.sampling_rate),
+                                    int(msg.first_sample), int(msg.samples_per_muscle),
+                                    msg.samples, msg.header.frame_id)
+        if not verdict.accepted:
+            self.get_logger().error(f'EMG on {topic} from {msg.header.frame_id!r} rejected: '
+                                    f'{verdict.reason}', throttle_duration_sec=1.0)
+            self._guard.publish()
+        elif verdict.notes:
+            self.get_logger().warning(f'EMG on {topic}: {verdict.notes[-1]}',
+                                      throttle_duration_sec=1.0)
 
 
 # The node this module runs, for a run in one process (fes_sim.ros.single_process).

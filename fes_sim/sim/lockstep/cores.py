@@ -14,6 +14,7 @@ from typing import Iterable, Protocol, Sequence
 import numpy as np
 
 from fes_sim.body.urdf import JOINT_NAMES
+from fes_sim.muscle.emg.stream import EmgStreams, EmgVerdict
 from fes_sim.muscle.kernel import SIGNALS
 from fes_sim.muscle.model import MuscleSet
 from fes_sim.scenario import Scenario
@@ -59,7 +60,9 @@ class MuscleCore:
     order. lockstep_sources: node names whose Stimulation it needs at every
     step; Stimulation from any other sender is free-running (zero-order hold
     from the next step boundary, off after free_running_timeout_s of silence
-    on a channel; 0 = never).
+    on a channel; 0 = never). EMG of the scenario's topic drives
+    (:meth:`put_emg`) is free-running too, with the same timeout
+    (:mod:`fes_sim.muscle.emg.stream`).
     """
 
     def __init__(self, scenario: Scenario, names: 'Sequence[str] | None' = None,
@@ -85,6 +88,9 @@ class MuscleCore:
             raise ValueError(f'muscles: free-running timeout must be >= 0 s, '
                              f'got {free_running_timeout_s!r}')
         self.timeout_s = free_running_timeout_s
+        # Live EMG of every topic drive of the scenario (a message names muscles of any node).
+        self.emg = EmgStreams({d.muscle: d for d in scenario.voluntary
+                               if d is not None and d.topic is not None}, self.timeout_s)
         self.time = StepTime(scenario.step_s)
         self.limits = limits_of(scenario.muscle_names, scenario.muscle_params)
         self._owned = set(self.names)
@@ -138,8 +144,9 @@ class MuscleCore:
         self.muscles.signals_into(self.signals)
         self.muscles.model_states_into(self.states)
         # The voluntary drives from EMG files, as the engine computes them (None: none).
-        self.voluntary = (VoluntaryDrives(self.scenario) if self.scenario.has_voluntary
-                          else None)
+        self.emg.reset()
+        self.voluntary = (VoluntaryDrives(self.scenario, self.emg)
+                          if self.scenario.has_voluntary else None)
         self.k = 0
         self._joint: dict[int, np.ndarray] = {}
         self._stimulation: dict[str, dict[int, Verdict]] = {s: {} for s in self.sources}
@@ -196,6 +203,22 @@ class MuscleCore:
         elif verdict.accepted and verdict.channels:
             self._pending.append(verdict)
         return verdict
+
+    def emg_topics(self) -> list[str]:
+        """Return the EMG topics of the voluntary drives of these muscles (to subscribe to)."""
+        owned = set(self.names)
+        return list(dict.fromkeys(c.drive.topic for m, c in self.emg.channels.items()
+                                  if m in owned))
+
+    def put_emg(self, topic: str, stamp_s: float, names: Sequence[str], rate_hz: float,
+                first_sample: int, samples_per_muscle: int, samples: Sequence[float],
+                sender: str = '') -> EmgVerdict:
+        """Check and take one Emg message on ``topic`` (free-running: used from now on).
+
+        Returns the verdict (for the node to log); counted in ``self.emg.counts``.
+        """
+        return self.emg.put(topic, stamp_s, names, rate_hz, first_sample, samples_per_muscle,
+                            samples, self.time.t(self.k), sender)
 
     def _stamp_problem(self, source: str, k: 'int | None') -> 'Verdict | None':
         now = self.time.t(self.k)

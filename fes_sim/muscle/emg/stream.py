@@ -1,0 +1,263 @@
+"""Raw EMG arriving in blocks (an amplifier's topic): checked, filtered, held as excitation.
+
+An EMG amplifier's driver publishes ``fes_sim_msgs/Emg`` (msg_defs/msg/Emg.msg):
+per message, for each muscle named, one block of ``samples_per_muscle``
+consecutive raw samples at ``sampling_rate`` Hz, the first at ``header.stamp``
+and numbered ``first_sample`` since the amplifier's first. :class:`EmgStreams`
+takes such blocks for the muscles whose voluntary drive names that topic
+(``voluntary: {topic: NAME}``), filters each muscle's samples through the very
+pipeline of an EMG file (:class:`fes_sim.muscle.emg.envelope.EnvelopeFilter`,
+its sosfilt state kept from block to block, so blocks give the numbers of the
+whole signal at once) and divides by the drive's ``mvc``. The excitation at an
+exchange step t_k is, as for a file, the latest envelope sample at or before
+t_k, clipped to [0, 1]: the same samples over a topic and from a file give the
+same excitation, bit for bit, once every sample up to t_k has arrived.
+
+Free-running, like an outside Stimulation controller: the muscles never wait
+for EMG, and the stale rule of free-running stimulation applies: when the
+latest sample at or before t_k is more than ``timeout_s`` (the scenario's
+``external.timeout``, 0 = never) older than t_k, the excitation is 0 (an
+amplifier fallen silent drives nothing). Before the first sample it is 0.
+
+A message is taken whole or rejected whole (:class:`EmgRejection`, counted in
+:class:`EmgCounts`, nothing of it applied): arrays of the wrong length, a
+non-finite sample, a sampling rate below 1 kHz (raw EMG; an envelope's
+must be > 0) or other than the rate the topic started with, a muscle that is not driven
+by this topic here, a muscle named twice, a block that does not continue the
+previous one (``first_sample`` below the next expected index: repeated or out
+of order). Taken, but counted: a gap (``first_sample`` beyond the next
+expected index: samples lost on the way), and a late block (samples at or
+before a step already made: those steps went without them).
+
+Pure numerics, no rclpy.
+"""
+
+from dataclasses import dataclass, field
+import enum
+import math
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from fes_sim.muscle.emg.envelope import check_rate, EnvelopeFilter, MIN_RATE_HZ
+from fes_sim.muscle.emg.voluntary import TIME_TOL, Voluntary
+
+# Sampling rates that differ by less than this are the same (relative) [chosen: a rate
+# printed with 9 digits].
+RATE_TOL = 1e-9
+
+
+class EmgRejection(enum.Enum):
+    """Why an Emg message was rejected."""
+
+    LENGTH_MISMATCH = 'length_mismatch'
+    NON_FINITE = 'non_finite'
+    SAMPLING_RATE = 'sampling_rate'
+    UNKNOWN_MUSCLE = 'unknown_muscle'
+    DUPLICATE_MUSCLE = 'duplicate_muscle'
+    OUT_OF_ORDER = 'out_of_order'
+
+
+@dataclass(frozen=True)
+class EmgVerdict:
+    """What became of one Emg message: taken (rejection None) or why not; notes if taken."""
+
+    rejection: 'EmgRejection | None' = None
+    reason: str = ''
+    notes: tuple[str, ...] = ()
+
+    @property
+    def accepted(self) -> bool:
+        return self.rejection is None
+
+
+@dataclass
+class EmgCounts:
+    """Running totals of the EMG messages a muscle node received, for ``diagnostics``."""
+
+    accepted: int = 0
+    samples: int = 0
+    gaps: int = 0
+    late: int = 0
+    rejected: dict[str, int] = field(default_factory=lambda: {r.value: 0 for r in EmgRejection})
+    last_problem: str = ''
+
+    def add(self, verdict: EmgVerdict, topic: str, sender: str = '') -> None:
+        """Count one verdict of a message on ``topic`` from node ``sender``."""
+        where = f'{topic}' + (f' from {sender!r}' if sender else '') + ': '
+        if verdict.accepted:
+            self.accepted += 1
+            if verdict.notes:
+                self.last_problem = where + verdict.notes[-1]
+        else:
+            self.rejected[verdict.rejection.value] += 1
+            self.last_problem = where + 'rejected: ' + verdict.reason
+
+    @property
+    def total_rejected(self) -> int:
+        return sum(self.rejected.values())
+
+    def key_values(self) -> list[tuple[str, str]]:
+        """(key, value) pairs as diagnostic_msgs/KeyValue carries them."""
+        pairs = [('accepted', str(self.accepted)), ('samples', str(self.samples)),
+                 ('gaps', str(self.gaps)), ('late', str(self.late)),
+                 ('rejected', str(self.total_rejected))]
+        pairs += [(f'rejected_{k}', str(v)) for k, v in self.rejected.items()]
+        pairs.append(('last_problem', self.last_problem))
+        return pairs
+
+
+class _Channel:
+    """One muscle's live EMG: its filter, the next sample index, the envelope kept."""
+
+    def __init__(self, drive: Voluntary) -> None:
+        self.drive = drive
+        self.filter: 'EnvelopeFilter | None' = None
+        self.next_sample: 'int | None' = None
+        # Envelope blocks not yet passed: (sample times s, excitation 1) each.
+        self.blocks: list[tuple[np.ndarray, np.ndarray]] = []
+
+    def excitation_at(self, t: float, timeout_s: float) -> float:
+        """Return the latest excitation at or before t (s) in [0, 1]; 0 if none or stale."""
+        blocks = self.blocks
+        # Blocks wholly before the block holding the latest sample <= t are done with.
+        while len(blocks) > 1 and blocks[1][0][0] <= t + TIME_TOL:
+            blocks.pop(0)
+        if not blocks or blocks[0][0][0] > t + TIME_TOL:
+            return 0.0
+        times, values = blocks[0]
+        i = int(np.searchsorted(times, t + TIME_TOL, side='right')) - 1
+        if timeout_s > 0.0 and t - times[i] > timeout_s + TIME_TOL:
+            return 0.0
+        return float(min(max(values[i], 0.0), 1.0))
+
+
+class EmgStreams:
+    """The live EMG of every topic-driven muscle among ``drives`` (muscle name -> drive).
+
+    timeout_s: the stale rule (module docstring; 0 = never stale).
+    """
+
+    def __init__(self, drives: Mapping[str, Voluntary], timeout_s: float = 0.0) -> None:
+        if not (math.isfinite(timeout_s) and timeout_s >= 0.0):
+            raise ValueError(f'emg: timeout must be >= 0 s, got {timeout_s!r}')
+        self.timeout_s = float(timeout_s)
+        self.channels = {m: _Channel(d) for m, d in drives.items() if d.topic is not None}
+        self.topics = tuple(dict.fromkeys(d.drive.topic for d in self.channels.values()))
+        self._rate: dict[str, float] = {}    # topic -> the rate it started with (Hz)
+        self.counts = EmgCounts()
+
+    def muscles_of(self, topic: str) -> list[str]:
+        """Return the muscles whose drive names ``topic``."""
+        return [m for m, c in self.channels.items() if c.drive.topic == topic]
+
+    def put(self, topic: str, stamp_s: float, names: Sequence[str], rate_hz: float,
+            first_sample: int, samples_per_muscle: int, samples: Any, now_s: float = -math.inf,
+            sender: str = '') -> EmgVerdict:
+        """Check and take one Emg message on ``topic``; return (and count) its verdict.
+
+        stamp_s: header.stamp (s); now_s: the time of the next step to make (s),
+        for the late count. A rejected message changes nothing.
+        """
+        verdict, blocks = self._check(topic, stamp_s, names, rate_hz, first_sample,
+                                      samples_per_muscle, samples)
+        if verdict.accepted:
+            notes = list(verdict.notes)
+            n = int(samples_per_muscle)
+            times = stamp_s + np.arange(n) / float(rate_hz)
+            for muscle, raw in blocks:
+                channel = self.channels[muscle]
+                if channel.drive.signal == 'envelope':
+                    # Already the excitation (0..1): held as it comes, as from a file.
+                    channel.next_sample = int(first_sample) + n
+                    if n:
+                        channel.blocks.append((times, np.array(raw)))
+                    continue
+                if channel.filter is None:
+                    channel.filter = EnvelopeFilter(float(rate_hz), channel.drive.mvc or 1.0,
+                                                    f'{topic} {muscle}')
+                channel.next_sample = int(first_sample) + n
+                if n:
+                    channel.blocks.append((times, channel.filter.process(raw)))
+            self._rate.setdefault(topic, float(rate_hz))
+            self.counts.samples += n * len(blocks)
+            if n and times[0] < now_s - TIME_TOL:
+                self.counts.late += 1
+                notes.append(f'late: samples from t = {times[0]:.6g} s arrived when the '
+                             f'muscles were at t = {now_s:.6g} s')
+            verdict = EmgVerdict(notes=tuple(notes))
+        self.counts.add(verdict, topic, sender)
+        return verdict
+
+    def _check(self, topic: str, stamp_s: float, names: Sequence[str], rate_hz: float,
+               first_sample: int, samples_per_muscle: int, samples: Any
+               ) -> tuple[EmgVerdict, list]:
+        def reject(kind: EmgRejection, reason: str) -> tuple[EmgVerdict, list]:
+            return EmgVerdict(kind, reason), []
+        names = list(names)
+        n = int(samples_per_muscle)
+        samples = np.asarray(samples, dtype=float).reshape(-1)
+        if samples.size != n * len(names):
+            return reject(EmgRejection.LENGTH_MISMATCH,
+                          f'{samples.size} samples for {len(names)} muscles of '
+                          f'samples_per_muscle {n} (expected {n * len(names)})')
+        if not math.isfinite(stamp_s):
+            return reject(EmgRejection.NON_FINITE, f'header.stamp is {stamp_s!r}')
+        bad = ~np.isfinite(samples)
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            return reject(EmgRejection.NON_FINITE,
+                          f'samples: sample {i % n} of {names[i // n]!r} is '
+                          f'{float(samples[i])!r}; EMG samples must be finite')
+        expected = self._rate.get(topic)
+        raw = any(c.drive.signal == 'raw' for m, c in self.channels.items()
+                  if c.drive.topic == topic)
+        if not (math.isfinite(rate_hz) and rate_hz > 0.0):
+            return reject(EmgRejection.SAMPLING_RATE,
+                          f'sampling_rate {rate_hz!r} Hz: must be a positive number')
+        if raw:
+            try:
+                check_rate(float(rate_hz), 'sampling_rate')
+            except ValueError:
+                return reject(EmgRejection.SAMPLING_RATE,
+                              f'sampling_rate {rate_hz:g} Hz: raw EMG needs >= '
+                              f'{MIN_RATE_HZ:g} Hz')
+        if expected is not None and abs(rate_hz - expected) > RATE_TOL * expected:
+            return reject(EmgRejection.SAMPLING_RATE,
+                          f'sampling_rate {rate_hz:g} Hz, but {topic} runs at {expected:g} Hz '
+                          '(the filters are designed for it)')
+        if len(set(names)) != len(names):
+            twice = next(m for m in names if names.count(m) > 1)
+            return reject(EmgRejection.DUPLICATE_MUSCLE, f'name: {twice!r} is named twice')
+        for muscle in names:
+            channel = self.channels.get(muscle)
+            if channel is None or channel.drive.topic != topic:
+                return reject(EmgRejection.UNKNOWN_MUSCLE,
+                              f'name: {muscle!r} is not a muscle the scenario drives by {topic}; '
+                              f'driven: {self.muscles_of(topic)}')
+        notes = []
+        for muscle in names:
+            following = self.channels[muscle].next_sample
+            if following is not None and int(first_sample) < following:
+                return reject(EmgRejection.OUT_OF_ORDER,
+                              f'first_sample {int(first_sample)} of {muscle!r}: the previous '
+                              f'block ended before sample {following} (a block repeated or '
+                              'out of order)')
+            if following is not None and int(first_sample) > following:
+                self.counts.gaps += 1
+                notes.append(f'gap: samples {following}-{int(first_sample) - 1} of '
+                             f'{muscle!r} never arrived')
+        blocks = [(m, samples[j * n:(j + 1) * n]) for j, m in enumerate(names)]
+        return EmgVerdict(notes=tuple(notes)), blocks
+
+    def excitation_at(self, muscle: str, t: float) -> float:
+        """Return the excitation (1) of ``muscle`` at t (s) from what arrived (module doc)."""
+        return self.channels[muscle].excitation_at(t, self.timeout_s)
+
+    def reset(self) -> None:
+        """Back to t_0: filters at rest, nothing kept (the counts stay)."""
+        for channel in self.channels.values():
+            channel.filter = None
+            channel.next_sample = None
+            channel.blocks = []
+        self._rate = {}
