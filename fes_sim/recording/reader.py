@@ -40,7 +40,8 @@ from fes_sim.recording.tables import (Attachment, CLOCK, Clock, Decoded, JOINT_S
                                       RawMessages, require_pandas, STIMULATION, Stimulation,
                                       table_columns, TopicInfo, WRENCH_STAMPED, Wrenches)
 from fes_sim.recording.writer import ROSBAG2_METADATA, SCENARIO_ATTACHMENT, SCENARIO_METADATA
-from fes_sim.wire.messages import MESSAGE_FIELDS
+from fes_sim.wire.layout import decode_message
+from fes_sim.wire.messages import EMG_FIELDS, EMG_TYPE, MESSAGE_FIELDS
 
 # Names of the reader's result types and helpers, importable from here.
 __all__ = ['Attachment', 'CLOCK', 'Clock', 'Decoded', 'JOINT_STATE', 'JointStates', 'MAGIC',
@@ -320,6 +321,30 @@ class Recording:
         order = np.argsort(log, kind='stable')
         return RawMessages(info.name, log[order], np.array(pubs, dtype=np.int64)[order],
                            [payloads[i] for i in order])
+
+    def emg(self, topic: str) -> list[dict]:
+        """Every ``fes_sim_msgs/Emg`` message of ``topic``, decoded, in log-time order.
+
+        Each a dict of the message's fields (msg_defs/msg/Emg.msg): ``stamp_s``
+        (header.stamp, s), ``frame_id``, ``name`` (tuple), ``sampling_rate`` (Hz),
+        ``first_sample``, ``samples_per_muscle``, ``samples`` (float64 array, muscle
+        after muscle), as recorded (rejected blocks too). ValueError if the topic
+        is not of that type or a payload does not decode.
+        """
+        info = self.topic(topic)
+        if info.type != EMG_TYPE:
+            raise ValueError(f'{self.path}: topic {info.name} is {info.type}, not {EMG_TYPE}')
+        out = []
+        for payload in self.raw_messages(info.name).payloads:
+            values = decode_message(payload, EMG_FIELDS, f'{info.name} message')
+            out.append({'stamp_s': values['header.stamp.sec']
+                        + values['header.stamp.nanosec'] * 1e-9,
+                        'frame_id': values['header.frame_id'], 'name': tuple(values['name']),
+                        'sampling_rate': float(values['sampling_rate']),
+                        'first_sample': int(values['first_sample']),
+                        'samples_per_muscle': int(values['samples_per_muscle']),
+                        'samples': np.asarray(values['samples'], dtype=float)})
+        return out
 
     def iter_raw_messages(self, topics: Optional[Iterable[str]] = None) -> Iterator[RawMessage]:
         """Yield the messages of ``topics`` (default: every topic) in log-time order.

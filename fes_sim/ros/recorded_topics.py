@@ -77,11 +77,11 @@ CONTACT_TOPICS = tuple(
 def emg_topic(topic: str) -> RecordedTopic:
     """Return the recorded topic of an EMG amplifier (fes_sim_msgs/Emg): every message kept.
 
-    Logged at its header stamp when that is on the step grid and within reach,
-    else at its arrival (:class:`fes_sim.sim.lockstep.recorder_rules.LogTimes`):
-    rejected blocks too, so that the recording holds what the muscles were sent.
+    Logged at its arrival (the simulated time the run had reached), whatever its
+    stamp, so that the recording holds the blocks in the order they came, the
+    order the muscles took them in; rejected blocks too.
     """
-    return RecordedTopic(topic, Emg, EMG_QOS, offered(EMG_QOS), Rule.REPORT)
+    return RecordedTopic(topic, Emg, EMG_QOS, offered(EMG_QOS), Rule.ARRIVAL)
 
 
 def recorded_topics(has_floor: bool, emg_topics: Sequence[str] = ()

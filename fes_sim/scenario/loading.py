@@ -254,6 +254,16 @@ def parse_yaml(text: str, what: str = 'scenario') -> Any:
         raise ValueError(f'{what}: malformed YAML{where}: {problem}') from None
 
 
+def read_recorded_emg(path: Path, topic: str) -> list:
+    """Return the fes_sim_msgs/Emg messages of ``topic`` in the recording ``path``.
+
+    For a voluntary drive's ``recording`` (:meth:`fes_sim.recording.Recording.emg`).
+    """
+    from fes_sim.recording import Recording
+    with Recording.open(path) as rec:
+        return rec.emg(topic)
+
+
 def from_mapping(data: Any, base_dir: 'str | Path | None' = None) -> Scenario:
     """Validate a scenario mapping; ValueError names the first bad key."""
     if not isinstance(data, Mapping):
@@ -327,7 +337,7 @@ def from_mapping(data: Any, base_dir: 'str | Path | None' = None) -> Scenario:
     external = external_from_mapping(data.get('external'))
     voluntary = tuple(
         voluntary_from_mapping(muscles[n]['voluntary'], n, base,
-                               f'scenario.muscles.{n}.voluntary')
+                               f'scenario.muscles.{n}.voluntary', read_recorded_emg)
         if muscles[n].get('voluntary') is not None else None for n in names)
     if not any(v is not None for v in voluntary):
         voluntary = ()

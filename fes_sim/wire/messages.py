@@ -68,6 +68,13 @@ MESSAGE_FIELDS: dict[str, Fields] = {
     'geometry_msgs/msg/WrenchStamped': HEADER_FIELDS + WRENCH_FIELDS,
 }
 
+# fes_sim_msgs/Emg: an EMG amplifier's blocks (msg_defs/msg/Emg.msg). Not one of the
+# tables the reader builds (MESSAGE_FIELDS): Recording.emg decodes it message by message.
+EMG_TYPE = 'fes_sim_msgs/msg/Emg'
+EMG_FIELDS: Fields = HEADER_FIELDS + (('name', STRINGS), ('sampling_rate', FLOAT64),
+                                      ('first_sample', UINT64), ('samples_per_muscle', UINT32),
+                                      ('samples', FLOATS))
+
 # fes_sim_msgs/StepAck and StepPermit after their std_msgs/Header. A dozen of each go
 # out every 32 steps: packed and unpacked here they skip the message objects'
 # conversion (several microseconds per message each way).

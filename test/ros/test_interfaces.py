@@ -392,3 +392,24 @@ def test_a_vertical_pelvis_moves_the_world_to_pelvis_transform():
     assert (first.header.frame_id, first.child_frame_id) == ('world', 'pelvis')
     t, r = first.transform.translation, first.transform.rotation
     assert (t.x, t.y, t.z, r.x, r.y, r.z, r.w) == (0.0, 0.0, 0.8125, 0.0, 0.0, 0.0, 1.0)
+
+
+@pytest.mark.parametrize('names, n', [(['right_quadriceps', 'left_quadriceps'], 3), ([], 0),
+                                      (['m'], 1)])
+def test_emg_bytes_decode_with_the_emg_spec(names, n):
+    """fes_sim.wire.messages.EMG_FIELDS reads what rclpy serializes, and encodes it back."""
+    from fes_sim_msgs.msg import Emg
+    from fes_sim.wire.layout import decode_message, encode_message
+    from fes_sim.wire.messages import EMG_FIELDS
+    msg = Emg(header=Header(stamp=Time(sec=3, nanosec=20_000_000), frame_id='amplifier'),
+              name=names, sampling_rate=2000.0, first_sample=2**40 + 7, samples_per_muscle=n,
+              samples=[0.25 * i - 1.0 for i in range(n * len(names))])
+    data = serialize_message(msg)
+    values = decode_message(data, EMG_FIELDS)
+    assert values['header.stamp.sec'] == 3 and values['header.stamp.nanosec'] == 20_000_000
+    assert values['header.frame_id'] == 'amplifier' and list(values['name']) == names
+    assert values['sampling_rate'] == 2000.0 and values['first_sample'] == 2**40 + 7
+    assert values['samples_per_muscle'] == n and list(values['samples']) == list(msg.samples)
+    # Encoded back (padding bytes are the encoder's own): the serializer reads the same.
+    again = deserialize_message(bytes(encode_message(values, EMG_FIELDS)), Emg)
+    assert again == msg

@@ -8,17 +8,19 @@ engine's run of config/voluntary.yaml (the same samples from the file), bit
 for bit, and the recording holds every block the amplifier sent.
 """
 
+import copy
 import subprocess
 import sys
 
 import numpy as np
 import pytest
+import yaml
 
 from fes_sim import scenario
 from fes_sim.recording import Recording
 from fes_sim.sim import engine
 from fes_sim.wire.fields import MUSCLE_SIGNALS
-from process_helpers import finish, REPO, start
+from process_helpers import finish, in_process, REPO, start
 
 AMPLIFIER = REPO / 'examples' / 'emg_amplifier.py'
 DURATION_S = 0.9          # through the first burst's rise (0.5-0.7 s)
@@ -27,7 +29,7 @@ RUN_TIMEOUT_S = 240
 pytestmark = [pytest.mark.slow, pytest.mark.realtime]
 
 
-def test_an_amplifiers_topic_gives_the_muscle_states_of_the_file(tmp_path):
+def test_an_amplifiers_topic_gives_the_muscle_states_of_the_file(tmp_path, capfd):
     out = tmp_path / 'run.mcap'
     run = start('run', REPO / 'config' / 'voluntary_topic.yaml', '--duration', DURATION_S,
                 '--realtime-factor', '1', '--output', out, '--quiet',
@@ -57,3 +59,20 @@ def test_an_amplifiers_topic_gives_the_muscle_states_of_the_file(tmp_path):
     # Every block the amplifier sent is in the recording.
     count = int(sent.split()[1])
     assert emg and emg[0].type == 'fes_sim_msgs/msg/Emg' and emg[0].count == count > 45
+    # The recording's EMG topic as the source of a new run: engine and co-simulation.
+    data = copy.deepcopy(scenario.read_yaml(REPO / 'config' / 'voluntary.yaml'))
+    for entry in data['muscles'].values():
+        entry['voluntary'].pop('file')
+        entry['voluntary'].update({'recording': str(out), 'topic': 'emg'})
+    again = tmp_path / 'again.yaml'
+    again.write_text(yaml.safe_dump(data, sort_keys=False))
+    replay = engine.run(scenario.load(again), duration_s=DURATION_S)
+    rerun = tmp_path / 'again.mcap'
+    code, err = in_process(capfd, 'run', again, '--duration', DURATION_S, '--output', rerun,
+                           '-q', '--single-process')
+    assert code == 0, err
+    with Recording.open(rerun) as rec:
+        rerun_muscles = rec.muscle_states()
+    for signal in MUSCLE_SIGNALS:
+        assert np.array_equal(replay.muscle[signal], reference.muscle[signal]), signal
+        assert np.array_equal(rerun_muscles.signal(signal), reference.muscle[signal]), signal

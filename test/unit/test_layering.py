@@ -5,8 +5,9 @@
   another that its row does not name is refused, upward or sideways alike.
   The table has no cycle, so the layers stack, bottom to top: the bottom
   modules (files, exit codes, numba's cache), the wire format, the models
-  (muscle, stimulation, body), scenarios, the simulation; the recording
-  library beside them, on the wire format alone; identification, sweeps and
+  (muscle, stimulation, body), the recording library beside them, on the
+  wire format alone; scenarios (which may take a voluntary drive's EMG from a
+  recording), the simulation; identification, sweeps and
   Gymnasium on the simulation; then ROS, then the command line.
 - Nothing outside ``fes_sim/ros/`` and ``fes_sim/cli/`` imports rclpy or a
   rosidl message package (those need a sourced ROS 2 and belong to the ROS
@@ -44,7 +45,7 @@ LAYERS: dict[str, tuple[str, ...]] = {
     'muscle': ('files', 'wire'),
     'stimulation': ('muscle',),
     'body': ('files',),
-    'scenario': ('body', 'files', 'muscle', 'stimulation'),
+    'scenario': ('body', 'files', 'muscle', 'recording', 'stimulation'),
     'sim': ('body', 'muscle', 'scenario', 'stimulation', 'wire'),
     'recording': ('files', 'wire'),
     'identify': ('body', 'files', 'muscle', 'recording', 'scenario', 'sim', 'stimulation'),

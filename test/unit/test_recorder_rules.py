@@ -149,3 +149,15 @@ def test_the_count_check_waits_for_every_report_then_for_the_messages():
     assert not wait.due(10.5, {'/diagnostics': 1})
     assert wait.due(10.6, {'/diagnostics': 2})
     assert not wait.due(11.4, {'/diagnostics': 1}) and wait.due(11.5, {'/diagnostics': 1})
+
+
+def test_emg_blocks_are_logged_at_their_arrival_every_one():
+    """Ahead of the run, on the grid, repeated: each at the run's time when it came."""
+    log = times()
+    block = stamped('emg_amplifier', 2)
+    assert log.log_time(Rule.ARRIVAL, '/emg', stamped('emg_amplifier', 250)) == (0, None)
+    assert log.log_time(Rule.ARRIVAL, '/emg', block) == (0, None)
+    assert log.log_time(Rule.ARRIVAL, '/emg', block) == (0, None)          # kept, a repeat
+    log.log_time(Rule.JOINT_STATE, '/joint_states', stamped('body', 7))
+    assert log.log_time(Rule.ARRIVAL, '/emg', block) == (7 * MS, None)
+    assert log.log_time(Rule.ARRIVAL, '/emg', b'') == (7 * MS, None)

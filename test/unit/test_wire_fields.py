@@ -49,6 +49,13 @@ def test_the_muscle_states_spec_is_the_msg_file_in_order():
     assert len(messages.MUSCLE_STATES_V2_FIELDS) == len(spec) - 1
 
 
+def test_the_emg_spec_is_the_msg_file_in_order():
+    spec = messages.EMG_FIELDS
+    assert tuple((kind, name) for name, kind in spec if not name.startswith('header.')) == \
+        msg_fields(MSG_DIR / 'Emg.msg')[1:]
+    assert msg_fields(MSG_DIR / 'Emg.msg')[0] == ('std_msgs/Header', 'header')
+
+
 def test_stimulation_signals_are_the_float_arrays_of_stimulation_msg():
     assert fields.STIMULATION_SIGNALS == float_arrays(MSG_DIR / 'Stimulation.msg')
 

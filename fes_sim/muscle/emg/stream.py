@@ -39,6 +39,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from fes_sim.muscle.emg.activation import ActivationParams
 from fes_sim.muscle.emg.envelope import check_rate, EnvelopeFilter, MIN_RATE_HZ
 from fes_sim.muscle.emg.voluntary import TIME_TOL, Voluntary
 
@@ -146,6 +147,10 @@ class EmgStreams:
         self.topics = tuple(dict.fromkeys(d.drive.topic for d in self.channels.values()))
         self._rate: dict[str, float] = {}    # topic -> the rate it started with (Hz)
         self.counts = EmgCounts()
+
+    def rate_of(self, topic: str) -> float:
+        """Return the sampling rate (Hz) ``topic`` started with (0 before its first block)."""
+        return self._rate.get(topic, 0.0)
 
     def muscles_of(self, topic: str) -> list[str]:
         """Return the muscles whose drive names ``topic``."""
@@ -261,3 +266,53 @@ class EmgStreams:
             channel.next_sample = None
             channel.blocks = []
         self._rate = {}
+
+
+def recorded_excitation(messages: Sequence[Mapping[str, Any]], muscle: str, signal: str,
+                        mvc: 'float | None', topic: str, where: str
+                        ) -> tuple[np.ndarray, np.ndarray, 'float | None', float]:
+    """(sample times s, excitation 1, mvc used, rate Hz) of ``muscle`` in recorded Emg messages.
+
+    messages: as :meth:`fes_sim.recording.Recording.emg` gives them, in the order
+    recorded. Each message goes through the checks of a live topic as a whole
+    (length, finite samples, duplicate names, rate, order of the muscle's blocks;
+    one the muscles rejected live is rejected again and left out) and the
+    muscle's blocks through its filters, with kept state: the excitation the
+    recorded run's muscles computed. Raw EMG without ``mvc`` is divided by its own
+    maximal envelope, as a file's. ValueError (naming ``where``) if no block of
+    the muscle is left.
+    """
+    if signal not in ('raw', 'envelope'):
+        raise ValueError(f'{where}: signal must be raw or envelope, got {signal!r}')
+    drive = Voluntary(muscle, signal, ActivationParams(), topic=topic,
+                      mvc=(mvc or 1.0) if signal == 'raw' else None)
+    live = EmgStreams({muscle: drive})
+    for msg in messages:
+        names = list(msg['name'])
+        n = int(msg['samples_per_muscle'])
+        samples = np.asarray(msg['samples'], dtype=float)
+        if muscle not in names:
+            continue
+        if samples.size != n * len(names) or len(set(names)) != len(names) or \
+                not np.isfinite(samples).all():
+            continue      # the whole message was rejected live
+        j = names.index(muscle)
+        live.put(topic, float(msg['stamp_s']), [muscle], float(msg['sampling_rate']),
+                 int(msg['first_sample']), n, samples[j * n:(j + 1) * n])
+    blocks = live.channels[muscle].blocks
+    if not blocks:
+        raise ValueError(f'{where}: no EMG of {muscle!r} on {topic} (of {len(messages)} '
+                         'messages)')
+    time = np.concatenate([b[0] for b in blocks])
+    excitation = np.concatenate([b[1] for b in blocks])
+    used = mvc
+    if signal == 'raw' and mvc is None:
+        peak = float(excitation.max())
+        if not peak > 0.0:
+            raise ValueError(f'{where}: the EMG of {muscle!r} is flat (zero envelope); '
+                             'give mvc')
+        excitation, used = excitation / peak, peak
+    if time.size > 1 and not (np.diff(time) > 0.0).all():
+        raise ValueError(f'{where}: the samples of {muscle!r} do not follow each other in '
+                         'time (stamps out of order)')
+    return time, excitation, used, live.rate_of(topic)

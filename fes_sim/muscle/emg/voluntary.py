@@ -18,7 +18,13 @@ EMG must be uniformly sampled at >= 1 kHz; its envelope is
 the file's own maximal envelope (so its envelope peaks at 1; the value used
 is :attr:`Voluntary.mvc`). An envelope column must lie in [0, 1] and takes no
 ``mvc``. ``topic`` names the EMG topic instead of a file (raw EMG from a
-topic needs ``mvc``: a live signal has no known maximum).
+topic needs ``mvc``: a live signal has no known maximum). ``recording:
+RUN.mcap`` with ``topic: NAME`` takes the EMG an earlier run recorded on that
+topic (fes_sim_msgs/Emg) instead, read by the caller's ``read_recording``
+(the scenario loader passes the recording reader's): its blocks of the muscle
+go through the live topic's checks and filters
+(:func:`fes_sim.muscle.emg.stream.recorded_excitation`), so the excitation
+is the one the recorded run's muscles computed, and then behaves as a file's.
 
 The excitation at the exchange step t_k is the latest envelope sample at or
 before t_k (causal, as a live topic gives it), clipped to [0, 1]; before the
@@ -28,7 +34,7 @@ file's first and after its last sample it is 0 (no EMG, no drive).
 from dataclasses import dataclass, field
 import math
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -36,7 +42,8 @@ from fes_sim.files import config_dir
 from fes_sim.muscle.emg.activation import activation_params, ActivationParams
 from fes_sim.muscle.emg.envelope import check_rate, envelope
 
-VOLUNTARY_KEYS = ('file', 'topic', 'signal', 'mvc', 'emd_s', 'gamma1', 'gamma2', 'shape_a')
+VOLUNTARY_KEYS = ('file', 'topic', 'recording', 'signal', 'mvc', 'emd_s', 'gamma1', 'gamma2',
+                  'shape_a')
 SIGNALS = ('envelope', 'raw')
 # Relative spread of the sampling intervals a raw file may have (1) [chosen: 1 %,
 # time stamps printed with a few digits].
@@ -57,7 +64,8 @@ class Voluntary:
     ``time`` (s) and ``excitation`` (1): the envelope over mvc at the file's
     samples (empty for a topic); ``rate_hz``: the raw file's sampling rate
     (0 for an envelope or a topic); ``mvc``: the divisor used (raw; None
-    otherwise).
+    otherwise). From a recording: ``recording`` (its path) and
+    ``recording_topic``, ``topic`` None (it acts as a file).
     """
 
     muscle: str
@@ -69,6 +77,8 @@ class Voluntary:
     rate_hz: float = 0.0
     time: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
     excitation: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
+    recording: 'Path | None' = None
+    recording_topic: 'str | None' = None
 
     def excitation_at(self, t: Any) -> np.ndarray:
         """Excitation (1) at times t (s): the latest sample at or before each, 0 outside."""
@@ -136,17 +146,22 @@ def sampling_rate(time: np.ndarray, where: str = 'emg') -> float:
     return round(1.0 / period / RATE_RESOLUTION_HZ) * RATE_RESOLUTION_HZ
 
 
-def _find(spec: str, base_dir: Path, where: str) -> Path:
+def _find(spec: str, base_dir: Path, where: str, key: str = 'file') -> Path:
     for candidate in (base_dir / spec, config_dir() / spec):
         if candidate.is_file():
             return candidate
-    raise ValueError(f'{where}.file: {spec!r} not found beside the scenario or in '
+    raise ValueError(f'{where}.{key}: {spec!r} not found beside the scenario or in '
                      f'{config_dir()}')
 
 
 def from_mapping(data: Any, muscle: str, base_dir: 'str | Path | None' = None,
-                 where: str = 'voluntary') -> Voluntary:
-    """Validate a muscle's ``voluntary`` block (module docstring); ValueError names the key."""
+                 where: str = 'voluntary',
+                 read_recording: 'Callable[[Path, str], list] | None' = None) -> Voluntary:
+    """Validate a muscle's ``voluntary`` block (module docstring); ValueError names the key.
+
+    read_recording(path, topic): the Emg messages of a recording's topic, as
+    :meth:`fes_sim.recording.Recording.emg` gives them (for ``recording``).
+    """
     if not isinstance(data, Mapping):
         raise ValueError(f'{where}: must be a mapping of {", ".join(VOLUNTARY_KEYS)}, '
                          f'got {data!r}')
@@ -154,8 +169,12 @@ def from_mapping(data: Any, muscle: str, base_dir: 'str | Path | None' = None,
         if key not in VOLUNTARY_KEYS:
             raise ValueError(f'{where}: unknown key {key!r}; allowed: '
                              f'{", ".join(VOLUNTARY_KEYS)}')
+    if 'recording' in data and 'topic' not in data:
+        raise ValueError(f'{where}.recording: give the topic of its EMG too '
+                         '(recording: RUN.mcap, topic: NAME)')
     if ('file' in data) == ('topic' in data):
-        raise ValueError(f'{where}: give exactly one of file (a CSV) and topic (a ROS topic)')
+        raise ValueError(f'{where}: give exactly one of file (a CSV) and topic (a ROS topic, '
+                         'or the topic of a recording)')
     signal = data.get('signal')
     if signal not in SIGNALS:
         raise ValueError(f'{where}.signal: must be one of {", ".join(SIGNALS)}, '
@@ -177,6 +196,10 @@ def from_mapping(data: Any, muscle: str, base_dir: 'str | Path | None' = None,
         if not isinstance(topic, str) or not topic or topic.startswith('/') or ' ' in topic:
             raise ValueError(f'{where}.topic: must be a relative ROS topic name, '
                              f'got {topic!r}')
+        if 'recording' in data:
+            return _from_recording(data['recording'], topic, muscle, signal, mvc, params,
+                                   Path(base_dir) if base_dir is not None else config_dir(),
+                                   where, read_recording)
         if signal == 'raw' and mvc is None:
             raise ValueError(f'{where}.mvc: raw EMG from a topic needs mvc (a live signal '
                              'has no known maximum)')
@@ -202,6 +225,27 @@ def from_mapping(data: Any, muscle: str, base_dir: 'str | Path | None' = None,
     excitation, used = envelope(samples, rate, mvc, f'{where}.file {path.name} {muscle!r}')
     return Voluntary(muscle, signal, params, file=path, mvc=used, rate_hz=rate, time=time,
                      excitation=excitation)
+
+
+def _from_recording(spec: Any, topic: str, muscle: str, signal: str, mvc: 'float | None',
+                    params: ActivationParams, base_dir: Path, where: str,
+                    read_recording: 'Callable[[Path, str], list] | None') -> Voluntary:
+    """Return the drive from the Emg topic of a recording (module docstring)."""
+    from fes_sim.muscle.emg.stream import recorded_excitation
+    if not isinstance(spec, str) or not spec:
+        raise ValueError(f'{where}.recording: must be a file name (RUN.mcap), got {spec!r}')
+    path = _find(spec, base_dir, where, 'recording')
+    if read_recording is None:
+        raise ValueError(f'{where}.recording: EMG from a recording needs the recording reader '
+                         '(load the scenario with fes_sim.scenario.load)')
+    try:
+        messages = read_recording(path, topic)
+    except ValueError as err:
+        raise ValueError(f'{where}.recording: {path.name}: {err}') from None
+    time, excitation, used, rate = recorded_excitation(messages, muscle, signal, mvc, topic,
+                                                       f'{where}.recording {path.name}')
+    return Voluntary(muscle, signal, params, mvc=used, rate_hz=rate, time=time,
+                     excitation=excitation, recording=path, recording_topic=topic)
 
 
 def excitations(drives: Sequence['Voluntary | None'], t: np.ndarray) -> np.ndarray:

@@ -27,6 +27,7 @@ class Rule(enum.Enum):
     LATCHED = 'latched'           # t = 0 (robot_description, /tf_static)
     TF = 'tf'                     # the stamp of its first transform
     SENSOR = 'sensor'             # its header stamp; its frame_id names a frame, not a node
+    ARRIVAL = 'arrival'           # its arrival, every message (an EMG amplifier's blocks)
 
 
 class LogTimes:
@@ -99,6 +100,10 @@ class LogTimes:
         """
         if rule == Rule.LATCHED:
             return 0, None
+        if rule == Rule.ARRIVAL:
+            # Free-running data taken as they come (EMG blocks, ahead of the run or late):
+            # logged in the order they arrived, which is the order the muscles took them.
+            return self.arrival_ns(), None
         if rule == Rule.CLOCK:
             try:
                 return self._at(self.step_of(*clock_of_cdr(data))), None
