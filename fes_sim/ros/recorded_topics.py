@@ -30,8 +30,9 @@ from fes_sim.ros.fast_io import type_name
 from fes_sim.ros.process import matchable_publishers
 from fes_sim.ros.qos import EMG_QOS, LATCHED_QOS, LOCKSTEP_QOS, RUN_STATE_QOS, TF_QOS
 from fes_sim.ros.topics import (TOPIC_CLOCK, TOPIC_CONTACT_FEET, TOPIC_DIAGNOSTICS,
-                                TOPIC_JOINT_STATES, TOPIC_MUSCLE_STATES, TOPIC_ROBOT_DESCRIPTION,
-                                TOPIC_RUN_STATE, TOPIC_STIMULATION, TOPIC_TF, TOPIC_TF_STATIC)
+                                TOPIC_JOINT_STATES, TOPIC_MUSCLE_STATES, TOPIC_MWAVE,
+                                TOPIC_MWAVE_P2P, TOPIC_ROBOT_DESCRIPTION, TOPIC_RUN_STATE,
+                                TOPIC_STIMULATION, TOPIC_TF, TOPIC_TF_STATIC)
 from fes_sim.sim.lockstep.recorder_rules import PublisherMatch, Rule
 
 
@@ -84,14 +85,21 @@ def emg_topic(topic: str) -> RecordedTopic:
     return RecordedTopic(topic, Emg, EMG_QOS, offered(EMG_QOS), Rule.ARRIVAL)
 
 
-def recorded_topics(has_floor: bool, emg_topics: Sequence[str] = ()
+# The muscle nodes' M-wave (a scenario's m_wave): stamped with the time of each block's
+# first sample, every message kept.
+MWAVE_TOPICS = tuple(RecordedTopic(topic, Emg, LOCKSTEP_QOS, offered(LOCKSTEP_QOS), Rule.REPORT)
+                     for topic in (TOPIC_MWAVE, TOPIC_MWAVE_P2P))
+
+
+def recorded_topics(has_floor: bool, emg_topics: Sequence[str] = (), m_wave: bool = False
                     ) -> tuple[RecordedTopic, ...]:
     """Return the topics a run records: :data:`RECORDED_TOPICS`, on a floor the feet's too.
 
-    emg_topics: the topics of the scenario's voluntary drives (:func:`emg_topic` each).
+    emg_topics: the topics of the scenario's voluntary drives (:func:`emg_topic` each);
+    m_wave: whether the muscles publish the M-wave (:data:`MWAVE_TOPICS`).
     """
     return RECORDED_TOPICS + (CONTACT_TOPICS if has_floor else ()) + tuple(
-        emg_topic(t) for t in dict.fromkeys(emg_topics))
+        emg_topic(t) for t in dict.fromkeys(emg_topics)) + (MWAVE_TOPICS if m_wave else ())
 
 
 class TopicSink(Protocol):

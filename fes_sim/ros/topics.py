@@ -15,6 +15,9 @@ TOPIC_ACK = 'fes/ack'
 TOPIC_CLOCK = '/clock'
 TOPIC_DIAGNOSTICS = 'diagnostics'
 TOPIC_RUN_STATE = 'fes/run_state'
+# The evoked EMG (scenario m_wave): waveform blocks, and each step's latest pulse amplitude.
+TOPIC_MWAVE = 'fes/mwave'
+TOPIC_MWAVE_P2P = 'fes/mwave/p2p'
 TOPIC_ROBOT_DESCRIPTION = 'robot_description'
 # The floor's wrench on each foot (geometry_msgs/WrenchStamped in the foot's frame).
 TOPIC_CONTACT_FEET = {'right': 'fes/contact/right_foot', 'left': 'fes/contact/left_foot'}

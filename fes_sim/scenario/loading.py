@@ -44,6 +44,7 @@ naming it (with a suggestion for near misses), before anything runs.
 """
 
 from dataclasses import dataclass, field
+from dataclasses import fields as dataclass_fields
 import difflib
 import math
 from pathlib import Path
@@ -61,6 +62,7 @@ from fes_sim.body.paths.binding import MusclePaths
 from fes_sim.body.paths.config import select
 from fes_sim.body.paths.geometry import PathGeometry
 from fes_sim.files import config_dir
+from fes_sim.muscle.emg.mwave import MWaveParams
 from fes_sim.muscle.emg.voluntary import from_mapping as voluntary_from_mapping
 from fes_sim.muscle.emg.voluntary import Voluntary
 from fes_sim.muscle.family import FamilyParams
@@ -72,7 +74,7 @@ from fes_sim.stimulation.crank_angle import CrankPattern, pattern_from_blocks
 from fes_sim.stimulation.protocols import expand, Setting
 
 TOP_KEYS = {'name', 'description', 'duration', 'step', 'body', 'geometry', 'muscles',
-            'stimulation', 'external', 'cycling'}
+            'stimulation', 'external', 'cycling', 'm_wave'}
 # Body keys a ride decides (fes_sim.body.cycling.crank.body_config_for_ride).
 RIDE_BODY_KEYS = ('free_joints', 'free_flyer', 'posture')
 REQUIRED_KEYS = {'name', 'duration', 'muscles'}
@@ -100,6 +102,8 @@ class Scenario:
     # A ride on a crank (None: none) and its stimulation by crank angle.
     cycling: 'CyclingConfig | None' = None
     crank_pattern: CrankPattern = field(default_factory=CrankPattern)
+    # The M-wave the muscle nodes publish on fes/mwave (None: none; docs/emg.md).
+    m_wave: 'MWaveParams | None' = None
 
     @property
     def emg_topics(self) -> tuple[str, ...]:
@@ -349,7 +353,27 @@ def from_mapping(data: Any, base_dir: 'str | Path | None' = None) -> Scenario:
                          'far; remove the external block')
     return Scenario(name, description, duration, step, body, tuple(names), tuple(params),
                     geometry, tuple(settings), dict(data), external, voluntary, cycling,
-                    pattern)
+                    pattern, _m_wave(data.get('m_wave', None), 'm_wave' in data))
+
+
+def _m_wave(data: Any, given: bool) -> 'MWaveParams | None':
+    """Return the ``m_wave`` block's MWaveParams ({} or null: defaults); ValueError names a key."""
+    if not given:
+        return None
+    if data is None:
+        data = {}
+    known = [f.name for f in dataclass_fields(MWaveParams)]
+    if not isinstance(data, Mapping):
+        raise ValueError(f'scenario.m_wave: must be a mapping of {", ".join(known)}, '
+                         f'got {data!r}')
+    for key in data:
+        if key not in known:
+            raise ValueError(f'scenario.m_wave: unknown key {key!r}'
+                             f'{_suggest(str(key), set(known))}; keys: {", ".join(known)}')
+    try:
+        return MWaveParams(**dict(data)).validated()
+    except ValueError as err:
+        raise ValueError(f'scenario.{err}') from None
 
 
 def _cycling(data: Mapping[str, Any], body_data: Any) -> 'CyclingConfig | None':

@@ -8,11 +8,12 @@ also held from each pulse's step as a signal at the exchange steps.
 """
 
 from dataclasses import dataclass
+import math
 
 import numpy as np
 
 from fes_sim.muscle import kernel
-from fes_sim.muscle.emg.mwave import MWaveParams, synthesize
+from fes_sim.muscle.emg.mwave import m_wave, MWaveParams, synthesize
 from fes_sim.muscle.layout import Family
 
 
@@ -91,3 +92,75 @@ def evoked_emg(result, params: 'MWaveParams | None' = None) -> EvokedEmg:
             held[row:, m] = amplitude[j]
     waveform = np.stack(waves, axis=1) if waves else np.zeros((0, 0))
     return EvokedEmg(tuple(result.muscle_names), p, t, waveform, tuple(times), tuple(p2p), held)
+
+
+class MWaveStream:
+    """The evoked EMG of a set of muscles, step by step: what :func:`evoked_emg` gives a run.
+
+    For the muscle nodes, which have no run's log: :meth:`observe` takes the
+    muscles' states and outputs after each step (row k, time t_k) and finds the
+    pulses new since the previous row as :func:`pulses_of` does; :meth:`samples`
+    gives the waveform (mV) at the samples i / rate_hz in [t_a, t_b) once the
+    muscles have passed t_b, each sample summed over the pulses in time order and
+    blanked as :func:`fes_sim.muscle.emg.mwave.synthesize` does: the same numbers,
+    bit for bit. :attr:`held` is each muscle's latest pulse amplitude (mV), the
+    row of ``EvokedEmg.p2p_held``. ``full``: per muscle, whether its family models
+    it fully recruited (Ding 2003, r = 1).
+    """
+
+    def __init__(self, params: MWaveParams, full: 'list[bool]') -> None:
+        self.params = params.validated()
+        self.full = list(full)
+        self.reset()
+
+    def reset(self) -> None:
+        """Back to t_0: no pulse, nothing held."""
+        n = len(self.full)
+        self._last = np.full(n, np.nan)
+        self._seen = np.full(n, -np.inf)
+        self.pulses: list[list[tuple[float, float]]] = [[] for _ in range(n)]   # (t_p, amp)
+        self.held = np.zeros(n)
+        self._started = False
+
+    def observe(self, state: np.ndarray, out: np.ndarray) -> None:
+        """Take the muscles' state (n, N_STATE) and outputs (n, N_OUT) of the next row."""
+        last = state[:, kernel.T_LAST]
+        if not self._started:
+            # Row 0: the reference the next rows are compared with (no pulse yet).
+            self._last = last.copy()
+            self._started = True
+            return
+        p = self.params
+        for m in range(len(self.full)):
+            if last[m] == self._last[m] or (np.isnan(last[m]) and np.isnan(self._last[m])):
+                continue
+            r = 1.0 if self.full[m] else float(state[m, kernel.ALPHA])
+            amplitude = p.m_max_mv * r * float(out[m, kernel.OUT_FATIGUE])
+            for t_p in (state[m, kernel.T_PREV], last[m]):
+                if np.isfinite(t_p) and t_p > self._seen[m]:
+                    self.pulses[m].append((float(t_p), amplitude))
+                    self.held[m] = amplitude
+                    self._seen[m] = t_p
+        self._last = last.copy()
+
+    def samples(self, i_a: int, i_b: int) -> np.ndarray:
+        """Return the waveform (i_b - i_a, n) mV of samples i_a <= i < i_b (t = i / rate)."""
+        p = self.params
+        span = p.latency_s + 2.0 * p.duration_s
+        t = np.arange(i_a, i_b) / p.rate_hz
+        out = np.zeros((i_b - i_a, len(self.full)))
+        for m, pulses in enumerate(self.pulses):
+            for t_p, amp in pulses:
+                i0 = max(int(math.ceil(t_p * p.rate_hz - 1e-9)), i_a)
+                i1 = min(i_b, int(math.ceil((t_p + span) * p.rate_hz)))
+                if i0 < i1 and amp != 0.0:
+                    out[i0 - i_a:i1 - i_a, m] += m_wave(t[i0 - i_a:i1 - i_a] - t_p, amp, p)
+            for t_p, _ in pulses:
+                i0 = max(int(math.ceil(t_p * p.rate_hz - 1e-9)), i_a)
+                i1 = min(i_b, int(math.ceil((t_p + p.blank_s) * p.rate_hz - 1e-9)))
+                if i0 < i1:
+                    out[i0 - i_a:i1 - i_a, m] = 0.0
+            # Pulses whose waves end before i_b are done with.
+            while pulses and math.ceil((pulses[0][0] + span) * p.rate_hz) < i_a:
+                pulses.pop(0)
+        return out

@@ -50,3 +50,38 @@ def test_a_cosimulation_with_voluntary_drives_equals_the_engine(tmp_path, capfd,
         assert exported, sorted(p.name for p in tmp_path.iterdir())
         header = exported[0].read_text().splitlines()[0].split(',')
         assert 'activation.right_quadriceps' in header
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize('muscle_nodes', [1, 2])
+def test_the_m_wave_on_its_topics_equals_the_engines(tmp_path, capfd, muscle_nodes):
+    """hybrid.yaml with an m_wave block: fes/mwave and fes/mwave/p2p are evoked_emg's."""
+    from fes_sim.sim.mwave import evoked_emg
+    import yaml
+    data = scenario.read_yaml(REPO / 'config' / 'hybrid.yaml')
+    data['m_wave'] = {'m_max_mv': 8.0}
+    path = tmp_path / 'hybrid_mwave.yaml'
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    duration = 0.517        # not a whole number of 20-step blocks: the end's block too
+    out = tmp_path / 'run.mcap'
+    code, err = in_process(capfd, 'run', path, '--duration', duration, '--output', out, '-q',
+                           '--single-process', '--muscle-nodes', muscle_nodes)
+    assert code == 0, err
+    sc = scenario.load(path)
+    reference = evoked_emg(engine.run(sc, duration_s=duration), sc.m_wave)
+    assert reference.waveform.any()                     # the 40 Hz train from 0.2 s
+    with Recording.open(out) as rec:
+        assert rec.complete
+        wave, p2p = rec.emg('fes/mwave'), rec.emg('fes/mwave/p2p')
+    for blocks, expected, rate in ((wave, reference.waveform, 2000.0),
+                                   (p2p, reference.p2p_held, 1000.0)):
+        got = np.full_like(expected, np.nan)
+        for msg in blocks:
+            n = msg['samples_per_muscle']
+            assert msg['sampling_rate'] == rate
+            assert msg['stamp_s'] == pytest.approx(msg['first_sample'] / rate, abs=1e-12)
+            for j, muscle in enumerate(msg['name']):
+                column = reference.muscle_names.index(muscle)
+                got[msg['first_sample']:msg['first_sample'] + n, column] = \
+                    msg['samples'][j * n:(j + 1) * n]
+        assert np.array_equal(got, expected)

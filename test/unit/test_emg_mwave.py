@@ -92,3 +92,50 @@ def test_the_m_wave_follows_fatigue(tmp_path):
     phi = r.signal('right_quadriceps', 'fatigue')
     row = int(round(emg.pulse_times[0][-1] / r.scenario.step_s))
     assert p2p[-1] == pytest.approx(P.m_max_mv * phi[row], rel=1e-4)
+
+
+@pytest.mark.parametrize('name', ['hybrid', 'isometric', 'fatigue'])
+def test_the_m_wave_step_by_step_is_the_runs_bit_for_bit(name):
+    """The stream on the engine's steps, in 20-step blocks, is evoked_emg of the run."""
+    from fes_sim import scenario
+    from fes_sim.files import config_dir
+    from fes_sim.muscle import kernel
+    from fes_sim.muscle.layout import Family
+    from fes_sim.sim import engine
+    from fes_sim.sim.mwave import MWaveStream
+    sc = scenario.load(config_dir() / f'{name}.yaml')
+    duration, params = 0.613, MWaveParams(m_max_mv=7.0, rate_hz=3000.0)
+    reference = evoked_emg(engine.run(sc, duration_s=duration), params)
+    assert reference.waveform.any()
+    stepper = engine.Engine(sc)
+    stream = MWaveStream(params, [int(f) == int(Family.DING2003)
+                                  for f in stepper.muscles.table[:, kernel.P_FAMILY]])
+    stream.observe(stepper.muscles.state, stepper.muscles.out)
+    held, waves, done = [stream.held.copy()], [], 0
+    n = int(round(duration / sc.step_s))
+    for k in range(1, n + 1):
+        stepper.step()
+        stream.observe(stepper.muscles.state, stepper.muscles.out)
+        held.append(stream.held.copy())
+        if k % 20 == 0 or k == n:
+            end = int(np.floor(k * sc.step_s * params.rate_hz + 1e-9)) + (k == n)
+            waves.append(stream.samples(done, end))
+            done = end
+    assert np.array_equal(np.concatenate(waves), reference.waveform)
+    assert np.array_equal(np.array(held), reference.p2p_held)
+
+
+def test_a_scenarios_m_wave_block_is_checked_naming_the_key():
+    from fes_sim import scenario
+    from fes_sim.files import config_dir
+    data = scenario.read_yaml(config_dir() / 'hybrid.yaml')
+    assert scenario.from_mapping(data, config_dir()).m_wave is None
+    data['m_wave'] = None
+    assert scenario.from_mapping(data, config_dir()).m_wave == MWaveParams()
+    for block, message in (({'latncy_s': 0.004}, r"m_wave: unknown key 'latncy_s' \(did you "
+                                                 r"mean 'latency_s'\?\)"),
+                           ({'rate_hz': 500.0}, r'scenario\.m_wave\.rate_hz: must be >= 1000'),
+                           ([1, 2], r'scenario\.m_wave: must be a mapping')):
+        data['m_wave'] = block
+        with pytest.raises(ValueError, match=message):
+            scenario.from_mapping(data, config_dir())

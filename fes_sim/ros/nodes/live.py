@@ -47,7 +47,8 @@ class LiveNode(RunNode):
         self._linger: Optional[Timer] = None
         self._recorded = RecordedSubscriptions(self, self._server, self._on_message,
                                                recorded_topics(scenario.body.contact is not None,
-                                                               scenario.emg_topics))
+                                                               scenario.emg_topics,
+                                                               scenario.m_wave is not None))
         self.get_logger().info(f'Foxglove WebSocket server on {self._server.url}: '
                                f'{len(self._server.topics)} topics')
 

@@ -17,6 +17,14 @@ takes raw EMG from ``fes_sim_msgs/Emg`` on NAME, free-running
 (:mod:`fes_sim.muscle.emg.stream`: checked, filtered with kept state, stale
 after ``free_running_timeout``); rejected messages are logged and counted in
 a second ``diagnostics`` status, ``<node>: EMG``.
+
+With an ``m_wave`` block in the scenario it also publishes the M-wave its
+muscles' pulses evoke (:class:`fes_sim.sim.mwave.MWaveStream`, the numbers of
+:func:`fes_sim.sim.mwave.evoked_emg` of the engine's run): every
+:data:`MWAVE_BLOCK_STEPS` steps and at the end, on ``fes/mwave`` a
+``fes_sim_msgs/Emg`` of the waveform (mV, artefacts blanked, at ``rate_hz``)
+and on ``fes/mwave/p2p`` one of each step's latest pulse peak-to-peak
+amplitude (mV, at 1/step Hz).
 """
 
 from typing import Any
@@ -33,12 +41,16 @@ from fes_sim.ros.participant import Participant
 from fes_sim.ros.process import exit_process, publisher_waits, run_node
 from fes_sim.ros.qos import EMG_QOS, LOCKSTEP_QOS, MAX_WINDOW
 from fes_sim.ros.topics import (JOINT_FIELDS, MUSCLE_FIELDS, STIMULATION_FIELDS,
-                                TOPIC_JOINT_STATES, TOPIC_MUSCLE_STATES, TOPIC_STIMULATION)
+                                TOPIC_JOINT_STATES, TOPIC_MUSCLE_STATES, TOPIC_MWAVE,
+                                TOPIC_MWAVE_P2P, TOPIC_STIMULATION)
 from fes_sim.sim.lockstep.cores import MuscleCore
 from fes_sim.sim.lockstep.step_time import StepTime
 from fes_sim.wire.fields import MODEL_STATE_VALUE
 
 _POSITION_VELOCITY = JOINT_FIELDS[:2]
+# M-wave blocks go out every this many steps [chosen: 20 ms at 1 ms steps, an EMG
+# amplifier's 50 Hz blocks].
+MWAVE_BLOCK_STEPS = 20
 
 
 class MuscleNode(Participant):
@@ -84,6 +96,11 @@ class MuscleNode(Participant):
         self._stimulation_sub = self.create_subscription(Stimulation, TOPIC_STIMULATION,
                                                          self._on_stimulation, LOCKSTEP_QOS,
                                                          raw=True)
+        self._mwave_pubs = None
+        if self.core.mwave is not None:
+            self._mwave_pubs = (self.create_counted_publisher(Emg, TOPIC_MWAVE, LOCKSTEP_QOS),
+                                self.create_counted_publisher(Emg, TOPIC_MWAVE_P2P,
+                                                              LOCKSTEP_QOS))
         # Raw EMG of the muscles' topic drives: free-running, deserialized as messages.
         for topic in self._emg_topics:
             self.create_subscription(Emg, topic, lambda msg, topic=topic: self._on_emg(topic, msg),
@@ -117,10 +134,31 @@ class MuscleNode(Participant):
     def after_step(self) -> None:
         self._guard.after_step(self.core.switched_off, (self.core.k - 1) * self.step_time.dt,
                                self.core.timeout_s)
+        if self._mwave_pubs is not None and self.core.k % MWAVE_BLOCK_STEPS == 0:
+            self._publish_mwave(False)
 
     def on_done(self) -> None:
+        if self._mwave_pubs is not None:
+            self._publish_mwave(True)
         # The final report is the only one of most runs.
         self._guard.final()
+
+    def _publish_mwave(self, final: bool) -> None:
+        i_a, wave, row_a, rows = self.core.mwave_blocks(final)
+        rate = self.core.mwave.params.rate_hz
+        for pub, first, block, rate_hz in ((self._mwave_pubs[0], i_a, wave, rate),
+                                           (self._mwave_pubs[1], row_a, rows,
+                                            1.0 / self.step_time.dt)):
+            msg = Emg()
+            stamp_ns = int(round(first / rate_hz * 1e9))
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
+            msg.header.frame_id = self.get_name()
+            msg.name = list(self.core.names)
+            msg.sampling_rate = float(rate_hz)
+            msg.first_sample = int(first)
+            msg.samples_per_muscle = int(block.shape[0])
+            msg.samples = block.T.ravel().tolist()
+            pub.publish(msg)
 
     def _on_joint_state(self, data: bytes) -> None:
         read = self._joints_in.read_stamped(data, _POSITION_VELOCITY)

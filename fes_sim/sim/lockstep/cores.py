@@ -14,12 +14,15 @@ from typing import Iterable, Protocol, Sequence
 import numpy as np
 
 from fes_sim.body.urdf import JOINT_NAMES
+from fes_sim.muscle import kernel
 from fes_sim.muscle.emg.stream import EmgStreams, EmgVerdict
 from fes_sim.muscle.kernel import SIGNALS
+from fes_sim.muscle.layout import Family
 from fes_sim.muscle.model import MuscleSet
 from fes_sim.scenario import Scenario
 from fes_sim.sim.coupling import couple, Coupling
 from fes_sim.sim.lockstep.step_time import DEFAULT_WINDOW, StepTime
+from fes_sim.sim.mwave import MWaveStream
 from fes_sim.sim.voluntary import VoluntaryDrives
 from fes_sim.stimulation.guard import (check, GuardCounts, limits_of, Rejection, stamp_rejection,
                                        Verdict)
@@ -101,6 +104,12 @@ class MuscleCore:
         self.model_state_labels = tuple(
             self.coupling.new_muscles(self.names).model_state_labels)
         self.states = np.zeros(len(self.model_state_labels))
+        # The evoked EMG of these muscles (the scenario's m_wave; None: not published).
+        self.mwave: 'MWaveStream | None' = None
+        if scenario.m_wave is not None:
+            table = self.coupling.new_muscles(self.names).table
+            self.mwave = MWaveStream(scenario.m_wave, [
+                int(f) == int(Family.DING2003) for f in table[:, kernel.P_FAMILY]])
         self.warm_up()
         self.reset()
 
@@ -145,6 +154,12 @@ class MuscleCore:
         self.muscles.model_states_into(self.states)
         # The voluntary drives from EMG files, as the engine computes them (None: none).
         self.emg.reset()
+        if self.mwave is not None:
+            self.mwave.reset()
+            self.mwave.observe(self.muscles.state, self.muscles.out)
+            self._mwave_sample = 0                       # next waveform sample to give
+            self._mwave_rows = [self.mwave.held.copy()]  # p2p rows from _mwave_row on
+            self._mwave_row = 0
         self.voluntary = (VoluntaryDrives(self.scenario, self.emg)
                           if self.scenario.has_voluntary else None)
         self.k = 0
@@ -300,6 +315,33 @@ class MuscleCore:
         self.coupling.muscle_exchange_joints(self.muscles, self.rows, t0, self.time.dt,
                                              self._joint.pop(k), self.signals, self.states)
         self.k = k + 1
+        if self.mwave is not None:
+            self.mwave.observe(self.muscles.state, self.muscles.out)
+            self._mwave_rows.append(self.mwave.held.copy())
+
+    def mwave_blocks(self, final: bool = False
+                     ) -> 'tuple[int, np.ndarray, int, np.ndarray] | None':
+        """Return the evoked EMG not given out yet: (i_a, waveform, row_a, p2p) or None.
+
+        waveform (n, muscles) mV: the samples i_a <= i < t_k rate (with ``final``
+        also the sample at t_k, as :func:`fes_sim.sim.mwave.evoked_emg` ends);
+        p2p (rows, muscles) mV: the latest pulse's amplitude at the steps from
+        row_a to k - 1 (with ``final`` to k). The numbers of ``evoked_emg`` of the
+        engine's run, bit for bit. None without an ``m_wave`` block.
+        """
+        if self.mwave is None:
+            return None
+        rate = self.mwave.params.rate_hz
+        i_b = int(math.floor(self.k * self.time.dt * rate + 1e-9)) + (1 if final else 0)
+        i_a = self._mwave_sample
+        wave = self.mwave.samples(i_a, max(i_b, i_a))
+        self._mwave_sample = max(i_b, i_a)
+        keep = len(self._mwave_rows) if final else len(self._mwave_rows) - 1
+        rows = np.array(self._mwave_rows[:keep]).reshape(keep, len(self.names))
+        row_a = self._mwave_row
+        self._mwave_rows = self._mwave_rows[keep:]
+        self._mwave_row += keep
+        return i_a, wave, row_a, rows
 
 
 class BodyCore:
