@@ -1,7 +1,7 @@
 """An EMG amplifier's driver node, played from a CSV file: fes_sim_msgs/Emg on a topic.
 
     python examples/emg_amplifier.py [--csv config/voluntary_emg.csv] [--topic emg]
-        [--block 40] [--lead 0.25] [--subscribers 1] [--resume] [--frame NAME]
+        [--block 40] [--lead 0.25] [--subscribers 1] [--resume] [--frame NAME] [--bad]
 
 It publishes the CSV's columns (one per muscle, named after it; ``time`` in
 s, uniformly sampled) as a real amplifier's driver would, in blocks of
@@ -19,6 +19,12 @@ so that no step is made before its first blocks are in). It exits when
 printing how many messages it sent.
 
 QoS: reliable, volatile, keep last 256 (the muscles' subscription, EMG_QOS).
+
+``--bad`` also sends, before the sixth block, four messages the muscles must
+reject whole (docs/emg.md): the fifth block again (out of order), the sixth
+with one sample NaN, the sixth at half the sampling rate, and a block of a
+muscle no scenario drives (``right_vasti``). None of them changes a sample
+the muscles take: the good sixth block follows.
 """
 
 import argparse
@@ -56,6 +62,7 @@ def main(argv: 'list[str] | None' = None) -> int:
     parser.add_argument('--subscribers', type=int, default=1)
     parser.add_argument('--resume', action='store_true', help='call fes/resume when ready')
     parser.add_argument('--frame', default='emg_amplifier', help='header.frame_id')
+    parser.add_argument('--bad', action='store_true', help='also send four bad messages')
     args = parser.parse_args(argv)
     t, columns = read_csv(args.csv)
     rate = round(1.0 / float(np.median(np.diff(t))), 6)
@@ -73,21 +80,34 @@ def main(argv: 'list[str] | None' = None) -> int:
                      durability=DurabilityPolicy.VOLATILE)
     publisher = node.create_publisher(Emg, args.topic, qos)
     state = {'sent': 0, 'latest': None, 'wall': time.monotonic(), 'over': False,
-             'ready': False}
+             'ready': False, 'bad': 0}
+
+    def message(stamp: float, first: int, n: int, samples: list, muscles: list = names,
+                rate_hz: float = rate) -> Emg:
+        msg = Emg()
+        msg.header.stamp.sec = int(stamp)
+        msg.header.stamp.nanosec = int(round((stamp - int(stamp)) * 1e9))
+        msg.header.frame_id = args.frame
+        msg.name = muscles
+        msg.sampling_rate = rate_hz
+        msg.first_sample = first
+        msg.samples_per_muscle = n
+        msg.samples = samples
+        return msg
+
+    def send_bad() -> None:
+        stamp, first, n, samples = blocks[5]
+        publisher.publish(message(*blocks[4]))                              # out of order
+        publisher.publish(message(stamp, first, n, [float('nan')] + samples[1:]))
+        publisher.publish(message(stamp, first, n, samples, rate_hz=rate / 2))
+        publisher.publish(message(stamp, first, n, samples[:n], ['right_vasti']))
+        state['bad'] = 4
 
     def send_until(t_until: float) -> None:
         while state['sent'] < len(blocks) and blocks[state['sent']][0] <= t_until + 1e-9:
-            stamp, first, n, samples = blocks[state['sent']]
-            msg = Emg()
-            msg.header.stamp.sec = int(stamp)
-            msg.header.stamp.nanosec = int(round((stamp - int(stamp)) * 1e9))
-            msg.header.frame_id = args.frame
-            msg.name = names
-            msg.sampling_rate = rate
-            msg.first_sample = first
-            msg.samples_per_muscle = n
-            msg.samples = samples
-            publisher.publish(msg)
+            if args.bad and state['sent'] == 5:
+                send_bad()
+            publisher.publish(message(*blocks[state['sent']]))
             state['sent'] += 1
 
     def on_joint_state(msg: JointState) -> None:
@@ -114,7 +134,7 @@ def main(argv: 'list[str] | None' = None) -> int:
                 resume.wait_for_service(timeout_sec=10.0)
                 future = resume.call_async(Trigger.Request())
                 rclpy.spin_until_future_complete(node, future, timeout_sec=10.0)
-    print(f'sent {state["sent"]} of {len(blocks)} blocks', flush=True)
+    print(f'sent {state["sent"]} of {len(blocks)} blocks, {state["bad"]} bad', flush=True)
     node.destroy_node()
     rclpy.try_shutdown()
     return 0

@@ -53,6 +53,12 @@ class GuardDiagnostics:
         if send:
             self.publish()
 
+    def note_emg_problem(self) -> None:
+        """Publish the counts after a rejected EMG message, at most as often as the guard's."""
+        self.reporter.pending = True
+        if self.reporter.report_due(wall_time()):
+            self.publish()
+
     def after_step(self, switched_off: 'list[str]', t: float, timeout_s: float) -> None:
         """Publish a pending report when due; log and publish channels switched off."""
         if self.reporter.pending and self.reporter.report_due(wall_time()):

@@ -29,15 +29,28 @@ RUN_TIMEOUT_S = 240
 pytestmark = [pytest.mark.slow, pytest.mark.realtime]
 
 
+def emg_diagnostics(rec) -> tuple:
+    """(level, {key: value}) of the muscle node's latest ``<node>: EMG`` status."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.serialization import deserialize_message
+    found = (None, {})
+    for payload in rec.raw_messages('/diagnostics').payloads:
+        for status in deserialize_message(bytes(payload), DiagnosticArray).status:
+            if status.name.endswith(': EMG'):
+                found = (ord(status.level), {kv.key: kv.value for kv in status.values})
+    return found
+
+
 def test_an_amplifiers_topic_gives_the_muscle_states_of_the_file(tmp_path, capfd):
     out = tmp_path / 'run.mcap'
     run = start('run', REPO / 'config' / 'voluntary_topic.yaml', '--duration', DURATION_S,
                 '--realtime-factor', '1', '--output', out, '--quiet',
                 '--set', 'coordinator.start_paused=true')
     # Muscles and recorder: two subscriptions before the amplifier sends anything.
+    # With four bad messages among the blocks: rejected whole, logged, counted, recorded.
     amplifier = subprocess.Popen([sys.executable, str(AMPLIFIER), '--subscribers', '2',
-                                  '--resume'], cwd=REPO, text=True, stdout=subprocess.PIPE,
-                                 stderr=subprocess.PIPE)
+                                  '--resume', '--bad'], cwd=REPO, text=True,
+                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     try:
         code, _, err = finish(run, RUN_TIMEOUT_S)
         sent, amp_err = amplifier.communicate(timeout=60)
@@ -47,18 +60,27 @@ def test_an_amplifiers_topic_gives_the_muscle_states_of_the_file(tmp_path, capfd
                 process.kill()
     assert code == 0, err
     assert amplifier.returncode == 0, amp_err
+    assert sent.split()[5:7] == ['4', 'bad'], sent
     reference = engine.run(scenario.load(REPO / 'config' / 'voluntary.yaml'),
                            duration_s=DURATION_S)
     with Recording.open(out) as rec:
         assert rec.complete
         muscles = rec.muscle_states()
         emg = [info for info in rec.topics.values() if info.name == '/emg']
+        emg_status = emg_diagnostics(rec)
     for signal in MUSCLE_SIGNALS:
         assert np.array_equal(muscles.signal(signal), reference.muscle[signal]), signal
     assert reference.muscle['activation'][-1, 0] > 0.05      # the drive is on
-    # Every block the amplifier sent is in the recording.
+    # Every block the amplifier sent is in the recording, the bad ones too.
     count = int(sent.split()[1])
-    assert emg and emg[0].type == 'fes_sim_msgs/msg/Emg' and emg[0].count == count > 45
+    assert emg and emg[0].type == 'fes_sim_msgs/msg/Emg' and emg[0].count == count + 4
+    assert count > 45
+    level, values = emg_status
+    assert level == 2 and values['rejected'] == '4' and values['accepted'] == str(count)
+    for reason, number in (('out_of_order', '1'), ('non_finite', '1'), ('sampling_rate', '1'),
+                           ('unknown_muscle', '1')):
+        assert values[f'rejected_{reason}'] == number, values
+    assert values['late'] == '0' and values['gaps'] == '0'
     # The recording's EMG topic as the source of a new run: engine and co-simulation.
     data = copy.deepcopy(scenario.read_yaml(REPO / 'config' / 'voluntary.yaml'))
     for entry in data['muscles'].values():

@@ -199,7 +199,7 @@ class MuscleNode(Participant):
         if not verdict.accepted:
             self.get_logger().error(f'EMG on {topic} from {msg.header.frame_id!r} rejected: '
                                     f'{verdict.reason}', throttle_duration_sec=1.0)
-            self._guard.publish()
+            self._guard.note_emg_problem()
         elif verdict.notes:
             self.get_logger().warning(f'EMG on {topic}: {verdict.notes[-1]}',
                                       throttle_duration_sec=1.0)
