@@ -6,11 +6,14 @@ or by its kind alone (``force``, ``torque``, ``angle``); other columns are
 ignored. Rows need not fall on the exchange-step grid.
 
 Recording: the scenario stored in it (as ``fes-sim run --from`` runs it
-again), and the recorded signal: the muscle's ``force`` of
+again; a voluntary drive from a topic takes the EMG this recording holds on
+that topic, ``voluntary: {recording: RUN.mcap, topic: NAME}``), and the
+recorded signal: the muscle's ``force`` of
 ``fes_sim_msgs/MuscleStates``, or the joint's ``effort`` (torque) or
 ``position`` (angle) of ``joint_states``, against the header stamps.
 """
 
+import copy
 import csv
 from dataclasses import dataclass
 from pathlib import Path
@@ -19,7 +22,7 @@ import tempfile
 import numpy as np
 
 from fes_sim.identify.simulate import Signal
-from fes_sim.scenario import load, Scenario
+from fes_sim.scenario import from_mapping, load, Scenario
 
 
 @dataclass(frozen=True)
@@ -78,11 +81,22 @@ def from_csv(scenario: 'Scenario | str | Path', data_path: 'str | Path', signal:
 
 
 def recorded_scenario(rec: object) -> Scenario:
-    """Return the scenario a recording ran (its attachment and geometry file)."""
+    """Return the scenario a recording ran (its attachment and geometry file).
+
+    A voluntary drive from a topic gets the EMG the recording holds on it.
+    """
     from fes_sim.recording.provenance import recorded_run
     recorded = recorded_run(rec)
     with tempfile.TemporaryDirectory(prefix='fes-sim-identify-') as workdir:
-        return load(recorded.write_files(Path(workdir)))
+        scenario = load(recorded.write_files(Path(workdir)))
+        if not scenario.emg_topics:
+            return scenario
+        data = copy.deepcopy(dict(scenario.data))
+        for entry in data['muscles'].values():
+            block = (entry or {}).get('voluntary')
+            if isinstance(block, dict) and 'topic' in block and 'recording' not in block:
+                block['recording'] = str(Path(rec.path).resolve())
+        return from_mapping(data, Path(workdir))
 
 
 def from_recording(path: 'str | Path', muscle: str, signal: Signal) -> Measurement:

@@ -98,3 +98,12 @@ def test_an_amplifiers_topic_gives_the_muscle_states_of_the_file(tmp_path, capfd
     for signal in MUSCLE_SIGNALS:
         assert np.array_equal(replay.muscle[signal], reference.muscle[signal]), signal
         assert np.array_equal(rerun_muscles.signal(signal), reference.muscle[signal]), signal
+    # Identification from the live run's recording: its EMG topic and its recorded force.
+    fit_json = tmp_path / 'fit.json'
+    code, err = in_process(capfd, 'identify', out, '--muscle', 'right_quadriceps',
+                           '--fit', 'f_m', '--start', 'f_m=450', '-o', fit_json)
+    assert code == 0, err
+    import json
+    fitted = json.loads(fit_json.read_text())
+    assert fitted['params']['f_m'] == pytest.approx(
+        scenario.load(REPO / 'config' / 'voluntary.yaml').muscle_params[0].f_m, rel=1e-6)
