@@ -29,4 +29,9 @@ def test_every_topic_is_recorded_once_with_a_log_time_rule():
     assert [t.topic for t in on_floor] == topics + ['fes/contact/right_foot',
                                                     'fes/contact/left_foot']
     assert recorded_topics(has_floor=False) == RECORDED_TOPICS
-    assert {t.rule for t in on_floor} == set(Rule)
+    # An EMG topic of the voluntary drives (named twice: recorded once), the M-wave's.
+    everything = recorded_topics(True, ['emg', 'emg'], m_wave=True)
+    assert [t.topic for t in everything] == [t.topic for t in on_floor] + [
+        'emg', 'fes/mwave', 'fes/mwave/p2p']
+    assert [t.rule for t in everything[-3:]] == [Rule.ARRIVAL, Rule.REPORT, Rule.REPORT]
+    assert {t.rule for t in everything} == set(Rule)
