@@ -44,6 +44,7 @@ naming it (with a suggestion for near misses), before anything runs.
 """
 
 from dataclasses import dataclass, field
+from dataclasses import fields as dataclass_fields
 import difflib
 import math
 from pathlib import Path
@@ -61,7 +62,8 @@ from fes_sim.body.paths.binding import MusclePaths
 from fes_sim.body.paths.config import select
 from fes_sim.body.paths.geometry import PathGeometry
 from fes_sim.files import config_dir
-from fes_sim.keys import suggestion
+from fes_sim.keys import refuse_unknown, suggestion
+from fes_sim.muscle.emg.mwave import MWaveParams
 from fes_sim.muscle.emg.voluntary import from_mapping as voluntary_from_mapping
 from fes_sim.muscle.emg.voluntary import Voluntary
 from fes_sim.muscle.family import FamilyParams
@@ -73,7 +75,7 @@ from fes_sim.stimulation.crank_angle import CrankPattern, pattern_from_blocks
 from fes_sim.stimulation.protocols import expand, Setting
 
 TOP_KEYS = {'name', 'description', 'duration', 'step', 'body', 'geometry', 'muscles',
-            'stimulation', 'external', 'cycling'}
+            'stimulation', 'external', 'cycling', 'm_wave'}
 # Body keys a ride decides (fes_sim.body.cycling.crank.body_config_for_ride).
 RIDE_BODY_KEYS = ('free_joints', 'free_flyer', 'posture')
 REQUIRED_KEYS = {'name', 'duration', 'muscles'}
@@ -101,6 +103,14 @@ class Scenario:
     # A ride on a crank (None: none) and its stimulation by crank angle.
     cycling: 'CyclingConfig | None' = None
     crank_pattern: CrankPattern = field(default_factory=CrankPattern)
+    # The M-wave the muscle nodes publish on fes/mwave (None: none; docs/emg.md).
+    m_wave: 'MWaveParams | None' = None
+
+    @property
+    def emg_topics(self) -> tuple[str, ...]:
+        """The EMG topics of the muscles' voluntary drives (``voluntary: {topic: NAME}``)."""
+        return tuple(dict.fromkeys(v.topic for v in self.voluntary
+                                   if v is not None and v.topic is not None))
 
     @property
     def has_voluntary(self) -> bool:
@@ -244,6 +254,16 @@ def parse_yaml(text: str, what: str = 'scenario') -> Any:
         raise ValueError(f'{what}: malformed YAML{where}: {problem}') from None
 
 
+def read_recorded_emg(path: Path, topic: str) -> list:
+    """Return the fes_sim_msgs/Emg messages of ``topic`` in the recording ``path``.
+
+    For a voluntary drive's ``recording`` (:meth:`fes_sim.recording.Recording.emg`).
+    """
+    from fes_sim.recording import Recording
+    with Recording.open(path) as rec:
+        return rec.emg(topic)
+
+
 def from_mapping(data: Any, base_dir: 'str | Path | None' = None) -> Scenario:
     """Validate a scenario mapping; ValueError names the first bad key."""
     if not isinstance(data, Mapping):
@@ -317,7 +337,7 @@ def from_mapping(data: Any, base_dir: 'str | Path | None' = None) -> Scenario:
     external = external_from_mapping(data.get('external'))
     voluntary = tuple(
         voluntary_from_mapping(muscles[n]['voluntary'], n, base,
-                               f'scenario.muscles.{n}.voluntary')
+                               f'scenario.muscles.{n}.voluntary', read_recorded_emg)
         if muscles[n].get('voluntary') is not None else None for n in names)
     if not any(v is not None for v in voluntary):
         voluntary = ()
@@ -329,7 +349,24 @@ def from_mapping(data: Any, base_dir: 'str | Path | None' = None) -> Scenario:
                          'far; remove the external block')
     return Scenario(name, description, duration, step, body, tuple(names), tuple(params),
                     geometry, tuple(settings), dict(data), external, voluntary, cycling,
-                    pattern)
+                    pattern, _m_wave(data.get('m_wave', None), 'm_wave' in data))
+
+
+def _m_wave(data: Any, given: bool) -> 'MWaveParams | None':
+    """Return the ``m_wave`` block's MWaveParams ({} or null: defaults); ValueError names a key."""
+    if not given:
+        return None
+    if data is None:
+        data = {}
+    known = [f.name for f in dataclass_fields(MWaveParams)]
+    if not isinstance(data, Mapping):
+        raise ValueError(f'scenario.m_wave: must be a mapping of {", ".join(known)}, '
+                         f'got {data!r}')
+    refuse_unknown('scenario.m_wave', data, known)
+    try:
+        return MWaveParams(**dict(data)).validated()
+    except ValueError as err:
+        raise ValueError(f'scenario.{err}') from None
 
 
 def _cycling(data: Mapping[str, Any], body_data: Any) -> 'CyclingConfig | None':

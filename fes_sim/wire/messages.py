@@ -44,7 +44,10 @@ MODEL_STATE_FIELDS: Fields = ((MODEL_STATE_NAME, STRINGS), (MODEL_STATE_UNIT, ST
 # fes_sim_msgs/MuscleStates as recordings made before it had ``fatigue`` and the model
 # states hold it (the MCAP's schema text tells which one a recording has).
 MUSCLE_STATES_V1_FIELDS: Fields = HEADER_FIELDS + (('name', STRINGS),) + tuple(
-    (name, FLOATS) for name in MUSCLE_SIGNALS if name != 'fatigue')
+    (name, FLOATS) for name in MUSCLE_SIGNALS if name not in ('fatigue', 'activation'))
+# fes_sim_msgs/MuscleStates as recordings made before it had ``activation`` hold it.
+MUSCLE_STATES_V2_FIELDS: Fields = HEADER_FIELDS + (('name', STRINGS),) + tuple(
+    (name, FLOATS) for name in MUSCLE_SIGNALS if name != 'activation') + MODEL_STATE_FIELDS
 
 
 def model_state_constants(labels: Sequence[tuple[str, str, str]]) -> dict[str, object]:
@@ -64,6 +67,13 @@ MESSAGE_FIELDS: dict[str, Fields] = {
     'rosgraph_msgs/msg/Clock': CLOCK_FIELDS,
     'geometry_msgs/msg/WrenchStamped': HEADER_FIELDS + WRENCH_FIELDS,
 }
+
+# fes_sim_msgs/Emg: an EMG amplifier's blocks (msg_defs/msg/Emg.msg). Not one of the
+# tables the reader builds (MESSAGE_FIELDS): Recording.emg decodes it message by message.
+EMG_TYPE = 'fes_sim_msgs/msg/Emg'
+EMG_FIELDS: Fields = HEADER_FIELDS + (('name', STRINGS), ('sampling_rate', FLOAT64),
+                                      ('first_sample', UINT64), ('samples_per_muscle', UINT32),
+                                      ('samples', FLOATS))
 
 # fes_sim_msgs/StepAck and StepPermit after their std_msgs/Header. A dozen of each go
 # out every 32 steps: packed and unpacked here they skip the message objects'

@@ -14,11 +14,15 @@ from typing import Iterable, Protocol, Sequence
 import numpy as np
 
 from fes_sim.body.urdf import JOINT_NAMES
+from fes_sim.muscle import kernel
+from fes_sim.muscle.emg.stream import EmgStreams, EmgVerdict
 from fes_sim.muscle.kernel import SIGNALS
+from fes_sim.muscle.layout import Family
 from fes_sim.muscle.model import MuscleSet
 from fes_sim.scenario import Scenario
 from fes_sim.sim.coupling import couple, Coupling
 from fes_sim.sim.lockstep.step_time import DEFAULT_WINDOW, StepTime
+from fes_sim.sim.mwave import MWaveStream
 from fes_sim.sim.voluntary import VoluntaryDrives
 from fes_sim.stimulation.guard import (check, GuardCounts, limits_of, Rejection, stamp_rejection,
                                        Verdict)
@@ -59,7 +63,9 @@ class MuscleCore:
     order. lockstep_sources: node names whose Stimulation it needs at every
     step; Stimulation from any other sender is free-running (zero-order hold
     from the next step boundary, off after free_running_timeout_s of silence
-    on a channel; 0 = never).
+    on a channel; 0 = never). EMG of the scenario's topic drives
+    (:meth:`put_emg`) is free-running too, with the same timeout
+    (:mod:`fes_sim.muscle.emg.stream`).
     """
 
     def __init__(self, scenario: Scenario, names: 'Sequence[str] | None' = None,
@@ -85,6 +91,9 @@ class MuscleCore:
             raise ValueError(f'muscles: free-running timeout must be >= 0 s, '
                              f'got {free_running_timeout_s!r}')
         self.timeout_s = free_running_timeout_s
+        # Live EMG of every topic drive of the scenario (a message names muscles of any node).
+        self.emg = EmgStreams({d.muscle: d for d in scenario.voluntary
+                               if d is not None and d.topic is not None}, self.timeout_s)
         self.time = StepTime(scenario.step_s)
         self.limits = limits_of(scenario.muscle_names, scenario.muscle_params)
         self._owned = set(self.names)
@@ -95,6 +104,12 @@ class MuscleCore:
         self.model_state_labels = tuple(
             self.coupling.new_muscles(self.names).model_state_labels)
         self.states = np.zeros(len(self.model_state_labels))
+        # The evoked EMG of these muscles (the scenario's m_wave; None: not published).
+        self.mwave: 'MWaveStream | None' = None
+        if scenario.m_wave is not None:
+            table = self.coupling.new_muscles(self.names).table
+            self.mwave = MWaveStream(scenario.m_wave, [
+                int(f) == int(Family.DING2003) for f in table[:, kernel.P_FAMILY]])
         self.warm_up()
         self.reset()
 
@@ -138,8 +153,15 @@ class MuscleCore:
         self.muscles.signals_into(self.signals)
         self.muscles.model_states_into(self.states)
         # The voluntary drives from EMG files, as the engine computes them (None: none).
-        self.voluntary = (VoluntaryDrives(self.scenario) if self.scenario.has_voluntary
-                          else None)
+        self.emg.reset()
+        if self.mwave is not None:
+            self.mwave.reset()
+            self.mwave.observe(self.muscles.state, self.muscles.out)
+            self._mwave_sample = 0                       # next waveform sample to give
+            self._mwave_rows = [self.mwave.held.copy()]  # p2p rows from _mwave_row on
+            self._mwave_row = 0
+        self.voluntary = (VoluntaryDrives(self.scenario, self.emg)
+                          if self.scenario.has_voluntary else None)
         self.k = 0
         self._joint: dict[int, np.ndarray] = {}
         self._stimulation: dict[str, dict[int, Verdict]] = {s: {} for s in self.sources}
@@ -196,6 +218,22 @@ class MuscleCore:
         elif verdict.accepted and verdict.channels:
             self._pending.append(verdict)
         return verdict
+
+    def emg_topics(self) -> list[str]:
+        """Return the EMG topics of the voluntary drives of these muscles (to subscribe to)."""
+        owned = set(self.names)
+        return list(dict.fromkeys(c.drive.topic for m, c in self.emg.channels.items()
+                                  if m in owned))
+
+    def put_emg(self, topic: str, stamp_s: float, names: Sequence[str], rate_hz: float,
+                first_sample: int, samples_per_muscle: int, samples: Sequence[float],
+                sender: str = '') -> EmgVerdict:
+        """Check and take one Emg message on ``topic`` (free-running: used from now on).
+
+        Returns the verdict (for the node to log); counted in ``self.emg.counts``.
+        """
+        return self.emg.put(topic, stamp_s, names, rate_hz, first_sample, samples_per_muscle,
+                            samples, self.time.t(self.k), sender)
 
     def _stamp_problem(self, source: str, k: 'int | None') -> 'Verdict | None':
         now = self.time.t(self.k)
@@ -277,6 +315,33 @@ class MuscleCore:
         self.coupling.muscle_exchange_joints(self.muscles, self.rows, t0, self.time.dt,
                                              self._joint.pop(k), self.signals, self.states)
         self.k = k + 1
+        if self.mwave is not None:
+            self.mwave.observe(self.muscles.state, self.muscles.out)
+            self._mwave_rows.append(self.mwave.held.copy())
+
+    def mwave_blocks(self, final: bool = False
+                     ) -> 'tuple[int, np.ndarray, int, np.ndarray] | None':
+        """Return the evoked EMG not given out yet: (i_a, waveform, row_a, p2p) or None.
+
+        waveform (n, muscles) mV: the samples i_a <= i < t_k rate (with ``final``
+        also the sample at t_k, as :func:`fes_sim.sim.mwave.evoked_emg` ends);
+        p2p (rows, muscles) mV: the latest pulse's amplitude at the steps from
+        row_a to k - 1 (with ``final`` to k). The numbers of ``evoked_emg`` of the
+        engine's run, bit for bit. None without an ``m_wave`` block.
+        """
+        if self.mwave is None:
+            return None
+        rate = self.mwave.params.rate_hz
+        i_b = int(math.floor(self.k * self.time.dt * rate + 1e-9)) + (1 if final else 0)
+        i_a = self._mwave_sample
+        wave = self.mwave.samples(i_a, max(i_b, i_a))
+        self._mwave_sample = max(i_b, i_a)
+        keep = len(self._mwave_rows) if final else len(self._mwave_rows) - 1
+        rows = np.array(self._mwave_rows[:keep]).reshape(keep, len(self.names))
+        row_a = self._mwave_row
+        self._mwave_rows = self._mwave_rows[keep:]
+        self._mwave_row += keep
+        return i_a, wave, row_a, rows
 
 
 class BodyCore:
