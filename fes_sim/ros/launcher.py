@@ -39,10 +39,6 @@ def build_specs(scenario: Scenario, *, output: Optional[str] = None,
     writes ``metadata.yaml`` beside its file. live: (host, port) of the
     Foxglove server (:func:`with_live`).
     """
-    if scenario.cycling is not None:
-        raise ValueError(f'{scenario.name}: a ride (a cycling block) runs in the in-process '
-                         f'engine only so far (fes-sim simulate); the co-simulation has no '
-                         f'crank yet')
     specs = layout(scenario, muscle_nodes=muscle_nodes, controller=controller,
                    recorder=output, realtime_factor=realtime_factor,
                    duration_s=duration_s or 0.0, timeout_s=timeout_s,

@@ -119,6 +119,8 @@ COORDINATOR_PARAMETERS = (
 STIMULATOR_PARAMETERS = (
     Param('enabled', _B, True, 'Run the protocol; false: this node publishes nothing and '
           'takes no part in the run.'),
+    Param('body_node', _S, 'body', 'Node name of the body, whose crank on joint_states sets '
+          "a ride's crank-angle windows (docs/cycling.md)."),
 )
 
 MUSCLES_PARAMETERS = (

@@ -137,6 +137,162 @@ def _motor_step(theta, theta_new, omega, dt, tau4, legs, crank, scratch):
     return span * (m0 + 4.0 * m1 + m2) / 6.0, span * (p0 + 4.0 * p1 + p2) / 6.0, m2
 
 
+@njit(cache=True, nogil=True, inline='always')
+def ride_stimulation(k, theta, omega, lead, pat_rows, pat_start, pat_width, pat_ramp, pat_pw,
+                     pat_amp, pat_freq, ev_step, ev_row, ev_pw, ev_amp, ev_freq, ev_next, pw,
+                     amp, freq):
+    """Write the stimulation held over step k of a ride into pw, amp, freq (all muscles).
+
+    The timed settings due at step k (the schedule as arrays, from
+    ``ev_next`` on), then the crank-angle windows at (theta_k rad, omega_k
+    rad/s). Returns the next event not yet applied. The engine's loop and
+    the stimulator node (:class:`fes_sim.sim.lockstep.ride.RideStimulatorCore`)
+    call it alike.
+    """
+    ev_next = apply_events(k, ev_step, ev_row, ev_pw, ev_amp, ev_freq, ev_next, pw, amp, freq)
+    pattern_into(theta, omega, lead, pat_rows, pat_start, pat_width, pat_ramp, pat_pw, pat_amp,
+                 pat_freq, pw, amp, freq)
+    return ev_next
+
+
+@njit(cache=True, nogil=True)
+def ride_stimulation_step(k, theta, omega, lead, pat_rows, pat_start, pat_width, pat_ramp,
+                          pat_pw, pat_amp, pat_freq, ev_step, ev_row, ev_pw, ev_amp, ev_freq,
+                          ev_next, pw, amp, freq):
+    """:func:`ride_stimulation`, compiled on its own: what the stimulator node calls."""
+    return ride_stimulation(k, theta, omega, lead, pat_rows, pat_start, pat_width, pat_ramp,
+                            pat_pw, pat_amp, pat_freq, ev_step, ev_row, ev_pw, ev_amp, ev_freq,
+                            ev_next, pw, amp, freq)
+
+
+@njit(cache=True, nogil=True, inline='always')
+def ride_body_advance(isokinetic, k, dt, substeps, theta, omega, theta0, forces, arms, q4, dq4,
+                      rider_cols, held, legs, crank, kin_new, scratch, q4_new, dq4_new, tau4,
+                      tau_held, muscle_crank, positive, negative, works):
+    """Advance the crank over step k of a ride: the muscle forces at t_k -> the crank at t_k+1.
+
+    forces (n_m,) N and arms (n_m, 36) m (the paths' moment arms at the
+    joint state of t_k, whose four rider joints are q4 (rad) and dq4
+    (dq/dtheta)); writes tau4 and tau_held (N m, R^T F on the rider and the
+    held joints), each muscle's crank torque into muscle_crank (N m), the
+    legs at t_k+1 into kin_new, q4_new, dq4_new, and adds the step's works
+    to works (muscles, load, passive, motor; J) and each muscle's to
+    positive / negative. Returns (theta rad, omega rad/s at t_k+1, the
+    muscles' crank torque N m, their work over the step J, the load's or
+    the motor's torque at t_k+1 N m, status: 0 ok, 1 the crank step failed).
+    """
+    _torques(arms, forces, rider_cols, held, dq4, tau4, tau_held, muscle_crank)
+    tau_crank = 0.0
+    for j in range(4):
+        tau_crank += tau4[j] * dq4[j]
+    if isokinetic:
+        theta_new = theta0 + crank[C_ISO_OMEGA] * (k + 1) * dt
+        omega_new = crank[C_ISO_OMEGA]
+        w_load = 0.0
+        w_motor, w_passive, load_now = _motor_step(theta, theta_new, omega, dt, tau4, legs,
+                                                   crank, scratch)
+        err = 0 if math.isfinite(w_motor) and math.isfinite(w_passive) else 1
+    else:
+        theta_new, omega_new, w_load, w_passive, err = crank_step(
+            theta, omega, tau4, legs, crank, dt, substeps, scratch)
+        w_motor = 0.0
+        load_now = load_torque_compiled(omega_new, crank)
+    if err == 0 and rider_kinematics(theta_new, legs, crank, kin_new) != 0:
+        err = 1
+    if err != 0:
+        return theta, omega, tau_crank, 0.0, 0.0, err
+    for side in range(2):
+        q4_new[2 * side] = kin_new[side, K_QH]
+        q4_new[2 * side + 1] = kin_new[side, K_QK]
+        dq4_new[2 * side] = kin_new[side, K_DQH]
+        dq4_new[2 * side + 1] = kin_new[side, K_DQK]
+    w_muscle = _muscle_work(arms, forces, rider_cols, q4, q4_new, positive, negative)
+    works[0] += w_muscle
+    works[1] += w_load
+    works[2] += w_passive
+    works[3] += w_motor
+    return theta_new, omega_new, tau_crank, w_muscle, load_now, 0
+
+
+# Entries of the body node's ride output (ride_body_side_joints' ``ride_out``).
+RO_TAU_MUSCLE, RO_POWER_MUSCLE, RO_TAU_LOAD = range(3)
+N_RO = 3
+
+
+@njit(cache=True, nogil=True)
+def ride_body_side_joints(isokinetic, k, dt, substeps, crank_state, forces, ints, floats, l0,
+                          legs, crank, posture, rider_cols, held, works, positive, negative,
+                          arms, joints, muscle_crank, ride_out):
+    """Make the body node's step k of a ride: the engine's arithmetic for the crank, one call.
+
+    crank_state (3,): theta (rad), omega (rad/s) at t_k, in place to t_k+1,
+    and theta_0; forces (n_m,) N: the muscle forces at t_k. The paths' moment
+    arms at the joint state of t_k (into ``arms`` (n_m, 36), kept between
+    calls as the engine's loop keeps its own), then
+    :func:`ride_body_advance`. Writes the joint state at t_k+1 into
+    ``joints`` (3, 37): rows position (rad), velocity (rad/s), effort (the
+    muscle torque over the step, N m), the 36 joints of JOINT_NAMES then the
+    crank (theta, omega, the muscles' crank torque); each muscle's crank
+    torque into muscle_crank (N m) and ride_out (N_RO,): the muscles' crank
+    torque (N m), their power over the step (W), the load's or the motor's
+    torque at t_k+1 (N m). works, positive, negative: as ride_body_advance's.
+    Returns 0 ok, 1 the crank step failed (not finite, a leg out of reach), 2
+    the muscle paths failed; on an error nothing has changed but ``arms``.
+    """
+    theta = crank_state[0]
+    omega = crank_state[1]
+    theta0 = crank_state[2]
+    n_m = l0.shape[0]
+    n_j = posture.shape[0]
+    kin = np.empty((2, N_KIN))
+    kin_new = np.empty((2, N_KIN))
+    scratch = np.empty((2, N_KIN))
+    if rider_kinematics(theta, legs, crank, kin) != 0:
+        return 1
+    position = posture.copy()
+    velocity = np.zeros(n_j)
+    q4 = np.empty(4)
+    dq4 = np.empty(4)
+    q4_new = np.empty(4)
+    dq4_new = np.empty(4)
+    tau4 = np.empty(4)
+    tau_held = np.empty(held.shape[0])
+    _joint_state(kin, omega, rider_cols, position, velocity, q4, dq4)
+    if path_strains_into(ints, floats, l0, position, velocity, np.empty(n_m), np.empty(n_m),
+                         arms, np.empty(n_m), np.empty(n_m)) != 0:
+        return 2
+    pos_w = positive.copy()
+    neg_w = negative.copy()
+    step_works = works.copy()
+    theta_new, omega_new, tau_crank, w_muscle, load_now, err = ride_body_advance(
+        isokinetic, k, dt, substeps, theta, omega, theta0, forces, arms, q4, dq4, rider_cols,
+        held, legs, crank, kin_new, scratch, q4_new, dq4_new, tau4, tau_held, muscle_crank,
+        pos_w, neg_w, step_works)
+    if err != 0:
+        return 1
+    positive[:] = pos_w
+    negative[:] = neg_w
+    works[:] = step_works
+    crank_state[0] = theta_new
+    crank_state[1] = omega_new
+    for j in range(n_j):
+        joints[0, j] = posture[j]
+        joints[1, j] = 0.0
+    for j in range(4):
+        joints[0, rider_cols[j]] = q4_new[j]
+        joints[1, rider_cols[j]] = dq4_new[j] * omega_new
+        joints[2, rider_cols[j]] = tau4[j]
+    for j in range(held.shape[0]):
+        joints[2, held[j]] = tau_held[j]
+    joints[0, n_j] = theta_new
+    joints[1, n_j] = omega_new
+    joints[2, n_j] = tau_crank
+    ride_out[RO_TAU_MUSCLE] = tau_crank
+    ride_out[RO_POWER_MUSCLE] = w_muscle / dt
+    ride_out[RO_TAU_LOAD] = load_now
+    return 0
+
+
 @njit(cache=True, nogil=True)
 def _ride_loop(isokinetic, k_start, k_stop, dt, substeps, state, table, pw, amp, freq, out,
                theta, omega, works, legs, crank, ints, floats, l0, posture, rider_cols,
@@ -171,14 +327,12 @@ def _ride_loop(isokinetic, k_start, k_stop, dt, substeps, state, table, pw, amp,
     tau4 = np.empty(4)
     tau_held = np.empty(held.shape[0])
     muscle_crank = np.empty(n_m)
-    omega_motor = crank[C_ISO_OMEGA]
     if rider_kinematics(theta, legs, crank, kin) != 0:
         return k_start, 0, 1, ev_next, theta, omega
     for k in range(k_start, k_stop):
-        ev_next = apply_events(k, ev_step, ev_row, ev_pw, ev_amp, ev_freq, ev_next, pw, amp,
-                               freq)
-        pattern_into(theta, omega, lead, pat_rows, pat_start, pat_width, pat_ramp, pat_pw,
-                     pat_amp, pat_freq, pw, amp, freq)
+        ev_next = ride_stimulation(k, theta, omega, lead, pat_rows, pat_start, pat_width,
+                                   pat_ramp, pat_pw, pat_amp, pat_freq, ev_step, ev_row, ev_pw,
+                                   ev_amp, ev_freq, ev_next, pw, amp, freq)
         forces[:] = out[:, kernel.OUT_FORCE]
         _joint_state(kin, omega, rider_cols, position, velocity, q4, dq4)
         status = path_strains_into(ints, floats, l0, position, velocity, eps, deps, arms,
@@ -188,36 +342,12 @@ def _ride_loop(isokinetic, k_start, k_stop, dt, substeps, state, table, pw, amp,
         code = kernel.step(state, table, pw, amp, freq, eps, deps, k * dt, dt, out)
         if code != 0:
             return k, code, 0, ev_next, theta, omega
-        _torques(arms, forces, rider_cols, held, dq4, tau4, tau_held, muscle_crank)
-        tau_crank = 0.0
-        for j in range(4):
-            tau_crank += tau4[j] * dq4[j]
-        if isokinetic:
-            theta_new = theta0 + omega_motor * (k + 1) * dt
-            omega_new = omega_motor
-            w_load = 0.0
-            w_motor, w_passive, load_now = _motor_step(theta, theta_new, omega, dt, tau4,
-                                                       legs, crank, scratch)
-            err = 0 if math.isfinite(w_motor) and math.isfinite(w_passive) else 1
-        else:
-            theta_new, omega_new, w_load, w_passive, err = crank_step(
-                theta, omega, tau4, legs, crank, dt, substeps, scratch)
-            w_motor = 0.0
-            load_now = load_torque_compiled(omega_new, crank)
-        if err == 0 and rider_kinematics(theta_new, legs, crank, kin_new) != 0:
-            err = 1
+        theta_new, omega_new, tau_crank, w_muscle, load_now, err = ride_body_advance(
+            isokinetic, k, dt, substeps, theta, omega, theta0, forces, arms, q4, dq4,
+            rider_cols, held, legs, crank, kin_new, scratch, q4_new, dq4_new, tau4, tau_held,
+            muscle_crank, positive, negative, works)
         if err != 0:
             return k, 0, err, ev_next, theta, omega
-        for side in range(2):
-            q4_new[2 * side] = kin_new[side, K_QH]
-            q4_new[2 * side + 1] = kin_new[side, K_QK]
-            dq4_new[2 * side] = kin_new[side, K_DQH]
-            dq4_new[2 * side + 1] = kin_new[side, K_DQK]
-        w_muscle = _muscle_work(arms, forces, rider_cols, q4, q4_new, positive, negative)
-        works[0] += w_muscle
-        works[1] += w_load
-        works[2] += w_passive
-        works[3] += w_motor
         theta = theta_new
         omega = omega_new
         kin, kin_new = kin_new, kin
@@ -464,11 +594,14 @@ class Ride:
                              f'(theta {theta:g} rad, omega {omega:g} rad/s: not finite '
                              f'or a leg out of reach)')
 
-    def _write_start(self, logs: RunLogs, crank_log: np.ndarray, muscle_log: np.ndarray,
-                     theta: float, omega: float) -> None:
-        """Row 0 of the logs: the crank and the relaxed muscles at t = 0."""
+    def start_outputs(self) -> 'RideStart':
+        """Return the ride's outputs at t = 0: the crank and the relaxed muscles' torques.
+
+        What row 0 of the engine's logs holds and the body node publishes
+        stamped 0 (:class:`RideStart`).
+        """
         rider, muscles = self.rider, self.muscles
-        q, v = rider.body_q(theta, omega)
+        theta, omega = self.theta, self.omega
         forces = muscles.force
         position, _ = rider.joint_state(theta, 0.0)
         ints, floats, l0 = self.path_terms
@@ -479,19 +612,52 @@ class Ride:
         kin = rider.kinematics(theta)
         dq4 = np.array([kin[0, K_DQH], kin[0, K_DQK], kin[1, K_DQH], kin[1, K_DQK]])
         tau4 = arms[:, rider.rider_columns].T @ forces
-        logs.write(0, q, v, tau4[rider.free_slots], arms[:, self.held].T @ forces, muscles)
-        kinetic, potential = rider.energy(theta, omega)
+        tau_crank = float(tau4 @ dq4)
+        if self.isokinetic:
+            load = motor_torque(theta, omega, tau4, rider.legs, rider.crank,
+                                np.empty((2, N_KIN)))
+        else:
+            load = self.scenario.cycling.load.torque(omega)
+        q, v = rider.body_q(theta, omega)
+        return RideStart(q=q, v=v, tau_free=tau4[rider.free_slots],
+                         tau_held=arms[:, self.held].T @ forces, tau_crank=tau_crank,
+                         power_w=tau_crank * omega, load_torque=float(load),
+                         muscle_crank=forces * (arms[:, rider.rider_columns] @ dq4))
+
+    def _write_start(self, logs: RunLogs, crank_log: np.ndarray, muscle_log: np.ndarray,
+                     theta: float, omega: float) -> None:
+        """Row 0 of the logs: the crank and the relaxed muscles at t = 0."""
+        start = self.start_outputs()
+        logs.write(0, start.q, start.v, start.tau_free, start.tau_held, self.muscles)
+        kinetic, potential = self.rider.energy(theta, omega)
         row = crank_log[0]
         row[CL_THETA], row[CL_OMEGA] = theta, omega
-        row[CL_TAU_MUSCLE] = float(tau4 @ dq4)
-        row[CL_POWER_MUSCLE] = float(tau4 @ dq4) * omega
-        if self.isokinetic:
-            row[CL_TAU_LOAD] = motor_torque(theta, omega, tau4, rider.legs, rider.crank,
-                                            np.empty((2, N_KIN)))
-        else:
-            row[CL_TAU_LOAD] = self.scenario.cycling.load.torque(omega)
+        row[CL_TAU_MUSCLE] = start.tau_crank
+        row[CL_POWER_MUSCLE] = start.power_w
+        row[CL_TAU_LOAD] = start.load_torque
         row[CL_KINETIC], row[CL_POTENTIAL] = kinetic, potential
-        muscle_log[0] = forces * (arms[:, rider.rider_columns] @ dq4)
+        muscle_log[0] = start.muscle_crank
+
+
+@dataclass(frozen=True)
+class RideStart:
+    """A ride's outputs at t = 0 (:meth:`Ride.start_outputs`).
+
+    q, v: the body's free joints (rad, rad/s); tau_free, tau_held: the relaxed
+    muscles' torques on the free and held joints (N m); tau_crank: theirs about
+    the crank (N m); power_w: tau_crank omega_0 (W); load_torque: the load's
+    or the motor's (N m); muscle_crank (n_muscles,): each muscle's crank
+    torque (N m).
+    """
+
+    q: np.ndarray
+    v: np.ndarray
+    tau_free: np.ndarray
+    tau_held: np.ndarray
+    tau_crank: float
+    power_w: float
+    load_torque: float
+    muscle_crank: np.ndarray
 
 
 def run_ride(scenario: Scenario, duration_s: Optional[float] = None,

@@ -143,8 +143,3 @@ def test_a_refused_run_leaves_no_bag_directory(tmp_path, capsys):
     bag = tmp_path / 'bag'
     refused(capsys, 'run', EXTERNAL, '--bag-dir', bag, '--set', 'controller.target=0.4')
     assert not bag.exists()
-
-
-def test_a_ride_is_refused_by_the_cosimulation_naming_the_engine(capsys):
-    line = refused(capsys, 'run', CONFIG / 'cycling.yaml', '--duration', '0.01')
-    assert 'a ride (a cycling block) runs in the in-process engine only so far' in line

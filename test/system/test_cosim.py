@@ -53,10 +53,20 @@ def assert_equals_engine(path: Path, scenario_path: Path = SWING_UP,
     n = reference.t.shape[0]
     assert len(joints) == n, f'{len(joints)} joint states, engine has {n} samples'
     np.testing.assert_allclose(joints.t, reference.t, rtol=0, atol=1e-9)
-    assert joints.names == reference.joint_names
+    ride = scenario.cycling is not None
+    # A ride's joint state has the crank after the 36 joints (docs/cycling.md).
+    assert joints.names == reference.joint_names + (('crank',) if ride else ())
     for name in ('position', 'velocity', 'effort'):
-        error = relative_error(getattr(joints, name), getattr(reference, name))
+        error = relative_error(getattr(joints, name)[:, :len(reference.joint_names)],
+                               getattr(reference, name))
         assert error <= RTOL, f'joint_states {name}: relative error {error:g}'
+    if ride:
+        crank = joints.index('crank')
+        for got, want in ((joints.position[:, crank], reference.crank_angle),
+                          (joints.velocity[:, crank] * (60.0 / (2.0 * np.pi)),
+                           reference.cadence_rpm),
+                          (joints.effort[:, crank], reference.crank_torque_muscles)):
+            assert np.array_equal(got, want)
     # Several muscle nodes each publish their own muscles: gather them per step.
     assert len(muscles) % n == 0
     got = {s: np.full((n, len(reference.muscle_names)), np.nan) for s in MUSCLE_SIGNALS}
@@ -117,6 +127,37 @@ MIXED_FAMILIES = {'right_quadriceps': {'type': 'quadriceps', 'model': 'demar', '
                                       'fatigue': True},
                   'left_hamstrings': {'type': 'hamstrings', 'model': 'hmed2018',
                                       'fatigue': True}}
+
+
+RIDE = REPO / 'config' / 'cycling.yaml'
+RIDE_S = 1.0
+
+
+@pytest.mark.parametrize('mode', ['separate-processes', 'single-process'])
+def test_a_ride_cosimulated_equals_the_engine(tmp_path, mode):
+    """A ride (config/cycling.yaml) over the nodes: the crank, joints and muscles bit for bit.
+
+    The stimulator closes the crank-angle loop inside the lockstep (it reads the
+    crank of each joint state), so the stimulation matches the engine's too.
+    """
+    out = tmp_path / 'ride.mcap'
+    extra = ('--single-process',) if mode == 'single-process' else ()
+    run = fes_sim('run', RIDE, '--duration', RIDE_S, '--output', out, '--quiet', *extra,
+                  timeout_s=RUN_TIMEOUT_S)
+    assert run.returncode == 0, run.stderr
+    assert_equals_engine(out, RIDE, RIDE_S, swing_up=False)
+    reference = engine.run(load(RIDE), duration_s=RIDE_S)
+    with Recording.open(out) as rec:
+        stimulation = rec.stimulation()
+        crank = rec.joint_states().position[:, -1]
+    # One Stimulation of every muscle per step (stamped t_k: held over step k, the
+    # engine's row k + 1); the windows switch channels on and off.
+    assert len(stimulation) == len(reference.t)
+    assert set(stimulation.channels) == {tuple(reference.muscle_names)}
+    assert np.array_equal(np.array(stimulation.intensity)[:-1],
+                          reference.stimulation['intensity'][1:])
+    assert np.ptp(reference.stimulation['intensity']) > 0.01
+    assert crank[-1] - crank[0] > 4.0      # most of a turn at 50 rpm in 1 s
 
 
 @pytest.mark.parametrize('mode', ['separate-processes', 'two-muscle-nodes'])

@@ -30,10 +30,9 @@ DURATION_S = 0.02
 
 
 def is_scenario(path: Path) -> bool:
-    """Whether ``path`` is a scenario the co-simulation runs (a ride runs in the engine only)."""
+    """Whether ``path`` is a scenario the co-simulation runs (rides included)."""
     data = yaml.safe_load(path.read_text())
-    return isinstance(data, dict) and {'duration', 'muscles'} <= set(data) \
-        and 'cycling' not in data
+    return isinstance(data, dict) and {'duration', 'muscles'} <= set(data)
 
 
 SCENARIOS = sorted(p for p in (REPO / 'config').glob('*.yaml') if is_scenario(p))
@@ -42,7 +41,7 @@ SCENARIOS = sorted(p for p in (REPO / 'config').glob('*.yaml') if is_scenario(p)
 def test_the_shipped_scenarios_are_found():
     assert {p.stem for p in SCENARIOS} >= {'swing_up', 'isometric', 'pendulum',
                                            'external_control', 'knee_extension', 'ankle',
-                                           'kick'}
+                                           'kick', 'cycling', 'cycling_isokinetic'}
     assert not {'muscles', 'lower_limb'} & {p.stem for p in SCENARIOS}
 
 
@@ -64,7 +63,15 @@ def test_every_shipped_scenario_runs_as_a_cosimulation(tmp_path, capfd, path):
                                                                       contact_topics)}
                     if reference.contact_foot else {})
         topics = set(rec.topics)
-    assert np.array_equal(joints.position, reference.position)
+    if reference.scenario.cycling is not None:
+        # A ride: the 36 joints, then the crank (angle rad, speed rad/s, muscle torque N m).
+        assert joints.names == reference.joint_names + ('crank',)
+        assert np.array_equal(joints.position[:, -1], reference.crank_angle)
+        assert np.array_equal(joints.velocity[:, -1] * (60.0 / (2.0 * np.pi)),
+                              reference.cadence_rpm)
+        assert np.array_equal(joints.effort[:, -1], reference.crank_torque_muscles)
+        assert np.array_equal(joints.effort[:, :-1], reference.effort)
+    assert np.array_equal(joints.position[:, :len(reference.joint_names)], reference.position)
     assert_muscles_equal(muscles, reference)
     # A body on a floor: each foot's wrench, in the foot's frame, equals the engine's.
     assert bool(set(contact_topics) & topics) == bool(reference.contact_foot)

@@ -38,6 +38,7 @@ from fes_sim.ros.tf_output import TfOutput
 from fes_sim.ros.topics import (JOINT_FIELDS, TOPIC_CONTACT_FEET, TOPIC_JOINT_STATES,
                                 TOPIC_MUSCLE_STATES, TOPIC_ROBOT_DESCRIPTION)
 from fes_sim.sim.lockstep.cores import BodyCore
+from fes_sim.sim.lockstep.ride import RIDE_JOINT_NAMES, RideBodyCore
 from fes_sim.sim.lockstep.step_time import StepTime
 
 
@@ -49,11 +50,14 @@ class BodyNode(Participant):
         scenario = self.scenario
         p = declare_all(self, BODY_PARAMETERS)
         self.step_time = StepTime(scenario.step_s)
-        self.core = BodyCore(scenario)
+        # A ride: the crank's step, and the crank after the 36 joints (docs/cycling.md).
+        self.ride = scenario.cycling is not None
+        self.core = RideBodyCore(scenario) if self.ride else BodyCore(scenario)
         # The joint state goes out as preallocated CDR bytes (fes_sim.ros.fast_io):
         # position, velocity and effort, one row each, are a view spanning the arrays
         # of those bytes, written by each step's compiled call.
-        self._out = FastIO(JointState, self.get_name(), JOINT_NAMES, JOINT_FIELDS).layout()
+        self._out = FastIO(JointState, self.get_name(),
+                           RIDE_JOINT_NAMES if self.ride else JOINT_NAMES, JOINT_FIELDS).layout()
         self.core.bind_joint_state(self._out.block(JOINT_FIELDS))
         # The step's compiled code for views of message bytes loads now, not in the run.
         self.core.warm_up(self._out.scratch_block(JOINT_FIELDS))

@@ -29,6 +29,7 @@ from fes_sim.ros.qos import LOCKSTEP_QOS, MAX_WINDOW
 from fes_sim.ros.topics import (JOINT_FIELDS, MUSCLE_FIELDS, STIMULATION_FIELDS,
                                 TOPIC_JOINT_STATES, TOPIC_MUSCLE_STATES, TOPIC_STIMULATION)
 from fes_sim.sim.lockstep.cores import MuscleCore
+from fes_sim.sim.lockstep.ride import RIDE_JOINT_NAMES
 from fes_sim.sim.lockstep.step_time import StepTime
 from fes_sim.wire.fields import MODEL_STATE_VALUE
 
@@ -56,10 +57,14 @@ class MuscleNode(Participant):
         self._out = muscle_states_layout(self.get_name(), self.core.names,
                                          self.core.model_state_labels)
         self.core.bind_signals(self._out.block(MUSCLE_FIELDS), self._out.view(MODEL_STATE_VALUE))
-        self._joints_in = FastIO(JointState, self._body_node, JOINT_NAMES, JOINT_FIELDS).layout()
+        # A ride's joint state has the crank after the 36 joints: the muscles read those.
+        self._n_joints = len(JOINT_NAMES)
+        self._joints_in = FastIO(JointState, self._body_node,
+                                 RIDE_JOINT_NAMES if scenario.cycling is not None
+                                 else JOINT_NAMES, JOINT_FIELDS).layout()
         # The step's compiled code for views of message bytes loads now, not in the run.
         self.core.warm_up(self._joints_in.read_block(bytes(self._joints_in.template),
-                                                     _POSITION_VELOCITY),
+                                                     _POSITION_VELOCITY)[:, :self._n_joints],
                           self._out.scratch_block(MUSCLE_FIELDS),
                           self._out.scratch_view(MODEL_STATE_VALUE))
         self._lockstep_sources = frozenset(self.core.sources)
@@ -114,9 +119,11 @@ class MuscleNode(Participant):
             # Not the body's 36 joints in JOINT_NAMES order: from another sender, ignored.
             if sender_of(data) == self._body_node:
                 self.fail(f'joint state from {self._body_node!r}: not the position and '
-                          'velocity of every joint in the order of fes_sim.body.urdf.JOINT_NAMES')
+                          'velocity of every joint in the order of fes_sim.body.urdf.JOINT_NAMES'
+                          + (' then the crank' if self.scenario.cycling is not None else ''))
             return
         sec, nanosec, joints = read
+        joints = joints[:, :self._n_joints]
         k = self.step_time.step_of(sec, nanosec)
         if k is None:
             self.fail(f'joint state stamp {sec}.{nanosec:09d} s is not on a step boundary')

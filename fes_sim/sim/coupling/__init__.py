@@ -27,8 +27,9 @@ def couple(scenario: Scenario) -> Coupling:
     three compute eps, deps/dt and joint torques with the same arithmetic.
     """
     if scenario.cycling is not None:
-        raise ValueError("a ride (a cycling block) runs in the engine's run "
-                         '(fes_sim.sim.cycling), not step by step or in the nodes yet')
+        raise ValueError("a ride (a cycling block) runs in the engine's ride loop "
+                         '(fes_sim.sim.cycling) and, in the nodes, on the ride cores '
+                         '(fes_sim.sim.lockstep.ride), not on a coupling')
     body = Body(scenario.body)
     geometry = scenario.geometry.for_body(body)
     compiled = body.compiled_dynamics is not None

@@ -52,6 +52,14 @@ class ParticipantCore(Protocol):
         """Back to t_0, nothing buffered."""
 
 
+def muscle_coupling(scenario: Scenario) -> Coupling:
+    """Return the muscle side's coupling: the scenario's, or a ride's (on the rider)."""
+    if scenario.cycling is not None:
+        from fes_sim.sim.lockstep.ride import ride_muscle_coupling   # imports this module
+        return ride_muscle_coupling(scenario)
+    return couple(scenario)
+
+
 class MuscleCore:
     """A muscle node's state: its muscles, buffered inputs, the guard.
 
@@ -70,7 +78,7 @@ class MuscleCore:
         # No permit reaches further than the coordinator's window beyond the
         # slowest participant, and these muscles are never behind the slowest.
         self.max_ahead_steps = max_ahead_steps
-        self.coupling = coupling if coupling is not None else couple(scenario)
+        self.coupling = coupling if coupling is not None else muscle_coupling(scenario)
         names = list(scenario.muscle_names if names is None or len(names) == 0 else names)
         for name in names:
             if name not in scenario.muscle_names:

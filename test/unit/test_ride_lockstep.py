@@ -1,0 +1,110 @@
+"""A ride's lockstep cores, exchanging arrays as the nodes do, equal the engine bit for bit.
+
+The stimulator, muscle and body cores of a ride (fes_sim.sim.lockstep.ride)
+stepped here in the order of the messages between them (no ROS): the joint
+state of t_k to the stimulator and the muscles, the stimulation of t_k to the
+muscles, the muscle forces of t_k to the body.
+"""
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fes_sim import scenario
+from fes_sim.sim import engine
+from fes_sim.sim.lockstep.cores import MuscleCore
+from fes_sim.sim.lockstep.ride import (CRANK_COLUMN, RIDE_JOINT_NAMES, RideBodyCore,
+                                       RideStimulatorCore)
+from fes_sim.wire.fields import MUSCLE_SIGNALS
+
+REPO = Path(__file__).resolve().parents[2]
+STEPS = 300
+
+
+def run_cores(sc, n: int, muscle_groups=None):
+    """Step the cores n steps; return per step the joint states, forces and ride signals."""
+    stim = RideStimulatorCore(sc)
+    body = RideBodyCore(sc)
+    groups = muscle_groups or [list(sc.muscle_names)]
+    muscles = [MuscleCore(sc, names=g, lockstep_sources=['stimulator']) for g in groups]
+    joints, forces, signals, crank = [], [], [], []
+
+    def record():
+        joints.append(body.joint_state.copy())
+        force = np.empty(len(sc.muscle_names))
+        for core in muscles:
+            force[core.rows] = core.signals[MUSCLE_SIGNALS.index('force')]
+        forces.append(force)
+        signals.append(body.ride_signals())
+        crank.append(body.muscle_crank.copy())
+
+    def deliver(k):
+        js = body.joint_state.copy()
+        assert stim.put_crank(k, js[0, CRANK_COLUMN], js[1, CRANK_COLUMN]) == (k == 0)
+        if k > 0:
+            stim.advance()
+        out = stim.output
+        for core in muscles:
+            core.put_joint_state(k, js[:2, :CRANK_COLUMN])
+            core.put_stimulation('stimulator', k, out.channels, out.pulse_width,
+                                 out.intensity, out.frequency)
+            body.put_muscle_states(core.names[0] + '_node', k, core.names,
+                                   core.signals[MUSCLE_SIGNALS.index('force')].copy())
+
+    deliver(0)
+    record()
+    for k in range(n):
+        assert body.ready() and all(core.ready() for core in muscles)
+        body.advance()
+        for core in muscles:
+            core.advance()
+        deliver(k + 1)
+        record()
+    return np.array(joints), np.array(forces), signals, np.array(crank)
+
+
+@pytest.mark.parametrize('name', ['cycling', 'cycling_isokinetic'])
+def test_the_ride_cores_equal_the_engine(name):
+    sc = scenario.load(REPO / 'config' / f'{name}.yaml')
+    reference = engine.run(sc, duration_s=STEPS * sc.step_s)
+    joints, forces, signals, crank = run_cores(sc, STEPS)
+    assert np.array_equal(joints[:, 0, :CRANK_COLUMN], reference.position)
+    assert np.array_equal(joints[:, 1, :CRANK_COLUMN], reference.velocity)
+    assert np.array_equal(joints[:, 2, :CRANK_COLUMN], reference.effort)
+    assert np.array_equal(joints[:, 0, CRANK_COLUMN], reference.crank_angle)
+    assert np.array_equal(joints[:, 2, CRANK_COLUMN], reference.crank_torque_muscles)
+    assert np.array_equal(forces, reference.muscle['force'])
+    assert np.array_equal(crank, reference.muscle_crank_torque)
+    for key, want in (('cadence', reference.cadence_rpm), ('power', reference.power_w),
+                      ('load_torque', reference.crank_torque_load),
+                      ('muscle_torque', reference.crank_torque_muscles),
+                      ('distance', reference.distance_m)):
+        assert np.array_equal([s[key] for s in signals], want), key
+    # The crank turns and the muscles pull: what is compared moves.
+    assert np.ptp(reference.crank_angle) > 0.5
+    assert np.max(reference.muscle['force']) > 10.0
+
+
+def test_the_ride_cores_over_two_muscle_nodes_equal_the_engine():
+    sc = scenario.load(REPO / 'config' / 'cycling.yaml')
+    names = list(sc.muscle_names)
+    reference = engine.run(sc, duration_s=100 * sc.step_s)
+    joints, forces, _, _ = run_cores(sc, 100, [names[::2], names[1::2]])
+    assert np.array_equal(joints[:, 0, :CRANK_COLUMN], reference.position)
+    assert np.array_equal(forces, reference.muscle['force'])
+
+
+def test_the_ride_joint_state_names_the_crank_last():
+    assert RIDE_JOINT_NAMES[CRANK_COLUMN] == 'crank'
+    assert len(RIDE_JOINT_NAMES) == 37
+
+
+def test_the_ride_stimulator_waits_for_the_crank():
+    sc = scenario.load(REPO / 'config' / 'cycling.yaml')
+    stim = RideStimulatorCore(sc)
+    assert not stim.ready_to_start()
+    assert stim.missing_inputs() == ['joint state (crank) stamped t = 0 s']
+    assert stim.put_crank(0, 0.0, 5.0)
+    assert stim.ready_to_start() and not stim.ready()
+    assert not stim.put_crank(0, 0.0, 5.0)     # a repeat of t_0 changes nothing
+    assert stim.output.channels == tuple(sc.muscle_names)
