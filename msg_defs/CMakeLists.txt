@@ -11,6 +11,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/StepPermit.msg"
   "msg/StepAck.msg"
   "msg/RunState.msg"
+  "msg/Cycling.msg"
   DEPENDENCIES std_msgs
 )
 

@@ -1,5 +1,10 @@
 """``fes-sim plot RUN.mcap [-o FIG.png|.svg|.pdf]``: the seed's figure 5 from a recording.
 
+A ride's recording (one with a ``fes_sim_msgs/Cycling`` topic) gets the
+ride's figure instead (:func:`fes_sim.cli.figures.ride_figure`: cadence and
+power against time, crank torque per muscle and stimulation against crank
+angle), from its Cycling and Stimulation topics (:func:`plot_ride`).
+
 Exit codes: 0, 2 bad input (not an MCAP file, a missing topic, an unknown
 figure format, an output that cannot be written, refused before the
 recording is read; a cut recording, reported with a warning after its
@@ -33,6 +38,71 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='figure file, .png, .svg or .pdf (default: RUN.png beside RUN)')
     parser.add_argument('--joint-topic', help='JointState topic (default: the only one)')
     parser.add_argument('--muscle-topic', help='MuscleStates topic (default: the only one)')
+
+
+class RecordedRide:
+    """A ride's recorded signals, as :func:`fes_sim.cli.figures.ride_figure` draws them.
+
+    The attributes of :class:`fes_sim.sim.cycling.RideResult` the figure
+    reads, from the recording's Cycling topic (one row per message, its
+    stamps ``t``) and Stimulation topic (the intensity held over the step
+    ending at each row, A); ``scenario`` has the recorded name and description.
+    """
+
+    def __init__(self, rec: 'Recording', topic: Optional[str] = None) -> None:
+        from types import SimpleNamespace
+
+        import numpy as np
+
+        from fes_sim.recording.reader import STIMULATION
+        from fes_sim.recording.writer import SCENARIO_METADATA
+        ride = rec.cycling(topic)
+        if len(ride) == 0:
+            raise ValueError(f'{rec.path}: topic {ride.topic} has no messages')
+        self.t = ride.t
+        self.crank_angle = ride.crank_angle
+        self.cadence_rpm = ride.cadence
+        self.power_w = ride.power
+        self.muscle_names = ride.names
+        self.muscle_crank_torque = ride.crank_torque
+        step = float(np.median(np.diff(self.t))) if len(self.t) > 1 else 0.0
+        intensity = np.zeros((len(self.t), len(self.muscle_names)))
+        stim_topics = [t.name for t in rec.topics.values() if t.type == STIMULATION and t.count]
+        if len(stim_topics) == 1:
+            stim = rec.stimulation(stim_topics[0])
+            for i, name in enumerate(self.muscle_names):
+                # Row k: the setting held over the step that ends at t_k.
+                intensity[1:, i] = stim.held(name, self.t[:-1] + 1e-3 * step, 'intensity')
+        self.stimulation = {'intensity': intensity}
+        description = rec.metadata.get(SCENARIO_METADATA, {}).get('description', '')
+        self.scenario = SimpleNamespace(name=rec.scenario_name or rec.path.stem,
+                                        description=description)
+
+    def window(self, last_s: Optional[float] = None) -> slice:
+        """Return the rows of the last ``last_s`` seconds (as RideResult.window)."""
+        import numpy as np
+        if last_s is None:
+            return slice(1, len(self.t))
+        start = int(np.searchsorted(self.t, self.t[-1] - last_s - 1e-12))
+        return slice(max(1, start), len(self.t))
+
+
+def plot_ride(rec: 'Recording', path: Path, last_s: float = 20.0) -> Path:
+    """Draw the ride's figure of ``rec`` to ``path`` (:class:`RecordedRide`); return it."""
+    from fes_sim.cli.figures import ride_figure
+    path = Path(path)
+    if path.suffix.lower() not in PLOT_SUFFIXES:
+        raise ValueError(f'{path}: figure format {path.suffix!r} is not one of '
+                         f'{list(PLOT_SUFFIXES)}')
+    ride = RecordedRide(rec)
+    write_atomically(path, lambda tmp: ride_figure(ride, tmp, last_s))
+    return path
+
+
+def is_ride(rec: 'Recording') -> bool:
+    """Whether ``rec`` is a ride's recording (it has a Cycling topic)."""
+    from fes_sim.recording.reader import CYCLING
+    return any(t.type == CYCLING for t in rec.topics.values())
 
 
 def plot_recording(rec: 'Recording', path: Path, joint_topic: Optional[str] = None,
@@ -150,6 +220,9 @@ def run(args: argparse.Namespace) -> int:
     output = args.output or args.recording.with_suffix('.png')
     check_writable(output, '-o')
     with Recording.open(args.recording) as rec:
-        plot_recording(rec, output, args.joint_topic, args.muscle_topic)
+        if is_ride(rec):
+            plot_ride(rec, output)
+        else:
+            plot_recording(rec, output, args.joint_topic, args.muscle_topic)
         print(f'wrote {output}', flush=True)
         return warn_if_cut('fes-sim plot', rec)

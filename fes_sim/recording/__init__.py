@@ -23,14 +23,14 @@ commands ``info``, ``plot`` and ``export`` are :mod:`fes_sim.cli.info`,
 """
 
 from fes_sim.recording.reader import (
-    Attachment, Clock, JointStates, MuscleStates, RawMessage, RawMessages, Recording,
+    Attachment, Clock, Cycling, JointStates, MuscleStates, RawMessage, RawMessages, Recording,
     Stimulation, TopicInfo)
 from fes_sim.recording.schema import (
     CLOCK_QOS, offered_qos_profiles_yaml, QosProfile, ros2msg_schema, type_hash)
 from fes_sim.recording.writer import McapWriter
 
 __all__ = [
-    'Attachment', 'CLOCK_QOS', 'Clock', 'JointStates', 'McapWriter', 'MuscleStates',
+    'Attachment', 'CLOCK_QOS', 'Clock', 'Cycling', 'JointStates', 'McapWriter', 'MuscleStates',
     'QosProfile', 'RawMessage', 'RawMessages', 'Recording', 'Stimulation', 'TopicInfo',
     'offered_qos_profiles_yaml', 'ros2msg_schema', 'type_hash',
 ]

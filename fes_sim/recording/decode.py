@@ -14,10 +14,12 @@ from typing import Optional, Union
 import numpy as np
 
 from fes_sim.recording.scan import gather, message_records
-from fes_sim.recording.tables import (CLOCK, Clock, Decoded, JOINT_STATE, JointStates,
+from fes_sim.recording.tables import (CLOCK, Clock, CYCLING, Cycling, Decoded, JOINT_STATE,
+                                      JointStates,
                                       MUSCLE_STATES, MuscleStates, Stimulation,
                                       WRENCH_STAMPED, Wrenches)
-from fes_sim.wire.fields import (MODEL_STATE_NAME, MODEL_STATE_UNIT, MODEL_STATE_VALUE,
+from fes_sim.wire.fields import (CYCLING_MUSCLE_SIGNAL, CYCLING_SCALARS, MODEL_STATE_NAME,
+                                 MODEL_STATE_UNIT, MODEL_STATE_VALUE,
                                  STIMULATION_SIGNALS)
 from fes_sim.wire.layout import decode_message, layout_of
 from fes_sim.wire.messages import MESSAGE_FIELDS, MUSCLE_STATES_V1_FIELDS
@@ -311,6 +313,12 @@ def assemble(decoder: TopicDecoder, type_name: str) -> Decoded:
                          for part in ('force', 'torque'))
         frames = [piece.strings.get('header.frame_id', '') for piece in decoder.pieces]
         return Wrenches(topic, frames[0] if frames else '', stamp, log, pub, force, torque)
+    if type_name == CYCLING:
+        decoder.merge_names()
+        arrays = decoder.named_arrays()
+        return Cycling(topic, decoder.names or (), decoder.frame_id, stamp, log, pub,
+                       **{name: decoder.scalars[name] for name in CYCLING_SCALARS},
+                       crank_torque=arrays[CYCLING_MUSCLE_SIGNAL])
     if type_name == JOINT_STATE:
         decoder.merge_names()
         return JointStates(topic, decoder.names or (), decoder.frame_id, stamp, log, pub,

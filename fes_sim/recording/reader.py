@@ -35,7 +35,8 @@ import numpy as np
 from fes_sim.recording.decode import assemble, fields_of, LABELLED, log_time_rank, TopicDecoder
 from fes_sim.recording.scan import (chunk_data, chunk_where, MAGIC, message_at, Scan,
                                     scan_file, walk_chunk)
-from fes_sim.recording.tables import (Attachment, CLOCK, Clock, Decoded, JOINT_STATE,
+from fes_sim.recording.tables import (Attachment, CLOCK, Clock, CYCLING, Cycling, Decoded,
+                                      JOINT_STATE,
                                       JointStates, MUSCLE_STATES, MuscleStates, RawMessage,
                                       RawMessages, require_pandas, STIMULATION, Stimulation,
                                       table_columns, TopicInfo, WRENCH_STAMPED, Wrenches)
@@ -43,7 +44,8 @@ from fes_sim.recording.writer import ROSBAG2_METADATA, SCENARIO_ATTACHMENT, SCEN
 from fes_sim.wire.messages import MESSAGE_FIELDS
 
 # Names of the reader's result types and helpers, importable from here.
-__all__ = ['Attachment', 'CLOCK', 'Clock', 'Decoded', 'JOINT_STATE', 'JointStates', 'MAGIC',
+__all__ = ['Attachment', 'CLOCK', 'Clock', 'CYCLING', 'Cycling', 'Decoded', 'JOINT_STATE',
+           'JointStates', 'MAGIC',
            'MUSCLE_STATES', 'MuscleStates', 'PathLike', 'RawMessage', 'RawMessages',
            'Recording', 'STIMULATION', 'Stimulation', 'TopicInfo', 'WRENCH_STAMPED', 'Wrenches',
            'log_time_rank', 'require_pandas', 'table_columns']
@@ -454,6 +456,10 @@ class Recording:
     def stimulation(self, topic: Optional[str] = None) -> Stimulation:
         """Decode the Stimulation topic ``topic`` (default: the only one)."""
         return self._decode_only(STIMULATION, topic)
+
+    def cycling(self, topic: Optional[str] = None) -> Cycling:
+        """Decode the Cycling topic ``topic`` (default: the only one; a ride's)."""
+        return self._decode_only(CYCLING, topic)
 
     def clock(self, topic: Optional[str] = None) -> Clock:
         """Decode the Clock topic ``topic`` (default: the only one)."""

@@ -9,7 +9,8 @@ from typing import Optional, Union
 
 import numpy as np
 
-from fes_sim.wire.fields import (JOINT_SIGNALS, model_state_label, MUSCLE_SIGNALS,
+from fes_sim.wire.fields import (CYCLING_MUSCLE_SIGNAL, CYCLING_SCALARS, JOINT_SIGNALS,
+                                 model_state_label, MUSCLE_SIGNALS,
                                  split_model_state_label, STIMULATION_SIGNALS)
 
 # The message types the reader decodes into the result types below.
@@ -18,6 +19,7 @@ MUSCLE_STATES = 'fes_sim_msgs/msg/MuscleStates'
 STIMULATION = 'fes_sim_msgs/msg/Stimulation'
 CLOCK = 'rosgraph_msgs/msg/Clock'
 WRENCH_STAMPED = 'geometry_msgs/msg/WrenchStamped'
+CYCLING = 'fes_sim_msgs/msg/Cycling'
 
 
 @dataclass(frozen=True)
@@ -300,7 +302,27 @@ class Wrenches(_Timed):
     torque: np.ndarray
 
 
-Decoded = Union[JointStates, MuscleStates, Stimulation, Clock, Wrenches]
+@dataclass(frozen=True)
+class Cycling(_Columns):
+    """A ``fes_sim_msgs/msg/Cycling`` topic (a ride); one row per message.
+
+    crank_angle (rad, unwrapped), cadence (rpm), muscle_torque and
+    load_torque (N m), power (W), distance (m): (n_msgs,) float64;
+    crank_torque (N m): (n_msgs, n_muscles), each muscle's share of
+    muscle_torque (columns: ``names``); times as in :class:`JointStates`.
+    """
+
+    crank_angle: np.ndarray
+    cadence: np.ndarray
+    muscle_torque: np.ndarray
+    load_torque: np.ndarray
+    power: np.ndarray
+    distance: np.ndarray
+    crank_torque: np.ndarray
+    _noun = 'muscle'
+
+
+Decoded = Union[JointStates, MuscleStates, Stimulation, Clock, Wrenches, Cycling]
 
 
 def table_columns(value: Decoded) -> dict:
@@ -319,6 +341,11 @@ def table_columns(value: Decoded) -> dict:
             data = getattr(value, part)
             for j, axis in enumerate('xyz'):
                 columns[f'{part}.{axis}'] = data[:, j]
+    elif isinstance(value, Cycling):
+        for name in CYCLING_SCALARS:
+            columns[name] = getattr(value, name)
+        for j, muscle in enumerate(value.names):
+            columns[f'{CYCLING_MUSCLE_SIGNAL}.{muscle}'] = value.crank_torque[:, j]
     elif isinstance(value, MuscleStates):
         for signal in MUSCLE_SIGNALS:
             data = getattr(value, signal)

@@ -7,15 +7,17 @@ stops there with :class:`LayoutMismatch` naming the message type.
 
 from typing import Any, Mapping, Optional, Sequence
 
-from fes_sim_msgs.msg import MuscleStates
+from fes_sim_msgs.msg import Cycling, MuscleStates
 from geometry_msgs.msg import WrenchStamped
 import numpy as np
 from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 
 from fes_sim.ros.topics import MUSCLE_FIELDS
+from fes_sim.wire.fields import CYCLING_MUSCLE_SIGNAL, CYCLING_SCALARS
 from fes_sim.wire.layout import MessageLayout
-from fes_sim.wire.messages import (clock_layout, header_of_cdr, model_state_constants,
+from fes_sim.wire.messages import (clock_layout, cycling_layout, header_of_cdr,
+                                   model_state_constants,
                                    MODEL_STATE_FIELDS, NamedArraysLayout, TransformsLayout,
                                    wrench_layout)
 from fes_sim.wire.primitives import Fields, FLOATS, STRINGS
@@ -140,6 +142,34 @@ class FastIO:
                                    serialize_message(probe)):
             raise LayoutMismatch('geometry_msgs/msg/WrenchStamped: the preallocated CDR '
                                  'bytes differ from what rclpy serializes')
+        return layout
+
+    @staticmethod
+    def cycling(frame_id: str, names: Sequence[str]) -> MessageLayout:
+        """Return the verified layout of fes_sim_msgs/Cycling from ``frame_id``, muscles ``names``.
+
+        :func:`fes_sim.wire.messages.cycling_layout`; LayoutMismatch if rclpy's
+        serializer writes other bytes.
+        """
+        layout = cycling_layout(frame_id, names)
+        probe = Cycling()
+        probe.header.frame_id = frame_id
+        probe.header.stamp.sec, probe.header.stamp.nanosec = 12, 345678
+        scalars = [float(i) + 0.25 for i in range(len(CYCLING_SCALARS))]
+        for name, value in zip(CYCLING_SCALARS, scalars):
+            setattr(probe, name, value)
+        probe.name = list(names)
+        torques = [float(j) + 0.5 for j in range(len(names))]
+        setattr(probe, CYCLING_MUSCLE_SIGNAL, torques)
+        layout.view(CYCLING_MUSCLE_SIGNAL)[:] = torques
+        ours = layout.pack((12, 345678, *scalars))
+        theirs = serialize_message(probe)
+        if not layout.size <= len(theirs) < layout.size + 16 or \
+                not layout.same_content(ours, theirs[:layout.size]):
+            raise LayoutMismatch('fes_sim_msgs/msg/Cycling: the preallocated CDR bytes differ '
+                                 'from what rclpy serializes (fes_sim.wire does not match the '
+                                 'installed message definition)')
+        layout.view(CYCLING_MUSCLE_SIGNAL)[:] = 0.0
         return layout
 
     @staticmethod

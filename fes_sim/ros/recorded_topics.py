@@ -14,12 +14,12 @@ from functools import partial
 from typing import Any, Callable, Iterable, Iterator, NamedTuple, Optional, Protocol, Sequence
 
 from diagnostic_msgs.msg import DiagnosticArray
-from fes_sim_msgs.msg import MuscleStates, RunState, Stimulation
+from fes_sim_msgs.msg import Cycling, MuscleStates, RunState, Stimulation
 from geometry_msgs.msg import WrenchStamped
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState
+from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import String
 from tf2_msgs.msg import TFMessage
 
@@ -28,9 +28,10 @@ from fes_sim.recording.schema import CLOCK_QOS as CLOCK_RECORDED_QOS
 from fes_sim.ros.fast_io import type_name
 from fes_sim.ros.process import matchable_publishers
 from fes_sim.ros.qos import LATCHED_QOS, LOCKSTEP_QOS, RUN_STATE_QOS, TF_QOS
-from fes_sim.ros.topics import (TOPIC_CLOCK, TOPIC_CONTACT_FEET, TOPIC_DIAGNOSTICS,
-                                TOPIC_JOINT_STATES, TOPIC_MUSCLE_STATES, TOPIC_ROBOT_DESCRIPTION,
-                                TOPIC_RUN_STATE, TOPIC_STIMULATION, TOPIC_TF, TOPIC_TF_STATIC)
+from fes_sim.ros.topics import (TOPIC_CLOCK, TOPIC_CONTACT_FEET, TOPIC_CYCLING,
+                                TOPIC_DIAGNOSTICS, TOPIC_JOINT_STATES, TOPIC_MUSCLE_STATES,
+                                TOPIC_PEDAL_IMU, TOPIC_ROBOT_DESCRIPTION, TOPIC_RUN_STATE,
+                                TOPIC_STIMULATION, TOPIC_TF, TOPIC_TF_STATIC)
 from fes_sim.sim.lockstep.recorder_rules import PublisherMatch, Rule
 
 
@@ -73,9 +74,19 @@ CONTACT_TOPICS = tuple(
     for topic in TOPIC_CONTACT_FEET.values())
 
 
-def recorded_topics(has_floor: bool) -> tuple[RecordedTopic, ...]:
-    """Return the topics a run records: :data:`RECORDED_TOPICS`, on a floor the feet's too."""
-    return RECORDED_TOPICS + (CONTACT_TOPICS if has_floor else ())
+# A ride's state and its pedal IMU, each step, stamped t_k (docs/cycling.md).
+RIDE_TOPICS = tuple(
+    RecordedTopic(topic, kind, LOCKSTEP_QOS, offered(LOCKSTEP_QOS), Rule.SENSOR)
+    for topic, kind in ((TOPIC_CYCLING, Cycling), (TOPIC_PEDAL_IMU, Imu)))
+
+
+def recorded_topics(has_floor: bool, ride: bool = False) -> tuple[RecordedTopic, ...]:
+    """Return the topics a run records: :data:`RECORDED_TOPICS`, on a floor the feet's too.
+
+    ride: a ride's too (:data:`RIDE_TOPICS`).
+    """
+    return RECORDED_TOPICS + (CONTACT_TOPICS if has_floor else ()) + \
+        (RIDE_TOPICS if ride else ())
 
 
 class TopicSink(Protocol):

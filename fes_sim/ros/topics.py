@@ -18,6 +18,9 @@ TOPIC_RUN_STATE = 'fes/run_state'
 TOPIC_ROBOT_DESCRIPTION = 'robot_description'
 # The floor's wrench on each foot (geometry_msgs/WrenchStamped in the foot's frame).
 TOPIC_CONTACT_FEET = {'right': 'fes/contact/right_foot', 'left': 'fes/contact/left_foot'}
+# A ride's state (fes_sim_msgs/Cycling) and the IMU on its right crank arm (sensor_msgs/Imu).
+TOPIC_CYCLING = 'fes/cycling'
+TOPIC_PEDAL_IMU = 'fes/pedal_imu'
 # tf's topics are absolute by convention (tf2_ros): viewers look for them there.
 TOPIC_TF = '/tf'
 TOPIC_TF_STATIC = '/tf_static'

@@ -17,6 +17,11 @@ MODEL_STATE_NAME, MODEL_STATE_UNIT, MODEL_STATE_VALUE = 'state_name', 'state_uni
 JOINT_SIGNALS = ('position', 'velocity', 'effort')
 # fes_sim_msgs/msg/Stimulation, after header and channel.
 STIMULATION_SIGNALS = ('pulse_width', 'intensity', 'frequency')
+# fes_sim_msgs/msg/Cycling (a ride, docs/cycling.md): the float64 fields after header, then
+# string[] name and the per-muscle float64[] CYCLING_MUSCLE_SIGNAL.
+CYCLING_SCALARS = ('crank_angle', 'cadence', 'muscle_torque', 'load_torque', 'power',
+                   'distance')
+CYCLING_MUSCLE_SIGNAL = 'crank_torque'
 
 
 def model_state_label(muscle: str, state: str) -> str:

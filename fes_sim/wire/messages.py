@@ -10,7 +10,7 @@
   then optionally other fields: JointState, MuscleStates, Stimulation),
   :class:`TransformsLayout` (/tf), :func:`stamped_layout` and
   :func:`encode_stamped` (the control messages), :func:`clock_layout`,
-  :func:`wrench_layout` (the feet's contact wrenches);
+  :func:`wrench_layout` (the feet's contact wrenches), :func:`cycling_layout` (a ride);
 - reading (either byte order, :func:`~fes_sim.wire.primitives.read_values`):
   :func:`header_of_cdr`, :func:`clock_of_cdr`, :func:`transform_header_of_cdr`,
   :func:`decode_stamped`.
@@ -22,7 +22,8 @@ from typing import Mapping, Optional, Sequence
 
 import numpy as np
 
-from fes_sim.wire.fields import (JOINT_SIGNALS, model_state_label, MODEL_STATE_NAME,
+from fes_sim.wire.fields import (CYCLING_MUSCLE_SIGNAL, CYCLING_SCALARS, JOINT_SIGNALS,
+                                 model_state_label, MODEL_STATE_NAME,
                                  MODEL_STATE_UNIT, MODEL_STATE_VALUE, MUSCLE_SIGNALS,
                                  STIMULATION_SIGNALS)
 from fes_sim.wire.layout import decode_message, MessageLayout
@@ -63,6 +64,8 @@ MESSAGE_FIELDS: dict[str, Fields] = {
         (name, FLOATS) for name in STIMULATION_SIGNALS),
     'rosgraph_msgs/msg/Clock': CLOCK_FIELDS,
     'geometry_msgs/msg/WrenchStamped': HEADER_FIELDS + WRENCH_FIELDS,
+    'fes_sim_msgs/msg/Cycling': HEADER_FIELDS + tuple((name, FLOAT64) for name in CYCLING_SCALARS)
+    + (('name', STRINGS), (CYCLING_MUSCLE_SIGNAL, FLOATS)),
 }
 
 # fes_sim_msgs/StepAck and StepPermit after their std_msgs/Header. A dozen of each go
@@ -197,6 +200,18 @@ def wrench_layout(frame_id: str) -> MessageLayout:
     """
     return MessageLayout(HEADER_FIELDS + WRENCH_FIELDS, {'header.frame_id': frame_id},
                          'geometry_msgs/msg/WrenchStamped')
+
+
+def cycling_layout(frame_id: str, names: Sequence[str]) -> MessageLayout:
+    """Return the layout of ``fes_sim_msgs/Cycling`` from ``frame_id`` for the muscles ``names``.
+
+    Its :meth:`~MessageLayout.pack` takes (sec, nanosec, then the
+    :data:`~fes_sim.wire.fields.CYCLING_SCALARS` in order); the muscles' crank
+    torques (N m) go into ``view('crank_torque')`` first.
+    """
+    return MessageLayout(MESSAGE_FIELDS['fes_sim_msgs/msg/Cycling'],
+                         {'header.frame_id': frame_id, 'name': tuple(names),
+                          CYCLING_MUSCLE_SIGNAL: len(names)}, 'fes_sim_msgs/msg/Cycling')
 
 
 def clock_layout() -> MessageLayout:

@@ -42,3 +42,17 @@ def test_transforms_are_verified_with_the_probe_poses():
 
 def test_the_clock_bytes_are_the_serializer_s():
     FastIO.verify_clock()
+
+
+def test_the_cycling_bytes_are_verified_and_deserialize():
+    from fes_sim_msgs.msg import Cycling
+    from fes_sim.wire.fields import CYCLING_MUSCLE_SIGNAL
+    layout = FastIO.cycling('body', ['right_vasti', 'left_vasti', 'left_hamstrings'])
+    layout.view(CYCLING_MUSCLE_SIGNAL)[:] = (2.0, -1.0, 0.5)
+    msg = deserialize_message(layout.pack((7, 8, 1.0, 50.0, 3.5, -5.0, 18.0, 4.25)), Cycling)
+    assert (msg.header.stamp.sec, msg.header.stamp.nanosec, msg.header.frame_id) == \
+        (7, 8, 'body')
+    assert (msg.crank_angle, msg.cadence, msg.muscle_torque, msg.load_torque, msg.power,
+            msg.distance) == (1.0, 50.0, 3.5, -5.0, 18.0, 4.25)
+    assert list(msg.name) == ['right_vasti', 'left_vasti', 'left_hamstrings']
+    assert list(msg.crank_torque) == [2.0, -1.0, 0.5]

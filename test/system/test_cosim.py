@@ -158,6 +158,47 @@ def test_a_ride_cosimulated_equals_the_engine(tmp_path, mode):
                           reference.stimulation['intensity'][1:])
     assert np.ptp(reference.stimulation['intensity']) > 0.01
     assert crank[-1] - crank[0] > 4.0      # most of a turn at 50 rpm in 1 s
+    assert_ride_topics_equal_the_engine(out, reference)
+    if mode == 'single-process':
+        assert_ride_recording_reads_and_plots(tmp_path, out)
+
+
+def assert_ride_topics_equal_the_engine(out: Path, reference) -> None:
+    """Check the Cycling topic against the engine's ride signals, and a standard reader."""
+    from mcap_ros2.reader import read_ros2_messages
+    with Recording.open(out) as rec:
+        ride = rec.cycling('/fes/cycling')
+    assert ride.names == reference.muscle_names and ride.frame_id == 'body'
+    for got, want in ((ride.crank_angle, reference.crank_angle),
+                      (ride.cadence, reference.cadence_rpm),
+                      (ride.muscle_torque, reference.crank_torque_muscles),
+                      (ride.load_torque, reference.crank_torque_load),
+                      (ride.power, reference.power_w), (ride.distance, reference.distance_m),
+                      (ride.crank_torque, reference.muscle_crank_torque)):
+        assert np.array_equal(got, want)
+    assert np.allclose(ride.crank_torque.sum(axis=1), ride.muscle_torque, rtol=1e-12,
+                       atol=1e-12)
+    # mcap-ros2 decodes it from the schema the file holds (the .msg definition).
+    first = next(iter(read_ros2_messages(str(out), topics=['/fes/cycling'])))
+    assert first.ros_msg.cadence == reference.cadence_rpm[0]
+    assert list(first.ros_msg.name) == list(reference.muscle_names)
+
+
+def assert_ride_recording_reads_and_plots(tmp_path: Path, out: Path) -> None:
+    """fes-sim info lists the ride's topics, export writes them, plot draws the ride."""
+    info = fes_sim('info', out)
+    assert info.returncode == 0, info.stderr
+    assert re.search(r'/fes/cycling\s+fes_sim_msgs/msg/Cycling\s+1001 ', info.stdout), \
+        info.stdout
+    csv = tmp_path / 'ride.csv'
+    export = fes_sim('export', out, '-o', csv)
+    assert export.returncode == 0, export.stderr
+    header = (tmp_path / 'ride.fes.cycling.csv').read_text().splitlines()[0].split(',')
+    assert {'t', 'cadence', 'power', 'distance', 'crank_torque.right_vasti'} <= set(header)
+    figure = tmp_path / 'ride.png'
+    plot = fes_sim('plot', out, '-o', figure)
+    assert plot.returncode == 0, plot.stderr
+    assert figure.stat().st_size > 10_000
 
 
 @pytest.mark.parametrize('mode', ['separate-processes', 'two-muscle-nodes'])

@@ -84,3 +84,29 @@ def test_model_state_labels_split_back():
     for bad in ('c_n', '/c_n', 'right_quadriceps/'):
         with pytest.raises(ValueError, match='muscle/state'):
             fields.split_model_state_label(bad)
+
+
+def test_the_cycling_spec_is_the_msg_file_in_order():
+    """Every field of Cycling.msg after the header, with its kind, in order."""
+    spec = messages.MESSAGE_FIELDS['fes_sim_msgs/msg/Cycling']
+    kinds = {'float64': 'float64', 'string[]': 'string[]', 'float64[]': 'float64[]'}
+    got = tuple((kind, name) for name, kind in spec if not name.startswith('header.'))
+    want = msg_fields(MSG_DIR / 'Cycling.msg')[1:]
+    assert tuple(name for _, name in got) == tuple(name for _, name in want)
+    assert tuple(kinds[k] for k, _ in want) == ('float64',) * len(fields.CYCLING_SCALARS) + (
+        'string[]', 'float64[]')
+    assert tuple(name for _, name in want[:len(fields.CYCLING_SCALARS)]) == \
+        fields.CYCLING_SCALARS
+    assert want[-1] == ('float64[]', fields.CYCLING_MUSCLE_SIGNAL)
+
+
+def test_a_cycling_message_decodes_to_what_was_packed():
+    from fes_sim.wire.layout import decode_message
+    layout = messages.cycling_layout('body', ('right_vasti', 'left_vasti'))
+    layout.view(fields.CYCLING_MUSCLE_SIGNAL)[:] = (1.5, -0.25)
+    data = layout.pack((3, 4000, 6.28, 50.0, 3.0, -5.25, 15.5, 2.0))
+    values = decode_message(data, messages.MESSAGE_FIELDS['fes_sim_msgs/msg/Cycling'])
+    assert values['header.frame_id'] == 'body' and values['header.stamp.nanosec'] == 4000
+    assert [values[f] for f in fields.CYCLING_SCALARS] == [6.28, 50.0, 3.0, -5.25, 15.5, 2.0]
+    assert list(values['name']) == ['right_vasti', 'left_vasti']
+    assert list(values[fields.CYCLING_MUSCLE_SIGNAL]) == [1.5, -0.25]

@@ -16,11 +16,18 @@ A body on a floor publishes, stamped t_k, the floor's wrench on each foot as
 ``geometry_msgs/WrenchStamped`` on ``fes/contact/{right,left}_foot``: frame_id
 ``{side}_foot``, force (N) and torque (N m) in that frame's axes about its
 origin (the ankle centre), as a force/torque sensor in the foot would report.
+
+A ride (docs/cycling.md) steps the crank instead
+(:class:`fes_sim.sim.lockstep.ride.RideBodyCore`): ``joint_states`` has the
+36 joints then ``crank`` (position rad, unwrapped; velocity rad/s; effort:
+the muscles' torque about the crank, N m), and every step, stamped t_k,
+``fes/cycling`` (``fes_sim_msgs/Cycling``: cadence, the muscles' and the
+load's crank torques, power, distance, each muscle's crank torque).
 """
 
 from typing import Any
 
-from fes_sim_msgs.msg import MuscleStates
+from fes_sim_msgs.msg import Cycling, MuscleStates
 from geometry_msgs.msg import WrenchStamped
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
@@ -35,11 +42,12 @@ from fes_sim.ros.participant import Participant
 from fes_sim.ros.process import exit_process, run_node
 from fes_sim.ros.qos import LATCHED_QOS, LOCKSTEP_QOS
 from fes_sim.ros.tf_output import TfOutput
-from fes_sim.ros.topics import (JOINT_FIELDS, TOPIC_CONTACT_FEET, TOPIC_JOINT_STATES,
-                                TOPIC_MUSCLE_STATES, TOPIC_ROBOT_DESCRIPTION)
+from fes_sim.ros.topics import (JOINT_FIELDS, TOPIC_CONTACT_FEET, TOPIC_CYCLING,
+                                TOPIC_JOINT_STATES, TOPIC_MUSCLE_STATES, TOPIC_ROBOT_DESCRIPTION)
 from fes_sim.sim.lockstep.cores import BodyCore
 from fes_sim.sim.lockstep.ride import RIDE_JOINT_NAMES, RideBodyCore
 from fes_sim.sim.lockstep.step_time import StepTime
+from fes_sim.wire.fields import CYCLING_MUSCLE_SIGNAL, CYCLING_SCALARS
 
 
 class BodyNode(Participant):
@@ -79,6 +87,12 @@ class BodyNode(Participant):
             (self.create_counted_publisher(WrenchStamped, TOPIC_CONTACT_FEET[side], LOCKSTEP_QOS),
              FastIO.wrench(foot_link(side)))
             for side in ('right', 'left')] if self.core.body.has_floor else []
+        if self.ride:
+            # The ride's state as preallocated bytes: each muscle's crank torque is a view.
+            self._cycling_pub = self.create_counted_publisher(Cycling, TOPIC_CYCLING,
+                                                              LOCKSTEP_QOS)
+            self._cycling = FastIO.cycling(self.get_name(), scenario.muscle_names)
+            self._muscle_crank = self._cycling.view(CYCLING_MUSCLE_SIGNAL)
         self.create_subscription(MuscleStates, TOPIC_MUSCLE_STATES, self._on_muscle_states,
                                  LOCKSTEP_QOS, raw=True)
         self.get_logger().info(f'free joints {list(self.core.body.free_joint_names)}; '
@@ -87,6 +101,12 @@ class BodyNode(Participant):
 
     def publish_output(self) -> None:
         self.publish_stamped(self._pub, self._out)
+        if self.ride:
+            sec, nanosec = self.step_time.stamp(self.core.k)
+            self._muscle_crank[:] = self.core.muscle_crank
+            signals = self.core.ride_signals()
+            self._cycling_pub.publish(self._cycling.pack(
+                (sec, nanosec, *(signals[name] for name in CYCLING_SCALARS))))
         if self._contact:
             stamp = self.step_time.stamp(self.core.k)
             for (publisher, layout), wrench in zip(self._contact, self.core.contact_wrenches()):

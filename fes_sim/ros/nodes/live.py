@@ -45,8 +45,8 @@ class LiveNode(RunNode):
                                scenario.external.lockstep_sources, BODY)
         self._server = LiveServer(p.host, p.port)
         self._linger: Optional[Timer] = None
-        self._recorded = RecordedSubscriptions(self, self._server, self._on_message,
-                                               recorded_topics(scenario.body.contact is not None))
+        topics = recorded_topics(scenario.body.contact is not None, scenario.cycling is not None)
+        self._recorded = RecordedSubscriptions(self, self._server, self._on_message, topics)
         self.get_logger().info(f'Foxglove WebSocket server on {self._server.url}: '
                                f'{len(self._server.topics)} topics')
 

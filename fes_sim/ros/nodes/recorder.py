@@ -66,7 +66,8 @@ class RecorderNode(Participant):
         self._count_timer: Optional[Timer] = None
         self.check: Optional[dict] = None
         control_subscription(self, StepAck, TOPIC_ACK, self._on_ack)
-        topics = recorded_topics(scenario.body.contact is not None)
+        topics = recorded_topics(scenario.body.contact is not None,
+                                 scenario.cycling is not None)
         self._recorded = RecordedSubscriptions(self, self._writer, self._on_message, topics)
         self._live: Optional[LiveServer] = None
         if p.live_host:
