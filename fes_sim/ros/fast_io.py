@@ -12,11 +12,12 @@ from geometry_msgs.msg import WrenchStamped
 import numpy as np
 from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Imu
 
 from fes_sim.ros.topics import MUSCLE_FIELDS
 from fes_sim.wire.fields import CYCLING_MUSCLE_SIGNAL, CYCLING_SCALARS
 from fes_sim.wire.layout import MessageLayout
-from fes_sim.wire.messages import (clock_layout, cycling_layout, header_of_cdr,
+from fes_sim.wire.messages import (clock_layout, cycling_layout, header_of_cdr, imu_layout,
                                    model_state_constants,
                                    MODEL_STATE_FIELDS, NamedArraysLayout, TransformsLayout,
                                    wrench_layout)
@@ -170,6 +171,29 @@ class FastIO:
                                  'from what rclpy serializes (fes_sim.wire does not match the '
                                  'installed message definition)')
         layout.view(CYCLING_MUSCLE_SIGNAL)[:] = 0.0
+        return layout
+
+    @staticmethod
+    def imu(frame_id: str) -> MessageLayout:
+        """Return the verified layout of sensor_msgs/Imu in ``frame_id`` (covariances 0).
+
+        Its ``pack((sec, nanosec, qx, qy, qz, qw, wx, wy, wz, ax, ay, az))``
+        gives the message's bytes (:func:`fes_sim.wire.messages.imu_layout`).
+        """
+        layout = imu_layout(frame_id)
+        probe = Imu()
+        probe.header.frame_id = frame_id
+        probe.header.stamp.sec, probe.header.stamp.nanosec = 12, 345678
+        values = tuple(float(i) + 0.25 for i in range(10))
+        (probe.orientation.x, probe.orientation.y, probe.orientation.z, probe.orientation.w,
+         probe.angular_velocity.x, probe.angular_velocity.y, probe.angular_velocity.z,
+         probe.linear_acceleration.x, probe.linear_acceleration.y,
+         probe.linear_acceleration.z) = values
+        theirs = serialize_message(probe)
+        if len(theirs) < layout.size or \
+                not layout.same_content(layout.pack((12, 345678, *values)), theirs):
+            raise LayoutMismatch('sensor_msgs/msg/Imu: the preallocated CDR bytes differ from '
+                                 'what rclpy serializes')
         return layout
 
     @staticmethod

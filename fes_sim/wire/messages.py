@@ -10,7 +10,8 @@
   then optionally other fields: JointState, MuscleStates, Stimulation),
   :class:`TransformsLayout` (/tf), :func:`stamped_layout` and
   :func:`encode_stamped` (the control messages), :func:`clock_layout`,
-  :func:`wrench_layout` (the feet's contact wrenches), :func:`cycling_layout` (a ride);
+  :func:`wrench_layout` (the feet's contact wrenches), :func:`cycling_layout` (a
+  ride), :func:`imu_layout` (its pedal IMU);
 - reading (either byte order, :func:`~fes_sim.wire.primitives.read_values`):
   :func:`header_of_cdr`, :func:`clock_of_cdr`, :func:`transform_header_of_cdr`,
   :func:`decode_stamped`.
@@ -38,6 +39,19 @@ CLOCK_FIELDS: Fields = (('clock.sec', INT32), ('clock.nanosec', UINT32))
 # geometry_msgs/WrenchStamped after its header: force (N) then torque (N m), x y z each.
 WRENCH_FIELDS: Fields = tuple((f'wrench.{part}.{axis}', FLOAT64)
                               for part in ('force', 'torque') for axis in 'xyz')
+
+# sensor_msgs/Imu after its header: orientation (quaternion x y z w), angular velocity
+# (rad/s) and linear acceleration (m/s^2), each followed by its float64[9] covariance
+# (a fixed array: nine numbers, no count).
+IMU_FIELDS: Fields = tuple(
+    (name, FLOAT64) for part, axes in (('orientation', 'xyzw'), ('angular_velocity', 'xyz'),
+                                       ('linear_acceleration', 'xyz'))
+    for name in [f'{part}.{axis}' for axis in axes] + [f'{part}_covariance[{i}]'
+                                                       for i in range(9)])
+# The values of the IMU's measurements, in message order (what imu_layout packs).
+IMU_VALUES = tuple(f'{part}.{axis}' for part, axes in
+                   (('orientation', 'xyzw'), ('angular_velocity', 'xyz'),
+                    ('linear_acceleration', 'xyz')) for axis in axes)
 
 # fes_sim_msgs/MuscleStates after its per-muscle arrays: the families' own states.
 MODEL_STATE_FIELDS: Fields = ((MODEL_STATE_NAME, STRINGS), (MODEL_STATE_UNIT, STRINGS),
@@ -212,6 +226,19 @@ def cycling_layout(frame_id: str, names: Sequence[str]) -> MessageLayout:
     return MessageLayout(MESSAGE_FIELDS['fes_sim_msgs/msg/Cycling'],
                          {'header.frame_id': frame_id, 'name': tuple(names),
                           CYCLING_MUSCLE_SIGNAL: len(names)}, 'fes_sim_msgs/msg/Cycling')
+
+
+def imu_layout(frame_id: str, covariance: float = 0.0) -> MessageLayout:
+    """Return the layout of ``sensor_msgs/Imu`` in ``frame_id``, every covariance entry fixed.
+
+    covariance: the value of every entry of the three covariance matrices (0:
+    unknown, sensor_msgs' convention). Its :meth:`~MessageLayout.pack` takes
+    (sec, nanosec, then :data:`IMU_VALUES`: qx, qy, qz, qw, wx, wy, wz (rad/s),
+    ax, ay, az (m/s^2)).
+    """
+    constants: dict[str, object] = {'header.frame_id': frame_id}
+    constants.update({name: float(covariance) for name, _ in IMU_FIELDS if '_covariance[' in name})
+    return MessageLayout(HEADER_FIELDS + IMU_FIELDS, constants, 'sensor_msgs/msg/Imu')
 
 
 def clock_layout() -> MessageLayout:

@@ -56,3 +56,14 @@ def test_the_cycling_bytes_are_verified_and_deserialize():
             msg.distance) == (1.0, 50.0, 3.5, -5.0, 18.0, 4.25)
     assert list(msg.name) == ['right_vasti', 'left_vasti', 'left_hamstrings']
     assert list(msg.crank_torque) == [2.0, -1.0, 0.5]
+
+
+def test_the_imu_bytes_are_verified_and_deserialize():
+    from sensor_msgs.msg import Imu
+    layout = FastIO.imu('right_pedal')
+    values = (0.0, 0.5, 0.0, 0.75, 0.0, 5.25, 0.0, -3.0, 0.0, 9.5)
+    msg = deserialize_message(layout.pack((7, 8, *values)), Imu)
+    assert msg.header.frame_id == 'right_pedal' and msg.header.stamp.nanosec == 8
+    assert (msg.orientation.y, msg.orientation.w, msg.angular_velocity.y,
+            msg.linear_acceleration.x, msg.linear_acceleration.z) == (0.5, 0.75, 5.25, -3.0, 9.5)
+    assert list(msg.linear_acceleration_covariance) == [0.0] * 9

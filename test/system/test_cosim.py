@@ -182,6 +182,30 @@ def assert_ride_topics_equal_the_engine(out: Path, reference) -> None:
     first = next(iter(read_ros2_messages(str(out), topics=['/fes/cycling'])))
     assert first.ros_msg.cadence == reference.cadence_rpm[0]
     assert list(first.ros_msg.name) == list(reference.muscle_names)
+    # The pedal IMU: every step, the crank's rate about its y axis.
+    imu = [m.ros_msg for m in read_ros2_messages(str(out), topics=['/fes/pedal_imu'])]
+    assert len(imu) == len(reference.t) and imu[0].header.frame_id == 'right_pedal'
+    rate = np.array([m.angular_velocity.y for m in imu])
+    assert np.array_equal(rate * (60.0 / (2.0 * np.pi)), reference.cadence_rpm)
+    assert all(m.orientation_covariance[0] == 0.0 for m in imu)
+    force = np.array([[m.linear_acceleration.x, m.linear_acceleration.z] for m in imu])
+    assert np.all(np.abs(np.linalg.norm(force, axis=1) - 9.81) < 5.0)
+    # /tf turns the crank with the crank angle; /tf_static carries the pedals on it.
+    stamps, angles = [], []
+    for m in read_ros2_messages(str(out), topics=['/tf']):
+        crank = [t for t in m.ros_msg.transforms if t.child_frame_id == 'crank']
+        assert len(crank) == 1 and crank[0].header.frame_id == 'pelvis'
+        r = crank[0].transform.rotation
+        stamps.append(crank[0].header.stamp.sec + crank[0].header.stamp.nanosec * 1e-9)
+        angles.append(2.0 * np.arctan2(r.y, r.w))
+    rows = np.rint(np.array(stamps) / 1e-3).astype(int)
+    assert len(rows) >= 40
+    turned = np.unwrap(angles) - angles[0]
+    assert np.allclose(turned, reference.crank_angle[rows] - reference.crank_angle[rows[0]],
+                       atol=1e-9)
+    static = next(iter(read_ros2_messages(str(out), topics=['/tf_static']))).ros_msg
+    pedals = {t.child_frame_id: t.header.frame_id for t in static.transforms}
+    assert pedals['right_pedal'] == pedals['left_pedal'] == 'crank'
 
 
 def assert_ride_recording_reads_and_plots(tmp_path: Path, out: Path) -> None:

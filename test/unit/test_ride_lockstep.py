@@ -108,3 +108,57 @@ def test_the_ride_stimulator_waits_for_the_crank():
     assert stim.ready_to_start() and not stim.ready()
     assert not stim.put_crank(0, 0.0, 5.0)     # a repeat of t_0 changes nothing
     assert stim.output.channels == tuple(sc.muscle_names)
+
+
+def rotate_y(quaternion, vector):
+    """Rotate ``vector`` by a rotation about y given as a quaternion (x, y, z, w)."""
+    _, qy, _, qw = quaternion
+    angle = 2.0 * np.arctan2(qy, qw)
+    c, s = np.cos(angle), np.sin(angle)
+    x, y, z = vector
+    return np.array([c * x + s * z, y, -s * x + c * z])
+
+
+def test_the_crank_frames_put_each_pedal_on_the_legs_pedal_point():
+    """The chain pelvis -> crank -> pedal (tf) lands where the legs' kinematics put the pedal."""
+    from fes_sim.body.cycling.crank import pedal_of
+    from fes_sim.sim.cycling import Ride
+    from fes_sim.sim.lockstep.ride import RideFrames
+    ride = Ride(scenario.load(REPO / 'config' / 'cycling.yaml'))
+    frames = RideFrames(ride)
+    centre = np.array(frames.crank_translation)
+    (right, right_at), (left, left_at) = frames.pedals
+    assert (right, left) == ('right_pedal', 'left_pedal')
+    assert right_at[1] < 0.0 < left_at[1]          # REP 103: y to the left
+    for theta in np.linspace(0.0, 2.0 * np.pi, 13):
+        q = frames.crank_rotation(theta)
+        for side, at in ((0, right_at), (1, left_at)):
+            want = pedal_of(theta + side * np.pi, ride.rider.crank)
+            got = centre + rotate_y(q, at)
+            assert np.allclose(got[[0, 2]], want[:2], atol=1e-12)
+
+
+def test_the_pedal_imu_reads_rate_gravity_and_the_arms_acceleration():
+    from fes_sim.body.cycling.crank import C_GX, C_GZ, pedal_of
+    from fes_sim.sim.cycling import Ride
+    from fes_sim.sim.lockstep.ride import RideFrames
+    ride = Ride(scenario.load(REPO / 'config' / 'cycling.yaml'))
+    frames = RideFrames(ride)
+    crank = ride.rider.crank
+    gravity = np.array([crank[C_GX], 0.0, crank[C_GZ]])
+    assert np.isclose(np.linalg.norm(gravity), 9.81, rtol=1e-3)
+    theta, omega, alpha, h = 1.1, 5.0, -3.0, 1e-4
+    out = frames.pedal_imu(theta, omega, alpha)
+    q, rate, force = out[:4], np.array(out[4:7]), np.array(out[7:])
+    assert np.allclose(rate, [0.0, omega, 0.0])
+    # The pedal point's acceleration by finite differences of theta(t), in the pelvis frame.
+
+    def point(t):
+        th = theta + omega * t + 0.5 * alpha * t * t
+        x, z = pedal_of(th, crank)[:2]
+        return np.array([x, 0.0, z])
+    accel = (point(h) - 2.0 * point(0.0) + point(-h)) / (h * h)
+    want = rotate_y((-q[0], -q[1], -q[2], q[3]), accel - gravity)   # into the pedal frame
+    assert np.allclose(force, want, atol=1e-5)
+    # At rest it reads gravity's reaction: 1 g.
+    assert np.isclose(np.linalg.norm(frames.pedal_imu(theta, 0.0, 0.0)[7:]), 9.81, rtol=1e-3)

@@ -22,14 +22,18 @@ A ride (docs/cycling.md) steps the crank instead
 36 joints then ``crank`` (position rad, unwrapped; velocity rad/s; effort:
 the muscles' torque about the crank, N m), and every step, stamped t_k,
 ``fes/cycling`` (``fes_sim_msgs/Cycling``: cadence, the muscles' and the
-load's crank torques, power, distance, each muscle's crank torque).
+load's crank torques, power, distance, each muscle's crank torque) and
+``fes/pedal_imu`` (``sensor_msgs/Imu`` in frame ``right_pedal``: what an IMU
+on the right pedal reads, :meth:`fes_sim.sim.lockstep.ride.RideFrames.pedal_imu`;
+covariances 0, unknown); ``/tf`` also moves ``pelvis`` -> ``crank``, and
+``/tf_static`` holds ``crank`` -> ``right_pedal``, ``left_pedal``.
 """
 
 from typing import Any
 
 from fes_sim_msgs.msg import Cycling, MuscleStates
 from geometry_msgs.msg import WrenchStamped
-from sensor_msgs.msg import JointState
+from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import String
 
 from fes_sim.body.contact import foot_link
@@ -43,9 +47,10 @@ from fes_sim.ros.process import exit_process, run_node
 from fes_sim.ros.qos import LATCHED_QOS, LOCKSTEP_QOS
 from fes_sim.ros.tf_output import TfOutput
 from fes_sim.ros.topics import (JOINT_FIELDS, TOPIC_CONTACT_FEET, TOPIC_CYCLING,
-                                TOPIC_JOINT_STATES, TOPIC_MUSCLE_STATES, TOPIC_ROBOT_DESCRIPTION)
+                                TOPIC_JOINT_STATES, TOPIC_MUSCLE_STATES, TOPIC_PEDAL_IMU,
+                                TOPIC_ROBOT_DESCRIPTION)
 from fes_sim.sim.lockstep.cores import BodyCore
-from fes_sim.sim.lockstep.ride import RIDE_JOINT_NAMES, RideBodyCore
+from fes_sim.sim.lockstep.ride import IMU_FRAME, RIDE_JOINT_NAMES, RideBodyCore
 from fes_sim.sim.lockstep.step_time import StepTime
 from fes_sim.wire.fields import CYCLING_MUSCLE_SIGNAL, CYCLING_SCALARS
 
@@ -76,7 +81,8 @@ class BodyNode(Participant):
                                                            LATCHED_QOS)
             self._urdf_pub.publish(String(data=human36_urdf(self.core.body.anthropometry)))
         self._tf_period = tf_period_steps(p.tf_rate, scenario.step_s)
-        self._tf = TfOutput(self.core.body, self.create_counted_publisher) \
+        self._tf = TfOutput(self.core.body, self.create_counted_publisher,
+                            self.core.frames if self.ride else None) \
             if self._tf_period else None
         if self._tf is not None and self._tf.moving:
             self._tf.warm_up(self.core.joint_state[0])
@@ -93,6 +99,8 @@ class BodyNode(Participant):
                                                               LOCKSTEP_QOS)
             self._cycling = FastIO.cycling(self.get_name(), scenario.muscle_names)
             self._muscle_crank = self._cycling.view(CYCLING_MUSCLE_SIGNAL)
+            self._imu_pub = self.create_counted_publisher(Imu, TOPIC_PEDAL_IMU, LOCKSTEP_QOS)
+            self._imu = FastIO.imu(IMU_FRAME)
         self.create_subscription(MuscleStates, TOPIC_MUSCLE_STATES, self._on_muscle_states,
                                  LOCKSTEP_QOS, raw=True)
         self.get_logger().info(f'free joints {list(self.core.body.free_joint_names)}; '
@@ -107,13 +115,15 @@ class BodyNode(Participant):
             signals = self.core.ride_signals()
             self._cycling_pub.publish(self._cycling.pack(
                 (sec, nanosec, *(signals[name] for name in CYCLING_SCALARS))))
+            self._imu_pub.publish(self._imu.pack((sec, nanosec, *self.core.pedal_imu())))
         if self._contact:
             stamp = self.step_time.stamp(self.core.k)
             for (publisher, layout), wrench in zip(self._contact, self.core.contact_wrenches()):
                 publisher.publish(layout.pack((*stamp, *wrench.tolist())))
         if self._tf_period and self.core.k % self._tf_period == 0:
             self._tf.publish(*self.step_time.stamp(self.core.k), self.core.joint_state[0],
-                             self.core.q)
+                             self.core.q, float(self.core.joint_state[0, -1]) if self.ride
+                             else 0.0)
 
     def _on_muscle_states(self, data: bytes) -> None:
         try:

@@ -24,6 +24,8 @@ from typing import Sequence
 
 import numpy as np
 
+from fes_sim.body.cycling.crank import C_CX, C_CZ, C_E0X, C_E0Z, C_GX, C_GZ, C_R
+from fes_sim.body.kinematics import JointTransforms
 from fes_sim.body.paths.binding import BodyPaths
 from fes_sim.body.urdf import JOINT_NAMES
 from fes_sim.muscle.model import MuscleSet
@@ -41,6 +43,65 @@ CRANK_JOINT = 'crank'
 RIDE_JOINT_NAMES = tuple(JOINT_NAMES) + (CRANK_JOINT,)
 CRANK_COLUMN = len(JOINT_NAMES)
 _RPM_PER_RAD_S = 60.0 / (2.0 * math.pi)
+
+
+# The frames a ride adds to the body's (tf): the crank, turning with the right crank arm
+# (its x axis along the arm, from the crank centre to the right pedal), and a pedal at the
+# end of each arm, rigid on it; the pedal IMU sits in the right pedal's frame.
+CRANK_FRAME = 'crank'
+PEDAL_FRAMES = {'right': 'right_pedal', 'left': 'left_pedal'}
+IMU_FRAME = PEDAL_FRAMES['right']
+
+
+class RideFrames:
+    """The crank's and the pedals' frames of a ride, and what an IMU on the right pedal reads.
+
+    ``crank_translation`` (m): the crank centre in the pelvis frame (the
+    pelvis -> crank transform moves only in its rotation, about the pelvis y
+    axis by theta + the arm's angle at theta = 0); ``pedals``: (child frame,
+    translation in the crank frame, m) of each pedal, the right at +r along
+    the arm, the left at -r (half a turn later), each beside its hip
+    (the hip flexion joints' lateral offset of the URDF).
+    """
+
+    def __init__(self, ride: Ride) -> None:
+        rider = ride.rider
+        crank = rider.crank
+        self._r = float(crank[C_R])
+        self._arm0 = math.atan2(-crank[C_E0Z], crank[C_E0X])
+        self._gravity = (float(crank[C_GX]), float(crank[C_GZ]))
+        self.crank_translation = (float(crank[C_CX]), 0.0, float(crank[C_CZ]))
+        tf = JointTransforms(rider.body.anthropometry)
+        lateral = {side: float(tf.translations_m[JOINT_NAMES.index(f'{side}_hip_flexion')][1])
+                   for side in PEDAL_FRAMES}
+        self.pedals = tuple((PEDAL_FRAMES[side], (sign * self._r, lateral[side], 0.0))
+                            for side, sign in (('right', 1.0), ('left', -1.0)))
+
+    def crank_rotation(self, theta: float) -> tuple[float, float, float, float]:
+        """Return the crank frame's rotation in the pelvis frame at theta (rad): x y z w."""
+        half = 0.5 * (theta + self._arm0)
+        return (0.0, math.sin(half), 0.0, math.cos(half))
+
+    def pedal_imu(self, theta: float, omega: float, alpha: float
+                  ) -> tuple[float, float, float, float, float, float, float, float, float, float]:
+        """Return what an IMU in the right pedal's frame reads: orientation, rate, force.
+
+        theta (rad), omega (rad/s), alpha (rad/s^2): the crank. Returns the
+        quaternion (x y z w) of the pedal frame in the pelvis frame (the ride's
+        fixed frame), the angular velocity in the pedal frame (rad/s: omega
+        about y) and the specific force an accelerometer there measures, a - g,
+        in the pedal frame (m/s^2): the centripetal -omega^2 r along the arm,
+        the tangential -alpha r along z (the arm turns about +y), less gravity
+        (the pelvis frame's, turned by the recline).
+        """
+        phi = theta + self._arm0
+        c, s = math.cos(phi), math.sin(phi)
+        gx, gz = self._gravity
+        r = self._r
+        fx = -omega * omega * r - (c * gx - s * gz)
+        fz = -alpha * r - (s * gx + c * gz)
+        half = 0.5 * phi
+        return (0.0, math.sin(half), 0.0, math.cos(half), 0.0, omega, 0.0, fx, 0.0, fz)
 
 
 class RideMuscleCoupling(PathCoupling):
@@ -174,6 +235,7 @@ class RideBodyCore(BodyCore):
         self.muscle_crank = np.zeros(self.n_muscles)
         self._step_forces = np.empty(self.n_muscles)
         self._ride_out = np.zeros(N_RO)
+        self.frames = RideFrames(self.ride)
         self._distance_per_rad = scenario.cycling.load.distance_per_rad_m
         self._isokinetic = self.ride.isokinetic
         self._substeps = self.body.config.substeps
@@ -228,7 +290,18 @@ class RideBodyCore(BodyCore):
         self.muscle_crank[:] = start.muscle_crank
         self._ride_out[:] = (start.tau_crank, start.power_w, start.load_torque)
         self.k = 0
+        self._alpha = 0.0
         self._forces: dict[str, dict[int, tuple[np.ndarray, np.ndarray]]] = {}
+
+    def pedal_imu(self) -> tuple[float, ...]:
+        """Return the right pedal's IMU at t_k (:meth:`RideFrames.pedal_imu`).
+
+        The angular acceleration is the crank's mean over the step ending at
+        t_k, (omega_k - omega_k-1) / dt (0 at t_0).
+        """
+        js = self.joint_state
+        return self.frames.pedal_imu(float(js[0, CRANK_COLUMN]), float(js[1, CRANK_COLUMN]),
+                                     self._alpha)
 
     def bind_joint_state(self, dst: np.ndarray) -> None:
         """Keep the joint state at t_k in ``dst`` (3, 37) from now on (a view of the message)."""
@@ -257,6 +330,7 @@ class RideBodyCore(BodyCore):
             entry = buffer.pop(k, None)
             if entry is not None:
                 forces[entry[0]] = entry[1]
+        omega = float(self._crank[1])
         status = self._step(k, self._crank, forces, self._works, self._positive,
                             self._negative, self._arms, self.joint_state, self.muscle_crank,
                             self._ride_out)
@@ -267,4 +341,5 @@ class RideBodyCore(BodyCore):
             raise ValueError(f'ride body: the crank step failed at t = {self.time.t(k):.6g} s '
                              f'(theta {self._crank[0]:g} rad, omega {self._crank[1]:g} rad/s: '
                              'not finite or a leg out of reach)')
+        self._alpha = (float(self._crank[1]) - omega) / self.time.dt
         self.k = k + 1
