@@ -328,9 +328,6 @@ def from_mapping(data: Any, base_dir: 'str | Path | None' = None) -> Scenario:
     if cycling is not None and voluntary:
         raise ValueError('scenario.muscles: a ride has no voluntary drive yet; remove the '
                          'voluntary blocks')
-    if cycling is not None and data.get('external') is not None:
-        raise ValueError('scenario.external: a ride runs in the in-process engine only so '
-                         'far; remove the external block')
     return Scenario(name, description, duration, step, body, tuple(names), tuple(params),
                     geometry, tuple(settings), dict(data), external, voluntary, cycling,
                     pattern)
