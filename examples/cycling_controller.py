@@ -23,6 +23,7 @@ state and simulated time and returns the command.
 from dataclasses import dataclass, field
 import math
 from pathlib import Path
+import sys
 from typing import Optional
 
 from fes_sim_msgs.msg import RunState, Stimulation
@@ -125,6 +126,8 @@ class CyclingController(Node):
     def __init__(self) -> None:
         super().__init__('cycling_controller')     # the name wait_for_publishers gives
         target = self.declare_parameter('target_rpm', TARGET_RPM).value
+        if isinstance(target, bool) or not isinstance(target, (int, float)):
+            raise ValueError(f'target_rpm must be a number (rpm), got {target!r}')
         self.law = shipped_law(float(target))
         self.done = False
         self._running = False
@@ -168,10 +171,15 @@ class CyclingController(Node):
         self._publisher.publish(command)
 
 
-def main() -> None:
-    """Run the node until the run is over (or Ctrl-C)."""
+def main() -> int:
+    """Run the node until the run is over (or Ctrl-C); 2 on a bad parameter."""
     rclpy.init()
-    node = CyclingController()
+    try:
+        node = CyclingController()
+    except ValueError as err:      # a bad parameter: one line naming it
+        print(f'cycling_controller: error: {err}', file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
     try:
         while rclpy.ok() and not node.done:
             rclpy.spin_once(node, timeout_sec=0.1)
@@ -180,7 +188,8 @@ def main() -> None:
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
+    return 0
 
 
 if __name__ == '__main__':
-    main()
+    sys.exit(main())

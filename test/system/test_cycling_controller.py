@@ -60,3 +60,12 @@ def test_the_example_cycling_controller_brings_the_cadence_to_its_target(tmp_pat
     # The windows switch the channels: each muscle is on for part of a turn only.
     intensity = np.array([row for row in stimulation.intensity if len(row) == 8])
     assert np.all(np.max(intensity, axis=0) > 0.01) and np.all(np.min(intensity, axis=0) == 0.0)
+
+
+def test_a_bad_target_is_one_line_naming_it():
+    bad = subprocess.run([sys.executable, str(EXAMPLE), '--ros-args', '-p', 'target_rpm:=-5.0'],
+                         cwd=REPO, text=True, capture_output=True, timeout=120)
+    assert bad.returncode == 2, bad.stderr
+    assert 'Traceback' not in bad.stderr
+    assert 'cycling_controller: error: cycling controller: target_rpm must be a finite number ' \
+        '>= 0, got -5.0' in bad.stderr, bad.stderr
