@@ -103,7 +103,7 @@ def run(scenario_path: 'str | Path', *, single_process: bool = False,
         pace = 'default' if options.get('realtime_factor') is None else 'given'
         print(start_line(scenario, specs, pace), file=sys.stderr, flush=True)
     return _dispatch(path, specs, single_process, env, output, options.get('summary_file', ''),
-                     options.get('progress', True))
+                     options.get('progress', True), scenario.cycling is not None)
 
 
 def start_line(scenario: Scenario, specs: Sequence[NodeSpec], pace: str) -> str:
@@ -161,7 +161,7 @@ def _recording_target(output: Optional[str], bag_dir: 'str | Path | None',
 
 def _dispatch(path: Path, specs: Sequence[NodeSpec], single_process: bool,
               env: Optional[Mapping[str, str]], output: Optional[str], summary_file: str,
-              progress: bool = True) -> int:
+              progress: bool = True, ride: bool = False) -> int:
     if output:
         # A bag directory is made only now, once everything has been checked.
         Path(output).parent.mkdir(exist_ok=True)
@@ -169,7 +169,11 @@ def _dispatch(path: Path, specs: Sequence[NodeSpec], single_process: bool,
         from fes_sim.body.kinematics import TF_KERNELS
         from fes_sim.numba_cache import kernels_cached
         from fes_sim.sim.engine import NODE_KERNELS
-        if not kernels_cached(NODE_KERNELS + TF_KERNELS):
+        kernels = NODE_KERNELS + TF_KERNELS
+        if ride:
+            from fes_sim.sim.lockstep.ride import RIDE_NODE_KERNELS
+            kernels += RIDE_NODE_KERNELS
+        if not kernels_cached(kernels):
             # The nodes compile them before they report ready: the start looks hung otherwise.
             print('fes-sim run: compiling the muscle and body kernels (first run only, ~15 s)...',
                   file=sys.stderr, flush=True)
@@ -223,6 +227,6 @@ def rerun(recording: 'str | Path', *, single_process: bool = False,
                              'recorded' if realtime_factor is None else 'given'),
                   file=sys.stderr, flush=True)
         return _dispatch(path, with_live(with_run_nodes(specs), live), single_process, env,
-                         target, summary_file, progress)
+                         target, summary_file, progress, load(path).cycling is not None)
     finally:
         shutil.rmtree(workdir, ignore_errors=True)

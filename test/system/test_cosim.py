@@ -133,7 +133,7 @@ RIDE = REPO / 'config' / 'cycling.yaml'
 RIDE_S = 1.0
 
 
-@pytest.mark.parametrize('mode', ['separate-processes', 'single-process'])
+@pytest.mark.parametrize('mode', ['separate-processes', 'single-process', 'two-muscle-nodes'])
 def test_a_ride_cosimulated_equals_the_engine(tmp_path, mode):
     """A ride (config/cycling.yaml) over the nodes: the crank, joints and muscles bit for bit.
 
@@ -141,7 +141,8 @@ def test_a_ride_cosimulated_equals_the_engine(tmp_path, mode):
     crank of each joint state), so the stimulation matches the engine's too.
     """
     out = tmp_path / 'ride.mcap'
-    extra = ('--single-process',) if mode == 'single-process' else ()
+    extra = {'single-process': ('--single-process',),
+             'two-muscle-nodes': ('--single-process', '--muscle-nodes', '2')}.get(mode, ())
     run = fes_sim('run', RIDE, '--duration', RIDE_S, '--output', out, '--quiet', *extra,
                   timeout_s=RUN_TIMEOUT_S)
     assert run.returncode == 0, run.stderr

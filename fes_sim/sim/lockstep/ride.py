@@ -28,9 +28,10 @@ from fes_sim.body.cycling.crank import C_CX, C_CZ, C_E0X, C_E0Z, C_GX, C_GZ, C_R
 from fes_sim.body.kinematics import JointTransforms
 from fes_sim.body.paths.binding import BodyPaths
 from fes_sim.body.urdf import JOINT_NAMES
+from fes_sim.muscle import kernel
 from fes_sim.muscle.model import MuscleSet
 from fes_sim.scenario import Scenario
-from fes_sim.sim.coupling.paths import PathCoupling
+from fes_sim.sim.coupling.paths import path_muscle_side_joints, PathCoupling
 from fes_sim.sim.cycling import (N_RO, Ride, ride_body_side_joints, ride_stimulation_step,
                                  RO_POWER_MUSCLE, RO_TAU_LOAD, RO_TAU_MUSCLE)
 from fes_sim.sim.fused import event_arrays
@@ -43,6 +44,11 @@ CRANK_JOINT = 'crank'
 RIDE_JOINT_NAMES = tuple(JOINT_NAMES) + (CRANK_JOINT,)
 CRANK_COLUMN = len(JOINT_NAMES)
 _RPM_PER_RAD_S = 60.0 / (2.0 * math.pi)
+# The compiled functions a ride's nodes call (what they call is compiled into them):
+# fes-sim run says so when numba's cache does not hold them yet
+# (fes_sim.numba_cache.kernels_cached).
+RIDE_NODE_KERNELS = (path_muscle_side_joints, ride_body_side_joints, ride_stimulation_step,
+                     kernel.step, kernel.signals_into)
 
 
 # The frames a ride adds to the body's (tf): the crank, turning with the right crank arm
