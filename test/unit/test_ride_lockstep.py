@@ -162,3 +162,23 @@ def test_the_pedal_imu_reads_rate_gravity_and_the_arms_acceleration():
     assert np.allclose(force, want, atol=1e-5)
     # At rest it reads gravity's reaction: 1 g.
     assert np.isclose(np.linalg.norm(frames.pedal_imu(theta, 0.0, 0.0)[7:]), 9.81, rtol=1e-3)
+
+
+def test_a_ride_with_timed_blocks_beside_the_windows_equals_the_engine():
+    """Timed trains on two channels, windows on the others: the stimulator holds both."""
+    import yaml
+    from fes_sim.scenario import from_mapping
+    data = yaml.safe_load((REPO / 'config' / 'cycling.yaml').read_text())
+    data['stimulation'] = [
+        {'type': 'crank_angle', 'pattern': 'none', 'pulse_width': 5.0e-4, 'intensity': 0.0437,
+         'frequency': 30.0, 'windows': {'right_vasti': [40, 140], 'left_vasti': [220, 320]}},
+        {'type': 'train', 'channels': ['right_hamstrings', 'left_gluteus_maximus'],
+         'start': 0.05, 'duration': 0.1, 'pulse_width': 3.0e-4, 'intensity': 0.03,
+         'frequency': 40.0}]
+    sc = from_mapping(data, base_dir=REPO / 'config')
+    reference = engine.run(sc, duration_s=STEPS * sc.step_s)
+    joints, forces, _, _ = run_cores(sc, STEPS)
+    assert np.array_equal(joints[:, 0, :CRANK_COLUMN], reference.position)
+    assert np.array_equal(forces, reference.muscle['force'])
+    trained = reference.stimulation['intensity'][:, sc.muscle_names.index('right_hamstrings')]
+    assert np.ptp(trained) > 0.02          # the train came and went
