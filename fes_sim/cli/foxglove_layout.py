@@ -13,7 +13,9 @@ opened in Foxglove:
 - a plot of every stimulated muscle's force (``/fes/muscle_states.force[i]``,
   N; ``i`` its place in the scenario's muscle order);
 - the stimulation: the latest ``/fes/stimulation`` message (channels, pulse
-  widths, intensities, frequencies) and the run's state over time.
+  widths, intensities, frequencies) and the run's state over time;
+- a ride's (docs/cycling.md) also its cadence (rpm) and the muscles' power
+  (W) from ``/fes/cycling``; the 3D panel shows the crank and pedals (``/tf``).
 
 The indices are the scenario's: a layout fits the runs of its scenario.
 """
@@ -62,7 +64,14 @@ def build_layout(scenario: Scenario) -> Any:
     run_state = fl.StateTransitionsPanel(title='run state', config=fl.StateTransitionsConfig(
         paths=[fl.StateTransitionsSeries(value='/fes/run_state.state', label='state',
                                          timestamp_method='receiveTime')]))
-    right = fl.SplitContainer(direction='column', items=[
+    ride = [fl.SplitItem(proportion=1.0, content=fl.PlotPanel(
+        title='ride: cadence (rpm), power (W)', config=fl.PlotConfig(
+            paths=[fl.PlotSeries(value=f'/fes/cycling.{field}', label=label,
+                                 timestamp_method='receiveTime')
+                   for field, label in (('cadence', 'cadence (rpm)'),
+                                        ('power', "muscles' power (W)"))],
+            show_legend=True)))] if scenario.cycling is not None else []
+    right = fl.SplitContainer(direction='column', items=ride + [
         fl.SplitItem(proportion=1.0, content=angles), fl.SplitItem(proportion=1.0, content=forces),
         fl.SplitItem(proportion=1.0, content=fl.SplitContainer(direction='row', items=[
             fl.SplitItem(proportion=1.0, content=stimulation),

@@ -19,7 +19,7 @@ from fes_sim.scenario import load
 CONFIG_DIR = config_dir()
 SHIPPED = sorted((CONFIG_DIR / 'foxglove').glob('*.json'))
 SERVED = ('/joint_states', '/fes/muscle_states', '/fes/stimulation', '/fes/run_state',
-          '/robot_description', '/tf', '/tf_static', '/clock', '/diagnostics')
+          '/robot_description', '/tf', '/tf_static', '/clock', '/diagnostics', '/fes/cycling')
 
 
 def _values(node):
@@ -37,7 +37,7 @@ def _values(node):
 
 
 def test_the_seed_scenarios_have_a_layout():
-    assert [p.stem for p in SHIPPED] == ['external_control', 'kick', 'swing_up']
+    assert [p.stem for p in SHIPPED] == ['cycling', 'external_control', 'kick', 'swing_up']
 
 
 @pytest.mark.parametrize('path', SHIPPED, ids=lambda p: p.stem)
@@ -77,3 +77,11 @@ def test_the_command_writes_the_layout_and_refuses_a_bad_scenario(tmp_path, caps
     bad.write_text('name: x\nduraton: 1\n', encoding='utf-8')
     assert main([str(bad), '-o', str(out)]) == 2
     assert 'error:' in capsys.readouterr().err
+
+
+def test_a_ride_layout_plots_its_cadence_and_power():
+    values = list(_values(json.loads((CONFIG_DIR / 'foxglove' / 'cycling.json').read_text(
+        encoding='utf-8'))))
+    assert {'/fes/cycling.cadence', '/fes/cycling.power'} <= set(values)
+    swing_up = list(_values(json.loads(layout_json(load(CONFIG_DIR / 'swing_up.yaml')))))
+    assert not [v for v in swing_up if v.startswith('/fes/cycling')]
