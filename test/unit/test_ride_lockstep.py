@@ -149,7 +149,8 @@ def test_the_pedal_imu_reads_rate_gravity_and_the_arms_acceleration():
     assert np.isclose(np.linalg.norm(gravity), 9.81, rtol=1e-3)
     theta, omega, alpha, h = 1.1, 5.0, -3.0, 1e-4
     out = frames.pedal_imu(theta, omega, alpha)
-    q, rate, force = out[:4], np.array(out[4:7]), np.array(out[7:])
+    rate, force = np.array(out[4:7]), np.array(out[7:])
+    q = frames.crank_rotation(theta)      # the pedal frame in the pelvis frame (tf)
     assert np.allclose(rate, [0.0, omega, 0.0])
     # The pedal point's acceleration by finite differences of theta(t), in the pelvis frame.
 
@@ -160,8 +161,12 @@ def test_the_pedal_imu_reads_rate_gravity_and_the_arms_acceleration():
     accel = (point(h) - 2.0 * point(0.0) + point(-h)) / (h * h)
     want = rotate_y((-q[0], -q[1], -q[2], q[3]), accel - gravity)   # into the pedal frame
     assert np.allclose(force, want, atol=1e-5)
-    # At rest it reads gravity's reaction: 1 g.
-    assert np.isclose(np.linalg.norm(frames.pedal_imu(theta, 0.0, 0.0)[7:]), 9.81, rtol=1e-3)
+    # At rest it reads gravity's reaction, 1 g straight up in the upright frame its
+    # orientation is given in, whatever the crank angle.
+    for angle in (0.0, 1.1, 4.0):
+        rest = frames.pedal_imu(angle, 0.0, 0.0)
+        up = rotate_y(rest[:4], rest[7:])
+        assert np.allclose(up, [0.0, 0.0, np.linalg.norm(gravity)], atol=1e-9)
 
 
 def test_a_ride_with_timed_blocks_beside_the_windows_equals_the_engine():

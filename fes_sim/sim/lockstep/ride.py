@@ -76,6 +76,9 @@ class RideFrames:
         self._r = float(crank[C_R])
         self._arm0 = math.atan2(-crank[C_E0Z], crank[C_E0X])
         self._gravity = (float(crank[C_GX]), float(crank[C_GZ]))
+        # The pelvis frame's pitch from upright (rad, about y): gravity is (0, 0, -g) in
+        # the upright frame, (g sin b, 0, -g cos b) in the pelvis frame.
+        self._upright = math.atan2(self._gravity[0], -self._gravity[1])
         self.crank_translation = (float(crank[C_CX]), 0.0, float(crank[C_CZ]))
         tf = JointTransforms(rider.body.anthropometry)
         lateral = {side: float(tf.translations_m[JOINT_NAMES.index(f'{side}_hip_flexion')][1])
@@ -93,12 +96,13 @@ class RideFrames:
         """Return what an IMU in the right pedal's frame reads: orientation, rate, force.
 
         theta (rad), omega (rad/s), alpha (rad/s^2): the crank. Returns the
-        quaternion (x y z w) of the pedal frame in the pelvis frame (the ride's
-        fixed frame), the angular velocity in the pedal frame (rad/s: omega
-        about y) and the specific force an accelerometer there measures, a - g,
-        in the pedal frame (m/s^2): the centripetal -omega^2 r along the arm,
-        the tangential -alpha r along z (the arm turns about +y), less gravity
-        (the pelvis frame's, turned by the recline).
+        quaternion (x y z w) of the pedal frame in an upright frame (the pelvis
+        frame turned back by the recline: z against gravity, x forward, as an
+        IMU's attitude filter reports it), the angular velocity in the pedal
+        frame (rad/s: omega about y) and the specific force an accelerometer
+        there measures, a - g, in the pedal frame (m/s^2): the centripetal
+        -omega^2 r along the arm, the tangential -alpha r along z (the arm
+        turns about +y), less gravity (1 g upward at rest).
         """
         phi = theta + self._arm0
         c, s = math.cos(phi), math.sin(phi)
@@ -106,7 +110,7 @@ class RideFrames:
         r = self._r
         fx = -omega * omega * r - (c * gx - s * gz)
         fz = -alpha * r - (s * gx + c * gz)
-        half = 0.5 * phi
+        half = 0.5 * (phi + self._upright)
         return (0.0, math.sin(half), 0.0, math.cos(half), 0.0, omega, 0.0, fx, 0.0, fz)
 
 
