@@ -39,6 +39,10 @@ def build_specs(scenario: Scenario, *, output: Optional[str] = None,
     writes ``metadata.yaml`` beside its file. live: (host, port) of the
     Foxglove server (:func:`with_live`).
     """
+    if controller and scenario.cycling is not None:
+        raise ValueError(f'--controller: the built-in PID controller holds a joint angle; a ride '
+                         f'({scenario.name}) takes an outside controller such as '
+                         f'examples/cycling_controller.py (docs/cycling.md)')
     specs = layout(scenario, muscle_nodes=muscle_nodes, controller=controller,
                    recorder=output, realtime_factor=realtime_factor,
                    duration_s=duration_s or 0.0, timeout_s=timeout_s,

@@ -143,3 +143,11 @@ def test_a_refused_run_leaves_no_bag_directory(tmp_path, capsys):
     bag = tmp_path / 'bag'
     refused(capsys, 'run', EXTERNAL, '--bag-dir', bag, '--set', 'controller.target=0.4')
     assert not bag.exists()
+
+
+def test_a_ride_refuses_the_built_in_pid_controller_naming_the_cycling_one(capsys):
+    line = refused(capsys, 'run', CONFIG / 'cycling_external.yaml', '--controller',
+                   '--duration', '0.01')
+    assert line.startswith('fes-sim run: error: --controller: the built-in PID controller '
+                           'holds a joint angle; a ride (cycling_external) takes an outside '
+                           'controller such as examples/cycling_controller.py'), line
