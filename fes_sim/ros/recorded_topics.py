@@ -15,12 +15,12 @@ from functools import partial
 from typing import Any, Callable, Iterable, Iterator, NamedTuple, Optional, Protocol, Sequence
 
 from diagnostic_msgs.msg import DiagnosticArray
-from fes_sim_msgs.msg import Emg, MuscleStates, RunState, Stimulation
+from fes_sim_msgs.msg import Cycling, Emg, MuscleStates, RunState, Stimulation
 from geometry_msgs.msg import WrenchStamped
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState
+from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import String
 from tf2_msgs.msg import TFMessage
 
@@ -29,9 +29,10 @@ from fes_sim.recording.schema import CLOCK_QOS as CLOCK_RECORDED_QOS
 from fes_sim.ros.fast_io import type_name
 from fes_sim.ros.process import matchable_publishers
 from fes_sim.ros.qos import EMG_QOS, LATCHED_QOS, LOCKSTEP_QOS, RUN_STATE_QOS, TF_QOS
-from fes_sim.ros.topics import (TOPIC_CLOCK, TOPIC_CONTACT_FEET, TOPIC_DIAGNOSTICS,
-                                TOPIC_JOINT_STATES, TOPIC_MUSCLE_STATES, TOPIC_MWAVE,
-                                TOPIC_MWAVE_P2P, TOPIC_ROBOT_DESCRIPTION, TOPIC_RUN_STATE,
+from fes_sim.ros.topics import (TOPIC_CLOCK, TOPIC_CONTACT_FEET, TOPIC_CYCLING,
+                                TOPIC_DIAGNOSTICS, TOPIC_JOINT_STATES, TOPIC_MUSCLE_STATES,
+                                TOPIC_MWAVE, TOPIC_MWAVE_P2P, TOPIC_PEDAL_IMU,
+                                TOPIC_ROBOT_DESCRIPTION, TOPIC_RUN_STATE,
                                 TOPIC_STIMULATION, TOPIC_TF, TOPIC_TF_STATIC)
 from fes_sim.sim.lockstep.recorder_rules import PublisherMatch, Rule
 
@@ -90,16 +91,23 @@ def emg_topic(topic: str) -> RecordedTopic:
 MWAVE_TOPICS = tuple(RecordedTopic(topic, Emg, LOCKSTEP_QOS, offered(LOCKSTEP_QOS), Rule.REPORT)
                      for topic in (TOPIC_MWAVE, TOPIC_MWAVE_P2P))
 
+# A ride's state and its pedal IMU, each step, stamped t_k (docs/cycling.md).
+RIDE_TOPICS = tuple(
+    RecordedTopic(topic, kind, LOCKSTEP_QOS, offered(LOCKSTEP_QOS), Rule.SENSOR)
+    for topic, kind in ((TOPIC_CYCLING, Cycling), (TOPIC_PEDAL_IMU, Imu)))
 
-def recorded_topics(has_floor: bool, emg_topics: Sequence[str] = (), m_wave: bool = False
-                    ) -> tuple[RecordedTopic, ...]:
+
+def recorded_topics(has_floor: bool, emg_topics: Sequence[str] = (), m_wave: bool = False,
+                    ride: bool = False) -> tuple[RecordedTopic, ...]:
     """Return the topics a run records: :data:`RECORDED_TOPICS`, on a floor the feet's too.
 
     emg_topics: the topics of the scenario's voluntary drives (:func:`emg_topic` each);
-    m_wave: whether the muscles publish the M-wave (:data:`MWAVE_TOPICS`).
+    m_wave: whether the muscles publish the M-wave (:data:`MWAVE_TOPICS`); ride: a
+    ride's topics too (:data:`RIDE_TOPICS`).
     """
     return RECORDED_TOPICS + (CONTACT_TOPICS if has_floor else ()) + tuple(
-        emg_topic(t) for t in dict.fromkeys(emg_topics)) + (MWAVE_TOPICS if m_wave else ())
+        emg_topic(t) for t in dict.fromkeys(emg_topics)) + (MWAVE_TOPICS if m_wave else ()) + \
+        (RIDE_TOPICS if ride else ())
 
 
 class TopicSink(Protocol):

@@ -145,6 +145,9 @@ def test_a_refused_run_leaves_no_bag_directory(tmp_path, capsys):
     assert not bag.exists()
 
 
-def test_a_ride_is_refused_by_the_cosimulation_naming_the_engine(capsys):
-    line = refused(capsys, 'run', CONFIG / 'cycling.yaml', '--duration', '0.01')
-    assert 'a ride (a cycling block) runs in the in-process engine only so far' in line
+def test_a_ride_refuses_the_built_in_pid_controller_naming_the_cycling_one(capsys):
+    line = refused(capsys, 'run', CONFIG / 'cycling_external.yaml', '--controller',
+                   '--duration', '0.01')
+    assert line.startswith('fes-sim run: error: --controller: the built-in PID controller '
+                           'holds a joint angle; a ride (cycling_external) takes an outside '
+                           'controller such as examples/cycling_controller.py'), line

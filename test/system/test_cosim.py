@@ -53,10 +53,20 @@ def assert_equals_engine(path: Path, scenario_path: Path = SWING_UP,
     n = reference.t.shape[0]
     assert len(joints) == n, f'{len(joints)} joint states, engine has {n} samples'
     np.testing.assert_allclose(joints.t, reference.t, rtol=0, atol=1e-9)
-    assert joints.names == reference.joint_names
+    ride = scenario.cycling is not None
+    # A ride's joint state has the crank after the 36 joints (docs/cycling.md).
+    assert joints.names == reference.joint_names + (('crank',) if ride else ())
     for name in ('position', 'velocity', 'effort'):
-        error = relative_error(getattr(joints, name), getattr(reference, name))
+        error = relative_error(getattr(joints, name)[:, :len(reference.joint_names)],
+                               getattr(reference, name))
         assert error <= RTOL, f'joint_states {name}: relative error {error:g}'
+    if ride:
+        crank = joints.index('crank')
+        for got, want in ((joints.position[:, crank], reference.crank_angle),
+                          (joints.velocity[:, crank] * (60.0 / (2.0 * np.pi)),
+                           reference.cadence_rpm),
+                          (joints.effort[:, crank], reference.crank_torque_muscles)):
+            assert np.array_equal(got, want)
     # Several muscle nodes each publish their own muscles: gather them per step.
     assert len(muscles) % n == 0
     got = {s: np.full((n, len(reference.muscle_names)), np.nan) for s in MUSCLE_SIGNALS}
@@ -117,6 +127,103 @@ MIXED_FAMILIES = {'right_quadriceps': {'type': 'quadriceps', 'model': 'demar', '
                                       'fatigue': True},
                   'left_hamstrings': {'type': 'hamstrings', 'model': 'hmed2018',
                                       'fatigue': True}}
+
+
+RIDE = REPO / 'config' / 'cycling.yaml'
+RIDE_S = 1.0
+
+
+@pytest.mark.parametrize('mode', ['separate-processes', 'single-process', 'two-muscle-nodes'])
+def test_a_ride_cosimulated_equals_the_engine(tmp_path, mode):
+    """A ride (config/cycling.yaml) over the nodes: the crank, joints and muscles bit for bit.
+
+    The stimulator closes the crank-angle loop inside the lockstep (it reads the
+    crank of each joint state), so the stimulation matches the engine's too.
+    """
+    out = tmp_path / 'ride.mcap'
+    extra = {'single-process': ('--single-process',),
+             'two-muscle-nodes': ('--single-process', '--muscle-nodes', '2')}.get(mode, ())
+    run = fes_sim('run', RIDE, '--duration', RIDE_S, '--output', out, '--quiet', *extra,
+                  timeout_s=RUN_TIMEOUT_S)
+    assert run.returncode == 0, run.stderr
+    assert_equals_engine(out, RIDE, RIDE_S, swing_up=False)
+    reference = engine.run(load(RIDE), duration_s=RIDE_S)
+    with Recording.open(out) as rec:
+        stimulation = rec.stimulation()
+        crank = rec.joint_states().position[:, -1]
+    # One Stimulation of every muscle per step (stamped t_k: held over step k, the
+    # engine's row k + 1); the windows switch channels on and off.
+    assert len(stimulation) == len(reference.t)
+    assert set(stimulation.channels) == {tuple(reference.muscle_names)}
+    assert np.array_equal(np.array(stimulation.intensity)[:-1],
+                          reference.stimulation['intensity'][1:])
+    assert np.ptp(reference.stimulation['intensity']) > 0.01
+    assert crank[-1] - crank[0] > 4.0      # most of a turn at 50 rpm in 1 s
+    assert_ride_topics_equal_the_engine(out, reference)
+    if mode == 'single-process':
+        assert_ride_recording_reads_and_plots(tmp_path, out)
+
+
+def assert_ride_topics_equal_the_engine(out: Path, reference) -> None:
+    """Check the Cycling topic against the engine's ride signals, and a standard reader."""
+    from mcap_ros2.reader import read_ros2_messages
+    with Recording.open(out) as rec:
+        ride = rec.cycling('/fes/cycling')
+    assert ride.names == reference.muscle_names and ride.frame_id == 'body'
+    for got, want in ((ride.crank_angle, reference.crank_angle),
+                      (ride.cadence, reference.cadence_rpm),
+                      (ride.muscle_torque, reference.crank_torque_muscles),
+                      (ride.load_torque, reference.crank_torque_load),
+                      (ride.power, reference.power_w), (ride.distance, reference.distance_m),
+                      (ride.crank_torque, reference.muscle_crank_torque)):
+        assert np.array_equal(got, want)
+    assert np.allclose(ride.crank_torque.sum(axis=1), ride.muscle_torque, rtol=1e-12,
+                       atol=1e-12)
+    # mcap-ros2 decodes it from the schema the file holds (the .msg definition).
+    first = next(iter(read_ros2_messages(str(out), topics=['/fes/cycling'])))
+    assert first.ros_msg.cadence == reference.cadence_rpm[0]
+    assert list(first.ros_msg.name) == list(reference.muscle_names)
+    # The pedal IMU: every step, the crank's rate about its y axis.
+    imu = [m.ros_msg for m in read_ros2_messages(str(out), topics=['/fes/pedal_imu'])]
+    assert len(imu) == len(reference.t) and imu[0].header.frame_id == 'right_pedal'
+    rate = np.array([m.angular_velocity.y for m in imu])
+    assert np.array_equal(rate * (60.0 / (2.0 * np.pi)), reference.cadence_rpm)
+    assert all(m.orientation_covariance[0] == 0.0 for m in imu)
+    force = np.array([[m.linear_acceleration.x, m.linear_acceleration.z] for m in imu])
+    assert np.all(np.abs(np.linalg.norm(force, axis=1) - 9.81) < 5.0)
+    # /tf turns the crank with the crank angle; /tf_static carries the pedals on it.
+    stamps, angles = [], []
+    for m in read_ros2_messages(str(out), topics=['/tf']):
+        crank = [t for t in m.ros_msg.transforms if t.child_frame_id == 'crank']
+        assert len(crank) == 1 and crank[0].header.frame_id == 'pelvis'
+        r = crank[0].transform.rotation
+        stamps.append(crank[0].header.stamp.sec + crank[0].header.stamp.nanosec * 1e-9)
+        angles.append(2.0 * np.arctan2(r.y, r.w))
+    rows = np.rint(np.array(stamps) / 1e-3).astype(int)
+    assert len(rows) >= 40
+    turned = np.unwrap(angles) - angles[0]
+    assert np.allclose(turned, reference.crank_angle[rows] - reference.crank_angle[rows[0]],
+                       atol=1e-9)
+    static = next(iter(read_ros2_messages(str(out), topics=['/tf_static']))).ros_msg
+    pedals = {t.child_frame_id: t.header.frame_id for t in static.transforms}
+    assert pedals['right_pedal'] == pedals['left_pedal'] == 'crank'
+
+
+def assert_ride_recording_reads_and_plots(tmp_path: Path, out: Path) -> None:
+    """fes-sim info lists the ride's topics, export writes them, plot draws the ride."""
+    info = fes_sim('info', out)
+    assert info.returncode == 0, info.stderr
+    assert re.search(r'/fes/cycling\s+fes_sim_msgs/msg/Cycling\s+1001 ', info.stdout), \
+        info.stdout
+    csv = tmp_path / 'ride.csv'
+    export = fes_sim('export', out, '-o', csv)
+    assert export.returncode == 0, export.stderr
+    header = (tmp_path / 'ride.fes.cycling.csv').read_text().splitlines()[0].split(',')
+    assert {'t', 'cadence', 'power', 'distance', 'crank_torque.right_vasti'} <= set(header)
+    figure = tmp_path / 'ride.png'
+    plot = fes_sim('plot', out, '-o', figure)
+    assert plot.returncode == 0, plot.stderr
+    assert figure.stat().st_size > 10_000
 
 
 @pytest.mark.parametrize('mode', ['separate-processes', 'two-muscle-nodes'])

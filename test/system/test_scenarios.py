@@ -32,13 +32,12 @@ DURATION_S = 0.02
 def is_scenario(path: Path) -> bool:
     """Whether ``path`` is a scenario the co-simulation runs against the engine.
 
-    A ride runs in the engine only; a scenario whose EMG comes from a topic needs
-    its amplifier, and the engine has no topic (test_emg_topic.py runs it).
+    Rides included; a scenario whose EMG comes from a topic needs its amplifier,
+    and the engine has no topic (test_emg_topic.py runs it).
     """
     data = yaml.safe_load(path.read_text())
-    return isinstance(data, dict) and {'duration', 'muscles'} <= set(data) \
-        and 'cycling' not in data and not any(
-            'topic' in (entry or {}).get('voluntary', {}) for entry in data['muscles'].values())
+    return isinstance(data, dict) and {'duration', 'muscles'} <= set(data) and not any(
+        'topic' in (entry or {}).get('voluntary', {}) for entry in data['muscles'].values())
 
 
 SCENARIOS = sorted(p for p in (REPO / 'config').glob('*.yaml') if is_scenario(p))
@@ -47,7 +46,7 @@ SCENARIOS = sorted(p for p in (REPO / 'config').glob('*.yaml') if is_scenario(p)
 def test_the_shipped_scenarios_are_found():
     assert {p.stem for p in SCENARIOS} >= {'swing_up', 'isometric', 'pendulum',
                                            'external_control', 'knee_extension', 'ankle',
-                                           'kick'}
+                                           'kick', 'cycling', 'cycling_isokinetic'}
     assert not {'muscles', 'lower_limb'} & {p.stem for p in SCENARIOS}
 
 
@@ -69,7 +68,15 @@ def test_every_shipped_scenario_runs_as_a_cosimulation(tmp_path, capfd, path):
                                                                       contact_topics)}
                     if reference.contact_foot else {})
         topics = set(rec.topics)
-    assert np.array_equal(joints.position, reference.position)
+    if reference.scenario.cycling is not None:
+        # A ride: the 36 joints, then the crank (angle rad, speed rad/s, muscle torque N m).
+        assert joints.names == reference.joint_names + ('crank',)
+        assert np.array_equal(joints.position[:, -1], reference.crank_angle)
+        assert np.array_equal(joints.velocity[:, -1] * (60.0 / (2.0 * np.pi)),
+                              reference.cadence_rpm)
+        assert np.array_equal(joints.effort[:, -1], reference.crank_torque_muscles)
+        assert np.array_equal(joints.effort[:, :-1], reference.effort)
+    assert np.array_equal(joints.position[:, :len(reference.joint_names)], reference.position)
     assert_muscles_equal(muscles, reference)
     # A body on a floor: each foot's wrench, in the foot's frame, equals the engine's.
     assert bool(set(contact_topics) & topics) == bool(reference.contact_foot)
