@@ -74,7 +74,7 @@ def test_a_free_leg_on_the_floor_takes_the_substeps_of_the_contact_rule():
 
 @pytest.mark.parametrize('body, message', [
     ({'contact': 5}, 'contact must be true, false or a mapping'),
-    ({'contact': {'stiffnes': 1.0}}, 'contact.stiffnes unknown'),
+    ({'contact': {'stiffnes': 1.0}}, "contact: unknown key 'stiffnes'"),
     ({'contact': True}, 'need a moving base'),
     ({'contact': True, 'free_flyer': True, 'drop_height_m': -0.01}, 'drop_height_m'),
     ({'free_flyer': True, 'pelvis_vertical': True}, 'choose one base'),
