@@ -49,6 +49,26 @@ def finish(process: subprocess.Popen, timeout_s: float = TIMEOUT_S) -> tuple[int
     return process.returncode, out, err
 
 
+def finish_with_controller(run: subprocess.Popen, controller: subprocess.Popen,
+                           timeout_s: float = TIMEOUT_S) -> str:
+    """Wait for a run, then for the outside controller that drove it; return the run's stderr.
+
+    Both must exit 0, the controller once it heard that the run is finished
+    (no traceback); a controller still running is killed.
+    """
+    try:
+        code, _, err = finish(run, timeout_s)
+        assert code == 0, err
+        controller_code, _, controller_err = finish(controller, 30)
+    finally:
+        if controller.poll() is None:
+            controller.kill()
+            controller.communicate()
+    assert controller_code == 0, controller_err
+    assert 'the run is finished' in controller_err and 'Traceback' not in controller_err
+    return err
+
+
 def in_process(capsys: Any, *argv: Any) -> tuple[int, str]:
     """(exit code, stderr) of ``fes-sim ARGV`` run in this process; no traceback on stderr.
 

@@ -219,6 +219,18 @@ RO_TAU_MUSCLE, RO_POWER_MUSCLE, RO_TAU_LOAD = range(3)
 N_RO = 3
 
 
+@njit(cache=True, nogil=True, inline='always')
+def _body_scratch(held):
+    """Return the work arrays of a ride's body step.
+
+    The rider's kinematics now, after the step and for the solver ((2, N_KIN)
+    each), the four leg joints' angles and rates now and after (4,) each, their
+    torques (4,) and the held joints' torques (``held``'s length).
+    """
+    return (np.empty((2, N_KIN)), np.empty((2, N_KIN)), np.empty((2, N_KIN)), np.empty(4),
+            np.empty(4), np.empty(4), np.empty(4), np.empty(4), np.empty(held.shape[0]))
+
+
 @njit(cache=True, nogil=True)
 def ride_body_side_joints(isokinetic, k, dt, substeps, crank_state, forces, ints, floats, l0,
                           legs, crank, posture, rider_cols, held, works, positive, negative,
@@ -244,19 +256,11 @@ def ride_body_side_joints(isokinetic, k, dt, substeps, crank_state, forces, ints
     theta0 = crank_state[2]
     n_m = l0.shape[0]
     n_j = posture.shape[0]
-    kin = np.empty((2, N_KIN))
-    kin_new = np.empty((2, N_KIN))
-    scratch = np.empty((2, N_KIN))
+    kin, kin_new, scratch, q4, dq4, q4_new, dq4_new, tau4, tau_held = _body_scratch(held)
     if rider_kinematics(theta, legs, crank, kin) != 0:
         return 1
     position = posture.copy()
     velocity = np.zeros(n_j)
-    q4 = np.empty(4)
-    dq4 = np.empty(4)
-    q4_new = np.empty(4)
-    dq4_new = np.empty(4)
-    tau4 = np.empty(4)
-    tau_held = np.empty(held.shape[0])
     _joint_state(kin, omega, rider_cols, position, velocity, q4, dq4)
     if path_strains_into(ints, floats, l0, position, velocity, np.empty(n_m), np.empty(n_m),
                          arms, np.empty(n_m), np.empty(n_m)) != 0:
@@ -317,15 +321,7 @@ def _ride_loop(isokinetic, k_start, k_stop, dt, substeps, state, table, pw, amp,
     rates = np.empty(n_m)
     arms = np.zeros((n_m, n_j))
     forces = np.empty(n_m)
-    kin = np.empty((2, N_KIN))
-    kin_new = np.empty((2, N_KIN))
-    scratch = np.empty((2, N_KIN))
-    q4 = np.empty(4)
-    dq4 = np.empty(4)
-    q4_new = np.empty(4)
-    dq4_new = np.empty(4)
-    tau4 = np.empty(4)
-    tau_held = np.empty(held.shape[0])
+    kin, kin_new, scratch, q4, dq4, q4_new, dq4_new, tau4, tau_held = _body_scratch(held)
     muscle_crank = np.empty(n_m)
     if rider_kinematics(theta, legs, crank, kin) != 0:
         return k_start, 0, 1, ev_next, theta, omega

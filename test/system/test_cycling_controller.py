@@ -14,7 +14,7 @@ import pytest
 
 from fes_sim.recording import Recording
 from fes_sim.wire.messages import header_of_cdr
-from process_helpers import finish, REPO, start  # noqa: I100
+from process_helpers import finish_with_controller, REPO, start  # noqa: I100
 
 EXAMPLE = REPO / 'examples' / 'cycling_controller.py'
 RIDE = REPO / 'config' / 'cycling_external.yaml'
@@ -34,16 +34,7 @@ def test_the_example_cycling_controller_brings_the_cadence_to_its_target(tmp_pat
     example = subprocess.Popen([sys.executable, str(EXAMPLE), '--ros-args', '-p',
                                 f'target_rpm:={TARGET_RPM}'], cwd=REPO, text=True,
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    try:
-        code, _, err = finish(run, RUN_TIMEOUT_S)
-        assert code == 0, err
-        example_code, _, example_err = finish(example, 30)
-    finally:
-        if example.poll() is None:
-            example.kill()
-            example.communicate()
-    assert example_code == 0, example_err
-    assert 'the run is finished' in example_err and 'Traceback' not in example_err
+    finish_with_controller(run, example, RUN_TIMEOUT_S)
     with Recording.open(out) as rec:
         assert rec.complete
         senders = {header_of_cdr(bytes(p))[2]

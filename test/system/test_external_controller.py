@@ -19,7 +19,7 @@ from rclpy.serialization import deserialize_message
 from fes_sim.recording import Recording
 from fes_sim.ros.qos import CONTROL_QOS
 from fes_sim.wire.messages import header_of_cdr
-from process_helpers import EXTERNAL, finish, REPO, start  # noqa: I100
+from process_helpers import EXTERNAL, finish, finish_with_controller, REPO, start  # noqa: I100
 from ros_helpers import last_guard_counts, private_node, tear_down, wait_for
 
 EXAMPLE = REPO / 'examples' / 'my_controller.py'
@@ -61,18 +61,8 @@ def test_the_example_controller_drives_the_knee_and_exits_when_the_run_ends(tmp_
     # a loaded machine), the controller for the run.
     run = start('run', EXTERNAL, '--duration', '2', '--output', out, '--quiet',
                 '--startup-timeout', '60', *WAIT_FOR_IT)
-    example = example_controller()
-    try:
-        code, _, err = finish(run, RUN_TIMEOUT_S)
-        assert code == 0, err
-        # The run is over: the example hears it on fes/run_state and exits by itself.
-        example_code, _, example_err = finish(example, 30)
-    finally:
-        if example.poll() is None:
-            example.kill()
-            example.communicate()
-    assert example_code == 0, example_err
-    assert 'the run is finished' in example_err and 'Traceback' not in example_err
+    # The run over, the example hears it on fes/run_state and exits by itself.
+    finish_with_controller(run, example_controller(), RUN_TIMEOUT_S)
     with Recording.open(out) as rec:
         assert rec.complete
         stimulation = rec.raw_messages('/fes/stimulation').payloads

@@ -473,14 +473,19 @@ class BodyCore:
                                      f'{seen[names[row]]!r} and {source!r}')
                 seen[names[row]] = source
 
+    def _take_forces(self) -> np.ndarray:
+        """Return the muscle forces (N) of step k, every source's taken out of its buffer."""
+        forces = self._step_forces
+        for buffer in self._forces.values():
+            entry = buffer.pop(self.k, None)
+            if entry is not None:
+                forces[entry[0]] = entry[1]
+        return forces
+
     def advance(self) -> None:
         """Step k -> k + 1 (call when :meth:`ready`): the engine's body step."""
         k = self.k
-        forces = self._step_forces
-        for buffer in self._forces.values():
-            entry = buffer.pop(k, None)
-            if entry is not None:
-                forces[entry[0]] = entry[1]
+        forces = self._take_forces()
         self.coupling.body_exchange_joints(self.q, self.v, forces, self.tau_free,
                                            self.tau_held, self.joint_state)
         self.k = k + 1

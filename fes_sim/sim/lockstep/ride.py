@@ -335,11 +335,7 @@ class RideBodyCore(BodyCore):
     def advance(self) -> None:
         """Step k -> k + 1 (call when :meth:`ready`): the ride's crank step."""
         k = self.k
-        forces = self._step_forces
-        for buffer in self._forces.values():
-            entry = buffer.pop(k, None)
-            if entry is not None:
-                forces[entry[0]] = entry[1]
+        forces = self._take_forces()
         omega = float(self._crank[1])
         status = self._step(k, self._crank, forces, self._works, self._positive,
                             self._negative, self._arms, self.joint_state, self.muscle_crank,
