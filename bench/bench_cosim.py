@@ -15,8 +15,9 @@ Prints medians over repeats (these 2-core machines are noisy):
   recorder (target: at least 10x), and the in-process engine's
   (fes_sim.sim.engine.run);
 - recording overhead: wall time with the recorder / without, both layouts;
-- the multi-joint bodies: ``kick.yaml`` and ``standing.yaml`` (1 s), every
-  node its own process, with the recorder: real-time factor (target >= 1x);
+- the multi-joint bodies and a ride: ``kick.yaml``, ``standing.yaml`` and
+  ``cycling.yaml`` (1 s), every node its own process, with the recorder:
+  real-time factor (target >= 1x);
 - scaling: cost per step with 4, 16 and 64 muscles (engine, one process,
   separate processes; scenarios made by copying the swing-up's muscles), and
   with 1, 2 and 4 muscle nodes (separate processes).
@@ -207,7 +208,7 @@ def scenario_with_muscles(n: int, directory: Path, duration_s: float) -> Path:
 
 # Shipped multi-joint scenarios also run across processes with the recorder, this long
 # (simulated s) [chosen: past their start-up transients, a few seconds of wall time].
-BODY_SCENARIOS = ('kick', 'standing')
+BODY_SCENARIOS = ('kick', 'standing', 'cycling')
 BODY_DURATION_S = 1.0
 # A run that has not ended this long after its start is stopped and counted as failed (s).
 RUN_TIMEOUT_S = 120.0
