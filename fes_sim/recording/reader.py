@@ -326,19 +326,21 @@ class Recording:
         """Every ``fes_sim_msgs/Emg`` message of ``topic``, decoded, in log-time order.
 
         Each a dict of the message's fields (msg_defs/msg/Emg.msg): ``stamp_s``
-        (header.stamp, s), ``frame_id``, ``name`` (tuple), ``sampling_rate`` (Hz),
-        ``first_sample``, ``samples_per_muscle``, ``samples`` (float64 array, muscle
-        after muscle), as recorded (rejected blocks too). ValueError if the topic
-        is not of that type or a payload does not decode.
+        (header.stamp, s), ``log_time_s`` (its log time, s), ``frame_id``, ``name``
+        (tuple), ``sampling_rate`` (Hz), ``first_sample``, ``samples_per_muscle``,
+        ``samples`` (float64 array, muscle after muscle), as recorded (rejected
+        blocks too). ValueError if the topic is not of that type or a payload does
+        not decode.
         """
         info = self.topic(topic)
         if info.type != EMG_TYPE:
             raise ValueError(f'{self.path}: topic {info.name} is {info.type}, not {EMG_TYPE}')
         out = []
-        for payload in self.raw_messages(info.name).payloads:
+        raw = self.raw_messages(info.name)
+        for payload, log_ns in zip(raw.payloads, raw.log_time_ns.tolist()):
             values = decode_message(payload, EMG_FIELDS, f'{info.name} message')
             out.append({'stamp_s': values['header.stamp.sec']
-                        + values['header.stamp.nanosec'] * 1e-9,
+                        + values['header.stamp.nanosec'] * 1e-9, 'log_time_s': log_ns * 1e-9,
                         'frame_id': values['header.frame_id'], 'name': tuple(values['name']),
                         'sampling_rate': float(values['sampling_rate']),
                         'first_sample': int(values['first_sample']),

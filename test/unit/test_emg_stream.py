@@ -147,3 +147,26 @@ def test_a_silent_amplifier_goes_stale_after_the_timeout_and_late_blocks_are_cou
     verdict = live.put('emg', **good(200, 40), now_s=0.2)
     assert verdict.accepted and 'late' in verdict.notes[-1] and live.counts.late == 1
     assert streams(timeout_s=0.0).excitation_at('left_quadriceps', 5.0) == 0.0
+
+
+def test_an_amplifier_on_the_wall_clock_is_anchored_at_its_arrival():
+    """Stamps 1.7e9 s: the first block starts when it came, the others follow by index."""
+    wall, live = 1.7e9, streams(timeout_s=0.0)
+    rng = np.random.default_rng(5)
+    for j, first in enumerate(range(0, 400, 40)):
+        block = good(first, 40)
+        block['stamp_s'] = wall + first / RATE_HZ + 0.003 * (j % 2)     # jittery clock
+        block['samples'] = 0.2 * rng.standard_normal(block['samples'].size)
+        verdict = live.put('emg', **block, now_s=0.5 + 0.02 * j)
+        assert verdict.accepted
+        assert ('anchored at its arrival' in ' '.join(verdict.notes)) == (j == 0)
+    assert live.counts.late == 0
+    channel = live.channels['right_quadriceps']
+    times = np.concatenate([b[0] for b in channel.blocks])
+    np.testing.assert_allclose(times, 0.5 + np.arange(400) / RATE_HZ, rtol=0, atol=1e-12)
+    assert live.excitation_at('right_quadriceps', 0.499) == 0.0
+    assert live.excitation_at('right_quadriceps', 0.6) > 0.0
+    # Stamped with the run's time (within ANCHOR_S): the stamps are used.
+    near = streams()
+    near.put('emg', **{**good(0, 40), 'stamp_s': 3.0}, now_s=0.5)
+    assert near.channels['right_quadriceps'].blocks[0][0][0] == 3.0

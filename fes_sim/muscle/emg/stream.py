@@ -13,6 +13,13 @@ exchange step t_k is, as for a file, the latest envelope sample at or before
 t_k, clipped to [0, 1]: the same samples over a topic and from a file give the
 same excitation, bit for bit, once every sample up to t_k has arrived.
 
+Sample times are the stamps: the run's simulated time, as a driver node with
+``use_sim_time`` stamps them. A topic whose first block is stamped more than
+:data:`ANCHOR_S` away from the muscles' time (an amplifier on the wall clock)
+is anchored instead: its first block's first sample is at the muscles' time
+when it arrived, and every later sample ``(first_sample - that block's) / rate``
+after it (the stamps are then not used; the note says so once).
+
 Free-running, like an outside Stimulation controller: the muscles never wait
 for EMG, and the stale rule of free-running stimulation applies: when the
 latest sample at or before t_k is more than ``timeout_s`` (the scenario's
@@ -46,6 +53,11 @@ from fes_sim.muscle.emg.voluntary import TIME_TOL, Voluntary
 # Sampling rates that differ by less than this are the same (relative) [chosen: a rate
 # printed with 9 digits].
 RATE_TOL = 1e-9
+# A first block stamped further than this from the muscles' time (s) is not stamped with
+# the run's simulated time: its topic is anchored at its arrival [chosen: an amplifier
+# played ahead of a run keeps well under a second ahead; a wall-clock stamp is decades
+# off].
+ANCHOR_S = 10.0
 
 
 class EmgRejection(enum.Enum):
@@ -146,6 +158,8 @@ class EmgStreams:
         self.channels = {m: _Channel(d) for m, d in drives.items() if d.topic is not None}
         self.topics = tuple(dict.fromkeys(d.drive.topic for d in self.channels.values()))
         self._rate: dict[str, float] = {}    # topic -> the rate it started with (Hz)
+        # topic -> (time s, first_sample) of an anchored topic's first block, or None.
+        self._anchor: dict[str, 'tuple[float, int] | None'] = {}
         self.counts = EmgCounts()
 
     def rate_of(self, topic: str) -> float:
@@ -169,7 +183,18 @@ class EmgStreams:
         if verdict.accepted:
             notes = list(verdict.notes)
             n = int(samples_per_muscle)
-            times = stamp_s + np.arange(n) / float(rate_hz)
+            if topic not in self._anchor:
+                far = math.isfinite(now_s) and abs(stamp_s - now_s) > ANCHOR_S
+                self._anchor[topic] = (now_s, int(first_sample)) if far else None
+                if far:
+                    notes.append(f"stamps {stamp_s:.6g} s are not the run's time "
+                                 f'({now_s:.6g} s): {topic} anchored at its arrival')
+            anchor = self._anchor[topic]
+            if anchor is None:
+                times = stamp_s + np.arange(n) / float(rate_hz)
+            else:
+                times = anchor[0] + (int(first_sample) - anchor[1] + np.arange(n)) / \
+                    float(rate_hz)
             for muscle, raw in blocks:
                 channel = self.channels[muscle]
                 if channel.drive.signal == 'envelope':
@@ -266,6 +291,7 @@ class EmgStreams:
             channel.next_sample = None
             channel.blocks = []
         self._rate = {}
+        self._anchor = {}
 
 
 def recorded_excitation(messages: Sequence[Mapping[str, Any]], muscle: str, signal: str,
@@ -274,11 +300,13 @@ def recorded_excitation(messages: Sequence[Mapping[str, Any]], muscle: str, sign
     """(sample times s, excitation 1, mvc used, rate Hz) of ``muscle`` in recorded Emg messages.
 
     messages: as :meth:`fes_sim.recording.Recording.emg` gives them, in the order
-    recorded. Each message goes through the checks of a live topic as a whole
-    (length, finite samples, duplicate names, rate, order of the muscle's blocks;
-    one the muscles rejected live is rejected again and left out) and the
-    muscle's blocks through its filters, with kept state: the excitation the
-    recorded run's muscles computed. Raw EMG without ``mvc`` is divided by its own
+    recorded (a topic anchored live is anchored at each message's log time, the
+    recorder's time of its arrival: close to, not always equal to, the muscles').
+    Each message goes through the checks of a live topic as a whole (length,
+    finite samples, duplicate names, rate, order of the muscle's blocks; one the
+    muscles rejected live is rejected again and left out) and the muscle's
+    blocks through its filters, with kept state: the excitation the recorded
+    run's muscles computed. Raw EMG without ``mvc`` is divided by its own
     maximal envelope, as a file's. ValueError (naming ``where``) if no block of
     the muscle is left.
     """
@@ -298,7 +326,8 @@ def recorded_excitation(messages: Sequence[Mapping[str, Any]], muscle: str, sign
             continue      # the whole message was rejected live
         j = names.index(muscle)
         live.put(topic, float(msg['stamp_s']), [muscle], float(msg['sampling_rate']),
-                 int(msg['first_sample']), n, samples[j * n:(j + 1) * n])
+                 int(msg['first_sample']), n, samples[j * n:(j + 1) * n],
+                 float(msg.get('log_time_s', -math.inf)))
     blocks = live.channels[muscle].blocks
     if not blocks:
         raise ValueError(f'{where}: no EMG of {muscle!r} on {topic} (of {len(messages)} '
