@@ -120,3 +120,20 @@ def test_a_recording_without_the_muscle_is_refused(tmp_path):
     write_emg_recording(path, [(0.0, 0, 2, np.zeros(2), ('left_quadriceps',))])
     with pytest.raises(ValueError, match=r"no EMG of 'right_quadriceps' on emg"):
         scenario.load(from_recording(tmp_path, path, ('right_quadriceps',)))
+
+
+def test_export_writes_an_emg_topic_one_row_per_sample_and_muscle(tmp_path, recorded, capsys):
+    from fes_sim import cli
+    import pandas
+    out = tmp_path / 'emg.csv'
+    assert cli.main(['export', str(recorded), '-o', str(out)]) == 0
+    assert 'wrote' in capsys.readouterr().out
+    table = pandas.read_csv(out)
+    blocks = list(emg_blocks())
+    assert list(table.columns) == ['t', 'log_time_ns', 'message', 'muscle', 'sample', 'value']
+    assert len(table) == sum(b[2] for b in blocks) * len(MUSCLES)
+    quads = table[table.muscle == 'left_quadriceps']
+    expected = np.concatenate([b[3][2 * b[2]:3 * b[2]] for b in blocks])
+    np.testing.assert_array_equal(quads.value.to_numpy(), expected)
+    np.testing.assert_allclose(quads.t.to_numpy(), quads['sample'].to_numpy() / RATE_HZ,
+                               atol=1e-9)
