@@ -12,6 +12,8 @@ opened in Foxglove:
   ``i`` its place in the body's joint order);
 - a plot of every stimulated muscle's force (``/fes/muscle_states.force[i]``,
   N; ``i`` its place in the scenario's muscle order);
+- with voluntary drives, a plot of those muscles' activation from EMG
+  (``/fes/muscle_states.activation[i]``, 1);
 - the stimulation: the latest ``/fes/stimulation`` message (channels, pulse
   widths, intensities, frequencies) and the run's state over time.
 
@@ -57,13 +59,22 @@ def build_layout(scenario: Scenario) -> Any:
                              label=scenario.muscle_names[i], timestamp_method='receiveTime')
                for i in muscles],
         show_legend=True, y_axis_label='N'))
+    plots = [angles, forces]
+    driven = [i for i, d in enumerate(scenario.voluntary) if d is not None]
+    if driven:
+        plots.append(fl.PlotPanel(title='voluntary muscles: activation (1)',
+                                  config=fl.PlotConfig(paths=[
+                                      fl.PlotSeries(value=f'/fes/muscle_states.activation[{i}]',
+                                                    label=scenario.muscle_names[i],
+                                                    timestamp_method='receiveTime')
+                                      for i in driven], show_legend=True, y_axis_label='1')))
     stimulation = fl.RawMessagesPanel(title='stimulation', config=fl.RawMessagesConfig(
         topic_path='/fes/stimulation', expansion='all'))
     run_state = fl.StateTransitionsPanel(title='run state', config=fl.StateTransitionsConfig(
         paths=[fl.StateTransitionsSeries(value='/fes/run_state.state', label='state',
                                          timestamp_method='receiveTime')]))
     right = fl.SplitContainer(direction='column', items=[
-        fl.SplitItem(proportion=1.0, content=angles), fl.SplitItem(proportion=1.0, content=forces),
+        *(fl.SplitItem(proportion=1.0, content=plot) for plot in plots),
         fl.SplitItem(proportion=1.0, content=fl.SplitContainer(direction='row', items=[
             fl.SplitItem(proportion=1.0, content=stimulation),
             fl.SplitItem(proportion=1.0, content=run_state)]))])

@@ -77,3 +77,12 @@ def test_the_command_writes_the_layout_and_refuses_a_bad_scenario(tmp_path, caps
     bad.write_text('name: x\nduraton: 1\n', encoding='utf-8')
     assert main([str(bad), '-o', str(out)]) == 2
     assert 'error:' in capsys.readouterr().err
+
+
+def test_a_scenario_with_voluntary_drives_plots_their_activation():
+    hybrid = json.loads(layout_json(load(CONFIG_DIR / 'hybrid.yaml')))
+    values = list(_values(hybrid))
+    activation = [v for v in values if v.startswith('/fes/muscle_states.activation')]
+    assert activation == [f'/fes/muscle_states.activation[{i}]' for i in range(3)]
+    assert not [v for v in _values(json.loads(layout_json(load(CONFIG_DIR / 'swing_up.yaml'))))
+                if 'activation' in v]
