@@ -85,3 +85,12 @@ def test_a_ride_layout_plots_its_cadence_and_power():
     assert {'/fes/cycling.cadence', '/fes/cycling.power'} <= set(values)
     swing_up = list(_values(json.loads(layout_json(load(CONFIG_DIR / 'swing_up.yaml')))))
     assert not [v for v in swing_up if v.startswith('/fes/cycling')]
+
+
+def test_a_scenario_with_voluntary_drives_plots_their_activation():
+    hybrid = json.loads(layout_json(load(CONFIG_DIR / 'hybrid.yaml')))
+    values = list(_values(hybrid))
+    activation = [v for v in values if v.startswith('/fes/muscle_states.activation')]
+    assert activation == [f'/fes/muscle_states.activation[{i}]' for i in range(3)]
+    assert not [v for v in _values(json.loads(layout_json(load(CONFIG_DIR / 'swing_up.yaml'))))
+                if 'activation' in v]
