@@ -11,7 +11,9 @@ the file and applies them: on a machine with a core to spare, the
 recording's file work costs the run's process the batches' hand-over only.
 
 What the file holds is what the same calls would write in process, record
-for record. The schema and channel ids are known to the caller at once:
+for record: the child closes chunks by the writer's rule (:class:`ChunkRule`)
+as it adds the messages, so that the caller hands them over as they were
+queued, one tuple each. The schema and channel ids are known to the caller at once:
 ``mcap`` numbers both from 1 in the order registered, and the child checks
 that its ids are the same. A child that fails (a full disk) exits with its
 error on stdout; the next send or :meth:`RemoteFile.close` raises it. A
@@ -37,6 +39,36 @@ _LENGTH = struct.Struct('<Q')
 # How long close waits for the child to finish the file (s, wall) [chosen: a large
 # recording's last chunk and summary take well under a second].
 CLOSE_TIMEOUT_S = 60.0
+# Bytes a Message record adds to its payload inside a chunk (opcode, length,
+# channel id, sequence, log time, publish time).
+MESSAGE_RECORD_OVERHEAD = 1 + 8 + 2 + 4 + 8 + 8
+
+
+class ChunkRule:
+    """When the open chunk closes: at ``chunk_size`` bytes of records or ``flush_interval_ns``.
+
+    The log time a chunk may span (ns; None: it closes by size only), from
+    its first message's.
+    """
+
+    def __init__(self, chunk_size: int, flush_interval_ns: Optional[int]) -> None:
+        self.chunk_size = chunk_size
+        self.flush_interval_ns = flush_interval_ns
+        self.reset()
+
+    def reset(self) -> None:
+        """Start a new chunk."""
+        self.bytes = 0
+        self.start_ns: Optional[int] = None
+
+    def add(self, log_time_ns: int, size: int) -> bool:
+        """Count a message of ``size`` payload bytes; return whether the chunk is due to close."""
+        if self.start_ns is None:
+            self.start_ns = log_time_ns
+        self.bytes += size + MESSAGE_RECORD_OVERHEAD
+        return self.bytes >= self.chunk_size or (
+            self.flush_interval_ns is not None
+            and log_time_ns - self.start_ns >= self.flush_interval_ns)
 
 
 class FileProcessError(OSError):
@@ -50,15 +82,18 @@ class RemoteFile:
     child. Only the calls :class:`~fes_sim.recording.writer.McapWriter` makes.
     """
 
-    def __init__(self, path: str, compression: str) -> None:
+    def __init__(self, path: str, compression: str, chunk_size: int,
+                 flush_interval_ns: Optional[int], fsync: bool) -> None:
         # The path is checked here, so that a bad one fails in the caller: the child
         # opens it again (truncating this empty file).
         open(path, 'wb').close()
         self._ops: list[tuple] = []
         self._schemas = 0
         self._channels = 0
+        interval = 'none' if flush_interval_ns is None else str(int(flush_interval_ns))
         self._child: Optional[subprocess.Popen] = subprocess.Popen(
-            [sys.executable, '-m', 'fes_sim.recording.file_process', path, compression],
+            [sys.executable, '-m', 'fes_sim.recording.file_process', path, compression,
+             str(int(chunk_size)), interval, '1' if fsync else '0'],
             stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
             close_fds=True)
 
@@ -79,10 +114,12 @@ class RemoteFile:
                           metadata))
         return self._channels
 
-    def add_message(self, channel_id: int, log_time: int, data: bytes, publish_time: int,
-                    sequence: int) -> None:
-        # A message is a tuple that starts with an int (the others with a name).
-        self._ops.append((channel_id, log_time, data, publish_time, sequence))
+    def add_messages(self, messages: list) -> None:
+        """Queue messages (channel id, sequence, log ns, publish ns, payload): the child chunks.
+
+        A message is a tuple that starts with an int (the other operations with a name).
+        """
+        self._ops.extend(messages)
 
     def add_attachment(self, **kwargs: Any) -> None:
         self._ops.append(('attachment', kwargs))
@@ -158,21 +195,31 @@ class RemoteFile:
                 or f'the file process exited with {child.returncode}')
 
 
-def _apply(ops: list, stream: BinaryIO, writer: Any) -> bool:
+def _sync(stream: BinaryIO) -> None:
+    stream.flush()
+    os.fsync(stream.fileno())
+
+
+def _apply(ops: list, stream: BinaryIO, writer: Any, rule: ChunkRule, fsync: bool) -> bool:
     """Apply one batch to ``writer`` and ``stream``; return False after ``close``."""
     add_message = writer.add_message
     for op in ops:
         head = op[0]
         if type(head) is int:
-            add_message(channel_id=head, log_time=op[1], data=op[2], publish_time=op[3],
-                        sequence=op[4])
+            add_message(channel_id=head, sequence=op[1], log_time=op[2], publish_time=op[3],
+                        data=op[4])
+            if rule.add(op[2], len(op[4])):
+                writer.flush()
+                if fsync:
+                    _sync(stream)
+                rule.reset()
         elif head == 'chunk':
             writer.flush()
+            rule.reset()
         elif head == 'flush':
             stream.flush()
         elif head == 'fsync':
-            stream.flush()
-            os.fsync(stream.fileno())
+            _sync(stream)
         elif head == 'schema':
             got = writer.register_schema(name=op[2], encoding=op[3], data=op[4])
             if got != op[1]:
@@ -204,7 +251,8 @@ def _read_exactly(source: BinaryIO, n: int) -> Optional[bytes]:
 
 def main(argv: 'list[str] | None' = None) -> int:
     """Apply the batches read from stdin to PATH until ``close`` or stdin ends (the child)."""
-    path, compression = (sys.argv[1:] if argv is None else argv)
+    path, compression, chunk_size, interval, fsync = (sys.argv[1:] if argv is None else argv)
+    rule = ChunkRule(int(chunk_size), None if interval == 'none' else int(interval))
     source = sys.stdin.buffer
     stream = open(path, 'wb')
     try:
@@ -217,7 +265,8 @@ def main(argv: 'list[str] | None' = None) -> int:
                 writer.flush()
                 return 0
             data = _read_exactly(source, _LENGTH.unpack(head)[0])
-            if data is None or not _apply(pickle.loads(data), stream, writer):
+            if data is None or not _apply(pickle.loads(data), stream, writer, rule,
+                                          fsync == '1'):
                 if data is None:
                     writer.flush()
                 return 0

@@ -49,7 +49,7 @@ from typing import BinaryIO, Iterator, Mapping, Optional, Sequence, Union
 
 from mcap.writer import Writer
 
-from fes_sim.recording.file_process import COMPRESSION, RemoteFile
+from fes_sim.recording.file_process import ChunkRule, COMPRESSION, RemoteFile
 from fes_sim.recording.schema import (
     dump_yaml, full_type_name, MESSAGE_ENCODING, offered_qos_profiles_yaml, QosProfile,
     ros2msg_schema, SCHEMA_ENCODING, type_hash)
@@ -65,9 +65,6 @@ DEFAULT_FLUSH_INTERVAL_MS = 1000.0
 ROSBAG2_METADATA = 'rosbag2'
 SCENARIO_METADATA = 'scenario'
 SCENARIO_ATTACHMENT = 'scenario.yaml'
-# Bytes a Message record adds to its payload inside a chunk (opcode, length,
-# channel id, sequence, log time, publish time).
-_MESSAGE_RECORD_OVERHEAD = 1 + 8 + 2 + 4 + 8 + 8
 _COMPRESSION = COMPRESSION
 _CDR_LE = b'\x00\x01'
 # How often the background writer takes the queued messages (s, wall) [chosen: a few
@@ -140,8 +137,8 @@ class McapWriter:
         self._custom_data: dict[str, str] = {}
         self._start_ns: Optional[int] = None
         self._end_ns: Optional[int] = None
-        self._chunk_bytes = 0
-        self._chunk_start_ns: Optional[int] = None
+        self._chunks = ChunkRule(chunk_size, self.flush_interval_ns)
+        # Chunks closed (in line or by the thread; a file process keeps its own count).
         self.chunks_flushed = 0
         self._closed = False
         # Background writing: queued (channel id, sequence, log ns, publish ns, payload),
@@ -153,7 +150,8 @@ class McapWriter:
         self._error: Optional[BaseException] = None
         self._remote: Optional[RemoteFile] = None
         if background == 'process':
-            self._remote = RemoteFile(str(self.path), compression)
+            self._remote = RemoteFile(str(self.path), compression, chunk_size,
+                                      self.flush_interval_ns, fsync)
             self._writer: 'Writer | RemoteFile' = self._remote
         else:
             self._stream: BinaryIO = open(self.path, 'wb')
@@ -201,6 +199,13 @@ class McapWriter:
     def _drain(self) -> None:
         """Write every queued message (the caller holds the lock)."""
         queue = self._queue
+        if self._remote is not None:
+            # The file process adds them and closes the chunks itself (its ChunkRule).
+            batch = []
+            while queue:
+                batch.append(queue.popleft())
+            self._remote.add_messages(batch)
+            return
         while queue:
             self._add(*queue.popleft())
 
@@ -334,12 +339,7 @@ class McapWriter:
         self._writer.add_message(channel_id=channel_id, log_time=log_time_ns,
                                  data=cdr_bytes, publish_time=publish_time_ns,
                                  sequence=sequence)
-        if self._chunk_start_ns is None:
-            self._chunk_start_ns = log_time_ns
-        self._chunk_bytes += len(cdr_bytes) + _MESSAGE_RECORD_OVERHEAD
-        if (self._chunk_bytes >= self.chunk_size
-                or (self.flush_interval_ns is not None
-                    and log_time_ns - self._chunk_start_ns >= self.flush_interval_ns)):
+        if self._chunks.add(log_time_ns, len(cdr_bytes)):
             self._flush()
 
     def flush(self) -> None:
@@ -349,12 +349,11 @@ class McapWriter:
             self._flush()
 
     def _flush(self) -> None:
-        had_messages = self._chunk_start_ns is not None
+        had_messages = self._chunks.start_ns is not None
         self._writer.flush()
         if self._fsync:
             self._sync()
-        self._chunk_bytes = 0
-        self._chunk_start_ns = None
+        self._chunks.reset()
         if had_messages:
             self.chunks_flushed += 1
 
