@@ -134,14 +134,9 @@ def build_spec(params: FamilyParams, names: Sequence[str],
             ranges.append((lo, hi))
             continue
         unit, rule = rules[name]
-        value = float(start.get(name, getattr(params, name)))
-        if not math.isfinite(value):
-            raise ValueError(f'--start: {name} must be a finite number, got {value!r}')
-        if name in bounds:
-            lo, hi = (float(b) for b in bounds[name])
-            if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
-                raise ValueError(f'--bounds: {name} needs LO < HI, both finite, got {lo:g}:'
-                                 f'{hi:g}')
+        value, given = _start_and_bounds(name, getattr(params, name), start, bounds)
+        if given is not None:
+            lo, hi = given
         elif value == 0.0:
             raise ValueError(f'--bounds: {name} starts at 0 ({unit}); give its range, '
                              f'--bounds {name}=LO:HI')
@@ -159,18 +154,32 @@ def build_spec(params: FamilyParams, names: Sequence[str],
     return FitSpec(tuple(names), tuple(starts), tuple(ranges))
 
 
+def _start_and_bounds(name: str, default: float, start: Mapping[str, float],
+                      bounds: Mapping[str, tuple[float, float]]
+                      ) -> 'tuple[float, tuple[float, float] | None]':
+    """Return a parameter's start (``--start`` or ``default``) and its ``--bounds`` (or None).
+
+    ValueError names a start that is not finite or bounds that are not LO < HI.
+    """
+    value = float(start.get(name, default))
+    if not math.isfinite(value):
+        raise ValueError(f'--start: {name} must be a finite number, got {value!r}')
+    if name not in bounds:
+        return value, None
+    lo, hi = (float(b) for b in bounds[name])
+    if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+        raise ValueError(f'--bounds: {name} needs LO < HI, both finite, got {lo:g}:{hi:g}')
+    return value, (lo, hi)
+
+
 def _activation_entry(name: str, activation: ActivationParams, start: Mapping[str, float],
                       bounds: Mapping[str, tuple[float, float]]
                       ) -> tuple[float, float, float]:
     """(start, low, high) of an activation parameter; ValueError names a bad start or bound."""
     unit = ACTIVATION_UNITS[name]
-    value = float(start.get(name, getattr(activation, name)))
-    if not math.isfinite(value):
-        raise ValueError(f'--start: {name} must be a finite number, got {value!r}')
-    if name in bounds:
-        lo, hi = (float(b) for b in bounds[name])
-        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
-            raise ValueError(f'--bounds: {name} needs LO < HI, both finite, got {lo:g}:{hi:g}')
+    value, given = _start_and_bounds(name, getattr(activation, name), start, bounds)
+    if given is not None:
+        lo, hi = given
     else:
         lo, hi = ACTIVATION_BOUNDS[name]
     low, high = ACTIVATION_ADMISSIBLE[name]

@@ -23,16 +23,15 @@ torque q'^T tau (N m, at the step's start), their power over the step
 (W), the load's or the motor's torque, the cumulative works and the
 energies: a :class:`RideResult`.
 
-Choice at set-up: :class:`Ride` picks the free-crank loop
-(:func:`fused_ride_steps`) or the isokinetic loop
-(:func:`fused_isokinetic_steps`) from the load, once. The two share one
-compiled body (:func:`_ride_loop`) whose only difference is the crank's
-advance, selected by the flag each public loop passes (a branch that never
-changes within a run); the load's kind (ergometer or trike) is no branch at
-all: one law with the load's constants (:mod:`fes_sim.body.cycling.load`).
+Choice at set-up: :class:`Ride` fixes the crank's advance (a free crank or
+isokinetic) from the load, once: the flag :func:`fused_ride_steps` takes
+first, a branch that never changes within a run; the load's kind (ergometer
+or trike) is no branch at all: one law with the load's constants
+(:mod:`fes_sim.body.cycling.load`).
 """
 
 from dataclasses import dataclass, field
+from functools import partial
 import math
 import time
 from typing import Callable, Optional
@@ -298,15 +297,17 @@ def ride_body_side_joints(isokinetic, k, dt, substeps, crank_state, forces, ints
 
 
 @njit(cache=True, nogil=True)
-def _ride_loop(isokinetic, k_start, k_stop, dt, substeps, state, table, pw, amp, freq, out,
-               theta, omega, works, legs, crank, ints, floats, l0, posture, rider_cols,
-               free_slots, held, pat_rows, pat_start, pat_width, pat_ramp, pat_pw, pat_amp,
-               pat_freq, lead, theta0, ev_step, ev_row, ev_pw, ev_amp, ev_freq, ev_next,
-               q_log, v_log, tf_log, th_log, state_log, out_log, crank_log, muscle_log,
-               positive, negative, log):
-    """Run steps k_start..k_stop-1 of a ride (module docstring): the two loops' shared body.
+def fused_ride_steps(isokinetic, k_start, k_stop, dt, substeps, state, table, pw, amp, freq,
+                     out, theta, omega, works, legs, crank, ints, floats, l0, posture,
+                     rider_cols, free_slots, held, pat_rows, pat_start, pat_width, pat_ramp,
+                     pat_pw, pat_amp, pat_freq, lead, theta0, ev_step, ev_row, ev_pw, ev_amp,
+                     ev_freq, ev_next, q_log, v_log, tf_log, th_log, state_log, out_log,
+                     crank_log, muscle_log, positive, negative, log):
+    """Run steps k_start..k_stop-1 of a ride (module docstring) in one compiled loop.
 
-    ``isokinetic``: fixed by each public loop (the crank's advance). ``works``
+    ``isokinetic``: the crank's advance, fixed for a run (False: a free crank,
+    ergometer or trike; True: theta = theta0 + omega t, the load torque logged
+    the motor's); the other arguments are :meth:`Ride.loop_arguments`'. ``works``
     (4,): cumulative muscle, load, passive and motor work (J), in place.
     Returns (steps done, muscle error code, crank error code, next event,
     theta, omega).
@@ -371,46 +372,6 @@ def _ride_loop(isokinetic, k_start, k_stop, dt, substeps, state, table, pw, amp,
             c[CL_POTENTIAL] = potential
             muscle_log[row] = muscle_crank
     return k_stop, 0, 0, ev_next, theta, omega
-
-
-@njit(cache=True, nogil=True)
-def fused_ride_steps(k_start, k_stop, dt, substeps, state, table, pw, amp, freq, out, theta,
-                     omega, works, legs, crank, ints, floats, l0, posture, rider_cols,
-                     free_slots, held, pat_rows, pat_start, pat_width, pat_ramp, pat_pw,
-                     pat_amp, pat_freq, lead, theta0, ev_step, ev_row, ev_pw, ev_amp,
-                     ev_freq, ev_next, q_log, v_log, tf_log, th_log, state_log, out_log,
-                     crank_log, muscle_log, positive, negative, log):
-    """Run steps k_start..k_stop-1 of a ride on a free crank (ergometer, trike).
-
-    The arguments are :meth:`Ride.loop_arguments`'; returns (steps done,
-    muscle error code, crank error code, next event, theta, omega).
-    """
-    return _ride_loop(False, k_start, k_stop, dt, substeps, state, table, pw, amp, freq, out,
-                      theta, omega, works, legs, crank, ints, floats, l0, posture, rider_cols,
-                      free_slots, held, pat_rows, pat_start, pat_width, pat_ramp, pat_pw,
-                      pat_amp, pat_freq, lead, theta0, ev_step, ev_row, ev_pw, ev_amp,
-                      ev_freq, ev_next, q_log, v_log, tf_log, th_log, state_log, out_log,
-                      crank_log, muscle_log, positive, negative, log)
-
-
-@njit(cache=True, nogil=True)
-def fused_isokinetic_steps(k_start, k_stop, dt, substeps, state, table, pw, amp, freq, out,
-                           theta, omega, works, legs, crank, ints, floats, l0, posture,
-                           rider_cols, free_slots, held, pat_rows, pat_start, pat_width,
-                           pat_ramp, pat_pw, pat_amp, pat_freq, lead, theta0, ev_step, ev_row,
-                           ev_pw, ev_amp, ev_freq, ev_next, q_log, v_log, tf_log, th_log,
-                           state_log, out_log, crank_log, muscle_log, positive, negative,
-                           log):
-    """Run steps k_start..k_stop-1 of an isokinetic ride: theta = theta0 + omega t.
-
-    As :func:`fused_ride_steps`; the load torque logged is the motor's.
-    """
-    return _ride_loop(True, k_start, k_stop, dt, substeps, state, table, pw, amp, freq, out,
-                      theta, omega, works, legs, crank, ints, floats, l0, posture, rider_cols,
-                      free_slots, held, pat_rows, pat_start, pat_width, pat_ramp, pat_pw,
-                      pat_amp, pat_freq, lead, theta0, ev_step, ev_row, ev_pw, ev_amp,
-                      ev_freq, ev_next, q_log, v_log, tf_log, th_log, state_log, out_log,
-                      crank_log, muscle_log, positive, negative, log)
 
 
 @dataclass
@@ -492,8 +453,7 @@ class Ride:
     ``rider`` (:class:`fes_sim.body.cycling.crank.Rider`), ``muscles`` (all
     of the scenario's, relaxed at the start posture, their strains
     ``start_eps``), ``theta``, ``omega`` (the crank at t = 0), ``loop``
-    (:func:`fused_ride_steps` or :func:`fused_isokinetic_steps`, from the
-    load), ``path_terms`` (the
+    (:func:`fused_ride_steps` with the load's crank advance), ``path_terms`` (the
     compiled paths' ints, floats and rest lengths L0 (n_muscles,) m).
     """
 
@@ -518,7 +478,7 @@ class Ride:
         self.muscles = MuscleSet(scenario.muscle_names, scenario.muscle_params, eps=eps)
         self.pattern = scenario.crank_pattern.arrays(scenario.muscle_names)
         self.schedule = Schedule(scenario.stimulation)
-        self.loop = fused_isokinetic_steps if self.isokinetic else fused_ride_steps
+        self.loop = partial(fused_ride_steps, self.isokinetic)
 
     def run(self, duration_s: Optional[float] = None,
             progress: Optional[Callable[[float, float], None]] = None) -> RideResult:
@@ -662,5 +622,5 @@ def run_ride(scenario: Scenario, duration_s: Optional[float] = None,
     return Ride(scenario).run(duration_s, progress)
 
 
-__all__ = ['CRANK_LOG_COLUMNS', 'fused_isokinetic_steps', 'fused_ride_steps', 'KNEE_EXTENSORS',
+__all__ = ['CRANK_LOG_COLUMNS', 'fused_ride_steps', 'KNEE_EXTENSORS',
            'Ride', 'RideResult', 'RIDER_JOINTS', 'run_ride']
