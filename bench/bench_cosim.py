@@ -14,7 +14,8 @@ Prints medians over repeats (these 2-core machines are noisy):
 - ``fes-sim run --single-process``: real-time factor without and with the
   recorder (target: at least 10x), and the in-process engine's
   (fes_sim.sim.engine.run);
-- recording overhead: wall time with the recorder / without, both layouts;
+- recording overhead: wall time with the recorder / without, both layouts,
+  on the runs above and on 20 s runs (target: at most 1.15);
 - the multi-joint bodies and a ride: ``kick.yaml``, ``standing.yaml`` and
   ``cycling.yaml`` (1 s), every node its own process, with the recorder:
   real-time factor (target >= 1x);
@@ -206,6 +207,9 @@ def scenario_with_muscles(n: int, directory: Path, duration_s: float) -> Path:
     return path
 
 
+# The recording overhead is measured again on runs this long (simulated s) [chosen: the
+# recorder's start, its file process and first chunk, amortised as in a user's run].
+LONG_DURATION_S = 20.0
 # Shipped multi-joint scenarios also run across processes with the recorder, this long
 # (simulated s) [chosen: past their start-up transients, a few seconds of wall time].
 BODY_SCENARIOS = ('kick', 'standing', 'cycling')
@@ -345,6 +349,23 @@ def measure(repeats: int = 3, duration_s: float = 2.0, pings: int = 2000,
         say(f'recording overhead (wall with / without recorder): single process '
             f'{figures["recording_overhead"]["single_process"]:.2f}, across processes '
             f'{figures["recording_overhead"]["cross_process"]:.2f}')
+        # The same on runs as long as a user's, the recorder's start amortised: the
+        # median over the repeats of each pair's ratio (each pair run back to back).
+        long: dict[str, list[float]] = {'single_process': [], 'cross_process': []}
+        for _ in range(repeats):
+            for layout in long:
+                without, with_recorder = (
+                    cosim_us_per_step(base, directory, single_process=layout == 'single_process',
+                                      record=record, duration_s=LONG_DURATION_S)
+                    for record in (False, True))
+                long[layout].append(with_recorder / without)
+        figures['recording_overhead_long'] = {
+            k: _median([v for v in ratios if v == v] or [float('nan')])
+            for k, ratios in long.items()}
+        _REPEATS['recording_overhead_long'] = long
+        say(f'recording overhead, {LONG_DURATION_S:g} s runs: single process '
+            f'{figures["recording_overhead_long"]["single_process"]:.2f}, across processes '
+            f'{figures["recording_overhead_long"]["cross_process"]:.2f} (target <= 1.15)')
         muscles = {}
         for n, path in swing.items():
             muscles[n] = {'engine': engine[n],

@@ -157,6 +157,10 @@ def _rows_cosim(f: dict) -> list[tuple]:
             ('recording overhead (with / without)',
              f'{f["recording_overhead"]["single_process"]:.2f} one process',
              f'{f["recording_overhead"]["cross_process"]:.2f} across processes')]
+    if 'recording_overhead_long' in f:
+        long = f['recording_overhead_long']
+        rows.append(('recording overhead, 20 s runs', f'{long["single_process"]:.2f} one process',
+                     f'{long["cross_process"]:.2f} across processes (target <= 1.15)'))
     for n, v in f['muscles_us_per_step'].items():
         rows.append((f'{n} muscles, per step', f'engine {v["engine"]:.1f} us',
                      f'one process {v["single_process"]:.0f} us; across processes '
