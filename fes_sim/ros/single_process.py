@@ -7,7 +7,8 @@ own would run (``python -m``), and that module names its node class
 
 The recorder takes the messages of the topics only this process publishes
 (:data:`IN_PROCESS_TOPICS`: the lockstep's joint and muscle states, /tf,
-the feet's wrenches) straight from their publishers, as the bytes
+the feet's wrenches, a ride's state and pedal IMU) straight from their
+publishers, as the bytes
 published, not over DDS (:func:`connect_taps`): the same messages at the
 same log times, without the two extra deliveries and callbacks a step that
 a subscription costs. Every other topic it subscribes to as in a run across
@@ -25,12 +26,12 @@ from typing import Any, Optional, Sequence
 from fes_sim.recording.run_nodes import NodeSpec
 from fes_sim.ros.run_plan import COORDINATOR, RECORDER
 from fes_sim.ros.supervise import STOP_GRACE_S
-from fes_sim.ros.topics import (TOPIC_CONTACT_FEET, TOPIC_JOINT_STATES, TOPIC_MUSCLE_STATES,
-                                TOPIC_TF)
+from fes_sim.ros.topics import (TOPIC_CONTACT_FEET, TOPIC_CYCLING, TOPIC_JOINT_STATES,
+                                TOPIC_MUSCLE_STATES, TOPIC_PEDAL_IMU, TOPIC_TF)
 
 # Topics only the run's own nodes publish, handed to a recorder in this process.
 IN_PROCESS_TOPICS = (TOPIC_JOINT_STATES, TOPIC_MUSCLE_STATES, TOPIC_TF,
-                     *TOPIC_CONTACT_FEET.values())
+                     *TOPIC_CONTACT_FEET.values(), TOPIC_CYCLING, TOPIC_PEDAL_IMU)
 
 
 def node_class(spec: NodeSpec) -> Any:
