@@ -255,3 +255,27 @@ def test_from_needs_the_recorded_parameters(tmp_path, capsys):
     err = capsys.readouterr().err
     assert 'no fes_sim_run metadata' in err and 'would change them' in err
     assert 'Traceback' not in err
+
+
+@pytest.mark.parametrize('layout', [[], ['--single-process']], ids=['processes', 'one-process'])
+def test_a_run_recorded_on_a_loaded_machine_loses_no_message(tmp_path, layout):
+    """Two busy processes beside the run (as many as the machine's cores): every message held."""
+    import subprocess
+    import sys
+    busy = [subprocess.Popen([sys.executable, '-c', 'while True: pass']) for _ in range(2)]
+    try:
+        out = tmp_path / 'loaded.mcap'
+        code, _, err = finish(start('run', 'config/swing_up.yaml', '--duration', SWING_UP_S,
+                                    '--output', out, '--quiet', *layout), 120)
+    finally:
+        for process in busy:
+            process.kill()
+            process.wait()
+    assert code == 0, err
+    with Recording.open(out) as rec:
+        check = read_count_check(rec)
+        assert check is not None and check['status'] == 'ok', check
+        for topic, counts in check['topics'].items():
+            assert counts['published'] == counts['recorded'] == rec.topics[topic].count, topic
+        assert rec.topics['/joint_states'].count == rec.topics['/fes/muscle_states'].count \
+            == N_STEPS + 1
