@@ -50,8 +50,12 @@ def run(args: argparse.Namespace) -> int:
         joints = rec.joint_states()
         muscles = rec.muscle_states()
     print(f'wrote {out / "swing_up.png"} ({len(figure)} panels)')
-    # The in-process engine is the reference the co-simulation must reproduce.
-    result = engine.run(scenario.load(path))
+    # The in-process engine is the reference the co-simulation must reproduce. A short
+    # run first loads its compiled functions (numba's cache), so that the real-time
+    # factor printed is the engine's, not the loading's.
+    reference = scenario.load(path)
+    engine.run(reference, duration_s=10 * reference.step_s)
+    result = engine.run(reference)
     columns = [muscles.index(m) for m in result.muscle_names]
     pairs = ((joints.position, result.position),
              (muscles.force[:, columns], result.muscle['force']))
