@@ -45,7 +45,7 @@ import os
 from pathlib import Path
 import threading
 import time
-from typing import BinaryIO, Iterator, Mapping, Optional, Sequence, Union
+from typing import BinaryIO, Callable, Iterator, Mapping, Optional, Sequence, Union
 
 from mcap.writer import Writer
 
@@ -332,6 +332,40 @@ class McapWriter:
             self._raise_background_error()
             self._queue.append((entry.channel_id, sequence, log_time_ns, publish_time_ns,
                                 cdr_bytes))
+
+    def appender(self, topic: str) -> Callable[[bytes, int], None]:
+        """Return ``append(cdr_bytes, log_time_ns)``: :meth:`write` to ``topic``, unchecked.
+
+        For a caller that vouches for its payloads (CDR little-endian, as its
+        own publishers made them) and its log times (>= 0 ns, publish time the
+        same): counted and queued as :meth:`write` does, without the checks;
+        what comes after :meth:`close` is dropped, and a background error is
+        raised by the next checked call. ValueError if the topic is not
+        registered.
+        """
+        try:
+            entry = self._topics[topic]
+        except KeyError:
+            raise ValueError(f'McapWriter.appender: topic {topic!r} is not registered') from None
+        channel_id = entry.channel_id
+        queue = self._queue
+        in_line = self._thread is None
+
+        def append(cdr_bytes: bytes, log_time_ns: int) -> None:
+            if self._closed:
+                return
+            sequence = entry.sequence & 0xFFFFFFFF
+            entry.sequence += 1
+            entry.count += 1
+            if self._start_ns is None or log_time_ns < self._start_ns:
+                self._start_ns = log_time_ns
+            if self._end_ns is None or log_time_ns > self._end_ns:
+                self._end_ns = log_time_ns
+            if in_line:
+                self._add(channel_id, sequence, log_time_ns, log_time_ns, cdr_bytes)
+            else:
+                queue.append((channel_id, sequence, log_time_ns, log_time_ns, cdr_bytes))
+        return append
 
     def _add(self, channel_id: int, sequence: int, log_time_ns: int, publish_time_ns: int,
              cdr_bytes: bytes) -> None:

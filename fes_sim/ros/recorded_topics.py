@@ -137,24 +137,22 @@ class RecordedSubscriptions:
     def __init__(self, node: Node, writer: 'McapWriter | TopicSink',
                  on_message: Callable[[str, str, Rule, bytes], None],
                  topics: Sequence[RecordedTopic] = RECORDED_TOPICS,
-                 in_process: Iterable[str] = (),
-                 on_tapped: Optional[Callable[..., None]] = None) -> None:
+                 in_process: Iterable[str] = ()) -> None:
         self._node = node
         self.names = {t.topic: node.resolve_topic_name(t.topic) for t in topics}
         self._subscriptions: list[tuple[str, Any]] = []
-        # Resolved name -> on_tapped(name, topic, rule, ...) of a topic handed over in
-        # this process (no DDS): the caller adds (sender, msg, k).
-        self.taps: dict[str, Callable[..., None]] = {}
+        # Resolved name -> (table name, rule) of a topic its publishers hand over in
+        # this process (``in_process``: table or resolved names), not subscribed to.
+        self.taps: dict[str, tuple[str, Rule]] = {}
         add_recorded_topics(writer, self.names, topics)
         in_process = set(in_process)
         for t in topics:
             name = self.names[t.topic]
-            callback = partial(on_message, name, t.topic, t.rule)
-            if on_tapped is not None and (t.topic in in_process or name in in_process):
-                self.taps[name] = partial(on_tapped, name, t.topic, t.rule)
+            if t.topic in in_process or name in in_process:
+                self.taps[name] = (t.topic, t.rule)
                 continue
             self._subscriptions.append((name, node.create_subscription(
-                t.kind, t.topic, callback, t.qos, raw=True)))
+                t.kind, t.topic, partial(on_message, name, t.topic, t.rule), t.qos, raw=True)))
 
     def publisher_match(self, run_publishers: Iterable[str], coordinator: Optional[str],
                         wait_for: Sequence[str]) -> PublisherMatch:

@@ -15,7 +15,6 @@ a subscription costs. Every other topic it subscribes to as in a run across
 processes (outside controllers publish there).
 """
 
-from functools import partial
 import importlib
 from pathlib import Path
 import signal
@@ -58,13 +57,12 @@ def connect_taps(nodes: Sequence[Any]) -> int:
     recorder = next((n for n in nodes if n.get_name() == RECORDER), None)
     if recorder is None:
         return 0
-    taps = recorder.taps
     connected = 0
     for node in nodes:
         for publisher in getattr(node, 'counting_publishers', ()):
-            tap = taps.get(publisher.topic_name)
+            tap = recorder.tap_for(publisher.topic_name, node.get_name())
             if tap is not None:
-                publisher.tap = partial(tap, node.get_name())
+                publisher.tap = tap
                 connected += 1
     return connected
 

@@ -161,3 +161,22 @@ def test_emg_blocks_are_logged_at_their_arrival_every_one():
     log.log_time(Rule.JOINT_STATE, '/joint_states', stamped('body', 7))
     assert log.log_time(Rule.ARRIVAL, '/emg', block) == (7 * MS, None)
     assert log.log_time(Rule.ARRIVAL, '/emg', b'') == (7 * MS, None)
+
+
+def test_a_publisher_that_says_its_step_gets_the_log_times_its_bytes_would_give():
+    """LogTimes.stamped_by: the same log times, run time and senders as log_time, unread."""
+    read, told = times(), times()
+    for log in (read, told):
+        assert log.log_time(Rule.JOINT_STATE, '/joint_states', stamped('body', 0))[0] == 0
+        assert log.log_time(Rule.STAMPED, '/muscle_states', stamped('muscles', 0))[0] == 0
+    body = told.stamped_by(Rule.JOINT_STATE, '/joint_states', 'body')
+    muscles = told.stamped_by(Rule.STAMPED, '/muscle_states', 'muscles')
+    for k in (1, 2, 7):
+        assert body(k) == read.log_time(Rule.JOINT_STATE, '/joint_states',
+                                        stamped('body', k))[0] == k * MS
+        assert muscles(k) == read.log_time(Rule.STAMPED, '/muscle_states',
+                                           stamped('muscles', k))[0] == k * MS
+        assert told.sim_k == read.sim_k == k
+    assert told.senders == read.senders
+    # A later t_0 output (a reset) is no start-up repeat of the first.
+    assert told.log_time(Rule.JOINT_STATE, '/joint_states', stamped('body', 0))[0] == 0

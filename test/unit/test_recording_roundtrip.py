@@ -364,3 +364,29 @@ def test_a_stimulation_message_the_muscles_reject_is_kept_and_changes_nothing(tm
     assert table['channel'].tolist() == ['a', 'a', 'b', 'a']
     assert np.array_equal(table['pulse_width'], [1e-4, 2e-4, np.nan, 3e-4], equal_nan=True)
     assert st.held('a', np.array([0.0, 1e-3, 2e-3])).tolist() == [40.0, 40.0, 60.0]
+
+
+@pytest.mark.parametrize('background', [False, True, 'process'])
+def test_an_appender_writes_what_write_writes(tmp_path, background):
+    """McapWriter.appender: write() without its checks, the same records and counts."""
+    clock = MESSAGE_FIELDS['rosgraph_msgs/msg/Clock']
+    names = [field for field, _ in clock]
+    payloads = [encode_message(dict(zip(names, (k // 1000, k % 1000 * 10**6))), clock)
+                for k in range(500)]
+    files = {}
+    for how in ('write', 'appender'):
+        path = tmp_path / f'{how}.mcap'
+        with McapWriter(path, background=background) as writer:
+            writer.add_topic('/clock', 'rosgraph_msgs/msg/Clock')
+            append = writer.appender('/clock')
+            for k, data in enumerate(payloads):
+                if how == 'write':
+                    writer.write('/clock', data, k * 10**6)
+                else:
+                    append(data, k * 10**6)
+            assert writer.counts == {'/clock': 500}
+        files[how] = [m[:4] for m in ros2_messages(path)]
+    assert files['write'] == files['appender'] and len(files['write']) == 500
+    with McapWriter(tmp_path / 'x.mcap') as writer:
+        with pytest.raises(ValueError, match="topic '/nowhere' is not registered"):
+            writer.appender('/nowhere')

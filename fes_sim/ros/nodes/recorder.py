@@ -73,7 +73,7 @@ class RecorderNode(Participant):
         topics = recorded_topics(scenario.body.contact is not None, scenario.emg_topics,
                                  scenario.m_wave is not None, scenario.cycling is not None)
         self._recorded = RecordedSubscriptions(self, self._writer, self._on_message, topics,
-                                               p.in_process_topics, self._on_tapped)
+                                               p.in_process_topics)
         self._live: Optional[LiveServer] = None
         if p.live_host:
             self._live = LiveServer(p.live_host, p.live_port)
@@ -87,16 +87,42 @@ class RecorderNode(Participant):
         self.get_logger().info(f'recording to {self._writer.path}')
         self.start()
 
-    @property
-    def taps(self) -> 'dict[str, Callable[..., None]]':
-        """Resolved topic name -> ``tap(sender, msg, k)`` for its publishers in this process.
+    def tap_for(self, name: str, sender: str) -> 'Optional[Callable[[Any, Optional[int]], None]]':
+        """Return ``tap(msg, k)`` for node ``sender``'s publisher on topic ``name`` (resolved).
 
-        The topics of the ``in_process_topics`` parameter: the ``tap`` of
-        their publishers (:class:`fes_sim.ros.participant.CountingPublisher`)
-        is set to this with the sender (its node's name) bound, and the
-        recorder does not subscribe to them over DDS.
+        None if the recorder does not take ``name`` in process (the topics of
+        its ``in_process_topics`` parameter, to which it does not subscribe
+        over DDS). The publisher's ``tap``
+        (:class:`fes_sim.ros.participant.CountingPublisher`) is set to it.
+        A lockstep output its publisher stamped t_k (k > 0) is written at t_k
+        without its bytes being read, and not counted: it is held as it is
+        published (:class:`RecorderCore` ``states_in_process``). Any other
+        message, and every message of a run served live, goes the way of a
+        received one.
         """
-        return self._recorded.taps
+        entry = self._recorded.taps.get(name)
+        if entry is None:
+            return None
+        topic, rule = entry
+
+        def received(msg: Any, k: Optional[int] = None) -> None:
+            self._on_message(name, topic, rule,
+                             msg if isinstance(msg, bytes) else serialize_message(msg))
+        if (self._live is not None or not self.core.states_in_process
+                or rule not in (Rule.JOINT_STATE, Rule.STAMPED)):
+            return received
+        append = self._writer.appender(name)
+        log_ns: list = [None]        # LogTimes.stamped_by, once the sender's t_0 went through
+
+        def tap(msg: Any, k: Optional[int]) -> None:
+            if not k or type(msg) is not bytes:
+                received(msg, k)
+                log_ns[0] = None
+                return
+            if log_ns[0] is None:
+                log_ns[0] = self._times.stamped_by(rule, name, sender)
+            append(msg, log_ns[0](k))
+        return tap
 
     def subscriptions_matched(self) -> bool:
         return self._match.matched(self._recorded.graph(), self._times.senders)
@@ -119,25 +145,6 @@ class RecorderNode(Participant):
         # After the step's acknowledgement (in _take), never before.
         if self._live is not None and log_ns is not None:
             self._live.log(name, data, log_ns)
-
-    def _on_tapped(self, name: str, topic: str, rule: Rule, sender: str, msg: Any,
-                   k: Optional[int]) -> None:
-        """Take a message as published in this process, ``k`` the step its publisher stamped.
-
-        A lockstep output stamped t_k (k > 0) by its publisher needs no reading
-        of its bytes (:meth:`LogTimes.stamped_at`), and no counting: it is held
-        as it is published (:class:`RecorderCore` ``states_in_process``). Any
-        other message, and every message of a run served live, goes the way of
-        a received one.
-        """
-        data = msg if isinstance(msg, bytes) else serialize_message(msg)
-        if (not k or self._live is not None or not self.core.states_in_process
-                or rule not in (Rule.JOINT_STATE, Rule.STAMPED)):
-            self._on_message(name, topic, rule, data)
-            return
-        log_ns = self._times.stamped_at(rule, name, sender, k)
-        if not self._writer.closed:
-            self._writer.write(name, data, log_ns)
 
     def _take(self, topic: str, data: bytes, got: tuple[int, str]) -> None:
         """Count a lockstep input (step, sender) for the steps the recording holds."""

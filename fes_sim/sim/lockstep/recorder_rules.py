@@ -152,19 +152,27 @@ class LogTimes:
             self.sim_k = k if k == 0 else max(self.sim_k, k)
         return log_ns, (k, sender)
 
-    def stamped_at(self, rule: Rule, topic: str, sender: str, k: int) -> int:
-        """Return the log time of a message ``sender`` stamped t_k (k > 0), unread.
+    def stamped_by(self, rule: Rule, topic: str, sender: str) -> Callable[[int], int]:
+        """Return ``log_ns(k)`` for messages ``sender`` stamps t_k (k > 0), read from nowhere.
 
         For a publisher in the recorder's process that says which step it
         stamped (a lockstep output under :attr:`Rule.JOINT_STATE` or
-        :attr:`Rule.STAMPED`, frame_id ``sender``): the log time
-        :meth:`log_time` finds in its bytes.
+        :attr:`Rule.STAMPED`, frame_id ``sender``): the log time and the
+        bookkeeping :meth:`log_time` would do with its bytes. Call it once the
+        sender's t_0 output went through :meth:`log_time` (its start-up
+        repeats are told apart there), and again after any message stamped t_0.
         """
         self.senders.setdefault(topic, set()).add(sender)
         self._last_t0[(topic, sender)] = None
-        if rule == Rule.JOINT_STATE and sender == self.body_node:
-            self.sim_k = max(self.sim_k, k)
-        return self.step_time.stamp_ns(k)
+        stamp_ns = self.step_time.stamp_ns
+        if rule != Rule.JOINT_STATE or sender != self.body_node:
+            return stamp_ns
+
+        def log_ns(k: int) -> int:
+            if k > self.sim_k:
+                self.sim_k = k
+            return stamp_ns(k)
+        return log_ns
 
     def _start_up_repeat(self, key: tuple[str, str], k: int, data: bytes) -> bool:
         """Whether ``data`` (stamped t_k) repeats the t_0 output last sent under ``key``.
