@@ -319,6 +319,12 @@ class McapWriter:
         if log_time_ns < 0 or publish_time_ns < 0:
             raise ValueError(f'McapWriter.write: topic {topic!r}: times must be >= 0 ns, got '
                              f'log {log_time_ns}, publish {publish_time_ns}')
+        self._raise_background_error()
+        self._take(entry, log_time_ns, publish_time_ns, cdr_bytes)
+
+    def _take(self, entry: _Topic, log_time_ns: int, publish_time_ns: int,
+              cdr_bytes: bytes) -> None:
+        """Count a checked message of ``entry``'s topic, then add it (in line) or queue it."""
         sequence = entry.sequence & 0xFFFFFFFF
         entry.sequence += 1
         entry.count += 1
@@ -329,7 +335,6 @@ class McapWriter:
         if self._thread is None:
             self._add(entry.channel_id, sequence, log_time_ns, publish_time_ns, cdr_bytes)
         else:
-            self._raise_background_error()
             self._queue.append((entry.channel_id, sequence, log_time_ns, publish_time_ns,
                                 cdr_bytes))
 
@@ -347,24 +352,11 @@ class McapWriter:
             entry = self._topics[topic]
         except KeyError:
             raise ValueError(f'McapWriter.appender: topic {topic!r} is not registered') from None
-        channel_id = entry.channel_id
-        queue = self._queue
-        in_line = self._thread is None
+        take = self._take
 
         def append(cdr_bytes: bytes, log_time_ns: int) -> None:
-            if self._closed:
-                return
-            sequence = entry.sequence & 0xFFFFFFFF
-            entry.sequence += 1
-            entry.count += 1
-            if self._start_ns is None or log_time_ns < self._start_ns:
-                self._start_ns = log_time_ns
-            if self._end_ns is None or log_time_ns > self._end_ns:
-                self._end_ns = log_time_ns
-            if in_line:
-                self._add(channel_id, sequence, log_time_ns, log_time_ns, cdr_bytes)
-            else:
-                queue.append((channel_id, sequence, log_time_ns, log_time_ns, cdr_bytes))
+            if not self._closed:
+                take(entry, log_time_ns, log_time_ns, cdr_bytes)
         return append
 
     def _add(self, channel_id: int, sequence: int, log_time_ns: int, publish_time_ns: int,
