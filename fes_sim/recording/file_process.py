@@ -88,6 +88,7 @@ class RemoteFile:
         # opens it again (truncating this empty file).
         open(path, 'wb').close()
         self._ops: list[tuple] = []
+        self._error = ''          # the child's error, once it failed
         self._schemas = 0
         self._channels = 0
         interval = 'none' if flush_interval_ns is None else str(int(flush_interval_ns))
@@ -150,7 +151,7 @@ class RemoteFile:
             return
         ops, self._ops = self._ops, []
         if self._child is None:
-            raise FileProcessError('the file is closed')
+            raise FileProcessError(self._error or 'the file is closed')
         data = pickle.dumps(ops, protocol=pickle.HIGHEST_PROTOCOL)
         try:
             stdin = self._child.stdin
@@ -163,13 +164,12 @@ class RemoteFile:
     def close(self) -> None:
         """Send what is queued, let the child close the file and wait for it."""
         if self._child is None:
+            if self._error:
+                raise FileProcessError(self._error)
             return
         child = self._child
-        try:
-            self._ops.append(('close',))
-            self.send()
-        except FileProcessError:
-            pass            # the child's error: read below
+        self._ops.append(('close',))
+        self.send()
         try:
             out, _ = child.communicate(timeout=CLOSE_TIMEOUT_S)
         except subprocess.TimeoutExpired:
@@ -184,15 +184,18 @@ class RemoteFile:
                                    or f'the file process exited with {child.returncode}')
 
     def _failure(self) -> str:
+        """Return (and keep) the error of a child that stopped taking operations."""
         child = self._child
         self._child = None
         try:
             out, _ = child.communicate(timeout=CLOSE_TIMEOUT_S)
         except subprocess.TimeoutExpired:
             child.kill()
+            child.communicate()
             out = b''
-        return (out.decode('utf-8', 'replace').strip()
-                or f'the file process exited with {child.returncode}')
+        self._error = (out.decode('utf-8', 'replace').strip()
+                       or f'the file process exited with {child.returncode}')
+        return self._error
 
 
 def _sync(stream: BinaryIO) -> None:

@@ -65,7 +65,6 @@ DEFAULT_FLUSH_INTERVAL_MS = 1000.0
 ROSBAG2_METADATA = 'rosbag2'
 SCENARIO_METADATA = 'scenario'
 SCENARIO_ATTACHMENT = 'scenario.yaml'
-_COMPRESSION = COMPRESSION
 _CDR_LE = b'\x00\x01'
 # How often the background writer takes the queued messages (s, wall) [chosen: a few
 # hundred messages of a 1 kHz run per batch, so that the thread takes the GIL seldom,
@@ -115,9 +114,9 @@ class McapWriter:
         if background not in (False, True, 'process'):
             raise ValueError(f"McapWriter background: must be False, True or 'process', "
                              f'got {background!r}')
-        if compression not in _COMPRESSION:
+        if compression not in COMPRESSION:
             raise ValueError(f'McapWriter compression: {compression!r} is not one of '
-                             f'{sorted(_COMPRESSION)}')
+                             f'{sorted(COMPRESSION)}')
         if not isinstance(chunk_size, int) or chunk_size < 1:
             raise ValueError(f'McapWriter chunk_size: must be a positive integer (bytes), '
                              f'got {chunk_size!r}')
@@ -158,7 +157,7 @@ class McapWriter:
             try:
                 # Chunks are closed here (size or log time), never by mcap itself.
                 self._writer = Writer(self._stream, chunk_size=2**62,
-                                      compression=_COMPRESSION[compression])
+                                      compression=COMPRESSION[compression])
             except BaseException:
                 self._stream.close()
                 raise

@@ -158,17 +158,14 @@ class Participant(RunNode):
         self.publish_output()
         self._send_ready()
 
-    def publish_stamped(self, publisher: Publisher, layout: NamedArraysLayout) -> None:
+    def publish_stamped(self, publisher: CountingPublisher, layout: NamedArraysLayout) -> None:
         """Publish the output stamped t_k: the bytes of its ``layout``, already filled in.
 
-        ``layout`` comes from :class:`fes_sim.ros.fast_io.FastIO`.
+        ``layout`` comes from :class:`fes_sim.ros.fast_io.FastIO`; ``publisher``
+        from :meth:`create_counted_publisher` (it tells a tap the step).
         """
         k = self.core.k
-        data = layout.stamped(*self.step_time.stamp(k))
-        if isinstance(publisher, CountingPublisher):
-            publisher.publish(data, k)
-        else:
-            publisher.publish(data)
+        publisher.publish(layout.stamped(*self.step_time.stamp(k)), k)
 
     def send_ack(self, kind: int, k: int, message: str = '') -> None:
         sec, nanosec = self.step_time.stamp(k)

@@ -112,16 +112,17 @@ class RecorderNode(Participant):
                 or rule not in (Rule.JOINT_STATE, Rule.STAMPED)):
             return received
         append = self._writer.appender(name)
-        log_ns: list = [None]        # LogTimes.stamped_by, once the sender's t_0 went through
+        log_ns: Optional[Callable[[int], int]] = None   # once the sender's t_0 went through
 
         def tap(msg: Any, k: Optional[int]) -> None:
+            nonlocal log_ns
             if not k or type(msg) is not bytes:
                 received(msg, k)
-                log_ns[0] = None
+                log_ns = None
                 return
-            if log_ns[0] is None:
-                log_ns[0] = self._times.stamped_by(rule, name, sender)
-            append(msg, log_ns[0](k))
+            if log_ns is None:
+                log_ns = self._times.stamped_by(rule, name, sender)
+            append(msg, log_ns(k))
         return tap
 
     def subscriptions_matched(self) -> bool:
