@@ -5,6 +5,7 @@
 - :mod:`~fes_sim.ros.params`: parameters declared with descriptors, a table at once;
 - :mod:`~fes_sim.ros.fast_io`: messages as preallocated CDR bytes, verified at start-up;
 - :mod:`~fes_sim.ros.process`: a node process (spin, signals, clean-up, exit);
+- :mod:`~fes_sim.ros.native_exit`: the exit of a clean-up that hung, without the GIL;
 - :mod:`~fes_sim.ros.participant`: the base class of the lockstep nodes;
 - :mod:`~fes_sim.ros.recorded_topics`: the recorder's topics and its subscriptions to them;
 - :mod:`~fes_sim.ros.coordinator_io`: the coordinator's services, run-state output, waits;

@@ -183,7 +183,7 @@ def _dispatch(path: Path, specs: Sequence[NodeSpec], single_process: bool,
                   file=sys.stderr, flush=True)
     if single_process:
         from fes_sim.ros.single_process import run_single_process
-        code = run_single_process(path, specs)
+        code = run_single_process(path, specs, recording_checked=bool(output))
     else:
         from fes_sim.ros.supervise import run_processes
         code = run_processes(path, specs, env if env is not None else os.environ)

@@ -11,7 +11,9 @@ from rclpy.executors import Executor, ExternalShutdownException
 from rclpy.node import Node
 from rclpy.publisher import Publisher
 
+from fes_sim.exit_codes import BAD_INPUT, FAILED
 from fes_sim.ros.dds import apply_localhost_defaults
+from fes_sim.ros.native_exit import arm_exit
 from fes_sim.ros.params import declare_scenario
 from fes_sim.scenario import Scenario
 
@@ -221,49 +223,75 @@ def run_node(factory: Any, name: str, args: 'list[str] | None', *,
     exception and where it was raised (:func:`describe_unexpected`), exit code
     1, never a traceback. Ctrl-C or SIGTERM ends it quietly with
     ``interrupted_code`` (default: the node's own exit code). Returns the exit
-    code.
+    code, which is also the one the process ends with should its clean-up hang
+    (:func:`clean_up`).
     """
     from rclpy.experimental import EventsExecutor
     init_ros(args, name)
     node = None
     executor = None
+    code = FAILED       # the exit code, known before clean_up (its watchdog ends with it)
     try:
         try:
             node = factory()
         except errors as err:
             print(f'{name}: error: {err}', file=sys.stderr)
-            return 2
+            code = BAD_INPUT
+            return code
         executor = EventsExecutor()
         executor.add_node(node)
         spin_until_finished(executor, [node])
+        code = node.exit_code
     except (KeyboardInterrupt, ExternalShutdownException):
         if interrupted_code is not None:
-            return interrupted_code
+            code = interrupted_code
+        elif node is not None:
+            code = node.exit_code
     except Exception as err:  # noqa: B902 (a bug in the node: reported in one line)
         print(f'{name}: error: {describe_unexpected(err)}', file=sys.stderr)
-        return 1
+        code = FAILED
     finally:
-        clean_up(executor, [node] if node is not None else [])
-    return node.exit_code if node is not None else 1
+        clean_up(executor, [node] if node is not None else [], exit_code=code, name=name)
+    return code
 
 
 # The end of a process's ROS (clean_up) that takes longer than this (s, wall) is cut
 # short: Fast DDS can busy-wait in destroy_participant for good (holding the GIL,
 # so that no Python code, signal handler or SIGTERM can end it).
 CLEANUP_TIMEOUT_S = 5.0
+# The watchdog's exit comes this long (s, wall) after its dump of the stacks, which
+# takes milliseconds, so that the dump is whole.
+HUNG_EXIT_DELAY_S = 0.2
 
 
-def clean_up(executor: Optional[Executor], nodes: Sequence[Node],
-             context: Any = None) -> None:
+def clean_up(executor: Optional[Executor], nodes: Sequence[Node], context: Any = None, *,
+             exit_code: int = FAILED, name: str = 'fes_sim') -> None:
     """Shut ``executor`` down, destroy ``nodes``, shut the context down.
 
     The executor's callbacks are detached first. Should that hang, a native
-    watchdog (faulthandler) prints every thread's stack and ends the process
-    with exit code 1 after CLEANUP_TIMEOUT_S.
+    watchdog (no GIL needed) prints every thread's stack on stderr after
+    CLEANUP_TIMEOUT_S (faulthandler: ``Timeout (0:00:05)!`` and the stacks),
+    then, HUNG_EXIT_DELAY_S later, one line ``NAME: clean-up hung ...: the
+    process ends with exit code N`` and ends the process with ``exit_code``:
+    the code the caller was about to return, so that a run that went well
+    does not fail for its teardown. Python's buffers are flushed before it is
+    armed (that exit skips them). Where that exit timer does not exist
+    (:func:`fes_sim.ros.native_exit.arm_exit`: Linux with glibc on x86-64 or
+    aarch64 only), faulthandler ends the process after the stacks, with exit
+    code 1 whatever ``exit_code``, and no line.
     """
     import faulthandler
     import rclpy
-    faulthandler.dump_traceback_later(CLEANUP_TIMEOUT_S, exit=True)
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            if stream is not None:
+                stream.flush()
+        except (OSError, ValueError):       # a closed pipe or file: nothing to keep
+            pass
+    timer = arm_exit(CLEANUP_TIMEOUT_S + HUNG_EXIT_DELAY_S, exit_code,
+                     f'{name}: clean-up hung for {CLEANUP_TIMEOUT_S:g} s (the stacks above): '
+                     f'the process ends with exit code {exit_code}\n')
+    faulthandler.dump_traceback_later(CLEANUP_TIMEOUT_S, exit=timer is None)
     try:
         if executor is not None:
             executor.shutdown()
@@ -272,3 +300,5 @@ def clean_up(executor: Optional[Executor], nodes: Sequence[Node],
         rclpy.try_shutdown(context=context)
     finally:
         faulthandler.cancel_dump_traceback_later()
+        if timer is not None:
+            timer.cancel()

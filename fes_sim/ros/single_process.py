@@ -22,6 +22,7 @@ import sys
 import time
 from typing import Any, Optional, Sequence
 
+from fes_sim.exit_codes import BAD_INPUT, FAILED, INTERRUPTED, SUCCESS, TERMINATED
 from fes_sim.recording.run_nodes import NodeSpec
 from fes_sim.ros.run_plan import COORDINATOR, RECORDER
 from fes_sim.ros.supervise import STOP_GRACE_S
@@ -67,8 +68,15 @@ def connect_taps(nodes: Sequence[Any]) -> int:
     return connected
 
 
-def run_single_process(scenario_path: Path, specs: Sequence[NodeSpec]) -> int:
-    """Every node in this process, on one EventsExecutor; returns the exit code of the run."""
+def run_single_process(scenario_path: Path, specs: Sequence[NodeSpec], *,
+                       recording_checked: bool = False) -> int:
+    """Every node in this process, on one EventsExecutor; returns the exit code of the run.
+
+    Should the clean-up hang, the process ends with that code
+    (:func:`fes_sim.ros.process.clean_up`), but with 1 for a run that went well
+    when the caller is to check its recording next (``recording_checked``):
+    the check then never runs.
+    """
     import rclpy
     from rclpy.executors import ExternalShutdownException
     from rclpy.experimental import EventsExecutor
@@ -89,6 +97,7 @@ def run_single_process(scenario_path: Path, specs: Sequence[NodeSpec]) -> int:
         stop.append(signum)
     previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
     building: Optional[str] = None      # the node being built
+    code = FAILED       # the exit code, known before clean_up (its watchdog ends with it)
     try:
         for spec in specs:
             values = {'scenario': str(scenario_path), **spec.parameters}
@@ -120,21 +129,30 @@ def run_single_process(scenario_path: Path, specs: Sequence[NodeSpec]) -> int:
         if stop:
             print(f'fes-sim run: {signal.Signals(stop[0]).name}: stopping every node',
                   file=sys.stderr, flush=True)
-            return 130 if stop[0] == signal.SIGINT else 143
-        return coordinator.exit_code
+            code = INTERRUPTED if stop[0] == signal.SIGINT else TERMINATED
+        else:
+            code = coordinator.exit_code
+        return code
     except (KeyboardInterrupt, ExternalShutdownException):
         print('fes-sim run: interrupted', file=sys.stderr)
-        return 130
+        code = INTERRUPTED
+        return code
     except Exception as err:  # noqa: B902 (a bug in a node: reported in one line)
         if building is not None and isinstance(err, (ValueError, OSError)):
-            raise       # a bad parameter: fes-sim run's error line, as for any bad input
+            # A bad parameter: fes-sim run's error line, as for any bad input, and its
+            # exit code (fes_sim.exit_codes.run_command).
+            code = BAD_INPUT if isinstance(err, ValueError) else FAILED
+            raise
         name = building or _node_of(err, nodes) or '?'
         print(f'fes-sim run: error: node {name!r}: {describe_unexpected(err)}',
               file=sys.stderr, flush=True)
-        return 1
+        code = FAILED
+        return code
     finally:
         # The recorder first: its file is finished before anything else could hang.
-        clean_up(executor, sorted(nodes, key=lambda n: n.get_name() != RECORDER), context)
+        clean_up(executor, sorted(nodes, key=lambda n: n.get_name() != RECORDER), context,
+                 exit_code=FAILED if recording_checked and code == SUCCESS else code,
+                 name='fes-sim run')
         for sig, handler in previous.items():
             signal.signal(sig, handler)
 
