@@ -9,8 +9,9 @@ core, and the same cases one after the other in this process
 interleave, and the two tables are checked equal (every metric, bit for bit).
 The sweep sizes its tasks itself, as ``fes-sim sweep`` does by default.
 Targets on the 2-core machine: the sweep >= 0.8 of the ratio two plain
-processes reach on the same work in the same run (the machine's ceiling), and
->= 1.6x the cases per second of one process. Also reported: the cluster's
+processes reach on the same cases in the same run (the machine's ceiling:
+each runs every other case, no Dask), and >= 1.6x the cases per second of
+one process. Also reported: the cluster's
 start-up (processes, imports, warm-up) and the ratio with it counted (a
 200-case sweep from nothing), the ratios two plain processes and the
 LocalCluster give to tasks of pure arithmetic as long as a case (what the
@@ -109,6 +110,43 @@ def machine_ratio(seconds: float, n: int) -> float:
     return (time.perf_counter() - start) / two
 
 
+# The sweep a plain process of same_cases_ratio runs its cases of (set by _plain_start).
+_PLAIN: list = []
+
+
+def _plain_start(s: sweep.SweepSpec) -> None:
+    """Start a plain process of :func:`same_cases_ratio`: its engine warmed up as a worker's."""
+    _PLAIN[:] = [s]
+    warm_up(s.base)
+
+
+def _plain_cases(indices: list) -> int:
+    s = _PLAIN[0]
+    for i in indices:
+        sweep.run_case(s.base, i, s.cases[i])
+    return len(indices)
+
+
+def same_cases_ratio(s: sweep.SweepSpec) -> float:
+    """Cases per second of two plain processes against one, on the sweep's own cases.
+
+    No Dask: each of two warmed-up processes runs every other case, and this
+    process runs them all, back to back (the machine's ceiling for the sweep).
+    """
+    import multiprocessing
+    n = len(s.cases)
+    context = multiprocessing.get_context('spawn')
+    with context.Pool(2, initializer=_plain_start, initargs=(s,)) as pool:
+        pool.map(_plain_cases, [[0], [1]], chunksize=1)
+        start = time.perf_counter()
+        pool.map(_plain_cases, [list(range(0, n, 2)), list(range(1, n, 2))], chunksize=1)
+        two = time.perf_counter() - start
+    _plain_start(s)
+    start = time.perf_counter()
+    _plain_cases(list(range(n)))
+    return (time.perf_counter() - start) / two
+
+
 def cpu_seconds(pids: list) -> float:
     """Return the CPU time (user + system, s) the processes ``pids`` have used."""
     return sum(sum(psutil.Process(p).cpu_times()[:2]) for p in pids)
@@ -154,7 +192,8 @@ def measure(repeats: int = 3, cases: int = 200, duration_s: float = 1.0,
                 raise RuntimeError(f'the sweep of {CASES_PER_TASK} cases per task differs')
         case_cpu_s = float(np.median(serial_cpu)) / n
         floor = float(np.median([floor_ratio(client, case_cpu_s, n) for _ in range(repeats)]))
-    machine = float(np.median([machine_ratio(case_cpu_s, n) for _ in range(repeats)]))
+    arithmetic = float(np.median([machine_ratio(case_cpu_s, n) for _ in range(repeats)]))
+    machine = float(np.median([same_cases_ratio(s) for _ in range(repeats)]))
     one, many = float(np.median(serial_s)), float(np.median(dask_s))
     ratio = one / many
     with_startup = one / (many + startup)
@@ -166,8 +205,9 @@ def measure(repeats: int = 3, cases: int = 200, duration_s: float = 1.0,
     say(f'CPU per case: one process {cpu_one:.1f} ms; Dask workers {cpu_workers:.1f} ms + '
         f'client and scheduler {cpu_client:.1f} ms: at most {bound:.2f}x on an idle machine; '
         f'load average {os.getloadavg()[0]:.1f}')
+    say(f'the same {n} cases on two plain processes (no Dask): {machine:.2f}x one process')
     say(f'{n} tasks of {case_cpu_s * 1e3:.1f} ms of arithmetic (no fes_sim): two processes '
-        f'without Dask {machine:.2f}x one process, on this LocalCluster {floor:.2f}x')
+        f'without Dask {arithmetic:.2f}x one process, on this LocalCluster {floor:.2f}x')
     per_task = one / float(np.median(batched))
     say(f'--cases-per-task {CASES_PER_TASK}: {n / float(np.median(batched)):.1f} cases/s, '
         f'{per_task:.2f}x one process')
@@ -185,7 +225,8 @@ def measure(repeats: int = 3, cases: int = 200, duration_s: float = 1.0,
             'cpu_ms_per_case': {'one_process': cpu_one, 'dask_workers': cpu_workers,
                                 'dask_client_scheduler': cpu_client},
             'idle_machine_bound': bound, 'dask_floor_ratio': floor,
-            'two_process_ratio': machine, 'ratio_of_ceiling': of_ceiling,
+            'two_process_ratio': machine, 'two_process_arithmetic_ratio': arithmetic,
+            'ratio_of_ceiling': of_ceiling,
             'target_of_ceiling': TARGET_OF_CEILING,
             'cases_per_task': CASES_PER_TASK, 'ratio_cases_per_task': per_task}
 

@@ -41,10 +41,12 @@ CONNECT_TIMEOUT_S = 30.0
 # for its next task while the client gathers every GATHER_EVERY_S, tasks going in chunks
 # of half the window per graph, few enough that the scheduler holds a bounded number].
 IN_FLIGHT_PER_THREAD = 8
-# Wall time the client lets pass between gathering finished cases (s) [chosen: each
-# gather and each submission costs the client and the scheduler about as much CPU as
-# several cases' worth of messages; 0.1 s lets them serve several cases, while the
-# workers have seconds of cases in flight and the progress bar still moves smoothly].
+# Wall time the client lets pass between gathering finished cases while it still has
+# cases to submit (s) [chosen: each gather and each submission costs the client and the
+# scheduler about as much CPU as several cases' worth of messages; 0.1 s lets them serve
+# several cases, while the workers have seconds of cases in flight and the progress bar
+# still moves smoothly]. Once every case is submitted it gathers each as it ends: a wait
+# then would only delay the end of the sweep (by up to this long).
 GATHER_EVERY_S = 0.1
 # Wall time between two countings of the workers (s) [chosen: a cluster that grows gets
 # cases for its new workers within seconds].
@@ -74,6 +76,14 @@ LOCAL_CLUSTER_CONFIG = {
     'distributed.client.scheduler-info-interval': '10s',
     'distributed.scheduler.worker-saturation': 2.0,
 }
+# Dask's nanny starts each worker with MALLOC_TRIM_THRESHOLD_=65536, so that workers give
+# freed memory back to the system. Setting any of glibc's malloc thresholds also turns
+# off its dynamic mmap threshold (mallopt(3), M_MMAP_THRESHOLD): every array over 128 KiB
+# is then mapped and page-faulted afresh, and a case's arrays are. Measured on the
+# 2-core machine (2026-12-24): a 1 s knee_extension case took 2.75 ms of CPU in such a
+# worker and 2.25 ms in one process; in a worker without the variable, 2.21-2.27 ms.
+# The embedded cluster's workers start without it (the other variables Dask sets stay).
+UNSET_WORKER_ENVIRONMENT = ('MALLOC_TRIM_THRESHOLD_',)
 
 
 def _values(client: Any, futures: list) -> list:
@@ -161,7 +171,11 @@ def connect(scheduler: Optional[str] = None, workers: Optional[int] = None) -> I
     if n < 1:
         raise ValueError(f'--workers: must be >= 1, got {n}')
     import dask
-    with dask.config.set(LOCAL_CLUSTER_CONFIG):
+    environment = {k: v for k, v in dask.config.get('distributed.nanny.pre-spawn-environ',
+                                                    {}).items()
+                   if k not in UNSET_WORKER_ENVIRONMENT}
+    with dask.config.set({**LOCAL_CLUSTER_CONFIG,
+                          'distributed.nanny.pre-spawn-environ': environment}):
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                host=LOCALHOST, dashboard_address=f'{LOCALHOST}:0',
                                worker_dashboard_address=None, silence_logs=logging.CRITICAL)
@@ -207,7 +221,9 @@ def run_sweep(spec: SweepSpec, *, scheduler: Optional[str] = None,
             return run_sweep(spec, client=own, done=list(rows.values()), output=output,
                              progress=progress, say=say, cases_per_task=cases_per_task)
     from distributed import as_completed
-    say(f'{len(todo)} cases to run ({len(rows)} already done) on {_threads(client)} workers '
+    # The cluster's size, asked again now and then (each asking is a call to the scheduler).
+    threads = [_threads(client), time.monotonic()]
+    say(f'{len(todo)} cases to run ({len(rows)} already done) on {threads[0]} workers '
         f'at {client.scheduler.address}; {dashboard_note(client)}')
     total = len(spec.cases)
     if todo:
@@ -228,16 +244,16 @@ def run_sweep(spec: SweepSpec, *, scheduler: Optional[str] = None,
             future.release()
             rows[first] = _row(first, row)
             case_s = row.get(SECONDS_COLUMN, math.nan) if isinstance(row, dict) else math.nan
-            cases_per_task = cases_per_task_for(case_s, len(todo), _threads(client))
+            cases_per_task = cases_per_task_for(case_s, len(todo), threads[0])
             say(f'{cases_per_task} cases per task (the first case took {case_s * 1e3:.0f} ms; '
                 f'tasks of about {TASK_TARGET_S:g} s, at least {MIN_TASKS_PER_THREAD} per '
                 'worker; --cases-per-task N to choose)')
-    # The tasks: groups of cases_per_task cases, in order.
-    pending = iter([todo[k:k + cases_per_task] for k in range(0, len(todo), cases_per_task)])
+    # The tasks: groups of cases_per_task cases, in order (unsubmitted: those not taken).
+    tasks = [todo[k:k + cases_per_task] for k in range(0, len(todo), cases_per_task)]
+    pending = iter(tasks)
+    unsubmitted = [len(tasks)]
     running: dict[str, tuple[list[int], Any]] = {}
     finished = as_completed(loop=client.loop)
-    # The cluster's size, asked again now and then (each asking is a call to the scheduler).
-    threads = [_threads(client), time.monotonic()]
 
     def top_up() -> None:
         """Submit cases, in one graph, when no more than half the window is in flight."""
@@ -247,6 +263,7 @@ def run_sweep(spec: SweepSpec, *, scheduler: Optional[str] = None,
         if len(running) > window // 2:
             return
         chunk = list(itertools.islice(pending, window - len(running)))
+        unsubmitted[0] -= len(chunk)
         if chunk and cases_per_task == 1:
             futures = client.map(run_case, [base] * len(chunk), [c[0] for c in chunk],
                                  [spec.cases[c[0]] for c in chunk], pure=False,
@@ -264,8 +281,8 @@ def run_sweep(spec: SweepSpec, *, scheduler: Optional[str] = None,
         while not finished.is_empty():
             batch = finished.next_batch(block=True)
             # Let more cases finish, so that one gather and one graph serve several (not
-            # once the last tasks are in: then nothing would come to wait for).
-            if len(running) > len(batch):
+            # once every task is submitted: there is no graph left to serve).
+            if unsubmitted[0] and len(running) > len(batch):
                 time.sleep(GATHER_EVERY_S)
                 batch += finished.next_batch(block=False)
             for future, value in zip(batch, _values(client, batch)):

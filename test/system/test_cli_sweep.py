@@ -138,6 +138,18 @@ def test_the_sample_sweep_on_a_local_cluster_equals_simulate_and_stays_on_localh
             assert table.loc[index, name] == value, (index, name)
 
 
+def _environment() -> dict:
+    import os
+    return {k: os.environ.get(k) for k in ('MALLOC_TRIM_THRESHOLD_', 'OMP_NUM_THREADS')}
+
+
+def test_the_embedded_workers_keep_glibc_s_dynamic_mmap_threshold():
+    """No MALLOC_TRIM_THRESHOLD_ in their environment (cluster.UNSET_WORKER_ENVIRONMENT)."""
+    with sweep.connect(workers=1) as client:
+        (seen,) = client.run(_environment).values()
+    assert seen == {'MALLOC_TRIM_THRESHOLD_': None, 'OMP_NUM_THREADS': '1'}
+
+
 def test_a_misspelt_key_is_refused_before_anything_runs(tmp_path, capsys):
     bad = write_sweep(tmp_path / 'bad.yaml',
                       grid={'body.joint_angle_rad.right_knee': [0.0, 0.5]},
