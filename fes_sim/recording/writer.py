@@ -34,9 +34,14 @@ writes them (every :data:`BACKGROUND_PERIOD_S`, and before anything else
 touches the file). The counts, the times and the bag metadata are those of
 every message given, at once; a killed writer also loses what was queued
 (at most that period's messages, beside the open chunk).
-``background='process'`` also takes the records and the file off the
-caller's process: the thread hands them to a process of the writer's own
-(:mod:`fes_sim.recording.file_process`), which writes the same file.
+``background='process'`` takes the records and the file off the caller's
+process, without a thread: each message is framed as it is written (one
+header packed, the payload as given) and the frames go in batches to a
+process of the writer's own (:mod:`fes_sim.recording.file_process`), which
+writes the same file; a killed writer also loses its last batch
+(:data:`~fes_sim.recording.file_process.BATCH_FRAMES` frames at most, and
+what its pipe had not taken; :meth:`McapWriter.hand_over` now and then
+bounds it in time).
 """
 
 from collections import deque
@@ -49,7 +54,8 @@ from typing import BinaryIO, Callable, Iterator, Mapping, Optional, Sequence, Un
 
 from mcap.writer import Writer
 
-from fes_sim.recording.file_process import ChunkRule, COMPRESSION, RemoteFile
+from fes_sim.recording.file_process import (BATCH_FRAMES, ChunkRule, COMPRESSION,
+                                            message_frame, RemoteFile)
 from fes_sim.recording.schema import (
     dump_yaml, full_type_name, MESSAGE_ENCODING, offered_qos_profiles_yaml, QosProfile,
     ros2msg_schema, SCHEMA_ENCODING, type_hash)
@@ -163,7 +169,7 @@ class McapWriter:
                 raise
         self._writer.start(profile=PROFILE, library=LIBRARY)
         self._flush_stream()
-        if background:
+        if background is True:
             self._thread = threading.Thread(target=self._run_background, daemon=True,
                                             name=f'mcap writer {self.path.name}')
             self._thread.start()
@@ -174,8 +180,6 @@ class McapWriter:
             try:
                 with self._lock:
                     self._drain()
-                    if self._remote is not None:
-                        self._remote.send()
             except BaseException as err:  # noqa: B902 (raised again in the caller's thread)
                 self._error = err
                 return
@@ -198,13 +202,6 @@ class McapWriter:
     def _drain(self) -> None:
         """Write every queued message (the caller holds the lock)."""
         queue = self._queue
-        if self._remote is not None:
-            # The file process adds them and closes the chunks itself (its ChunkRule).
-            batch = []
-            while queue:
-                batch.append(queue.popleft())
-            self._remote.add_messages(batch)
-            return
         while queue:
             self._add(*queue.popleft())
 
@@ -219,12 +216,12 @@ class McapWriter:
         self._raise_background_error()
         if self._thread is None:
             yield
+            if self._remote is not None:
+                self._remote.send()
             return
         with self._lock:
             self._drain()
             yield
-            if self._remote is not None:
-                self._remote.send()
 
     def __enter__(self) -> 'McapWriter':
         return self
@@ -331,7 +328,11 @@ class McapWriter:
             self._start_ns = log_time_ns
         if self._end_ns is None or log_time_ns > self._end_ns:
             self._end_ns = log_time_ns
-        if self._thread is None:
+        if self._remote is not None:
+            # Framed as it comes; the file process closes the chunks (its ChunkRule).
+            self._remote.add_message(entry.channel_id, sequence, log_time_ns, publish_time_ns,
+                                     cdr_bytes)
+        elif self._thread is None:
             self._add(entry.channel_id, sequence, log_time_ns, publish_time_ns, cdr_bytes)
         else:
             self._queue.append((entry.channel_id, sequence, log_time_ns, publish_time_ns,
@@ -351,12 +352,44 @@ class McapWriter:
             entry = self._topics[topic]
         except KeyError:
             raise ValueError(f'McapWriter.appender: topic {topic!r} is not registered') from None
-        take = self._take
+        if self._remote is None:
+            take = self._take
 
-        def append(cdr_bytes: bytes, log_time_ns: int) -> None:
-            if not self._closed:
-                take(entry, log_time_ns, log_time_ns, cdr_bytes)
-        return append
+            def append(cdr_bytes: bytes, log_time_ns: int) -> None:
+                if not self._closed:
+                    take(entry, log_time_ns, log_time_ns, cdr_bytes)
+            return append
+        # A file process: _take and its add_message in line, in one call (a recorder's
+        # taps: a message a step each).
+        frames, send, channel_id = self._remote.frames, self._remote.send, entry.channel_id
+
+        def append_framed(cdr_bytes: bytes, log_time_ns: int) -> None:
+            if self._closed:
+                return
+            sequence = entry.sequence
+            entry.sequence = sequence + 1
+            entry.count += 1
+            start, end = self._start_ns, self._end_ns
+            if start is None or log_time_ns < start:
+                self._start_ns = log_time_ns
+            if end is None or log_time_ns > end:
+                self._end_ns = log_time_ns
+            frames.append(message_frame(channel_id, sequence & 0xFFFFFFFF, log_time_ns,
+                                        log_time_ns, len(cdr_bytes)))
+            frames.append(cdr_bytes)
+            if len(frames) >= BATCH_FRAMES:
+                send(False)
+        return append_framed
+
+    def hand_over(self, wait: bool = False) -> None:
+        """Give a file process what is queued for it (else nothing).
+
+        wait: until its pipe took everything; else what it takes now. Bounds
+        what a killed caller loses when it writes seldom (a paused run): call
+        it now and then.
+        """
+        if self._remote is not None and not self._closed:
+            self._remote.send(wait=wait)
 
     def _add(self, channel_id: int, sequence: int, log_time_ns: int, publish_time_ns: int,
              cdr_bytes: bytes) -> None:

@@ -149,7 +149,7 @@ def test_a_file_process_whose_parent_is_killed_leaves_a_readable_partial_file(tm
               'import recording_samples as s\n'
               f'_, log_times, w = s.write_sample({str(path)!r}, n_steps=2500, chunk_size=10**9, '
               "close=False, background='process')\n"
-              'import time; time.sleep(0.2)\n'      # the background thread sends its queue
+              'w.hand_over(wait=True)\n'             # everything queued is in the pipe
               'os._exit(0)\n')
     subprocess.run([sys.executable, '-c', script], check=True, timeout=60)
     deadline = time.monotonic() + 30

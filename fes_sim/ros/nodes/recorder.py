@@ -42,6 +42,10 @@ from fes_sim.wire.messages import Stamped
 
 # How often the end-of-run count check looks again (s, wall).
 COUNT_POLL_S = 0.01
+# How often a file process gets what is queued for it, however little (s, wall)
+# [chosen: what a killed run in one process loses beside the open chunk, when it writes
+# too seldom to fill a batch (a paused run), at most this long].
+HAND_OVER_S = 0.1
 
 
 class RecorderNode(Participant):
@@ -67,6 +71,8 @@ class RecorderNode(Participant):
         self._writer = open_recording(p.output, p.compression, p.chunk_size, p.flush_interval,
                                       self.get_parameter('scenario').value, scenario.name,
                                       scenario.description, p.run_nodes, p.file_process)
+        if p.file_process:
+            self.create_timer(HAND_OVER_S, self._writer.hand_over)
         self._count_timer: Optional[Timer] = None
         self.check: Optional[dict] = None
         control_subscription(self, StepAck, TOPIC_ACK, self._on_ack)
