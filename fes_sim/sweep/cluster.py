@@ -208,7 +208,7 @@ def run_sweep(spec: SweepSpec, *, scheduler: Optional[str] = None,
     cases_per_task: cases one task runs one after the other; more amortise
     Dask's own cost per task over cases of a few milliseconds, the same numbers
     either way. Default: sized from the first case, which runs as a task of
-    its own (:func:`cases_per_task_for`), and said.
+    its own (:func:`cases_per_task_for`; one case a worker thread runs so), and said.
     """
     if cases_per_task is not None and (isinstance(cases_per_task, bool)
                                        or not isinstance(cases_per_task, int)
@@ -234,16 +234,25 @@ def run_sweep(spec: SweepSpec, *, scheduler: Optional[str] = None,
     # The shared part once, as a task: every worker fetches it once, and it is computed
     # again from its spec if the workers holding it die (scattered data would be lost).
     base = client.submit(shared, spec.base, key=f'fes-sim-sweep-{token}', pure=False)
+    running: dict[str, tuple[list[int], Any]] = {}
+    finished = as_completed(loop=client.loop)
     if cases_per_task is None:
         cases_per_task = 1
         if len(todo) > 1:
-            first = todo.pop(0)
-            future = client.submit(run_case, base, first, spec.cases[first], pure=False,
-                                   key=f'fes-sim-case-{first}-{token}')
-            (row,) = _values(client, [future])
-            future.release()
-            rows[first] = _row(first, row)
-            case_s = row.get(SECONDS_COLUMN, math.nan) if isinstance(row, dict) else math.nan
+            # The first cases, one a worker thread, as tasks of their own: the first to
+            # end sizes the others' tasks, and no thread waits for it.
+            firsts, todo = todo[:threads[0]], todo[threads[0]:]
+            futures = client.map(run_case, [base] * len(firsts), firsts,
+                                 [spec.cases[i] for i in firsts], pure=False,
+                                 key=[f'fes-sim-case-{i}-{token}' for i in firsts])
+            running.update((f.key, ([i], f)) for i, f in zip(firsts, futures))
+            finished.update(futures)
+            batch = finished.next_batch(block=True)
+            for future, row in zip(batch, _values(client, batch)):
+                index = running.pop(future.key)[0][0]
+                rows[index] = _row(index, row)
+                future.release()
+            case_s = rows[index].get(SECONDS_COLUMN, math.nan)     # none for a lost case
             cases_per_task = cases_per_task_for(case_s, len(todo), threads[0])
             say(f'{cases_per_task} cases per task (the first case took {case_s * 1e3:.0f} ms; '
                 f'tasks of about {TASK_TARGET_S:g} s, at least {MIN_TASKS_PER_THREAD} per '
@@ -252,8 +261,6 @@ def run_sweep(spec: SweepSpec, *, scheduler: Optional[str] = None,
     tasks = [todo[k:k + cases_per_task] for k in range(0, len(todo), cases_per_task)]
     pending = iter(tasks)
     unsubmitted = [len(tasks)]
-    running: dict[str, tuple[list[int], Any]] = {}
-    finished = as_completed(loop=client.loop)
 
     def top_up() -> None:
         """Submit cases, in one graph, when no more than half the window is in flight."""
