@@ -198,7 +198,8 @@ def _rows_sweep(f: dict) -> list[tuple]:
              f'{f["dask_cases_per_s"]:.1f} cases/s',
              f'one process {f["serial_cases_per_s"]:.1f} cases/s: {f["ratio"]:.2f}x '
              f'(target >= {f["target_ratio"]:g}x), {f["ratio_of_ceiling"]:.2f} of two processes\' '
-             f'{f["two_process_ratio"]:.2f}x (target >= {f["target_of_ceiling"]:g}); start-up '
+             f'{f["two_process_ratio"]:.2f}x on the same cases (target >= '
+             f'{f["target_of_ceiling"]:g}); start-up '
              f'{f["startup_s"]:.1f} s, counted {f["ratio_with_startup"]:.2f}x'),
             ('sweep, CPU per case', f'{cpu["one_process"]:.1f} ms one process',
              f'Dask workers {cpu["dask_workers"]:.1f} ms + client and scheduler '
@@ -206,7 +207,8 @@ def _rows_sweep(f: dict) -> list[tuple]:
             (f'sweep, {f["cases_per_task"]} cases per task',
              f'{f["ratio_cases_per_task"]:.2f}x one process',
              f'tasks of arithmetic as long as a case: two processes '
-             f'{f["two_process_ratio"]:.2f}x, the LocalCluster {f["dask_floor_ratio"]:.2f}x')]
+             f'{f["two_process_arithmetic_ratio"]:.2f}x, the LocalCluster '
+             f'{f["dask_floor_ratio"]:.2f}x')]
 
 
 def _rows_gym(f: dict) -> list[tuple]:
