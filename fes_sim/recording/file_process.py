@@ -217,11 +217,20 @@ class RemoteFile:
 
     # -- the pipe ------------------------------------------------------------------------
 
+    @property
+    def error(self) -> str:
+        """The child's error once it failed ('' while it works)."""
+        return self._error
+
     def send(self, wait: bool = True) -> None:
         """Hand the queued frames to the child; FileProcessError if it failed.
 
         wait: until the pipe took them all; else what the pipe does not take
-        now waits for the next send (unless more than MAX_UNSENT bytes wait).
+        now waits for the next send (unless more than MAX_UNSENT bytes wait),
+        and a child that failed raises nothing here: its :attr:`error` stays
+        for the caller's next checked call (the frames are dropped), so that
+        a batch handed over from a publisher's tap never raises in the
+        publisher.
         """
         frames, unsent = self._frames, self._unsent
         if frames:
@@ -232,6 +241,10 @@ class RemoteFile:
         if not unsent:
             return
         if self._child is None:
+            if not wait:
+                unsent.clear()
+                self._unsent_bytes = 0
+                return
             raise FileProcessError(self._error or 'the file is closed')
         wait = wait or self._unsent_bytes > MAX_UNSENT
         try:
@@ -250,7 +263,11 @@ class RemoteFile:
                 else:
                     unsent[0] = head[written:]
         except OSError:     # BrokenPipeError: the child is gone
-            raise FileProcessError(self._failure()) from None
+            error = self._failure()
+            if wait:
+                raise FileProcessError(error) from None
+            unsent.clear()
+            self._unsent_bytes = 0
 
     def close(self) -> None:
         """Send what is queued, let the child close the file and wait for it."""

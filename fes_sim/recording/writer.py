@@ -209,6 +209,9 @@ class McapWriter:
         if self._error is not None:
             raise ValueError(f'McapWriter: {self.path}: writing failed in the background: '
                              f'{self._error}') from self._error
+        if self._remote is not None and self._remote.error:
+            raise ValueError(f'McapWriter: {self.path}: the file process failed: '
+                             f'{self._remote.error}')
 
     @contextmanager
     def _file(self) -> Iterator[None]:

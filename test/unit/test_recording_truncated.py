@@ -180,6 +180,23 @@ def test_a_file_process_that_fails_says_why(tmp_path):
         writer.close()
 
 
+def test_a_failed_file_process_never_raises_in_an_appender_but_in_the_next_write(tmp_path):
+    """A publisher's tap hands batches over: the child's failure waits for a checked call."""
+    from fes_sim.recording.file_process import BATCH_FRAMES
+    writer = McapWriter(tmp_path / 'gone.mcap', background='process')
+    writer.add_topic('/clock', 'rosgraph_msgs/msg/Clock')
+    append = writer.appender('/clock')
+    writer._remote._child.kill()                     # the child dies (as on a full disk)
+    writer._remote._child.wait()
+    for k in range(4 * BATCH_FRAMES):                # batches handed over: none raises
+        append(b'\x00\x01\x00\x00' + bytes(8), k)
+    assert writer._remote.error
+    with pytest.raises(ValueError, match='the file process failed'):
+        writer.write('/clock', b'\x00\x01\x00\x00' + bytes(8), 0)
+    with pytest.raises(OSError):
+        writer.close()
+
+
 def test_a_bad_background_is_refused(tmp_path):
     with pytest.raises(ValueError, match="background: must be False, True or 'process'"):
         McapWriter(tmp_path / 'x.mcap', background='thread')
