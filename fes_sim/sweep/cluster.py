@@ -18,12 +18,14 @@ equals an undisturbed sweep's (``seconds`` aside).
 """
 
 from contextlib import contextmanager
+import gc
 import itertools
 import logging
 import math
 import os
 import time
 from typing import Any, Callable, Iterator, Optional
+import weakref
 
 import pandas as pd
 
@@ -84,6 +86,19 @@ LOCAL_CLUSTER_CONFIG = {
 # worker and 2.25 ms in one process; in a worker without the variable, 2.21-2.27 ms.
 # The embedded cluster's workers start without it (the other variables Dask sets stay).
 UNSET_WORKER_ENVIRONMENT = ('MALLOC_TRIM_THRESHOLD_',)
+# A full garbage collection in the client's process (which holds the LocalCluster's
+# scheduler) or in a worker's scans every object Dask and the engine hold: 50-90 ms on
+# the 2-core machine, a third of a 0.3 s sweep (measured 2026-12-24: one sweep in five of
+# 200 1 s cases took 0.37 s instead of 0.28 s, with a full collection of 57 ms in the
+# client in one of them). So during a sweep the objects the client's process held
+# before it are frozen (gc.freeze: left out of every collection, and given back after
+# the sweep), and the embedded cluster's workers freeze theirs once warmed up (they live
+# as long as the cluster). A cluster joined by address keeps its own settings.
+_EMBEDDED: 'weakref.WeakSet[Any]' = weakref.WeakSet()
+
+
+def _freeze_gc() -> None:
+    gc.freeze()
 
 
 def _values(client: Any, futures: list) -> list:
@@ -184,6 +199,7 @@ def connect(scheduler: Optional[str] = None, workers: Optional[int] = None) -> I
         except BaseException:
             cluster.close()
             raise
+    _EMBEDDED.add(client)
     try:
         yield client
     finally:
@@ -220,14 +236,31 @@ def run_sweep(spec: SweepSpec, *, scheduler: Optional[str] = None,
         with connect(scheduler, workers) as own:
             return run_sweep(spec, client=own, done=list(rows.values()), output=output,
                              progress=progress, say=say, cases_per_task=cases_per_task)
-    from distributed import as_completed
     # The cluster's size, asked again now and then (each asking is a call to the scheduler).
     threads = [_threads(client), time.monotonic()]
     say(f'{len(todo)} cases to run ({len(rows)} already done) on {threads[0]} workers '
         f'at {client.scheduler.address}; {dashboard_note(client)}')
-    total = len(spec.cases)
     if todo:
         client.run(warm_up, spec.base)
+        if client in _EMBEDDED:
+            client.run(_freeze_gc)
+    frozen = gc.get_freeze_count() == 0     # else someone else's: left as they are
+    if frozen:
+        gc.freeze()
+    try:
+        return _run_cases(spec, client, rows, todo, threads, output, progress, say,
+                          cases_per_task)
+    finally:
+        if frozen:
+            gc.unfreeze()
+
+
+def _run_cases(spec: SweepSpec, client: Any, rows: dict, todo: list, threads: list,
+               output: Any, progress: Optional[Callable[[int, int, float], None]],
+               say: Callable[[str], None], cases_per_task: Optional[int]) -> pd.DataFrame:
+    """Run the cases ``todo`` of ``spec`` on ``client`` (run_sweep's loop); every row."""
+    from distributed import as_completed
+    total = len(spec.cases)
     start = time.perf_counter()
     last_write = start
     token = spec.token()

@@ -150,6 +150,21 @@ def test_the_embedded_workers_keep_glibc_s_dynamic_mmap_threshold():
     assert seen == {'MALLOC_TRIM_THRESHOLD_': None, 'OMP_NUM_THREADS': '1'}
 
 
+def _freeze_count() -> int:
+    import gc
+    return gc.get_freeze_count()
+
+
+def test_a_sweep_freezes_the_client_s_objects_only_while_it_runs_and_the_workers_for_good():
+    """No full collection over every object Dask holds in the middle of a sweep (cluster.py)."""
+    import gc
+    with sweep.connect(workers=1) as client:
+        table = sweep.run_sweep(sweep.load(SAMPLE), client=client)
+        (frozen,) = client.run(_freeze_count).values()
+    assert (table['error'] == '').all()
+    assert gc.get_freeze_count() == 0 and frozen > 0
+
+
 def test_a_misspelt_key_is_refused_before_anything_runs(tmp_path, capsys):
     bad = write_sweep(tmp_path / 'bad.yaml',
                       grid={'body.joint_angle_rad.right_knee': [0.0, 0.5]},
