@@ -151,7 +151,9 @@ class CyclingController(Node):
             self._publisher = self.create_publisher(Stimulation, 'fes/stimulation', 10)
         # Time the commands by the stamps (simulated time), never by the wall clock.
         t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-        if not self._running or t < self._next_t:
+        # A state past t = 0 says that the ride runs, even before fes/run_state does
+        # (on a loaded machine this node may hear the coordinator seconds late).
+        if self.done or not (self._running or t > 0.0) or t < self._next_t:
             return
         self._next_t = t + PERIOD_S
         try:

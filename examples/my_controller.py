@@ -70,7 +70,9 @@ class MyController(Node):
         # Stamps are simulated time (s); the run may go faster or slower than the
         # wall clock, so time the commands by the stamps, never by a wall-clock timer.
         t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-        if not self._running or t < self._next_t:
+        # A state past t = 0 says that the run runs, even before fes/run_state does
+        # (on a loaded machine this node may hear the coordinator seconds late).
+        if self.done or not (self._running or t > 0.0) or t < self._next_t:
             return
         self._next_t = t + PERIOD_S
         joint = msg.name.index(JOINT)
