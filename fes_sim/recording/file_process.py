@@ -275,37 +275,36 @@ class RemoteFile:
             if self._error:
                 raise FileProcessError(self._error)
             return
-        child = self._child
         self._operation('close')
         self.send()
-        os.set_blocking(self._fd, True)
-        try:
-            out, _ = child.communicate(timeout=CLOSE_TIMEOUT_S)
-        except subprocess.TimeoutExpired:
-            child.kill()
-            child.communicate()
-            self._child = None
+        code, error = self._wait_child()
+        if code is None:
             raise FileProcessError(f'the file process did not finish within '
-                                   f'{CLOSE_TIMEOUT_S:g} s') from None
-        self._child = None
-        if child.returncode != 0:
-            raise FileProcessError(out.decode('utf-8', 'replace').strip()
-                                   or f'the file process exited with {child.returncode}')
+                                   f'{CLOSE_TIMEOUT_S:g} s')
+        if code != 0:
+            raise FileProcessError(error)
 
     def _failure(self) -> str:
         """Return (and keep) the error of a child that stopped taking operations."""
-        child = self._child
-        self._child = None
+        _, self._error = self._wait_child()
+        return self._error
+
+    def _wait_child(self) -> tuple[Optional[int], str]:
+        """Close the child's pipe and wait for it (CLOSE_TIMEOUT_S, else it is killed).
+
+        Returns its exit code (None if it had to be killed) and its error: what
+        it wrote, else its exit code in words.
+        """
+        child, self._child = self._child, None
         os.set_blocking(self._fd, True)
         try:
             out, _ = child.communicate(timeout=CLOSE_TIMEOUT_S)
         except subprocess.TimeoutExpired:
             child.kill()
             child.communicate()
-            out = b''
-        self._error = (out.decode('utf-8', 'replace').strip()
-                       or f'the file process exited with {child.returncode}')
-        return self._error
+            return None, f'the file process exited with {child.returncode}'
+        return child.returncode, (out.decode('utf-8', 'replace').strip()
+                                  or f'the file process exited with {child.returncode}')
 
 
 def _sync(stream: BinaryIO) -> None:

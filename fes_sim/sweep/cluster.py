@@ -97,10 +97,6 @@ UNSET_WORKER_ENVIRONMENT = ('MALLOC_TRIM_THRESHOLD_',)
 _EMBEDDED: 'weakref.WeakSet[Any]' = weakref.WeakSet()
 
 
-def _freeze_gc() -> None:
-    gc.freeze()
-
-
 def _values(client: Any, futures: list) -> list:
     """Return the rows of finished case futures, gathered at once; a KilledWorker for a lost case.
 
@@ -243,7 +239,7 @@ def run_sweep(spec: SweepSpec, *, scheduler: Optional[str] = None,
     if todo:
         client.run(warm_up, spec.base)
         if client in _EMBEDDED:
-            client.run(_freeze_gc)
+            client.run(gc.freeze)
     frozen = gc.get_freeze_count() == 0     # else someone else's: left as they are
     if frozen:
         gc.freeze()
